@@ -1,0 +1,3 @@
+from thetaplan.cli import main
+
+main()

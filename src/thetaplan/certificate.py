@@ -1,0 +1,67 @@
+"""The exact collision certificate of a plan: every UAV segment against every cylinder, no sampling."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from thetaplan.geometry import axis_distance
+from thetaplan.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Conflict:
+    """One UAV segment that comes closer to an obstacle than ``uav_radius``."""
+
+    uav: int
+    segment: int  # from node `segment` to node `segment + 1`
+    obstacle: int
+    clearance: float  # horizontal distance to the cylinder's surface, m (negative: inside)
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Result of :func:`certify`. ``clearance`` is the smallest surface clearance over all pairs (``inf`` if none)."""
+
+    feasible: bool
+    clearance: float
+    conflicts: list[Conflict] = field(default_factory=list)
+    out_of_bounds: list[tuple[int, int]] = field(default_factory=list)  # (uav, node)
+
+    def describe(self, names: list[str]) -> str:
+        """A plain sentence naming the obstacles and segments that make the plan unsafe."""
+        parts = [
+            f"{names[c.uav]} segment {c.segment}->{c.segment + 1} passes {c.clearance:.2f} m from obstacle {c.obstacle}"
+            for c in self.conflicts[:5]
+        ]
+        parts += [f"{names[u]} node {i} lies outside the bounds or at/below ground" for u, i in self.out_of_bounds[:5]]
+        more = len(self.conflicts) + len(self.out_of_bounds) - len(parts)
+        return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Surface clearance of each UAV segment to each cylinder: ``(N, L, 3)`` → ``(N, L − 1, K)``.
+
+    The horizontal distance from the cylinder's axis to the part of the segment between ``base − uav_radius`` and
+    ``height + uav_radius``, minus the radius; ``inf`` where the segment passes wholly above or below.
+    """
+    r = scenario.formation.uav_radius
+    rho = axis_distance(
+        paths[:, :-1, :], paths[:, 1:, :], scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
+    )
+    return rho - scenario.radii
+
+
+def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
+    """Certify UAV paths ``(N, L, 3)``: clearance ≥ uav_radius everywhere, nodes inside the bounds, above ground."""
+    r = scenario.formation.uav_radius
+    c = clearances(paths, scenario)
+    bad = np.argwhere(c < r)
+    conflicts = [Conflict(int(n), int(s), int(k), float(c[n, s, k])) for n, s, k in bad]
+    lower, upper = scenario.bounds.lower, scenario.bounds.upper
+    tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
+    outside = np.any((paths < lower - tol) | (paths > upper + tol), axis=2) | (paths[..., 2] <= 0)
+    out = [(int(n), int(i)) for n, i in np.argwhere(outside)]
+    conflicts.sort(key=lambda x: x.clearance)
+    return Certificate(feasible=not conflicts and not out, clearance=float(c.min()), conflicts=conflicts, out_of_bounds=out)

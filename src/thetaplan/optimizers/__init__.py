@@ -1,0 +1,62 @@
+"""Optimisers by name (nevergrad's registry): the planner, the CLI and the benchmarks read :data:`REGISTRY`.
+
+Add an algorithm by subclassing :class:`~thetaplan.optimizers.base.Optimizer` and calling :func:`register`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from thetaplan.errors import InputError
+from thetaplan.optimizers.base import Optimizer, OptimizeResult, Status, iterations_to_converge
+from thetaplan.optimizers.swarm import PSO, PSOParams, ThetaPSO, ThetaPSOParams
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """A registered algorithm: its class, its default hyper-parameters and a one-line description."""
+
+    name: str
+    optimizer: type[Optimizer]
+    params: Any
+    description: str
+
+    def make_params(self, overrides: Mapping[str, Any] | None, field: str = "planner.params") -> Any:
+        """The default hyper-parameters with ``overrides`` applied; unknown names raise :class:`InputError`."""
+        if not overrides:
+            return self.params
+        known = {f.name: f for f in dataclasses.fields(self.params)}
+        for key, value in overrides.items():
+            if key not in known:
+                raise InputError(None, f"{field}.{key}", f"unknown parameter of {self.name} (known: {', '.join(known)})")
+            default = getattr(self.params, key)
+            if isinstance(default, bool) != isinstance(value, bool):
+                raise InputError(None, f"{field}.{key}", f"expected {type(default).__name__}, got {value!r}")
+        return dataclasses.replace(self.params, **overrides)
+
+
+REGISTRY: dict[str, Algorithm] = {}
+
+
+def register(name: str, optimizer: type[Optimizer], params: Any, description: str) -> None:
+    """Make ``optimizer`` available as ``--algorithm name``."""
+    REGISTRY[name] = Algorithm(name, optimizer, params, description)
+
+
+def get_algorithm(name: str) -> Algorithm:
+    """The registered algorithm called ``name``; :class:`InputError` naming the known ones otherwise."""
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise InputError(None, "algorithm", f"unknown algorithm {name!r} (known: {', '.join(REGISTRY)})") from None
+
+
+register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO, the paper's update (eq. 4)")
+register("pso", PSO, PSOParams(), "conventional PSO on positions (eq. 3)")
+
+__all__ = [
+    "REGISTRY", "Algorithm", "Optimizer", "OptimizeResult", "Status", "get_algorithm", "iterations_to_converge",
+    "register",
+]

@@ -1,0 +1,140 @@
+"""Particle swarms: the paper's θ-PSO (eq. 4) and conventional PSO (eq. 3).
+
+Both run the same update in their own search space: θ-PSO moves phase angles θ ∈ [-π/2, π/2] with increments Δθ
+and evaluates x = f(θ) (eq. 5); PSO moves the positions x themselves. Components that leave the space are
+clamped to it and their velocity is mirrored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from thetaplan.encoding import HALF_PI, decode, encode
+from thetaplan.optimizers.base import Optimizer
+
+
+@dataclass(frozen=True)
+class SwarmState:
+    """The changing state of a swarm, in its own search space."""
+
+    position: np.ndarray  # θ_i (θ-PSO) or x_i (PSO), (n, dims)
+    velocity: np.ndarray  # Δθ_i or v_i, (n, dims)
+    personal_best: np.ndarray  # Λ_i or p_i, (n, dims)
+    personal_best_f: np.ndarray  # (n,)
+    iteration: int  # k
+
+
+@dataclass(frozen=True)
+class ThetaPSOParams:
+    """θ-PSO hyper-parameters (the paper gives none; defaults and their study in docs/tuning.md)."""
+
+    inertia: float = 1.0  # w at k = 0
+    inertia_decay: float = 0.98  # w_k = w · decay^k
+    cognitive: float = 2.0  # c1
+    social: float = 2.0  # c2
+    increment_clamp: float = HALF_PI  # |Δθ| ≤ clamp (the paper: π/2)
+    per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
+
+
+@dataclass(frozen=True)
+class PSOParams:
+    """Conventional PSO hyper-parameters."""
+
+    inertia: float = 1.0  # w at k = 0
+    inertia_decay: float = 0.98  # w_k = w · decay^k
+    cognitive: float = 1.5  # c1
+    social: float = 1.5  # c2
+    velocity_clamp: float = 0.2  # |v_j| ≤ clamp · (x_max,j − x_min,j)
+    per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
+
+
+class _Swarm(Optimizer):
+    """The update of eqs. 3-4 in a search space given by the subclass (``_space``, ``_to_box``, ``_from_box``)."""
+
+    def __init__(self, lower, upper, population, rng, params=None):
+        super().__init__(lower, upper, population, rng, params)
+        self.space_low, self.space_high, self.max_velocity = self._space()
+        n, dims = self.population.shape
+        self.state = SwarmState(
+            position=self._from_box(self.population),
+            velocity=np.zeros((n, dims)),
+            personal_best=self._from_box(self.population),
+            personal_best_f=np.full(n, np.inf),
+            iteration=0,
+        )
+        self._global_best = self.state.position[0].copy()
+
+    def _space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _to_box(self, position: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _from_box(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def _random(self, n: int, dims: int) -> np.ndarray:
+        shape = (n, dims) if self.params.per_dimension_random else (n, 1)
+        return self.rng.random(shape)
+
+    def ask(self) -> np.ndarray:
+        s = self.state
+        if s.iteration == 0:
+            return self._to_box(s.position)
+        p = self.params
+        n, dims = s.position.shape
+        w = p.inertia * p.inertia_decay**s.iteration
+        velocity = (
+            w * s.velocity
+            + p.cognitive * self._random(n, dims) * (s.personal_best - s.position)
+            + p.social * self._random(n, dims) * (self._global_best - s.position)
+        )
+        velocity = np.clip(velocity, -self.max_velocity, self.max_velocity)
+        moved = s.position + velocity
+        position = np.clip(moved, self.space_low, self.space_high)
+        velocity = np.where(moved == position, velocity, -velocity)
+        self.state = SwarmState(position, velocity, s.personal_best, s.personal_best_f, s.iteration)
+        return self._to_box(position)
+
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+        s = self.state
+        better = fitness < s.personal_best_f
+        personal_best = np.where(better[:, None], s.position, s.personal_best)
+        personal_best_f = np.where(better, fitness, s.personal_best_f)
+        self._record_best(x, fitness)
+        self._global_best = personal_best[int(np.argmin(personal_best_f))].copy()
+        self.state = SwarmState(s.position, s.velocity, personal_best, personal_best_f, s.iteration + 1)
+
+
+class ThetaPSO(_Swarm):
+    """Angle-encoded PSO (eq. 4): the swarm flies in phase-angle space, positions are x = f(θ) (eq. 5)."""
+
+    Params = ThetaPSOParams
+
+    def _space(self):
+        dims = self.lower.shape[0]
+        clamp = np.full(dims, self.params.increment_clamp)
+        return np.full(dims, -HALF_PI), np.full(dims, HALF_PI), clamp
+
+    def _to_box(self, position):
+        return decode(position, self.lower, self.upper)
+
+    def _from_box(self, x):
+        return encode(x, self.lower, self.upper)
+
+
+class PSO(_Swarm):
+    """Conventional PSO on positions (eq. 3)."""
+
+    Params = PSOParams
+
+    def _space(self):
+        return self.lower, self.upper, self.params.velocity_clamp * (self.upper - self.lower)
+
+    def _to_box(self, position):
+        return position
+
+    def _from_box(self, x):
+        return x
