@@ -1,8 +1,35 @@
+import numpy as np
 import pytest
 
-from thetaplan.scenario import load_scenario
+from thetaplan.scenario import load_scenario, parse_scenario
 
 
 @pytest.fixture(scope="session")
 def bridge():
     return load_scenario()
+
+
+def tiny_site(**changes):
+    """One cylinder (centre (50, 50), radius 4, top 20) in a 100 × 100 × 50 box; band 10..30; two UAVs 1 m from
+    the centroid (r_F = 1, r_Q = 0.5, so r_Q + r_F = 1.5)."""
+    data = {
+        "name": "tiny",
+        "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]},
+        "start": [10, 10, 20],
+        "target": [90, 90, 20],
+        "altitude": {"min": 10, "max": 30},
+        "obstacles": [{"center": [50, 50, 0], "radius": 4, "height": 20}],
+        "formation": {"offsets": [[1, 0, 0], [-1, 0, 0]], "uav_radius": 0.5},
+    }
+    data.update(changes)
+    return parse_scenario(data, source="tiny.yaml")
+
+
+@pytest.fixture
+def tiny():
+    return tiny_site()
+
+
+def segment(p0, p1):
+    """A one-leg path as nodes of shape (1, 2, 3)."""
+    return np.array([[p0, p1]], dtype=float)

@@ -1,0 +1,37 @@
+import numpy as np
+
+from thetaplan.certificate import certify, clearances
+
+
+def one_uav(p0, p1):
+    return np.array([[p0, p1]], dtype=float)
+
+
+def test_clearance_is_horizontal_distance_to_the_surface(tiny):
+    # cylinder centre (50, 50), radius 4, top 20; a segment along y at x = 55 passes 1 m from the surface
+    assert np.isclose(clearances(one_uav([55, 40, 10], [55, 60, 10]), tiny)[0, 0, 0], 1.0)
+    assert np.isclose(clearances(one_uav([54, 40, 10], [54, 60, 10]), tiny)[0, 0, 0], 0.0)
+
+
+def test_only_the_part_below_top_plus_uav_radius_counts(tiny):
+    # top 20 + r_Q 0.5: a UAV at 20.4 m over the axis is inside, at 20.6 m it is clear
+    assert clearances(one_uav([50, 40, 20.4], [50, 60, 20.4]), tiny)[0, 0, 0] < 0
+    assert np.isinf(clearances(one_uav([50, 40, 20.6], [50, 60, 20.6]), tiny)[0, 0, 0])
+    # a climbing segment: from (50, 30, 10) to (50, 70, 30) reaches 20.5 m at y = 51 — it crosses the axis first
+    assert np.isclose(clearances(one_uav([50, 30, 10], [50, 70, 30]), tiny)[0, 0, 0], -4.0)
+    # a steeper climb, 14 m over 20 m, reaches 20.5 m at t = 0.75, i.e. at y = 45, 5 m before the axis
+    c = clearances(one_uav([50, 30, 10], [50, 50, 24]), tiny)[0, 0, 0]
+    assert np.isclose(c, 5.0 - 4.0)
+
+
+def test_certify_reports_conflicts_and_bounds(tiny):
+    ok = certify(one_uav([55, 40, 10], [55, 60, 10]), tiny)
+    assert ok.feasible and np.isclose(ok.clearance, 1.0)
+    bad = certify(one_uav([54.2, 40, 10], [54.2, 60, 10]), tiny)
+    assert not bad.feasible
+    assert [(c.uav, c.segment, c.obstacle) for c in bad.conflicts] == [(0, 0, 0)]
+    assert "segment 0->1" in bad.describe(["uav1"]) and "obstacle 0" in bad.describe(["uav1"])
+    out = certify(one_uav([10, 10, 10], [10, 120, 10]), tiny)
+    assert not out.feasible and out.out_of_bounds == [(0, 1)]
+    ground = certify(one_uav([10, 10, 0], [10, 20, 10]), tiny)
+    assert not ground.feasible and ground.out_of_bounds == [(0, 0)]

@@ -1,0 +1,45 @@
+import json
+
+import yaml
+from typer.testing import CliRunner
+
+from thetaplan.cli import app
+
+runner = CliRunner()
+PLAN_KEYS = {"scenario", "algorithm", "seed", "centroid", "uavs", "cost", "feasible", "clearance", "history",
+             "iterations_to_converge", "evaluations", "elapsed_s"}
+
+
+def test_plan_writes_the_plan_file(tmp_path):
+    out = tmp_path / "plan.json"
+    r = runner.invoke(app, ["plan", "--particles", "20", "--iterations", "20", "--seed", "1", "--out", str(out)])
+    data = json.loads(out.read_text())
+    assert PLAN_KEYS <= data.keys()
+    assert r.exit_code == (0 if data["feasible"] else 3), r.output
+    assert data["scenario"] == "bridge" and data["evaluations"] == 400
+    assert [u["name"] for u in data["uavs"]] == ["uav1", "uav2", "uav3"]
+    assert all(len(u["path"]) == len(data["centroid"]) for u in data["uavs"])
+    assert "cost J" in r.output and "feasible" in r.output
+
+
+def test_a_colliding_plan_is_written_but_exits_3(tmp_path, bridge):
+    # with no weight on violations the optimum is the straight line through the tower
+    data = bridge.model_dump(mode="json")
+    data["planner"] = {"weights": {"violation": 0.0}}
+    site = tmp_path / "site.yaml"
+    site.write_text(yaml.safe_dump(data))
+    out = tmp_path / "plan.json"
+    r = runner.invoke(app, ["plan", str(site), "--particles", "30", "--iterations", "60", "--out", str(out)])
+    assert r.exit_code == 3
+    assert json.loads(out.read_text())["feasible"] is False
+    assert "NOT collision-free" in r.output and "obstacle" in r.output
+
+
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):
+    site = tmp_path / "site.yaml"
+    site.write_text("name: x\nbounds: [1, 2\n")
+    out = tmp_path / "plan.json"
+    r = runner.invoke(app, ["plan", str(site), "--out", str(out)])
+    assert r.exit_code == 2
+    assert "Traceback" not in r.output and str(site) in r.output and "invalid YAML" in r.output
+    assert not out.exists()

@@ -1,0 +1,69 @@
+"""Cost terms against values worked by hand from the paper's equations (docs/model.md)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import segment
+from thetaplan.cost import PathCost, Weights, subdivide
+
+
+def cost(site, model="paper", subdivisions=1):
+    return PathCost(site, Weights(), model, subdivisions)
+
+
+def test_segment_through_a_cylinder_paper_model(tiny):
+    # Midpoint (50, 50, 10) is 10 m from the base centre; d_s = √(4² + 10²); r_s = 1.5 + d_s.
+    t = cost(tiny).terms(segment([50, 40, 10], [50, 60, 10]))
+    expected = 1 - 10 / (1.5 + math.sqrt(116))  # 0.185026
+    assert t.violation[0] == pytest.approx(expected, rel=1e-12)
+    assert t.length[0] == pytest.approx(20.0)
+    assert t.altitude[0] == 0.0
+    assert t.total[0] == pytest.approx(20.0 + 1e6 * expected)
+
+
+def test_segment_beside_a_cylinder_both_models(tiny):
+    s = segment([54, 40, 10], [54, 60, 10])
+    # paper: d = √(4² + 10²) = √116, r_s = 1.5 + √116
+    assert cost(tiny).terms(s).violation[0] == pytest.approx(1 - math.sqrt(116) / (1.5 + math.sqrt(116)))
+    # exact: horizontal distance 4 to the axis, safe radius 4 + 1.5
+    assert cost(tiny, "exact").terms(s).violation[0] == pytest.approx(1 - 4 / 5.5)
+    # exact, through the axis: full violation
+    assert cost(tiny, "exact").terms(segment([50, 40, 10], [50, 60, 10])).violation[0] == pytest.approx(1.0)
+
+
+def test_segment_above_the_top_has_no_violation(tiny):
+    s = segment([50, 40, 25], [50, 60, 25])
+    # paper: above the top d_s = √(4² + 20²) = 20.40, r_s = 21.90 < d = 25
+    assert cost(tiny).terms(s).violation[0] == 0.0
+    # exact: 25 m is above top + r_Q + r_F = 21.5 m
+    assert cost(tiny, "exact").terms(s).violation[0] == 0.0
+
+
+def test_violation_is_averaged_over_segments_and_obstacles(tiny):
+    # Two subdivisions: midpoints (50, 45, 10) and (50, 55, 10), both √(25 + 100) from the base centre.
+    t = cost(tiny, subdivisions=2).terms(segment([50, 40, 10], [50, 60, 10]))
+    assert t.violation[0] == pytest.approx(1 - math.sqrt(125) / (1.5 + math.sqrt(116)))
+
+
+def test_below_the_band(tiny):
+    # band 10..30; both nodes at z = 5 → 5 + 5; with 4 subdivisions the 5 nodes each count 5.
+    s = segment([10, 10, 5], [10, 30, 5])
+    assert cost(tiny).terms(s).altitude[0] == pytest.approx(10.0)
+    assert cost(tiny, subdivisions=4).terms(s).altitude[0] == pytest.approx(25.0)
+    # above the band: 35 → 5 over the max at both ends
+    assert cost(tiny).terms(segment([10, 10, 35], [10, 30, 35])).altitude[0] == pytest.approx(10.0)
+
+
+def test_at_or_below_ground_is_infinite(tiny):
+    t = cost(tiny).terms(segment([10, 10, 0], [10, 30, 5]))
+    assert t.altitude[0] == math.inf and t.total[0] == math.inf
+
+
+def test_subdivide_keeps_the_nodes_and_splits_legs_evenly():
+    nodes = np.array([[[0, 0, 0], [4, 0, 0], [4, 8, 0]]], dtype=float)
+    pts = subdivide(nodes, 4)
+    assert pts.shape == (1, 9, 3)
+    assert np.allclose(pts[0, ::4], nodes[0])
+    assert np.allclose(np.linalg.norm(np.diff(pts[0], axis=0), axis=1), [1, 1, 1, 1, 2, 2, 2, 2])

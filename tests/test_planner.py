@@ -1,0 +1,71 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from thetaplan import plan, read_plan
+from thetaplan.planner import PlannerSettings
+
+SMALL = dict(particles=20, iterations=25)
+
+
+def paper_cost_by_loops(centroid, site, subdivisions, beta):
+    """An independent, loop-by-loop reading of the paper's eqs. 9-16 (with the path split into m segments)."""
+    pts = []
+    for a, b in zip(centroid[:-1], centroid[1:]):
+        pts += [a + (b - a) * k / subdivisions for k in range(subdivisions)]
+    pts.append(centroid[-1])
+    length = sum(math.dist(a, b) for a, b in zip(centroid[:-1], centroid[1:]))
+    r_f = max(math.hypot(*o) for o in site.formation.offsets)
+    viol = 0.0
+    for a, b in zip(pts[:-1], pts[1:]):
+        mx, my, mz = (a + b) / 2
+        for o in site.obstacles:
+            xk, yk, zk = o.center
+            d = math.sqrt((mx - xk) ** 2 + (my - yk) ** 2 + (mz - zk) ** 2)
+            ds = math.sqrt(o.radius**2 + (min(mz, o.height) - zk) ** 2)
+            viol += max(1 - d / (site.formation.uav_radius + r_f + ds), 0) / len(site.obstacles)
+    viol /= len(pts) - 1
+    alt = sum(max(p[2] - site.altitude.max, 0) + max(site.altitude.min - p[2], 0) for p in pts)
+    return length, viol, alt, beta[0] * length + beta[1] * viol + beta[2] * alt
+
+
+def test_plan_file_agrees_with_an_independent_recomputation(bridge, tmp_path):
+    result = plan(bridge, seed=3, **SMALL)
+    data = json.loads(result.write(tmp_path / "plan.json").read_text())
+    centroid = np.array(data["centroid"])
+    assert np.allclose(centroid[0], bridge.start) and np.allclose(centroid[-1], bridge.target)
+    assert len(centroid) == 12
+    length, viol, alt, total = paper_cost_by_loops(centroid, bridge, 8, (1.0, 1e6, 1.0))
+    c = data["cost"]
+    assert c["length"] == pytest.approx(length, rel=1e-9)
+    assert c["violation"] == pytest.approx(viol, rel=1e-9, abs=1e-15)
+    assert c["altitude"] == pytest.approx(alt, rel=1e-9, abs=1e-12)
+    assert c["total"] == pytest.approx(total, rel=1e-9)
+    assert data["history"][-1] == pytest.approx(c["total"], rel=1e-12)
+    assert data["evaluations"] == 20 * 25 and len(data["history"]) == 25
+    assert np.all(np.diff(data["history"]) <= 0)
+    for uav, offset in zip(data["uavs"], bridge.offsets):
+        assert np.allclose(np.array(uav["path"]) - centroid, offset)  # the shape is kept at every node
+    assert data["feasible"] == (data["conflicts"] == [] and data["clearance"] >= bridge.formation.uav_radius)
+
+
+def test_same_seed_same_plan_and_other_seed_other_plan(bridge):
+    a, b, c = plan(bridge, seed=5, **SMALL), plan(bridge, seed=5, **SMALL), plan(bridge, seed=6, **SMALL)
+    assert np.array_equal(a.centroid, b.centroid) and np.array_equal(a.history, b.history)
+    assert not np.array_equal(a.centroid, c.centroid)
+
+
+def test_plan_file_round_trips(bridge, tmp_path):
+    result = plan(bridge, algorithm="pso", seed=2, **SMALL)
+    back = read_plan(result.write(tmp_path / "p.json"))
+    assert back.settings == result.settings
+    assert np.array_equal(back.centroid, result.centroid)
+    assert back.cost == result.cost and back.feasible == result.feasible
+
+
+def test_settings_resolve_file_then_command_line(tiny):
+    site = tiny.model_copy(update={"planner": tiny.planner.model_copy(update={"particles": 7, "seed": 4})})
+    s = PlannerSettings.resolve(site, seed=9)
+    assert (s.particles, s.seed, s.iterations) == (7, 9, 300)
