@@ -140,3 +140,74 @@ def main() -> None:
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(130)
+
+
+# --- export ---
+
+
+def _refuse_infeasible(result, path: Path, force: bool) -> None:
+    """Exit 3 unless the plan is collision-free or ``--force`` is given: an exported mission would be flown."""
+    if not result.feasible and not force:
+        raise fail(
+            f"{path}: the plan is NOT collision-free (feasible: false): "
+            f"{result.certificate.describe([u.name for u in result.uavs])}; refusing to export a mission that "
+            f"would be flown (pass --force to export it anyway)",
+            EXIT_INFEASIBLE,
+        )
+
+
+@app.command()
+@reports_input_errors
+def export(
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
+    formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, csv (comma-separated) or all.")] = "all",
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
+    speed: Annotated[float, typer.Option(min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")] = 5.0,
+    end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
+    force: Annotated[bool, typer.Option("--force", help="Export even a plan that is not collision-free.")] = False,
+) -> None:
+    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
+    from thetaplan.export import ExportOptions, export as write_exports, parse_formats
+    from thetaplan.planner import read_plan
+
+    if end not in ("rtl", "land"):
+        raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
+    names = parse_formats(formats)
+    result = read_plan(plan_file)
+    _refuse_infeasible(result, plan_file, force)
+    written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
+    for path in written:
+        console.print(str(path), highlight=False, soft_wrap=True)
+    if not result.feasible:
+        err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
+
+
+# --- show ---
+
+
+@app.command()
+@reports_input_errors
+def show(
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Folder for the PNG figures.")] = None,
+    html: Annotated[Optional[Path], typer.Option("--html", help="Self-contained interactive HTML viewer to write.")] = None,
+) -> None:
+    """Draw a plan: PNG figures (--out DIR) and/or an interactive offline HTML viewer (--html FILE)."""
+    from thetaplan.planner import read_plan
+
+    if out is None and html is None:
+        raise InputError(None, "--out/--html", "give --out DIR for PNG figures and/or --html FILE for the viewer")
+    result = read_plan(plan_file)
+    written: list[Path] = []
+    if out is not None:
+        from thetaplan.plots import write_figures
+
+        written += write_figures(result, out)
+    if html is not None:
+        from thetaplan.viewer import write_html
+
+        written.append(write_html(result, html))
+    for path in written:
+        console.print(str(path), highlight=False, soft_wrap=True)
+    if not result.feasible:
+        err_console.print("[bold red]warning:[/] this plan is NOT collision-free (feasible: false)")

@@ -1,0 +1,48 @@
+"""Export a plan for ground stations and GIS tools: a registry of formats by name, one module per format.
+
+``export(plan, ["waypoints", "csv"], "mission/")`` renders every file in memory first (so bad input writes
+nothing), then writes each one atomically and returns their paths. See docs/export.md.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from thetaplan.atomic import write_text_atomic
+from thetaplan.errors import InputError
+from thetaplan.export.base import FORMATS, ExportOptions, Format, register
+# The modules register themselves, in this order (the order of `--format all`).
+from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table  # noqa: F401, I001
+from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
+
+__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats"]
+
+
+def parse_formats(text: str) -> list[str]:
+    """``"all"`` or a comma-separated list of format names → the names, checked against the registry."""
+    names = list(FORMATS) if text.strip() == "all" else [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [n for n in names if n not in FORMATS]
+    if unknown or not names:
+        raise InputError(None, "--format", f"unknown format {', '.join(unknown) or text!r}; "
+                                           f"choose from {', '.join(FORMATS)} or all")
+    return names
+
+
+def render(plan: Plan, names: list[str], options: ExportOptions = ExportOptions(),
+           source: str | None = None) -> dict[str, str]:
+    """The files of formats ``names`` as ``{file name: text}``, nothing written yet."""
+    formats = [FORMATS[n] for n in names]
+    needs_origin = any(f.geographic for f in formats)
+    frame = LocalFrame.of(plan.scenario, source) if needs_origin or plan.scenario.origin is not None else None
+    files: dict[str, str] = {}
+    for fmt in formats:
+        files.update(fmt.render(plan, frame, options))
+    return files
+
+
+def export(plan: Plan, names: list[str], out_dir: str | Path, options: ExportOptions = ExportOptions(),
+           source: str | None = None) -> list[Path]:
+    """Render formats ``names`` and write them into ``out_dir`` atomically; returns the paths written."""
+    files = render(plan, names, options, source)
+    return [write_text_atomic(Path(out_dir) / name, text) for name, text in files.items()]

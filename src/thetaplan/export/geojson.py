@@ -1,0 +1,51 @@
+"""GeoJSON (RFC 7946) of the site and the plan: the bounds polygon, obstacles as circle polygons, the centroid path
+and every UAV path as 3D LineStrings. Positions are ``[lon, lat, alt]`` with alt in metres above mean sea level
+(``origin.alt + z``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from thetaplan.export.base import ExportOptions, file_stem, register
+from thetaplan.export.site import bounds_ring, circle_ring
+from thetaplan.geodesy import LocalFrame
+
+
+def _positions(frame: LocalFrame, points: np.ndarray, decimals: int = 8) -> list[list[float]]:
+    geo = frame.to_geodetic(points, amsl=True)
+    return np.round(geo[:, [1, 0, 2]], decimals).tolist()
+
+
+def _polygon(frame: LocalFrame, ring: np.ndarray) -> list[list[list[float]]]:
+    """A Polygon's coordinates (one exterior ring of ``[lon, lat]``)."""
+    return [[p[:2] for p in _positions(frame, ring)]]
+
+
+def _feature(geometry_type: str, coordinates, properties: dict) -> dict:
+    return {"type": "Feature", "geometry": {"type": geometry_type, "coordinates": coordinates}, "properties": properties}
+
+
+def features(plan, frame: LocalFrame) -> list[dict]:
+    """Bounds, K obstacles, the centroid path and N UAV paths, in that order."""
+    s = plan.scenario
+    out = [_feature("Polygon", _polygon(frame, bounds_ring(s)),
+                    {"kind": "bounds", "name": s.name, "z_min_m": s.bounds.z[0], "z_max_m": s.bounds.z[1]})]
+    for k, ob in enumerate(s.obstacles):
+        ring = circle_ring(np.array(ob.center), ob.radius, 0.0, s.axes)
+        out.append(_feature("Polygon", _polygon(frame, ring), {
+            "kind": "obstacle", "index": k, "radius_m": ob.radius, "base_m": ob.center[2], "height_m": ob.height,
+            "top_amsl_m": frame.origin.alt + ob.height,
+        }))
+    out.append(_feature("LineString", _positions(frame, plan.centroid), {"kind": "centroid", "name": "centroid"}))
+    for u in plan.uavs:
+        out.append(_feature("LineString", _positions(frame, u.path), {"kind": "uav", "name": u.name,
+                                                                      "offset_m": u.offset.tolist()}))
+    return out
+
+
+@register("geojson", "GeoJSON: site bounds, obstacles, centroid and UAV paths (3D)")
+def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+    doc = {"type": "FeatureCollection", "name": plan.scenario.name, "features": features(plan, frame)}
+    return {f"{file_stem(plan)}.geojson": json.dumps(doc, indent=1, allow_nan=False) + "\n"}

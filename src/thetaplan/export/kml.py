@@ -1,0 +1,92 @@
+"""KML for Google Earth: the site outline, obstacles as extruded cylinders (polygons at their top height), the
+centroid path and every UAV path, altitudes relative to the ground (flat ground at the origin assumed)."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from thetaplan.export.base import ExportOptions, file_stem, register
+from thetaplan.export.site import bounds_ring, circle_ring
+from thetaplan.geodesy import LocalFrame
+
+KML_NS = "http://www.opengis.net/kml/2.2"
+# KML colours are aabbggrr.
+STYLES = {"bounds": ("ff00ffff", "00000000"), "obstacle": ("ff2a2aa0", "992a2aa0"), "centroid": ("ff000000", None)}
+UAV_COLOURS = ["ffb4771f", "ff0e7fff", "ff2ca02c", "ff2827d6", "ffbd6794", "ff4b568c"]
+
+
+def _coordinates(frame: LocalFrame, points: np.ndarray) -> str:
+    geo = frame.to_geodetic(points)  # altitude above the origin = above flat ground
+    return " ".join(f"{lon:.8f},{lat:.8f},{alt:.3f}" for lat, lon, alt in geo)
+
+
+def _sub(parent: ET.Element, tag: str, text: str | None = None, **attrib: str) -> ET.Element:
+    el = ET.SubElement(parent, tag, attrib)
+    if text is not None:
+        el.text = text
+    return el
+
+
+def _style(doc: ET.Element, style_id: str, line: str, fill: str | None) -> None:
+    style = _sub(doc, "Style", id=style_id)
+    line_style = _sub(style, "LineStyle")
+    _sub(line_style, "color", line)
+    _sub(line_style, "width", "3" if fill is None else "1.5")
+    if fill is not None:
+        _sub(_sub(style, "PolyStyle"), "color", fill)
+
+
+def _placemark(folder: ET.Element, name: str, style: str, description: str = "") -> ET.Element:
+    pm = _sub(folder, "Placemark")
+    _sub(pm, "name", name)
+    if description:
+        _sub(pm, "description", description)
+    _sub(pm, "styleUrl", f"#{style}")
+    return pm
+
+
+def _polygon(pm: ET.Element, coordinates: str, extrude: bool) -> None:
+    poly = _sub(pm, "Polygon")
+    _sub(poly, "extrude", "1" if extrude else "0")
+    _sub(poly, "altitudeMode", "relativeToGround" if extrude else "clampToGround")
+    _sub(_sub(_sub(poly, "outerBoundaryIs"), "LinearRing"), "coordinates", coordinates)
+
+
+def _line(pm: ET.Element, coordinates: str) -> None:
+    line = _sub(pm, "LineString")
+    _sub(line, "altitudeMode", "relativeToGround")
+    _sub(line, "coordinates", coordinates)
+
+
+def document(plan, frame: LocalFrame) -> ET.Element:
+    """The KML tree: Folders site (bounds + K obstacles) and paths (centroid + N UAVs)."""
+    s = plan.scenario
+    root = ET.Element("kml", xmlns=KML_NS)
+    doc = _sub(root, "Document")
+    _sub(doc, "name", f"thetaplan — {s.name}")
+    for style_id, (line, fill) in STYLES.items():
+        _style(doc, style_id, line, fill)
+    for n, colour in enumerate(UAV_COLOURS):
+        _style(doc, f"uav{n + 1}", colour, None)
+    site = _sub(doc, "Folder")
+    _sub(site, "name", "site")
+    _polygon(_placemark(site, "operation space", "bounds"), _coordinates(frame, bounds_ring(s)), extrude=False)
+    for k, ob in enumerate(s.obstacles):
+        pm = _placemark(site, f"obstacle {k}", "obstacle", f"radius {ob.radius} m, top {ob.height} m above ground")
+        _polygon(pm, _coordinates(frame, circle_ring(np.array(ob.center), ob.radius, ob.height, s.axes)), extrude=True)
+    paths = _sub(doc, "Folder")
+    _sub(paths, "name", "paths")
+    _line(_placemark(paths, "centroid", "centroid"), _coordinates(frame, plan.centroid))
+    for n, u in enumerate(plan.uavs):
+        _line(_placemark(paths, u.name, f"uav{n % len(UAV_COLOURS) + 1}"), _coordinates(frame, u.path))
+    return root
+
+
+@register("kml", "KML for Google Earth: site, extruded obstacles, centroid and UAV paths")
+def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+    tree = ET.ElementTree(document(plan, frame))
+    ET.indent(tree)
+    text = ET.tostring(tree.getroot(), encoding="unicode", xml_declaration=False)
+    return {f"{file_stem(plan)}.kml": '<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n"}

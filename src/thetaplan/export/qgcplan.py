@@ -1,0 +1,68 @@
+"""QGroundControl ``.plan`` JSON missions, one file per UAV (docs.qgroundcontrol.com, "Plan File Format").
+
+ArduPilot firmware, multirotor vehicle, relative altitudes; the operation space is an inclusion geofence polygon.
+No NaN anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used).
+"""
+
+from __future__ import annotations
+
+import json
+
+from thetaplan.export.base import ExportOptions, file_stem, register
+from thetaplan.export.mission import Mission, plan_missions
+from thetaplan.export.site import bounds_ring
+from thetaplan.geodesy import LocalFrame
+
+FIRMWARE_ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
+VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
+ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home
+
+
+def _items(mission: Mission) -> list[dict]:
+    return [
+        {
+            "type": "SimpleItem",
+            "command": item.command,
+            "frame": item.frame,
+            "params": list(item.params),
+            "autoContinue": item.autocontinue,
+            "doJumpId": jump_id,
+            "AMSLAltAboveTerrain": None,
+            "Altitude": item.params[6],
+            "AltitudeMode": ALTITUDE_MODE_RELATIVE,
+        }
+        for jump_id, item in enumerate(mission.items, start=1)
+    ]
+
+
+def plan_document(plan, frame: LocalFrame, mission: Mission) -> dict:
+    """The ``.plan`` JSON object of one UAV's mission."""
+    return {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "thetaplan",
+        "mission": {
+            "version": 2,
+            "firmwareType": FIRMWARE_ARDUPILOT,
+            "vehicleType": VEHICLE_MULTIROTOR,
+            "cruiseSpeed": mission.speed,
+            "hoverSpeed": mission.speed,
+            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "items": _items(mission),
+            "plannedHomePosition": list(mission.home),
+        },
+        "geoFence": {
+            "version": 2,
+            "circles": [],
+            "polygons": [{"inclusion": True, "polygon": frame.to_geodetic(bounds_ring(plan.scenario)[:-1])[:, :2].tolist(), "version": 1}],
+        },
+        "rallyPoints": {"version": 2, "points": []},
+    }
+
+
+@register("plan", "QGroundControl .plan JSON mission per UAV")
+def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+    return {
+        f"{file_stem(plan)}-{name}.plan": json.dumps(plan_document(plan, frame, mission), indent=2, allow_nan=False) + "\n"
+        for name, mission in plan_missions(plan, frame, options)
+    }

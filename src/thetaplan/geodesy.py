@@ -1,0 +1,64 @@
+"""Local plan metres ↔ WGS84 latitude, longitude and altitude, with pyproj.
+
+The local frame is an azimuthal-equidistant projection (``+proj=aeqd``) centred at the scenario's ``origin``:
+horizontal distances and bearings from the origin are exact, and the vertical is kept apart from the horizontal,
+so ``z`` maps one-to-one to the altitude above the origin that a relative-altitude mission flies
+(see docs/export.md for why not a topocentric frame). ``axes`` says how x and y lie: ``NEU`` x north, y east;
+``ENU`` x east, y north. z is up in both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from pyproj import Transformer
+
+from thetaplan.errors import InputError
+from thetaplan.scenario import Origin, Scenario
+
+
+@dataclass(frozen=True)
+class LocalFrame:
+    """The scenario's local frame anchored at ``origin`` (WGS84 degrees, metres AMSL)."""
+
+    origin: Origin
+    axes: str = "NEU"
+
+    @classmethod
+    def of(cls, scenario: Scenario, source: str | None = None) -> "LocalFrame":
+        """The frame of ``scenario``; :class:`InputError` naming ``origin`` if the scenario has none."""
+        if scenario.origin is None:
+            raise InputError(source, "origin", "the scenario has no origin {lat, lon, alt}: cannot place it on Earth")
+        return cls(scenario.origin, scenario.axes)
+
+    @cached_property
+    def _forward(self) -> Transformer:
+        """(lon, lat) → (east, north) metres."""
+        proj = f"+proj=aeqd +lat_0={self.origin.lat!r} +lon_0={self.origin.lon!r} +datum=WGS84 +units=m +no_defs"
+        return Transformer.from_crs("EPSG:4326", proj, always_xy=True)
+
+    def _east_north(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x, y = xy[..., 0], xy[..., 1]
+        return (y, x) if self.axes == "NEU" else (x, y)
+
+    def to_geodetic(self, points: np.ndarray, amsl: bool = False) -> np.ndarray:
+        """Local ``(..., 3)`` → ``(..., 3)`` of latitude, longitude (degrees) and altitude (m).
+
+        The altitude is ``z`` (above the origin, as relative-altitude missions fly) or, with ``amsl``,
+        ``origin.alt + z``.
+        """
+        points = np.asarray(points, dtype=float)
+        east, north = self._east_north(points)
+        lon, lat = self._forward.transform(east, north, direction="INVERSE")
+        alt = points[..., 2] + (self.origin.alt if amsl else 0.0)
+        return np.stack(np.broadcast_arrays(lat, lon, alt), axis=-1)
+
+    def to_local(self, geodetic: np.ndarray, amsl: bool = False) -> np.ndarray:
+        """Inverse of :meth:`to_geodetic`: ``(..., 3)`` latitude, longitude, altitude → local metres."""
+        geodetic = np.asarray(geodetic, dtype=float)
+        east, north = self._forward.transform(geodetic[..., 1], geodetic[..., 0])
+        z = geodetic[..., 2] - (self.origin.alt if amsl else 0.0)
+        x, y = (north, east) if self.axes == "NEU" else (east, north)
+        return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
