@@ -215,3 +215,16 @@ def test_cli_export_prints_the_files(detour, tmp_path):
     assert result.output.split() == [str(tmp_path / "m" / f"bridge-uav{n}.waypoints") for n in (1, 2, 3)]
     bad = CliRunner().invoke(app, ["export", str(plan_file), "--end", "hover", "--out", str(tmp_path / "n")])
     assert bad.exit_code == 2 and "--end" in bad.output and not (tmp_path / "n").exists()
+
+
+def test_cli_export_without_origin_names_the_field(detour, tmp_path):
+    local = make(detour.scenario.model_copy(update={"origin": None}), DETOUR)
+    plan_file = local.write(tmp_path / "plan.json")
+    runner = CliRunner()
+    result = runner.invoke(app, ["export", str(plan_file), "--format", "all", "--out", str(tmp_path / "m")])
+    assert result.exit_code == 2 and "site: origin:" in result.output and not (tmp_path / "m").exists()
+    ok = runner.invoke(app, ["export", str(plan_file), "--format", "csv", "--out", str(tmp_path / "m")])
+    assert ok.exit_code == 0
+    (tmp_path / "file").write_text("")
+    clash = runner.invoke(app, ["export", str(plan_file), "--format", "csv", "--out", str(tmp_path / "file")])
+    assert clash.exit_code == 2 and "--out: is a file" in clash.output

@@ -145,6 +145,13 @@ def main() -> None:
 # --- export ---
 
 
+def _folder_option(path: Path, option: str) -> Path:
+    """``path`` as an output folder: it must not be an existing file."""
+    if path.exists() and not path.is_dir():
+        raise InputError(path, option, "is a file, expected a folder")
+    return path
+
+
 def _refuse_infeasible(result, path: Path, force: bool) -> None:
     """Exit 3 unless the plan is collision-free or ``--force`` is given: an exported mission would be flown."""
     if not result.feasible and not force:
@@ -173,6 +180,7 @@ def export(
     if end not in ("rtl", "land"):
         raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
     names = parse_formats(formats)
+    _folder_option(out, "--out")
     result = read_plan(plan_file)
     _refuse_infeasible(result, plan_file, force)
     written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
@@ -197,6 +205,10 @@ def show(
 
     if out is None and html is None:
         raise InputError(None, "--out/--html", "give --out DIR for PNG figures and/or --html FILE for the viewer")
+    if out is not None:
+        _folder_option(out, "--out")
+    if html is not None and html.is_dir():
+        raise InputError(html, "--html", "is a folder, expected an .html file name")
     result = read_plan(plan_file)
     written: list[Path] = []
     if out is not None:
