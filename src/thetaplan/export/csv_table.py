@@ -10,6 +10,7 @@ import io
 
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
 
 
 def table(path, frame: LocalFrame | None) -> str:
@@ -27,5 +28,5 @@ def table(path, frame: LocalFrame | None) -> str:
 
 
 @register("csv", "CSV table per UAV: seq, x, y, z, lat, lon, alt", geographic=False)
-def render(plan, frame: LocalFrame | None, options: ExportOptions) -> dict[str, str]:
+def render(plan: Plan, frame: LocalFrame | None, options: ExportOptions) -> dict[str, str]:
     return {f"{file_stem(plan)}-{u.name}.csv": table(u.path, frame) for u in plan.uavs}

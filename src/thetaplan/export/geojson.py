@@ -11,6 +11,7 @@ import numpy as np
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.site import bounds_ring, circle_ring
 from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
 
 
 def _positions(frame: LocalFrame, points: np.ndarray, decimals: int = 8) -> list[list[float]]:
@@ -27,7 +28,7 @@ def _feature(geometry_type: str, coordinates, properties: dict) -> dict:
     return {"type": "Feature", "geometry": {"type": geometry_type, "coordinates": coordinates}, "properties": properties}
 
 
-def features(plan, frame: LocalFrame) -> list[dict]:
+def features(plan: Plan, frame: LocalFrame) -> list[dict]:
     """Bounds, K obstacles, the centroid path and N UAV paths, in that order."""
     s = plan.scenario
     out = [_feature("Polygon", _polygon(frame, bounds_ring(s)),
@@ -46,6 +47,6 @@ def features(plan, frame: LocalFrame) -> list[dict]:
 
 
 @register("geojson", "GeoJSON: site bounds, obstacles, centroid and UAV paths (3D)")
-def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
     doc = {"type": "FeatureCollection", "name": plan.scenario.name, "features": features(plan, frame)}
     return {f"{file_stem(plan)}.geojson": json.dumps(doc, indent=1, allow_nan=False) + "\n"}

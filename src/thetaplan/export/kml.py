@@ -10,6 +10,7 @@ import numpy as np
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.site import bounds_ring, circle_ring
 from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 # KML colours are aabbggrr.
@@ -60,7 +61,7 @@ def _line(pm: ET.Element, coordinates: str) -> None:
     _sub(line, "coordinates", coordinates)
 
 
-def document(plan, frame: LocalFrame) -> ET.Element:
+def document(plan: Plan, frame: LocalFrame) -> ET.Element:
     """The KML tree: Folders site (bounds + K obstacles) and paths (centroid + N UAVs)."""
     s = plan.scenario
     root = ET.Element("kml", xmlns=KML_NS)
@@ -85,7 +86,7 @@ def document(plan, frame: LocalFrame) -> ET.Element:
 
 
 @register("kml", "KML for Google Earth: site, extruded obstacles, centroid and UAV paths")
-def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
     tree = ET.ElementTree(document(plan, frame))
     ET.indent(tree)
     text = ET.tostring(tree.getroot(), encoding="unicode", xml_declaration=False)

@@ -13,6 +13,7 @@ import numpy as np
 from thetaplan.cost import path_length
 from thetaplan.export.base import ExportOptions
 from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
 
 # MAV_FRAME
 FRAME_GLOBAL = 0  # altitude above mean sea level
@@ -79,7 +80,7 @@ def build_mission(path: np.ndarray, frame: LocalFrame, speed: float, options: Ex
     return Mission((float(home[0]), float(home[1]), float(home[2])), items, float(speed))
 
 
-def plan_missions(plan, frame: LocalFrame, options: ExportOptions) -> list[tuple[str, Mission]]:
+def plan_missions(plan: Plan, frame: LocalFrame, options: ExportOptions) -> list[tuple[str, Mission]]:
     """``(uav name, mission)`` for every UAV of ``plan``."""
     paths = np.stack([u.path for u in plan.uavs])
     speeds = uav_speeds(paths, options.speed)

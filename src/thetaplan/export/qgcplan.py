@@ -12,6 +12,7 @@ from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.mission import Mission, plan_missions
 from thetaplan.export.site import bounds_ring
 from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
 
 FIRMWARE_ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
@@ -35,7 +36,7 @@ def _items(mission: Mission) -> list[dict]:
     ]
 
 
-def plan_document(plan, frame: LocalFrame, mission: Mission) -> dict:
+def plan_document(plan: Plan, frame: LocalFrame, mission: Mission) -> dict:
     """The ``.plan`` JSON object of one UAV's mission."""
     return {
         "fileType": "Plan",
@@ -61,7 +62,7 @@ def plan_document(plan, frame: LocalFrame, mission: Mission) -> dict:
 
 
 @register("plan", "QGroundControl .plan JSON mission per UAV")
-def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
     return {
         f"{file_stem(plan)}-{name}.plan": json.dumps(plan_document(plan, frame, mission), indent=2, allow_nan=False) + "\n"
         for name, mission in plan_missions(plan, frame, options)

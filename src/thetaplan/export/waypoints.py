@@ -9,6 +9,7 @@ from __future__ import annotations
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.mission import CMD_NAV_WAYPOINT, FRAME_GLOBAL, MissionItem, plan_missions
 from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import Plan
 
 HEADER = "QGC WPL 110"
 
@@ -27,7 +28,7 @@ def item_line(index: int, item: MissionItem, current: bool = False) -> str:
 
 
 @register("waypoints", "Mission Planner / QGroundControl QGC WPL 110 mission per UAV (.waypoints)")
-def render(plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
     files = {}
     for name, mission in plan_missions(plan, frame, options):
         home = MissionItem(CMD_NAV_WAYPOINT, FRAME_GLOBAL, (0, 0, 0, 0, *mission.home))
