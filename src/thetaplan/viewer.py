@@ -125,8 +125,10 @@ def _layout(fig: go.Figure, plan: Plan, fractions: np.ndarray) -> None:
             "aspectmode": "manual",
             "aspectratio": {"x": abs(hi_e - lo_e) / span, "y": abs(hi_n - lo_n) / span,
                             "z": 1.5 * (s.bounds.z[1] - s.bounds.z[0]) / span},
-            "camera": {"eye": {"x": -0.9, "y": -1.5, "z": 0.9}},
+            "camera": {"eye": {"x": -0.8, "y": -1.35, "z": 0.75}},
+            "domain": {"x": [0.0, 1.0], "y": [0.12, 1.0]},
         },
+        height=760,
         margin={"l": 0, "r": 0, "t": 50, "b": 0},
         legend={"x": 0.01, "y": 0.95},
         updatemenus=[{
