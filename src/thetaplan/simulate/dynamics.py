@@ -1,0 +1,86 @@
+"""The built-in vehicle model: multirotors as rigid bodies with a thrust vector, vectorised over the UAVs.
+
+Each UAV is a point mass pushed by a thrust T along its body axis b3, by quadratic drag of its airspeed and by
+gravity. A PD position controller (the translational part of an SE(3) controller) asks for a force
+``f = m (a_ff + kp e_p + kd e_v + g e3)``; its tilt and magnitude are limited, the thrust follows with a first-order
+motor lag and b3 turns toward the commanded direction with a first-order attitude response (the closed attitude
+loop of the autopilot). Fixed-step semi-implicit Euler integration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY = 9.81  # m/s²
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """A 3DR Solo-like quadcopter."""
+
+    mass: float = 1.5  # m, kg
+    arm_length: float = 0.23  # m, centre to motor (0.46 m motor to motor)
+    thrust_to_weight: float = 2.0  # T_max / (m g)
+    max_tilt_deg: float = 35.0  # largest commanded tilt of b3 from the vertical
+    attitude_time_constant: float = 0.1  # τ_att, s: b3 follows its command
+    thrust_time_constant: float = 0.04  # τ_T, s: motor response
+    drag: float = 0.04  # ½ ρ C_D A, kg/m: drag force = −drag |v − w| (v − w)
+    inertia: tuple[float, float, float] = (0.012, 0.012, 0.022)  # Ixx, Iyy, Izz, kg m² (used by rotorpy)
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    """Gains of the position loop, per axis (x, y, z), shared by every engine."""
+
+    kp: tuple[float, float, float] = (4.0, 4.0, 6.0)  # 1/s²
+    kd: tuple[float, float, float] = (3.2, 3.2, 4.4)  # 1/s
+
+
+def force_command(
+    vehicle: VehicleParams, gains: PositionGains, ref_p, ref_v, acc_ff, est_p, est_v,
+) -> np.ndarray:
+    """Desired thrust vector ``(N, 3)`` of the PD position loop, with tilt and thrust limits applied."""
+    acc = acc_ff + np.asarray(gains.kp) * (ref_p - est_p) + np.asarray(gains.kd) * (ref_v - est_v)
+    f = vehicle.mass * (acc + GRAVITY * E3)
+    weight = vehicle.mass * GRAVITY
+    fz = np.clip(f[:, 2], 0.1 * weight, vehicle.thrust_to_weight * weight)
+    horizontal = f[:, :2]
+    h = np.linalg.norm(horizontal, axis=1)
+    h_max = np.minimum(fz * np.tan(np.radians(vehicle.max_tilt_deg)),
+                       np.sqrt(np.maximum((vehicle.thrust_to_weight * weight) ** 2 - fz**2, 0.0)))
+    scale = np.where(h > h_max, h_max / np.maximum(h, 1e-12), 1.0)
+    return np.column_stack([horizontal * scale[:, None], fz])
+
+
+class BuiltinEngine:
+    """N multirotors integrated together: ``step`` advances all of them by ``dt``."""
+
+    def __init__(self, vehicle: VehicleParams, gains: PositionGains, positions: np.ndarray, dt: float):
+        n = len(positions)
+        self.vehicle, self.gains, self.dt = vehicle, gains, dt
+        self.p = np.array(positions, dtype=float)  # (N, 3) true position
+        self.v = np.zeros((n, 3))  # (N, 3) true velocity
+        self.b3 = np.tile(E3, (n, 1))  # (N, 3) thrust direction
+        self.thrust = np.full(n, vehicle.mass * GRAVITY * (positions[:, 2] > 0))  # (N,) on the ground: idle
+
+    def step(self, ref_p, ref_v, acc_ff, est_p, est_v, wind) -> None:
+        """Advance by ``dt`` tracking ``ref_p, ref_v`` with feed-forward ``acc_ff`` from the estimates; all ``(N, 3)``."""
+        veh, dt = self.vehicle, self.dt
+        f = force_command(veh, self.gains, ref_p, ref_v, acc_ff, est_p, est_v)
+        t_cmd = np.einsum("ni,ni->n", f, self.b3)  # thrust along the present body axis (as SE(3) does)
+        b3_cmd = f / np.linalg.norm(f, axis=1, keepdims=True)
+        self.b3 += (b3_cmd - self.b3) * (dt / veh.attitude_time_constant)
+        self.b3 /= np.linalg.norm(self.b3, axis=1, keepdims=True)
+        self.thrust += (t_cmd - self.thrust) * (dt / veh.thrust_time_constant)
+        air = self.v - wind
+        drag = -veh.drag * np.linalg.norm(air, axis=1, keepdims=True) * air
+        acc = (self.thrust[:, None] * self.b3 + drag) / veh.mass - GRAVITY * E3
+        self.v += acc * dt
+        self.p += self.v * dt
+        grounded = self.p[:, 2] <= 0.0
+        if grounded.any():  # the ground holds the vehicle: no sinking, no sliding
+            self.p[grounded, 2] = 0.0
+            self.v[grounded] = np.where(self.v[grounded, 2:3] > 0, self.v[grounded] * E3, 0.0)

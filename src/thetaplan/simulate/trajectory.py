@@ -1,0 +1,141 @@
+"""Time-parameterised references: take-off, the centroid path at cruise speed with corner slow-downs, settle.
+
+Every UAV flies its own polyline (its ground point, then its planned path T_n = T*_F + ΔT_n, eq. 18). All UAVs
+share one progress law: on leg j each is the same fraction of the way along its own leg at the same time, so they
+leave, pass every node and arrive together. The progress law is a trapezoidal speed profile per leg (entry and exit
+speed, cruise, acceleration limit), with the speed at every node capped so that no UAV's velocity jumps by more than
+``corner_jump`` there (a sharp turn is taken at a near stop, a straight continuation at cruise speed).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Mission phases, broadcast as the "status" of every UAV.
+ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class TrajectoryParams:
+    """Speed limits of the references. Every UAV (not just the centroid) respects them."""
+
+    cruise_speed: float = 3.0  # m/s along the path
+    climb_speed: float = 1.5  # m/s during the take-off
+    max_acceleration: float = 1.0  # m/s² along the path
+    corner_jump: float = 0.25  # m/s, the largest velocity change of any UAV's reference at a node
+    hold: float = 2.0  # s on the ground before take-off
+    settle: float = 8.0  # s hovering at the target after arrival
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """UAV polylines ``nodes (N, M+1, 3)`` and a shared progress law over the M legs (trapezoid per leg)."""
+
+    nodes: np.ndarray  # (N, M+1, 3): ground point, then the planned path of each UAV
+    lengths: np.ndarray  # (M,) driver length of each leg (the longest climb for leg 0, the centroid's after)
+    t_start: np.ndarray  # (M,) time each leg starts, s
+    entry: np.ndarray  # (M,) entry speed of the driver, m/s
+    peak: np.ndarray  # (M,) peak speed
+    accel: np.ndarray  # (M,) acceleration magnitude used on the leg
+    t_accel: np.ndarray  # (M,) durations of the three parts of each trapezoid
+    t_cruise: np.ndarray
+    t_decel: np.ndarray
+    settle: float
+
+    @property
+    def arrival(self) -> float:
+        """Time every reference reaches its target, s."""
+        return float(self.t_start[-1] + self.t_accel[-1] + self.t_cruise[-1] + self.t_decel[-1])
+
+    @property
+    def takeoff_end(self) -> float:
+        """Time the UAVs reach the first node of their planned paths (end of the climb), s."""
+        return float(self.t_start[1]) if len(self.t_start) > 1 else self.arrival
+
+    @property
+    def duration(self) -> float:
+        return self.arrival + self.settle
+
+    def progress(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Leg index, distance along the leg, speed and acceleration of the driver at times ``t (T,)``."""
+        t = np.asarray(t, dtype=float)
+        leg = np.clip(np.searchsorted(self.t_start, t, side="right") - 1, 0, len(self.t_start) - 1)
+        tau = np.clip(t - self.t_start[leg], 0.0, None)
+        u0, vp, a = self.entry[leg], self.peak[leg], self.accel[leg]
+        t1, t2, t3 = self.t_accel[leg], self.t_cruise[leg], self.t_decel[leg]
+        tau = np.minimum(tau, t1 + t2 + t3)
+        ta, tb, tc = np.minimum(tau, t1), np.clip(tau - t1, 0.0, t2), np.clip(tau - t1 - t2, 0.0, t3)
+        s = u0 * ta + 0.5 * a * ta**2 + vp * tb + vp * tc - 0.5 * a * tc**2
+        speed = np.where(tau < t1, u0 + a * ta, np.where(tau < t1 + t2, vp, vp - a * tc))
+        acc = np.where(tau < t1, a, np.where(tau < t1 + t2, 0.0, -a))
+        done = tau >= t1 + t2 + t3
+        speed = np.where(done, vp - a * t3, speed)
+        acc = np.where(done, 0.0, acc)
+        return leg, np.minimum(s, self.lengths[leg]), speed, acc
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Reference position, velocity and acceleration of every UAV at times ``t (T,)`` → three ``(T, N, 3)``."""
+        leg, s, speed, acc = self.progress(t)
+        frac = s / self.lengths[leg]  # (T,)
+        a, b = self.nodes[:, leg, :], self.nodes[:, leg + 1, :]  # (N, T, 3)
+        per_length = ((b - a) / self.lengths[leg][None, :, None]).transpose(1, 0, 2)  # (T, N, 3)
+        pos = a.transpose(1, 0, 2) + frac[:, None, None] * (b - a).transpose(1, 0, 2)
+        return pos, speed[:, None, None] * per_length, acc[:, None, None] * per_length
+
+    def phase(self, t: np.ndarray) -> np.ndarray:
+        """Mission phase (ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED) at times ``t (T,)``."""
+        t = np.asarray(t, dtype=float)
+        return np.select(
+            [t < self.t_start[0], t < self.takeoff_end, t < self.arrival], [ON_GROUND, CLIMBING, IN_FORMATION],
+            ARRIVED,
+        )
+
+
+def _trapezoids(lengths, v_max, a_max, v_nodes):
+    """Trapezoidal speed profile of each leg from node speed caps (forward and backward passes)."""
+    w = v_nodes.copy()
+    for j in range(len(lengths)):
+        w[j + 1] = min(w[j + 1], np.sqrt(w[j] ** 2 + 2 * a_max[j] * lengths[j]))
+    for j in reversed(range(len(lengths))):
+        w[j] = min(w[j], np.sqrt(w[j + 1] ** 2 + 2 * a_max[j] * lengths[j]))
+    u0, u1 = w[:-1], w[1:]
+    peak = np.minimum(v_max, np.sqrt(a_max * lengths + 0.5 * (u0**2 + u1**2)))
+    t1, t3 = (peak - u0) / a_max, (peak - u1) / a_max
+    d1, d3 = (peak**2 - u0**2) / (2 * a_max), (peak**2 - u1**2) / (2 * a_max)
+    t2 = np.clip(lengths - d1 - d3, 0.0, None) / peak
+    return u0, peak, t1, t2, t3
+
+
+def _node_speed_caps(nodes: np.ndarray, lengths: np.ndarray, corner_jump: float, v_max: np.ndarray) -> np.ndarray:
+    """Driver speed cap at each node ``(M+1,)``: zero at the ends, a velocity jump ≤ corner_jump at the others."""
+    per_length = np.diff(nodes, axis=1) / lengths[None, :, None]  # (N, M, 3): UAV velocity per unit driver speed
+    jump = np.linalg.norm(np.diff(per_length, axis=1), axis=2).max(axis=0)  # (M-1,)
+    with np.errstate(divide="ignore"):
+        caps = np.where(jump > 1e-12, corner_jump / jump, np.inf)
+    caps = np.minimum(caps, np.minimum(v_max[:-1], v_max[1:]))
+    return np.concatenate([[0.0], caps, [0.0]])
+
+
+def build_trajectory(uav_paths: np.ndarray, params: TrajectoryParams = TrajectoryParams()) -> Trajectory:
+    """The mission reference for planned UAV paths ``(N, L, 3)``: hold, climb from the ground, fly, settle."""
+    paths = np.asarray(uav_paths, dtype=float)
+    ground = paths[:, :1, :].copy()
+    ground[..., 2] = 0.0
+    nodes = np.concatenate([ground, paths], axis=1)  # (N, L+1, 3)
+    centre = nodes.mean(axis=0)
+    lengths = np.linalg.norm(np.diff(centre, axis=0), axis=1)
+    lengths[0] = np.linalg.norm(nodes[:, 1] - nodes[:, 0], axis=1).max()  # the longest climb sets its time
+    keep = np.concatenate([[True], lengths > 1e-9])  # drop repeated nodes
+    nodes, lengths = nodes[:, keep, :], lengths[keep[1:]]
+    # The driver is scaled so that no UAV exceeds the limits: UAV speed = driver speed × (its leg / driver leg).
+    ratio = (np.linalg.norm(np.diff(nodes, axis=1), axis=2) / lengths).max(axis=0)  # (M,)
+    limit = np.full(len(lengths), params.cruise_speed)
+    limit[0] = params.climb_speed
+    v_max = limit / ratio
+    a_max = params.max_acceleration / ratio
+    caps = _node_speed_caps(nodes, lengths, params.corner_jump, v_max)
+    u0, peak, t1, t2, t3 = _trapezoids(lengths, v_max, a_max, caps)
+    t_start = params.hold + np.concatenate([[0.0], np.cumsum(t1 + t2 + t3)[:-1]])
+    return Trajectory(nodes, lengths, t_start, u0, peak, a_max, t1, t2, t3, params.settle)
