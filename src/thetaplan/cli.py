@@ -133,6 +133,75 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     console.print(table)
 
 
+# --- simulate ---
+
+
+@app.command()
+@reports_input_errors
+def simulate(
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for flight.csv, metrics.json and figures.")],
+    engine: Annotated[str, typer.Option(help="Vehicle engine: builtin or rotorpy.")] = "builtin",
+    wind: Annotated[Optional[str], typer.Option(metavar="VX,VY,VZ", help="Steady wind, m/s (default none).")] = None,
+    gusts: Annotated[Optional[float], typer.Option(metavar="SIGMA", help="Gust σ per axis, m/s (default 0).")] = None,
+    gps_noise: Annotated[Optional[str], typer.Option(metavar="SIGMA[,V]", help="GPS σ horizontal[,vertical], m (default 0.3,0.5).")] = None,
+    loss: Annotated[Optional[float], typer.Option(metavar="P", help="Message loss probability (default 0.02).")] = None,
+    latency: Annotated[Optional[float], typer.Option(metavar="S", help="Link latency, s (default 0.05).")] = None,
+    jitter: Annotated[Optional[float], typer.Option(metavar="S", help="Extra delay, uniform in [0, S] (default 0.02).")] = None,
+    rate: Annotated[Optional[float], typer.Option(metavar="HZ", help="Broadcast rate per UAV, Hz (default 10).")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed of noise, gusts and link.")] = 0,
+) -> None:
+    """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
+    from thetaplan.planner import read_plan
+    from thetaplan.simulate import simulate as run_simulation
+    from thetaplan.simulate.metrics import flight_metrics
+    from thetaplan.simulate.options import sim_params
+    from thetaplan.simulate.output import write_outputs
+
+    params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed)
+    flight_plan = read_plan(plan_file)
+    if not flight_plan.feasible:
+        err_console.print(f"[yellow]warning:[/] {plan_file} is NOT collision-free as planned; simulating it anyway")
+    names = [u.name for u in flight_plan.uavs]
+    with progress_bar(100, "simulating") as bar:
+        task = bar.add_task(params.engine, total=100, status="")
+        flight = run_simulation(flight_plan, params, progress=lambda f: bar.update(task, completed=round(100 * f)))
+    metrics = flight_metrics(flight, flight_plan.scenario, names)
+    written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
+    _print_simulation_summary(metrics, out, written)
+    if not metrics["collision_free"]:
+        raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
+                   f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
+                   EXIT_INFEASIBLE)
+
+
+def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
+    per_uav = Table(title=f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}")
+    for column in ("UAV", "RMS err m", "max err m", "closest m", "clear m", "arrive s", "dist m"):
+        per_uav.add_column(column, justify="right")
+    fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
+    for u in m["uavs"]:
+        per_uav.add_row(u["name"], fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
+                        fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
+                        fmt(u["distance"], ".1f"))
+    console.print(per_uav)
+    table = Table(show_header=False, box=None)
+    table.add_column(style="bold")
+    table.add_column()
+    verdict = "[green]yes[/]" if m["collision_free"] else "[bold red]NO[/]"
+    table.add_row("collision-free", f"{verdict} (clearance {fmt(m['min_obstacle_clearance'])} m ≥ {m['uav_radius']} m, "
+                  f"closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {2 * m['uav_radius']} m)")
+    table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
+    table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
+                  + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    link = m["link"]
+    table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
+                  f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
+    table.add_row("time", f"{m['elapsed_s']:.1f} s simulation")
+    table.add_row("written", ", ".join(p.name for p in written) + f" in {out}")
+    console.print(table)
+
+
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
     try:

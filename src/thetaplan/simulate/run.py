@@ -41,6 +41,7 @@ class Flight:
 
     params: SimParams
     trajectory: Trajectory
+    offsets: np.ndarray  # ΔT_n, (N, 3)
     times: np.ndarray
     phase: np.ndarray  # (S,) mission phase of the references
     planned_p: np.ndarray  # the time-parameterised plan T_n(t)
@@ -51,6 +52,7 @@ class Flight:
     estimated_p: np.ndarray  # GPS-derived estimate
     link: LinkSchedule
     neighbour_age: float  # mean age of the neighbour states used, s
+    neighbour_error: float  # RMS distance of the extrapolated neighbour states from the neighbours' own estimates, m
     elapsed_s: float
 
     @property
@@ -108,7 +110,7 @@ def fly(
     ki = np.asarray(params.formation.integral_gain)
     pull = dt / params.gps.filter_time
     off_diagonal = ~np.eye(n, dtype=bool)
-    age_sum, age_count = 0.0, 0
+    age_sum, error_sq, used_count = 0.0, 0.0, 0
     correction = np.zeros((n, 3))
     every = max(1, int(round(params.step_hz / params.formation.rate)))
     report = max(1, steps // 100)
@@ -125,7 +127,8 @@ def fly(
             correction = formation_correction(params.formation, points, weights, offsets, planned_rot[k])
             used = (weights > 0) & off_diagonal
             age_sum += float(age[used].sum())
-            age_count += int(used.sum())
+            error_sq += float(np.sum((points - est_p[None]) ** 2, axis=2)[used].sum())
+            used_count += int(used.sum())
         if in_formation[k]:
             command_p[k] += correction
         integral = np.clip(integral + ki * (command_p[k] - est_p) * dt,
@@ -135,6 +138,6 @@ def fly(
             progress(k / steps)
     if progress is not None:
         progress(1.0)
-    return Flight(params, traj, times, phase, ref_p, ref_v, command_p, flown_p, flown_v, hist_p, link,
-                  age_sum / age_count if age_count else float("nan"), time.perf_counter() - t0)
+    return Flight(params, traj, np.asarray(offsets, dtype=float), times, phase, ref_p, ref_v, command_p, flown_p, flown_v, hist_p, link,
+                  age_sum / max(used_count, 1), np.sqrt(error_sq / max(used_count, 1)), time.perf_counter() - t0)
 

@@ -1,0 +1,118 @@
+"""How well a flight went: tracking, formation shape, separation, obstacle clearance (exact), arrival, link."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from thetaplan.certificate import clearances
+from thetaplan.scenario import Scenario
+from thetaplan.simulate.run import Flight
+from thetaplan.simulate.trajectory import CLIMBING, IN_FORMATION
+
+
+def logged(flight: Flight, array: np.ndarray) -> np.ndarray:
+    """``array`` along the steps at the log rate, the last step always included."""
+    idx = np.unique(np.append(np.arange(0, len(flight.times), flight.log_every), len(flight.times) - 1))
+    return array[idx]
+
+
+def pair_distances(positions: np.ndarray) -> np.ndarray:
+    """Distances of every UAV pair i < j: ``(..., N, 3)`` → ``(..., N (N − 1) / 2)``."""
+    i, j = np.triu_indices(positions.shape[-2], 1)
+    return np.linalg.norm(positions[..., i, :] - positions[..., j, :], axis=-1)
+
+
+def equal_time_error(flight: Flight) -> np.ndarray:
+    """‖flown − planned‖ at the same time, ``(S, N)``."""
+    return np.linalg.norm(flight.flown_p - flight.planned_p, axis=2)
+
+
+def closest_point_error(flight: Flight) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's error: for each logged planned point (airborne), the distance to the closest flown point.
+
+    Returns the times ``(T,)`` of the planned points and the errors ``(T, N)``.
+    """
+    airborne = flight.phase >= CLIMBING
+    times = logged(flight, flight.times)[logged(flight, airborne)]
+    planned = logged(flight, flight.planned_p)[logged(flight, airborne)]
+    flown = flight.flown_p[airborne]
+    errors = np.column_stack([cKDTree(flown[:, n]).query(planned[:, n])[0] for n in range(flown.shape[1])])
+    return times, errors
+
+
+def arrival_times(flight: Flight, radius: float) -> np.ndarray:
+    """Time each UAV enters, for good, the ball of ``radius`` about its target; NaN if it never does. ``(N,)``."""
+    targets = flight.trajectory.nodes[:, -1, :]
+    outside = np.linalg.norm(flight.flown_p - targets[None], axis=2) > radius  # (S, N)
+    last_out = len(outside) - 1 - np.argmax(outside[::-1], axis=0)
+    arrived = ~outside[-1]
+    times = flight.times[np.minimum(last_out + 1, len(flight.times) - 1)]
+    return np.where(arrived, np.where(outside.any(axis=0), times, flight.times[0]), np.nan)
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def flight_metrics(flight: Flight, scenario: Scenario, names: list[str]) -> dict[str, Any]:
+    """All metrics of ``flight`` over ``scenario`` (the metrics.json content)."""
+    r = scenario.formation.uav_radius
+    airborne = flight.phase >= CLIMBING
+    err = equal_time_error(flight)[airborne]
+    _, closest = closest_point_error(flight)
+    shape = np.abs(pair_distances(flight.flown_p[flight.phase >= IN_FORMATION]) - pair_distances(flight.offsets))
+    separation = pair_distances(flight.flown_p).min()
+    polylines = logged(flight, flight.flown_p).transpose(1, 0, 2)  # (N, T, 3)
+    clearance = clearances(polylines, scenario).min(axis=(1, 2))  # (N,)
+    lower, upper = scenario.bounds.lower, scenario.bounds.upper
+    in_bounds = bool(np.all((flight.flown_p >= lower - 1e-9) & (flight.flown_p <= upper + 1e-9)))
+    arrival = arrival_times(flight, flight.params.arrival_radius)
+    distance = np.linalg.norm(np.diff(flight.flown_p, axis=0), axis=2).sum(axis=0)
+    collision_free = bool(clearance.min() >= r and separation >= 2 * r)
+    completed = bool(np.all(np.isfinite(arrival)))
+    takeoff = flight.trajectory.t_start[0]
+    uavs = [
+        {
+            "name": names[n],
+            "rms_tracking_error": float(np.sqrt(np.mean(err[:, n] ** 2))),
+            "max_tracking_error": float(err[:, n].max()),
+            "rms_closest_point_error": float(np.sqrt(np.mean(closest[:, n] ** 2))),
+            "max_closest_point_error": float(closest[:, n].max()),
+            "min_obstacle_clearance": _finite(clearance[n]),
+            "arrival_time": _finite(arrival[n]),
+            "distance": float(distance[n]),
+        }
+        for n in range(len(names))
+    ]
+    link = flight.link
+    return {
+        "engine": flight.params.engine,
+        "seed": flight.params.seed,
+        "uavs": uavs,
+        "max_rms_tracking_error": max(u["rms_tracking_error"] for u in uavs),
+        "formation_shape_error_max": float(shape.max()) if shape.size else None,
+        "formation_shape_error_rms": float(np.sqrt(np.mean(shape**2))) if shape.size else None,
+        "min_inter_uav_distance": float(separation),
+        "min_obstacle_clearance": _finite(clearance.min()),
+        "uav_radius": r,
+        "collision_free": collision_free,
+        "in_bounds": in_bounds,
+        "completed": completed,
+        "arrival_time_spread": float(np.ptp(arrival)) if completed else None,
+        "planned_arrival_time": flight.trajectory.arrival,
+        "flight_time": float(np.max(arrival) - takeoff) if completed else None,
+        "link": {
+            "messages_sent": link.sent,
+            "messages_delivered": link.delivered,
+            "loss_rate": link.loss_rate,
+            "mean_delay_s": float(link.delays.mean()) if link.delays.size else None,
+            "mean_state_age_s": _finite(flight.neighbour_age),
+            "neighbour_error_rms": _finite(flight.neighbour_error),
+        },
+        "elapsed_s": flight.elapsed_s,
+        "params": dataclasses.asdict(flight.params),
+    }

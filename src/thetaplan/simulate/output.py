@@ -1,0 +1,51 @@
+"""The files of ``thetaplan simulate``: flight.csv, metrics.json and the figures, each written atomically."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from thetaplan.atomic import write_atomic, write_text_atomic
+from thetaplan.scenario import Scenario
+from thetaplan.simulate.metrics import logged
+from thetaplan.simulate.run import Flight
+
+COLUMNS = ("ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "x", "y", "z", "vx", "vy", "vz")
+
+
+def flight_table(flight: Flight, names: list[str]) -> tuple[list[str], np.ndarray]:
+    """Header and rows ``(T, 2 + 12 N)`` of flight.csv at the log rate: time, phase, then per UAV the columns."""
+    header = ["t", "phase"] + [f"{name}_{c}" for name in names for c in COLUMNS]
+    per_uav = np.concatenate(
+        [logged(flight, a) for a in (flight.planned_p, flight.planned_v, flight.flown_p, flight.flown_v)], axis=2
+    )  # (T, N, 12)
+    rows = np.column_stack([logged(flight, flight.times), logged(flight, flight.phase), per_uav.reshape(len(per_uav), -1)])
+    return header, rows
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_outputs(flight: Flight, metrics: dict[str, Any], scenario: Scenario, names: list[str], out: Path) -> list[Path]:
+    """Write flight.csv, metrics.json and the three figures into ``out``; returns the paths written."""
+    from thetaplan.simulate.figures import write_figures
+
+    header, rows = flight_table(flight, names)
+    fmt = ["%.3f", "%d"] + ["%.4f"] * (rows.shape[1] - 2)
+    written = [
+        write_atomic(out / "flight.csv",
+                     lambda tmp: np.savetxt(tmp, rows, fmt=fmt, delimiter=",", header=",".join(header), comments="")),
+        write_text_atomic(out / "metrics.json", json.dumps(_json_safe(metrics), indent=1, allow_nan=False) + "\n"),
+    ]
+    return written + write_figures(flight, scenario, names, out)
