@@ -43,7 +43,7 @@ def fit_formation(
     d = offsets[None, :, :] - d_bar[:, None, :]
     h = np.einsum("bn,bni,bnj->bij", weights, q, d)
     spread = np.einsum("bn,bnj,bnj->b", weights, d, d)
-    h += 1e-3 * spread[:, None, None] * prior
+    h += 1e-6 * spread[:, None, None] * prior
     u, _, vt = np.linalg.svd(h)
     flip = np.sign(np.linalg.det(u @ vt))
     u[:, :, 2] *= flip[:, None]
