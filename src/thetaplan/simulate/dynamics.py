@@ -39,20 +39,9 @@ class PositionGains:
     kd: tuple[float, float, float] = (3.2, 3.2, 4.4)  # 1/s
 
 
-def force_command(
-    vehicle: VehicleParams, gains: PositionGains, ref_p, ref_v, acc_ff, est_p, est_v,
-) -> np.ndarray:
-    """Desired thrust vector ``(N, 3)`` of the PD position loop, with tilt and thrust limits applied."""
-    acc = acc_ff + np.asarray(gains.kp) * (ref_p - est_p) + np.asarray(gains.kd) * (ref_v - est_v)
-    f = vehicle.mass * (acc + GRAVITY * E3)
-    weight = vehicle.mass * GRAVITY
-    fz = np.clip(f[:, 2], 0.1 * weight, vehicle.thrust_to_weight * weight)
-    horizontal = f[:, :2]
-    h = np.linalg.norm(horizontal, axis=1)
-    h_max = np.minimum(fz * np.tan(np.radians(vehicle.max_tilt_deg)),
-                       np.sqrt(np.maximum((vehicle.thrust_to_weight * weight) ** 2 - fz**2, 0.0)))
-    scale = np.where(h > h_max, h_max / np.maximum(h, 1e-12), 1.0)
-    return np.column_stack([horizontal * scale[:, None], fz])
+def _norm(x: np.ndarray) -> np.ndarray:
+    """Row norms of ``(N, 3)`` (cheaper than ``np.linalg.norm`` on small arrays)."""
+    return np.sqrt(np.einsum("ni,ni->n", x, x))
 
 
 class BuiltinEngine:
@@ -60,24 +49,37 @@ class BuiltinEngine:
 
     def __init__(self, vehicle: VehicleParams, gains: PositionGains, positions: np.ndarray, dt: float):
         n = len(positions)
-        self.vehicle, self.gains, self.dt = vehicle, gains, dt
+        self.vehicle, self.dt = vehicle, dt
+        self.kp, self.kd = np.asarray(gains.kp, dtype=float), np.asarray(gains.kd, dtype=float)
+        self.weight = vehicle.mass * GRAVITY
+        self.max_thrust = vehicle.thrust_to_weight * self.weight
+        self.tan_tilt = np.tan(np.radians(vehicle.max_tilt_deg))
         self.p = np.array(positions, dtype=float)  # (N, 3) true position
         self.v = np.zeros((n, 3))  # (N, 3) true velocity
         self.b3 = np.tile(E3, (n, 1))  # (N, 3) thrust direction
-        self.thrust = np.full(n, vehicle.mass * GRAVITY * (positions[:, 2] > 0))  # (N,) on the ground: idle
+        self.thrust = np.where(self.p[:, 2] > 0, self.weight, 0.0)  # (N,) on the ground: idle
+
+    def force_command(self, ref_p, ref_v, acc_ff, est_p, est_v) -> np.ndarray:
+        """Desired thrust vector ``(N, 3)`` of the PD position loop, tilt and thrust limits applied."""
+        f = self.vehicle.mass * (acc_ff + self.kp * (ref_p - est_p) + self.kd * (ref_v - est_v) + GRAVITY * E3)
+        fz = np.clip(f[:, 2], 0.1 * self.weight, self.max_thrust)
+        h = np.hypot(f[:, 0], f[:, 1])
+        h_max = np.minimum(fz * self.tan_tilt, np.sqrt(np.maximum(self.max_thrust**2 - fz**2, 0.0)))
+        scale = np.where(h > h_max, h_max / np.maximum(h, 1e-12), 1.0)
+        f[:, :2] *= scale[:, None]
+        f[:, 2] = fz
+        return f
 
     def step(self, ref_p, ref_v, acc_ff, est_p, est_v, wind) -> None:
         """Advance by ``dt`` tracking ``ref_p, ref_v`` with feed-forward ``acc_ff`` from the estimates; all ``(N, 3)``."""
         veh, dt = self.vehicle, self.dt
-        f = force_command(veh, self.gains, ref_p, ref_v, acc_ff, est_p, est_v)
+        f = self.force_command(ref_p, ref_v, acc_ff, est_p, est_v)
         t_cmd = np.einsum("ni,ni->n", f, self.b3)  # thrust along the present body axis (as SE(3) does)
-        b3_cmd = f / np.linalg.norm(f, axis=1, keepdims=True)
-        self.b3 += (b3_cmd - self.b3) * (dt / veh.attitude_time_constant)
-        self.b3 /= np.linalg.norm(self.b3, axis=1, keepdims=True)
+        self.b3 += (f / _norm(f)[:, None] - self.b3) * (dt / veh.attitude_time_constant)
+        self.b3 /= _norm(self.b3)[:, None]
         self.thrust += (t_cmd - self.thrust) * (dt / veh.thrust_time_constant)
         air = self.v - wind
-        drag = -veh.drag * np.linalg.norm(air, axis=1, keepdims=True) * air
-        acc = (self.thrust[:, None] * self.b3 + drag) / veh.mass - GRAVITY * E3
+        acc = (self.thrust[:, None] * self.b3 - veh.drag * _norm(air)[:, None] * air) / veh.mass - GRAVITY * E3
         self.v += acc * dt
         self.p += self.v * dt
         grounded = self.p[:, 2] <= 0.0
