@@ -71,7 +71,7 @@ class BuiltinEngine:
         return f
 
     def step(self, ref_p, ref_v, acc_ff, est_p, est_v, wind) -> None:
-        """Advance by ``dt`` tracking ``ref_p, ref_v`` with feed-forward ``acc_ff`` from the estimates; all ``(N, 3)``."""
+        """Advance by ``dt`` tracking ``ref_p, ref_v`` plus feed-forward ``acc_ff`` from the estimates; ``(N, 3)``."""
         veh, dt = self.vehicle, self.dt
         f = self.force_command(ref_p, ref_v, acc_ff, est_p, est_v)
         t_cmd = np.einsum("ni,ni->n", f, self.b3)  # thrust along the present body axis (as SE(3) does)

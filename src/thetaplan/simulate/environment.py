@@ -33,7 +33,9 @@ class WindParams:
     gust_time: float = 2.0  # s, correlation time of the gusts
 
 
-def gauss_markov(sigma: np.ndarray, tau: float, dt: float, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
+def gauss_markov(
+    sigma: np.ndarray, tau: float, dt: float, shape: tuple[int, ...], rng: np.random.Generator
+) -> np.ndarray:
     """Stationary first-order process with std ``sigma`` (broadcast over the last axis) along axis 0: ``shape``."""
     phi = np.exp(-dt / tau)
     white = rng.standard_normal(shape)
@@ -42,7 +44,9 @@ def gauss_markov(sigma: np.ndarray, tau: float, dt: float, shape: tuple[int, ...
     return out * sigma
 
 
-def gps_errors(params: GpsParams, n_uavs: int, steps: int, dt: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def gps_errors(
+    params: GpsParams, n_uavs: int, steps: int, dt: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """Position and velocity measurement errors at every step, ``(S, N, 3)`` each (fixes held between updates)."""
     fixes = int(np.ceil(steps * dt * params.rate)) + 1
     sigma = np.array([params.horizontal, params.horizontal, params.vertical])

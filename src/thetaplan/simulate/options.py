@@ -8,18 +8,18 @@ import math
 from thetaplan.errors import InputError
 from thetaplan.simulate.engines import get_engine
 from thetaplan.simulate.environment import GpsParams, WindParams
-from thetaplan.simulate.link import LinkParams
 from thetaplan.simulate.run import SimParams
 
 
 def parse_floats(text: str, option: str, counts: tuple[int, ...]) -> tuple[float, ...]:
     """``"1,2,3"`` → ``(1.0, 2.0, 3.0)``; the number of values must be one of ``counts``, all finite."""
+    problem = f"expected {' or '.join(map(str, counts))} finite comma-separated numbers (got {text!r})"
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise InputError(None, option, f"expected {' or '.join(map(str, counts))} comma-separated numbers (got {text!r})") from None
+        raise InputError(None, option, problem) from None
     if len(values) not in counts or not all(math.isfinite(v) for v in values):
-        raise InputError(None, option, f"expected {' or '.join(map(str, counts))} finite comma-separated numbers (got {text!r})")
+        raise InputError(None, option, problem)
     return values
 
 

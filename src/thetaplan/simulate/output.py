@@ -23,7 +23,9 @@ def flight_table(flight: Flight, names: list[str]) -> tuple[list[str], np.ndarra
     per_uav = np.concatenate(
         [logged(flight, a) for a in (flight.planned_p, flight.planned_v, flight.flown_p, flight.flown_v)], axis=2
     )  # (T, N, 12)
-    rows = np.column_stack([logged(flight, flight.times), logged(flight, flight.phase), per_uav.reshape(len(per_uav), -1)])
+    rows = np.column_stack(
+        [logged(flight, flight.times), logged(flight, flight.phase), per_uav.reshape(len(per_uav), -1)]
+    )
     return header, rows
 
 
@@ -37,7 +39,9 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
-def write_outputs(flight: Flight, metrics: dict[str, Any], scenario: Scenario, names: list[str], out: Path) -> list[Path]:
+def write_outputs(
+    flight: Flight, metrics: dict[str, Any], scenario: Scenario, names: list[str], out: Path
+) -> list[Path]:
     """Write flight.csv, metrics.json and the three figures into ``out``; returns the paths written."""
     from thetaplan.simulate.figures import write_figures
 

@@ -138,6 +138,7 @@ def fly(
             progress(k / steps)
     if progress is not None:
         progress(1.0)
-    return Flight(params, traj, np.asarray(offsets, dtype=float), times, phase, ref_p, ref_v, command_p, flown_p, flown_v, hist_p, link,
-                  age_sum / max(used_count, 1), np.sqrt(error_sq / max(used_count, 1)), time.perf_counter() - t0)
+    used_count = max(used_count, 1)
+    return Flight(params, traj, np.asarray(offsets, dtype=float), times, phase, ref_p, ref_v, command_p, flown_p,
+                  flown_v, hist_p, link, age_sum / used_count, np.sqrt(error_sq / used_count), time.perf_counter() - t0)
 
