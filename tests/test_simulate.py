@@ -13,9 +13,9 @@ from thetaplan.cli import app
 from thetaplan.formation import rotation_matrix, uav_paths
 from thetaplan.planner import PlannerSettings, make_plan, plan
 from thetaplan.simulate import SimParams, simulate
-from thetaplan.simulate.control import fit_formation, formation_errors
+from thetaplan.simulate.control import FormationControlParams, fit_formation, formation_correction, formation_errors
 from thetaplan.simulate.dynamics import GRAVITY, BuiltinEngine, PositionGains, VehicleParams
-from thetaplan.simulate.environment import GpsParams
+from thetaplan.simulate.environment import GpsParams, WindParams
 from thetaplan.simulate.link import LinkParams, schedule
 from thetaplan.simulate.metrics import flight_metrics
 from thetaplan.simulate.run import fly
@@ -109,6 +109,35 @@ def test_fit_formation_recovers_a_rigid_motion_and_uses_the_prior_when_degenerat
     prior = rotation_matrix(0.0, 0.0, 0.3)
     _, r = fit_formation((two @ prior.T)[None], np.ones((1, 2)), two, prior)
     assert np.allclose(r[0], prior, atol=1e-6)
+
+
+def test_formation_correction_pulls_a_displaced_uav_back_and_leaves_an_exact_formation_alone():
+    params = FormationControlParams(gain=(0.5, 0.5, 0.5))
+    slots = np.array([10.0, 20.0, 30.0]) + OFFSETS
+    views = np.repeat(slots[None], 3, axis=0)
+    weights = np.ones((3, 3))
+    assert np.allclose(formation_correction(params, views, weights, OFFSETS, np.eye(3)), 0.0)
+    push = np.array([1.0, 0.0, 0.0])
+    views[:, 0] += push  # UAV 1 is 1 m north of its slot, and every UAV knows it
+    c = formation_correction(params, views, weights, OFFSETS, np.eye(3))
+    assert c[0] @ push < 0 and np.linalg.norm(c[0]) <= 0.5 * np.linalg.norm(push)  # back toward its slot
+    assert np.all(c[1:] @ push > 0)  # the others close up toward it
+    alone = formation_correction(params, views, np.eye(3), OFFSETS, np.eye(3))  # no neighbour heard: no correction
+    assert np.allclose(alone, 0.0)
+
+
+def test_integral_action_removes_the_offset_of_a_steady_wind():
+    paths = np.array([[[0.0, 0.0, 3.0], [3.0, 0.0, 3.0]]])
+    wind = WindParams(steady=(5.0, 0.0, 0.0))
+    params = SimParams(gps=QUIET_GPS, wind=wind, trajectory=TrajectoryParams(hold=0.2, settle=15.0))
+    no_integral = dataclasses.replace(params.formation, integral_gain=(0.0, 0.0, 0.0))
+    final = {}
+    for name, p in {"PID": params, "PD": dataclasses.replace(params, formation=no_integral)}.items():
+        f = fly(paths, np.zeros((1, 3)), p)
+        final[name] = np.linalg.norm(f.flown_p[-1, 0] - paths[0, -1])
+    # PD alone: drag 0.04 × 5² = 1 N held by kp m e → e = 1 / (1.5 × 4) ≈ 0.17 m downwind
+    assert final["PD"] == pytest.approx(0.04 * 25 / (1.5 * 4), rel=0.1)
+    assert final["PID"] < 0.02
 
 
 # --- link ---

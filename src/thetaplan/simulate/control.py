@@ -24,7 +24,7 @@ class FormationControlParams:
 
     gain: tuple[float, float, float] = (0.5, 0.5, 0.5)  # K_F, per formation-frame axis (x_F, y_F, z_F)
     rate: float = 50.0  # Hz, how often the onboard computer updates the correction
-    integral_gain: tuple[float, float, float] = (0.4, 0.4, 0.8)  # k_i of the tracking loop, 1/s³
+    integral_gain: tuple[float, float, float] = (1.0, 1.0, 1.5)  # k_i of the tracking loop, 1/s³
     integral_limit: float = 2.0  # m/s², largest integral acceleration
 
 
