@@ -133,6 +133,15 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     console.print(table)
 
 
+def main() -> None:
+    """Entry point of the ``thetaplan`` script."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+
+
 # --- simulate ---
 
 
@@ -200,12 +209,3 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     table.add_row("time", f"{m['elapsed_s']:.1f} s simulation")
     table.add_row("written", ", ".join(p.name for p in written) + f" in {out}")
     console.print(table)
-
-
-def main() -> None:
-    """Entry point of the ``thetaplan`` script."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        err_console.print("interrupted")
-        sys.exit(130)
