@@ -65,14 +65,11 @@ class Trajectory:
         tau = np.clip(t - self.t_start[leg], 0.0, None)
         u0, vp, a = self.entry[leg], self.peak[leg], self.accel[leg]
         t1, t2, t3 = self.t_accel[leg], self.t_cruise[leg], self.t_decel[leg]
-        tau = np.minimum(tau, t1 + t2 + t3)
         ta, tb, tc = np.minimum(tau, t1), np.clip(tau - t1, 0.0, t2), np.clip(tau - t1 - t2, 0.0, t3)
         s = u0 * ta + 0.5 * a * ta**2 + vp * tb + vp * tc - 0.5 * a * tc**2
-        speed = np.where(tau < t1, u0 + a * ta, np.where(tau < t1 + t2, vp, vp - a * tc))
-        acc = np.where(tau < t1, a, np.where(tau < t1 + t2, 0.0, -a))
-        done = tau >= t1 + t2 + t3
-        speed = np.where(done, vp - a * t3, speed)
-        acc = np.where(done, 0.0, acc)
+        speed = u0 + a * (ta - tc)
+        decelerating = (tau >= t1 + t2) & (tau < t1 + t2 + t3)
+        acc = a * ((tau < t1).astype(float) - decelerating)
         return leg, np.minimum(s, self.lengths[leg]), speed, acc
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
