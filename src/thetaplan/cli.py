@@ -140,3 +140,79 @@ def main() -> None:
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(130)
+
+
+# --- compare ---
+
+
+@app.command()
+@reports_input_errors
+def compare(
+    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
+    algorithms: Annotated[str, typer.Option("--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}).")] = "theta-pso,pso",
+    runs: Annotated[int, typer.Option(min=1, help="Seeded runs per algorithm.")] = 30,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
+    seed: Annotated[int, typer.Option(min=0, help="Root seed; every run's seed is spawned from it (see docs/compare.md).")] = 0,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
+    dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Keep the finished runs in --out and do the rest.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite a compare already in --out.")] = False,
+    particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
+    waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
+    iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+) -> None:
+    """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
+    from thetaplan.experiments import CompareInterrupted, Experiment, make_backend, run_compare
+    from thetaplan.scenario import load_scenario
+
+    if violation is not None and violation not in ("paper", "exact"):
+        raise InputError(None, "--violation", f"must be 'paper' or 'exact' (got {violation!r})")
+    site = load_scenario(scenario)
+    names = [a.strip() for a in algorithms.split(",") if a.strip()]
+    experiment = Experiment.resolve(
+        site, names, runs, seed, particles=particles, waypoints=waypoints, iterations=iterations, violation=violation,
+    )
+    t0 = time.perf_counter()
+    with progress_bar(runs * len(names), "runs") as bar:
+        task = bar.add_task("runs", total=runs * len(names), status="")
+
+        def show(finished: int, total: int, record) -> None:
+            status = "" if record is None else f"{record.algorithm} #{record.index}: J={record.cost:.2f}"
+            bar.update(task, completed=finished, status=status)
+
+        try:
+            result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
+        except CompareInterrupted as exc:
+            raise fail(str(exc), 130) from None
+    _print_compare(result.summary, result.written, time.perf_counter() - t0)
+
+
+def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
+    table = Table(title=f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}")
+    for column in ("algorithm", "feasible", "min J", "median J", "max J", "length m", "converge it", "1 % of best",
+                   "time s"):
+        table.add_column(column, justify="left" if column == "algorithm" else "right", no_wrap=column == "algorithm")
+    for name, a in summary["algorithms"].items():
+        c, it, best = a["cost"], a["iterations_to_converge"], a["iterations_to_best"]
+        feasible = f"{a['feasible']}/{a['runs']}"
+        table.add_row(
+            name, feasible if a["feasible"] == a["runs"] else f"[bold red]{feasible}[/]", f"{c['min']:.2f}",
+            f"{c['median']:.2f}", f"{c['max']:.2f}", f"{a['median_length']:.2f}",
+            f"{it['median']:.0f} [{it['q1']:.0f}–{it['q3']:.0f}]",
+            f"{best['median']:.0f} ({best['reached']})" if best["median"] is not None else "never",
+            f"{a['median_elapsed_s']:.2f}",
+        )
+    console.print(table)
+    console.print(
+        "medians; converge it = iterations to within 0.1 % of the run's final best [interquartile range]; "
+        "1 % of best = iterations to within 1 % of the best cost of any run (runs that got there)", highlight=False,
+    )
+    console.print(table)
+    for t in summary["tests"]:
+        p_cost, p_iter = (t[k]["p"] for k in ("cost", "iterations_to_converge"))
+        console.print(
+            f"Mann–Whitney {t['a']} vs {t['b']}: final cost p = {p_cost if p_cost is None else f'{p_cost:.3g}'}, "
+            f"iterations to converge p = {p_iter if p_iter is None else f'{p_iter:.3g}'}", highlight=False,
+        )
+    console.print(f"wall time {wall_s:.1f} s; written: {', '.join(str(p) for p in written)}", highlight=False)
