@@ -208,11 +208,10 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
         "medians; converge it = iterations to within 0.1 % of the run's final best [interquartile range]; "
         "1 % of best = iterations to within 1 % of the best cost of any run (runs that got there)", highlight=False,
     )
-    console.print(table)
     for t in summary["tests"]:
-        p_cost, p_iter = (t[k]["p"] for k in ("cost", "iterations_to_converge"))
+        p_cost, p_iter = ("undefined" if t[k]["p"] is None else f"{t[k]['p']:.3g}" for k in ("cost", "iterations_to_converge"))
         console.print(
-            f"Mann–Whitney {t['a']} vs {t['b']}: final cost p = {p_cost if p_cost is None else f'{p_cost:.3g}'}, "
-            f"iterations to converge p = {p_iter if p_iter is None else f'{p_iter:.3g}'}", highlight=False,
+            f"two-sided Mann–Whitney U, {t['a']} vs {t['b']}: final cost p = {p_cost}, "
+            f"iterations to converge p = {p_iter}", highlight=False,
         )
     console.print(f"wall time {wall_s:.1f} s; written: {', '.join(str(p) for p in written)}", highlight=False)
