@@ -205,7 +205,7 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
         )
     console.print(table)
     console.print(
-        "medians; converge it = iterations to within 0.1 % of the run's final best [interquartile range]; "
+        "medians; converge it = iterations to within 0.1 % of the run's final best, interquartile range in brackets; "
         "1 % of best = iterations to within 1 % of the best cost of any run (runs that got there)", highlight=False,
     )
     for t in summary["tests"]:
