@@ -1,6 +1,7 @@
 """thetaplan.experiments: seeds, statistics, backends, resume and the ``compare`` command."""
 
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -169,7 +170,7 @@ def test_resume_after_an_interruption_gives_the_uninterrupted_summary(experiment
 def test_resume_refuses_other_settings(experiment, bridge, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
     other = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, particles=20, iterations=31)
-    with pytest.raises(InputError, match="compare.json: settings: .*other settings"):
+    with pytest.raises(InputError, match=r"compare.json: settings.theta-pso.iterations: the stored compare has 30, this command 31"):
         run_compare(other, tmp_path, InProcess(), resume=True)
 
 
@@ -189,6 +190,12 @@ def test_bad_experiments_are_input_errors(bridge):
         Experiment.resolve(bridge, ["pso", "pso"], 2)
     with pytest.raises(InputError, match="--dask"):
         Dask("localhost", None)
+
+
+def test_dask_without_distributed_is_an_input_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now raises ImportError
+    with pytest.raises(InputError, match=r"--dask: Dask is not installed: pip install 'thetaplan\[dask\]'"):
+        Dask("local", 1).__enter__()
 
 
 # --- the command line ---

@@ -214,4 +214,6 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
             f"two-sided Mann–Whitney U, {t['a']} vs {t['b']}: final cost p = {p_cost}, "
             f"iterations to converge p = {p_iter}", highlight=False,
         )
-    console.print(f"wall time {wall_s:.1f} s; written: {', '.join(str(p) for p in written)}", highlight=False)
+    console.print(f"wall time {wall_s:.1f} s; written:", highlight=False)
+    for path in written:
+        console.print(f"  {path}", highlight=False, soft_wrap=True)

@@ -316,13 +316,13 @@ class CompareStore:
         return done
 
     def _check_manifest(self, manifest: dict[str, Any]) -> None:
-        stored = _read_json(self.manifest_path)
-        for key in manifest:
-            if stored.get(key) != manifest[key]:
-                raise InputError(
-                    self.manifest_path, key,
-                    "the stored compare used other settings than this command; repeat its options or use --force",
-                )
+        difference = _first_difference(_read_json(self.manifest_path), manifest)
+        if difference is not None:
+            where, stored, now = difference
+            raise InputError(
+                self.manifest_path, where, f"the stored compare has {stored!r}, this command {now!r}; "
+                "repeat its options, or use --force to start over",
+            )
 
     def _finished_runs(self, experiment: Experiment) -> dict[tuple[str, int], RunRecord]:
         done = {}
@@ -362,6 +362,17 @@ def _read_json(path: Path) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise InputError(path, None, "expected a JSON object")
     return data
+
+
+def _first_difference(stored: Any, now: Any, where: str = "") -> tuple[str, Any, Any] | None:
+    """The first dotted key path where two JSON values differ, with both values; None if they are equal."""
+    if isinstance(stored, dict) and isinstance(now, dict):
+        for key in [*now, *(k for k in stored if k not in now)]:
+            found = _first_difference(stored.get(key), now.get(key), f"{where}.{key}" if where else str(key))
+            if found is not None:
+                return found
+        return None
+    return None if stored == now else (where, stored, now)
 
 
 def _json_roundtrip(data: Any) -> Any:
@@ -590,6 +601,7 @@ def table2_markdown(summary: dict[str, Any]) -> str:
 def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], path: Path) -> None:
     """``convergence.png``: median best cost per iteration with the interquartile band, per algorithm."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter
 
     fig = Figure(figsize=(7.5, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -604,6 +616,9 @@ def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], pa
     ax.axhline(summary["best_cost_any_run"], color="0.4", linestyle=":", linewidth=1, label="best final cost of any run")
     if low > 0 and high / low > 10:
         ax.set_yscale("log")
+        plain = FuncFormatter(lambda value, _: f"{value:g}")
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_formatter(plain)
     ax.set_xlabel("iteration")
     ax.set_ylabel("best cost J so far (J1 in m + β2·J2 + β3·J3)")
     ax.set_title(f"Convergence on {summary['scenario']} ({summary['runs']} seeded runs per algorithm)")
