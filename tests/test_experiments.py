@@ -192,10 +192,11 @@ def test_bad_experiments_are_input_errors(bridge):
         Dask("localhost", None)
 
 
-def test_dask_without_distributed_is_an_input_error(monkeypatch):
+def test_dask_without_distributed_is_an_input_error_and_writes_nothing(experiment, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now raises ImportError
     with pytest.raises(InputError, match=r"--dask: Dask is not installed: pip install 'thetaplan\[dask\]'"):
-        Dask("local", 1).__enter__()
+        run_compare(experiment, tmp_path / "out", Dask("local", 1))
+    assert not (tmp_path / "out").exists()
 
 
 # --- the command line ---

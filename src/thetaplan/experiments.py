@@ -295,25 +295,26 @@ class CompareStore:
     def holds_compare(self) -> bool:
         return self.manifest_path.exists() or bool(self._run_files()) or (self.folder / "summary.json").exists()
 
-    def prepare(self, experiment: Experiment, resume: bool = False, force: bool = False) -> dict[tuple[str, int], RunRecord]:
-        """Check the folder, write the manifest; the finished runs to keep (only with ``resume``)."""
+    def check(self, experiment: Experiment, resume: bool = False, force: bool = False) -> dict[tuple[str, int], RunRecord] | None:
+        """Validate the folder for ``experiment`` (nothing written): the finished runs to keep, or None to start afresh."""
         if self.folder.exists() and not self.folder.is_dir():
             raise InputError(self.folder, None, "--out must be a folder, this is a file")
         if resume and force:
             raise InputError(None, "--force", "cannot be combined with --resume (resume keeps runs, force drops them)")
-        manifest = experiment.manifest()
-        done: dict[tuple[str, int], RunRecord] = {}
         if resume and self.manifest_path.exists():
-            self._check_manifest(manifest)
-            done = self._finished_runs(experiment)
-        elif self.holds_compare():
-            if not force:
-                hint = "it has no compare.json to resume from" if resume else "use --resume to continue it"
-                raise InputError(self.folder, None, f"already holds a compare; {hint}, or --force to start over")
+            self._check_manifest(experiment.manifest())
+            return self._finished_runs(experiment)
+        if self.holds_compare() and not force:
+            hint = "it has no compare.json to resume from" if resume else "use --resume to continue it"
+            raise InputError(self.folder, None, f"already holds a compare; {hint}, or --force to start over")
+        return None
+
+    def begin(self, experiment: Experiment, afresh: bool) -> None:
+        """Write the manifest; ``afresh``: first delete the runs and outputs of an earlier compare."""
+        if afresh:
             for path in [*self._run_files(), *(self.folder / name for name in self.OUTPUTS)]:
                 path.unlink(missing_ok=True)
-        write_text_atomic(self.manifest_path, json.dumps(manifest, indent=1) + "\n")
-        return done
+        write_text_atomic(self.manifest_path, json.dumps(experiment.manifest(), indent=1) + "\n")
 
     def _check_manifest(self, manifest: dict[str, Any]) -> None:
         difference = _first_difference(_read_json(self.manifest_path), manifest)
@@ -411,14 +412,16 @@ def run_compare(
     ``progress(finished, total, record)`` is called once before the first new run (record None) and after each.
     """
     store = CompareStore(out)
-    done = store.prepare(experiment, resume=resume, force=force)
+    kept = store.check(experiment, resume=resume, force=force)
+    done = dict(kept or {})
     specs = experiment.specs()
     todo = [s for s in specs if s.key not in done]
     by_key = {s.key: s for s in specs}
-    if progress:
-        progress(len(done), len(specs), None)
     try:
-        with backend or make_backend() as workers:
+        with backend or make_backend() as workers:  # a backend that cannot start leaves the folder untouched
+            store.begin(experiment, afresh=kept is None)
+            if progress:
+                progress(len(done), len(specs), None)
             for record in workers.map_unordered(functools.partial(run_one, experiment.scenario), todo):
                 store.save_run(by_key[record.key], record)
                 done[record.key] = record
