@@ -19,6 +19,7 @@ import io
 import itertools
 import json
 import math
+import multiprocessing
 import os
 from abc import ABC, abstractmethod
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -206,13 +207,15 @@ class InProcess(Backend):
 
 
 class ProcessPool(Backend):
-    """A local :class:`concurrent.futures.ProcessPoolExecutor`."""
+    """A local :class:`concurrent.futures.ProcessPoolExecutor` (forkserver: safe beside the progress bar's thread)."""
 
     def __init__(self, workers: int):
         self.workers = workers
 
     def __enter__(self):
-        self.executor = ProcessPoolExecutor(self.workers)
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([__name__])
+        self.executor = ProcessPoolExecutor(self.workers, mp_context=context)
         return self
 
     def __exit__(self, *exc):
