@@ -607,7 +607,7 @@ def table2_markdown(summary: dict[str, Any]) -> str:
 def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], path: Path) -> None:
     """``convergence.png``: median best cost per iteration with the interquartile band, per algorithm."""
     from matplotlib.figure import Figure
-    from matplotlib.ticker import FuncFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
     fig = Figure(figsize=(7.5, 4.5), layout="constrained")
     ax = fig.subplots()
@@ -624,6 +624,7 @@ def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], pa
         ax.set_yscale("log")
         plain = FuncFormatter(lambda value, _: f"{value:g}")
         ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2, 3, 5)))
         ax.yaxis.set_minor_formatter(plain)
     ax.set_xlabel("iteration")
     ax.set_ylabel("best cost J so far (J1 in m + β2·J2 + β3·J3)")
