@@ -18,6 +18,7 @@ from thetaplan.experiments import (
 
 BUDGET = dict(particles=20, iterations=30)  # small and fast; pinned so no default can change what is compared
 RUNS = 4
+runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
@@ -125,10 +126,14 @@ def test_process_pool_gives_the_same_summary_as_one_process(experiment, baseline
     assert json.loads((tmp_path / "summary.json").read_text())["algorithms"].keys() == {"theta-pso", "pso"}
 
 
-def test_dask_local_gives_the_same_summary(experiment, baseline, tmp_path):
+def test_dask_local_gives_the_same_summary(baseline, tmp_path):
     pytest.importorskip("distributed", reason="Dask is an optional extra: pip install 'thetaplan[dask]'")
-    on_dask = run_compare(experiment, tmp_path, Dask("local", 2))
-    assert without_timings(on_dask.summary) == without_timings(baseline.summary)
+    args = ["compare", "--out", str(tmp_path), "--dask", "local", "--workers", "2", "--seed", "7", "--runs", str(RUNS),
+            "--particles", str(BUDGET["particles"]), "--iterations", str(BUDGET["iterations"])]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    on_dask = json.loads((tmp_path / "summary.json").read_text())
+    assert without_timings(on_dask) == without_timings(baseline.summary)
 
 
 def test_timings_are_the_only_keys_ending_in_s(baseline):
@@ -201,7 +206,6 @@ def test_dask_without_distributed_is_an_input_error_and_writes_nothing(experimen
 
 # --- the command line ---
 
-runner = CliRunner()
 SMALL = ["--runs", "2", "--particles", "10", "--iterations", "15", "--workers", "1"]
 
 
