@@ -12,15 +12,18 @@ its seed, so all backends give the same records. Each finished run is written at
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import functools
 import io
 import itertools
 import json
+import logging
 import math
 import multiprocessing
 import os
+import signal
 from abc import ABC, abstractmethod
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
@@ -245,10 +248,11 @@ class Dask(Backend):
         self.cluster = None
         try:
             if self.address == "local":
-                self.cluster = distributed.LocalCluster(
-                    n_workers=self.workers or os.cpu_count(), threads_per_worker=1, processes=True,
-                    dashboard_address=None,
-                )
+                with _sigint_ignored():  # the workers inherit it: Ctrl-C stops this process, which closes them
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=self.workers or os.cpu_count(), threads_per_worker=1, processes=True,
+                        dashboard_address=None, silence_logs=logging.ERROR,
+                    )
             target = self.cluster if self.cluster is not None else self.address
             self.client = distributed.Client(target, timeout="10s")
         except OSError as exc:
@@ -266,6 +270,16 @@ class Dask(Backend):
             yield from (future.result() for future in self._as_completed(futures))
         finally:
             self.client.cancel(futures)
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT while child processes are started (they inherit it), then restore the handler."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def make_backend(workers: int | None = None, dask: str | None = None) -> Backend:
