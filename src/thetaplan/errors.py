@@ -15,6 +15,12 @@ class InputError(Exception):
         super().__init__(self.line())
 
     def line(self) -> str:
-        """The one-line message shown to the user."""
+        """The one-line message shown to the user (any line breaks in the parts become spaces)."""
         parts = [p for p in (self.source, self.field) if p]
-        return ": ".join([*parts, self.problem])
+        return " ".join(": ".join([*parts, self.problem]).split())
+
+    def with_source(self, source: str | Path | None) -> "InputError":
+        """This error with ``source`` filled in if it had none (command-line options, field ``--name``, keep none)."""
+        if self.source is not None or source is None or (self.field or "").startswith("--"):
+            return self
+        return InputError(source, self.field, self.problem)

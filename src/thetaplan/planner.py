@@ -11,9 +11,10 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Annotated, Any, Callable
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
@@ -22,7 +23,9 @@ from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
 from thetaplan.problem import Constraint, Initialisation, PathProblem
-from thetaplan.scenario import Scenario, parse_scenario, read_mapping
+from thetaplan.scenario import (
+    PlannerSection, Scenario, Vec3, _pydantic_problem, parse_planner_options, parse_scenario, read_mapping,
+)
 
 PLAN_FORMAT = "thetaplan-plan/1"
 
@@ -46,7 +49,13 @@ class PlannerSettings:
     @classmethod
     def resolve(cls, scenario: Scenario, **overrides: Any) -> "PlannerSettings":
         """Defaults, then the scenario's ``planner`` section, then ``overrides`` that are not None."""
-        section = scenario.planner.model_dump(exclude_none=True)
+        return cls.from_section(scenario.planner, **overrides)
+
+    @classmethod
+    def from_section(cls, planner: PlannerSection, **overrides: Any) -> "PlannerSettings":
+        """Defaults, then a validated ``planner`` section, then ``overrides`` (checked by the same rules)."""
+        parse_planner_options({k: v for k, v in overrides.items() if k not in ("weights", "params")}, prefix="")
+        section = planner.model_dump(exclude_none=True)
         if "weights" in section:
             section["weights"] = Weights(**section["weights"])
         raw_params = section.pop("params", None)
@@ -99,11 +108,11 @@ class Plan:
             "seed": self.settings.seed,
             "centroid": self.centroid.tolist(),
             "uavs": [{"name": u.name, "offset": u.offset.tolist(), "path": u.path.tolist()} for u in self.uavs],
-            "cost": self.cost,
+            "cost": {k: _finite_or_none(v) for k, v in self.cost.items()},
             "feasible": self.feasible,
             "clearance": clearance if math.isfinite(clearance) else None,
             "conflicts": [dataclasses.asdict(c) for c in self.certificate.conflicts],
-            "history": self.history.tolist(),
+            "history": [_finite_or_none(h) for h in self.history.tolist()],
             "iterations": len(self.history),
             "iterations_to_converge": self.iterations_to_converge,
             "evaluations": self.evaluations,
@@ -117,6 +126,11 @@ class Plan:
     def write(self, path: str | Path) -> Path:
         """Write the plan JSON atomically."""
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+
+def _finite_or_none(value: float) -> float | None:
+    """JSON has no NaN or infinity: a plan file stores ``null`` instead (a best cost of +inf: no finite path yet)."""
+    return value if math.isfinite(value) else None
 
 
 def _settings_dict(settings: PlannerSettings) -> dict[str, Any]:
@@ -169,32 +183,97 @@ def plan(
                      result.status.value)
 
 
+_PLAN_CONFIG = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False, strict=True)  # commands add keys
+
+
+class _UavEntry(BaseModel):
+    model_config = _PLAN_CONFIG
+    name: str
+    offset: Vec3
+    path: list[Vec3]
+
+
+class _PlanFile(BaseModel):
+    """The keys of a plan file that :func:`read_plan` uses (docs/plan-format.md); other keys are kept by others."""
+
+    model_config = _PLAN_CONFIG
+    format: str  # checked against PLAN_FORMAT before validation
+    scenario: str
+    centroid: Annotated[list[Vec3], Field(min_length=2)]
+    uavs: list[_UavEntry] | None = None
+    history: list[float | None]  # null: no finite best cost yet
+    evaluations: Annotated[int, Field(ge=0)]
+    elapsed_s: Annotated[float, Field(ge=0)]
+    status: str
+    settings: PlannerSection
+    site: dict[str, Any]
+
+
+PLAN_TOLERANCE = 1e-6  # metres: a plan's nodes may differ this much from the site's start, target and offsets
+
+
+def _check_plan_geometry(path: Path, entry: _PlanFile, scenario: Scenario, centroid: np.ndarray) -> None:
+    """The plan belongs to its embedded site: same name, ends at start and target, UAVs at centroid + offsets."""
+    if entry.scenario != scenario.name:
+        raise InputError(path, "scenario", f"names scenario {entry.scenario!r} but its site is {scenario.name!r}: "
+                         "the plan was made for another scenario")
+    for index, key in ((0, "start"), (-1, "target")):
+        if np.max(np.abs(centroid[index] - getattr(scenario, f"{key}_point"))) > PLAN_TOLERANCE:
+            raise InputError(path, f"centroid[{index % len(centroid)}]", f"{centroid[index].tolist()} is not the "
+                             f"site's {key} {getattr(scenario, key)}: the plan was made for another scenario")
+    lower, upper = scenario.bounds.lower - PLAN_TOLERANCE, scenario.bounds.upper + PLAN_TOLERANCE
+    outside = np.flatnonzero(np.any((centroid < lower) | (centroid > upper), axis=1))
+    if len(outside):
+        raise InputError(path, f"centroid[{outside[0]}]", f"{centroid[outside[0]].tolist()} lies outside the site's bounds")
+    if entry.uavs is None:
+        return
+    if len(entry.uavs) != len(scenario.offsets):
+        raise InputError(path, "uavs", f"lists {len(entry.uavs)} UAVs but the site's formation has {len(scenario.offsets)}")
+    expected = uav_paths(centroid, scenario.offsets, scenario.formation.orientation)
+    for n, uav in enumerate(entry.uavs):
+        if np.max(np.abs(np.array(uav.offset) - scenario.offsets[n])) > PLAN_TOLERANCE:
+            raise InputError(path, f"uavs[{n}].offset", f"{uav.offset} is not the formation's offset "
+                             f"{scenario.formation.offsets[n]}")
+        given = np.array(uav.path)
+        if given.shape != expected[n].shape or np.max(np.abs(given - expected[n])) > PLAN_TOLERANCE:
+            raise InputError(path, f"uavs[{n}].path", "does not match the centroid path plus the UAV's offset")
+
+
 def read_plan(path: str | Path) -> Plan:
-    """Read a plan file written by :meth:`Plan.write`; :class:`InputError` if it is not one."""
+    """Read a plan file written by :meth:`Plan.write`; :class:`InputError` if it is not one, or not consistent."""
     path = Path(path)
-    data = read_mapping(path) if path.suffix.lower() == ".json" else None
-    if data is None:
+    if path.suffix.lower() != ".json":
         raise InputError(path, None, "a plan file must be JSON (.json)")
+    data = read_mapping(path)
     if not isinstance(data, dict) or data.get("format") != PLAN_FORMAT:
         raise InputError(path, "format", f"not a thetaplan plan file (expected format {PLAN_FORMAT!r})")
-    for key in ("site", "centroid", "settings", "history", "evaluations", "elapsed_s", "status"):
-        if key not in data:
-            raise InputError(path, key, "missing required key")
-    scenario = parse_scenario(data["site"], source=f"{path}: site")
     try:
-        centroid = np.array(data["centroid"], dtype=float)
-        history = np.array(data["history"], dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(path, "centroid", "expected a list of [x, y, z] numbers") from None
-    if centroid.ndim != 2 or centroid.shape[1] != 3 or len(centroid) < 2 or not np.all(np.isfinite(centroid)):
-        raise InputError(path, "centroid", "expected at least two finite [x, y, z] nodes")
-    s = dict(data["settings"])
+        entry = _PlanFile.model_validate(data)
+    except ValidationError as exc:
+        raise InputError(path, *_pydantic_problem(exc.errors()[0])) from None
     try:
-        algorithm = get_algorithm(s["algorithm"])
-        s["weights"] = Weights(**s["weights"])
-        s["params"] = dataclasses.replace(algorithm.params, **(s.get("params") or {}))
-        settings = PlannerSettings(**s)
-    except (InputError, KeyError, TypeError) as exc:
-        raise InputError(path, "settings", f"not valid planner settings ({exc})") from None
-    return make_plan(scenario, settings, centroid, history, int(data["evaluations"]), float(data["elapsed_s"]),
-                     str(data["status"]))
+        scenario = parse_scenario(entry.site, source=path)
+    except InputError as exc:
+        raise InputError(path, f"site.{exc.field}" if exc.field else "site", exc.problem) from None
+    try:
+        settings = PlannerSettings.from_section(entry.settings)
+    except InputError as exc:
+        field = (exc.field or "").removeprefix("planner.")
+        raise InputError(path, f"settings.{field}" if field else "settings", exc.problem) from None
+    centroid = np.array(entry.centroid, dtype=float)
+    _check_plan_geometry(path, entry, scenario, centroid)
+    history = np.array([np.inf if h is None else h for h in entry.history], dtype=float)
+    return make_plan(scenario, settings, centroid, history, entry.evaluations, entry.elapsed_s, entry.status)
+
+
+def check_plan_matches(plan: Plan, scenario: Scenario, source: str | Path | None = None) -> None:
+    """:class:`InputError` (naming ``source``, the plan file) unless ``plan`` was made for ``scenario``'s site.
+
+    Call it when a user passes both a plan and a scenario. Everything but the ``planner`` section must agree.
+    """
+    mine = plan.scenario.model_dump(exclude={"planner"})
+    theirs = scenario.model_dump(exclude={"planner"})
+    for key, value in theirs.items():
+        if mine.get(key) != value:
+            raise InputError(source, f"site.{key}", f"the plan was made for scenario {plan.scenario.name!r}, whose "
+                             f"{key} differs from that of scenario {scenario.name!r}")

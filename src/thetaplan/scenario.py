@@ -8,6 +8,9 @@ message carries the path of the field it is about.
 from __future__ import annotations
 
 import json
+import math
+import re
+import stat
 import tomllib
 from functools import cached_property
 from importlib import resources
@@ -16,7 +19,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from thetaplan.errors import InputError
 
@@ -26,6 +29,23 @@ Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Interval = Annotated[list[float], Field(min_length=2, max_length=2)]
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
+
+# Input limits (docs/errors.md): larger files or settings are refused as absurd rather than run out of memory.
+MAX_FILE_BYTES = 64 * 2**20
+MAX_VALUES = 2_000_000  # values (numbers, strings, lists, mappings) in one parsed file; stops YAML alias bombs
+MAX_PARTICLES = 100_000
+MAX_WAYPOINTS = 1_000
+MAX_ITERATIONS = 10_000_000
+MAX_SUBDIVISIONS = 1_000
+
+
+def _param_value(value: Any) -> Any:
+    if isinstance(value, bool) or (isinstance(value, (int, float)) and math.isfinite(value)):
+        return value
+    raise ValueError(f"expected a finite number or true/false (got {value!r:.60})")
+
+
+ParamValue = Annotated[Any, AfterValidator(_param_value)]
 
 
 class Origin(BaseModel):
@@ -94,16 +114,16 @@ class PlannerSection(BaseModel):
 
     model_config = _STRICT
     algorithm: str | None = None
-    particles: Annotated[int, Field(ge=1)] | None = None
-    waypoints: Annotated[int, Field(ge=1)] | None = None
-    iterations: Annotated[int, Field(ge=1)] | None = None
-    subdivisions: Annotated[int, Field(ge=1)] | None = None
+    particles: Annotated[int, Field(ge=1, le=MAX_PARTICLES)] | None = None
+    waypoints: Annotated[int, Field(ge=1, le=MAX_WAYPOINTS)] | None = None
+    iterations: Annotated[int, Field(ge=1, le=MAX_ITERATIONS)] | None = None
+    subdivisions: Annotated[int, Field(ge=1, le=MAX_SUBDIVISIONS)] | None = None
     weights: Weights | None = None
     violation: Literal["paper", "exact"] | None = None
     constraint: Literal["penalty", "feasibility-first"] | None = None
     init: Literal["line", "uniform"] | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
-    params: dict[str, float | int | bool] | None = None
+    params: dict[str, ParamValue] | None = None
 
 
 class Scenario(BaseModel):
@@ -161,51 +181,132 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
     return out
 
 
+_HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic error type)
+    ("formation.offsets", "too_short"): "a formation needs at least 2 UAVs",
+    ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
+}
+
+
+def _shown(value: Any) -> str:
+    """`` (got value)`` for scalars, shortened; nothing for containers (they can be huge or nested deeply)."""
+    if isinstance(value, (dict, list, tuple, set)):
+        return ""
+    text = repr(value)
+    return f" (got {text[:60]}{'...' if len(text) > 60 else ''})"
+
+
 def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
     field = _format_loc(err["loc"]) or "(top level)"
-    if err["type"] == "extra_forbidden":
+    kind = err["type"]
+    if kind == "extra_forbidden":
         return field, "unknown key"
-    if err["type"] == "missing":
+    if kind == "missing":
         return field, "missing required key"
-    got = err.get("input")
-    shown = f" (got {got!r})" if not isinstance(got, (dict, list)) or len(repr(got)) < 60 else ""
-    return field, f"{err['msg'][0].lower()}{err['msg'][1:]}{shown}"
+    if kind == "value_error":
+        return field, str(err["ctx"]["error"])
+    hint = _HINTS.get((field, kind))
+    message = hint or f"{err['msg'][0].lower()}{err['msg'][1:]}"
+    return field, message + _shown(err.get("input"))
 
 
-def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
-    """Cross-field rules that a single field cannot check."""
-    problems: list[tuple[str, str]] = []
-    for axis in ("x", "y", "z"):
-        lo, hi = getattr(s.bounds, axis)
-        if not lo < hi:
-            problems.append((f"bounds.{axis}", f"min must be less than max (got [{lo}, {hi}])"))
+def _bounds_problems(s: Scenario) -> list[tuple[str, str]]:
+    problems = [
+        (f"bounds.{axis}", f"min must be less than max (got [{lo}, {hi}]): the space is reversed or has zero size")
+        for axis in ("x", "y", "z")
+        for lo, hi in [getattr(s.bounds, axis)]
+        if not lo < hi
+    ]
     if s.bounds.z[0] < 0:
         problems.append(("bounds.z", f"must not go below the ground z = 0 (got min {s.bounds.z[0]})"))
-    if problems:
-        return problems
+    return problems
+
+
+def inside_cylinders(s: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Indices of the obstacles whose cylinder, widened by ``margin`` horizontally and vertically, contains ``p``."""
+    horizontal = np.hypot(p[0] - s.centers[:, 0], p[1] - s.centers[:, 1])
+    inside = (horizontal < s.radii + margin) & (p[2] >= s.centers[:, 2] - margin) & (p[2] <= s.tops + margin)
+    return np.flatnonzero(inside)
+
+
+def _point_problems(s: Scenario) -> list[tuple[str, str]]:
+    problems: list[tuple[str, str]] = []
     lower, upper = s.bounds.lower, s.bounds.upper
     for key in ("start", "target"):
         p = np.array(getattr(s, key))
+        hit = inside_cylinders(s, p)
         if np.any(p < lower) or np.any(p > upper):
-            problems.append((key, f"{list(p)} lies outside the bounds"))
+            problems.append((key, f"{p.tolist()} lies outside the bounds"))
         elif p[2] <= 0:
             problems.append((key, f"altitude {p[2]} is at or below the ground"))
-    if not s.altitude.min < s.altitude.max:
-        problems.append(("altitude", f"min must be less than max (got {s.altitude.min}, {s.altitude.max})"))
+        elif len(hit):
+            problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}] (the cylinder itself)"))
+    return problems
+
+
+def _band_problems(s: Scenario) -> list[tuple[str, str]]:
+    a, (z_lo, z_hi) = s.altitude, s.bounds.z
+    if not a.min < a.max:
+        return [("altitude", f"min must be less than max (got {a.min}, {a.max}): the band is inverted or empty")]
+    if a.min < z_lo or a.max > z_hi:
+        return [("altitude", f"the band [{a.min}, {a.max}] must lie within bounds.z [{z_lo}, {z_hi}]")]
+    return []
+
+
+def _obstacle_problems(s: Scenario) -> list[tuple[str, str]]:
+    """Each cylinder stands upright and is no larger than the site ("huge": radius above the bounds' diagonal)."""
+    problems: list[tuple[str, str]] = []
+    diagonal = float(np.hypot(*(s.bounds.upper - s.bounds.lower)[:2]))
     for k, o in enumerate(s.obstacles):
         if o.height <= o.center[2]:
             problems.append((f"obstacles[{k}].height", f"top {o.height} must be above the base z {o.center[2]}"))
-    offsets = [tuple(o) for o in s.formation.offsets]
-    for n, off in enumerate(offsets):
-        if off in offsets[:n]:
-            problems.append((f"formation.offsets[{n}]", f"duplicates offset {offsets.index(off)} ({list(off)})"))
+        elif o.radius > diagonal:
+            problems.append((f"obstacles[{k}].radius", f"radius {o.radius} m is huge: larger than the whole site "
+                             f"(the bounds' horizontal diagonal is {diagonal:.1f} m)"))
     return problems
+
+
+def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
+    """UAVs at least 2·r_Q apart (a rigid formation keeps these distances), and the formation fits the bounds."""
+    from thetaplan.problem import centroid_box  # local: the problem module imports this one
+
+    offsets, gap = s.offsets, 2 * s.formation.uav_radius
+    distance = np.linalg.norm(offsets[:, None, :] - offsets[None, :, :], axis=2)
+    for n, m in zip(*np.nonzero(np.tril(distance < gap, k=-1))):
+        what = "duplicates" if distance[n, m] == 0 else f"is {distance[n, m]:.3g} m from"
+        return [(f"formation.offsets[{n}]", f"{what} offset {m} ({offsets[m].tolist()}), closer than "
+                 f"2·uav_radius = {gap:g} m: the UAVs would collide")]
+    try:
+        centroid_box(s)
+    except InputError as exc:
+        return [(exc.field or "formation.offsets", exc.problem)]
+    return []
+
+
+def _planner_problems(s: Scenario) -> list[tuple[str, str]]:
+    """The ``planner`` section names a registered algorithm and only parameters it has."""
+    from thetaplan.optimizers import get_algorithm
+    from thetaplan.planner import PlannerSettings  # local: the planner imports this module
+
+    try:
+        get_algorithm(s.planner.algorithm or PlannerSettings.algorithm).make_params(s.planner.params)
+    except InputError as exc:
+        return [(f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner", exc.problem)]
+    return []
+
+
+def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
+    """Cross-field rules that a single field cannot check, in the order they are reported (docs/errors.md)."""
+    problems = _bounds_problems(s)
+    if problems:
+        return problems
+    return [*_point_problems(s), *_band_problems(s), *_obstacle_problems(s), *_formation_problems(s),
+            *_planner_problems(s)]
 
 
 def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
     """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field."""
     if not isinstance(data, dict):
-        raise InputError(source, None, "expected a mapping of scenario keys at the top level")
+        raise InputError(source, "(top level)", "expected a mapping of scenario keys at the top level")
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -217,34 +318,98 @@ def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
     return scenario
 
 
-def read_mapping(path: Path) -> Any:
-    """Parse a YAML, TOML or JSON file by its extension (YAML for anything else)."""
-    if path.is_dir():
-        raise InputError(path, None, "is a directory, expected a file")
+def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
+    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
+
+    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
+    """
+    from thetaplan.optimizers import get_algorithm
+
     try:
-        text = path.read_text(encoding="utf-8")
+        section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
+    except ValidationError as exc:
+        field, problem = _pydantic_problem(exc.errors()[0])
+        raise InputError(None, prefix + field, problem) from None
+    if section.algorithm is not None:
+        try:
+            get_algorithm(section.algorithm)
+        except InputError as exc:
+            raise InputError(None, prefix + "algorithm", exc.problem) from None
+    return section
+
+
+def _read_text(path: Path) -> str:
+    """The file's text; :class:`InputError` for a missing, special, huge, unreadable, non-UTF-8 or empty file."""
+    try:
+        info = path.stat()
     except FileNotFoundError:
         raise InputError(path, None, "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(path, None, f"cannot be read ({exc.__class__.__name__}: {exc})") from None
+    except OSError as exc:
+        raise InputError(path, None, f"cannot be read: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(path, None, "is a directory, expected a file")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(path, None, "is not a regular file (a FIFO, device or socket), expected a file")
+    if info.st_size > MAX_FILE_BYTES:
+        raise InputError(path, None, f"file is too large ({info.st_size:,} bytes, at most {MAX_FILE_BYTES:,})")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputError(path, None, f"cannot be read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(path, f"byte {exc.start}", "file is not valid UTF-8 text") from None
     if not text.strip():
         raise InputError(path, None, "file is empty")
+    return text
+
+
+def _check_size(data: Any, path: Path) -> None:
+    """Refuse parsed data with more than :data:`MAX_VALUES` values (YAML aliases can make a tiny file huge)."""
+    stack, count = [data], 0
+    while stack:
+        item = stack.pop()
+        count += 1
+        if count > MAX_VALUES:
+            raise InputError(path, None, f"holds more than {MAX_VALUES:,} values (repeated or self-referring aliases?)")
+        if isinstance(item, dict):
+            stack.extend(item.values())
+        elif isinstance(item, list):
+            stack.extend(item)
+
+
+def _parse_text(text: str, path: Path) -> Any:
     suffix = path.suffix.lower()
+    kind = {".json": "JSON", ".toml": "TOML"}.get(suffix, "YAML")
     try:
-        if suffix == ".json":
+        if kind == "JSON":
             return json.loads(text)
-        if suffix == ".toml":
+        if kind == "TOML":
             return tomllib.loads(text)
         return yaml.safe_load(text)
     except json.JSONDecodeError as exc:
         raise InputError(path, f"line {exc.lineno}", f"invalid JSON: {exc.msg}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, None, f"invalid TOML: {exc}") from None
+        where = re.search(r"\(at line (\d+), column \d+\)", str(exc))
+        problem = re.sub(r"\s*\(at (line \d+, column \d+|end of document)\)", "", str(exc))
+        raise InputError(path, f"line {where.group(1)}" if where else None, f"invalid TOML: {problem}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark is not None else None
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise InputError(path, where, f"invalid YAML: {problem}") from None
+    except RecursionError:
+        raise InputError(path, None, f"invalid {kind}: nested too deeply") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. a YAML date such as 2024-13-45
+        raise InputError(path, None, f"invalid {kind}: {exc}") from None
+
+
+def read_mapping(path: Path) -> Any:
+    """Parse a YAML, TOML or JSON file by its extension (YAML for anything else)."""
+    data = _parse_text(_read_text(path), path)
+    _check_size(data, path)
+    return data
 
 
 def embedded_scenario_path(name: str = "bridge") -> Path:

@@ -1,0 +1,191 @@
+"""Cheap checks before optimising: can this scenario be planned at all, and is anything doubtful?
+
+A finding is ``certain`` when no plan can pass the certificate (or respect the band anywhere), so ``plan`` refuses;
+``doubtful`` when planning can succeed but the cost cannot reach its ideal (J2 or J3 stays above zero), so ``plan``
+warns and goes on. The checks and their soundness are listed in docs/errors.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy import ndimage
+
+from thetaplan.formation import formation_radius
+from thetaplan.planner import PlannerSettings
+from thetaplan.problem import centroid_box
+from thetaplan.scenario import Scenario, inside_cylinders
+
+Severity = Literal["certain", "doubtful"]
+GRID_CELLS = 600  # cells along the longer horizontal side of the space in the wall check
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One thing the checks found: how sure, which field of the scenario it is about, and what."""
+
+    severity: Severity
+    field: str
+    problem: str
+
+
+def diagnose(scenario: Scenario, settings: PlannerSettings | None = None) -> list[Finding]:
+    """All findings for ``scenario`` planned with ``settings`` (default: the scenario's own), certain ones first."""
+    settings = settings or PlannerSettings.resolve(scenario)
+    findings = [
+        *_endpoint_findings(scenario, settings.violation),
+        *_wall_findings(scenario),
+        *_band_findings(scenario),
+        *_weight_findings(settings),
+    ]
+    return sorted(findings, key=lambda f: f.severity != "certain")
+
+
+def certain(findings: list[Finding]) -> list[Finding]:
+    return [f for f in findings if f.severity == "certain"]
+
+
+def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.ndarray:
+    """Obstacles whose safe radius (violation model, margin r_Q + r_F) contains the centroid position ``p``."""
+    margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)
+    if violation == "exact":  # r + r_Q + r_F horizontally, from base − margin to top + margin
+        return inside_cylinders(scenario, p, margin)
+    base = scenario.centers[:, 2]
+    zc = np.minimum(p[2], scenario.tops) - base
+    r_safe = margin + np.sqrt(scenario.radii**2 + zc**2)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
+    return np.flatnonzero(np.linalg.norm(p - scenario.centers, axis=1) < r_safe)  # d_l,k (eq. 14)
+
+
+def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
+    """A UAV that starts or ends in collision or outside the bounds (certain); the centroid at an endpoint inside
+    an obstacle's safe radius (doubtful: J2 > 0 is unavoidable there)."""
+    out: list[Finding] = []
+    r_q = scenario.formation.uav_radius
+    lower, upper = scenario.bounds.lower, scenario.bounds.upper
+    for key in ("start", "target"):
+        p = getattr(scenario, f"{key}_point")
+        for n, uav in enumerate(_endpoint_uavs(scenario, p, key)):
+            if uav is None:
+                continue
+            if np.any(uav < lower) or np.any(uav > upper) or uav[2] <= 0:
+                out.append(Finding("certain", f"formation.offsets[{n}]", f"UAV {n + 1} would be at {_xyz(uav)} at "
+                                   f"the {key}, outside the bounds or at/below ground"))
+            for k in inside_cylinders(scenario, uav, r_q):
+                out.append(Finding("certain", key, f"UAV {n + 1} would be at {_xyz(uav)} at the {key}, within "
+                                   f"uav_radius {r_q:g} m of obstacles[{k}]: no plan can pass the certificate"))
+        for k in _safe_radius_hits(scenario, p, violation):
+            out.append(Finding("doubtful", key, f"{_xyz(p)} lies inside the safe radius of obstacles[{k}] under the "
+                               f"{violation} violation model: J2 > 0 near the {key} cannot be avoided"))
+    return out
+
+
+def _endpoint_uavs(scenario: Scenario, p: np.ndarray, key: str) -> list[np.ndarray | None]:
+    """UAV positions at an endpoint where they are known: always at the start; at the target only for a fixed
+    orientation (a heading formation turns with the unknown last leg)."""
+    known = key == "start" or scenario.formation.orientation == "fixed"
+    return [p + off if known else None for off in scenario.offsets]
+
+
+def _xyz(p: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in np.round(p, 3)) + "]"
+
+
+def _band_findings(scenario: Scenario) -> list[Finding]:
+    """The band against the formation's vertical offsets and the bounds."""
+    band_lo, band_hi = scenario.altitude.min, scenario.altitude.max
+    box_lo, box_hi = centroid_box(scenario)
+    dz = scenario.offsets[:, 2]
+    if band_hi < box_lo[2] or band_lo > box_hi[2]:
+        return [Finding("certain", "altitude", f"no centroid altitude in the band [{band_lo:g}, {band_hi:g}] keeps "
+                        f"every UAV inside bounds.z (the centroid can fly from {box_lo[2]:g} to {box_hi[2]:g} m)")]
+    if np.ptp(dz) > band_hi - band_lo:
+        return [Finding("doubtful", "formation.offsets", f"the formation is {np.ptp(dz):g} m tall, more than the "
+                        f"band's {band_hi - band_lo:g} m: some UAVs always fly outside the band")]
+    return []
+
+
+def _weight_findings(settings: PlannerSettings) -> list[Finding]:
+    if settings.weights.violation == 0:
+        return [Finding("doubtful", "planner.weights.violation", "is 0: collisions are not penalised, the plan will "
+                        "likely fail the certificate")]
+    return []
+
+
+def _wall_findings(scenario: Scenario) -> list[Finding]:
+    """Obstacles that join into a wall across the space between start and target (horizontal union-of-discs
+    connectivity): at every altitude the centroid can fly (certain), or across the band (doubtful)."""
+    box_lo, box_hi = centroid_box(scenario)
+    full = _full_height_radii(scenario, box_lo[2], box_hi[2])
+    wall = _barrier(scenario, full, box_lo, box_hi, conservative=True)
+    if wall:
+        return [Finding("certain", "obstacles", f"obstacles {wall} form a wall from one side of the space to the "
+                        "other, too tall to fly over at any altitude the bounds allow: start and target are cut off")]
+    band = _band_radii(scenario)
+    wall = _barrier(scenario, band, box_lo, box_hi, conservative=False)
+    if wall:
+        return [Finding("doubtful", "obstacles", f"obstacles {wall} block the altitude band "
+                        f"[{scenario.altitude.min:g}, {scenario.altitude.max:g}] from one side of the space to the "
+                        "other: the plan must leave the band or pass inside their safe radius")]
+    return []
+
+
+def _full_height_radii(scenario: Scenario, z_lo: float, z_hi: float) -> np.ndarray:
+    """Per obstacle, the radius of a disc about its axis that the centroid can never enter at any altitude in
+    [z_lo, z_hi] (0: none). UAV n collides if the centroid is within r_k + r_Q − |h_n| (h_n: its horizontal
+    offset) while the UAV's altitude z + dz_n stays in [base − r_Q, top + r_Q]."""
+    r_q = scenario.formation.uav_radius
+    h = np.linalg.norm(scenario.offsets[:, :2], axis=1)  # (N,)
+    dz = scenario.offsets[:, 2]
+    base, top = scenario.centers[:, 2], scenario.tops
+    covers = (base[:, None] - r_q <= z_lo + dz[None, :]) & (top[:, None] + r_q >= z_hi + dz[None, :])  # (K, N)
+    radius = np.where(covers, scenario.radii[:, None] + r_q - h[None, :], 0.0)
+    return np.maximum(radius.max(axis=1), 0.0)
+
+
+def _band_radii(scenario: Scenario) -> np.ndarray:
+    """Per obstacle, its safe radius r_k + r_Q + r_F if it spans the whole band (with that margin), else 0."""
+    margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)
+    base, top = scenario.centers[:, 2], scenario.tops
+    spans = (base - margin <= scenario.altitude.min) & (top + margin >= scenario.altitude.max)
+    return np.where(spans, scenario.radii + margin, 0.0)
+
+
+def _barrier(
+    scenario: Scenario, radii: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, conservative: bool
+) -> list[int]:
+    """Obstacles whose discs (``radii`` (K,), 0: absent) cut the start off from the target within the centroid's
+    horizontal box, or ``[]``. ``conservative`` marks a grid cell blocked only if one disc covers all of it (so a
+    wall found is certainly there); otherwise if its centre lies in a disc."""
+    if not np.any(radii > 0):
+        return []
+    cell = float(np.max(box_hi[:2] - box_lo[:2])) / GRID_CELLS
+    shape = np.maximum(np.ceil((box_hi[:2] - box_lo[:2]) / cell).astype(int), 1)
+    xs = box_lo[0] + (np.arange(shape[0]) + 0.5) * cell
+    ys = box_lo[1] + (np.arange(shape[1]) + 0.5) * cell
+    slack = cell / np.sqrt(2) if conservative else 0.0  # half the cell's diagonal
+    discs = {}
+    for k in np.flatnonzero(radii > 0):
+        c, r = scenario.centers[k, :2], radii[k] - slack
+        if r <= 0:
+            continue
+        ix = slice(*np.searchsorted(xs, [c[0] - r, c[0] + r]))
+        iy = slice(*np.searchsorted(ys, [c[1] - r, c[1] + r]))
+        inside = np.hypot(xs[ix, None] - c[0], ys[None, iy] - c[1]) <= r
+        if inside.any():
+            discs[int(k)] = (ix, iy, inside)
+    blocked = np.zeros(shape, dtype=bool)
+    for ix, iy, inside in discs.values():
+        blocked[ix, iy] |= inside
+    labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3)))
+    a, b = (_cell(getattr(scenario, f"{key}_point"), box_lo, cell, shape) for key in ("start", "target"))
+    if labels[a] == 0 or labels[b] == 0 or labels[a] == labels[b]:
+        return []  # an endpoint inside a disc is the endpoint check's finding
+    edge = ndimage.binary_dilation(labels == labels[a], structure=np.ones((3, 3))) & blocked
+    return [k for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside)]
+
+
+def _cell(p: np.ndarray, box_lo: np.ndarray, cell: float, shape: np.ndarray) -> tuple[int, int]:
+    i = np.clip(((p[:2] - box_lo[:2]) / cell).astype(int), 0, shape - 1)
+    return int(i[0]), int(i[1])
