@@ -31,13 +31,17 @@ class Certificate:
 
     def describe(self, names: list[str]) -> str:
         """A plain sentence naming the obstacles and segments that make the plan unsafe."""
-        parts = [
-            f"{names[c.uav]} segment {c.segment}->{c.segment + 1} passes {c.clearance:.2f} m from obstacle {c.obstacle}"
-            for c in self.conflicts[:5]
-        ]
+        parts = [f"{names[c.uav]} segment {c.segment}->{c.segment + 1} {_how_close(c.clearance)} obstacles[{c.obstacle}]"
+                 for c in self.conflicts[:5]]
         parts += [f"{names[u]} node {i} lies outside the bounds or at/below ground" for u, i in self.out_of_bounds[:5]]
         more = len(self.conflicts) + len(self.out_of_bounds) - len(parts)
         return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def _how_close(clearance: float) -> str:
+    if clearance < 0:
+        return f"cuts {-clearance:.2f} m into"
+    return f"passes only {clearance:.2f} m from the surface of"
 
 
 def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:

@@ -10,6 +10,7 @@ from typing import Annotated, Callable, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -38,7 +39,7 @@ EXIT_INFEASIBLE = 3
 
 def fail(message: str, code: int = EXIT_INPUT) -> typer.Exit:
     """Print one error line to stderr and return the Exit to raise."""
-    err_console.print(f"[bold red]error:[/] {message}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
     return typer.Exit(code)
 
 
@@ -78,30 +79,33 @@ AlgorithmOption = Annotated[
 def plan(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     algorithm: AlgorithmOption = None,
-    seed: Annotated[Optional[int], typer.Option(min=0, help="Random seed (default 0).")] = None,
-    particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
-    waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
-    iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
-    subdivisions: Annotated[Optional[int], typer.Option(min=1, help="Segments per leg for J2, J3 (default 8).")] = None,
+    seed: Annotated[Optional[int], typer.Option(help="Random seed (default 0).")] = None,
+    particles: Annotated[Optional[int], typer.Option(help="Swarm size N (default 100).")] = None,
+    waypoints: Annotated[Optional[int], typer.Option(help="Free waypoints v (default 10).")] = None,
+    iterations: Annotated[Optional[int], typer.Option(help="Iterations (default 300).")] = None,
+    subdivisions: Annotated[Optional[int], typer.Option(help="Segments per leg for J2, J3 (default 8).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
 ) -> None:
     """Plan a collision-free formation path and write the plan JSON."""
-    from thetaplan.planner import PlannerSettings, plan as run_plan
-    from thetaplan.scenario import load_scenario
+    from thetaplan.atomic import check_writable
+    from thetaplan.diagnose import prepare
+    from thetaplan.planner import plan as run_plan
 
-    if violation is not None and violation not in ("paper", "exact"):
-        raise InputError(None, "--violation", f"must be 'paper' or 'exact' (got {violation!r})")
-    site = load_scenario(scenario)
-    settings = PlannerSettings.resolve(
-        site, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
+    site, settings, findings = prepare(
+        scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
         iterations=iterations, subdivisions=subdivisions, violation=violation,
     )
+    check_writable(out, inputs=(scenario,))
+    report_findings(findings, _scenario_source(scenario))
     t0 = time.perf_counter()
     with progress_bar(settings.iterations, "planning") as bar:
         task = bar.add_task(f"{settings.algorithm}", total=settings.iterations, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
-    written = result.write(out)
+    try:
+        written = result.write(out)
+    except OSError as exc:
+        raise fail(f"{out}: cannot write the plan: {exc.strerror or exc}", 1) from None
     _print_summary(result, _scenario_source(scenario), written, time.perf_counter() - t0)
     if not result.feasible:
         raise fail(
@@ -140,3 +144,59 @@ def main() -> None:
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(130)
+
+
+# --- validate ---
+def report_findings(findings, source: str) -> None:
+    """Stop with exit 2 on a certain finding; print each doubtful one as a warning line on stderr."""
+    from thetaplan.diagnose import refusal
+
+    error = refusal(findings, source)
+    if error is not None:
+        raise error
+    for f in findings:
+        err_console.print(f"[bold yellow]warning:[/] {escape(f'{source}: {f.field}: {f.problem}')}", highlight=False,
+                          soft_wrap=True)
+
+
+@app.command()
+@reports_input_errors
+def validate(
+    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
+    plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+) -> None:
+    """Check a scenario (and a plan) without planning; exit 2 if planning cannot succeed, 3 if the plan collides."""
+    from thetaplan.diagnose import certain, prepare
+    from thetaplan.planner import check_plan_matches, read_plan
+
+    if plan_file is not None:
+        made = read_plan(plan_file)
+        if scenario is not None:
+            check_plan_matches(made, prepare(scenario)[0], plan_file)
+        _validate_plan(made, plan_file)
+        if scenario is None:
+            return
+    _, settings, findings = prepare(scenario, violation=violation)
+    source = _scenario_source(scenario)
+    if not findings:
+        console.print(f"{source}: no findings ({settings.violation} violation model)", soft_wrap=True)
+        return
+    table = Table(title=f"thetaplan validate — {source} ({settings.violation} violation model)")
+    for column in ("severity", "field", "finding"):
+        table.add_column(column)
+    for f in findings:
+        style = "bold red" if f.severity == "certain" else "yellow"
+        table.add_row(f"[{style}]{f.severity}[/]", escape(f.field), escape(f.problem))
+    console.print(table)
+    if certain(findings):
+        raise fail(f"{source}: {len(certain(findings))} certain finding(s): planning cannot succeed")
+
+
+def _validate_plan(made, source: Path) -> None:
+    """Print a plan's verdict; exit 3 if its certificate fails."""
+    if not made.feasible:
+        raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
+                   EXIT_INFEASIBLE)
+    console.print(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free "
+                  f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)

@@ -8,15 +8,17 @@ warns and goes on. The checks and their soundness are listed in docs/errors.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
 from scipy import ndimage
 
+from thetaplan.errors import InputError
 from thetaplan.formation import formation_radius
 from thetaplan.planner import PlannerSettings
 from thetaplan.problem import centroid_box
-from thetaplan.scenario import Scenario, inside_cylinders
+from thetaplan.scenario import Scenario, inside_cylinders, load_scenario, parse_planner_options
 
 Severity = Literal["certain", "doubtful"]
 GRID_CELLS = 600  # cells along the longer horizontal side of the space in the wall check
@@ -189,3 +191,24 @@ def _barrier(
 def _cell(p: np.ndarray, box_lo: np.ndarray, cell: float, shape: np.ndarray) -> tuple[int, int]:
     i = np.clip(((p[:2] - box_lo[:2]) / cell).astype(int), 0, shape - 1)
     return int(i[0]), int(i[1])
+
+
+def prepare(path: Path | None, **options: object) -> tuple[Scenario, PlannerSettings, list[Finding]]:
+    """Load the scenario at ``path`` (None: the embedded bridge), check command-line planner ``options`` (named
+    ``--option`` in errors) and diagnose it. Every :class:`InputError` names the file or the option."""
+    parse_planner_options(dict(options))
+    scenario = load_scenario(path)
+    try:
+        settings = PlannerSettings.resolve(scenario, **options)
+    except InputError as exc:  # e.g. planner.params of another algorithm than --algorithm
+        raise exc.with_source(path) from None
+    return scenario, settings, diagnose(scenario, settings)
+
+
+def refusal(findings: list[Finding], source: str) -> InputError | None:
+    """The error to stop planning with if a finding is certain (the first; the count of the others), else None."""
+    sure = certain(findings)
+    if not sure:
+        return None
+    more = f" (and {len(sure) - 1} more: run thetaplan validate)" if len(sure) > 1 else ""
+    return InputError(source, sure[0].field, f"planning cannot succeed: {sure[0].problem}{more}")

@@ -275,5 +275,5 @@ def check_plan_matches(plan: Plan, scenario: Scenario, source: str | Path | None
     theirs = scenario.model_dump(exclude={"planner"})
     for key, value in theirs.items():
         if mine.get(key) != value:
-            raise InputError(source, f"site.{key}", f"the plan was made for scenario {plan.scenario.name!r}, whose "
-                             f"{key} differs from that of scenario {scenario.name!r}")
+            raise InputError(source, f"site.{key}", f"differs from the {key} of scenario {scenario.name!r}: the plan "
+                             "was made for another scenario")

@@ -299,7 +299,7 @@ def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
     problems = _bounds_problems(s)
     if problems:
         return problems
-    return [*_point_problems(s), *_band_problems(s), *_obstacle_problems(s), *_formation_problems(s),
+    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s),
             *_planner_problems(s)]
 
 
