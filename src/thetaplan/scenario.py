@@ -208,7 +208,7 @@ def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
     if hint is None and kind in ("too_short", "too_long"):
         ctx = err["ctx"]
         most = f"at least {ctx['min_length']}" if kind == "too_short" else f"at most {ctx['max_length']}"
-        hint = f"needs {most} items (got {ctx['actual_length']})"
+        hint = f"needs {most} items (got {ctx.get('actual_length', 'more')})"
     message = hint or f"{err['msg'][0].lower()}{err['msg'][1:]}"
     return field, message + _shown(err.get("input"))
 

@@ -1,0 +1,145 @@
+"""The cheap pre-planning checks, and what `plan` and `validate` do with them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from badfiles import bridge_data, write
+from thetaplan.cli import app
+from thetaplan.diagnose import certain, diagnose
+from thetaplan.planner import PlannerSettings
+from thetaplan.scenario import parse_scenario
+
+runner = CliRunner()
+
+
+def site(**changes) -> dict:
+    data = bridge_data()
+    data.update(changes)
+    return data
+
+
+def wall(radius: float, spacing: float, height: float = 40) -> list[dict]:
+    """A row of cylinders across the whole width of the bridge site (x from 0 to 101) at y = 70."""
+    return [{"center": [float(x), 70.0, 0.0], "radius": radius, "height": height} for x in range(0, 102, int(spacing))]
+
+
+def findings(data: dict, **settings):
+    scenario = parse_scenario(data, "test")
+    return diagnose(scenario, PlannerSettings.resolve(scenario, **settings))
+
+
+def test_the_bridge_has_no_findings(bridge):
+    assert diagnose(bridge) == []
+
+
+def test_a_full_height_wall_is_certain():
+    (f,) = findings(site(obstacles=wall(5, 10)))
+    assert (f.severity, f.field) == ("certain", "obstacles")
+    assert "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]" in f.problem
+
+
+def test_a_wall_with_a_gap_is_no_wall():
+    obstacles = [o for o in wall(5, 10) if o["center"][0] != 50]  # a 10 m gap at x = 50: room for the formation
+    assert findings(site(obstacles=obstacles)) == []
+
+
+def test_a_wall_the_formation_can_fly_over_is_doubtful():
+    # tops at 35 m: above the band (28-32 m), but the bounds (40 m) leave room to fly over
+    (f,) = findings(site(obstacles=wall(5, 10, height=35)))
+    assert (f.severity, f.field) == ("doubtful", "obstacles")
+    assert "altitude band" in f.problem
+
+
+def test_a_comb_the_centroid_but_not_the_formation_passes_is_only_doubtful():
+    # 4 m gaps: a single UAV fits (needs 1 m), the 6 m wide formation does not; the cheap check cannot be sure
+    assert [f.severity for f in findings(site(obstacles=wall(4, 12)))] == ["doubtful"]
+
+
+def test_a_uav_starting_within_uav_radius_of_an_obstacle_is_certain():
+    fs = findings(site(start=[44, 35, 30]))  # UAV 2 at [47, 35, 29]: 5.10 m from the axis of the 5 m tower
+    assert [(f.severity, f.field) for f in fs] == [("certain", "start"), ("doubtful", "start")]
+    assert "UAV 2" in fs[0].problem and "obstacles[0]" in fs[0].problem
+
+
+@pytest.mark.parametrize("violation", ["paper", "exact"])
+def test_the_centroid_inside_a_safe_radius_is_doubtful(violation):
+    # 8 m south of the 5 m tower's axis: every UAV keeps > 8.5 m, but the centroid is inside r + r_Q + r_F = 8.66 m
+    fs = findings(site(start=[48, 32, 30]), violation=violation)
+    assert [(f.severity, f.field) for f in fs] == [("doubtful", "start")]
+    assert violation in fs[0].problem
+
+
+def test_the_paper_safe_radius_is_wider_than_the_exact_one_high_up():
+    # 10 m from the axis at 30 m: r_s = 3.66 + sqrt(25 + 900) ≈ 34 m (paper) but 5 + 3.66 = 8.66 m (exact)
+    assert [f.field for f in findings(site(start=[38, 40, 30]), violation="paper")] == ["start"]
+    assert findings(site(start=[38, 40, 30]), violation="exact") == []
+
+
+def test_a_uav_starting_outside_the_bounds_is_certain():
+    (f,) = certain(findings(site(start=[40, 8, 39.5])))  # UAV 1 (dz = +2) at 41.5 m, above bounds.z
+    assert f.field == "formation.offsets[0]"
+
+
+def test_a_formation_taller_than_the_band_is_doubtful():
+    data = site(altitude={"min": 29, "max": 31})  # 2 m band, the formation spans 3 m (dz from -1 to 2)
+    assert [(f.severity, f.field) for f in findings(data)] == [("doubtful", "formation.offsets")]
+
+
+def test_a_band_the_formation_cannot_reach_is_certain():
+    (f,) = findings(site(altitude={"min": 38.5, "max": 40}))  # centroid at most 38 m: UAV 1 sits 2 m higher
+    assert (f.severity, f.field) == ("certain", "altitude")
+
+
+def test_a_zero_violation_weight_is_doubtful():
+    data = site(planner={"weights": {"violation": 0}})
+    assert [f.field for f in findings(data)] == ["planner.weights.violation"]
+
+
+def test_certain_findings_come_first():
+    fs = findings(site(start=[44, 35, 30], altitude={"min": 29, "max": 31}))
+    assert [f.severity for f in fs] == ["certain", "doubtful", "doubtful"]
+
+
+# --- the command line ---
+
+def test_validate_lists_the_findings_and_exits_2_on_a_certain_one(tmp_path: Path):
+    result = runner.invoke(app, ["validate", str(write(tmp_path / "s.yaml", site(start=[44, 35, 30])))])
+    assert result.exit_code == 2
+    assert "certain" in result.stdout and "doubtful" in result.stdout
+    assert result.stderr.count("\n") == 1
+
+
+def test_validate_exits_0_on_doubtful_findings_only(tmp_path: Path):
+    result = runner.invoke(app, ["validate", str(write(tmp_path / "s.yaml", site(obstacles=wall(4, 12))))])
+    assert result.exit_code == 0, result.stderr
+    assert "doubtful" in result.stdout
+
+
+def test_plan_warns_on_doubtful_findings_and_plans(tmp_path: Path):
+    scenario = write(tmp_path / "s.yaml", site(altitude={"min": 29, "max": 31}))
+    out = tmp_path / "p.json"
+    result = runner.invoke(app, ["plan", str(scenario), "-o", str(out), "--particles", "6", "--iterations", "2"])
+    assert result.exit_code in (0, 3)
+    assert result.stderr.startswith(f"warning: {scenario}: formation.offsets:")
+    assert out.exists()
+
+
+def test_an_unavoidable_collision_is_written_infeasible_and_exits_3(tmp_path: Path):
+    """The comb (4 m gaps for a 6 m wide formation, full height) passes the cheap checks as merely doubtful, but no
+    plan can pass: the plan is written with feasible: false and the message names obstacles and segments."""
+    scenario = write(tmp_path / "comb.yaml", site(obstacles=wall(4, 12)))
+    out = tmp_path / "p.json"
+    result = runner.invoke(app, ["plan", str(scenario), "-o", str(out), "--particles", "20", "--iterations", "20"])
+    assert result.exit_code == 3
+    error = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(error) == 1
+    assert "NOT collision-free" in error[0] and "obstacles[" in error[0] and "segment" in error[0]
+    assert json.loads(out.read_text())["feasible"] is False
+    assert "NO" in result.stdout
+    again = runner.invoke(app, ["validate", "--plan", str(out)])
+    assert again.exit_code == 3 and "obstacles[" in again.stderr
