@@ -14,9 +14,10 @@ HALF_PI = np.pi / 2
 def decode(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """Phase angles θ ∈ [-π/2, π/2] to positions: x = ½[(x_max − x_min) sin θ + x_max + x_min] (eq. 5).
 
-    ``theta`` has shape ``(..., dims)``; ``lower`` and ``upper`` broadcast against it.
+    ``theta`` has shape ``(..., dims)``; ``lower`` and ``upper`` broadcast against it. The result is clipped to
+    the box: at θ = ±π/2 rounding can otherwise land one ulp outside it.
     """
-    return 0.5 * ((upper - lower) * np.sin(theta) + upper + lower)
+    return np.clip(0.5 * ((upper - lower) * np.sin(theta) + upper + lower), lower, upper)
 
 
 def encode(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
