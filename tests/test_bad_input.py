@@ -149,6 +149,10 @@ CASES = [
     Case("missing-bounds", scenario(at("bounds")), "bounds", "missing"),
     Case("missing-radius", scenario(at("obstacles.3.radius")), "obstacles[3].radius", "missing"),
     Case("unknown-key", scenario(at("obstacle", [])), "obstacle", "unknown"),
+    Case("unknown-key-with-markup", raw(dumps(bridge_data(), ".yaml") + '"[bold red]x[/]": 1\n'), "[bold red]x[/]",
+         "unknown"),
+    Case("yaml-number-as-text", raw(dumps(bridge_data(), ".yaml").replace("radius: 5", "radius: 5e0", 1)),
+         "obstacles[0].radius", "without quotes"),
     Case("unknown-nested-key", scenario(at("formation.spacing", 3)), "formation.spacing", "unknown"),
     # obstacles
     Case("no-obstacles", scenario(at("obstacles", [])), "obstacles", "empty"),

@@ -25,18 +25,21 @@ from thetaplan.errors import InputError
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-Interval = Annotated[list[float], Field(min_length=2, max_length=2)]
-PositiveFloat = Annotated[float, Field(gt=0)]
-NonNegativeFloat = Annotated[float, Field(ge=0)]
-
-# Input limits (docs/errors.md): larger files or settings are refused as absurd rather than run out of memory.
+# Input limits (docs/errors.md): larger files, values or settings are refused as absurd, not run into overflow.
+MAX_METRES = 1.0e7  # |coordinate|, radius, height: 10,000 km of local metres
+MAX_WEIGHT = 1.0e12
 MAX_FILE_BYTES = 64 * 2**20
 MAX_VALUES = 2_000_000  # values (numbers, strings, lists, mappings) in one parsed file; stops YAML alias bombs
 MAX_PARTICLES = 100_000
 MAX_WAYPOINTS = 1_000
 MAX_ITERATIONS = 10_000_000
 MAX_SUBDIVISIONS = 1_000
+
+Metres = Annotated[float, Field(ge=-MAX_METRES, le=MAX_METRES)]
+Vec3 = Annotated[list[Metres], Field(min_length=3, max_length=3)]
+Interval = Annotated[list[Metres], Field(min_length=2, max_length=2)]
+PositiveFloat = Annotated[float, Field(gt=0, le=MAX_METRES)]
+NonNegativeFloat = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
 
 
 def _param_value(value: Any) -> Any:
@@ -78,8 +81,8 @@ class AltitudeBand(BaseModel):
     """The safe altitude band z_min..z_max of the paper's J3."""
 
     model_config = _STRICT
-    min: float
-    max: float
+    min: Metres
+    max: Metres
 
 
 class Obstacle(BaseModel):
@@ -88,7 +91,7 @@ class Obstacle(BaseModel):
     model_config = _STRICT
     center: Vec3
     radius: PositiveFloat
-    height: float
+    height: Metres
 
 
 class Formation(BaseModel):
@@ -210,7 +213,18 @@ def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
         most = f"at least {ctx['min_length']}" if kind == "too_short" else f"at most {ctx['max_length']}"
         hint = f"needs {most} items (got {ctx.get('actual_length', 'more')})"
     message = hint or f"{err['msg'][0].lower()}{err['msg'][1:]}"
-    return field, message + _shown(err.get("input"))
+    return field, message + _shown(err.get("input")) + _quoted_number_hint(kind, err.get("input"))
+
+
+def _quoted_number_hint(kind: str, value: Any) -> str:
+    """YAML 1.1 reads ``1e5`` (no dot) as text: say so when a number was expected and text that is one was found."""
+    if kind not in ("float_type", "int_type") or not isinstance(value, str):
+        return ""
+    try:
+        float(value)
+    except ValueError:
+        return ""
+    return ": write it without quotes, and in YAML with a dot before the exponent (1.0e5, not 1e5)"
 
 
 def _bounds_problems(s: Scenario) -> list[tuple[str, str]]:

@@ -1,0 +1,155 @@
+"""Fuzz the scenario loader and the plan reader: any mutation of a valid file gives a scenario or an InputError.
+
+Mutations: deleted keys, values replaced by other types (NaN, huge numbers, text, lists, mappings), then the text
+truncated, spliced with random bytes or cut. A longer run: ``THETAPLAN_FUZZ_EXAMPLES=3000 pytest tests/test_fuzz.py``
+(see tests/README.md). An input that raises anything else is saved under tests/fuzz_corpus/ to be committed with
+its fix; every file there is replayed on each run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from badfiles import bridge_data, dumps
+from thetaplan.diagnose import diagnose
+from thetaplan.errors import InputError
+from thetaplan.planner import PlannerSettings, plan, read_plan
+from thetaplan.scenario import load_scenario
+
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow warning is a bug too
+
+CORPUS = Path(__file__).parent / "fuzz_corpus"
+EXAMPLES = int(os.environ.get("THETAPLAN_FUZZ_EXAMPLES", "60"))
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+WORK = Path(tempfile.mkdtemp(prefix="thetaplan-fuzz-"))
+PLAN = json.loads(json.dumps(plan(load_scenario(), particles=4, iterations=2, seed=0).to_dict()))
+
+
+def check_scenario(path: Path) -> None:
+    """Load, resolve settings and diagnose: only success or InputError is allowed."""
+    try:
+        scenario = load_scenario(path)
+        diagnose(scenario, PlannerSettings.resolve(scenario))
+    except InputError:
+        pass
+
+
+def check_plan(path: Path) -> None:
+    try:
+        read_plan(path)
+    except InputError:
+        pass
+
+
+def paths_in(data: Any, prefix: tuple = ()) -> list[tuple]:
+    """Every key path into nested dicts and lists."""
+    out = []
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else []
+    for key, value in items:
+        out.append((*prefix, key))
+        out.extend(paths_in(value, (*prefix, key)))
+    return out
+
+
+numbers = st.one_of(st.floats(-50, 250), st.integers(-5, 150), st.sampled_from([0, 0.0, 1e-9, 1e12, -1e12]))
+values = st.one_of(
+    numbers, numbers, numbers,  # plausible numbers get past the type checks and reach the geometry and diagnosis
+    st.none(), st.booleans(), st.integers(-10**30, 10**30), st.sampled_from([0, -1, 1, 10**6, 2**63]),
+    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12),
+    st.lists(st.floats(-1e3, 1e3), max_size=5), st.lists(st.integers(-5, 200), min_size=3, max_size=3),
+    st.dictionaries(st.text(max_size=6), st.integers(), max_size=3),
+)
+
+
+def numeric_paths(data: Any) -> list[tuple]:
+    return [p for p in paths_in(data) if isinstance(_get(data, p), (int, float)) and not isinstance(_get(data, p), bool)]
+
+
+def _get(data: Any, path: tuple) -> Any:
+    for p in path:
+        data = data[p]
+    return data
+
+
+@st.composite
+def mutated_data(draw, base: dict) -> Any:
+    """``base`` with 1-3 random changes: mostly a number changed (so that the geometry and diagnosis are
+    reached), else a value of another type, or a deleted key."""
+    data = json.loads(json.dumps(base))
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(["number", "number", "number", "value", "delete"]))
+        paths = numeric_paths(data) if kind == "number" else paths_in(data)
+        if not paths:
+            break
+        *parents, last = draw(st.sampled_from(paths))
+        holder = _get(data, tuple(parents))
+        if kind == "delete" and isinstance(holder, dict):
+            del holder[last]
+        else:
+            holder[last] = draw(numbers if kind == "number" else values)
+    return data
+
+
+@st.composite
+def mutated_text(draw, text: str) -> bytes:
+    """``text`` as bytes, then truncated, spliced with random bytes, or cut in the middle (or left alone)."""
+    raw = text.encode()
+    kind = draw(st.sampled_from(["keep", "keep", "keep", "truncate", "splice", "cut"]))
+    if kind == "truncate":
+        raw = raw[: draw(st.integers(0, len(raw)))]
+    elif kind == "splice":
+        at = draw(st.integers(0, len(raw)))
+        raw = raw[:at] + draw(st.binary(min_size=1, max_size=8)) + raw[at:]
+    elif kind == "cut":
+        a = draw(st.integers(0, len(raw)))
+        raw = raw[:a] + raw[a + draw(st.integers(1, 40)):]
+    return raw
+
+
+def serialise(data: Any, suffix: str) -> str:
+    try:
+        return dumps(data, suffix)
+    except (TypeError, ValueError):  # TOML has no null; fall back to YAML text in a .toml file: still a test
+        return dumps(data, ".yaml")
+
+
+def run_saving(check, raw: bytes, suffix: str) -> None:
+    """Run ``check`` on ``raw`` written to a file; on an unexpected exception keep the input in the corpus."""
+    path = WORK / f"input{suffix}"
+    path.write_bytes(raw)
+    try:
+        check(path)
+    except Exception:
+        CORPUS.mkdir(exist_ok=True)
+        kind = "plan" if check is check_plan else "scenario"
+        (CORPUS / f"{kind}-{hashlib.sha1(raw).hexdigest()[:10]}{suffix}").write_bytes(raw)
+        raise
+
+
+@FUZZ
+@given(st.sampled_from([".yaml", ".json", ".toml"]), st.data())
+def test_fuzz_scenario_loader(suffix, data):
+    scenario = data.draw(mutated_data(bridge_data())) if data.draw(st.booleans()) else bridge_data()
+    run_saving(check_scenario, data.draw(mutated_text(serialise(scenario, suffix))), suffix)
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_plan_reader(data):
+    text = json.dumps(data.draw(mutated_data(PLAN)))
+    run_saving(check_plan, data.draw(mutated_text(text)), ".json")
+
+
+@pytest.mark.parametrize("path", sorted(CORPUS.glob("*")), ids=lambda p: p.name)
+def test_corpus_input_is_handled(path: Path):
+    (check_plan if path.name.startswith("plan") else check_scenario)(path)
