@@ -209,6 +209,8 @@ CASES = [
     Case("option-seed-negative", options("--seed", "-1"), "--seed", "greater", names="--seed"),
     Case("option-algorithm", options("--algorithm", "simplex"), "--algorithm", "unknown", names="--algorithm"),
     Case("option-violation", options("--violation", "soft"), "--violation", "exact", names="--violation"),
+    Case("option-particles-text", options("--particles", "many"), "--particles", "integer", names="--particles"),
+    Case("option-unknown", options("--swarm", "3"), "--swarm", "no such option", names="--swarm"),
     Case("option-algorithm-vs-file-params", lambda folder: ["plan", str(write(folder / "site.yaml", {
         **bridge_data(), "planner": {"params": {"increment_clamp": 1.0}}})), "--algorithm", "pso"],
          "planner.params.increment_clamp", "unknown parameter"),

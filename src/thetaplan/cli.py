@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Annotated, Callable, Optional
 
 import typer
+from typer.core import TyperGroup
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -17,7 +18,18 @@ from rich.table import Table
 from thetaplan.errors import InputError
 from thetaplan.optimizers import REGISTRY
 
+class _OneLineUsageErrors(TyperGroup):
+    """Command-line mistakes (a value of the wrong type, an unknown option or command) as one ``error:`` line."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except typer.BadParameter.__base__ as exc:  # click's UsageError, which typer vendors
+            raise fail(exc.format_message()) from None
+
+
 app = typer.Typer(
+    cls=_OneLineUsageErrors,
     name="thetaplan",
     help="Plan, export, show and simulate UAV formation paths with angle-encoded PSO.",
     no_args_is_help=True,
