@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 from badfiles import bridge_data, dumps, write
 from thetaplan.cli import app
 from thetaplan.planner import plan
+from thetaplan.scenario import load_scenario
 
 runner = CliRunner()
 NAN, INF = math.nan, math.inf
@@ -107,7 +108,7 @@ def plan_against(mutate: Callable[[dict], None]) -> Callable[[Path], list[str]]:
 
 
 _FAST = ["--particles", "4", "--iterations", "2"]
-_PLAN = plan(__import__("thetaplan").load_scenario(), particles=6, iterations=2, seed=0).to_dict()
+_PLAN = plan(load_scenario(), particles=6, iterations=2, seed=0).to_dict()
 _WALL = [{"center": [x, 70, 0], "radius": 5, "height": 40} for x in range(0, 101, 10)]
 
 

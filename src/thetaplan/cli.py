@@ -184,12 +184,12 @@ def validate(
 
     if plan_file is not None:
         made = read_plan(plan_file)
-        if scenario is not None:
-            check_plan_matches(made, prepare(scenario)[0], plan_file)
-        _validate_plan(made, plan_file)
         if scenario is None:
-            return
-    _, settings, findings = prepare(scenario, violation=violation)
+            return _validate_plan(made, plan_file)
+    site, settings, findings = prepare(scenario, violation=violation)
+    if plan_file is not None:
+        check_plan_matches(made, site, plan_file)
+        _validate_plan(made, plan_file)
     source = _scenario_source(scenario)
     if not findings:
         console.print(f"{source}: no findings ({settings.violation} violation model)", soft_wrap=True)
