@@ -5,12 +5,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from badfiles import bridge_data, write
+from thetaplan.certificate import certify
 from thetaplan.cli import app
 from thetaplan.diagnose import certain, diagnose
+from thetaplan.formation import uav_paths
 from thetaplan.planner import PlannerSettings
 from thetaplan.scenario import parse_scenario
 
@@ -143,3 +148,40 @@ def test_an_unavoidable_collision_is_written_infeasible_and_exits_3(tmp_path: Pa
     assert "NO" in result.stdout
     again = runner.invoke(app, ["validate", "--plan", str(out)])
     assert again.exit_code == 3 and "obstacles[" in again.stderr
+
+
+# --- soundness: a "certain" wall never stands where a path gets through ---
+
+def widest_opening(obstacles: list[dict], lo: float = 0.0, hi: float = 101.0) -> tuple[float, float]:
+    """The widest stretch of x in [lo, hi] that no disc of the row covers."""
+    best, reach = (lo, lo), lo
+    for o in sorted(obstacles, key=lambda o: o["center"][0] - o["radius"]):
+        left = o["center"][0] - o["radius"]
+        if left - reach > best[1] - best[0]:
+            best = (reach, left)
+        reach = max(reach, o["center"][0] + o["radius"])
+    return best if hi - reach <= best[1] - best[0] else (reach, hi)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(3, 7), st.floats(-3, 0.5)), min_size=20, max_size=20), st.integers(0, 19),
+       st.floats(0, 12))
+def test_no_certain_wall_where_a_path_gets_through(row, where, opening):
+    """A row of full-height cylinders across the site, overlapping but for one opening of 0-12 m (the first one at
+    the west edge); a path is flown through the widest opening. Whenever that path passes the certificate, the
+    diagnosis must not call the row a certain wall; with no opening wider than one UAV, it must."""
+    obstacles, surface = [], -2.0
+    for i, (radius, gap) in enumerate(row):
+        x = surface + (opening if i == where else gap) + radius
+        obstacles.append({"center": [x, 70.0, 0.0], "radius": radius, "height": 40.0})
+        surface = x + radius
+        if surface > 103:
+            break
+    lo, hi = widest_opening(obstacles)
+    scenario = parse_scenario(site(obstacles=obstacles), "row")
+    centroid = np.array([scenario.start, [(lo + hi) / 2, 60, 30], [(lo + hi) / 2, 80, 30], scenario.target], float)
+    walled = bool(certain(diagnose(scenario)))
+    if certify(uav_paths(centroid, scenario.offsets), scenario).feasible:
+        assert not walled
+    if hi - lo < 0.5:  # narrower than one UAV (2·r_Q = 1 m) minus the grid's slack
+        assert walled

@@ -18,8 +18,10 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from typer.testing import CliRunner
 
 from badfiles import bridge_data, dumps
+from thetaplan.cli import app
 from thetaplan.diagnose import diagnose
 from thetaplan.errors import InputError
 from thetaplan.planner import PlannerSettings, plan, read_plan
@@ -153,3 +155,21 @@ def test_fuzz_plan_reader(data):
 @pytest.mark.parametrize("path", sorted(CORPUS.glob("*")), ids=lambda p: p.name)
 def test_corpus_input_is_handled(path: Path):
     (check_plan if path.name.startswith("plan") else check_scenario)(path)
+
+
+runner = CliRunner()
+
+
+@settings(FUZZ, max_examples=max(10, EXAMPLES // 3))
+@given(st.sampled_from([".yaml", ".json", ".toml"]), st.data())
+def test_fuzz_validate_command_answers_in_one_line(suffix, data):
+    """Through the CLI: exit 0 or 2, never an exception, and exactly one error line with exit 2."""
+    raw = data.draw(mutated_text(serialise(data.draw(mutated_data(bridge_data())), suffix)))
+    path = WORK / f"cli{suffix}"
+    path.write_bytes(raw)
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
+    assert result.exit_code in (0, 2)
+    if result.exit_code == 2:
+        assert [line for line in result.stderr.splitlines() if line.startswith("error:")] == result.stderr.splitlines()[-1:]
+        assert len(result.stderr.strip().splitlines()) == 1
