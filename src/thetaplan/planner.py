@@ -24,7 +24,7 @@ from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
 from thetaplan.problem import Constraint, Initialisation, PathProblem
 from thetaplan.scenario import (
-    PlannerSection, Scenario, Vec3, _pydantic_problem, parse_planner_options, parse_scenario, read_mapping,
+    PlannerSection, Scenario, Vec3, parse_planner_options, parse_scenario, read_mapping, validation_problem,
 )
 
 PLAN_FORMAT = "thetaplan-plan/1"
@@ -110,7 +110,7 @@ class Plan:
             "uavs": [{"name": u.name, "offset": u.offset.tolist(), "path": u.path.tolist()} for u in self.uavs],
             "cost": {k: _finite_or_none(v) for k, v in self.cost.items()},
             "feasible": self.feasible,
-            "clearance": clearance if math.isfinite(clearance) else None,
+            "clearance": _finite_or_none(clearance),
             "conflicts": [dataclasses.asdict(c) for c in self.certificate.conflicts],
             "history": [_finite_or_none(h) for h in self.history.tolist()],
             "iterations": len(self.history),
@@ -250,7 +250,7 @@ def read_plan(path: str | Path) -> Plan:
     try:
         entry = _PlanFile.model_validate(data)
     except ValidationError as exc:
-        raise InputError(path, *_pydantic_problem(exc.errors()[0])) from None
+        raise InputError(path, *validation_problem(exc)) from None
     try:
         scenario = parse_scenario(entry.site, source=path)
     except InputError as exc:

@@ -198,6 +198,11 @@ def _shown(value: Any) -> str:
     return f" (got {text[:60]}{'...' if len(text) > 60 else ''})"
 
 
+def validation_problem(exc: ValidationError) -> tuple[str, str]:
+    """The field and the problem of a pydantic error, worded for a user (the first error only)."""
+    return _pydantic_problem(exc.errors()[0])
+
+
 def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
     field = _format_loc(err["loc"]) or "(top level)"
     kind = err["type"]
@@ -289,7 +294,9 @@ def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
 
     offsets, gap = s.offsets, 2 * s.formation.uav_radius
     distance = np.linalg.norm(offsets[:, None, :] - offsets[None, :, :], axis=2)
-    for n, m in zip(*np.nonzero(np.tril(distance < gap, k=-1))):
+    close = np.argwhere(np.tril(distance < gap, k=-1))  # pairs (n, m) with m < n, in order
+    if len(close):
+        n, m = close[0]
         what = "duplicates" if distance[n, m] == 0 else f"is {distance[n, m]:.3g} m from"
         return [(f"formation.offsets[{n}]", f"{what} offset {m} ({offsets[m].tolist()}), closer than "
                  f"2·uav_radius = {gap:g} m: the UAVs would collide")]
@@ -328,7 +335,7 @@ def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        field, problem = _pydantic_problem(exc.errors()[0])
+        field, problem = validation_problem(exc)
         raise InputError(source, field, problem) from None
     problems = _geometry_problems(scenario)
     if problems:
@@ -346,7 +353,7 @@ def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> Planner
     try:
         section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
     except ValidationError as exc:
-        field, problem = _pydantic_problem(exc.errors()[0])
+        field, problem = validation_problem(exc)
         raise InputError(None, prefix + field, problem) from None
     if section.algorithm is not None:
         try:
