@@ -54,7 +54,8 @@ class PlannerSettings:
     @classmethod
     def from_section(cls, planner: PlannerSection, **overrides: Any) -> "PlannerSettings":
         """Defaults, then a validated ``planner`` section, then ``overrides`` (checked by the same rules)."""
-        parse_planner_options({k: v for k, v in overrides.items() if k not in ("weights", "params")}, prefix="")
+        checked = set(PlannerSection.model_fields) - {"weights", "params"}  # those two come as dataclasses
+        parse_planner_options({k: v for k, v in overrides.items() if k in checked}, prefix="")
         section = planner.model_dump(exclude_none=True)
         if "weights" in section:
             section["weights"] = Weights(**section["weights"])
