@@ -22,7 +22,7 @@ runner = CliRunner()
 NAN, INF = math.nan, math.inf
 
 
-def at(path: str, value: Any = ..., suffix: str = ".yaml") -> Callable[[dict], None]:
+def at(path: str, value: Any = ...) -> Callable[[dict], None]:
     """A mutation setting (or, with no value, deleting) the item at a dotted ``path`` such as ``obstacles.0.radius``."""
 
     def mutate(data: dict) -> None:
