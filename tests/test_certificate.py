@@ -30,7 +30,7 @@ def test_certify_reports_conflicts_and_bounds(tiny):
     bad = certify(one_uav([54.2, 40, 10], [54.2, 60, 10]), tiny)
     assert not bad.feasible
     assert [(c.uav, c.segment, c.obstacle) for c in bad.conflicts] == [(0, 0, 0)]
-    assert "segment 0->1" in bad.describe(["uav1"]) and "obstacle 0" in bad.describe(["uav1"])
+    assert "segment 0->1" in bad.describe(["uav1"]) and "obstacles[0]" in bad.describe(["uav1"])
     out = certify(one_uav([10, 10, 10], [10, 120, 10]), tiny)
     assert not out.feasible and out.out_of_bounds == [(0, 1)]
     ground = certify(one_uav([10, 10, 0], [10, 20, 10]), tiny)

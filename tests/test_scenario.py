@@ -27,7 +27,7 @@ def test_yaml_toml_and_json_give_the_same_scenario(tmp_path, tiny):
     (tmp_path / "s.json").write_text(json.dumps(data))
     (tmp_path / "s.toml").write_text(TOML)
     loaded = [load_scenario(tmp_path / f"s.{ext}") for ext in ("yaml", "json", "toml")]
-    assert all(s == tiny for s in loaded)
+    assert all(s.model_dump() == tiny.model_dump() for s in loaded)
 
 
 def test_embedded_bridge_is_the_papers_site(bridge):

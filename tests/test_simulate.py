@@ -221,7 +221,7 @@ def test_lossy_late_link_still_completes_collision_free_and_shows_degradation(br
 @pytest.fixture()
 def short_plan_file(bridge, tmp_path):
     centroid = np.array([[40.0, 8.0, 6.0], [44.0, 10.0, 6.0], [46.0, 14.0, 7.0]])
-    scenario = bridge.model_copy(update={"start": list(centroid[0])})
+    scenario = bridge.model_copy(update={"start": list(centroid[0]), "target": list(centroid[-1])})
     p = make_plan(scenario, PlannerSettings(), centroid, np.zeros(1), 0, 0.0, "hand-made")
     return p.write(tmp_path / "plan.json")
 
