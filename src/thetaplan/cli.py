@@ -18,13 +18,16 @@ from rich.table import Table
 from thetaplan.errors import InputError
 from thetaplan.optimizers import REGISTRY
 
+_UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
+
+
 class _OneLineUsageErrors(TyperGroup):
     """Command-line mistakes (a value of the wrong type, an unknown option or command) as one ``error:`` line."""
 
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
-        except typer.BadParameter.__base__ as exc:  # click's UsageError, which typer vendors
+        except _UsageError as exc:
             raise fail(exc.format_message()) from None
 
 
@@ -37,13 +40,12 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console()
+err_console = Console(stderr=True)
 
 
 @app.callback()
 def _root() -> None:
     """Plan, export, show and simulate UAV formation paths with angle-encoded PSO."""
-
-err_console = Console(stderr=True)
 
 EXIT_INPUT = 2
 EXIT_INFEASIBLE = 3
@@ -378,16 +380,9 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
         console.print(f"  {path}", highlight=False, soft_wrap=True)
 
 
-def main() -> None:
-    """Entry point of the ``thetaplan`` script."""
-    try:
-        app()
-    except KeyboardInterrupt:
-        err_console.print("interrupted")
-        sys.exit(130)
-
-
 # --- validate ---
+
+
 def report_findings(findings, source: str) -> None:
     """Stop with exit 2 on a certain finding; print each doubtful one as a warning line on stderr."""
     from thetaplan.diagnose import refusal
@@ -441,3 +436,12 @@ def _validate_plan(made, source: Path) -> None:
                    EXIT_INFEASIBLE)
     console.print(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free "
                   f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)
+
+
+def main() -> None:
+    """Entry point of the ``thetaplan`` script."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
