@@ -3,21 +3,37 @@
 Every function takes path nodes of shape ``(n, L, 3)`` (start and target included) and returns ``(n,)``.
 The path is split into m = (L − 1)·subdivisions segments before J2 and J3 are evaluated, because the paper's
 check at leg midpoints alone lets a path with J2 = 0 cut through a cylinder.
+
+J2 is the hot path. Both kernels first test every leg against every obstacle with a cheap bound that is exact: a
+leg whose horizontal distance to the axis exceeds the obstacle's reach (``_prune_*``) has V = 0 at every one of its
+segments, so only the remaining leg–obstacle pairs are subdivided and evaluated. The ``numba`` kernel
+(``thetaplan[fast]``, :mod:`thetaplan.cost_numba`) fuses all of it into one loop; the ``numpy`` kernel does the
+same in arrays and gives the same numbers (docs/performance.md).
 """
 
 from __future__ import annotations
 
+import importlib.util
+import os
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from thetaplan.errors import InputError
 from thetaplan.formation import formation_radius
-from thetaplan.geometry import axis_distance
+from thetaplan.geometry import segment_axis_distance
 from thetaplan.scenario import Scenario
 
 ViolationModel = Literal["paper", "exact"]
-_CHUNK_ELEMENTS = 4_000_000  # particles × segments × obstacles evaluated at once: bounds memory
+Kernel = Literal["numpy", "numba"]
+KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
+KERNEL_ENV = "THETAPLAN_KERNEL"  # forces a kernel; unset: numba if installed, else numpy
+_CHUNK_ELEMENTS = 1_000_000  # numpy kernel: particles × segments × obstacles evaluated at once, bounds memory
+PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
+
+# Columns of the obstacle table (K, 10), shared by both kernels.
+CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE = range(10)
 
 
 @dataclass(frozen=True)
@@ -37,6 +53,21 @@ class CostTerms:
     violation: np.ndarray  # J2
     altitude: np.ndarray  # J3
     total: np.ndarray  # J
+
+
+def numba_available() -> bool:
+    return importlib.util.find_spec("numba") is not None
+
+
+def resolve_kernel(kernel: str | None = None) -> Kernel:
+    """``kernel``, else ``$THETAPLAN_KERNEL``, else ``numba`` when it is installed, else ``numpy``."""
+    choice = kernel or os.environ.get(KERNEL_ENV) or ("numba" if numba_available() else "numpy")
+    source = "kernel" if kernel else KERNEL_ENV
+    if choice not in KERNELS:
+        raise InputError(None, source, f"unknown cost kernel {choice!r} (expected one of {', '.join(KERNELS)})")
+    if choice == "numba" and not numba_available():
+        raise InputError(None, source, "the numba kernel needs numba: pip install 'thetaplan[fast]'")
+    return choice  # type: ignore[return-value]
 
 
 def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
@@ -64,8 +95,76 @@ def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarra
     return dz.sum(axis=1)
 
 
+def obstacle_table(scenario: Scenario, margin: float) -> np.ndarray:
+    """Per-obstacle constants ``(K, 10)`` in the columns ``CX ... SAFE`` (``margin`` = r_Q + r_F)."""
+    c, r, top = scenario.centers, scenario.radii, scenario.tops
+    table = np.empty((len(r), 10))
+    table[:, CX], table[:, CY], table[:, CZ], table[:, TOP] = c[:, 0], c[:, 1], c[:, 2], top
+    table[:, R2] = r**2
+    table[:, REACH2] = r**2 + margin**2  # paper model's reach, see _prune_paper
+    table[:, FOUR_M2] = 4.0 * margin**2
+    table[:, Z_LOW], table[:, Z_HIGH] = c[:, 2] - margin, top + margin  # exact model's z range
+    table[:, SAFE] = r + margin  # exact model's safe radius
+    return table
+
+
+def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``."""
+    ax = table[:, CX] - p0[..., 0:1]
+    ay = table[:, CY] - p0[..., 1:2]
+    bx, by = legs[..., 0:1], legs[..., 1:2]
+    bb = bx * bx + by * by
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(bb > 0, np.clip((ax * bx + ay * by) / bb, 0.0, 1.0), 0.0)
+    hx, hy = ax - t * bx, ay - t * by
+    return hx * hx + hy * hy
+
+
+def _prune_paper(h2, z_a, z_b, table):
+    """Paper model: V = 0 on the whole leg.
+
+    With h the horizontal and d the 3D distance of a midpoint, d² ≥ h² + z_c² (z_c = min(z, top) − z_k), so
+    d < r_s = m + √(r² + z_c²) needs h² < r² + m² + 2m·√(r² + z_c²), and |z_c| is largest at one of the leg's ends.
+    """
+    zc_a = np.minimum(z_a, table[:, TOP]) - table[:, CZ]
+    zc_b = np.minimum(z_b, table[:, TOP]) - table[:, CZ]
+    q = h2 - table[:, REACH2]
+    reach = table[:, FOUR_M2] * (table[:, R2] + np.maximum(zc_a * zc_a, zc_b * zc_b))
+    return (q > PRUNE_SLACK * table[:, REACH2]) & (q * q > (1.0 + PRUNE_SLACK) * reach)
+
+
+def _prune_exact(h2, z_a, z_b, table):
+    """Exact model: V = 0 on the whole leg if it passes farther than r + m from the axis or wholly above/below."""
+    z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, Z_LOW]) + np.abs(table[:, Z_HIGH]))
+    far = h2 > (1.0 + PRUNE_SLACK) * table[:, SAFE] ** 2
+    below = np.maximum(z_a, z_b) < table[:, Z_LOW] - z_slack
+    above = np.minimum(z_a, z_b) > table[:, Z_HIGH] + z_slack
+    return far | below | above
+
+
+def _paper_pairs(a, b, obstacle, margin):
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. 11-14)."""
+    mid = 0.5 * (a + b)
+    d = np.sqrt(
+        (mid[..., 0] - obstacle[..., CX]) ** 2 + (mid[..., 1] - obstacle[..., CY]) ** 2
+        + (mid[..., 2] - obstacle[..., CZ]) ** 2
+    )  # d_l,k (eq. 14)
+    zc = np.minimum(mid[..., 2], obstacle[..., TOP]) - obstacle[..., CZ]
+    r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
+    return np.maximum(1.0 - d / r_safe, 0.0)
+
+
+def _exact_pairs(a, b, obstacle, margin):
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each, by the horizontal axis distance."""
+    rho = segment_axis_distance(a, b, obstacle[..., CX:CY + 1], obstacle[..., Z_LOW], obstacle[..., Z_HIGH])
+    return np.maximum(1.0 - rho / obstacle[..., SAFE], 0.0)
+
+
 class PathCost:
-    """The cost of centroid paths in one scenario. Knows the paper's equations, nothing of optimisers."""
+    """The cost of centroid paths in one scenario. Knows the paper's equations, nothing of optimisers.
+
+    ``kernel``: ``"numpy"`` or ``"numba"``; None picks one by :func:`resolve_kernel`. Both give the same costs.
+    """
 
     def __init__(
         self,
@@ -73,44 +172,54 @@ class PathCost:
         weights: Weights = Weights(),
         violation: ViolationModel = "paper",
         subdivisions: int = 8,
+        kernel: Kernel | None = None,
     ):
         self.weights = weights
         self.violation_model = violation
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
-        self.centers = scenario.centers
-        self.radii = scenario.radii
-        self.tops = scenario.tops
         self.margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)  # r_Q + r_F
+        self.table = obstacle_table(scenario, self.margin)
+        self.kernel = resolve_kernel(kernel)
+        if self.kernel == "numba":
+            from thetaplan.cost_numba import path_terms
 
-    def violation(self, points: np.ndarray) -> np.ndarray:
-        """J2: mean over segments and obstacles of max(1 − d/r_s, 0) (eqs. 11-15). ``(n, m + 1, 3)`` → ``(n,)``."""
-        n, m1, _ = points.shape
-        step = max(1, _CHUNK_ELEMENTS // max(1, (m1 - 1) * len(self.radii)))
-        kernel = self._paper_violation if self.violation_model == "paper" else self._exact_violation
-        return np.concatenate([kernel(points[i : i + step]) for i in range(0, n, step)])
+            self._numba_terms = path_terms
 
-    def _paper_violation(self, points: np.ndarray) -> np.ndarray:
-        mid = 0.5 * (points[:, :-1, :] + points[:, 1:, :])[:, :, None, :]  # (n, m, 1, 3)
-        d = np.linalg.norm(mid - self.centers, axis=3)  # d_l,k (eq. 14)
-        zc = np.minimum(mid[..., 2], self.tops) - self.centers[:, 2]
-        r_safe = self.margin + np.sqrt(self.radii**2 + zc**2)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
-        return np.maximum(1.0 - d / r_safe, 0.0).mean(axis=(1, 2))
+    def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
+        """Σ over segments and obstacles of V_l,k (eq. 13) by the numpy kernel, in chunks of particles.
+        ``(n, L, 3)`` → ``(n,)``."""
+        n, L, _ = nodes.shape
+        step = max(1, _CHUNK_ELEMENTS // max(1, (L - 1) * self.subdivisions * len(self.table)))
+        return np.concatenate([self._violation_sum(nodes[i : i + step]) for i in range(0, n, step)])
 
-    def _exact_violation(self, points: np.ndarray) -> np.ndarray:
-        rho = axis_distance(
-            points[:, :-1, :], points[:, 1:, :], self.centers,
-            self.centers[:, 2] - self.margin, self.tops + self.margin,
-        )
-        r_safe = self.radii + self.margin
-        return np.maximum(1.0 - rho / r_safe, 0.0).mean(axis=(1, 2))
+    def _violation_sum(self, nodes: np.ndarray) -> np.ndarray:
+        p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
+        legs = p1 - p0
+        h2 = leg_axis_distance2(p0, legs, self.table)  # (n, L − 1, K)
+        prune = _prune_paper if self.violation_model == "paper" else _prune_exact
+        i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], self.table))
+        frac = np.arange(self.subdivisions) / self.subdivisions
+        points = p0[i, leg][:, None, :] + frac[None, :, None] * legs[i, leg][:, None, :]  # as subdivide()
+        ends = np.concatenate([points[:, 1:], p1[i, leg][:, None, :]], axis=1)
+        pairs = _paper_pairs if self.violation_model == "paper" else _exact_pairs
+        v = pairs(points, ends, self.table[k][:, None, :], self.margin)  # (S, s)
+        return np.bincount(i, weights=v.sum(axis=1), minlength=len(nodes))
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All cost terms of paths ``(n, L, 3)``."""
-        points = subdivide(nodes, self.subdivisions)
-        j1 = path_length(nodes)
-        j2 = self.violation(points)
-        j3 = altitude_excess(points, self.z_min, self.z_max)
+        n, L, _ = nodes.shape
+        if self.kernel == "numba":
+            nodes = np.ascontiguousarray(nodes, dtype=np.float64)
+            j1, v_sum, j3 = self._numba_terms(
+                nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
+                self.z_min, self.z_max, PRUNE_SLACK,
+            )
+        else:
+            j1 = path_length(nodes)
+            v_sum = self.violation_sum(nodes)
+            j3 = altitude_excess(subdivide(nodes, self.subdivisions), self.z_min, self.z_max)
+        j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eq. 15)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3
