@@ -16,21 +16,25 @@ from thetaplan.cost import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z
 from thetaplan.geometry import FLAT_DZ
 
 
-@njit(cache=True, inline="always")
-def _paper_leg(pts, v, table, k, margin):
-    """Σ over the leg's segments of V (eqs. 11-14); ``pts`` ``(3, s + 1)`` the leg's points, ``v`` ``(s,)`` scratch."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _paper_leg(pts, table, k, margin, v):
+    """Σ over the leg's segments of V (eqs. 11-14); ``pts`` ``(3, s + 1)`` the leg's points, ``v`` ``(s,)`` scratch.
+    Branch-free, so that the compiler vectorises it."""
     cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
     for j in range(v.shape[0]):
         mx = 0.5 * (pts[0, j] + pts[0, j + 1])
         my = 0.5 * (pts[1, j] + pts[1, j + 1])
         mz = 0.5 * (pts[2, j] + pts[2, j + 1])
-        d = math.sqrt((mx - cx) ** 2 + (my - cy) ** 2 + (mz - cz) ** 2)
+        d = math.sqrt((mx - cx) * (mx - cx) + (my - cy) * (my - cy) + (mz - cz) * (mz - cz))  # d_l,k (eq. 14)
         zc = min(mz, top) - cz
-        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)
-    return v.sum()
+        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. 11-12)
+    total = 0.0
+    for j in range(v.shape[0]):
+        total += v[j]
+    return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
     """Scalar ``thetaplan.geometry.segment_axis_distance``."""
     dz = z1 - z0
@@ -52,7 +56,7 @@ def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
     return math.hypot(ax + t * bx, ay + t * by)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _exact_leg(pts, table, k):
     """Σ over the leg's segments of V by the horizontal axis distance; ``pts`` ``(3, s + 1)``."""
     total = 0.0
@@ -67,7 +71,7 @@ def _exact_leg(pts, table, k):
     return total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _excess(z, z_min, z_max):
     """One node's term of J3 (eq. 16)."""
     if z <= 0.0:
@@ -75,7 +79,7 @@ def _excess(z, z_min, z_max):
     return max(z - z_max, 0.0) + max(z_min - z, 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _leg_points(pts, nodes, i, leg, frac):
     """The leg's s + 1 subdivision points into ``pts`` ``(3, s + 1)``, computed as ``thetaplan.cost.subdivide`` does."""
     s = frac.shape[0]
@@ -86,56 +90,58 @@ def _leg_points(pts, nodes, i, leg, frac):
         pts[c, s] = b
 
 
-@njit(cache=True)
-def _lengths_and_altitude(nodes, frac, z_min, z_max, slack):
-    """J1 and J3 ``(n,)``. A leg with both ends strictly inside the band (by more than rounding) adds 0 to J3."""
+@njit(cache=True, error_model="numpy")
+def _legs(nodes, frac, z_min, z_max, slack):
+    """J1 and J3 ``(n,)``, and the legs ``(7, n·(L − 1))`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical
+    leg), lower and upper z. A leg with both ends strictly inside the band (by more than rounding) adds 0 to J3."""
     n, L, _ = nodes.shape
     j1, j3 = np.zeros(n), np.zeros(n)
+    legs = np.empty((7, n * (L - 1)))
     z_low = max(z_min, 0.0) + slack * (1.0 + abs(z_min))
     z_high = z_max - slack * (1.0 + abs(z_max))
     for i in range(n):
         for leg in range(L - 1):
+            e = i * (L - 1) + leg
             bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
             by = nodes[i, leg + 1, 1] - nodes[i, leg, 1]
             z0, z1 = nodes[i, leg, 2], nodes[i, leg + 1, 2]
-            j1[i] += math.sqrt(bx * bx + by * by + (z1 - z0) * (z1 - z0))
-            if min(z0, z1) > z_low and max(z0, z1) < z_high:
+            bb = bx * bx + by * by
+            legs[0, e], legs[1, e], legs[2, e], legs[3, e] = nodes[i, leg, 0], nodes[i, leg, 1], bx, by
+            legs[4, e] = 1.0 / bb if bb > 0.0 else 0.0
+            legs[5, e], legs[6, e] = min(z0, z1), max(z0, z1)
+            j1[i] += math.sqrt(bb + (z1 - z0) * (z1 - z0))
+            if legs[5, e] > z_low and legs[6, e] < z_high:
                 continue
             for j in range(frac.shape[0]):
                 j3[i] += _excess(z0 + frac[j] * (z1 - z0), z_min, z_max)
         j3[i] += _excess(nodes[i, L - 1, 2], z_min, z_max)
-    return j1, j3
+    return j1, j3, legs
 
 
-@njit(cache=True)
-def _near(nodes, table, k, exact, slack, keep):
-    """``keep[e]``: leg e = i·(L − 1) + leg may have V > 0 against obstacle k (``thetaplan.cost._prune_*``)."""
-    n, L, _ = nodes.shape
+@njit(cache=True, error_model="numpy")
+def _near(legs, table, k, exact, slack, keep):
+    """``keep[e]``: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``); a vectorised loop."""
     cx, cy, cz, top = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP]
     reach2, r2, four_m2 = table[k, REACH2], table[k, R2], table[k, FOUR_M2]
     safe2 = (1.0 + slack) * table[k, SAFE] ** 2
     z_slack = slack * (1.0 + abs(table[k, Z_LOW]) + abs(table[k, Z_HIGH]))
     z_low, z_high = table[k, Z_LOW] - z_slack, table[k, Z_HIGH] + z_slack
-    for i in range(n):
-        for leg in range(L - 1):
-            x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
-            bx, by = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0
-            z1 = nodes[i, leg + 1, 2]
-            ax, ay = cx - x0, cy - y0
-            bb = bx * bx + by * by
-            t = min(max((ax * bx + ay * by) / bb, 0.0), 1.0) if bb > 0.0 else 0.0
-            hx, hy = ax - t * bx, ay - t * by
-            h2 = hx * hx + hy * hy
-            if exact:
-                pruned = (h2 > safe2) | (max(z0, z1) < z_low) | (min(z0, z1) > z_high)
-            else:
-                zc_a, zc_b = min(z0, top) - cz, min(z1, top) - cz
-                q = h2 - reach2
-                pruned = (q > slack * reach2) & (q * q > (1.0 + slack) * four_m2 * (r2 + max(zc_a * zc_a, zc_b * zc_b)))
-            keep[i * (L - 1) + leg] = not pruned
+    for e in range(keep.shape[0]):
+        ax, ay, bx, by = cx - legs[0, e], cy - legs[1, e], legs[2, e], legs[3, e]
+        t = min(max((ax * bx + ay * by) * legs[4, e], 0.0), 1.0)
+        hx, hy = ax - t * bx, ay - t * by
+        h2 = hx * hx + hy * hy
+        if exact:
+            pruned = (h2 > safe2) | (legs[6, e] < z_low) | (legs[5, e] > z_high)
+        else:
+            zc_a, zc_b = min(legs[5, e], top) - cz, min(legs[6, e], top) - cz
+            q = h2 - reach2
+            reach = four_m2 * (r2 + max(zc_a * zc_a, zc_b * zc_b))
+            pruned = (q > slack * reach2) & (q * q > (1.0 + slack) * reach)
+        keep[e] = not pruned
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
     """J1, Σ_l,k V_l,k and J3 of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64), each ``(n,)``.
 
@@ -143,13 +149,13 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
     """
     n, L, _ = nodes.shape
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
-    j1, j3 = _lengths_and_altitude(nodes, frac, z_min, z_max, slack)
+    j1, j3, legs = _legs(nodes, frac, z_min, z_max, slack)
     v_sum = np.zeros(n)
     keep = np.empty(n * (L - 1), dtype=np.bool_)
     pts = np.empty((3, subdivisions + 1))
     v = np.empty(subdivisions)
     for k in range(table.shape[0]):
-        _near(nodes, table, k, exact, slack, keep)
+        _near(legs, table, k, exact, slack, keep)
         for e in range(keep.shape[0]):
             if keep[e]:
                 i, leg = e // (L - 1), e % (L - 1)
@@ -157,5 +163,5 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
                 if exact:
                     v_sum[i] += _exact_leg(pts, table, k)
                 else:
-                    v_sum[i] += _paper_leg(pts, v, table, k, margin)
+                    v_sum[i] += _paper_leg(pts, table, k, margin, v)
     return j1, v_sum, j3
