@@ -1,0 +1,180 @@
+"""The cost kernels: numpy and numba agree with each other, with the direct translation of the paper's equations
+(benchmarks/reference_cost.py) and with a per-path loop, on random swarms and on the edge cases of the pruning."""
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thetaplan import cost as cost_module
+from thetaplan.cost import KERNEL_ENV, PathCost, Weights, numba_available, resolve_kernel
+from thetaplan.errors import InputError
+from thetaplan.scenario import parse_scenario
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from reference_cost import ReferenceCost  # noqa: E402
+
+KERNELS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_available(), reason="no numba"))]
+MODELS = ["paper", "exact"]
+TERMS = ("length", "violation", "altitude", "total")
+
+
+def site(obstacles, offsets=((1, 0, 0), (-1, 0, 0)), band=(10, 30)):
+    """A 100 × 100 × 50 box; r_F = 1 and r_Q = 0.5 (r_Q + r_F = 1.5) with the default offsets."""
+    return parse_scenario({
+        "name": "kernel-test",
+        "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]},
+        "start": [10, 10, 20],
+        "target": [90, 90, 20],
+        "altitude": {"min": band[0], "max": band[1]},
+        "obstacles": [{"center": list(c), "radius": r, "height": h} for c, r, h in obstacles],
+        "formation": {"offsets": [list(o) for o in offsets], "uav_radius": 0.5},
+    }, source="kernel-test.yaml")
+
+
+ONE = site([((50, 50, 0), 4, 20)])
+
+
+def forest(rng, k):
+    """``k`` cylinders of random radius, base height and top, some on raised ground (base z > 0)."""
+    centers = np.column_stack([rng.uniform(0, 100, k), rng.uniform(0, 100, k), rng.choice([0.0, 0.0, 5.0], k)])
+    tops = centers[:, 2] + rng.uniform(5, 45, k)
+    return site([(c, float(r), float(t)) for c, r, t in zip(centers, rng.uniform(1, 8, k), tops)])
+
+
+def edge_swarm(scenario, rng, n=60, legs=5):
+    """Random paths plus the cases the bounds must get right: legs through an axis, beside it, vertical, of zero
+    length, flat exactly at the exact model's z limits and the band's limits, above tops, at and below ground."""
+    nodes = rng.uniform([-10, -10, -3], [110, 110, 55], size=(n, legs + 1, 3))
+    c, top = scenario.centers[0], scenario.tops[0]
+    margin = 0.5 + float(np.max(np.linalg.norm(scenario.offsets, axis=1)))
+    z_cases = [c[2] + 1, top - 1, top, top + margin, top + 2 * margin, c[2] - margin, 10.0, 30.0, 0.0, -1.0]
+    for i, z in enumerate(z_cases):
+        nodes[i, 0] = [c[0], c[1] - 15, z]
+        nodes[i, 1] = [c[0], c[1] + 15, z]  # flat through the axis
+        nodes[i, 2] = [c[0] + 3, c[1] + 15, z + 5]  # rising beside it
+    nodes[10, 1:3] = [c[0] + 2, c[1], 5], [c[0] + 2, c[1], 40]  # vertical leg beside the axis
+    nodes[11, 1] = nodes[11, 2] = [c[0], c[1] + 1, 15]  # zero-length leg inside the cylinder
+    nodes[12, :, 2] = rng.uniform(10, 30, legs + 1)  # all in the band: J3 = 0
+    nodes[13, :, 2] = 55.0  # above every top (≤ 50 m) by more than any safe distance: J2 = 0
+    return nodes
+
+
+def random_case(seed):
+    rng = np.random.default_rng(seed)
+    scenario = forest(rng, int(rng.integers(1, 25)))
+    return scenario, edge_swarm(scenario, rng, legs=int(rng.integers(1, 12)))
+
+
+def assert_terms_close(a, b, rtol):
+    for name in TERMS:
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=rtol, atol=0, err_msg=name)
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("kernel", KERNELS)
+@pytest.mark.parametrize("seed", range(6))
+def test_kernel_equals_the_reference_translation(seed, kernel, model):
+    scenario, nodes = random_case(seed)
+    for subdivisions in (1, 3, 8):
+        ref = ReferenceCost(scenario, Weights(), model, subdivisions).terms(nodes)
+        got = PathCost(scenario, Weights(), model, subdivisions, kernel=kernel).terms(nodes)
+        assert_terms_close(got, ref, rtol=1e-9)
+        assert np.array_equal(got.violation == 0, ref.violation == 0), "a pruned pair changed J2 = 0"
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("seed", range(6, 12))
+def test_numba_equals_numpy(seed, model):
+    scenario, nodes = random_case(seed)
+    a = PathCost(scenario, Weights(), model, 8, kernel="numpy").terms(nodes)
+    b = PathCost(scenario, Weights(), model, 8, kernel="numba").terms(nodes)
+    assert_terms_close(b, a, rtol=1e-12)
+    assert np.isinf(a.altitude).any() and (a.violation > 0).any() and (a.violation == 0).any()  # cases exercised
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_vectorised_cost_equals_a_per_path_loop(kernel, model):
+    scenario, nodes = random_case(12)
+    cost = PathCost(scenario, Weights(), model, 8, kernel=kernel)
+    batch = cost.terms(nodes)
+    for i in range(len(nodes)):
+        one = cost.terms(nodes[i : i + 1])
+        for name in TERMS:
+            np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i], rtol=1e-13, atol=0)
+
+
+def test_numpy_kernel_in_chunks_gives_the_same_costs(monkeypatch):
+    scenario, nodes = random_case(13)
+    cost = PathCost(scenario, Weights(), "paper", 8, kernel="numpy")
+    whole = cost.terms(nodes)
+    monkeypatch.setattr(cost_module, "_CHUNK_ELEMENTS", 1)  # one particle at a time
+    assert_terms_close(cost.terms(nodes), whole, rtol=1e-13)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_paper_zone_edge_by_hand(kernel):
+    # A horizontal leg at z = 10, h from the axis of the cylinder (r = 4, base z 0, top 20), m = r_Q + r_F = 1.5:
+    # V > 0 ⟺ √(h² + 10²) < 1.5 + √116 ⟺ h² < 16 + 2.25 + 3·√116 = 50.5609 (h < 7.1106).
+    cost = PathCost(ONE, Weights(), "paper", 1, kernel=kernel)
+    inside = cost.terms(np.array([[[43.0, 7.0 + 50, 10], [57.0, 7.0 + 50, 10]]]))  # midpoint (50, 57, 10)
+    assert inside.violation[0] == pytest.approx(1 - math.sqrt(149) / (1.5 + math.sqrt(116)), rel=1e-12)  # 0.00519
+    assert cost.terms(np.array([[[43.0, 57.2, 10], [57.0, 57.2, 10]]])).violation[0] == 0.0
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_exact_zone_edge_by_hand(kernel):
+    # Exact model: V = 1 − ρ/(4 + 1.5) for ρ < 5.5 within z ∈ [−1.5, 21.5].
+    cost = PathCost(ONE, Weights(), "exact", 2, kernel=kernel)
+    near = cost.terms(np.array([[[40.0, 55.4, 21.4], [60.0, 55.4, 21.4]]]))
+    assert near.violation[0] == pytest.approx(1 - 5.4 / 5.5, rel=1e-12)  # both segments touch ρ = 5.4
+    assert cost.terms(np.array([[[40.0, 55.6, 10], [60.0, 55.6, 10]]])).violation[0] == 0.0
+    assert cost.terms(np.array([[[40.0, 50.0, 21.6], [60.0, 50.0, 21.6]]])).violation[0] == 0.0  # above top + m
+    # climbing over the top: segment 1 (y 44 → 50, z 16.5 → 22.5) counts up to z = 21.5, i.e. y = 49, ρ = 1;
+    # segment 2 (z 22.5 → 28.5) is wholly above.
+    climb = cost.terms(np.array([[[50.0, 44.0, 16.5], [50.0, 56.0, 28.5]]]))
+    assert climb.violation[0] == pytest.approx(0.5 * (1 - 1 / 5.5), rel=1e-12)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_ground_and_band_by_hand(kernel):
+    cost = PathCost(ONE, Weights(), "paper", 4, kernel=kernel)
+    t = cost.terms(np.array([[[10.0, 10, 5], [10, 30, 5]], [[10.0, 10, 0], [10, 30, 5]], [[10.0, 10, 20], [10, 30, 20]]]))
+    assert t.altitude[0] == pytest.approx(25.0)  # 5 nodes, each 5 m below the band's floor
+    assert t.altitude[1] == math.inf and t.total[1] == math.inf
+    assert t.altitude[2] == 0.0
+
+
+def test_kernel_choice(monkeypatch):
+    monkeypatch.setenv(KERNEL_ENV, "numpy")
+    assert resolve_kernel() == "numpy" and PathCost(ONE).kernel == "numpy"
+    monkeypatch.setenv(KERNEL_ENV, "fortran")
+    with pytest.raises(InputError, match="THETAPLAN_KERNEL: unknown cost kernel 'fortran'"):
+        resolve_kernel()
+    monkeypatch.delenv(KERNEL_ENV)
+    monkeypatch.setattr(cost_module, "numba_available", lambda: False)
+    assert resolve_kernel() == "numpy"
+    with pytest.raises(InputError, match="kernel: the numba kernel needs numba"):
+        resolve_kernel("numba")
+
+
+@pytest.mark.parametrize("model, h_edge, z", [("paper", math.sqrt(18.25 + 3 * math.sqrt(116)), 10.0),
+                                              ("exact", 5.5, 10.0), ("exact", 0.0, 21.5)])
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_sweep_across_the_zone_edge_matches_the_reference(kernel, model, h_edge, z):
+    # Legs at horizontal distance h (or height z) a hair inside and outside the zone's edge: the pruning bound
+    # must never drop a pair that the reference counts, nor keep a different value.
+    h = h_edge + np.linspace(-1e-3, 1e-3, 201)
+    zs = z + np.linspace(-1e-3, 1e-3, 201) if h_edge == 0.0 else np.full_like(h, z)
+    y = 50.0 + h
+    nodes = np.stack([np.column_stack([np.full_like(h, 40.0), y, zs]), np.column_stack([np.full_like(h, 60.0), y, zs])],
+                     axis=1)
+    ref = ReferenceCost(ONE, Weights(), model, 3).terms(nodes)  # the middle segment's midpoint is at x = 50
+    got = PathCost(ONE, Weights(), model, 3, kernel=kernel).terms(nodes)
+    assert_terms_close(got, ref, rtol=1e-9)
+    assert 0 < np.count_nonzero(ref.violation) < len(h)
+    assert np.array_equal(got.violation == 0, ref.violation == 0)
