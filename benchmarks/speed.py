@@ -1,0 +1,374 @@
+"""How fast is the cost? The direct translation of the paper's equations against the package's kernels, in one run.
+
+    python benchmarks/speed.py            # everything (a few minutes on a busy 2-core machine)
+    python benchmarks/speed.py --quick    # fewer repeats, smaller scaling sweep
+
+Prints, and writes to ``benchmarks/results/`` (speed.md, speed.json, speed_scaling.png):
+1. the machine; 2. time per swarm evaluation on the bridge (100 particles, 10 waypoints, 8 subdivisions), both
+violation models: reference vs numpy vs numba kernel, and their ratio; 3. the paper's whole run (300 iterations of
+θ-PSO, same seed) with each cost, the optimiser's own overhead per iteration, and a lock-step check that the kernels
+give the reference's costs on every swarm of the run; 4. kernel time against particles, waypoints, subdivisions and
+obstacles (log–log, should be linear); 5. one evaluation at issue 7's size and the numba start-up latency.
+
+Timings are the minimum over interleaved repeats (backends take turns), so that a machine shared with other jobs
+slows all of them alike; compare the ratios, not the absolute times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from reference_cost import ReferenceCost  # noqa: E402
+
+from thetaplan.cost import PathCost, Weights, numba_available  # noqa: E402
+from thetaplan.optimizers import get_algorithm  # noqa: E402
+from thetaplan.problem import PathProblem  # noqa: E402
+from thetaplan.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+BACKENDS = ["reference", "numpy"] + (["numba"] if numba_available() else [])
+MODELS = ("paper", "exact")
+
+
+def machine() -> dict[str, str]:
+    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                if line.startswith("model name")), platform.processor())
+    versions = {"numpy": np.__version__}
+    if numba_available():
+        import numba
+
+        versions["numba"] = numba.__version__
+    return {
+        "date": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "cpu": cpu,
+        "cores": f"{os.cpu_count()} logical, {len(os.sched_getaffinity(0))} usable; load average "
+                 + " ".join(f"{x:.1f}" for x in os.getloadavg()),
+        "python": platform.python_version(),
+        **versions,
+    }
+
+
+def make_cost(backend: str, scenario: Scenario, model: str, subdivisions: int = 8):
+    if backend == "reference":
+        return ReferenceCost(scenario, Weights(), model, subdivisions)
+    return PathCost(scenario, Weights(), model, subdivisions, kernel=backend)
+
+
+def interleaved_min(calls: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
+    """Seconds per call: the minimum over ``repeats`` rounds in which every call runs once, in turn."""
+    best = {name: np.inf for name in calls}
+    for _ in range(repeats):
+        for name, call in calls.items():
+            t0 = time.perf_counter()
+            call()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best
+
+
+def theta_pso(problem: PathProblem, seed: int, particles: int):
+    rng = np.random.default_rng(seed)
+    algorithm = get_algorithm("theta-pso")
+    return algorithm.optimizer(problem.lower, problem.upper, problem.initial_population(rng, particles), rng, None)
+
+
+def swarms(scenario: Scenario, particles=100, waypoints=10, seed=0) -> dict[str, np.ndarray]:
+    """Two realistic swarms of the bridge run: the initial one and the one after 150 iterations."""
+    problem = PathProblem(scenario, make_cost(BACKENDS[-1], scenario, "paper"), waypoints)
+    opt = theta_pso(problem, seed, particles)
+    out = {}
+    for k in range(151):
+        x = opt.ask()
+        if k in (0, 150):
+            out["initial" if k == 0 else "iteration 150"] = problem.nodes(x)
+        opt.tell(x, problem(x))
+    return out
+
+
+def per_evaluation(scenario: Scenario, repeats: int) -> list[dict]:
+    rows = []
+    for label, nodes in swarms(scenario).items():
+        for model in MODELS:
+            costs = {b: make_cost(b, scenario, model) for b in BACKENDS}
+            t = interleaved_min({b: (lambda c=c: c(nodes)) for b, c in costs.items()}, repeats)
+            rows.append({"swarm": label, "model": model, **{f"{b}_us": 1e6 * t[b] for b in BACKENDS}})
+    return rows
+
+
+def whole_run(scenario: Scenario, repeats: int, iterations=300, particles=100, seed=0) -> list[dict]:
+    rows = []
+    for model in MODELS:
+        problems = {b: PathProblem(scenario, make_cost(b, scenario, model), 10) for b in BACKENDS}
+        best = {b: np.inf for b in BACKENDS}
+        results = {}
+        for r in range(repeats):
+            for b, problem in problems.items():
+                if b == "reference" and r >= max(1, repeats // 3):
+                    continue  # the slow yardstick: fewer repeats
+                res = theta_pso(problem, seed, particles).run(problem, iterations)
+                best[b] = min(best[b], res.elapsed_s)
+                results[b] = res
+        reference = problems["reference"].cost
+        for b, res in results.items():  # every reported final cost is the reference's cost of that path
+            true = reference(problems[b].nodes(res.x[None]))[0]
+            assert abs(true - res.fun) <= 1e-9 * abs(true), (b, model, true, res.fun)
+        rows.append({"model": model, **{f"{b}_ms": 1e3 * best[b] for b in BACKENDS},
+                     **{f"{b}_final": float(results[b].fun) for b in BACKENDS},
+                     "lockstep": lockstep(scenario, model, iterations, particles, seed)})
+    return rows
+
+
+def lockstep(scenario: Scenario, model: str, iterations: int, particles: int, seed: int) -> dict:
+    """Run θ-PSO on the reference cost; on every swarm, every kernel must give the reference's costs (1e-9), and
+    the runs with each kernel must follow the same trajectory until the swarm's spread reaches rounding level."""
+    ref = make_cost("reference", scenario, model)
+    problem = PathProblem(scenario, ref, 10)
+    kernels = {b: make_cost(b, scenario, model) for b in BACKENDS[1:]}
+    opt = theta_pso(problem, seed, particles)
+    worst = 0.0
+    for _ in range(iterations):
+        x = opt.ask()
+        nodes = problem.nodes(x)
+        f = ref(nodes)
+        for cost in kernels.values():
+            g = cost(nodes)
+            assert np.array_equal(np.isinf(g), np.isinf(f))
+            finite = np.isfinite(f)
+            worst = max(worst, float(np.max(np.abs(g - f)[finite] / np.abs(f[finite]), initial=0.0)))
+        opt.tell(x, f)
+    assert worst <= 1e-9, worst
+    return {"max_rel_diff": worst, "same_path_until": {b: same_until(scenario, model, b, iterations, particles, seed)
+                                                        for b in BACKENDS[1:]}}
+
+
+def same_until(scenario, model, backend, iterations, particles, seed) -> int:
+    """The number of iterations for which θ-PSO proposes bit-identical swarms with ``backend`` and the reference."""
+    a = PathProblem(scenario, make_cost("reference", scenario, model), 10)
+    b = PathProblem(scenario, make_cost(backend, scenario, model), 10)
+    oa, ob = theta_pso(a, seed, particles), theta_pso(b, seed, particles)
+    for k in range(iterations):
+        xa, xb = oa.ask(), ob.ask()
+        if not np.array_equal(xa, xb):
+            return k
+        oa.tell(xa, a(xa))
+        ob.tell(xb, b(xb))
+    return iterations
+
+
+def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) -> dict:
+    """The optimiser's own time: θ-PSO's ask/tell and run() bookkeeping with a free objective, and the particle →
+    path conversion (``PathProblem.nodes``), per iteration."""
+    problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), 10)
+    free = lambda x: np.zeros(len(x))  # noqa: E731
+    with_nodes = lambda x: problem.nodes(x)[:, 0, 0]  # noqa: E731
+    t = interleaved_min({
+        "ask_tell": lambda: theta_pso(problem, 0, particles).run(free, iterations),
+        "ask_tell_nodes": lambda: theta_pso(problem, 0, particles).run(with_nodes, iterations),
+    }, repeats)
+    return {"ask_tell_us": 1e6 * t["ask_tell"] / iterations,
+            "nodes_us": 1e6 * (t["ask_tell_nodes"] - t["ask_tell"]) / iterations}
+
+
+def forest(k: int, seed: int = 1, scale: float = 1.0) -> Scenario:
+    """The bridge's box, start, target and formation with ``k`` random cylinders (radius 2-7 m, top 15-40 m);
+    ``scale`` stretches the box and the start and target horizontally."""
+    base = load_scenario()
+    rng = np.random.default_rng(seed)
+    data = base.model_dump(mode="json", exclude={"planner"})
+    for key in ("x", "y"):
+        data["bounds"][key] = [scale * v for v in data["bounds"][key]]
+    for key in ("start", "target"):
+        data[key] = [scale * data[key][0], scale * data[key][1], data[key][2]]
+    lo = np.array([data["bounds"][a][0] for a in "xyz"])
+    hi = np.array([data["bounds"][a][1] for a in "xyz"])
+    data["obstacles"] = [
+        {"center": [float(rng.uniform(lo[0], hi[0])), float(rng.uniform(lo[1], hi[1])), 0.0],
+         "radius": float(rng.uniform(2, 7)), "height": float(rng.uniform(15, 40))} for _ in range(k)
+    ]
+    return parse_scenario(data, source=f"forest-{k}")
+
+
+def scaling(repeats: int, quick: bool) -> list[dict]:
+    """Kernel time per swarm evaluation (paper model) as one of particles, waypoints, subdivisions, obstacles grows."""
+    base = {"particles": 100, "waypoints": 10, "subdivisions": 8, "obstacles": 10}
+    sweeps = {
+        "particles": [25, 50, 100, 200, 400, 800] if not quick else [25, 100, 400],
+        "waypoints": [5, 10, 20, 40, 80] if not quick else [5, 20, 80],
+        "subdivisions": [2, 4, 8, 16, 32, 64] if not quick else [2, 8, 32],
+        "obstacles": [5, 10, 20, 40, 80, 160, 320] if not quick else [5, 40, 320],
+    }
+    rows = []
+    for name, values in sweeps.items():
+        for value in values:
+            p = {**base, name: value}
+            scenario = forest(p["obstacles"])
+            problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), p["waypoints"])
+            nodes = problem.nodes(problem.initial_population(np.random.default_rng(0), p["particles"]))
+            costs = {b: make_cost(b, scenario, "paper", p["subdivisions"]) for b in BACKENDS[1:]}
+            t = interleaved_min({b: (lambda c=c: c(nodes)) for b, c in costs.items()}, repeats)
+            pairs = p["particles"] * (p["waypoints"] + 1) * p["subdivisions"] * p["obstacles"]
+            rows.append({"sweep": name, "value": value, "pairs": pairs, **{f"{b}_us": 1e6 * t[b] for b in costs}})
+    return rows
+
+
+def large() -> dict:
+    """One evaluation at issue 7's size: 2000 particles × 50 waypoints × 1000 obstacles, 8 subdivisions, on a site
+    10 × the bridge's in x and y (the bridge's density of obstacles). Peak memory: traced by Python for the numpy
+    kernel; numba's own arrays are not traced, so its scratch (7 numbers and a flag per leg) is counted instead."""
+    scenario = forest(1000, seed=2, scale=10.0)
+    n, v = 2000, 50
+    problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), v)
+    nodes = problem.nodes(problem.initial_population(np.random.default_rng(0), n))
+    out = {"pairs": n * (v + 1) * 8 * 1000, "one_piece_mb": n * (v + 1) * 8 * 1000 * 8 / 1e6}
+    for b in BACKENDS[1:]:
+        cost = make_cost(b, scenario, "paper")
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        cost(nodes)
+        out[f"{b}_s"] = time.perf_counter() - t0
+        out[f"{b}_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
+        tracemalloc.stop()
+    if "numba" in BACKENDS:
+        out["numba_peak_mb"] = n * (v + 1) * (7 * 8 + 1) / 1e6
+    return out
+
+
+def startup() -> dict:
+    """Wall time of a fresh process that builds the numba cost and evaluates one swarm: with an empty cache
+    (compilation) and with the cache just written; and ``thetaplan plan`` at the paper's budget per kernel."""
+    if not numba_available():
+        return {}
+    snippet = ("import time; t = time.perf_counter(); import numpy as np; from thetaplan.scenario import load_scenario;"
+               "from thetaplan.cost import PathCost; c = PathCost(load_scenario(), kernel='numba');"
+               "c(np.full((100, 12, 3), 30.0)); print(time.perf_counter() - t)")
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for key in ("cold_s", "cached_s"):
+            run = subprocess.run([sys.executable, "-c", snippet], env=env, capture_output=True, text=True, check=True)
+            out[key] = float(run.stdout.strip())
+        with tempfile.TemporaryDirectory() as tmp:
+            for kernel in ("numpy", "numba"):
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "thetaplan", "plan", "-o", str(Path(tmp) / "p.json")],
+                               env={**env, "THETAPLAN_KERNEL": kernel}, capture_output=True)
+                out[f"plan_cli_{kernel}_s"] = time.perf_counter() - t0
+    return out
+
+
+def table(rows: list[dict], columns: list[str], fmt: str = "{:.1f}") -> str:
+    head = "| " + " | ".join(columns) + " |\n|" + "---|" * len(columns) + "\n"
+    body = "".join("| " + " | ".join(fmt.format(r[c]) if isinstance(r[c], float) else str(r[c]) for c in columns)
+                   + " |\n" for r in rows)
+    return head + body
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sweeps = list(dict.fromkeys(r["sweep"] for r in rows))
+    fig, axes = plt.subplots(1, len(sweeps), figsize=(4 * len(sweeps), 3.6), sharey=True)
+    for ax, sweep in zip(np.atleast_1d(axes), sweeps):
+        sub = [r for r in rows if r["sweep"] == sweep]
+        x = np.array([r["value"] for r in sub], dtype=float)
+        for b in BACKENDS[1:]:
+            y = np.array([r[f"{b}_us"] for r in sub])
+            ax.loglog(x, y, "o-", label=b)
+        ax.loglog(x, y[0] * x / x[0], "k:", lw=1, label="slope 1")
+        ax.set_xlabel(sweep)
+        ax.grid(True, which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].set_ylabel("µs per swarm evaluation")
+    np.atleast_1d(axes)[0].legend()
+    fig.suptitle("Cost kernel time (paper model; others at 100 particles, 10 waypoints, 8 subdivisions, 10 obstacles)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and a smaller sweep")
+    parser.add_argument("--no-large", action="store_true", help="skip the issue-7-sized evaluation")
+    args = parser.parse_args()
+    reps = 10 if args.quick else 40
+    bridge = load_scenario()
+    if numba_available():  # compile (or load) the kernel before anything is timed
+        make_cost("numba", bridge, "paper")(np.full((2, 3, 3), 30.0))
+
+    report: dict = {"machine": machine()}
+    print("\n".join(f"{k}: {v}" for k, v in report["machine"].items()))
+    md = ["| | |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in report["machine"].items())]
+
+    rows = per_evaluation(bridge, reps * 5)
+    for r in rows:
+        for b in BACKENDS[1:]:
+            r[f"{b}_speedup"] = r["reference_us"] / r[f"{b}_us"]
+    cols = ["swarm", "model"] + [f"{b}_us" for b in BACKENDS] + [f"{b}_speedup" for b in BACKENDS[1:]]
+    report["per_evaluation"] = rows
+    md.append("### One swarm evaluation (bridge: 100 particles, 10 waypoints, 8 subdivisions, 10 obstacles)\n\n"
+              + table(rows, cols))
+    print("\n" + md[-1])
+
+    ovh = overhead(bridge, max(3, reps // 4))
+    report["overhead"] = ovh
+    runs = whole_run(bridge, max(3, reps // 4))
+    for r in runs:
+        for b in BACKENDS[1:]:
+            r[f"{b}_speedup"] = r["reference_ms"] / r[f"{b}_ms"]
+        r["until"] = ", ".join(f"{b} {n}" for b, n in r["lockstep"]["same_path_until"].items())
+        r["lockstep_rel"] = f"{r['lockstep']['max_rel_diff']:.1e}"
+    report["whole_run"] = runs
+    cols = (["model"] + [f"{b}_ms" for b in BACKENDS] + [f"{b}_speedup" for b in BACKENDS[1:]]
+            + [f"{b}_final" for b in BACKENDS] + ["lockstep_rel", "until"])
+    md.append("### The paper's run: 300 iterations of θ-PSO, 100 particles, seed 0 (optimiser time)\n\n"
+              + table(runs, cols, "{:.3f}")
+              + f"\nOptimiser overhead per iteration (θ-PSO ask/tell + run() bookkeeping): {ovh['ask_tell_us']:.0f} µs;"
+              f" particles → paths (`PathProblem.nodes`): {ovh['nodes_us']:.0f} µs; i.e. "
+              f"{300 * (ovh['ask_tell_us'] + ovh['nodes_us']) / 1e3:.0f} ms of every 300-iteration run.\n"
+              "`lockstep_rel`: largest relative difference between a kernel's and the reference's cost over every swarm"
+              " of a reference-driven run; `until`: iterations for which the run with that kernel proposes swarms"
+              " bit-identical to the reference run's.\n")
+    print("\n" + md[-1])
+
+    sc = scaling(max(3, reps // 4), args.quick)
+    report["scaling"] = sc
+    RESULTS.mkdir(exist_ok=True)
+    plot(sc, RESULTS / "speed_scaling.png")
+    md.append("### Kernel time against the problem's size (paper model, initial swarms; µs per evaluation)\n\n"
+              + table(sc, ["sweep", "value", "pairs"] + [f"{b}_us" for b in BACKENDS[1:]])
+              + "\n![scaling](../benchmarks/results/speed_scaling.png)\n")
+    print("\n" + md[-1])
+
+    if not args.no_large:
+        report["large"] = big = large()
+        md.append("### Issue 7's size: 2000 particles × 50 waypoints × 1000 obstacles × 8 subdivisions, one evaluation"
+                  "\n\n" + table([big], list(big), "{:.2f}"))
+        print("\n" + md[-1])
+    report["startup"] = st = startup()
+    if st:
+        md.append("### Start-up (fresh process; seconds)\n\n" + table([st], list(st), "{:.2f}"))
+        print("\n" + md[-1])
+
+    (RESULTS / "speed.json").write_text(json.dumps(report, indent=1, default=str) + "\n")
+    (RESULTS / "speed.md").write_text("\n".join(md))
+    print(f"\nwritten: {RESULTS / 'speed.md'}, speed.json, speed_scaling.png")
+
+
+if __name__ == "__main__":
+    main()
