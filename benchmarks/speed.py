@@ -172,14 +172,12 @@ def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) ->
     """The optimiser's own time: θ-PSO's ask/tell and run() bookkeeping with a free objective, and the particle →
     path conversion (``PathProblem.nodes``), per iteration."""
     problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), 10)
-    free = lambda x: np.zeros(len(x))  # noqa: E731
-    with_nodes = lambda x: problem.nodes(x)[:, 0, 0]  # noqa: E731
+    x = problem.initial_population(np.random.default_rng(0), particles)
     t = interleaved_min({
-        "ask_tell": lambda: theta_pso(problem, 0, particles).run(free, iterations),
-        "ask_tell_nodes": lambda: theta_pso(problem, 0, particles).run(with_nodes, iterations),
+        "ask_tell": lambda: theta_pso(problem, 0, particles).run(lambda xs: np.zeros(len(xs)), iterations),
+        "nodes": lambda: problem.nodes(x),
     }, repeats)
-    return {"ask_tell_us": 1e6 * t["ask_tell"] / iterations,
-            "nodes_us": 1e6 * (t["ask_tell_nodes"] - t["ask_tell"]) / iterations}
+    return {"ask_tell_us": 1e6 * t["ask_tell"] / iterations, "nodes_us": 1e6 * t["nodes"]}
 
 
 def forest(k: int, seed: int = 1, scale: float = 1.0) -> Scenario:
@@ -278,6 +276,7 @@ def table(rows: list[dict], columns: list[str], fmt: str = "{:.1f}") -> str:
 
 def plot(rows: list[dict], path: Path) -> None:
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -291,6 +290,8 @@ def plot(rows: list[dict], path: Path) -> None:
             y = np.array([r[f"{b}_us"] for r in sub])
             ax.loglog(x, y, "o-", label=b)
         ax.loglog(x, y[0] * x / x[0], "k:", lw=1, label="slope 1")
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(sweep)
         ax.grid(True, which="both", alpha=0.3)
     np.atleast_1d(axes)[0].set_ylabel("µs per swarm evaluation")

@@ -29,7 +29,7 @@ ViolationModel = Literal["paper", "exact"]
 Kernel = Literal["numpy", "numba"]
 KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
 KERNEL_ENV = "THETAPLAN_KERNEL"  # forces a kernel; unset: numba if installed, else numpy
-_CHUNK_ELEMENTS = 1_000_000  # numpy kernel: particles × segments × obstacles evaluated at once, bounds memory
+_CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache
 PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
 
 # Columns of the obstacle table (K, 10), shared by both kernels.
