@@ -173,10 +173,10 @@ def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) ->
     path conversion (``PathProblem.nodes``), per iteration."""
     problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), 10)
     x = problem.initial_population(np.random.default_rng(0), particles)
-    t = interleaved_min({
-        "ask_tell": lambda: theta_pso(problem, 0, particles).run(lambda xs: np.zeros(len(xs)), iterations),
-        "nodes": lambda: problem.nodes(x),
-    }, repeats)
+    ask_tell = interleaved_min(
+        {"run": lambda: theta_pso(problem, 0, particles).run(lambda xs: np.zeros(len(xs)), iterations)}, repeats
+    )
+    t = {"ask_tell": ask_tell["run"], **interleaved_min({"nodes": lambda: problem.nodes(x)}, 50 * repeats)}
     return {"ask_tell_us": 1e6 * t["ask_tell"] / iterations, "nodes_us": 1e6 * t["nodes"]}
 
 
@@ -225,7 +225,8 @@ def scaling(repeats: int, quick: bool) -> list[dict]:
 def large() -> dict:
     """One evaluation at issue 7's size: 2000 particles × 50 waypoints × 1000 obstacles, 8 subdivisions, on a site
     10 × the bridge's in x and y (the bridge's density of obstacles). Peak memory: traced by Python for the numpy
-    kernel; numba's own arrays are not traced, so its scratch (7 numbers and a flag per leg) is counted instead."""
+    kernel; numba's own arrays are not traced, so its scratch (3·(s + 1) + 7 numbers and a flag per leg) is counted
+    instead."""
     scenario = forest(1000, seed=2, scale=10.0)
     n, v = 2000, 50
     problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), v)
@@ -240,7 +241,7 @@ def large() -> dict:
         out[f"{b}_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
         tracemalloc.stop()
     if "numba" in BACKENDS:
-        out["numba_peak_mb"] = n * (v + 1) * (7 * 8 + 1) / 1e6
+        out["numba_peak_mb"] = n * (v + 1) * ((3 * 9 + 7) * 8 + 1) / 1e6
     return out
 
 

@@ -2,7 +2,7 @@
 
 The same arithmetic as the numpy kernel in :mod:`thetaplan.cost`: every leg is tested against every obstacle with
 the same exact bound (a loop the compiler vectorises), and only the leg–obstacle pairs that may interact are split
-into segments and evaluated. Memory: a few numbers per leg. Compiled once and cached on disk (``cache=True``).
+into segments and evaluated. Memory: 3·(s + 1) + 7 numbers per leg. Compiled once, cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -17,14 +17,14 @@ from thetaplan.geometry import FLAT_DZ
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _paper_leg(pts, table, k, margin, v):
-    """Σ over the leg's segments of V (eqs. 11-14); ``pts`` ``(3, s + 1)`` the leg's points, ``v`` ``(s,)`` scratch.
-    Branch-free, so that the compiler vectorises it."""
+def _paper_leg(pts, e, table, k, margin, v):
+    """Σ over leg e's segments of V (eqs. 11-14); ``pts`` ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)``
+    scratch. Branch-free, so that the compiler vectorises it."""
     cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
     for j in range(v.shape[0]):
-        mx = 0.5 * (pts[0, j] + pts[0, j + 1])
-        my = 0.5 * (pts[1, j] + pts[1, j + 1])
-        mz = 0.5 * (pts[2, j] + pts[2, j + 1])
+        mx = 0.5 * (pts[0, e, j] + pts[0, e, j + 1])
+        my = 0.5 * (pts[1, e, j] + pts[1, e, j + 1])
+        mz = 0.5 * (pts[2, e, j] + pts[2, e, j + 1])
         d = math.sqrt((mx - cx) * (mx - cx) + (my - cy) * (my - cy) + (mz - cz) * (mz - cz))  # d_l,k (eq. 14)
         zc = min(mz, top) - cz
         v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. 11-12)
@@ -57,12 +57,12 @@ def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _exact_leg(pts, table, k):
-    """Σ over the leg's segments of V by the horizontal axis distance; ``pts`` ``(3, s + 1)``."""
+def _exact_leg(pts, e, table, k):
+    """Σ over leg e's segments of V by the horizontal axis distance; ``pts`` ``(3, legs, s + 1)``."""
     total = 0.0
-    for j in range(pts.shape[1] - 1):
+    for j in range(pts.shape[2] - 1):
         rho = _axis_distance(
-            pts[0, j], pts[1, j], pts[2, j], pts[0, j + 1], pts[1, j + 1], pts[2, j + 1],
+            pts[0, e, j], pts[1, e, j], pts[2, e, j], pts[0, e, j + 1], pts[1, e, j + 1], pts[2, e, j + 1],
             table[k, CX], table[k, CY], table[k, Z_LOW], table[k, Z_HIGH],
         )
         v = 1.0 - rho / table[k, SAFE]
@@ -80,28 +80,31 @@ def _excess(z, z_min, z_max):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _leg_points(pts, nodes, i, leg, frac):
-    """The leg's s + 1 subdivision points into ``pts`` ``(3, s + 1)``, computed as ``thetaplan.cost.subdivide`` does."""
+def _leg_points(pts, e, nodes, i, leg, frac):
+    """Leg e's s + 1 subdivision points into ``pts[:, e]``, computed as ``thetaplan.cost.subdivide`` does."""
     s = frac.shape[0]
     for c in range(3):
         a, b = nodes[i, leg, c], nodes[i, leg + 1, c]
         for j in range(s):
-            pts[c, j] = a + frac[j] * (b - a)
-        pts[c, s] = b
+            pts[c, e, j] = a + frac[j] * (b - a)
+        pts[c, e, s] = b
 
 
 @njit(cache=True, error_model="numpy")
 def _legs(nodes, frac, z_min, z_max, slack):
-    """J1 and J3 ``(n,)``, and the legs ``(7, n·(L − 1))`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical
-    leg), lower and upper z. A leg with both ends strictly inside the band (by more than rounding) adds 0 to J3."""
+    """J1 and J3 ``(n,)``; the legs ``(7, n·(L − 1))`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical
+    leg), lower and upper z; and their subdivision points ``(3, n·(L − 1), s + 1)``.
+    A leg with both ends strictly inside the band (by more than rounding) adds 0 to J3."""
     n, L, _ = nodes.shape
     j1, j3 = np.zeros(n), np.zeros(n)
     legs = np.empty((7, n * (L - 1)))
+    pts = np.empty((3, n * (L - 1), frac.shape[0] + 1))
     z_low = max(z_min, 0.0) + slack * (1.0 + abs(z_min))
     z_high = z_max - slack * (1.0 + abs(z_max))
     for i in range(n):
         for leg in range(L - 1):
             e = i * (L - 1) + leg
+            _leg_points(pts, e, nodes, i, leg, frac)
             bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
             by = nodes[i, leg + 1, 1] - nodes[i, leg, 1]
             z0, z1 = nodes[i, leg, 2], nodes[i, leg + 1, 2]
@@ -115,7 +118,7 @@ def _legs(nodes, frac, z_min, z_max, slack):
             for j in range(frac.shape[0]):
                 j3[i] += _excess(z0 + frac[j] * (z1 - z0), z_min, z_max)
         j3[i] += _excess(nodes[i, L - 1, 2], z_min, z_max)
-    return j1, j3, legs
+    return j1, j3, legs, pts
 
 
 @njit(cache=True, error_model="numpy")
@@ -149,19 +152,17 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
     """
     n, L, _ = nodes.shape
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
-    j1, j3, legs = _legs(nodes, frac, z_min, z_max, slack)
+    j1, j3, legs, pts = _legs(nodes, frac, z_min, z_max, slack)
     v_sum = np.zeros(n)
     keep = np.empty(n * (L - 1), dtype=np.bool_)
-    pts = np.empty((3, subdivisions + 1))
     v = np.empty(subdivisions)
     for k in range(table.shape[0]):
         _near(legs, table, k, exact, slack, keep)
         for e in range(keep.shape[0]):
             if keep[e]:
-                i, leg = e // (L - 1), e % (L - 1)
-                _leg_points(pts, nodes, i, leg, frac)
+                i = e // (L - 1)
                 if exact:
-                    v_sum[i] += _exact_leg(pts, table, k)
+                    v_sum[i] += _exact_leg(pts, e, table, k)
                 else:
-                    v_sum[i] += _paper_leg(pts, table, k, margin, v)
+                    v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
     return j1, v_sum, j3
