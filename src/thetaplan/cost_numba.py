@@ -1,4 +1,4 @@
-"""The compiled cost kernel (optional extra ``thetaplan[fast]``): J1, Σ V and J3 of a swarm without temporaries.
+"""The compiled cost kernel (optional extra ``thetaplan[fast]``): J1, Σ V and J3 of a swarm, no big temporaries.
 
 The same arithmetic as the numpy kernel in :mod:`thetaplan.cost`: every leg is tested against every obstacle with
 the same exact bound (a loop the compiler vectorises), and only the leg–obstacle pairs that may interact are split
