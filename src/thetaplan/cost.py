@@ -13,7 +13,7 @@ same in arrays and gives the same numbers (docs/performance.md).
 
 from __future__ import annotations
 
-import importlib.util
+import functools
 import os
 from dataclasses import dataclass
 from typing import Literal
@@ -55,8 +55,14 @@ class CostTerms:
     total: np.ndarray  # J
 
 
+@functools.cache
 def numba_available() -> bool:
-    return importlib.util.find_spec("numba") is not None
+    """Whether numba imports (it refuses numpy versions newer than it supports)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def resolve_kernel(kernel: str | None = None) -> Kernel:

@@ -15,6 +15,8 @@ from numba import njit
 from thetaplan.cost import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
 from thetaplan.geometry import FLAT_DZ
 
+_BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
+
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _paper_leg(pts, e, table, k, margin, v):
@@ -91,19 +93,18 @@ def _leg_points(pts, e, nodes, i, leg, frac):
 
 
 @njit(cache=True, error_model="numpy")
-def _legs(nodes, frac, z_min, z_max, slack):
-    """J1 and J3 ``(n,)``; the legs ``(7, n·(L − 1))`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical
-    leg), lower and upper z; and their subdivision points ``(3, n·(L − 1), s + 1)``.
-    A leg with both ends strictly inside the band (by more than rounding) adds 0 to J3."""
-    n, L, _ = nodes.shape
-    j1, j3 = np.zeros(n), np.zeros(n)
-    legs = np.empty((7, n * (L - 1)))
-    pts = np.empty((3, n * (L - 1), frac.shape[0] + 1))
+def _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3):
+    """Paths i0 ≤ i < i1: J1 and J3 into ``j1[i]``, ``j3[i]``; their legs e = (i − i0)·(L − 1) + leg into ``legs``
+    ``(7, ≥ e)`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z; and into ``pts``
+    ``(3, ≥ e, s + 1)`` their subdivision points. A leg with both ends strictly inside the band (by more than
+    rounding) adds 0 to J3."""
+    L = nodes.shape[1]
     z_low = max(z_min, 0.0) + slack * (1.0 + abs(z_min))
     z_high = z_max - slack * (1.0 + abs(z_max))
-    for i in range(n):
+    for i in range(i0, i1):
+        j1[i], j3[i] = 0.0, 0.0
         for leg in range(L - 1):
-            e = i * (L - 1) + leg
+            e = (i - i0) * (L - 1) + leg
             _leg_points(pts, e, nodes, i, leg, frac)
             bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
             by = nodes[i, leg + 1, 1] - nodes[i, leg, 1]
@@ -118,18 +119,17 @@ def _legs(nodes, frac, z_min, z_max, slack):
             for j in range(frac.shape[0]):
                 j3[i] += _excess(z0 + frac[j] * (z1 - z0), z_min, z_max)
         j3[i] += _excess(nodes[i, L - 1, 2], z_min, z_max)
-    return j1, j3, legs, pts
 
 
 @njit(cache=True, error_model="numpy")
-def _near(legs, table, k, exact, slack, keep):
-    """``keep[e]``: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``); a vectorised loop."""
+def _near(legs, count, table, k, exact, slack, keep):
+    """``keep[e]``, e < count: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``); vectorised."""
     cx, cy, cz, top = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP]
     reach2, r2, four_m2 = table[k, REACH2], table[k, R2], table[k, FOUR_M2]
     safe2 = (1.0 + slack) * table[k, SAFE] ** 2
     z_slack = slack * (1.0 + abs(table[k, Z_LOW]) + abs(table[k, Z_HIGH]))
     z_low, z_high = table[k, Z_LOW] - z_slack, table[k, Z_HIGH] + z_slack
-    for e in range(keep.shape[0]):
+    for e in range(count):
         ax, ay, bx, by = cx - legs[0, e], cy - legs[1, e], legs[2, e], legs[3, e]
         t = min(max((ax * bx + ay * by) * legs[4, e], 0.0), 1.0)
         hx, hy = ax - t * bx, ay - t * by
@@ -152,17 +152,22 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
     """
     n, L, _ = nodes.shape
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
-    j1, j3, legs, pts = _legs(nodes, frac, z_min, z_max, slack)
-    v_sum = np.zeros(n)
-    keep = np.empty(n * (L - 1), dtype=np.bool_)
-    v = np.empty(subdivisions)
-    for k in range(table.shape[0]):
-        _near(legs, table, k, exact, slack, keep)
-        for e in range(keep.shape[0]):
-            if keep[e]:
-                i = e // (L - 1)
-                if exact:
-                    v_sum[i] += _exact_leg(pts, e, table, k)
-                else:
-                    v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
+    j1, v_sum, j3 = np.empty(n), np.zeros(n), np.empty(n)
+    per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
+    size = min(n, per_block) * (L - 1)
+    legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
+    keep, v = np.empty(size, dtype=np.bool_), np.empty(subdivisions)
+    for i0 in range(0, n, per_block):
+        i1 = min(n, i0 + per_block)
+        count = (i1 - i0) * (L - 1)
+        _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3)
+        for k in range(table.shape[0]):
+            _near(legs, count, table, k, exact, slack, keep)
+            for e in range(count):
+                if keep[e]:
+                    i = i0 + e // (L - 1)
+                    if exact:
+                        v_sum[i] += _exact_leg(pts, e, table, k)
+                    else:
+                        v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
     return j1, v_sum, j3
