@@ -113,12 +113,15 @@ def whole_run(scenario: Scenario, repeats: int, iterations=300, particles=100, s
     for model in MODELS:
         problems = {b: PathProblem(scenario, make_cost(b, scenario, model), 10) for b in BACKENDS}
         best = {b: np.inf for b in BACKENDS}
+        cpu = {b: np.inf for b in BACKENDS}
         results = {}
         for r in range(repeats):
             for b, problem in problems.items():
                 if b == "reference" and r >= max(1, repeats // 3):
                     continue  # the slow yardstick: fewer repeats
+                t0 = time.thread_time()
                 res = theta_pso(problem, seed, particles).run(problem, iterations)
+                cpu[b] = min(cpu[b], time.thread_time() - t0)
                 best[b] = min(best[b], res.elapsed_s)
                 results[b] = res
         reference = problems["reference"].cost
@@ -126,6 +129,7 @@ def whole_run(scenario: Scenario, repeats: int, iterations=300, particles=100, s
             true = reference(problems[b].nodes(res.x[None]))[0]
             assert abs(true - res.fun) <= 1e-9 * abs(true), (b, model, true, res.fun)
         rows.append({"model": model, **{f"{b}_ms": 1e3 * best[b] for b in BACKENDS},
+                     **{f"{b}_cpu_ms": 1e3 * cpu[b] for b in BACKENDS},
                      **{f"{b}_final": float(results[b].fun) for b in BACKENDS},
                      "lockstep": lockstep(scenario, model, iterations, particles, seed)})
     return rows
@@ -333,13 +337,17 @@ def main() -> None:
     for r in runs:
         for b in BACKENDS[1:]:
             r[f"{b}_speedup"] = r["reference_ms"] / r[f"{b}_ms"]
+            r[f"{b}_cpu_speedup"] = r["reference_cpu_ms"] / r[f"{b}_cpu_ms"]
         r["until"] = ", ".join(f"{b} {n}" for b, n in r["lockstep"]["same_path_until"].items())
         r["lockstep_rel"] = f"{r['lockstep']['max_rel_diff']:.1e}"
     report["whole_run"] = runs
     cols = (["model"] + [f"{b}_ms" for b in BACKENDS] + [f"{b}_speedup" for b in BACKENDS[1:]]
-            + [f"{b}_final" for b in BACKENDS] + ["lockstep_rel", "until"])
+            + [f"{b}_cpu_ms" for b in BACKENDS] + [f"{b}_cpu_speedup" for b in BACKENDS[1:]])
     md.append("### The paper's run: 300 iterations of θ-PSO, 100 particles, seed 0 (optimiser time)\n\n"
-              + table(runs, cols, "{:.3f}")
+              "Wall time (`_ms`, the optimiser's `elapsed_s`) and CPU time of the process (`_cpu_ms`, less sensitive"
+              " to other jobs on the machine), minimum over repeats.\n\n"
+              + table(runs, cols, "{:.1f}") + "\n"
+              + table(runs, ["model"] + [f"{b}_final" for b in BACKENDS] + ["lockstep_rel", "until"], "{:.6f}")
               + f"\nOptimiser overhead per iteration (θ-PSO ask/tell + run() bookkeeping): {ovh['ask_tell_us']:.0f} µs;"
               f" particles → paths (`PathProblem.nodes`): {ovh['nodes_us']:.0f} µs; i.e. "
               f"{300 * (ovh['ask_tell_us'] + ovh['nodes_us']) / 1e3:.0f} ms of every 300-iteration run.\n"
