@@ -229,8 +229,8 @@ def scaling(repeats: int, quick: bool) -> list[dict]:
 def large() -> dict:
     """One evaluation at issue 7's size: 2000 particles × 50 waypoints × 1000 obstacles, 8 subdivisions, on a site
     10 × the bridge's in x and y (the bridge's density of obstacles). Peak memory: traced by Python for the numpy
-    kernel; numba's own arrays are not traced, so its scratch (3·(s + 1) + 7 numbers and a flag per leg) is counted
-    instead."""
+    kernel; numba's own arrays are not traced, so its scratch (3·(s + 1) + 7 numbers and a flag per leg of one block
+    of legs, and its three results) is counted instead."""
     scenario = forest(1000, seed=2, scale=10.0)
     n, v = 2000, 50
     problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), v)
@@ -245,7 +245,9 @@ def large() -> dict:
         out[f"{b}_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
         tracemalloc.stop()
     if "numba" in BACKENDS:
-        out["numba_peak_mb"] = n * (v + 1) * ((3 * 9 + 7) * 8 + 1) / 1e6
+        from thetaplan.cost_numba import _BLOCK_LEGS
+
+        out["numba_peak_mb"] = (min(n, _BLOCK_LEGS // (v + 1)) * (v + 1) * ((3 * 9 + 7) * 8 + 1) + 3 * n * 8) / 1e6
     return out
 
 
