@@ -28,11 +28,11 @@ from thetaplan.scenario import Scenario
 ViolationModel = Literal["paper", "exact"]
 Kernel = Literal["numpy", "numba"]
 KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
-KERNEL_ENV = "THETAPLAN_KERNEL"  # forces a kernel; unset: numba if installed, else numpy
+KERNEL_ENV = "THETAPLAN_KERNEL"  # forces a kernel; unset: numba if it imports, else numpy
 _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache
 PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
 
-# Columns of the obstacle table (K, 10), shared by both kernels.
+# Columns of the obstacle table (K, 10), shared by both kernels (cost_numba.py checks them: see there).
 CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE = range(10)
 
 
