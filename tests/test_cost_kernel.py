@@ -178,3 +178,11 @@ def test_sweep_across_the_zone_edge_matches_the_reference(kernel, model, h_edge,
     assert_terms_close(got, ref, rtol=1e-9)
     assert 0 < np.count_nonzero(ref.violation) < len(h)
     assert np.array_equal(got.violation == 0, ref.violation == 0)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_empty_swarm_and_integer_nodes(kernel):
+    cost = PathCost(ONE, Weights(), "paper", 8, kernel=kernel)
+    assert cost(np.empty((0, 4, 3))).shape == (0,)
+    nodes = np.array([[[10, 10, 20], [50, 45, 20], [90, 90, 20]]])
+    assert cost(nodes)[0] == cost(nodes.astype(float))[0]

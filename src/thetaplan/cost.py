@@ -197,7 +197,7 @@ class PathCost:
         ``(n, L, 3)`` → ``(n,)``."""
         n, L, _ = nodes.shape
         step = max(1, _CHUNK_ELEMENTS // max(1, (L - 1) * self.subdivisions * len(self.table)))
-        return np.concatenate([self._violation_sum(nodes[i : i + step]) for i in range(0, n, step)])
+        return np.concatenate([np.zeros(0)] + [self._violation_sum(nodes[i : i + step]) for i in range(0, n, step)])
 
     def _violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
