@@ -77,12 +77,12 @@ def resolve_kernel(kernel: str | None = None) -> Kernel:
 
 
 def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
-    """Split every leg into ``subdivisions`` equal segments: ``(n, L, 3)`` → ``(n, (L − 1)·s + 1, 3)``."""
-    n, L, _ = nodes.shape
+    """Split every leg into ``subdivisions`` equal segments: ``(n, L, d)`` → ``(n, (L − 1)·s + 1, d)``."""
+    n, L, d = nodes.shape
     frac = np.arange(subdivisions) / subdivisions
     legs = np.diff(nodes, axis=1)
     points = nodes[:, :-1, None, :] + frac[None, None, :, None] * legs[:, :, None, :]
-    return np.concatenate([points.reshape(n, (L - 1) * subdivisions, 3), nodes[:, -1:, :]], axis=1)
+    return np.concatenate([points.reshape(n, (L - 1) * subdivisions, d), nodes[:, -1:, :]], axis=1)
 
 
 def path_length(nodes: np.ndarray) -> np.ndarray:
@@ -93,9 +93,9 @@ def path_length(nodes: np.ndarray) -> np.ndarray:
 def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
     """J3: summed distance outside the band [z_min, z_max] over the path's nodes, ∞ at or below ground (eq. 16).
 
-    ``points``: ``(n, m + 1, 3)`` → ``(n,)``.
+    ``points``: ``(n, m + 1, 3)``, or their heights alone ``(n, m + 1, 1)`` → ``(n,)``.
     """
-    z = points[..., 2]
+    z = points[..., -1]
     dz = np.maximum(z - z_max, 0.0) + np.maximum(z_min - z, 0.0)
     dz = np.where(z <= 0.0, np.inf, dz)
     return dz.sum(axis=1)
@@ -224,7 +224,7 @@ class PathCost:
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
-            j3 = altitude_excess(subdivide(nodes, self.subdivisions), self.z_min, self.z_max)
+            j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
         j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eq. 15)
         w = self.weights
         with np.errstate(invalid="ignore"):
