@@ -2,7 +2,8 @@
 
 The same arithmetic as the numpy kernel in :mod:`thetaplan.cost`: every leg is tested against every obstacle with
 the same exact bound (a loop the compiler vectorises), and only the leg–obstacle pairs that may interact are split
-into segments and evaluated. Memory: 3·(s + 1) + 7 numbers per leg. Compiled once, cached on disk (``cache=True``).
+into segments and evaluated. Memory: 3·(s + 1) + 7 numbers for each of a block of legs (``_BLOCK_LEGS``) and the
+results. Compiled once and cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
