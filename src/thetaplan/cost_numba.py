@@ -1,0 +1,179 @@
+"""The compiled cost kernel (optional extra ``thetaplan[fast]``): J1, Σ V and J3 of a swarm, no big temporaries.
+
+The same arithmetic as the numpy kernel in :mod:`thetaplan.cost`: every leg is tested against every obstacle with
+the same exact bound (a loop the compiler vectorises), and only the leg–obstacle pairs that may interact are split
+into segments and evaluated. Memory: 3·(s + 1) + 7 numbers for each of a block of legs (``_BLOCK_LEGS``) and the
+results. Compiled once and cached on disk (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from thetaplan.cost import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
+from thetaplan.geometry import FLAT_DZ
+
+# numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
+# machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
+if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10)) or FLAT_DZ != 1e-12:
+    raise ImportError("thetaplan.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
+
+_BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _paper_leg(pts, e, table, k, margin, v):
+    """Σ over leg e's segments of V (eqs. 11-14); ``pts`` ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)``
+    scratch. Branch-free, so that the compiler vectorises it."""
+    cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
+    for j in range(v.shape[0]):
+        mx = 0.5 * (pts[0, e, j] + pts[0, e, j + 1])
+        my = 0.5 * (pts[1, e, j] + pts[1, e, j + 1])
+        mz = 0.5 * (pts[2, e, j] + pts[2, e, j + 1])
+        d = math.sqrt((mx - cx) * (mx - cx) + (my - cy) * (my - cy) + (mz - cz) * (mz - cz))  # d_l,k (eq. 14)
+        zc = min(mz, top) - cz
+        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. 11-12)
+    total = 0.0
+    for j in range(v.shape[0]):
+        total += v[j]
+    return total
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
+    """Scalar ``thetaplan.geometry.segment_axis_distance``."""
+    dz = z1 - z0
+    if abs(dz) < FLAT_DZ:
+        if not (z0 >= z_low and z0 <= z_high):
+            return math.inf
+        t0, t1 = 0.0, 1.0
+    else:
+        ta, tb = (z_low - z0) / dz, (z_high - z0) / dz
+        t0 = max(min(ta, tb), 0.0)
+        t1 = min(max(ta, tb), 1.0)
+        if not t0 <= t1:
+            return math.inf
+    ax, ay = x0 - cx, y0 - cy
+    bx, by = x1 - x0, y1 - y0
+    bb = bx * bx + by * by
+    t = -(ax * bx + ay * by) / bb if bb > 0.0 else 0.0
+    t = min(max(t, t0), t1)
+    return math.hypot(ax + t * bx, ay + t * by)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _exact_leg(pts, e, table, k):
+    """Σ over leg e's segments of V by the horizontal axis distance; ``pts`` ``(3, legs, s + 1)``."""
+    total = 0.0
+    for j in range(pts.shape[2] - 1):
+        rho = _axis_distance(
+            pts[0, e, j], pts[1, e, j], pts[2, e, j], pts[0, e, j + 1], pts[1, e, j + 1], pts[2, e, j + 1],
+            table[k, CX], table[k, CY], table[k, Z_LOW], table[k, Z_HIGH],
+        )
+        v = 1.0 - rho / table[k, SAFE]
+        if v > 0.0:
+            total += v
+    return total
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _excess(z, z_min, z_max):
+    """One node's term of J3 (eq. 16)."""
+    if z <= 0.0:
+        return math.inf
+    return max(z - z_max, 0.0) + max(z_min - z, 0.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _leg_points(pts, e, nodes, i, leg, frac):
+    """Leg e's s + 1 subdivision points into ``pts[:, e]``, computed as ``thetaplan.cost.subdivide`` does."""
+    s = frac.shape[0]
+    for c in range(3):
+        a, b = nodes[i, leg, c], nodes[i, leg + 1, c]
+        for j in range(s):
+            pts[c, e, j] = a + frac[j] * (b - a)
+        pts[c, e, s] = b
+
+
+@njit(cache=True, error_model="numpy")
+def _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3):
+    """Paths i0 ≤ i < i1: J1 and J3 into ``j1[i]``, ``j3[i]``; their legs e = (i − i0)·(L − 1) + leg into ``legs``
+    ``(7, ≥ e)`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z; and into ``pts``
+    ``(3, ≥ e, s + 1)`` their subdivision points. A leg with both ends strictly inside the band (by more than
+    rounding) adds 0 to J3."""
+    L = nodes.shape[1]
+    z_low = max(z_min, 0.0) + slack * (1.0 + abs(z_min))
+    z_high = z_max - slack * (1.0 + abs(z_max))
+    for i in range(i0, i1):
+        j1[i], j3[i] = 0.0, 0.0
+        for leg in range(L - 1):
+            e = (i - i0) * (L - 1) + leg
+            _leg_points(pts, e, nodes, i, leg, frac)
+            bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
+            by = nodes[i, leg + 1, 1] - nodes[i, leg, 1]
+            z0, z1 = nodes[i, leg, 2], nodes[i, leg + 1, 2]
+            bb = bx * bx + by * by
+            legs[0, e], legs[1, e], legs[2, e], legs[3, e] = nodes[i, leg, 0], nodes[i, leg, 1], bx, by
+            legs[4, e] = 1.0 / bb if bb > 0.0 else 0.0
+            legs[5, e], legs[6, e] = min(z0, z1), max(z0, z1)
+            j1[i] += math.sqrt(bb + (z1 - z0) * (z1 - z0))
+            if legs[5, e] > z_low and legs[6, e] < z_high:
+                continue
+            for j in range(frac.shape[0]):
+                j3[i] += _excess(z0 + frac[j] * (z1 - z0), z_min, z_max)
+        j3[i] += _excess(nodes[i, L - 1, 2], z_min, z_max)
+
+
+@njit(cache=True, error_model="numpy")
+def _near(legs, count, table, k, exact, slack, keep):
+    """``keep[e]``, e < count: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``); vectorised."""
+    cx, cy, cz, top = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP]
+    reach2, r2, four_m2 = table[k, REACH2], table[k, R2], table[k, FOUR_M2]
+    safe2 = (1.0 + slack) * table[k, SAFE] ** 2
+    z_slack = slack * (1.0 + abs(table[k, Z_LOW]) + abs(table[k, Z_HIGH]))
+    z_low, z_high = table[k, Z_LOW] - z_slack, table[k, Z_HIGH] + z_slack
+    for e in range(count):
+        ax, ay, bx, by = cx - legs[0, e], cy - legs[1, e], legs[2, e], legs[3, e]
+        t = min(max((ax * bx + ay * by) * legs[4, e], 0.0), 1.0)
+        hx, hy = ax - t * bx, ay - t * by
+        h2 = hx * hx + hy * hy
+        if exact:
+            pruned = (h2 > safe2) | (legs[6, e] < z_low) | (legs[5, e] > z_high)
+        else:
+            zc_a, zc_b = min(legs[5, e], top) - cz, min(legs[6, e], top) - cz
+            q = h2 - reach2
+            reach = four_m2 * (r2 + max(zc_a * zc_a, zc_b * zc_b))
+            pruned = (q > slack * reach2) & (q * q > (1.0 + slack) * reach)
+        keep[e] = not pruned
+
+
+@njit(cache=True, error_model="numpy")
+def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
+    """J1, Σ_l,k V_l,k and J3 of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64), each ``(n,)``.
+
+    ``table``: ``thetaplan.cost.obstacle_table`` ``(K, 10)``; ``exact``: the exact violation model, else the paper's.
+    """
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    j1, v_sum, j3 = np.empty(n), np.zeros(n), np.empty(n)
+    per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
+    size = min(n, per_block) * (L - 1)
+    legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
+    keep, v = np.empty(size, dtype=np.bool_), np.empty(subdivisions)
+    for i0 in range(0, n, per_block):
+        i1 = min(n, i0 + per_block)
+        count = (i1 - i0) * (L - 1)
+        _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3)
+        for k in range(table.shape[0]):
+            _near(legs, count, table, k, exact, slack, keep)
+            for e in range(count):
+                if keep[e]:
+                    i = i0 + e // (L - 1)
+                    if exact:
+                        v_sum[i] += _exact_leg(pts, e, table, k)
+                    else:
+                        v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
+    return j1, v_sum, j3
