@@ -50,7 +50,9 @@ class PathProblem:
         waypoints: int,
         init: Initialisation = "line",
         constraint: Constraint = "penalty",
-        init_spread: float = 0.15,
+        init_spread: float = 0.1,
+        init_jitter: float = 0.0,
+        init_modes: int = 3,
     ):
         self.scenario = scenario
         self.cost = cost
@@ -58,6 +60,8 @@ class PathProblem:
         self.init = init
         self.constraint = constraint
         self.init_spread = init_spread
+        self.init_jitter = init_jitter
+        self.init_modes = init_modes
         self.start, self.target = scenario.start_point, scenario.target_point
         box_low, box_high = centroid_box(scenario)
         self.lower = np.repeat(box_low, waypoints)
@@ -83,12 +87,26 @@ class PathProblem:
         return terms.total + np.where(terms.violation > 0, INFEASIBLE, 0.0)
 
     def initial_population(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` particles: waypoints along the start–target line with Gaussian offsets (``line``, the paper's step 4)
-        or uniform over the box (``uniform``)."""
+        """``n`` particles ``(n, 3v)``: paths from start to target (``line``, the paper's step 4) or waypoints uniform
+        over the box (``uniform``).
+
+        A ``line`` path is the start–target line bent by a smooth random detour — per axis, the sum over the first
+        ``init_modes`` sine modes sin(mπt) of Gaussian amplitudes with σ = ``init_spread``·range/m — plus independent
+        Gaussian jitter of σ = ``init_jitter``·range per waypoint; "range" is the box's along x and y and the safe
+        altitude band's along z. Smooth detours give short paths on either side of
+        each obstacle; the jitter alone (``init_modes=0``) is the plain "line with random offsets".
+        """
         if self.init == "uniform":
             return rng.uniform(self.lower, self.upper, size=(n, self.dims))
-        t = np.arange(1, self.waypoints + 1) / (self.waypoints + 1)
+        v = self.waypoints
+        t = np.arange(1, v + 1) / (v + 1)
         line = self.start[:, None] + (self.target - self.start)[:, None] * t[None, :]  # (3, v)
-        sigma = self.init_spread * (self.upper - self.lower)
-        x = line.reshape(-1) + rng.normal(size=(n, self.dims)) * sigma
+        span = (self.upper - self.lower).reshape(3, v)  # (3, v)
+        span[2] = self.cost.z_max - self.cost.z_min  # vertical detours scale with the safe band, not the box
+        modes = np.arange(1, self.init_modes + 1)
+        shapes = np.sin(np.pi * modes[:, None] * t[None, :]) / modes[:, None]  # (M, v)
+        amplitude = rng.normal(size=(n, 3, len(modes)))  # (n, 3, M)
+        detour = self.init_spread * span * (amplitude @ shapes)  # (n, 3, v)
+        jitter = self.init_jitter * span * rng.normal(size=(n, 3, v))
+        x = (line + detour + jitter).reshape(n, self.dims)
         return np.clip(x, self.lower, self.upper)

@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 from thetaplan.errors import InputError
 from thetaplan.optimizers.base import Optimizer, OptimizeResult, Status, iterations_to_converge
-from thetaplan.optimizers.swarm import PSO, PSOParams, ThetaPSO, ThetaPSOParams
+from thetaplan.optimizers.swarm import PAPER_THETA_PSO, PSO, PSOParams, ThetaPSO, ThetaPSOParams
 
 
 @dataclass(frozen=True)
@@ -53,7 +53,8 @@ def get_algorithm(name: str) -> Algorithm:
         raise InputError(None, "algorithm", f"unknown algorithm {name!r} (known: {', '.join(REGISTRY)})") from None
 
 
-register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO, the paper's update (eq. 4)")
+register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO (eq. 4), per-dimension r1, r2, final polish")
+register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. 4)")
 register("pso", PSO, PSOParams(), "conventional PSO on positions (eq. 3)")
 
 __all__ = [

@@ -71,6 +71,11 @@ class Optimizer(ABC):
         self.params = params if params is not None else self.Params()
         self.best_x = self.population[0].copy()
         self.best_f = np.inf
+        self.budget: int | None = None  # iterations the run will make, if known (see :meth:`set_budget`)
+
+    def set_budget(self, iterations: int) -> None:
+        """Tell the optimiser how many ask/tell iterations it will get (phase schedules use it; optional)."""
+        self.budget = int(iterations)
 
     @abstractmethod
     def ask(self) -> np.ndarray:
@@ -98,6 +103,8 @@ class Optimizer(ABC):
         history: list[float] = []
         evaluations = 0
         status = Status.MAX_ITERATIONS
+        n = len(self.population)
+        self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
         for k in range(iterations):
             x = self.ask()
             if max_evaluations is not None and evaluations + len(x) > max_evaluations:

@@ -3,16 +3,23 @@
 Both run the same update in their own search space: θ-PSO moves phase angles θ ∈ [-π/2, π/2] with increments Δθ
 and evaluates x = f(θ) (eq. 5); PSO moves the positions x themselves. Components that leave the space are
 clamped to it and their velocity is mirrored.
+
+Beyond the paper (all off in :data:`PAPER_THETA_PSO`, the paper-exact variant): random numbers r1, r2 drawn per
+dimension instead of per particle, a floor under the decaying inertia, and a final polish phase — the last
+``polish_share`` of the run's iterations go to a small-step CMA-ES around the global best (:mod:`.polish`), λ the swarm
+size, so the evaluation budget is unchanged. The study behind the defaults is in docs/tuning.md.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from thetaplan.encoding import HALF_PI, decode, encode
 from thetaplan.optimizers.base import Optimizer
+from thetaplan.optimizers.polish import LocalSearch, PolishParams
 
 
 @dataclass(frozen=True)
@@ -31,11 +38,17 @@ class ThetaPSOParams:
     """θ-PSO hyper-parameters (the paper gives none; defaults and their study in docs/tuning.md)."""
 
     inertia: float = 1.0  # w at k = 0
-    inertia_decay: float = 0.98  # w_k = w · decay^k
+    inertia_decay: float = 0.98  # w_k = max(w · decay^k, inertia_min)
+    inertia_min: float = 0.0  # floor of w_k
     cognitive: float = 2.0  # c1
     social: float = 2.0  # c2
     increment_clamp: float = HALF_PI  # |Δθ| ≤ clamp (the paper: π/2)
-    per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
+    per_dimension_random: bool = True  # r1, r2: one per dimension (True) or one scalar per particle (the paper)
+    polish_share: float = 0.2  # share of the run's iterations given to the final CMA-ES polish of the best
+    polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
+
+
+PAPER_THETA_PSO = ThetaPSOParams(per_dimension_random=False, polish_share=0.0)  # eq. 4 exactly
 
 
 @dataclass(frozen=True)
@@ -43,11 +56,14 @@ class PSOParams:
     """Conventional PSO hyper-parameters."""
 
     inertia: float = 1.0  # w at k = 0
-    inertia_decay: float = 0.98  # w_k = w · decay^k
+    inertia_decay: float = 0.98  # w_k = max(w · decay^k, inertia_min)
+    inertia_min: float = 0.0  # floor of w_k
     cognitive: float = 1.5  # c1
     social: float = 1.5  # c2
     velocity_clamp: float = 0.2  # |v_j| ≤ clamp · (x_max,j − x_min,j)
     per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
+    polish_share: float = 0.0  # share of the run's iterations given to the final CMA-ES polish of the best
+    polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
 
 
 class _Swarm(Optimizer):
@@ -65,6 +81,7 @@ class _Swarm(Optimizer):
             iteration=0,
         )
         self._global_best = self.state.position[0].copy()
+        self.polisher: LocalSearch | None = None
 
     def _space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -79,13 +96,25 @@ class _Swarm(Optimizer):
         shape = (n, dims) if self.params.per_dimension_random else (n, 1)
         return self.rng.random(shape)
 
+    def _polish_due(self) -> bool:
+        """Whether iteration k belongs to the final polish phase (needs a known budget)."""
+        if self.budget is None or self.params.polish_share <= 0.0:
+            return False
+        return self.state.iteration >= max(1, self.budget - round(self.params.polish_share * self.budget))
+
     def ask(self) -> np.ndarray:
         s = self.state
+        if self.polisher is None and self._polish_due():
+            centre = np.repeat(self.best_x[None], len(s.position), axis=0)
+            params = PolishParams(step=self.params.polish_step)
+            self.polisher = LocalSearch(self.lower, self.upper, centre, self.rng, params, self.best_f)
+        if self.polisher is not None:
+            return self.polisher.ask()
         if s.iteration == 0:
             return self._to_box(s.position)
         p = self.params
         n, dims = s.position.shape
-        w = p.inertia * p.inertia_decay**s.iteration
+        w = max(p.inertia * p.inertia_decay**s.iteration, p.inertia_min)
         velocity = (
             w * s.velocity
             + p.cognitive * self._random(n, dims) * (s.personal_best - s.position)
@@ -100,6 +129,11 @@ class _Swarm(Optimizer):
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         s = self.state
+        if self.polisher is not None:
+            self.polisher.tell(x, fitness)
+            self._record_best(x, fitness)
+            self.state = dataclasses.replace(s, iteration=s.iteration + 1)
+            return
         better = fitness < s.personal_best_f
         personal_best = np.where(better[:, None], s.position, s.personal_best)
         personal_best_f = np.where(better, fitness, s.personal_best_f)

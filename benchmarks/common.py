@@ -1,0 +1,75 @@
+"""Shared by the benchmark scripts: one seeded planner run → a row of numbers, and summaries over seeds."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from thetaplan.certificate import certify
+from thetaplan.formation import uav_paths
+from thetaplan.optimizers import get_algorithm
+from thetaplan.planner import PlannerSettings, build_problem
+from thetaplan.scenario import Scenario, load_scenario
+
+SCENARIOS = Path(__file__).parent / "scenarios"
+
+
+def scenario_by_name(name: str) -> Scenario:
+    """``bridge`` (the embedded site) or a file ``benchmarks/scenarios/<name>.yaml``."""
+    return load_scenario(None if name == "bridge" else SCENARIOS / f"{name}.yaml")
+
+
+def run_one(
+    scenario: Scenario, algorithm: str, seed: int, params: dict[str, Any] | None = None,
+    init: str | None = None, problem_attrs: dict[str, Any] | None = None, **settings: Any,
+) -> dict[str, Any]:
+    """One run like ``thetaplan plan`` (same seed → same numbers), with optional overrides.
+
+    Returns final cost, centroid length, J2, whether the exact certificate passes, and the optimiser's wall time.
+    """
+    st = PlannerSettings.resolve(scenario, algorithm=algorithm, seed=seed, init=init, **settings)
+    if params:
+        st = dataclasses.replace(st, params=get_algorithm(algorithm).make_params(params))
+    problem = build_problem(scenario, st)
+    for key, value in (problem_attrs or {}).items():  # init_spread, init_jitter, init_modes
+        setattr(problem, key, value)
+    rng = np.random.default_rng(st.seed)
+    optimizer = get_algorithm(algorithm).optimizer(
+        problem.lower, problem.upper, problem.initial_population(rng, st.particles), rng, st.params
+    )
+    t0 = time.perf_counter()
+    result = optimizer.run(problem, st.iterations)
+    elapsed = time.perf_counter() - t0
+    terms = problem.terms(result.x[None])
+    centroid = problem.nodes(result.x[None])[0]
+    cert = certify(uav_paths(centroid, scenario.offsets, scenario.formation.orientation), scenario)
+    return {
+        "algorithm": algorithm, "seed": seed, "cost": float(result.fun), "length": float(terms.length[0]),
+        "violation": float(terms.violation[0]), "feasible": bool(cert.feasible), "evaluations": result.evaluations,
+        "elapsed_s": elapsed,
+    }
+
+
+def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Median / IQR of cost and length, collision-free share and median wall time over rows of one setting."""
+    cost = np.array([r["cost"] for r in rows])
+    length = np.array([r["length"] for r in rows])
+    q = lambda a: np.percentile(a, [25, 50, 75])  # noqa: E731
+    c25, c50, c75 = q(cost)
+    l25, l50, l75 = q(length)
+    return {
+        "runs": len(rows), "cost_median": c50, "cost_iqr": c75 - c25, "length_median": l50, "length_iqr": l75 - l25,
+        "length_q1": l25, "length_q3": l75, "length_min": float(length.min()),
+        "feasible_rate": float(np.mean([r["feasible"] for r in rows])),
+        "elapsed_median_s": float(np.median([r["elapsed_s"] for r in rows])),
+    }
+
+
+def fmt(summary: dict[str, float]) -> str:
+    return (f"L med {summary['length_median']:7.2f} IQR {summary['length_iqr']:6.2f} min {summary['length_min']:7.2f} "
+            f"| cost med {summary['cost_median']:8.2f} | feasible {summary['feasible_rate']:5.0%} "
+            f"| {summary['elapsed_median_s']:.2f} s")

@@ -1,0 +1,117 @@
+"""Local polish of one point: a small-step CMA-ES, one swarm-sized batch per iteration.
+
+Used as the last phase of the project's θ-PSO (see :mod:`thetaplan.optimizers.swarm`), and usable alone: it is an
+ordinary ask/tell :class:`~thetaplan.optimizers.base.Optimizer` that starts from the first point of its population.
+It works in box-normalised coordinates u = (x − lower)/(upper − lower) ∈ [0, 1]; samples outside are clipped and the
+clipped points enter the update (repair by projection).
+
+Why a covariance-adapting strategy: near the optimum the paths hug the inflated obstacle boundaries, a ridge on
+which isotropic (1+λ)-ES steps almost never improve and the step size collapses (measured in docs/tuning.md).
+Why not pycma: the core package must not depend on the benchmark extra, and pycma's per-generation Python overhead
+(bound handling per solution) costs more than the whole vectorised swarm evaluation. The update is the standard
+(μ/μ_w, λ)-CMA-ES with cumulative step-size adaptation (Hansen, "The CMA Evolution Strategy: A Tutorial",
+arXiv:1604.00772, Table 1 defaults).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from thetaplan.optimizers.base import Optimizer
+
+
+@dataclass(frozen=True)
+class PolishParams:
+    """Polish hyper-parameters; λ is the population size given at construction, the rest are Hansen's defaults."""
+
+    step: float = 0.005  # σ0, share of the box's range along each dimension
+
+
+@dataclass(frozen=True)
+class _Constants:
+    """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1)."""
+
+    weights: np.ndarray  # w_i, (μ,)
+    mu_eff: float  # μ_eff
+    c_sigma: float  # c_σ
+    d_sigma: float  # d_σ
+    c_c: float  # c_c
+    c_1: float  # c_1
+    c_mu: float  # c_μ
+    chi_n: float  # E‖N(0, I)‖
+
+    @classmethod
+    def of(cls, n: int, lam: int) -> "_Constants":
+        mu = lam // 2
+        w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+        w /= w.sum()
+        mu_eff = 1.0 / np.sum(w**2)
+        c_sigma = (mu_eff + 2) / (n + mu_eff + 5)
+        c_1 = 2 / ((n + 1.3) ** 2 + mu_eff)
+        return cls(
+            weights=w, mu_eff=mu_eff, c_sigma=c_sigma,
+            d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
+            c_c=(4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n), c_1=c_1,
+            c_mu=min(1 - c_1, 2 * (mu_eff - 2 + 1 / mu_eff) / ((n + 2) ** 2 + mu_eff)),
+            chi_n=np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2)),
+        )
+
+
+class LocalSearch(Optimizer):
+    """CMA-ES from ``population[0]`` with σ0 = ``step``; λ = ``len(population)``."""
+
+    Params = PolishParams
+
+    def __init__(self, lower, upper, population, rng, params=None, centre_fitness: float = np.inf):
+        """``centre_fitness``: the start point's fitness if known (it then counts as the best so far)."""
+        super().__init__(lower, upper, population, rng, params)
+        lam, n = self.population.shape
+        if lam < 4:
+            raise ValueError("the polish needs a population of at least 4")
+        self.k = _Constants.of(n, lam)
+        self.span = self.upper - self.lower
+        self.best_f = float(centre_fitness)
+        self.mean = (self.best_x - self.lower) / self.span  # m, (n,)
+        self.sigma = self.params.step  # σ
+        self.cov = np.eye(n)  # C
+        self.path_sigma = np.zeros(n)  # p_σ
+        self.path_c = np.zeros(n)  # p_c
+        self.generation = 0
+        self._basis = np.eye(n)  # B·D with C = B D² Bᵀ
+        self._inv_sqrt = np.eye(n)  # C^(-1/2)
+        self._u = np.empty((0, n))
+
+    def ask(self) -> np.ndarray:
+        """λ points ``(λ, dims)``: m + σ·B·D·z, clipped to the box."""
+        z = self.rng.standard_normal(self.population.shape)
+        self._u = np.clip(self.mean + self.sigma * z @ self._basis.T, 0.0, 1.0)
+        return self.lower + self._u * self.span
+
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+        """Move the mean, adapt C and σ (tutorial eqs. 41-47); the best point only ever improves."""
+        k = self.k
+        self._record_best(x, fitness)
+        chosen = np.argsort(fitness, kind="stable")[: len(k.weights)]
+        y = (self._u[chosen] - self.mean) / self.sigma  # (μ, n)
+        y_w = k.weights @ y
+        self.mean = self.mean + self.sigma * y_w
+        self.generation += 1
+        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + np.sqrt(
+            k.c_sigma * (2 - k.c_sigma) * k.mu_eff) * (self._inv_sqrt @ y_w)
+        norm = np.linalg.norm(self.path_sigma) / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation))
+        h_sigma = float(norm < (1.4 + 2 / (len(y_w) + 1)) * k.chi_n)
+        self.path_c = (1 - k.c_c) * self.path_c + h_sigma * np.sqrt(k.c_c * (2 - k.c_c) * k.mu_eff) * y_w
+        rank_mu = (y.T * k.weights) @ y
+        self.cov = ((1 - k.c_1 - k.c_mu) * self.cov + k.c_mu * rank_mu + k.c_1 * (
+            np.outer(self.path_c, self.path_c) + (1 - h_sigma) * k.c_c * (2 - k.c_c) * self.cov))
+        self.sigma *= np.exp(k.c_sigma / k.d_sigma * (np.linalg.norm(self.path_sigma) / k.chi_n - 1))
+        self._decompose()
+
+    def _decompose(self) -> None:
+        self.cov = 0.5 * (self.cov + self.cov.T)
+        eigval, eigvec = np.linalg.eigh(self.cov)
+        d = np.sqrt(np.maximum(eigval, 1e-20))
+        self._basis = eigvec * d
+        self._inv_sqrt = (eigvec / d) @ eigvec.T
