@@ -61,3 +61,10 @@ __all__ = [
     "REGISTRY", "Algorithm", "Optimizer", "OptimizeResult", "Status", "get_algorithm", "iterations_to_converge",
     "register",
 ]
+
+from thetaplan.optimizers import peers as _peers  # noqa: E402  (registers after REGISTRY exists)
+
+register("cma-es", _peers.CMAES, _peers.CMAESParams(), "CMA-ES (pycma; pip install 'thetaplan[bench]')")
+register("de", _peers.DifferentialEvolution, _peers.DEParams(), "differential evolution (scipy), vectorised")
+register("pyswarms", _peers.PySwarmsPSO, _peers.PySwarmsParams(),
+         "pyswarms GlobalBestPSO (pip install 'thetaplan[bench]')")

@@ -1,0 +1,199 @@
+"""Other optimisers as registered algorithms, for the quality benchmark (``benchmarks/peers.py``).
+
+``cma-es`` (pycma) and ``pyswarms`` need the optional extra ``pip install thetaplan[bench]``; ``de`` (scipy's
+``differential_evolution``) needs nothing more. Each gets the same box and, where its API allows, the same initial
+population as θ-PSO, and one batch of ``len(population)`` evaluations per iteration, so a run of ``iterations``
+iterations spends the same evaluations as the swarms:
+
+- ``cma-es``: mean = the initial population's mean, σ0 = its mean standard deviation (box-normalised), λ = the
+  population size; bounds by pycma's BoundTransform; normal deviates from the run's Generator.
+- ``de``: ``init`` = the initial population itself, ``vectorized=True``, ``updating="deferred"``, no final polish,
+  no early stop (tol = 0); scipy's default strategy best1bin, mutation (0.5, 1), recombination 0.7; ``rng`` = the
+  run's Generator.
+- ``pyswarms``: GlobalBestPSO with ``init_pos`` = the initial population and Clerc's constriction values
+  (w = 0.7298, c1 = c2 = 1.49618). pyswarms draws from the global ``np.random`` (it takes no Generator), which this
+  adapter seeds from the run's Generator: runs in one process are reproducible but must not interleave.
+
+scipy and pyswarms drive the objective themselves (callback style); :class:`CallbackBridge` turns such a solver
+into ask/tell by running it in a helper thread that hands each batch over and waits for its fitness.
+"""
+
+from __future__ import annotations
+
+import importlib
+import queue
+import threading
+import weakref
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+from scipy.optimize import differential_evolution
+
+from thetaplan.errors import InputError
+from thetaplan.optimizers.base import Optimizer
+
+Solve = Callable[[Callable[[np.ndarray], np.ndarray]], Any]  # solve(objective (n, dims) -> (n,))
+
+
+def require(module: str, algorithm: str) -> Any:
+    """Import ``module`` or raise :class:`InputError` with the install hint."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise InputError(None, "algorithm", f"{algorithm} needs the package {module!r}: "
+                         "pip install 'thetaplan[bench]'") from None
+
+
+class _Stop(Exception):
+    """Ends a solver's thread when its optimiser is discarded."""
+
+
+def _serve(solve: Solve, requests: queue.Queue, replies: queue.Queue) -> None:
+    """Thread body: run ``solve`` again and again, passing each batch out and each fitness back in."""
+
+    def objective(x: np.ndarray) -> np.ndarray:
+        requests.put(np.array(x, dtype=float))
+        fitness = replies.get()
+        if fitness is None:
+            raise _Stop
+        return fitness
+
+    try:
+        while True:
+            solve(objective)
+    except _Stop:
+        pass
+
+
+class CallbackBridge:
+    """ask/tell over a callback-style solver ``solve(objective)`` that calls ``objective`` with batches ``(n, dims)``.
+
+    The solver runs in a daemon thread; the hand-over is synchronous, so results are deterministic. If the solver
+    returns, it is started again. The thread ends when the bridge is garbage-collected.
+    """
+
+    def __init__(self, solve: Solve):
+        self._requests: queue.Queue = queue.Queue(maxsize=1)
+        self._replies: queue.Queue = queue.Queue(maxsize=1)
+        self._thread = threading.Thread(target=_serve, args=(solve, self._requests, self._replies), daemon=True)
+        self._thread.start()
+        weakref.finalize(self, self._replies.put, None)
+
+    def ask(self) -> np.ndarray:
+        return self._requests.get()
+
+    def tell(self, fitness: np.ndarray) -> None:
+        self._replies.put(np.asarray(fitness, dtype=float))
+
+
+class _Bridged(Optimizer):
+    """An optimiser whose steps come from a callback-style solver (subclasses give ``_solver``)."""
+
+    def __init__(self, lower, upper, population, rng, params=None):
+        super().__init__(lower, upper, population, rng, params)
+        self.bridge = CallbackBridge(self._solver())
+
+    def _solver(self) -> Solve:
+        raise NotImplementedError
+
+    def ask(self) -> np.ndarray:
+        return np.clip(self.bridge.ask(), self.lower, self.upper)
+
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+        self._record_best(x, fitness)
+        self.bridge.tell(np.minimum(fitness, np.finfo(float).max))
+
+
+@dataclass(frozen=True)
+class DEParams:
+    """scipy ``differential_evolution`` settings (its defaults)."""
+
+    mutation_low: float = 0.5  # F dithered in [low, high]
+    mutation_high: float = 1.0
+    recombination: float = 0.7  # CR
+
+
+class DifferentialEvolution(_Bridged):
+    """scipy's differential evolution, vectorised, deferred updating, from the given population."""
+
+    Params = DEParams
+
+    def _solver(self) -> Solve:
+        p, lower, upper, init, rng = self.params, self.lower, self.upper, self.population, self.rng
+
+        def solve(objective):
+            differential_evolution(
+                lambda x: objective(x.T), list(zip(lower, upper)), init=init, rng=rng, vectorized=True,
+                updating="deferred", polish=False, tol=0.0, atol=0.0, maxiter=10**9,
+                mutation=(p.mutation_low, p.mutation_high), recombination=p.recombination,
+            )
+
+        return solve
+
+
+@dataclass(frozen=True)
+class PySwarmsParams:
+    """pyswarms GlobalBestPSO options (Clerc's constriction values)."""
+
+    inertia: float = 0.7298  # w
+    cognitive: float = 1.49618  # c1
+    social: float = 1.49618  # c2
+
+
+class PySwarmsPSO(_Bridged):
+    """pyswarms' GlobalBestPSO from the given population."""
+
+    Params = PySwarmsParams
+
+    def __init__(self, lower, upper, population, rng, params=None):
+        self._ps = require("pyswarms", "pyswarms")
+        super().__init__(lower, upper, population, rng, params)
+
+    def _solver(self) -> Solve:
+        p, lower, upper, init = self.params, self.lower, self.upper, self.population
+        seed = int(self.rng.integers(2**32))
+        options = {"w": p.inertia, "c1": p.cognitive, "c2": p.social}
+        ps = self._ps
+
+        def solve(objective):
+            np.random.seed(seed)  # pyswarms has no Generator argument (see the module docstring)
+            swarm = ps.single.GlobalBestPSO(len(init), init.shape[1], options, bounds=(lower, upper),
+                                            init_pos=init.copy())
+            swarm.optimize(objective, iters=10**9, verbose=False)
+
+        return solve
+
+
+@dataclass(frozen=True)
+class CMAESParams:
+    """pycma settings; σ0 ≤ 0 means: the initial population's mean standard deviation (box-normalised)."""
+
+    sigma0: float = 0.0  # σ0, share of the box's range
+
+
+class CMAES(Optimizer):
+    """pycma's CMA-ES in box-normalised coordinates, λ = the population size, native ask/tell."""
+
+    Params = CMAESParams
+
+    def __init__(self, lower, upper, population, rng, params=None):
+        cma = require("cma", "cma-es")
+        super().__init__(lower, upper, population, rng, params)
+        self.span = self.upper - self.lower
+        unit = (self.population - self.lower) / self.span
+        sigma0 = self.params.sigma0 if self.params.sigma0 > 0 else float(np.mean(unit.std(axis=0)))
+        self.es = cma.CMAEvolutionStrategy(unit.mean(axis=0), sigma0, {
+            "bounds": [0.0, 1.0], "popsize": len(unit), "verbose": -9, "verb_log": 0,
+            "tolfun": 0, "tolfunhist": 0, "tolflatfitness": 10**9, "tolx": 0, "tolstagnation": 10**9,
+            "randn": lambda lam, n: self.rng.standard_normal((lam, n)),
+        })
+        self._asked: list[np.ndarray] = []
+
+    def ask(self) -> np.ndarray:
+        self._asked = self.es.ask()
+        return np.clip(self.lower + np.array(self._asked) * self.span, self.lower, self.upper)
+
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+        self._record_best(x, fitness)
+        self.es.tell(self._asked, list(np.minimum(fitness, np.finfo(float).max)))
