@@ -69,7 +69,8 @@ def _serve(solve: Solve, requests: queue.Queue, replies: queue.Queue) -> None:
 class CallbackBridge:
     """ask/tell over a callback-style solver ``solve(objective)`` that calls ``objective`` with batches ``(n, dims)``.
 
-    The solver runs in a daemon thread; the hand-over is synchronous, so results are deterministic. If the solver
+    The solver runs in a daemon thread, and only while the caller waits: :meth:`tell` returns once the solver has
+    produced its next batch, so the two threads never compute at once and results are deterministic. If the solver
     returns, it is started again. The thread ends when the bridge is garbage-collected.
     """
 
@@ -79,12 +80,14 @@ class CallbackBridge:
         self._thread = threading.Thread(target=_serve, args=(solve, self._requests, self._replies), daemon=True)
         self._thread.start()
         weakref.finalize(self, self._replies.put, None)
+        self._next = self._requests.get()
 
     def ask(self) -> np.ndarray:
-        return self._requests.get()
+        return self._next
 
     def tell(self, fitness: np.ndarray) -> None:
         self._replies.put(np.asarray(fitness, dtype=float))
+        self._next = self._requests.get()
 
 
 class _Bridged(Optimizer):

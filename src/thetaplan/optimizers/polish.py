@@ -27,6 +27,8 @@ class PolishParams:
     """Polish hyper-parameters; λ is the population size given at construction, the rest are Hansen's defaults."""
 
     step: float = 0.005  # σ0, share of the box's range along each dimension
+    shape_from_population: bool = False  # C0 from the population's covariance (θ-PSO: its personal bests), else I
+    shape_floor: float = 0.05  # C0 = cov/mean variance + floor·I (keeps every direction searchable)
 
 
 @dataclass(frozen=True)
@@ -60,13 +62,16 @@ class _Constants:
 
 
 class LocalSearch(Optimizer):
-    """CMA-ES from ``population[0]`` with σ0 = ``step``; λ = ``len(population)``."""
+    """CMA-ES from ``centre`` (default ``population[0]``) with σ0 = ``step``; λ = ``len(population)``."""
 
     Params = PolishParams
 
-    def __init__(self, lower, upper, population, rng, params=None, centre_fitness: float = np.inf):
+    def __init__(self, lower, upper, population, rng, params=None, centre: np.ndarray | None = None,
+                 centre_fitness: float = np.inf):
         """``centre_fitness``: the start point's fitness if known (it then counts as the best so far)."""
         super().__init__(lower, upper, population, rng, params)
+        if centre is not None:
+            self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
         lam, n = self.population.shape
         if lam < 4:
             raise ValueError("the polish needs a population of at least 4")
@@ -75,13 +80,22 @@ class LocalSearch(Optimizer):
         self.best_f = float(centre_fitness)
         self.mean = (self.best_x - self.lower) / self.span  # m, (n,)
         self.sigma = self.params.step  # σ
-        self.cov = np.eye(n)  # C
+        self.cov = self._initial_shape() if self.params.shape_from_population else np.eye(n)  # C
         self.path_sigma = np.zeros(n)  # p_σ
         self.path_c = np.zeros(n)  # p_c
         self.generation = 0
         self._basis = np.eye(n)  # B·D with C = B D² Bᵀ
         self._inv_sqrt = np.eye(n)  # C^(-1/2)
         self._u = np.empty((0, n))
+        self._decompose()
+
+    def _initial_shape(self) -> np.ndarray:
+        """The population's covariance in unit coordinates, scaled to mean variance 1, plus ``shape_floor``·I."""
+        unit = (self.population - self.lower) / self.span
+        cov = np.atleast_2d(np.cov(unit, rowvar=False))
+        scale = np.mean(np.diag(cov))
+        shape = cov / scale if scale > 0 else np.zeros_like(cov)
+        return shape + self.params.shape_floor * np.eye(len(cov))
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·B·D·z, clipped to the box."""

@@ -1,0 +1,159 @@
+"""The optimisers: ask/tell contract, registry, the paper's update by hand, polish, determinism, peers, regression."""
+
+import dataclasses
+import importlib
+import math
+
+import numpy as np
+import pytest
+
+from thetaplan.errors import InputError
+from thetaplan.optimizers import REGISTRY, get_algorithm
+from thetaplan.optimizers.polish import LocalSearch, PolishParams
+from thetaplan.optimizers.swarm import PAPER_THETA_PSO, ThetaPSO, ThetaPSOParams
+
+LOWER, UPPER = np.array([-1.0, 0.0, 2.0, -3.0]), np.array([1.0, 5.0, 3.0, 3.0])
+PEER_PACKAGES = {"cma-es": "cma", "pyswarms": "pyswarms"}
+
+
+def shifted_sphere(x: np.ndarray) -> np.ndarray:
+    """(n, 4) -> (n,), minimum 0 at (0.3, 1, 2.5, -2) inside the box."""
+    return np.sum((x - np.array([0.3, 1.0, 2.5, -2.0])) ** 2, axis=1)
+
+
+def make(name: str, seed: int = 0, n: int = 12, params=None):
+    algorithm = get_algorithm(name)
+    if name in PEER_PACKAGES:
+        pytest.importorskip(PEER_PACKAGES[name], reason=f"{name} needs the bench extra")
+    rng = np.random.default_rng(seed)
+    population = rng.uniform(LOWER, UPPER, size=(n, len(LOWER)))
+    return algorithm.optimizer(LOWER, UPPER, population, rng, params or algorithm.params)
+
+
+@pytest.mark.parametrize("name", sorted(REGISTRY))
+def test_ask_tell_contract(name):
+    opt = make(name)
+    opt.set_budget(15)
+    seen = []
+    for _ in range(15):
+        x = opt.ask()
+        assert x.shape == (12, 4)
+        assert np.all(x >= LOWER) and np.all(x <= UPPER), "a point left the box"
+        f = shifted_sphere(x)
+        opt.tell(x, f)
+        seen.append(f.min())
+        assert opt.best_f == pytest.approx(min(seen))
+    result = make(name).run(shifted_sphere, 15)
+    assert result.evaluations == 15 * 12 and result.iterations == 15
+    assert np.all(np.diff(result.history) <= 0), "best-so-far history must never increase"
+    assert result.fun == pytest.approx(shifted_sphere(result.x[None])[0])
+
+
+@pytest.mark.parametrize("name", sorted(REGISTRY))
+def test_same_seed_same_result(name):
+    a, b = make(name, seed=5).run(shifted_sphere, 10), make(name, seed=5).run(shifted_sphere, 10)
+    np.testing.assert_array_equal(a.x, b.x)
+    np.testing.assert_array_equal(a.history, b.history)
+
+
+def test_registry_round_trip_and_params_validation():
+    for name, algorithm in REGISTRY.items():
+        assert get_algorithm(name) is algorithm and algorithm.name == name
+        assert isinstance(algorithm.params, algorithm.optimizer.Params)
+    theta = get_algorithm("theta-pso")
+    assert theta.make_params({"cognitive": 1.7}).cognitive == 1.7
+    assert theta.make_params(None) is theta.params
+    with pytest.raises(InputError, match="unknown parameter"):
+        theta.make_params({"colour": 1})
+    with pytest.raises(InputError, match="expected bool"):
+        theta.make_params({"per_dimension_random": 1})
+    with pytest.raises(InputError, match="unknown algorithm"):
+        get_algorithm("simulated-annealing")
+    assert get_algorithm("theta-pso-paper").params == PAPER_THETA_PSO
+    assert not PAPER_THETA_PSO.per_dimension_random and PAPER_THETA_PSO.polish_share == 0
+
+
+def test_paper_update_hand_worked():
+    """One particle in [0, 1]²: θ = (−π/6, 0), pbest (0, π/6), gbest (π/6, π/6), Δθ = (0.1, −0.2), k = 1.
+
+    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. 4):
+    Δθ = 0.98·Δθ + 2·r1·(pbest − θ) + 2·r2·(gbest − θ) = (1.33006469, 0.75354470); θ' = θ + Δθ.
+    """
+    opt = ThetaPSO(np.zeros(2), np.ones(2), np.array([[0.25, 0.5]]), np.random.default_rng(0), PAPER_THETA_PSO)
+    x0 = opt.ask()
+    np.testing.assert_allclose(x0, [[0.25, 0.5]])
+    opt.tell(x0, np.array([1.0]))
+    pi6 = math.pi / 6
+    opt.state = dataclasses.replace(opt.state, velocity=np.array([[0.1, -0.2]]),
+                                    personal_best=np.array([[0.0, pi6]]))
+    opt._global_best = np.array([pi6, pi6])
+    x1 = opt.ask()
+    np.testing.assert_allclose(opt.state.velocity, [[1.3300646860888197, 0.7535447040314329]], rtol=1e-7)
+    np.testing.assert_allclose(opt.state.position, [[0.8064659104905209, 0.7535447040314329]], rtol=1e-7)
+    np.testing.assert_allclose(x1, [[0.8609229535858474, 0.8421140463545568]], rtol=1e-7)
+
+
+def test_paper_update_mirrors_at_the_bound():
+    """An increment that would carry θ past π/2 is clamped there and its sign reversed."""
+    opt = ThetaPSO(np.zeros(1), np.ones(1), np.array([[0.9]]), np.random.default_rng(0), PAPER_THETA_PSO)
+    opt.tell(opt.ask(), np.array([1.0]))
+    opt.state = dataclasses.replace(opt.state, velocity=np.array([[1.5]]))
+    opt.ask()
+    assert opt.state.position[0, 0] == pytest.approx(math.pi / 2)
+    assert opt.state.velocity[0, 0] < 0
+
+
+def test_polish_never_worsens_the_best():
+    rng = np.random.default_rng(3)
+    start = np.array([0.9, 4.0, 2.1, 2.5])
+    f0 = shifted_sphere(start[None])[0]
+    opt = LocalSearch(LOWER, UPPER, np.repeat(start[None], 10, axis=0), rng, PolishParams(step=0.05),
+                      centre_fitness=f0)
+    result = opt.run(shifted_sphere, 60)
+    assert result.history[0] <= f0 and np.all(np.diff(result.history) <= 0)
+    assert result.fun < 1e-6 * f0, "CMA-ES polish should converge on a sphere"
+
+
+def test_theta_pso_switches_to_polish_for_the_last_share():
+    params = dataclasses.replace(ThetaPSOParams(), polish_share=0.25)
+    opt = make("theta-pso", params=params)
+    result = opt.run(shifted_sphere, 40)
+    assert opt.polisher is not None
+    assert len(result.history) == 40 and np.all(np.diff(result.history) <= 0)
+    pure = make("theta-pso", params=dataclasses.replace(params, polish_share=0.0))
+    pure.run(shifted_sphere, 40)
+    assert pure.polisher is None
+
+
+def test_missing_peer_package_is_an_input_error(monkeypatch):
+    real = importlib.import_module
+
+    def no_cma(name, *args):
+        if name == "cma":
+            raise ImportError(name)
+        return real(name, *args)
+
+    monkeypatch.setattr(importlib, "import_module", no_cma)
+    population = np.repeat(((LOWER + UPPER) / 2)[None], 4, axis=0)
+    with pytest.raises(InputError, match=r"thetaplan\[bench\]"):
+        get_algorithm("cma-es").optimizer(LOWER, UPPER, population, np.random.default_rng(0))
+
+
+# Recorded with the pinned settings below (seed 0, paper budget). If θ-PSO's update or the cost model changes on
+# purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
+PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.98, inertia_min=0.0, cognitive=2.0, social=2.0,
+                        increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.5, polish_step=0.005)
+REGRESSION_LENGTH_BOUND = 111.6
+
+
+def test_theta_pso_regression_on_bridge(bridge):
+    from thetaplan import plan
+
+    p = plan(bridge, algorithm="theta-pso", seed=0, params=PINNED)
+    print(f"bridge, theta-pso, seed 0: length {p.cost['length']:.3f} m, feasible {p.feasible}")
+    assert p.evaluations == 30_000
+    assert p.feasible
+    assert p.cost["length"] < REGRESSION_LENGTH_BOUND, (
+        f"length {p.cost['length']:.3f} m ≥ recorded bound {REGRESSION_LENGTH_BOUND} m; if intended, refresh "
+        "REGRESSION_LENGTH_BOUND in tests/test_optimizers.py (run with -s, bound = printed length + 1 %)"
+    )
