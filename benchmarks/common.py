@@ -73,3 +73,30 @@ def fmt(summary: dict[str, float]) -> str:
     return (f"L med {summary['length_median']:7.2f} IQR {summary['length_iqr']:6.2f} min {summary['length_min']:7.2f} "
             f"| cost med {summary['cost_median']:8.2f} | feasible {summary['feasible_rate']:5.0%} "
             f"| {summary['elapsed_median_s']:.2f} s")
+
+
+def spawn_seeds(base: int, runs: int) -> list[int]:
+    """``runs`` independent integer seeds spawned from one SeedSequence (the same list for every algorithm, so
+    run i of every algorithm starts from the same initial population)."""
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(base).spawn(runs)]
+
+
+def markdown_table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+
+
+def machine() -> str:
+    """One line naming the machine, Python and NumPy, and the UTC date."""
+    import datetime
+    import os
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, NumPy {np.__version__}, {date}")

@@ -139,18 +139,18 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
         get_algorithm("cma-es").optimizer(LOWER, UPPER, population, np.random.default_rng(0))
 
 
-# Recorded with the pinned settings below (seed 0, paper budget). If θ-PSO's update or the cost model changes on
+# Recorded with the pinned settings below (seed 1, paper budget). If θ-PSO's update or the cost model changes on
 # purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
 PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.98, inertia_min=0.0, cognitive=2.0, social=2.0,
-                        increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.5, polish_step=0.005)
-REGRESSION_LENGTH_BOUND = 111.6
+                        increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7, polish_step=0.005)
+REGRESSION_LENGTH_BOUND = 111.4  # recorded 110.285 m
 
 
 def test_theta_pso_regression_on_bridge(bridge):
     from thetaplan import plan
 
-    p = plan(bridge, algorithm="theta-pso", seed=0, params=PINNED)
-    print(f"bridge, theta-pso, seed 0: length {p.cost['length']:.3f} m, feasible {p.feasible}")
+    p = plan(bridge, algorithm="theta-pso", seed=1, params=PINNED)
+    print(f"bridge, theta-pso, seed 1: length {p.cost['length']:.3f} m, feasible {p.feasible}")
     assert p.evaluations == 30_000
     assert p.feasible
     assert p.cost["length"] < REGRESSION_LENGTH_BOUND, (

@@ -27,15 +27,15 @@ class PolishParams:
     """Polish hyper-parameters; λ is the population size given at construction, the rest are Hansen's defaults."""
 
     step: float = 0.005  # σ0, share of the box's range along each dimension
-    shape_from_population: bool = False  # C0 from the population's covariance (θ-PSO: its personal bests), else I
-    shape_floor: float = 0.05  # C0 = cov/mean variance + floor·I (keeps every direction searchable)
+    active: bool = True  # active CMA: the worse half of each batch shrinks C along its directions
 
 
 @dataclass(frozen=True)
 class _Constants:
-    """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1)."""
+    """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1 and eq. 53)."""
 
-    weights: np.ndarray  # w_i, (μ,)
+    weights: np.ndarray  # w_i, (λ,): μ = λ/2 positive ones summing to 1, then the (active) negative ones
+    mu: int  # μ
     mu_eff: float  # μ_eff
     c_sigma: float  # c_σ
     d_sigma: float  # d_σ
@@ -45,18 +45,24 @@ class _Constants:
     chi_n: float  # E‖N(0, I)‖
 
     @classmethod
-    def of(cls, n: int, lam: int) -> "_Constants":
+    def of(cls, n: int, lam: int, active: bool) -> "_Constants":
         mu = lam // 2
-        w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
-        w /= w.sum()
-        mu_eff = 1.0 / np.sum(w**2)
+        raw = np.log((lam + 1) / 2) - np.log(np.arange(1, lam + 1))  # w'_i
+        positive, negative = raw[:mu], raw[mu:]
+        mu_eff = positive.sum() ** 2 / np.sum(positive**2)
+        mu_eff_neg = negative.sum() ** 2 / np.sum(negative**2)
         c_sigma = (mu_eff + 2) / (n + mu_eff + 5)
         c_1 = 2 / ((n + 1.3) ** 2 + mu_eff)
+        c_mu = min(1 - c_1, 2 * (mu_eff - 2 + 1 / mu_eff) / ((n + 2) ** 2 + mu_eff))
+        scale_neg = min(1 + c_1 / c_mu, 1 + 2 * mu_eff_neg / (mu_eff + 2), (1 - c_1 - c_mu) / (n * c_mu))
+        weights = np.concatenate([
+            positive / positive.sum(),
+            negative * scale_neg / np.abs(negative).sum() if active else np.zeros(lam - mu),
+        ])
         return cls(
-            weights=w, mu_eff=mu_eff, c_sigma=c_sigma,
+            weights=weights, mu=mu, mu_eff=mu_eff, c_sigma=c_sigma,
             d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
-            c_c=(4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n), c_1=c_1,
-            c_mu=min(1 - c_1, 2 * (mu_eff - 2 + 1 / mu_eff) / ((n + 2) ** 2 + mu_eff)),
+            c_c=(4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n), c_1=c_1, c_mu=c_mu,
             chi_n=np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2)),
         )
 
@@ -70,32 +76,23 @@ class LocalSearch(Optimizer):
                  centre_fitness: float = np.inf):
         """``centre_fitness``: the start point's fitness if known (it then counts as the best so far)."""
         super().__init__(lower, upper, population, rng, params)
-        if centre is not None:
-            self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
         lam, n = self.population.shape
         if lam < 4:
             raise ValueError("the polish needs a population of at least 4")
-        self.k = _Constants.of(n, lam)
+        if centre is not None:
+            self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
+        self.k = _Constants.of(n, lam, self.params.active)
         self.span = self.upper - self.lower
         self.best_f = float(centre_fitness)
         self.mean = (self.best_x - self.lower) / self.span  # m, (n,)
         self.sigma = self.params.step  # σ
-        self.cov = self._initial_shape() if self.params.shape_from_population else np.eye(n)  # C
+        self.cov = np.eye(n)  # C
         self.path_sigma = np.zeros(n)  # p_σ
         self.path_c = np.zeros(n)  # p_c
         self.generation = 0
         self._basis = np.eye(n)  # B·D with C = B D² Bᵀ
         self._inv_sqrt = np.eye(n)  # C^(-1/2)
         self._u = np.empty((0, n))
-        self._decompose()
-
-    def _initial_shape(self) -> np.ndarray:
-        """The population's covariance in unit coordinates, scaled to mean variance 1, plus ``shape_floor``·I."""
-        unit = (self.population - self.lower) / self.span
-        cov = np.atleast_2d(np.cov(unit, rowvar=False))
-        scale = np.mean(np.diag(cov))
-        shape = cov / scale if scale > 0 else np.zeros_like(cov)
-        return shape + self.params.shape_floor * np.eye(len(cov))
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·B·D·z, clipped to the box."""
@@ -104,12 +101,11 @@ class LocalSearch(Optimizer):
         return self.lower + self._u * self.span
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
-        """Move the mean, adapt C and σ (tutorial eqs. 41-47); the best point only ever improves."""
+        """Move the mean, adapt C and σ (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
         k = self.k
         self._record_best(x, fitness)
-        chosen = np.argsort(fitness, kind="stable")[: len(k.weights)]
-        y = (self._u[chosen] - self.mean) / self.sigma  # (μ, n)
-        y_w = k.weights @ y
+        y = (self._u[np.argsort(fitness, kind="stable")] - self.mean) / self.sigma  # (λ, n), best first
+        y_w = k.weights[: k.mu] @ y[: k.mu]
         self.mean = self.mean + self.sigma * y_w
         self.generation += 1
         self.path_sigma = (1 - k.c_sigma) * self.path_sigma + np.sqrt(
@@ -117,9 +113,11 @@ class LocalSearch(Optimizer):
         norm = np.linalg.norm(self.path_sigma) / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation))
         h_sigma = float(norm < (1.4 + 2 / (len(y_w) + 1)) * k.chi_n)
         self.path_c = (1 - k.c_c) * self.path_c + h_sigma * np.sqrt(k.c_c * (2 - k.c_c) * k.mu_eff) * y_w
-        rank_mu = (y.T * k.weights) @ y
-        self.cov = ((1 - k.c_1 - k.c_mu) * self.cov + k.c_mu * rank_mu + k.c_1 * (
-            np.outer(self.path_c, self.path_c) + (1 - h_sigma) * k.c_c * (2 - k.c_c) * self.cov))
+        w = k.weights.copy()  # negative weights act on C^(-1/2)-normalised steps (tutorial eq. 46)
+        w[k.mu:] *= len(y_w) / np.maximum(np.sum((y[k.mu:] @ self._inv_sqrt) ** 2, axis=1), 1e-300)
+        rank_mu = (y.T * w) @ y
+        self.cov = ((1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights.sum()) * self.cov
+                    + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu)
         self.sigma *= np.exp(k.c_sigma / k.d_sigma * (np.linalg.norm(self.path_sigma) / k.chi_n - 1))
         self._decompose()
 

@@ -44,9 +44,8 @@ class ThetaPSOParams:
     social: float = 2.0  # c2
     increment_clamp: float = HALF_PI  # |Δθ| ≤ clamp (the paper: π/2)
     per_dimension_random: bool = True  # r1, r2: one per dimension (True) or one scalar per particle (the paper)
-    polish_share: float = 0.2  # share of the run's iterations given to the final CMA-ES polish of the best
+    polish_share: float = 0.7  # share of the run's iterations given to the final CMA-ES polish of the best
     polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
-    polish_shape: bool = False  # the polish's C0 from the personal bests' covariance (else the identity)
 
 
 PAPER_THETA_PSO = ThetaPSOParams(per_dimension_random=False, polish_share=0.0)  # eq. 4 exactly
@@ -65,7 +64,6 @@ class PSOParams:
     per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
     polish_share: float = 0.0  # share of the run's iterations given to the final CMA-ES polish of the best
     polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
-    polish_shape: bool = False  # the polish's C0 from the personal bests' covariance (else the identity)
 
 
 class _Swarm(Optimizer):
@@ -107,9 +105,9 @@ class _Swarm(Optimizer):
     def ask(self) -> np.ndarray:
         s = self.state
         if self.polisher is None and self._polish_due():
-            params = PolishParams(step=self.params.polish_step, shape_from_population=self.params.polish_shape)
-            self.polisher = LocalSearch(self.lower, self.upper, self._to_box(s.personal_best), self.rng, params,
-                                        self.best_x, self.best_f)
+            centre = np.repeat(self.best_x[None], len(s.position), axis=0)
+            params = PolishParams(step=self.params.polish_step)
+            self.polisher = LocalSearch(self.lower, self.upper, centre, self.rng, params, centre_fitness=self.best_f)
         if self.polisher is not None:
             return self.polisher.ask()
         if s.iteration == 0:
