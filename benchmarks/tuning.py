@@ -24,27 +24,19 @@ PARAMS_STUDY = [
     ("defaults", "theta-pso", {}, {}, None),
     ("w decay 0.96", "theta-pso", {"inertia_decay": 0.96}, {}, None),
     ("w decay 0.99", "theta-pso", {"inertia_decay": 0.99}, {}, None),
-    ("w 0.9 → 0.4 floor (decay 0.99)", "theta-pso", {"inertia": 0.9, "inertia_decay": 0.99, "inertia_min": 0.4}, {},
-     None),
     ("c1 = c2 = 1.5", "theta-pso", {"cognitive": 1.5, "social": 1.5}, {}, None),
     ("c1 = 2.5, c2 = 1.5", "theta-pso", {"cognitive": 2.5, "social": 1.5}, {}, None),
-    ("c1 = 1.5, c2 = 2.5", "theta-pso", {"cognitive": 1.5, "social": 2.5}, {}, None),
     ("clamp π/4", "theta-pso", {"increment_clamp": math.pi / 4}, {}, None),
-    ("clamp π/8", "theta-pso", {"increment_clamp": math.pi / 8}, {}, None),
     ("r1, r2 per particle (paper)", "theta-pso", {"per_dimension_random": False}, {}, None),
     ("polish share 0", "theta-pso", {"polish_share": 0.0}, {}, None),
-    ("polish share 0.3", "theta-pso", {"polish_share": 0.3}, {}, None),
     ("polish share 0.7", "theta-pso", {"polish_share": 0.7}, {}, None),
-    ("init spread 0.05", "theta-pso", {}, {"init_spread": 0.05}, None),
     ("init spread 0.2", "theta-pso", {}, {"init_spread": 0.2}, None),
     ("init jitter only 0.05 (no detours)", "theta-pso", {}, {"init_spread": 0.0, "init_jitter": 0.05}, None),
 ]
 INIT_STUDY = [
     (f"{algorithm}, {init}", algorithm, {}, {}, init)
     for algorithm in ("theta-pso", "theta-pso-paper", "pso") for init in ("line", "uniform")
-] + [("pso, line, jitter only 0.05", "pso", {}, {"init_spread": 0.0, "init_jitter": 0.05}, "line"),
-     ("theta-pso-paper, line, jitter only 0.15", "theta-pso-paper", {}, {"init_spread": 0.0, "init_jitter": 0.15},
-      "line")]
+]
 STUDIES = {"params": PARAMS_STUDY, "init": INIT_STUDY}
 
 

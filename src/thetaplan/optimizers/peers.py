@@ -12,7 +12,10 @@ iterations spends the same evaluations as the swarms:
   run's Generator.
 - ``pyswarms``: GlobalBestPSO with ``init_pos`` = the initial population and Clerc's constriction values
   (w = 0.7298, c1 = c2 = 1.49618). pyswarms draws from the global ``np.random`` (it takes no Generator), which this
-  adapter seeds from the run's Generator: runs in one process are reproducible but must not interleave.
+  adapter seeds from the run's Generator: runs in one process are reproducible but must not interleave. pyswarms
+  also reconfigures the root logger and writes ``./report.log`` on import and whenever a swarm is built;
+  :func:`import_pyswarms` switches that off (an empty ``LOG_CFG`` logging config during the import, then
+  ``Reporter._setup_logger`` replaced by a no-op).
 
 scipy and pyswarms drive the objective themselves (callback style); :class:`CallbackBridge` turns such a solver
 into ask/tell by running it in a helper thread that hands each batch over and waits for its fitness.
@@ -21,10 +24,14 @@ into ask/tell by running it in a helper thread that hands each batch over and wa
 from __future__ import annotations
 
 import importlib
+import os
 import queue
+import sys
+import tempfile
 import threading
 import weakref
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -135,6 +142,30 @@ class DifferentialEvolution(_Bridged):
         return solve
 
 
+def _no_logging_setup(reporter: Any, config_path: Any = None) -> None:
+    """Stands in for pyswarms' ``Reporter._setup_logger`` (which takes over the root logger and writes a file)."""
+
+
+def import_pyswarms() -> Any:
+    """pyswarms, imported without touching the root logger or writing ``./report.log``."""
+    if "pyswarms" not in sys.modules:
+        with tempfile.TemporaryDirectory() as tmp:
+            config = Path(tmp) / "logging.yaml"
+            config.write_text("version: 1\ndisable_existing_loggers: false\n")
+            old = os.environ.get("LOG_CFG")
+            os.environ["LOG_CFG"] = str(config)
+            try:
+                require("pyswarms", "pyswarms")
+            finally:
+                if old is None:
+                    del os.environ["LOG_CFG"]
+                else:
+                    os.environ["LOG_CFG"] = old
+    module = require("pyswarms", "pyswarms")
+    importlib.import_module("pyswarms.utils.reporter.reporter").Reporter._setup_logger = _no_logging_setup
+    return module
+
+
 @dataclass(frozen=True)
 class PySwarmsParams:
     """pyswarms GlobalBestPSO options (Clerc's constriction values)."""
@@ -150,7 +181,7 @@ class PySwarmsPSO(_Bridged):
     Params = PySwarmsParams
 
     def __init__(self, lower, upper, population, rng, params=None):
-        self._ps = require("pyswarms", "pyswarms")
+        self._ps = import_pyswarms()
         super().__init__(lower, upper, population, rng, params)
 
     def _solver(self) -> Solve:
