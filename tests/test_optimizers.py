@@ -157,3 +157,15 @@ def test_theta_pso_regression_on_bridge(bridge):
         f"length {p.cost['length']:.3f} m ≥ recorded bound {REGRESSION_LENGTH_BOUND} m; if intended, refresh "
         "REGRESSION_LENGTH_BOUND in tests/test_optimizers.py (run with -s, bound = printed length + 1 %)"
     )
+
+
+def test_ring_neighbourhood_best():
+    """neighbours = 1: each particle's social best is the best personal best among itself and its two ring
+    neighbours (indices mod n); neighbours = 0 is the global best."""
+    params = dataclasses.replace(ThetaPSOParams(), neighbours=1)
+    opt = ThetaPSO(np.zeros(1), np.ones(1), np.linspace(0.1, 0.9, 5)[:, None], np.random.default_rng(0), params)
+    opt.tell(opt.ask(), np.array([5.0, 1.0, 4.0, 3.0, 2.0]))
+    theta = opt.state.personal_best[:, 0]
+    np.testing.assert_allclose(opt._social_best()[:, 0], theta[[1, 1, 1, 4, 4]])
+    opt.params = ThetaPSOParams()
+    np.testing.assert_allclose(opt._social_best(), theta[[1]])

@@ -42,6 +42,7 @@ class ThetaPSOParams:
     inertia_min: float = 0.0  # floor of w_k
     cognitive: float = 2.0  # c1
     social: float = 2.0  # c2
+    neighbours: int = 0  # the social term's best: 0 = global best (the paper); k = best of a ring of 2k + 1
     increment_clamp: float = HALF_PI  # |Δθ| ≤ clamp (the paper: π/2)
     per_dimension_random: bool = True  # r1, r2: one per dimension (True) or one scalar per particle (the paper)
     polish_share: float = 0.7  # share of the run's iterations given to the final CMA-ES polish of the best
@@ -60,6 +61,7 @@ class PSOParams:
     inertia_min: float = 0.0  # floor of w_k
     cognitive: float = 1.5  # c1
     social: float = 1.5  # c2
+    neighbours: int = 0  # the social term's best: 0 = global best (the paper); k = best of a ring of 2k + 1
     velocity_clamp: float = 0.2  # |v_j| ≤ clamp · (x_max,j − x_min,j)
     per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
     polish_share: float = 0.0  # share of the run's iterations given to the final CMA-ES polish of the best
@@ -102,6 +104,17 @@ class _Swarm(Optimizer):
             return False
         return self.state.iteration >= max(1, self.budget - round(self.params.polish_share * self.budget))
 
+    def _social_best(self) -> np.ndarray:
+        """The global best ``(dims,)``, or with ``neighbours = k`` each particle's ring-neighbourhood best ``(n, dims)``."""
+        k = self.params.neighbours
+        if k <= 0:
+            return self._global_best
+        s = self.state
+        n = len(s.position)
+        ring = (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n  # (n, 2k + 1)
+        best = ring[np.arange(n), np.argmin(s.personal_best_f[ring], axis=1)]
+        return s.personal_best[best]
+
     def ask(self) -> np.ndarray:
         s = self.state
         if self.polisher is None and self._polish_due():
@@ -118,7 +131,7 @@ class _Swarm(Optimizer):
         velocity = (
             w * s.velocity
             + p.cognitive * self._random(n, dims) * (s.personal_best - s.position)
-            + p.social * self._random(n, dims) * (self._global_best - s.position)
+            + p.social * self._random(n, dims) * (self._social_best() - s.position)
         )
         velocity = np.clip(velocity, -self.max_velocity, self.max_velocity)
         moved = s.position + velocity
