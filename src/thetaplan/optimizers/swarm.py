@@ -6,9 +6,8 @@ clamped to it and their velocity is mirrored.
 
 Beyond the paper (all off in :data:`PAPER_THETA_PSO`, the paper-exact variant): random numbers r1, r2 drawn per
 dimension instead of per particle, a floor under the decaying inertia, a ring (lbest) neighbourhood for the social
-term, and a final polish phase — the last
-``polish_share`` of the run's iterations go to a small-step CMA-ES around the global best (:mod:`.polish`), λ the swarm
-size, so the evaluation budget is unchanged. The study behind the defaults is in docs/tuning.md.
+term, and a final polish phase — the last ``polish_share`` of the run's iterations go to a small-step CMA-ES around
+the global best (:mod:`.polish`), λ the swarm size, so the evaluation budget is unchanged. The study behind the defaults is in docs/tuning.md.
 """
 
 from __future__ import annotations
