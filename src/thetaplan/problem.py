@@ -91,9 +91,9 @@ class PathProblem:
         over the box (``uniform``).
 
         A ``line`` path is the start–target line bent by a smooth random detour — per axis, the sum over the first
-        ``init_modes`` sine modes sin(mπt) of Gaussian amplitudes with σ = ``init_spread``·range/m — plus independent
-        Gaussian jitter of σ = ``init_jitter``·range per waypoint; "range" is the box's along x and y and the safe
-        altitude band's along z. Smooth detours give short paths on either side of
+        ``init_modes`` sine modes sin(mπt) of Gaussian amplitudes with σ = ``init_spread``·range/m — plus
+        independent Gaussian jitter of σ = ``init_jitter``·range per waypoint; "range" is the box's along x and y
+        and the safe altitude band's along z. Smooth detours give short paths on either side of
         each obstacle; the jitter alone (``init_modes=0``) is the plain "line with random offsets".
         """
         if self.init == "uniform":

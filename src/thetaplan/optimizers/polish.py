@@ -2,8 +2,8 @@
 
 Used as the last phase of the project's θ-PSO (see :mod:`thetaplan.optimizers.swarm`), and usable alone: it is an
 ordinary ask/tell :class:`~thetaplan.optimizers.base.Optimizer` that starts from the first point of its population.
-It works in box-normalised coordinates u = (x − lower)/(upper − lower) ∈ [0, 1]; samples outside are clipped and the
-clipped points enter the update (repair by projection).
+It works in box-normalised coordinates u = (x − lower)/(upper − lower) ∈ [0, 1]; samples outside are clipped and
+the clipped points enter the update (repair by projection).
 
 Why a covariance-adapting strategy: near the optimum the paths hug the inflated obstacle boundaries, a ridge on
 which isotropic (1+λ)-ES steps almost never improve and the step size collapses (measured in docs/tuning.md).

@@ -7,7 +7,8 @@ clamped to it and their velocity is mirrored.
 Beyond the paper (all off in :data:`PAPER_THETA_PSO`, the paper-exact variant): random numbers r1, r2 drawn per
 dimension instead of per particle, a floor under the decaying inertia, a ring (lbest) neighbourhood for the social
 term, and a final polish phase — the last ``polish_share`` of the run's iterations go to a small-step CMA-ES around
-the global best (:mod:`.polish`), λ the swarm size, so the evaluation budget is unchanged. The study behind the defaults is in docs/tuning.md.
+the global best (:mod:`.polish`), λ the swarm size, so the evaluation budget is unchanged. The study behind the
+defaults is in docs/tuning.md.
 """
 
 from __future__ import annotations
@@ -105,7 +106,7 @@ class _Swarm(Optimizer):
         return self.state.iteration >= max(1, self.budget - round(self.params.polish_share * self.budget))
 
     def _social_best(self) -> np.ndarray:
-        """The global best ``(dims,)``, or with ``neighbours = k`` each particle's ring-neighbourhood best ``(n, dims)``."""
+        """The global best ``(dims,)``, or (``neighbours = k``) each particle's best ring neighbour ``(n, dims)``."""
         k = self.params.neighbours
         if k <= 0:
             return self._global_best
