@@ -189,7 +189,7 @@ def test_resume_may_add_runs(experiment, bridge, baseline, tmp_path):
 
 
 def test_bad_experiments_are_input_errors(bridge):
-    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso, pso"):
+    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso, "):
         Experiment.resolve(bridge, ["theta-pso", "cma"], 2)
     with pytest.raises(InputError, match="more than once"):
         Experiment.resolve(bridge, ["pso", "pso"], 2)
@@ -234,5 +234,5 @@ def test_cli_writes_all_outputs_and_refuses_to_overwrite(tmp_path):
 def test_cli_unknown_algorithm_lists_the_known_ones(tmp_path):
     result = runner.invoke(app, ["compare", "--algorithms", "theta-pso,nope", "--out", str(tmp_path / "x"), *SMALL])
     assert result.exit_code == 2
-    assert "unknown algorithm 'nope' (known: theta-pso, pso" in result.stderr
+    assert "unknown algorithm 'nope' (known: theta-pso, " in result.stderr and " pso" in result.stderr
     assert not (tmp_path / "x").exists()

@@ -104,3 +104,11 @@ def test_check_plan_matches_its_own_scenario_but_not_another(small_plan, bridge)
     other["obstacles"][2]["height"] = 30
     with pytest.raises(InputError, match=r"p.json: site.obstacles: differs .* another scenario"):
         check_plan_matches(small_plan, parse_scenario(other), "p.json")
+
+
+@pytest.mark.parametrize("algorithm", ["theta-pso", "pso"])
+def test_both_algorithms_reach_feasible_bridge_plan(bridge, algorithm):
+    """At the paper's budget (the defaults) both swarms find a plan the exact certificate accepts."""
+    p = plan(bridge, algorithm=algorithm, seed=1)
+    assert p.evaluations == 100 * 300
+    assert p.feasible, f"{algorithm}: clearance {p.certificate.clearance:.2f} m, conflicts {p.certificate.conflicts}"

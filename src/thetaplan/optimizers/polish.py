@@ -1,0 +1,129 @@
+"""Local polish of one point: a small-step CMA-ES, one swarm-sized batch per iteration.
+
+Used as the last phase of the project's θ-PSO (see :mod:`thetaplan.optimizers.swarm`), and usable alone: it is an
+ordinary ask/tell :class:`~thetaplan.optimizers.base.Optimizer` that starts from the first point of its population.
+It works in box-normalised coordinates u = (x − lower)/(upper − lower) ∈ [0, 1]; samples outside are clipped and
+the clipped points enter the update (repair by projection).
+
+Why a covariance-adapting strategy: near the optimum the paths hug the inflated obstacle boundaries, a ridge on
+which isotropic (1+λ)-ES steps almost never improve and the step size collapses (measured in docs/tuning.md).
+Why not pycma: the core package must not depend on the benchmark extra, and pycma's per-generation Python overhead
+(bound handling per solution) costs more than the whole vectorised swarm evaluation. The update is the standard
+(μ/μ_w, λ)-CMA-ES with cumulative step-size adaptation (Hansen, "The CMA Evolution Strategy: A Tutorial",
+arXiv:1604.00772, Table 1 defaults).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from thetaplan.optimizers.base import Optimizer
+
+
+@dataclass(frozen=True)
+class PolishParams:
+    """Polish hyper-parameters; λ is the population size given at construction, the rest are Hansen's defaults."""
+
+    step: float = 0.005  # σ0, share of the box's range along each dimension
+    active: bool = True  # active CMA: the worse half of each batch shrinks C along its directions
+
+
+@dataclass(frozen=True)
+class _Constants:
+    """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1 and eq. 53)."""
+
+    weights: np.ndarray  # w_i, (λ,): μ = λ/2 positive ones summing to 1, then the (active) negative ones
+    mu: int  # μ
+    mu_eff: float  # μ_eff
+    c_sigma: float  # c_σ
+    d_sigma: float  # d_σ
+    c_c: float  # c_c
+    c_1: float  # c_1
+    c_mu: float  # c_μ
+    chi_n: float  # E‖N(0, I)‖
+
+    @classmethod
+    def of(cls, n: int, lam: int, active: bool) -> "_Constants":
+        mu = lam // 2
+        raw = np.log((lam + 1) / 2) - np.log(np.arange(1, lam + 1))  # w'_i
+        positive, negative = raw[:mu], raw[mu:]
+        mu_eff = positive.sum() ** 2 / np.sum(positive**2)
+        mu_eff_neg = negative.sum() ** 2 / np.sum(negative**2)
+        c_sigma = (mu_eff + 2) / (n + mu_eff + 5)
+        c_1 = 2 / ((n + 1.3) ** 2 + mu_eff)
+        c_mu = min(1 - c_1, 2 * (mu_eff - 2 + 1 / mu_eff) / ((n + 2) ** 2 + mu_eff))
+        scale_neg = min(1 + c_1 / c_mu, 1 + 2 * mu_eff_neg / (mu_eff + 2), (1 - c_1 - c_mu) / (n * c_mu))
+        weights = np.concatenate([
+            positive / positive.sum(),
+            negative * scale_neg / np.abs(negative).sum() if active else np.zeros(lam - mu),
+        ])
+        return cls(
+            weights=weights, mu=mu, mu_eff=mu_eff, c_sigma=c_sigma,
+            d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
+            c_c=(4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n), c_1=c_1, c_mu=c_mu,
+            chi_n=np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2)),
+        )
+
+
+class LocalSearch(Optimizer):
+    """CMA-ES from ``centre`` (default ``population[0]``) with σ0 = ``step``; λ = ``len(population)``."""
+
+    Params = PolishParams
+
+    def __init__(self, lower, upper, population, rng, params=None, centre: np.ndarray | None = None,
+                 centre_fitness: float = np.inf):
+        """``centre_fitness``: the start point's fitness if known (it then counts as the best so far)."""
+        super().__init__(lower, upper, population, rng, params)
+        lam, n = self.population.shape
+        if lam < 4:
+            raise ValueError("the polish needs a population of at least 4")
+        if centre is not None:
+            self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
+        self.k = _Constants.of(n, lam, self.params.active)
+        self.span = self.upper - self.lower
+        self.best_f = float(centre_fitness)
+        self.mean = (self.best_x - self.lower) / self.span  # m, (n,)
+        self.sigma = self.params.step  # σ
+        self.cov = np.eye(n)  # C
+        self.path_sigma = np.zeros(n)  # p_σ
+        self.path_c = np.zeros(n)  # p_c
+        self.generation = 0
+        self._basis = np.eye(n)  # B·D with C = B D² Bᵀ
+        self._inv_sqrt = np.eye(n)  # C^(-1/2)
+        self._u = np.empty((0, n))
+
+    def ask(self) -> np.ndarray:
+        """λ points ``(λ, dims)``: m + σ·B·D·z, clipped to the box."""
+        z = self.rng.standard_normal(self.population.shape)
+        self._u = np.clip(self.mean + self.sigma * z @ self._basis.T, 0.0, 1.0)
+        return self.lower + self._u * self.span
+
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+        """Move the mean, adapt C and σ (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
+        k = self.k
+        self._record_best(x, fitness)
+        y = (self._u[np.argsort(fitness, kind="stable")] - self.mean) / self.sigma  # (λ, n), best first
+        y_w = k.weights[: k.mu] @ y[: k.mu]
+        self.mean = self.mean + self.sigma * y_w
+        self.generation += 1
+        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + np.sqrt(
+            k.c_sigma * (2 - k.c_sigma) * k.mu_eff) * (self._inv_sqrt @ y_w)
+        norm = np.linalg.norm(self.path_sigma) / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation))
+        h_sigma = float(norm < (1.4 + 2 / (len(y_w) + 1)) * k.chi_n)
+        self.path_c = (1 - k.c_c) * self.path_c + h_sigma * np.sqrt(k.c_c * (2 - k.c_c) * k.mu_eff) * y_w
+        w = k.weights.copy()  # negative weights act on C^(-1/2)-normalised steps (tutorial eq. 46)
+        w[k.mu:] *= len(y_w) / np.maximum(np.sum((y[k.mu:] @ self._inv_sqrt) ** 2, axis=1), 1e-300)
+        rank_mu = (y.T * w) @ y
+        self.cov = ((1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights.sum()) * self.cov
+                    + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu)
+        self.sigma *= np.exp(k.c_sigma / k.d_sigma * (np.linalg.norm(self.path_sigma) / k.chi_n - 1))
+        self._decompose()
+
+    def _decompose(self) -> None:
+        self.cov = 0.5 * (self.cov + self.cov.T)
+        eigval, eigvec = np.linalg.eigh(self.cov)
+        d = np.sqrt(np.maximum(eigval, 1e-20))
+        self._basis = eigvec * d
+        self._inv_sqrt = (eigvec / d) @ eigvec.T
