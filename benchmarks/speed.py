@@ -196,10 +196,13 @@ def forest(k: int, seed: int = 1, scale: float = 1.0) -> Scenario:
         data[key] = [scale * data[key][0], scale * data[key][1], data[key][2]]
     lo = np.array([data["bounds"][a][0] for a in "xyz"])
     hi = np.array([data["bounds"][a][1] for a in "xyz"])
-    data["obstacles"] = [
-        {"center": [float(rng.uniform(lo[0], hi[0])), float(rng.uniform(lo[1], hi[1])), 0.0],
-         "radius": float(rng.uniform(2, 7)), "height": float(rng.uniform(15, 40))} for _ in range(k)
-    ]
+    ends = np.array([data["start"][:2], data["target"][:2]])
+    data["obstacles"] = []
+    while len(data["obstacles"]) < k:  # cylinders anywhere but over the start or the target (the loader refuses that)
+        centre, radius = rng.uniform(lo[:2], hi[:2]), float(rng.uniform(2, 7))
+        if np.min(np.linalg.norm(ends - centre, axis=1)) > radius + 1.0:
+            data["obstacles"].append({"center": [float(centre[0]), float(centre[1]), 0.0], "radius": radius,
+                                      "height": float(rng.uniform(15, 40))})
     return parse_scenario(data, source=f"forest-{k}")
 
 

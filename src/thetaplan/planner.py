@@ -15,7 +15,6 @@ from typing import Annotated, Any, Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
-from threadpoolctl import threadpool_limits
 
 from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
@@ -179,10 +178,7 @@ def plan(
     optimizer = algorithm.optimizer(
         problem.lower, problem.upper, problem.initial_population(rng, settings.particles), rng, settings.params
     )
-    # The optimisers' linear algebra is small (a 3v × 3v eigendecomposition in the polish): BLAS threads only add
-    # hand-over latency, 20× on a 30 × 30 matrix here, so the run keeps BLAS to one thread.
-    with threadpool_limits(limits=1, user_api="blas"):
-        result = optimizer.run(problem, settings.iterations, callback=progress)
+    result = optimizer.run(problem, settings.iterations, callback=progress)
     centroid = problem.nodes(result.x[None])[0]
     return make_plan(scenario, settings, centroid, result.history, result.evaluations, result.elapsed_s,
                      result.status.value)

@@ -13,6 +13,7 @@ from enum import Enum
 from typing import Any, Callable, ClassVar
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 Objective = Callable[[np.ndarray], np.ndarray]  # (n, dims) -> (n,)
 
@@ -103,19 +104,22 @@ class Optimizer(ABC):
         history: list[float] = []
         evaluations = 0
         status = Status.MAX_ITERATIONS
-        n = len(self.population)
-        self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
-        for k in range(iterations):
-            x = self.ask()
-            if max_evaluations is not None and evaluations + len(x) > max_evaluations:
-                status = Status.MAX_EVALUATIONS
-                break
-            fitness = sanitize(objective(x))
-            evaluations += len(x)
-            self.tell(x, fitness)
-            history.append(self.best_f)
-            if callback is not None:
-                callback(k + 1, self.best_f)
+        # The optimisers' linear algebra is small (a 3v × 3v eigendecomposition in the polish): BLAS threads only
+        # add hand-over latency (20× on a 30 × 30 matrix here), so a run keeps BLAS to one thread.
+        with threadpool_limits(limits=1, user_api="blas"):
+            n = len(self.population)
+            self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
+            for k in range(iterations):
+                x = self.ask()
+                if max_evaluations is not None and evaluations + len(x) > max_evaluations:
+                    status = Status.MAX_EVALUATIONS
+                    break
+                fitness = sanitize(objective(x))
+                evaluations += len(x)
+                self.tell(x, fitness)
+                history.append(self.best_f)
+                if callback is not None:
+                    callback(k + 1, self.best_f)
         return OptimizeResult(
             x=self.best_x.copy(),
             fun=self.best_f,
