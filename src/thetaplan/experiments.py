@@ -36,7 +36,7 @@ from scipy.stats import mannwhitneyu
 from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
-from thetaplan.planner import PlannerSettings, _settings_dict, plan
+from thetaplan.planner import PlannerSettings, plan
 from thetaplan.scenario import Scenario
 
 COMPARE_FORMAT = "thetaplan-compare/1"
@@ -124,7 +124,7 @@ class Experiment:
             "format": COMPARE_FORMAT,
             "seed": self.seed,
             "algorithms": self.algorithms,
-            "settings": {s.algorithm: _settings_dict(dataclasses.replace(s, seed=self.seed)) for s in self.settings},
+            "settings": {s.algorithm: dataclasses.replace(s, seed=self.seed).to_dict() for s in self.settings},
             "scenario": self.scenario.model_dump(mode="json"),
         })
 
@@ -348,7 +348,7 @@ class CompareStore:
             path = self.run_path(spec.key)
             if path.exists():
                 data = _read_json(path)
-                if data.get("format") != RUN_FORMAT or data.get("settings") != _json_roundtrip(_settings_dict(spec.settings)):
+                if data.get("format") != RUN_FORMAT or data.get("settings") != _json_roundtrip(spec.settings.to_dict()):
                     raise InputError(path, "settings", "this run was made with other settings; use --force to start over")
                 try:
                     done[spec.key] = RunRecord.from_dict(data["record"])
@@ -357,7 +357,7 @@ class CompareStore:
         return done
 
     def save_run(self, spec: RunSpec, record: RunRecord) -> Path:
-        data = {"format": RUN_FORMAT, "settings": _settings_dict(spec.settings), "record": record.to_dict()}
+        data = {"format": RUN_FORMAT, "settings": spec.settings.to_dict(), "record": record.to_dict()}
         return write_text_atomic(self.run_path(spec.key), json.dumps(data, allow_nan=False) + "\n")
 
     def write_outputs(self, summary: dict[str, Any], records: Sequence[RunRecord]) -> list[Path]:

@@ -46,6 +46,12 @@ class PlannerSettings:
     seed: int = 0
     params: Any = None  # the algorithm's Params dataclass; None: its defaults
 
+    def to_dict(self) -> dict[str, Any]:
+        """Every setting as plain JSON data, the algorithm's hyper-parameters included (the plan file's ``settings``)."""
+        out = dataclasses.asdict(self)
+        out["params"] = dataclasses.asdict(self.params) if self.params is not None else None
+        return out
+
     @classmethod
     def resolve(cls, scenario: Scenario, **overrides: Any) -> "PlannerSettings":
         """Defaults, then the scenario's ``planner`` section, then ``overrides`` that are not None."""
@@ -119,7 +125,7 @@ class Plan:
             "evaluations": self.evaluations,
             "elapsed_s": self.elapsed_s,
             "status": self.status,
-            "settings": _settings_dict(self.settings),
+            "settings": self.settings.to_dict(),
             "site": self.scenario.model_dump(mode="json", exclude={"planner"}),
             **self.extra,
         }
@@ -132,12 +138,6 @@ class Plan:
 def _finite_or_none(value: float) -> float | None:
     """JSON has no NaN or infinity: a plan file stores ``null`` instead (a best cost of +inf: no finite path yet)."""
     return value if math.isfinite(value) else None
-
-
-def _settings_dict(settings: PlannerSettings) -> dict[str, Any]:
-    out = dataclasses.asdict(settings)
-    out["params"] = dataclasses.asdict(settings.params) if settings.params is not None else None
-    return out
 
 
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
