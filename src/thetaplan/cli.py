@@ -154,6 +154,12 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
 # --- export ---
 
 
+def _print_paths(paths: list[Path]) -> None:
+    """The files a command wrote, one per line."""
+    for path in paths:
+        console.print(str(path), highlight=False, soft_wrap=True)
+
+
 def _folder_option(path: Path, option: str) -> Path:
     """``path`` as an output folder: it must not be an existing file."""
     if path.exists() and not path.is_dir():
@@ -193,8 +199,7 @@ def export(
     result = read_plan(plan_file)
     _refuse_infeasible(result, plan_file, force)
     written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
-    for path in written:
-        console.print(str(path), highlight=False, soft_wrap=True)
+    _print_paths(written)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 
@@ -228,8 +233,7 @@ def show(
         from thetaplan.viewer import write_html
 
         written.append(write_html(result, html))
-    for path in written:
-        console.print(str(path), highlight=False, soft_wrap=True)
+    _print_paths(written)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] this plan is NOT collision-free (feasible: false)")
 
