@@ -41,7 +41,6 @@ from thetaplan.scenario import Scenario
 
 COMPARE_FORMAT = "thetaplan-compare/1"
 RUN_FORMAT = "thetaplan-compare-run/1"
-CONVERGE_TOL = 1e-3  # iterations_to_converge: within 0.1 % of the run's own final best
 YARDSTICK_TOL = 1e-2  # iterations_to_best: within 1 % of the best final cost of any run of any algorithm
 DEFINITIONS = {
     "seed": "run i of the j-th algorithm uses SeedSequence(seed, spawn_key=(j, i)).generate_state(1)[0] "

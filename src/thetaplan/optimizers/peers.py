@@ -35,7 +35,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from scipy.optimize import differential_evolution
 
 from thetaplan.errors import InputError
 from thetaplan.optimizers.base import Optimizer
@@ -130,6 +129,8 @@ class DifferentialEvolution(_Bridged):
     Params = DEParams
 
     def _solver(self) -> Solve:
+        from scipy.optimize import differential_evolution  # scipy.optimize costs 0.4 s to import: only when used
+
         p, lower, upper, init, rng = self.params, self.lower, self.upper, self.population, self.rng
 
         def solve(objective):
