@@ -1,7 +1,7 @@
 """The direct NumPy translation of the paper's cost (eqs. 8-16): the yardstick of ``benchmarks/speed.py``.
 
-Not part of the package. It broadcasts over particles × segments × obstacles with full temporaries, as the
-package's first ``thetaplan.cost`` did (copied from it, geometry included, so that later changes to the package
+Not part of the package. It broadcasts over particles × segments × obstacles with full temporaries (the paper
+model's V at each segment's point nearest the axis, docs/model.md), as the package's first ``thetaplan.cost`` did (copied from it, geometry included, so that later changes to the package
 cannot move the yardstick). ``tests/test_cost_kernel.py`` checks that the package's kernels agree with it.
 """
 
@@ -64,9 +64,15 @@ class ReferenceCost:
     def violation(self, points: np.ndarray) -> np.ndarray:
         """J2 (eqs. 11-15), ``(n, m + 1, 3)`` → ``(n,)``."""
         if self.violation_model == "paper":
-            mid = 0.5 * (points[:, :-1, :] + points[:, 1:, :])[:, :, None, :]  # (n, m, 1, 3)
-            d = np.linalg.norm(mid - self.centers, axis=3)  # d_l,k (eq. 14)
-            zc = np.minimum(mid[..., 2], self.tops) - self.centers[:, 2]
+            a, b = points[:, :-1, None, :], points[:, 1:, None, :]  # (n, m, 1, 3)
+            seg = b - a
+            to_axis = self.centers[:, :2] - a[..., :2]  # (n, m, K, 2)
+            dd = np.sum(seg[..., :2] ** 2, axis=3)  # (n, m, 1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(dd > 0, np.clip(np.sum(to_axis * seg[..., :2], axis=3) / dd, 0, 1), 0.5)  # (n, m, K)
+            near = a + t[..., None] * seg  # the segment's point nearest the axis, (n, m, K, 3)
+            d = np.linalg.norm(near - self.centers, axis=3)  # d_l,k (eq. 14)
+            zc = np.minimum(near[..., 2], self.tops) - self.centers[:, 2]
             r_safe = self.margin + np.sqrt(self.radii**2 + zc**2)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
         else:
             d = axis_distance(points[:, :-1, :], points[:, 1:, :], self.centers,

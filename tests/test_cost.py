@@ -42,9 +42,18 @@ def test_segment_above_the_top_has_no_violation(tiny):
 
 
 def test_violation_is_averaged_over_segments_and_obstacles(tiny):
-    # Two subdivisions: midpoints (50, 45, 10) and (50, 55, 10), both √(25 + 100) from the base centre.
-    t = cost(tiny, subdivisions=2).terms(segment([50, 40, 10], [50, 60, 10]))
-    assert t.violation[0] == pytest.approx(1 - math.sqrt(125) / (1.5 + math.sqrt(116)))
+    # Four subdivisions of y 30 → 70: the two middle segments end at the axis (50, 50) and are 10 m from the base
+    # centre there; the outer two (y 30 → 40, 60 → 70) come no nearer than (50, 40, 10): √(100 + 100).
+    t = cost(tiny, subdivisions=4).terms(segment([50, 30, 10], [50, 70, 10]))
+    r_s = 1.5 + math.sqrt(116)
+    assert t.violation[0] == pytest.approx((2 * (1 - 10 / r_s) + 2 * max(1 - math.sqrt(200) / r_s, 0)) / 4)
+
+
+def test_a_long_leg_cannot_slip_past_between_sample_points(tiny):
+    # The paper's midpoints of two segments of y 0 → 100 are (50, 25, 10) and (50, 75, 10), far outside the safe
+    # zone: J2 would be 0 for a leg through the cylinder. Each segment is evaluated at its point nearest the axis.
+    t = cost(tiny, subdivisions=2).terms(segment([50, 0, 10], [50, 100, 10]))
+    assert t.violation[0] == pytest.approx(1 - 10 / (1.5 + math.sqrt(116)), rel=1e-12)
 
 
 def test_below_the_band(tiny):

@@ -17,7 +17,8 @@ SMALL = dict(particles=20, iterations=25)
 
 
 def paper_cost_by_loops(centroid, site, subdivisions, beta):
-    """An independent, loop-by-loop reading of the paper's eqs. 9-16 (with the path split into m segments)."""
+    """An independent, loop-by-loop reading of the paper's eqs. 9-16 (with the path split into m segments, each
+    evaluated at its point nearest the obstacle's axis)."""
     pts = []
     for a, b in zip(centroid[:-1], centroid[1:]):
         pts += [a + (b - a) * k / subdivisions for k in range(subdivisions)]
@@ -26,9 +27,12 @@ def paper_cost_by_loops(centroid, site, subdivisions, beta):
     r_f = max(math.hypot(*o) for o in site.formation.offsets)
     viol = 0.0
     for a, b in zip(pts[:-1], pts[1:]):
-        mx, my, mz = (a + b) / 2
         for o in site.obstacles:
             xk, yk, zk = o.center
+            # the segment's point nearest the axis: t minimises the horizontal distance, within [0, 1]
+            dx, dy = b[0] - a[0], b[1] - a[1]
+            t = min(max(((xk - a[0]) * dx + (yk - a[1]) * dy) / (dx * dx + dy * dy), 0), 1) if dx or dy else 0.5
+            mx, my, mz = a + t * (b - a)
             d = math.sqrt((mx - xk) ** 2 + (my - yk) ** 2 + (mz - zk) ** 2)
             ds = math.sqrt(o.radius**2 + (min(mz, o.height) - zk) ** 2)
             viol += max(1 - d / (site.formation.uav_radius + r_f + ds), 0) / len(site.obstacles)

@@ -1,8 +1,9 @@
 """The paper's cost J = β1·J1 + β2·J2 + β3·J3 (eqs. 8-16), vectorised over a swarm of paths.
 
 Every function takes path nodes of shape ``(n, L, 3)`` (start and target included) and returns ``(n,)``.
-The path is split into m = (L − 1)·subdivisions segments before J2 and J3 are evaluated, because the paper's
-check at leg midpoints alone lets a path with J2 = 0 cut through a cylinder.
+The path is split into m = (L − 1)·subdivisions segments before J2 and J3 are evaluated, and the paper model's V of a
+segment is taken at its point nearest the obstacle's axis rather than at its midpoint: midpoints alone let a path with
+J2 ≈ 0 cut through a cylinder's safe zone between two of them (docs/model.md).
 
 J2 is the hot path. Both kernels first test every leg against every obstacle with a cheap bound that is exact: a
 leg whose horizontal distance to the axis exceeds the obstacle's reach (``_prune_*``) has V = 0 at every one of its
@@ -129,7 +130,7 @@ def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> n
 def _prune_paper(h2, z_a, z_b, table):
     """Paper model: V = 0 on the whole leg.
 
-    With h the horizontal and d the 3D distance of a midpoint, d² ≥ h² + z_c² (z_c = min(z, top) − z_k), so
+    With h the horizontal and d the 3D distance of a point of the leg, d² ≥ h² + z_c² (z_c = min(z, top) − z_k), so
     d < r_s = m + √(r² + z_c²) needs h² < r² + m² + 2m·√(r² + z_c²), and |z_c| is largest at one of the leg's ends.
     """
     zc_a = np.minimum(z_a, table[:, TOP]) - table[:, CZ]
@@ -148,14 +149,26 @@ def _prune_exact(h2, z_a, z_b, table):
     return far | below | above
 
 
+def nearest_on_segment(a, b, obstacle):
+    """The point of each segment ``a → b`` ``(..., 3)`` horizontally nearest the obstacle's axis (the midpoint of a
+    vertical segment), ``(..., 3)``; ``obstacle`` holds table rows ``(..., 10)``."""
+    d = b - a
+    ax, ay = obstacle[..., CX] - a[..., 0], obstacle[..., CY] - a[..., 1]
+    dd = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(dd > 0, np.clip((ax * d[..., 0] + ay * d[..., 1]) / dd, 0.0, 1.0), 0.5)
+    return a + t[..., None] * d
+
+
 def _paper_pairs(a, b, obstacle, margin):
-    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. 11-14)."""
-    mid = 0.5 * (a + b)
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. 11-14),
+    evaluated at the segment's point nearest the axis (the paper: its midpoint; see docs/model.md)."""
+    p = nearest_on_segment(a, b, obstacle)
     d = np.sqrt(
-        (mid[..., 0] - obstacle[..., CX]) ** 2 + (mid[..., 1] - obstacle[..., CY]) ** 2
-        + (mid[..., 2] - obstacle[..., CZ]) ** 2
+        (p[..., 0] - obstacle[..., CX]) ** 2 + (p[..., 1] - obstacle[..., CY]) ** 2
+        + (p[..., 2] - obstacle[..., CZ]) ** 2
     )  # d_l,k (eq. 14)
-    zc = np.minimum(mid[..., 2], obstacle[..., TOP]) - obstacle[..., CZ]
+    zc = np.minimum(p[..., 2], obstacle[..., TOP]) - obstacle[..., CZ]
     r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
     return np.maximum(1.0 - d / r_safe, 0.0)
 
