@@ -67,6 +67,24 @@ def test_same_seed_same_plan_and_other_seed_other_plan(bridge):
     assert not np.array_equal(a.centroid, c.centroid)
 
 
+def test_restarts_keep_the_best_run_and_each_run_replays_alone(bridge, tmp_path):
+    best = plan(bridge, seed=7, restarts=3, **SMALL)
+    seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(7).spawn(3)]
+    singles = [plan(bridge, seed=s, **SMALL) for s in seeds]
+    assert [r["seed"] for r in best.extra["runs"]] == seeds
+    assert [r["cost"] for r in best.extra["runs"]] == [p.cost["total"] for p in singles]
+    order = sorted(range(3), key=lambda i: (not singles[i].feasible, singles[i].cost["total"]))
+    kept = singles[best.extra["kept_run"]]
+    assert best.extra["kept_run"] == order[0]
+    assert np.array_equal(best.centroid, kept.centroid) and np.array_equal(best.history, kept.history)
+    assert best.evaluations == 3 * 20 * 25
+    data = json.loads(best.write(tmp_path / "p.json").read_text())
+    assert data["settings"]["restarts"] == 3 and data["kept_run"] == order[0] and len(data["runs"]) == 3
+    assert read_plan(tmp_path / "p.json").settings == best.settings
+    with pytest.raises(InputError, match="restarts: input should be greater than or equal to 1"):
+        plan(bridge, restarts=0)
+
+
 def test_plan_file_round_trips(bridge, tmp_path):
     result = plan(bridge, algorithm="pso", seed=2, **SMALL)
     back = read_plan(result.write(tmp_path / "p.json"))

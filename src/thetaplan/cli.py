@@ -99,6 +99,8 @@ def plan(
     iterations: Annotated[Optional[int], typer.Option(help="Iterations (default 300).")] = None,
     subdivisions: Annotated[Optional[int], typer.Option(help="Segments per leg for J2, J3 (default 8).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    restarts: Annotated[Optional[int], typer.Option(
+        help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
 ) -> None:
     """Plan a collision-free formation path and write the plan JSON."""
@@ -108,13 +110,14 @@ def plan(
 
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
-        iterations=iterations, subdivisions=subdivisions, violation=violation,
+        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
     )
     check_writable(out, inputs=(scenario,))
     report_findings(findings, _scenario_source(scenario))
     t0 = time.perf_counter()
-    with progress_bar(settings.iterations, "planning") as bar:
-        task = bar.add_task(f"{settings.algorithm}", total=settings.iterations, status="")
+    total = settings.restarts * settings.iterations
+    with progress_bar(total, "planning") as bar:
+        task = bar.add_task(f"{settings.algorithm}", total=total, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
     try:
         written = result.write(out)
@@ -136,6 +139,11 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     c = result.cost
     s = result.settings
     table.add_row("algorithm", f"{s.algorithm}  seed {s.seed}  {s.particles} particles × {len(result.history)} iterations")
+    runs = result.extra.get("runs")
+    if runs:
+        costs = ", ".join("—" if r["cost"] is None else f"{r['cost']:.2f}" for r in runs)
+        kept = runs[result.extra["kept_run"]]
+        table.add_row("restarts", f"best of {len(runs)} runs (costs {costs}): run seed {kept['seed']}")
     table.add_row("cost J", f"{c['total']:.3f}")
     table.add_row("  length J1", f"{c['length']:.3f} m")
     table.add_row("  violation J2", f"{c['violation']:.3g}  ({s.violation} model)")

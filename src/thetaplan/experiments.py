@@ -100,7 +100,7 @@ class Experiment:
             except InputError as exc:
                 raise InputError(None, "--algorithms", exc.problem) from None
         settings = tuple(
-            PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed}) for name in algorithms
+            PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed, "restarts": 1}) for name in algorithms
         )
         return cls(scenario, settings, runs, seed)
 

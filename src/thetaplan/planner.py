@@ -44,6 +44,7 @@ class PlannerSettings:
     constraint: Constraint = "penalty"
     init: Initialisation = "line"
     seed: int = 0
+    restarts: int = 1  # independent runs; the plan keeps the best (see :func:`run_seeds`)
     params: Any = None  # the algorithm's Params dataclass; None: its defaults
 
     def to_dict(self) -> dict[str, Any]:
@@ -160,6 +161,14 @@ def make_plan(
                 elapsed_s, status)
 
 
+def run_seeds(settings: PlannerSettings) -> list[int]:
+    """The seed of each run: ``seed`` itself for one run; for ``restarts`` = R > 1, R integer seeds spawned from
+    ``SeedSequence(seed)`` (``SeedSequence(seed).spawn(R)[i].generate_state(1)[0]``), each replayable alone."""
+    if settings.restarts == 1:
+        return [settings.seed]
+    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(settings.seed).spawn(settings.restarts)]
+
+
 def plan(
     scenario: Scenario,
     settings: PlannerSettings | None = None,
@@ -169,19 +178,34 @@ def plan(
 ) -> Plan:
     """Plan ``scenario``: ``plan(load_scenario("site.yaml"), algorithm="pso", seed=3)``.
 
-    Keyword ``overrides`` are :class:`PlannerSettings` fields; ``progress(iteration, best)`` is called per iteration.
+    Keyword ``overrides`` are :class:`PlannerSettings` fields; ``progress(iteration, best)`` is called per iteration
+    (counted over all runs). With ``restarts`` > 1 the plan is the best of independent runs: collision-free by the
+    certificate first, then the lowest cost; ``evaluations`` and ``elapsed_s`` add up all runs, ``history`` is the
+    kept run's, ``extra["runs"]`` lists every run's seed, cost and certificate verdict and ``extra["kept_run"]`` its index.
     """
     settings = settings or PlannerSettings.resolve(scenario, **overrides)
     problem = build_problem(scenario, settings)
-    rng = np.random.default_rng(settings.seed)
     algorithm = get_algorithm(settings.algorithm)
-    optimizer = algorithm.optimizer(
-        problem.lower, problem.upper, problem.initial_population(rng, settings.particles), rng, settings.params
+    runs = []
+    for r, seed in enumerate(run_seeds(settings)):
+        rng = np.random.default_rng(seed)
+        optimizer = algorithm.optimizer(
+            problem.lower, problem.upper, problem.initial_population(rng, settings.particles), rng, settings.params
+        )
+        done = r * settings.iterations
+        result = optimizer.run(problem, settings.iterations,
+                               callback=progress and (lambda k, best, done=done: progress(done + k, best)))
+        runs.append((seed, result, make_plan(scenario, settings, problem.nodes(result.x[None])[0], result.history,
+                                             result.evaluations, result.elapsed_s, result.status.value)))
+    kept = min(range(len(runs)), key=lambda i: (not runs[i][2].feasible, runs[i][1].fun))
+    if len(runs) == 1:
+        return runs[0][2]
+    return dataclasses.replace(
+        runs[kept][2], evaluations=sum(r.evaluations for _, r, _ in runs),
+        elapsed_s=sum(r.elapsed_s for _, r, _ in runs),
+        extra={"kept_run": kept, "runs": [{"seed": seed, "cost": _finite_or_none(r.fun), "feasible": p.feasible}
+                                          for seed, r, p in runs]},
     )
-    result = optimizer.run(problem, settings.iterations, callback=progress)
-    centroid = problem.nodes(result.x[None])[0]
-    return make_plan(scenario, settings, centroid, result.history, result.evaluations, result.elapsed_s,
-                     result.status.value)
 
 
 _PLAN_CONFIG = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False, strict=True)  # commands add keys

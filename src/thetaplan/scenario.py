@@ -33,6 +33,7 @@ MAX_VALUES = 2_000_000  # values (numbers, strings, lists, mappings) in one pars
 MAX_PARTICLES = 100_000
 MAX_WAYPOINTS = 1_000
 MAX_ITERATIONS = 10_000_000
+MAX_RESTARTS = 1000
 MAX_SUBDIVISIONS = 1_000
 
 Metres = Annotated[float, Field(ge=-MAX_METRES, le=MAX_METRES)]
@@ -126,6 +127,7 @@ class PlannerSection(BaseModel):
     constraint: Literal["penalty", "feasibility-first"] | None = None
     init: Literal["line", "uniform"] | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
+    restarts: Annotated[int, Field(ge=1, le=MAX_RESTARTS)] | None = None
     params: dict[str, ParamValue] | None = None
 
 
