@@ -114,6 +114,23 @@ def test_polish_never_worsens_the_best():
     assert result.fun < 1e-6 * f0, "CMA-ES polish should converge on a sphere"
 
 
+def test_polish_samples_with_the_cholesky_factor_of_c():
+    """After some generations C = A Aᵀ with A lower triangular and A⁻¹ its inverse; an indefinite C (rounding)
+    falls back to A = B·D with the eigenvalues floored, so sampling and whitening still work."""
+    opt = LocalSearch(LOWER, UPPER, np.repeat(((LOWER + UPPER) / 2)[None], 8, axis=0), np.random.default_rng(2),
+                      PolishParams(step=0.1))
+    opt.run(shifted_sphere, 20)
+    np.testing.assert_array_equal(opt._factor, np.tril(opt._factor))
+    np.testing.assert_allclose(opt._factor @ opt._factor.T, opt.cov, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(opt._inverse @ opt._factor, np.eye(4), atol=1e-9)
+    opt.cov = np.diag([1.0, 2.0, 3.0, -1e-17])
+    opt._factorise()
+    np.testing.assert_allclose(opt._factor @ opt._factor.T, np.diag([1.0, 2.0, 3.0, 1e-20]), atol=1e-15)
+    np.testing.assert_allclose(opt._inverse @ opt._factor, np.eye(4), atol=1e-9)
+    x = opt.ask()
+    assert np.all(np.isfinite(x)) and np.all(x >= LOWER) and np.all(x <= UPPER)
+
+
 def test_theta_pso_switches_to_polish_for_the_last_share():
     params = dataclasses.replace(ThetaPSOParams(), polish_share=0.25)
     opt = make("theta-pso", params=params)
@@ -143,7 +160,7 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
 # purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
 PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.98, inertia_min=0.0, cognitive=2.0, social=2.0,
                         increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7, polish_step=0.005)
-REGRESSION_LENGTH_BOUND = 111.4  # recorded 110.285 m
+REGRESSION_LENGTH_BOUND = 111.4  # recorded 110.283 m
 
 
 def test_theta_pso_regression_on_bridge(bridge):

@@ -10,7 +10,10 @@ which isotropic (1+λ)-ES steps almost never improve and the step size collapses
 Why not pycma: the core package must not depend on the benchmark extra, and pycma's per-generation Python overhead
 (bound handling per solution) costs more than the whole vectorised swarm evaluation. The update is the standard
 (μ/μ_w, λ)-CMA-ES with cumulative step-size adaptation (Hansen, "The CMA Evolution Strategy: A Tutorial",
-arXiv:1604.00772, Table 1 defaults).
+arXiv:1604.00772, Table 1 defaults), in its Cholesky variant (Krause, Arbonès, Igel, "CMA-ES with Optimal
+Covariance Update and Storage Complexity", NeurIPS 2016): C = A Aᵀ with A its lower Cholesky factor, offspring
+y = A z, and A⁻¹ wherever the tutorial uses C^(-1/2) (eqs. 43 and 46). Both whiten a step alike, ‖A⁻¹ y‖ = ‖C^(-1/2) y‖,
+and a 30 × 30 Cholesky factor and its inverse cost a fraction of the eigendecomposition C^(-1/2) needs.
 """
 
 from __future__ import annotations
@@ -90,14 +93,14 @@ class LocalSearch(Optimizer):
         self.path_sigma = np.zeros(n)  # p_σ
         self.path_c = np.zeros(n)  # p_c
         self.generation = 0
-        self._basis = np.eye(n)  # B·D with C = B D² Bᵀ
-        self._inv_sqrt = np.eye(n)  # C^(-1/2)
+        self._factor = np.eye(n)  # A, (n, n), with C = A Aᵀ
+        self._inverse = np.eye(n)  # A⁻¹, (n, n)
         self._u = np.empty((0, n))
 
     def ask(self) -> np.ndarray:
-        """λ points ``(λ, dims)``: m + σ·B·D·z, clipped to the box."""
+        """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box."""
         z = self.rng.standard_normal(self.population.shape)
-        self._u = np.clip(self.mean + self.sigma * z @ self._basis.T, 0.0, 1.0)
+        self._u = np.clip(self.mean + self.sigma * z @ self._factor.T, 0.0, 1.0)
         return self.lower + self._u * self.span
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
@@ -109,21 +112,26 @@ class LocalSearch(Optimizer):
         self.mean = self.mean + self.sigma * y_w
         self.generation += 1
         self.path_sigma = (1 - k.c_sigma) * self.path_sigma + np.sqrt(
-            k.c_sigma * (2 - k.c_sigma) * k.mu_eff) * (self._inv_sqrt @ y_w)
+            k.c_sigma * (2 - k.c_sigma) * k.mu_eff) * (self._inverse @ y_w)
         norm = np.linalg.norm(self.path_sigma) / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation))
         h_sigma = float(norm < (1.4 + 2 / (len(y_w) + 1)) * k.chi_n)
         self.path_c = (1 - k.c_c) * self.path_c + h_sigma * np.sqrt(k.c_c * (2 - k.c_c) * k.mu_eff) * y_w
-        w = k.weights.copy()  # negative weights act on C^(-1/2)-normalised steps (tutorial eq. 46)
-        w[k.mu:] *= len(y_w) / np.maximum(np.sum((y[k.mu:] @ self._inv_sqrt) ** 2, axis=1), 1e-300)
+        w = k.weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ = ‖C^(-1/2) y‖ (eq. 46)
+        w[k.mu:] *= len(y_w) / np.maximum(np.sum((y[k.mu:] @ self._inverse.T) ** 2, axis=1), 1e-300)
         rank_mu = (y.T * w) @ y
         self.cov = ((1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights.sum()) * self.cov
                     + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu)
         self.sigma *= np.exp(k.c_sigma / k.d_sigma * (np.linalg.norm(self.path_sigma) / k.chi_n - 1))
-        self._decompose()
+        self._factorise()
 
-    def _decompose(self) -> None:
+    def _factorise(self) -> None:
+        """A = cholesky(C) and A⁻¹; should rounding leave C indefinite, A = B·D from C = B D² Bᵀ, D floored."""
         self.cov = 0.5 * (self.cov + self.cov.T)
-        eigval, eigvec = np.linalg.eigh(self.cov)
-        d = np.sqrt(np.maximum(eigval, 1e-20))
-        self._basis = eigvec * d
-        self._inv_sqrt = (eigvec / d) @ eigvec.T
+        try:
+            self._factor = np.linalg.cholesky(self.cov)
+        except np.linalg.LinAlgError:
+            eigval, eigvec = np.linalg.eigh(self.cov)
+            d = np.sqrt(np.maximum(eigval, 1e-20))
+            self._factor, self._inverse = eigvec * d, (eigvec / d).T
+            return
+        self._inverse = np.linalg.inv(self._factor)
