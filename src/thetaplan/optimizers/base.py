@@ -104,8 +104,8 @@ class Optimizer(ABC):
         history: list[float] = []
         evaluations = 0
         status = Status.MAX_ITERATIONS
-        # The optimisers' linear algebra is small (the polish's 3v × 3v Cholesky factor and its inverse): BLAS threads only
-        # add hand-over latency (20× on a 30 × 30 matrix here), so a run keeps BLAS to one thread.
+        # The optimisers' linear algebra is small (the polish's 3v × 3v Cholesky factor and its inverse): BLAS
+        # threads only add hand-over latency (20× on a 30 × 30 matrix here), so a run keeps BLAS to one thread.
         with threadpool_limits(limits=1, user_api="blas"):
             n = len(self.population)
             self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
