@@ -10,10 +10,11 @@ which isotropic (1+λ)-ES steps almost never improve and the step size collapses
 Why not pycma: the core package must not depend on the benchmark extra, and pycma's per-generation Python overhead
 (bound handling per solution) costs more than the whole vectorised swarm evaluation. The update is the standard
 (μ/μ_w, λ)-CMA-ES with cumulative step-size adaptation (Hansen, "The CMA Evolution Strategy: A Tutorial",
-arXiv:1604.00772, Table 1 defaults), in its Cholesky variant (Krause, Arbonès, Igel, "CMA-ES with Optimal
-Covariance Update and Storage Complexity", NeurIPS 2016): C = A Aᵀ with A its lower Cholesky factor, offspring
-y = A z, and A⁻¹ wherever the tutorial uses C^(-1/2) (eqs. 43 and 46). Both whiten a step alike, ‖A⁻¹ y‖ = ‖C^(-1/2) y‖,
-and a 30 × 30 Cholesky factor and its inverse cost a fraction of the eigendecomposition C^(-1/2) needs.
+arXiv:1604.00772, Table 1 defaults) in its Cholesky form (Krause, Arbonès, Igel, "CMA-ES with Optimal Covariance
+Update and Storage Complexity", NeurIPS 2016): C = A Aᵀ with A lower triangular, offspring y = A z, and A⁻¹
+wherever the tutorial uses C^(-1/2) (eqs. 43 and 46); both whiten a step alike, ‖A⁻¹ y‖ = ‖C^(-1/2) y‖. A is
+refactorised from C each generation: for 30 dimensions a Cholesky factor and its inverse cost a fraction of the
+eigendecomposition that C^(-1/2) needs.
 """
 
 from __future__ import annotations
