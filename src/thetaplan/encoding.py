@@ -15,9 +15,14 @@ def decode(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarra
     """Phase angles θ ∈ [-π/2, π/2] to positions: x = ½[(x_max − x_min) sin θ + x_max + x_min] (eq. 5).
 
     ``theta`` has shape ``(..., dims)``; ``lower`` and ``upper`` broadcast against it. The result is clipped to
-    the box: at θ = ±π/2 rounding can otherwise land one ulp outside it.
+    the box: at θ = ±π/2 rounding can otherwise land one ulp outside it. (In place on one fresh array: this runs
+    once per swarm iteration.)
     """
-    return np.clip(0.5 * ((upper - lower) * np.sin(theta) + upper + lower), lower, upper)
+    x = (upper - lower) * np.sin(theta)
+    x += upper
+    x += lower
+    x *= 0.5
+    return np.minimum(np.maximum(x, lower, out=x), upper, out=x)
 
 
 def encode(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:

@@ -39,6 +39,7 @@ class _Constants:
     """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1 and eq. 53)."""
 
     weights: np.ndarray  # w_i, (λ,): μ = λ/2 positive ones summing to 1, then the (active) negative ones
+    weights_sum: float  # Σ w_i
     mu: int  # μ
     mu_eff: float  # μ_eff
     c_sigma: float  # c_σ
@@ -47,6 +48,9 @@ class _Constants:
     c_1: float  # c_1
     c_mu: float  # c_μ
     chi_n: float  # E‖N(0, I)‖
+    sigma_gain: float  # √(c_σ (2 − c_σ) μ_eff), eq. 43
+    c_gain: float  # √(c_c (2 − c_c) μ_eff), eq. 45
+    h_threshold: float  # (1.4 + 2/(n + 1)) E‖N(0, I)‖, h_σ's bound on ‖p_σ‖ / √(1 − (1 − c_σ)^(2g))
 
     @classmethod
     def of(cls, n: int, lam: int, active: bool) -> "_Constants":
@@ -63,11 +67,14 @@ class _Constants:
             positive / positive.sum(),
             negative * scale_neg / np.abs(negative).sum() if active else np.zeros(lam - mu),
         ])
+        c_c = (4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n)
+        chi_n = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
         return cls(
-            weights=weights, mu=mu, mu_eff=mu_eff, c_sigma=c_sigma,
+            weights=weights, weights_sum=weights.sum(), mu=mu, mu_eff=mu_eff, c_sigma=c_sigma,
             d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
-            c_c=(4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n), c_1=c_1, c_mu=c_mu,
-            chi_n=np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2)),
+            c_c=c_c, c_1=c_1, c_mu=c_mu, chi_n=chi_n,
+            sigma_gain=np.sqrt(c_sigma * (2 - c_sigma) * mu_eff), c_gain=np.sqrt(c_c * (2 - c_c) * mu_eff),
+            h_threshold=(1.4 + 2 / (n + 1)) * chi_n,
         )
 
 
@@ -100,39 +107,59 @@ class LocalSearch(Optimizer):
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box."""
-        z = self.rng.standard_normal(self.population.shape)
-        self._u = np.clip(self.mean + self.sigma * z @ self._factor.T, 0.0, 1.0)
-        return self.lower + self._u * self.span
+        z = self.rng.standard_normal(self.population.shape)  # (λ, n)
+        u = (self.sigma * z) @ self._factor.T
+        u += self.mean
+        self._u = np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)
+        x = self._u * self.span
+        x += self.lower
+        return x
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
-        """Move the mean, adapt C and σ (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
+        """Move the mean, adapt σ and C (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
         k = self.k
         self._record_best(x, fitness)
-        y = (self._u[np.argsort(fitness, kind="stable")] - self.mean) / self.sigma  # (λ, n), best first
-        y_w = k.weights[: k.mu] @ y[: k.mu]
+        y = self._u[np.argsort(fitness, kind="stable")]  # (λ, n), best first
+        y -= self.mean
+        y /= self.sigma
+        y_w = k.weights[: k.mu] @ y[: k.mu]  # ⟨y⟩_w, (n,)
         self.mean = self.mean + self.sigma * y_w
         self.generation += 1
-        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + np.sqrt(
-            k.c_sigma * (2 - k.c_sigma) * k.mu_eff) * (self._inverse @ y_w)
-        norm = np.linalg.norm(self.path_sigma) / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation))
-        h_sigma = float(norm < (1.4 + 2 / (len(y_w) + 1)) * k.chi_n)
-        self.path_c = (1 - k.c_c) * self.path_c + h_sigma * np.sqrt(k.c_c * (2 - k.c_c) * k.mu_eff) * y_w
-        w = k.weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ = ‖C^(-1/2) y‖ (eq. 46)
-        w[k.mu:] *= len(y_w) / np.maximum(np.sum((y[k.mu:] @ self._inverse.T) ** 2, axis=1), 1e-300)
-        rank_mu = (y.T * w) @ y
-        self.cov = ((1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights.sum()) * self.cov
-                    + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu)
-        self.sigma *= np.exp(k.c_sigma / k.d_sigma * (np.linalg.norm(self.path_sigma) / k.chi_n - 1))
+        h_sigma = self._update_paths(y_w)
+        self._update_covariance(y, h_sigma)
         self._factorise()
 
+    def _update_paths(self, y_w: np.ndarray) -> float:
+        """p_σ and σ (eqs. 43-44), then p_c (eq. 45); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
+        k = self.k
+        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + k.sigma_gain * (self._inverse @ y_w)
+        norm = np.linalg.norm(self.path_sigma)
+        self.sigma *= np.exp(k.c_sigma / k.d_sigma * (norm / k.chi_n - 1))
+        h_sigma = float(norm / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
+        self.path_c = (1 - k.c_c) * self.path_c + h_sigma * k.c_gain * y_w
+        return h_sigma
+
+    def _update_covariance(self, y: np.ndarray, h_sigma: float) -> None:
+        """C from the rank-one (p_c) and the rank-μ update of the steps ``y`` ``(λ, n)``, best first (eqs. 46-47)."""
+        k = self.k
+        w = k.weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ = ‖C^(-1/2) y‖ (eq. 46)
+        whitened = y[k.mu:] @ self._inverse.T
+        w[k.mu:] *= y.shape[1] / np.maximum(np.sum(whitened**2, axis=1), 1e-300)
+        rank_mu = (y.T * w) @ y
+        decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
+        self.cov = decay * self.cov + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu
+
     def _factorise(self) -> None:
-        """A = cholesky(C) and A⁻¹; should rounding leave C indefinite, A = B·D from C = B D² Bᵀ, D floored."""
+        """A = cholesky(C), lower, and A⁻¹ (LAPACK potrf, trtri); should rounding leave C indefinite,
+        A = B·D from C = B D² Bᵀ with D floored, and A⁻¹ = D⁻¹Bᵀ."""
+        from scipy.linalg import lapack  # 35 ms to import (numba's kernel has imported it already): only when used
+
         self.cov = 0.5 * (self.cov + self.cov.T)
-        try:
-            self._factor = np.linalg.cholesky(self.cov)
-        except np.linalg.LinAlgError:
-            eigval, eigvec = np.linalg.eigh(self.cov)
-            d = np.sqrt(np.maximum(eigval, 1e-20))
-            self._factor, self._inverse = eigvec * d, (eigvec / d).T
+        factor, info = lapack.dpotrf(self.cov, lower=1, clean=1)
+        inverse, info_inverse = lapack.dtrtri(factor, lower=1) if info == 0 else (factor, 1)
+        if info_inverse == 0:
+            self._factor, self._inverse = factor, inverse
             return
-        self._inverse = np.linalg.inv(self._factor)
+        eigval, eigvec = np.linalg.eigh(self.cov)
+        d = np.sqrt(np.maximum(eigval, 1e-20))
+        self._factor, self._inverse = eigvec * d, (eigvec / d).T

@@ -69,6 +69,11 @@ class PSOParams:
     polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
 
 
+def _clamp(a: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """``a`` clipped to ``[low, high]`` in place (np.clip's result without its Python wrapper)."""
+    return np.minimum(np.maximum(a, low, out=a), high, out=a)
+
+
 class _Swarm(Optimizer):
     """The update of eqs. 3-4 in a search space given by the subclass (``_space``, ``_to_box``, ``_from_box``)."""
 
@@ -126,20 +131,26 @@ class _Swarm(Optimizer):
             return self.polisher.ask()
         if s.iteration == 0:
             return self._to_box(s.position)
-        p = self.params
-        n, dims = s.position.shape
-        w = max(p.inertia * p.inertia_decay**s.iteration, p.inertia_min)
-        velocity = (
-            w * s.velocity
-            + p.cognitive * self._random(n, dims) * (s.personal_best - s.position)
-            + p.social * self._random(n, dims) * (self._social_best() - s.position)
-        )
-        velocity = np.clip(velocity, -self.max_velocity, self.max_velocity)
-        moved = s.position + velocity
-        position = np.clip(moved, self.space_low, self.space_high)
-        velocity = np.where(moved == position, velocity, -velocity)
+        position, velocity = self._move()
         self.state = SwarmState(position, velocity, s.personal_best, s.personal_best_f, s.iteration)
         return self._to_box(position)
+
+    def _move(self) -> tuple[np.ndarray, np.ndarray]:
+        """The update of eqs. 3-4: new positions and velocities ``(n, dims)``, clamped to the space; a component
+        that hits a bound has its velocity mirrored. In place on fresh arrays (the floating-point operations and
+        their order are those of the equations as written)."""
+        s, p = self.state, self.params
+        n, dims = s.position.shape
+        w = max(p.inertia * p.inertia_decay**s.iteration, p.inertia_min)
+        velocity = w * s.velocity
+        velocity += p.cognitive * self._random(n, dims) * (s.personal_best - s.position)
+        velocity += p.social * self._random(n, dims) * (self._social_best() - s.position)
+        _clamp(velocity, -self.max_velocity, self.max_velocity)
+        position = s.position + velocity
+        mirrored = (position < self.space_low) | (position > self.space_high)
+        _clamp(position, self.space_low, self.space_high)
+        np.negative(velocity, out=velocity, where=mirrored)
+        return position, velocity
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         s = self.state
