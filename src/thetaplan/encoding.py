@@ -34,9 +34,11 @@ def encode(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
 def particles_to_nodes(x: np.ndarray, start: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Particles ``(n, 3v)`` in the layout x..., y..., z... to path nodes ``(n, v + 2, 3)`` with start and target."""
     n, dims = x.shape
-    waypoints = x.reshape(n, 3, dims // 3).transpose(0, 2, 1)
-    ends = np.broadcast_to(start, (n, 1, 3)), np.broadcast_to(target, (n, 1, 3))
-    return np.concatenate([ends[0], waypoints, ends[1]], axis=1)
+    nodes = np.empty((n, dims // 3 + 2, 3))
+    nodes[:, 0] = start
+    nodes[:, 1:-1] = x.reshape(n, 3, dims // 3).transpose(0, 2, 1)
+    nodes[:, -1] = target
+    return nodes
 
 
 def nodes_to_particles(nodes: np.ndarray) -> np.ndarray:

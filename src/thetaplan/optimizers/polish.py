@@ -144,7 +144,7 @@ class LocalSearch(Optimizer):
         k = self.k
         w = k.weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ = ‖C^(-1/2) y‖ (eq. 46)
         whitened = y[k.mu:] @ self._inverse.T
-        w[k.mu:] *= y.shape[1] / np.maximum(np.sum(whitened**2, axis=1), 1e-300)
+        w[k.mu:] *= y.shape[1] / np.maximum(np.einsum("ij,ij->i", whitened, whitened), 1e-300)
         rank_mu = (y.T * w) @ y
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
         self.cov = decay * self.cov + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu
