@@ -6,6 +6,7 @@ fitness (``tell``) and keeps the best point seen. :meth:`Optimizer.run` owns the
 
 from __future__ import annotations
 
+import functools
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -13,7 +14,7 @@ from enum import Enum
 from typing import Any, Callable, ClassVar
 
 import numpy as np
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 Objective = Callable[[np.ndarray], np.ndarray]  # (n, dims) -> (n,)
 
@@ -49,6 +50,13 @@ def sanitize(fitness: np.ndarray) -> np.ndarray:
     """NaN fitness is the worst value there is: +inf."""
     f = np.asarray(fitness, dtype=float)
     return np.where(np.isnan(f), np.inf, f)
+
+
+@functools.cache
+def _blas_threads() -> ThreadpoolController:
+    """The BLAS thread pools loaded by the first run (numpy's), looked up once per process: the lookup takes about
+    1 ms, 2 % of a paper-sized run."""
+    return ThreadpoolController()
 
 
 class Optimizer(ABC):
@@ -104,9 +112,9 @@ class Optimizer(ABC):
         history: list[float] = []
         evaluations = 0
         status = Status.MAX_ITERATIONS
-        # The optimisers' linear algebra is small (the polish's 3v × 3v Cholesky factor and its inverse): BLAS
-        # threads only add hand-over latency (20× on a 30 × 30 matrix here), so a run keeps BLAS to one thread.
-        with threadpool_limits(limits=1, user_api="blas"):
+        # The optimisers' linear algebra is small (3v × 3v matrices in the polish): BLAS threads only add hand-over
+        # latency (20× on a 30 × 30 eigendecomposition here), so a run keeps BLAS to one thread.
+        with _blas_threads().limit(limits=1, user_api="blas"):
             n = len(self.population)
             self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
             for k in range(iterations):
