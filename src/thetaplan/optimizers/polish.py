@@ -19,6 +19,7 @@ eigendecomposition that C^(-1/2) needs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,9 +134,9 @@ class LocalSearch(Optimizer):
         """p_σ and σ (eqs. 43-44), then p_c (eq. 45); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
         k = self.k
         self.path_sigma = (1 - k.c_sigma) * self.path_sigma + k.sigma_gain * (self._inverse @ y_w)
-        norm = np.linalg.norm(self.path_sigma)
-        self.sigma *= np.exp(k.c_sigma / k.d_sigma * (norm / k.chi_n - 1))
-        h_sigma = float(norm / np.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
+        norm = math.sqrt(self.path_sigma @ self.path_sigma)  # ‖p_σ‖; scalar maths without numpy's overhead
+        self.sigma *= math.exp(k.c_sigma / k.d_sigma * (norm / k.chi_n - 1))
+        h_sigma = float(norm / math.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
         self.path_c = (1 - k.c_c) * self.path_c + h_sigma * k.c_gain * y_w
         return h_sigma
 

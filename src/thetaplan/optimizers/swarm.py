@@ -156,7 +156,7 @@ class _Swarm(Optimizer):
         s = self.state
         if self.polisher is not None:
             self.polisher.tell(x, fitness)
-            self._record_best(x, fitness)
+            self.best_x, self.best_f = self.polisher.best_x, self.polisher.best_f  # it started from this run's best
             self.state = dataclasses.replace(s, iteration=s.iteration + 1)
             return
         better = fitness < s.personal_best_f
