@@ -156,10 +156,9 @@ class LocalSearch(Optimizer):
         from scipy.linalg import lapack  # 35 ms to import (numba's kernel has imported it already): only when used
 
         self.cov = 0.5 * (self.cov + self.cov.T)
-        factor, info = lapack.dpotrf(self.cov, lower=1, clean=1)
-        inverse, info_inverse = lapack.dtrtri(factor, lower=1) if info == 0 else (factor, 1)
-        if info_inverse == 0:
-            self._factor, self._inverse = factor, inverse
+        factor, info = lapack.dpotrf(self.cov, lower=1, clean=1)  # info > 0: C is not positive definite
+        if info == 0:
+            self._factor, self._inverse = factor, lapack.dtrtri(factor, lower=1)[0]
             return
         eigval, eigvec = np.linalg.eigh(self.cov)
         d = np.sqrt(np.maximum(eigval, 1e-20))
