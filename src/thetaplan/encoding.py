@@ -15,9 +15,14 @@ def decode(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarra
     """Phase angles θ ∈ [-π/2, π/2] to positions: x = ½[(x_max − x_min) sin θ + x_max + x_min] (eq. 5).
 
     ``theta`` has shape ``(..., dims)``; ``lower`` and ``upper`` broadcast against it. The result is clipped to
-    the box: at θ = ±π/2 rounding can otherwise land one ulp outside it.
+    the box: at θ = ±π/2 rounding can otherwise land one ulp outside it. (In place on one fresh array: this runs
+    once per swarm iteration.)
     """
-    return np.clip(0.5 * ((upper - lower) * np.sin(theta) + upper + lower), lower, upper)
+    x = (upper - lower) * np.sin(theta)
+    x += upper
+    x += lower
+    x *= 0.5
+    return np.minimum(np.maximum(x, lower, out=x), upper, out=x)
 
 
 def encode(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -29,9 +34,11 @@ def encode(x: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
 def particles_to_nodes(x: np.ndarray, start: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Particles ``(n, 3v)`` in the layout x..., y..., z... to path nodes ``(n, v + 2, 3)`` with start and target."""
     n, dims = x.shape
-    waypoints = x.reshape(n, 3, dims // 3).transpose(0, 2, 1)
-    ends = np.broadcast_to(start, (n, 1, 3)), np.broadcast_to(target, (n, 1, 3))
-    return np.concatenate([ends[0], waypoints, ends[1]], axis=1)
+    nodes = np.empty((n, dims // 3 + 2, 3))
+    nodes[:, 0] = start
+    nodes[:, 1:-1] = x.reshape(n, 3, dims // 3).transpose(0, 2, 1)
+    nodes[:, -1] = target
+    return nodes
 
 
 def nodes_to_particles(nodes: np.ndarray) -> np.ndarray:
