@@ -158,9 +158,10 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
 
 # Recorded with the pinned settings below (seed 1, paper budget). If θ-PSO's update or the cost model changes on
 # purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
-PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.98, inertia_min=0.0, cognitive=2.0, social=2.0,
-                        increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7, polish_step=0.005)
-REGRESSION_LENGTH_BOUND = 111.4  # recorded 110.283 m
+PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.99, inertia_min=0.0, cognitive=2.0, social=2.0,
+                        social_mean=True, increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7,
+                        polish_step=0.05)
+REGRESSION_LENGTH_BOUND = 111.4  # recorded 110.298 m
 
 
 def test_theta_pso_regression_on_bridge(bridge):
@@ -184,5 +185,17 @@ def test_ring_neighbourhood_best():
     opt.tell(opt.ask(), np.array([5.0, 1.0, 4.0, 3.0, 2.0]))
     theta = opt.state.personal_best[:, 0]
     np.testing.assert_allclose(opt._social_best()[:, 0], theta[[1, 1, 1, 4, 4]])
-    opt.params = ThetaPSOParams()
+    opt.params = ThetaPSOParams(social_mean=False)
     np.testing.assert_allclose(opt._social_best(), theta[[1]])
+
+
+def test_social_mean_weights_personal_bests_by_rank():
+    """social_mean: g = Σ_i w_i Λ_(i), Λ_(i) the i-th best personal best, w_i ∝ ln(n + ½) − ln i (n = 5)."""
+    opt = ThetaPSO(np.zeros(1), np.ones(1), np.linspace(0.1, 0.9, 5)[:, None], np.random.default_rng(0))
+    assert opt.params.social_mean
+    opt.tell(opt.ask(), np.array([5.0, 1.0, 4.0, 3.0, 2.0]))
+    theta = opt.state.personal_best[:, 0]
+    w = np.array([math.log(5.5) - math.log(i) for i in range(1, 6)])
+    expected = (w / w.sum()) @ theta[[1, 4, 3, 2, 0]]
+    np.testing.assert_allclose(opt._social_best(), [expected], rtol=1e-12)
+    assert np.all(np.diff(opt._rank_weights) < 0) and opt._rank_weights[-1] > 0  # all positive, best first

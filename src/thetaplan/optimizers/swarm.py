@@ -5,8 +5,8 @@ and evaluates x = f(θ) (eq. 5); PSO moves the positions x themselves. Component
 clamped to it and their velocity is mirrored.
 
 Beyond the paper (all off in :data:`PAPER_THETA_PSO`, the paper-exact variant): random numbers r1, r2 drawn per
-dimension instead of per particle, a floor under the decaying inertia, a ring (lbest) neighbourhood for the social
-term, and a final polish phase — the last ``polish_share`` of the run's iterations go to a small-step CMA-ES around
+dimension instead of per particle, the rank-weighted mean of all personal bests as the social term's target (or a
+ring (lbest) neighbourhood), a floor under the decaying inertia, and a final polish phase — the last ``polish_share`` of the run's iterations go to a small-step CMA-ES around
 the global best (:mod:`.polish`), λ the swarm size, so the evaluation budget is unchanged. The study behind the
 defaults is in docs/tuning.md.
 """
@@ -39,18 +39,21 @@ class ThetaPSOParams:
     """θ-PSO hyper-parameters (the paper gives none; defaults and their study in docs/tuning.md)."""
 
     inertia: float = 1.0  # w at k = 0
-    inertia_decay: float = 0.98  # w_k = max(w · decay^k, inertia_min)
+    inertia_decay: float = 0.99  # w_k = max(w · decay^k, inertia_min)
     inertia_min: float = 0.0  # floor of w_k
     cognitive: float = 2.0  # c1
     social: float = 2.0  # c2
     neighbours: int = 0  # the social term's best: 0 = global best (the paper); k = best of a ring of 2k + 1
+    social_mean: bool = True  # g ← the rank-weighted mean of all personal bests (neighbours = 0 only)
     increment_clamp: float = HALF_PI  # |Δθ| ≤ clamp (the paper: π/2)
     per_dimension_random: bool = True  # r1, r2: one per dimension (True) or one scalar per particle (the paper)
     polish_share: float = 0.7  # share of the run's iterations given to the final CMA-ES polish of the best
-    polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
+    polish_step: float = 0.05  # the polish's σ0 (CMA-ES), share of the box's range
 
 
-PAPER_THETA_PSO = ThetaPSOParams(per_dimension_random=False, polish_share=0.0)  # eq. 4 exactly
+PAPER_THETA_PSO = ThetaPSOParams(  # eq. 4 exactly, w_k = 0.98^k
+    inertia_decay=0.98, per_dimension_random=False, social_mean=False, polish_share=0.0,
+)
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,7 @@ class PSOParams:
     cognitive: float = 1.5  # c1
     social: float = 1.5  # c2
     neighbours: int = 0  # the social term's best: 0 = global best (the paper); k = best of a ring of 2k + 1
+    social_mean: bool = False  # g ← the rank-weighted mean of all personal bests (neighbours = 0 only)
     velocity_clamp: float = 0.2  # |v_j| ≤ clamp · (x_max,j − x_min,j)
     per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
     polish_share: float = 0.0  # share of the run's iterations given to the final CMA-ES polish of the best
@@ -89,6 +93,8 @@ class _Swarm(Optimizer):
             iteration=0,
         )
         self._global_best = self.state.position[0].copy()
+        ranks = np.log(n + 0.5) - np.log(np.arange(1, n + 1))
+        self._rank_weights = ranks / ranks.sum()  # for social_mean, (n,)
         self.polisher: LocalSearch | None = None
 
     def _space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -111,11 +117,15 @@ class _Swarm(Optimizer):
         return self.state.iteration >= max(1, self.budget - round(self.params.polish_share * self.budget))
 
     def _social_best(self) -> np.ndarray:
-        """The global best ``(dims,)``, or (``neighbours = k``) each particle's best ring neighbour ``(n, dims)``."""
+        """The social term's target: the global best ``(dims,)``; with ``social_mean`` the mean of the personal
+        bests weighted by rank, w_i ∝ ln(n + ½) − ln i for the i-th best (CMA-ES's recombination weights, all n
+        positive) ``(dims,)``; or (``neighbours = k``) each particle's best ring neighbour ``(n, dims)``."""
         k = self.params.neighbours
-        if k <= 0:
-            return self._global_best
         s = self.state
+        if k <= 0:
+            if not self.params.social_mean:
+                return self._global_best
+            return self._rank_weights @ s.personal_best[np.argsort(s.personal_best_f, kind="stable")]
         n = len(s.position)
         ring = (np.arange(n)[:, None] + np.arange(-k, k + 1)[None, :]) % n  # (n, 2k + 1)
         best = ring[np.arange(n), np.argmin(s.personal_best_f[ring], axis=1)]
