@@ -38,7 +38,7 @@ def run_one(
     for key, value in (problem_attrs or {}).items():  # init_spread, init_jitter, init_modes
         setattr(problem, key, value)
     rng = np.random.default_rng(st.seed)
-    optimizer = get_algorithm(algorithm).optimizer(
+    optimizer = get_algorithm(algorithm).create(
         problem.lower, problem.upper, problem.initial_population(rng, st.particles), rng, st.params
     )
     t0 = time.perf_counter()

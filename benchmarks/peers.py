@@ -1,6 +1,6 @@
 """Quality for the budget: θ-PSO against PSO, CMA-ES, differential evolution and pyswarms (issue 6).
 
-    python benchmarks/peers.py                       # 30 runs each on bridge, forest, wall (slow: ~30 min)
+    python benchmarks/peers.py                       # 30 runs each on bridge, forest, wall, urban (~10 min)
     python benchmarks/peers.py --runs 5 --scenarios bridge   # a quick look
 
 Every algorithm gets the same cost function, box, budget (particles × iterations evaluations, default 100 × 300 =
@@ -24,7 +24,7 @@ RESULTS = Path(__file__).parent / "results"
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=30)
-    ap.add_argument("--scenarios", default="bridge,forest,wall")
+    ap.add_argument("--scenarios", default="bridge,forest,wall,urban")
     ap.add_argument("--algorithms", default="theta-pso,pso,cma-es,de,pyswarms")
     ap.add_argument("--seed", type=int, default=0, help="root of the SeedSequence")
     ap.add_argument("--out", type=Path, default=RESULTS / "peers")

@@ -7,8 +7,9 @@ Prints, and writes to ``benchmarks/results/`` (speed.md, speed.json, speed_scali
 1. the machine; 2. time per swarm evaluation on the bridge (100 particles, 10 waypoints, 8 subdivisions), both
 violation models: reference vs numpy vs numba kernel, and their ratio; 3. the paper's whole run (300 iterations of
 θ-PSO, same seed) with each cost, the optimiser's own overhead per iteration, and a lock-step check that the kernels
-give the reference's costs on every swarm of the run; 4. kernel time against particles, waypoints, subdivisions and
-obstacles (log–log, should be linear); 5. one evaluation at issue 7's size and the numba start-up latency.
+give the reference's costs on every swarm of the run; 4. that run for each swarm algorithm (the paper's θ-PSO, the
+default θ-PSO, PSO) with the fastest kernel; 5. kernel time against particles, waypoints, subdivisions and
+obstacles (log–log, should be linear); 6. one evaluation at issue 7's size and the numba start-up latency.
 
 Timings are the minimum over interleaved repeats (backends take turns), so that a machine shared with other jobs
 slows all of them alike; compare the ratios, not the absolute times.
@@ -82,7 +83,7 @@ def interleaved_min(calls: dict[str, Callable[[], object]], repeats: int) -> dic
 def theta_pso(problem: PathProblem, seed: int, particles: int):
     rng = np.random.default_rng(seed)
     algorithm = get_algorithm("theta-pso")
-    return algorithm.optimizer(problem.lower, problem.upper, problem.initial_population(rng, particles), rng, None)
+    return algorithm.create(problem.lower, problem.upper, problem.initial_population(rng, particles), rng)
 
 
 def swarms(scenario: Scenario, particles=100, waypoints=10, seed=0) -> dict[str, np.ndarray]:
@@ -170,6 +171,28 @@ def same_until(scenario, model, backend, iterations, particles, seed) -> int:
         oa.tell(xa, a(xa))
         ob.tell(xb, b(xb))
     return iterations
+
+
+def by_algorithm(scenario: Scenario, repeats: int, reference_ms: float, iterations=300, particles=100) -> list[dict]:
+    """The paper-sized run of each swarm algorithm with the fastest kernel (paper model), interleaved; the ratio is
+    against the reference cost's run of the default θ-PSO (the reference does no pruning: its time per run hardly
+    depends on the algorithm)."""
+    backend = BACKENDS[-1]
+    problem = PathProblem(scenario, make_cost(backend, scenario, "paper"), 10)
+    names = ("theta-pso-paper", "theta-pso", "pso")
+
+    def run(name: str):
+        rng = np.random.default_rng(0)
+        algorithm = get_algorithm(name)
+        optimizer = algorithm.create(problem.lower, problem.upper, problem.initial_population(rng, particles), rng)
+        return optimizer.run(problem, iterations).elapsed_s
+
+    best = {name: np.inf for name in names}
+    for _ in range(repeats):
+        for name in names:
+            best[name] = min(best[name], run(name))
+    return [{"algorithm": name, "kernel": backend, "run_ms": 1e3 * t, "vs_reference": reference_ms / (1e3 * t)}
+            for name, t in best.items()]
 
 
 def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) -> dict:
@@ -359,6 +382,13 @@ def main() -> None:
               "`lockstep_rel`: largest relative difference between a kernel's and the reference's cost over every swarm"
               " of a reference-driven run; `until`: iterations for which the run with that kernel proposes swarms"
               " bit-identical to the reference run's.\n")
+    print("\n" + md[-1])
+
+    reference_ms = next(r["reference_ms"] for r in runs if r["model"] == "paper")
+    report["by_algorithm"] = algos = by_algorithm(bridge, max(3, reps // 4), reference_ms)
+    md.append("### The paper-sized run by algorithm (bridge, paper model, 100 particles × 300 iterations, seed 0)\n\n"
+              "Optimiser wall time, minimum over interleaved repeats; `vs_reference`: the reference cost's θ-PSO run"
+              " above divided by this.\n\n" + table(algos, ["algorithm", "kernel", "run_ms", "vs_reference"]))
     print("\n" + md[-1])
 
     sc = scaling(max(3, reps // 4), args.quick)

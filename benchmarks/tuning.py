@@ -1,11 +1,12 @@
 """The study behind θ-PSO's defaults (issue 3): one factor at a time around the defaults, ≥ 10 seeds per setting.
 
-    python benchmarks/tuning.py [--runs 10] [--study all|params|init] [--scenario bridge]
+    python benchmarks/tuning.py [--runs 30] [--study all|params|init] [--scenarios bridge,forest,wall] [--seed 1]
 
-At the paper's budget (100 particles × 300 iterations) on the bridge, for each setting: median and IQR of the
+At the paper's budget (100 particles × 300 iterations) on each scenario, for each setting: median and IQR of the
 final centroid length, median final cost, collision-free share (exact certificate). Seeds are spawned from one
-SeedSequence and shared by all settings. ``params`` varies θ-PSO's inertia schedule, c1, c2, increment clamp, r1/r2
-drawing, polish share and the line initialisation's spread; ``init`` compares line against uniform initialisation
+SeedSequence and shared by all settings. ``params`` varies θ-PSO's social target, inertia schedule, c1, c2, increment
+clamp, r1/r2 drawing, polish share and step and the line initialisation's spread; ``init`` compares line against
+uniform initialisation
 for θ-PSO, the paper-exact θ-PSO and PSO. Writes benchmarks/results/tuning-<study>.md.
 """
 
@@ -22,14 +23,16 @@ RESULTS = Path(__file__).parent / "results"
 # (label, algorithm, θ-PSO parameter overrides, PathProblem attribute overrides, init)
 PARAMS_STUDY = [
     ("defaults", "theta-pso", {}, {}, None),
-    ("w decay 0.96", "theta-pso", {"inertia_decay": 0.96}, {}, None),
-    ("w decay 0.99", "theta-pso", {"inertia_decay": 0.99}, {}, None),
+    ("g = global best (the paper)", "theta-pso", {"social_mean": False}, {}, None),
+    ("w decay 0.98", "theta-pso", {"inertia_decay": 0.98}, {}, None),
+    ("g = global best, w decay 0.98", "theta-pso", {"social_mean": False, "inertia_decay": 0.98}, {}, None),
+    ("polish σ0 0.005", "theta-pso", {"polish_step": 0.005}, {}, None),
     ("c1 = c2 = 1.5", "theta-pso", {"cognitive": 1.5, "social": 1.5}, {}, None),
-    ("c1 = 2.5, c2 = 1.5", "theta-pso", {"cognitive": 2.5, "social": 1.5}, {}, None),
     ("clamp π/4", "theta-pso", {"increment_clamp": math.pi / 4}, {}, None),
     ("r1, r2 per particle (paper)", "theta-pso", {"per_dimension_random": False}, {}, None),
     ("polish share 0", "theta-pso", {"polish_share": 0.0}, {}, None),
-    ("polish share 0.7", "theta-pso", {"polish_share": 0.7}, {}, None),
+    ("polish share 0.6", "theta-pso", {"polish_share": 0.6}, {}, None),
+    ("polish share 0.8", "theta-pso", {"polish_share": 0.8}, {}, None),
     ("init spread 0.2", "theta-pso", {}, {"init_spread": 0.2}, None),
     ("init jitter only 0.05 (no detours)", "theta-pso", {}, {"init_spread": 0.0, "init_jitter": 0.05}, None),
 ]
@@ -40,30 +43,34 @@ INIT_STUDY = [
 STUDIES = {"params": PARAMS_STUDY, "init": INIT_STUDY}
 
 
-def run_study(name: str, settings: list, runs: int, scenario_name: str, seed: int) -> str:
-    scenario = scenario_by_name(scenario_name)
+def run_study(name: str, settings: list, runs: int, scenario_names: list[str], seed: int) -> str:
     seeds = spawn_seeds(seed, runs)
     table = []
-    for label, algorithm, params, attrs, init in settings:
-        s = summarize([run_one(scenario, algorithm, k, params=params, problem_attrs=attrs, init=init) for k in seeds])
-        print(f"{label:40s} {fmt(s)}", flush=True)
-        table.append([label, algorithm, f"{s['length_median']:.2f}", f"{s['length_q1']:.2f}–{s['length_q3']:.2f}",
-                      f"{s['cost_median']:.2f}", f"{s['feasible_rate']:.0%}"])
-    header = ["setting", "algorithm", "length median (m)", "length IQR (m)", "cost median", "collision-free"]
-    return (f"Study `{name}` on {scenario_name}, {runs} seeds per setting (root {seed}), 100 particles × 300 "
-            f"iterations. Machine: {machine()}.\n\n" + markdown_table(header, table) + "\n")
+    for scenario_name in scenario_names:
+        scenario = scenario_by_name(scenario_name)
+        for label, algorithm, params, attrs, init in settings:
+            s = summarize([run_one(scenario, algorithm, k, params=params, problem_attrs=attrs, init=init)
+                           for k in seeds])
+            print(f"{scenario_name:7s} {label:40s} {fmt(s)}", flush=True)
+            table.append([scenario_name, label, algorithm, f"{s['length_median']:.2f}",
+                          f"{s['length_q1']:.2f}–{s['length_q3']:.2f}", f"{s['cost_median']:.2f}",
+                          f"{s['cost_iqr']:.2f}", f"{s['feasible_rate']:.0%}"])
+    header = ["scenario", "setting", "algorithm", "length median (m)", "length IQR (m)", "cost median", "cost IQR",
+              "collision-free"]
+    return (f"Study `{name}`, {runs} seeds per setting (root {seed}), 100 particles × 300 iterations. "
+            f"Machine: {machine()}.\n\n" + markdown_table(header, table) + "\n")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--study", choices=["all", *STUDIES], default="all")
-    ap.add_argument("--scenario", default="bridge")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scenarios", default="bridge,forest,wall", help="comma-separated: bridge or benchmarks/scenarios/*")
+    ap.add_argument("--seed", type=int, default=1, help="SeedSequence root (peers.py uses 0: tune on other seeds)")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)
     for name in STUDIES if args.study == "all" else [args.study]:
-        text = run_study(name, STUDIES[name], args.runs, args.scenario, args.seed)
+        text = run_study(name, STUDIES[name], args.runs, args.scenarios.split(","), args.seed)
         print("\n" + text)
         (RESULTS / f"tuning-{name}.md").write_text(text)
 

@@ -27,7 +27,7 @@ def make(name: str, seed: int = 0, n: int = 12, params=None):
         pytest.importorskip(PEER_PACKAGES[name], reason=f"{name} needs the bench extra")
     rng = np.random.default_rng(seed)
     population = rng.uniform(LOWER, UPPER, size=(n, len(LOWER)))
-    return algorithm.optimizer(LOWER, UPPER, population, rng, params or algorithm.params)
+    return algorithm.create(LOWER, UPPER, population, rng, params)
 
 
 @pytest.mark.parametrize("name", sorted(REGISTRY))
@@ -199,3 +199,12 @@ def test_social_mean_weights_personal_bests_by_rank():
     expected = (w / w.sum()) @ theta[[1, 4, 3, 2, 0]]
     np.testing.assert_allclose(opt._social_best(), [expected], rtol=1e-12)
     assert np.all(np.diff(opt._rank_weights) < 0) and opt._rank_weights[-1] > 0  # all positive, best first
+
+
+def test_create_uses_the_registered_hyper_parameters():
+    """theta-pso-paper is a ThetaPSO whose class defaults are the project's: create() must not fall back to them."""
+    from thetaplan.optimizers.swarm import PAPER_THETA_PSO
+
+    assert make("theta-pso-paper").params == PAPER_THETA_PSO
+    assert make("theta-pso").params == ThetaPSOParams()
+    assert make("theta-pso", params=PAPER_THETA_PSO).params == PAPER_THETA_PSO

@@ -1,5 +1,7 @@
 # A wall of tall cylinders across the site with one gap far from the direct line (benchmarks/peers.py).
-# Deceptive: the short paths all press against the wall; the only way through is an 84 m lateral detour.
+# Deceptive: the short paths all press against the wall. At flight altitude the only way through is an 84 m lateral
+# detour; the pillars' real 14 m gaps can also be crossed low, where the paper's zone is narrower, at the price of
+# the altitude term (CMA-ES does that: 159 m long, 188 of altitude excess).
 name: wall
 axes: NEU
 bounds: {x: [0, 192], y: [0, 150], z: [0, 40]}

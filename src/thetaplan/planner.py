@@ -189,7 +189,7 @@ def plan(
     runs = []
     for r, seed in enumerate(run_seeds(settings)):
         rng = np.random.default_rng(seed)
-        optimizer = algorithm.optimizer(
+        optimizer = algorithm.create(
             problem.lower, problem.upper, problem.initial_population(rng, settings.particles), rng, settings.params
         )
         done = r * settings.iterations

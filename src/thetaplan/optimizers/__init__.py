@@ -23,6 +23,11 @@ class Algorithm:
     params: Any
     description: str
 
+    def create(self, lower, upper, population, rng, params: Any = None) -> Optimizer:
+        """An optimiser over the box ``[lower, upper]`` from ``population`` ``(n, dims)``; ``params`` None: this
+        algorithm's registered hyper-parameters (not the class's defaults: ``theta-pso-paper`` is a ThetaPSO)."""
+        return self.optimizer(lower, upper, population, rng, self.params if params is None else params)
+
     def make_params(self, overrides: Mapping[str, Any] | None, field: str = "planner.params") -> Any:
         """The default hyper-parameters with ``overrides`` applied; unknown names raise :class:`InputError`."""
         if not overrides:
