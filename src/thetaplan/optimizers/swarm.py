@@ -6,9 +6,9 @@ clamped to it and their velocity is mirrored.
 
 Beyond the paper (all off in :data:`PAPER_THETA_PSO`, the paper-exact variant): random numbers r1, r2 drawn per
 dimension instead of per particle, the rank-weighted mean of all personal bests as the social term's target (or a
-ring (lbest) neighbourhood), a floor under the decaying inertia, and a final polish phase — the last ``polish_share`` of the run's iterations go to a small-step CMA-ES around
-the global best (:mod:`.polish`), λ the swarm size, so the evaluation budget is unchanged. The study behind the
-defaults is in docs/tuning.md.
+ring (lbest) neighbourhood), a floor under the decaying inertia, and a final polish phase — the last
+``polish_share`` of the run's iterations go to a CMA-ES started at the best point found (:mod:`.polish`), λ the swarm
+size, so the evaluation budget is unchanged. The study behind the defaults is in docs/tuning.md.
 """
 
 from __future__ import annotations
