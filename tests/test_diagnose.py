@@ -13,11 +13,12 @@ from typer.testing import CliRunner
 
 from badfiles import bridge_data, write
 from thetaplan.certificate import certify
+from thetaplan.cost import PathCost
 from thetaplan.cli import app
 from thetaplan.diagnose import certain, diagnose
 from thetaplan.formation import uav_paths
 from thetaplan.planner import PlannerSettings
-from thetaplan.scenario import parse_scenario
+from thetaplan.scenario import load_scenario, parse_scenario
 
 runner = CliRunner()
 
@@ -185,3 +186,19 @@ def test_no_certain_wall_where_a_path_gets_through(row, where, opening):
         assert not walled
     if hi - lo < 0.5:  # narrower than one UAV (2·r_Q = 1 m) minus the grid's slack
         assert walled
+
+
+BENCHMARK_SCENARIOS = sorted((Path(__file__).parents[1] / "benchmarks" / "scenarios").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", BENCHMARK_SCENARIOS, ids=lambda p: p.stem)
+def test_benchmark_scenarios_are_valid_and_block_the_direct_line(path):
+    """Every scenario of benchmarks/peers.py loads, has no certain finding, and is a real test: the straight
+    start–target path violates the paper model's zones (J2 > 0), so an optimiser must find a way round. (On the
+    wall the line passes a real 14 m gap between pillars: only the paper's wider zones close it, docs/performance.md.)"""
+    site = load_scenario(path)
+    assert certain(diagnose(site)) == []
+    line = np.linspace(site.start_point, site.target_point, 12)
+    assert PathCost(site).terms(line[None]).violation[0] > 0
+    real = certify(uav_paths(line, site.offsets, site.formation.orientation), site).feasible
+    assert real == (path.stem == "wall")
