@@ -103,15 +103,35 @@ def test_paper_update_mirrors_at_the_bound():
     assert opt.state.velocity[0, 0] < 0
 
 
-def test_polish_never_worsens_the_best():
+@pytest.mark.parametrize("mirrored", [True, False])
+def test_polish_never_worsens_the_best(mirrored):
     rng = np.random.default_rng(3)
     start = np.array([0.9, 4.0, 2.1, 2.5])
     f0 = shifted_sphere(start[None])[0]
-    opt = LocalSearch(LOWER, UPPER, np.repeat(start[None], 10, axis=0), rng, PolishParams(step=0.05),
-                      centre_fitness=f0)
+    opt = LocalSearch(LOWER, UPPER, np.repeat(start[None], 10, axis=0), rng,
+                      PolishParams(step=0.05, mirrored=mirrored), centre_fitness=f0)
     result = opt.run(shifted_sphere, 60)
     assert result.history[0] <= f0 and np.all(np.diff(result.history) <= 0)
     assert result.fun < 1e-6 * f0, "CMA-ES polish should converge on a sphere"
+
+
+@pytest.mark.parametrize("lam", [8, 7])
+def test_mirrored_polish_samples_pairs_and_selects_within_them(lam):
+    """Rows i and p + i of a batch are m ± σ·A·z_i (p = ⌈λ/2⌉; odd λ: the last z has no mirror), and only the
+    better point of each pair is ranked, by its own fitness."""
+    centre = (LOWER + UPPER) / 2
+    opt = LocalSearch(LOWER, UPPER, np.repeat(centre[None], lam, axis=0), np.random.default_rng(4),
+                      PolishParams(step=0.01))
+    p = (lam + 1) // 2
+    assert opt.directions == p and opt.k.mu == p // 2
+    opt.ask()
+    pair_sums = opt._u[: lam - p] + opt._u[p:]
+    np.testing.assert_allclose(pair_sums, np.broadcast_to(2 * opt.mean, pair_sums.shape), rtol=0, atol=1e-14)
+    fitness = np.array([5.0, 1.0, 7.0, 2.0, 6.0, 3.0, 0.5, 4.0][:lam])  # pairs (0, p), (1, p + 1), ...
+    ranked = opt._ranked(fitness)
+    better = [i if i + p >= lam or fitness[i] <= fitness[i + p] else i + p for i in range(p)]
+    assert sorted(ranked.tolist()) == sorted(better)
+    assert np.all(np.diff(fitness[ranked]) >= 0)
 
 
 def test_polish_samples_with_the_cholesky_factor_of_c():
@@ -160,8 +180,8 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
 # purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
 PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.99, inertia_min=0.0, cognitive=2.0, social=2.0,
                         social_mean=True, increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7,
-                        polish_step=0.05)
-REGRESSION_LENGTH_BOUND = 111.4  # recorded 110.298 m
+                        polish_step=0.05, polish_mirrored=True)
+REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.353 m
 
 
 def test_theta_pso_regression_on_bridge(bridge):

@@ -14,13 +14,13 @@ same in arrays and gives the same numbers (docs/performance.md).
 
 from __future__ import annotations
 
-import functools
 import os
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from thetaplan.compiled import KERNEL_ENV, numba_available
 from thetaplan.errors import InputError
 from thetaplan.formation import formation_radius
 from thetaplan.geometry import segment_axis_distance
@@ -29,7 +29,6 @@ from thetaplan.scenario import Scenario
 ViolationModel = Literal["paper", "exact"]
 Kernel = Literal["numpy", "numba"]
 KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
-KERNEL_ENV = "THETAPLAN_KERNEL"  # forces a kernel; unset: numba if it imports, else numpy
 _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache
 PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
 
@@ -54,16 +53,6 @@ class CostTerms:
     violation: np.ndarray  # J2
     altitude: np.ndarray  # J3
     total: np.ndarray  # J
-
-
-@functools.cache
-def numba_available() -> bool:
-    """Whether numba imports (it refuses numpy versions newer than it supports)."""
-    try:
-        import numba  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def resolve_kernel(kernel: str | None = None) -> Kernel:

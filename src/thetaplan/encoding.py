@@ -18,7 +18,13 @@ def decode(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarra
     the box: at θ = ±π/2 rounding can otherwise land one ulp outside it. (In place on one fresh array: this runs
     once per swarm iteration.)
     """
-    x = (upper - lower) * np.sin(theta)
+    return decode_sine(np.sin(theta), lower, upper)
+
+
+def decode_sine(sine: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """:func:`decode` from sin θ; :func:`thetaplan.optimizers.updates_numba.decode_sine` does the same operations,
+    fused."""
+    x = (upper - lower) * sine
     x += upper
     x += lower
     x *= 0.5

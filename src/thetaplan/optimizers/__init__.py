@@ -35,7 +35,8 @@ class Algorithm:
         known = {f.name: f for f in dataclasses.fields(self.params)}
         for key, value in overrides.items():
             if key not in known:
-                raise InputError(None, f"{field}.{key}", f"unknown parameter of {self.name} (known: {', '.join(known)})")
+                known_names = ", ".join(known)
+                raise InputError(None, f"{field}.{key}", f"unknown parameter of {self.name} (known: {known_names})")
             default = getattr(self.params, key)
             if isinstance(default, bool) != isinstance(value, bool):
                 raise InputError(None, f"{field}.{key}", f"expected {type(default).__name__}, got {value!r}")

@@ -15,6 +15,13 @@ Update and Storage Complexity", NeurIPS 2016): C = A Aᵀ with A lower triangula
 wherever the tutorial uses C^(-1/2) (eqs. 43 and 46); both whiten a step alike, ‖A⁻¹ y‖ = ‖C^(-1/2) y‖. A is
 refactorised from C each generation: for 30 dimensions a Cholesky factor and its inverse cost a fraction of the
 eigendecomposition that C^(-1/2) needs.
+
+Mirrored sampling with pairwise selection (Auger, Brockhoff, Hansen, "Mirrored sampling in evolution strategies
+with weighted recombination", GECCO 2011), on by default: a batch of λ points is m ± σ·A·z_i for p = ⌈λ/2⌉ draws
+z_i, and only the better point of each pair enters the update, as a (μ/μ_w, p)-CMA-ES with μ = p/2. Selection within
+a pair keeps the selected steps N(0, C)-distributed under random fitness, so step-size adaptation stays unbiased;
+the batch costs half the normal draws (the polish's largest expense: 11 ns each here), and on the benchmark
+scenarios its results equal the unmirrored strategy's (docs/tuning.md, "Mirrored polish").
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from thetaplan.compiled import twin
 from thetaplan.optimizers.base import Optimizer
 
 
@@ -33,6 +41,20 @@ class PolishParams:
 
     step: float = 0.005  # σ0, share of the box's range along each dimension
     active: bool = True  # active CMA: the worse half of each batch shrinks C along its directions
+    mirrored: bool = True  # mirrored sampling, m ± σ·A·z, with pairwise selection: only the better of a pair counts
+
+
+def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np.ndarray, lam: int):
+    """λ points from the steps σ·A·z ``(p, n)``: u = m + step for the p rows, then m − step for the first λ − p
+    (mirrored), clipped to [0, 1]; returns u and x = lower + u·span, both ``(λ, n)``.
+    :func:`thetaplan.optimizers.updates_numba.polish_batch` does the same operations, fused."""
+    if lam > len(step):
+        step = np.concatenate([step, -step[: lam - len(step)]])
+    u = step + mean
+    u = np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)
+    x = u * span
+    x += lower
+    return u, x
 
 
 @dataclass(frozen=True)
@@ -41,6 +63,7 @@ class _Constants:
 
     weights: np.ndarray  # w_i, (λ,): μ = λ/2 positive ones summing to 1, then the (active) negative ones
     weights_sum: float  # Σ w_i
+    update_weights: np.ndarray  # (λ + 1,): c_μ w_i, then c_1 for p_c (the one product of _update_covariance)
     mu: int  # μ
     mu_eff: float  # μ_eff
     c_sigma: float  # c_σ
@@ -63,7 +86,9 @@ class _Constants:
         c_sigma = (mu_eff + 2) / (n + mu_eff + 5)
         c_1 = 2 / ((n + 1.3) ** 2 + mu_eff)
         c_mu = min(1 - c_1, 2 * (mu_eff - 2 + 1 / mu_eff) / ((n + 2) ** 2 + mu_eff))
-        scale_neg = min(1 + c_1 / c_mu, 1 + 2 * mu_eff_neg / (mu_eff + 2), (1 - c_1 - c_mu) / (n * c_mu))
+        scale_neg = 1 + 2 * mu_eff_neg / (mu_eff + 2)  # α_μeff⁻; α_μ⁻ and α_posdef⁻ are infinite when c_μ = 0 (μ = 1)
+        if c_mu > 0:
+            scale_neg = min(scale_neg, 1 + c_1 / c_mu, (1 - c_1 - c_mu) / (n * c_mu))
         weights = np.concatenate([
             positive / positive.sum(),
             negative * scale_neg / np.abs(negative).sum() if active else np.zeros(lam - mu),
@@ -71,7 +96,8 @@ class _Constants:
         c_c = (4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n)
         chi_n = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
         return cls(
-            weights=weights, weights_sum=weights.sum(), mu=mu, mu_eff=mu_eff, c_sigma=c_sigma,
+            weights=weights, weights_sum=weights.sum(), update_weights=np.append(c_mu * weights, c_1), mu=mu,
+            mu_eff=mu_eff, c_sigma=c_sigma,
             d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
             c_c=c_c, c_1=c_1, c_mu=c_mu, chi_n=chi_n,
             sigma_gain=np.sqrt(c_sigma * (2 - c_sigma) * mu_eff), c_gain=np.sqrt(c_c * (2 - c_c) * mu_eff),
@@ -80,7 +106,8 @@ class _Constants:
 
 
 class LocalSearch(Optimizer):
-    """CMA-ES from ``centre`` (default ``population[0]``) with σ0 = ``step``; λ = ``len(population)``."""
+    """CMA-ES from ``centre`` (default ``population[0]``) with σ0 = ``step``; λ = ``len(population)`` points per
+    batch, from p = ⌈λ/2⌉ mirrored draws (``mirrored``) or λ."""
 
     Params = PolishParams
 
@@ -93,7 +120,9 @@ class LocalSearch(Optimizer):
             raise ValueError("the polish needs a population of at least 4")
         if centre is not None:
             self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
-        self.k = _Constants.of(n, lam, self.params.active)
+        self.directions = (lam + 1) // 2 if self.params.mirrored else lam  # z's drawn per batch
+        self.k = _Constants.of(n, self.directions, self.params.active)
+        self._pair_rows = np.arange(self.directions)
         self.span = self.upper - self.lower
         self.best_f = float(centre_fitness)
         self.mean = (self.best_x - self.lower) / self.span  # m, (n,)
@@ -105,22 +134,21 @@ class LocalSearch(Optimizer):
         self._factor = np.eye(n)  # A, (n, n), with C = A Aᵀ
         self._inverse = np.eye(n)  # A⁻¹, (n, n)
         self._u = np.empty((0, n))
+        self._batch = twin(polish_batch)
 
     def ask(self) -> np.ndarray:
-        """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box."""
-        z = self.rng.standard_normal(self.population.shape)  # (λ, n)
-        u = (self.sigma * z) @ self._factor.T
-        u += self.mean
-        self._u = np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)
-        x = self._u * self.span
-        x += self.lower
+        """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
+        and m − σ·A·z_i for the rest."""
+        lam, n = self.population.shape
+        step = self.rng.standard_normal((self.directions, n)) @ (self.sigma * self._factor).T  # σ·A·z, (p, n)
+        self._u, x = self._batch(step, self.mean, self.span, self.lower, lam)
         return x
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         """Move the mean, adapt σ and C (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
         k = self.k
         self._record_best(x, fitness)
-        y = self._u[np.argsort(fitness, kind="stable")]  # (λ, n), best first
+        y = self._u[self._ranked(fitness)]  # (p, n), best first
         y -= self.mean
         y /= self.sigma
         y_w = k.weights[: k.mu] @ y[: k.mu]  # ⟨y⟩_w, (n,)
@@ -129,6 +157,19 @@ class LocalSearch(Optimizer):
         h_sigma = self._update_paths(y_w)
         self._update_covariance(y, h_sigma)
         self._factorise()
+
+    def _ranked(self, fitness: np.ndarray) -> np.ndarray:
+        """Rows of the last batch that enter the update, best first ``(p,)``: all λ, or, mirrored, the better
+        point of each pair (pairwise selection)."""
+        if not self.params.mirrored:
+            return np.argsort(fitness, kind="stable")
+        p = self.directions
+        plus, minus = fitness[:p], fitness[p:]  # f(m ± σAz_i); minus is one short when λ is odd
+        if len(minus) < p:
+            minus = np.append(minus, np.inf)
+        take_minus = minus < plus
+        better = self._pair_rows + p * take_minus
+        return better[np.argsort(np.minimum(plus, minus), kind="stable")]
 
     def _update_paths(self, y_w: np.ndarray) -> float:
         """p_σ and σ (eqs. 43-44), then p_c (eq. 45); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
@@ -141,21 +182,23 @@ class LocalSearch(Optimizer):
         return h_sigma
 
     def _update_covariance(self, y: np.ndarray, h_sigma: float) -> None:
-        """C from the rank-one (p_c) and the rank-μ update of the steps ``y`` ``(λ, n)``, best first (eqs. 46-47)."""
+        """C from the rank-one (p_c) and the rank-μ update of the steps ``y`` ``(p, n)``, best first (eqs. 46-47),
+        as one product: C ← decay·C + Σ_i c_μ w_i y_i y_iᵀ + c_1 p_c p_cᵀ."""
         k = self.k
-        w = k.weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ = ‖C^(-1/2) y‖ (eq. 46)
+        rows = np.concatenate([y, self.path_c[None]])  # (p + 1, n)
+        w = k.update_weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ (eq. 46)
         whitened = y[k.mu:] @ self._inverse.T
-        w[k.mu:] *= y.shape[1] / np.maximum(np.einsum("ij,ij->i", whitened, whitened), 1e-300)
-        rank_mu = (y.T * w) @ y
+        w[k.mu : -1] *= y.shape[1] / np.maximum(np.einsum("ij,ij->i", whitened, whitened), 1e-300)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
-        self.cov = decay * self.cov + k.c_1 * np.outer(self.path_c, self.path_c) + k.c_mu * rank_mu
+        self.cov *= decay
+        self.cov += (rows.T * w) @ rows
 
     def _factorise(self) -> None:
         """A = cholesky(C), lower, and A⁻¹ (LAPACK potrf, trtri); should rounding leave C indefinite,
-        A = B·D from C = B D² Bᵀ with D floored, and A⁻¹ = D⁻¹Bᵀ."""
+        A = B·D from C = B D² Bᵀ with D floored, and A⁻¹ = D⁻¹Bᵀ. Both read C's lower triangle only, so C's
+        rounding asymmetry does not matter."""
         from scipy.linalg import lapack  # 35 ms to import (numba's kernel has imported it already): only when used
 
-        self.cov = 0.5 * (self.cov + self.cov.T)
         factor, info = lapack.dpotrf(self.cov, lower=1, clean=1)  # info > 0: C is not positive definite
         if info == 0:
             self._factor, self._inverse = factor, lapack.dtrtri(factor, lower=1)[0]

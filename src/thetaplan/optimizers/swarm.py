@@ -18,7 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.encoding import HALF_PI, decode, encode
+from thetaplan.compiled import twin
+from thetaplan.encoding import HALF_PI, decode_sine, encode
 from thetaplan.optimizers.base import Optimizer
 from thetaplan.optimizers.polish import LocalSearch, PolishParams
 
@@ -49,6 +50,7 @@ class ThetaPSOParams:
     per_dimension_random: bool = True  # r1, r2: one per dimension (True) or one scalar per particle (the paper)
     polish_share: float = 0.7  # share of the run's iterations given to the final CMA-ES polish of the best
     polish_step: float = 0.05  # the polish's σ0 (CMA-ES), share of the box's range
+    polish_mirrored: bool = True  # the polish samples mirrored pairs, m ± σ·A·z, and selects within each pair
 
 
 PAPER_THETA_PSO = ThetaPSOParams(  # eq. 4 exactly, w_k = 0.98^k
@@ -71,11 +73,33 @@ class PSOParams:
     per_dimension_random: bool = False  # r1, r2: one scalar per particle (the paper) or one per dimension
     polish_share: float = 0.0  # share of the run's iterations given to the final CMA-ES polish of the best
     polish_step: float = 0.005  # the polish's σ0 (CMA-ES), share of the box's range
+    polish_mirrored: bool = True  # the polish samples mirrored pairs, m ± σ·A·z, and selects within each pair
 
 
 def _clamp(a: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """``a`` clipped to ``[low, high]`` in place (np.clip's result without its Python wrapper)."""
     return np.minimum(np.maximum(a, low, out=a), high, out=a)
+
+
+def swarm_step(position, velocity, personal_best, social, r1, r2, inertia, cognitive, social_weight,
+               max_velocity, low, high):
+    """The update of eqs. 3-4 (eq. 4 in angle space): v ← w·v + c1·r1·(p − x) + c2·r2·(g − x), clamped to
+    ±``max_velocity``; x ← x + v, clamped to [``low``, ``high``], and v mirrored where x hit a bound.
+
+    ``position``, ``velocity``, ``personal_best`` ``(n, dims)``; ``social`` g ``(1, dims)`` or ``(n, dims)``;
+    ``r1``, ``r2`` ``(n, 1)`` (one per particle, the paper) or ``(n, dims)``; bounds ``(dims,)``. Returns fresh
+    position and velocity arrays. The floating-point operations and their order are those of the equations as
+    written; :func:`thetaplan.optimizers.updates_numba.swarm_step` does the same ones, fused.
+    """
+    velocity = inertia * velocity
+    velocity += cognitive * r1 * (personal_best - position)
+    velocity += social_weight * r2 * (social - position)
+    _clamp(velocity, -max_velocity, max_velocity)
+    position = position + velocity
+    mirrored = (position < low) | (position > high)
+    _clamp(position, low, high)
+    np.negative(velocity, out=velocity, where=mirrored)
+    return position, velocity
 
 
 class _Swarm(Optimizer):
@@ -96,6 +120,7 @@ class _Swarm(Optimizer):
         ranks = np.log(n + 0.5) - np.log(np.arange(1, n + 1))
         self._rank_weights = ranks / ranks.sum()  # for social_mean, (n,)
         self.polisher: LocalSearch | None = None
+        self._step = twin(swarm_step)
 
     def _space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
@@ -105,10 +130,6 @@ class _Swarm(Optimizer):
 
     def _from_box(self, x: np.ndarray) -> np.ndarray:
         raise NotImplementedError
-
-    def _random(self, n: int, dims: int) -> np.ndarray:
-        shape = (n, dims) if self.params.per_dimension_random else (n, 1)
-        return self.rng.random(shape)
 
     def _polish_due(self) -> bool:
         """Whether iteration k belongs to the final polish phase (needs a known budget)."""
@@ -135,7 +156,7 @@ class _Swarm(Optimizer):
         s = self.state
         if self.polisher is None and self._polish_due():
             centre = np.repeat(self.best_x[None], len(s.position), axis=0)
-            params = PolishParams(step=self.params.polish_step)
+            params = PolishParams(step=self.params.polish_step, mirrored=self.params.polish_mirrored)
             self.polisher = LocalSearch(self.lower, self.upper, centre, self.rng, params, centre_fitness=self.best_f)
         if self.polisher is not None:
             return self.polisher.ask()
@@ -146,21 +167,14 @@ class _Swarm(Optimizer):
         return self._to_box(position)
 
     def _move(self) -> tuple[np.ndarray, np.ndarray]:
-        """The update of eqs. 3-4: new positions and velocities ``(n, dims)``, clamped to the space; a component
-        that hits a bound has its velocity mirrored. In place on fresh arrays (the floating-point operations and
-        their order are those of the equations as written)."""
+        """New positions and velocities ``(n, dims)`` by :func:`swarm_step` (or its compiled twin)."""
         s, p = self.state, self.params
         n, dims = s.position.shape
         w = max(p.inertia * p.inertia_decay**s.iteration, p.inertia_min)
-        velocity = w * s.velocity
-        velocity += p.cognitive * self._random(n, dims) * (s.personal_best - s.position)
-        velocity += p.social * self._random(n, dims) * (self._social_best() - s.position)
-        _clamp(velocity, -self.max_velocity, self.max_velocity)
-        position = s.position + velocity
-        mirrored = (position < self.space_low) | (position > self.space_high)
-        _clamp(position, self.space_low, self.space_high)
-        np.negative(velocity, out=velocity, where=mirrored)
-        return position, velocity
+        r1, r2 = self.rng.random((2, n, dims if p.per_dimension_random else 1))  # as two draws, one call
+        social = np.atleast_2d(self._social_best())
+        return self._step(s.position, s.velocity, s.personal_best, social, r1, r2, w, p.cognitive, p.social,
+                          self.max_velocity, self.space_low, self.space_high)
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         s = self.state
@@ -182,13 +196,17 @@ class ThetaPSO(_Swarm):
 
     Params = ThetaPSOParams
 
+    def __init__(self, lower, upper, population, rng, params=None):
+        self._decode_sine = twin(decode_sine)
+        super().__init__(lower, upper, population, rng, params)
+
     def _space(self):
         dims = self.lower.shape[0]
         clamp = np.full(dims, self.params.increment_clamp)
         return np.full(dims, -HALF_PI), np.full(dims, HALF_PI), clamp
 
     def _to_box(self, position):
-        return decode(position, self.lower, self.upper)
+        return self._decode_sine(np.sin(position), self.lower, self.upper)  # decode (eq. 5)
 
     def _from_box(self, x):
         return encode(x, self.lower, self.upper)

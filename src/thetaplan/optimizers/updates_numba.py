@@ -1,0 +1,58 @@
+"""The optimisers' element-wise updates compiled (optional extra ``thetaplan[fast]``), bit for bit their NumPy twins.
+
+Each function does the floating-point operations of its twin, on each element, in the same order, so the results
+are identical (tests/test_updates_numba.py checks it): the twin's dozen array passes, each a NumPy call of a few
+microseconds on a 100 × 30 swarm, become one loop. Random numbers, sorting and matrix products stay in NumPy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def swarm_step(position, velocity, personal_best, social, r1, r2, inertia, cognitive, social_weight,
+               max_velocity, low, high):
+    """:func:`thetaplan.optimizers.swarm.swarm_step`."""
+    n, dims = position.shape
+    new_position, new_velocity = position.copy(), velocity.copy()
+    for i in range(n):
+        g = i if social.shape[0] > 1 else 0
+        for j in range(dims):
+            jr = j if r1.shape[1] > 1 else 0
+            v = inertia * velocity[i, j]
+            v += cognitive * r1[i, jr] * (personal_best[i, j] - position[i, j])
+            v += social_weight * r2[i, jr] * (social[g, j] - position[i, j])
+            v = min(max(v, -max_velocity[j]), max_velocity[j])
+            x = position[i, j] + v
+            if x < low[j] or x > high[j]:
+                v = -v
+            new_position[i, j] = min(max(x, low[j]), high[j])
+            new_velocity[i, j] = v
+    return new_position, new_velocity
+
+
+@njit(cache=True, error_model="numpy")
+def polish_batch(step, mean, span, lower, lam):
+    """:func:`thetaplan.optimizers.polish.polish_batch`."""
+    p, n = step.shape
+    u, x = np.empty((lam, n)), np.empty((lam, n))
+    for i in range(lam):
+        for j in range(n):
+            s = step[i, j] if i < p else -step[i - p, j]
+            v = min(max(s + mean[j], 0.0), 1.0)
+            u[i, j] = v
+            x[i, j] = v * span[j] + lower[j]
+    return u, x
+
+
+@njit(cache=True, error_model="numpy")
+def decode_sine(sine, lower, upper):
+    """:func:`thetaplan.encoding.decode_sine`."""
+    x = np.empty_like(sine)
+    for i in range(sine.shape[0]):
+        for j in range(sine.shape[1]):
+            v = ((upper[j] - lower[j]) * sine[i, j] + upper[j] + lower[j]) * 0.5
+            x[i, j] = min(max(v, lower[j]), upper[j])
+    return x

@@ -1,0 +1,95 @@
+"""The optimisers' compiled updates equal their NumPy twins bit for bit, so numba changes speed, never results."""
+
+import math
+
+import numpy as np
+import pytest
+
+from thetaplan import compiled
+from thetaplan.compiled import KERNEL_ENV, numba_available, twin
+from thetaplan.cost import PathCost
+from thetaplan.encoding import decode, decode_sine
+from thetaplan.optimizers import get_algorithm
+from thetaplan.optimizers.polish import polish_batch
+from thetaplan.optimizers.swarm import swarm_step
+from thetaplan.problem import PathProblem
+
+pytestmark = pytest.mark.skipif(not numba_available(), reason="no numba")
+
+
+def swarm_inputs(rng, n=40, dims=7, per_dimension=True, ring=False):
+    """A swarm near ±π/2 with large velocities, so that many components hit the bounds and the velocity clamp."""
+    low, high = np.full(dims, -math.pi / 2), np.full(dims, math.pi / 2)
+    position = rng.uniform(low, high, (n, dims))
+    velocity = rng.normal(0, 2, (n, dims))
+    personal_best = rng.uniform(low, high, (n, dims))
+    social = rng.uniform(low, high, (n if ring else 1, dims))
+    r1, r2 = rng.random((2, n, dims if per_dimension else 1))
+    return position, velocity, personal_best, social, r1, r2, 0.83, 2.0, 1.7, np.full(dims, 1.2), low, high
+
+
+@pytest.mark.parametrize("per_dimension", [True, False])
+@pytest.mark.parametrize("ring", [True, False])
+def test_swarm_step_twins_agree_bit_for_bit(per_dimension, ring):
+    from thetaplan.optimizers import updates_numba
+
+    args = swarm_inputs(np.random.default_rng(7), per_dimension=per_dimension, ring=ring)
+    position, velocity = swarm_step(*args)
+    fused_position, fused_velocity = updates_numba.swarm_step(*args)
+    assert np.mean(np.abs(position) == math.pi / 2) > 0.05, "the case should exercise the bounds"
+    np.testing.assert_array_equal(fused_position, position)
+    np.testing.assert_array_equal(fused_velocity, velocity)
+    assert np.array_equal(args[0], swarm_inputs(np.random.default_rng(7))[0]), "inputs must not be modified"
+
+
+@pytest.mark.parametrize("lam", [9, 10, 1])
+def test_polish_batch_twins_agree_bit_for_bit(lam):
+    """Odd λ: the last draw has no mirror; λ = 1: one row; steps large enough that the clip to [0, 1] acts."""
+    from thetaplan.optimizers import updates_numba
+
+    rng = np.random.default_rng(lam)
+    step = rng.normal(0, 0.4, ((lam + 1) // 2, 6))
+    mean, span, lower = rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-20, 20, 6)
+    u, x = polish_batch(step, mean, span, lower, lam)
+    fused_u, fused_x = updates_numba.polish_batch(step, mean, span, lower, lam)
+    np.testing.assert_array_equal(fused_u, u)
+    np.testing.assert_array_equal(fused_x, x)
+    assert u.shape == (lam, 6)
+    assert np.any(u == 0.0) or np.any(u == 1.0) or lam == 1
+
+
+def test_decode_sine_twins_agree_bit_for_bit():
+    from thetaplan.optimizers import updates_numba
+
+    rng = np.random.default_rng(5)
+    lower, upper = rng.uniform(-100, 0, 11), rng.uniform(1, 100, 11)
+    theta = rng.uniform(-math.pi / 2, math.pi / 2, (30, 11))
+    theta[0], theta[1] = math.pi / 2, -math.pi / 2  # the bounds, where the clip acts
+    sine = np.sin(theta)
+    np.testing.assert_array_equal(updates_numba.decode_sine(sine, lower, upper), decode_sine(sine, lower, upper))
+    x = decode(theta, lower, upper)
+    assert np.all(x >= lower) and np.all(x <= upper)
+
+
+def test_twin_follows_the_kernel_switch(monkeypatch):
+    monkeypatch.setenv(KERNEL_ENV, "numpy")
+    assert twin(swarm_step) is swarm_step
+    monkeypatch.delenv(KERNEL_ENV)
+    assert twin(swarm_step) is not swarm_step and twin(swarm_step).__name__ == "swarm_step"
+    monkeypatch.setattr(compiled, "numba_available", lambda: False)
+    assert twin(swarm_step) is swarm_step
+
+
+@pytest.mark.parametrize("name", ["theta-pso", "theta-pso-paper", "pso"])
+def test_a_seeded_run_is_the_same_with_and_without_the_compiled_updates(name, monkeypatch, bridge):
+    """Same cost kernel, same seed: the whole run (best point and history) is identical whether the optimiser's
+    updates run in NumPy or compiled."""
+    problem = PathProblem(bridge, PathCost(bridge, kernel="numpy"), 4)
+    results = []
+    for env in ("numpy", "numba"):
+        monkeypatch.setenv(KERNEL_ENV, env)
+        rng = np.random.default_rng(11)
+        opt = get_algorithm(name).create(problem.lower, problem.upper, problem.initial_population(rng, 20), rng)
+        results.append(opt.run(problem, 40))
+    np.testing.assert_array_equal(results[0].x, results[1].x)
+    np.testing.assert_array_equal(results[0].history, results[1].history)
