@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_cost import ReferenceCost  # noqa: E402
 
-from thetaplan.cost import PathCost, Weights, numba_available  # noqa: E402
+from thetaplan.cost import KERNEL_ENV, PathCost, Weights, numba_available  # noqa: E402
 from thetaplan.optimizers import get_algorithm  # noqa: E402
 from thetaplan.problem import PathProblem  # noqa: E402
 from thetaplan.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
@@ -173,38 +173,52 @@ def same_until(scenario, model, backend, iterations, particles, seed) -> int:
     return iterations
 
 
+ALGORITHMS = ("theta-pso-paper", "theta-pso", "pso")
+UPDATES = ["numpy"] + (["numba"] if numba_available() else [])  # the optimisers' element-wise updates
+
+
+def create(name: str, problem: PathProblem, particles: int, updates: str, seed: int = 0):
+    """``name``'s optimiser from the seeded line start, its updates in NumPy or compiled (``$THETAPLAN_KERNEL``
+    decides at construction; both give the same numbers)."""
+    previous = os.environ.get(KERNEL_ENV)
+    os.environ[KERNEL_ENV] = updates
+    try:
+        rng = np.random.default_rng(seed)
+        return get_algorithm(name).create(problem.lower, problem.upper, problem.initial_population(rng, particles), rng)
+    finally:
+        if previous is None:
+            del os.environ[KERNEL_ENV]
+        else:
+            os.environ[KERNEL_ENV] = previous
+
+
 def by_algorithm(scenario: Scenario, repeats: int, reference_ms: float, iterations=300, particles=100) -> list[dict]:
-    """The paper-sized run of each swarm algorithm with the fastest kernel (paper model), interleaved; the ratio is
-    against the reference cost's run of the default θ-PSO (the reference does no pruning: its time per run hardly
-    depends on the algorithm)."""
+    """The paper-sized run of each swarm algorithm with the fastest kernel (paper model), its updates in NumPy and
+    compiled, all interleaved; the ratio is against the reference cost's run of the default θ-PSO (the reference
+    does no pruning: its time per run hardly depends on the algorithm)."""
     backend = BACKENDS[-1]
     problem = PathProblem(scenario, make_cost(backend, scenario, "paper"), 10)
-    names = ("theta-pso-paper", "theta-pso", "pso")
-
-    def run(name: str):
-        rng = np.random.default_rng(0)
-        algorithm = get_algorithm(name)
-        optimizer = algorithm.create(problem.lower, problem.upper, problem.initial_population(rng, particles), rng)
-        return optimizer.run(problem, iterations).elapsed_s
-
-    best = {name: np.inf for name in names}
-    for _ in range(repeats):
-        for name in names:
-            best[name] = min(best[name], run(name))
-    return [{"algorithm": name, "kernel": backend, "run_ms": 1e3 * t, "vs_reference": reference_ms / (1e3 * t)}
-            for name, t in best.items()]
+    best = interleaved_min({(name, u): lambda name=name, u=u: create(name, problem, particles, u).run(problem, iterations)
+                            for name in ALGORITHMS for u in UPDATES}, repeats)
+    return [{"algorithm": name, "kernel": backend, **{f"{u}_updates_ms": 1e3 * best[name, u] for u in UPDATES},
+             "vs_reference": reference_ms / (1e3 * best[name, UPDATES[-1]])} for name in ALGORITHMS]
 
 
-def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) -> dict:
-    """The optimiser's own time: θ-PSO's ask/tell and run() bookkeeping with a free objective, and the particle →
-    path conversion (``PathProblem.nodes``), per iteration."""
-    problem = PathProblem(scenario, make_cost("numpy", scenario, "paper"), 10)
-    x = problem.initial_population(np.random.default_rng(0), particles)
-    ask_tell = interleaved_min(
-        {"run": lambda: theta_pso(problem, 0, particles).run(lambda xs: np.zeros(len(xs)), iterations)}, repeats
-    )
-    t = {"ask_tell": ask_tell["run"], **interleaved_min({"nodes": lambda: problem.nodes(x)}, 50 * repeats)}
-    return {"ask_tell_us": 1e6 * t["ask_tell"] / iterations, "nodes_us": 1e6 * t["nodes"]}
+def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) -> list[dict]:
+    """Each algorithm's own time per iteration, its updates in NumPy and compiled: ask/tell and run() bookkeeping
+    with a free objective; and the kernel's time per iteration over the same run, for scale."""
+    problem = PathProblem(scenario, make_cost(BACKENDS[-1], scenario, "paper"), 10)
+    free = lambda xs: np.zeros(len(xs))  # noqa: E731
+    best = interleaved_min({(name, u): lambda name=name, u=u: create(name, problem, particles, u).run(free, iterations)
+                            for name in ALGORITHMS for u in UPDATES}, repeats)
+    rows = []
+    for name in ALGORITHMS:
+        optimizer, swarms = create(name, problem, particles, UPDATES[-1]), []
+        optimizer.run(lambda xs: swarms.append(problem.nodes(xs)) or problem(xs), iterations)
+        kernel = interleaved_min({"kernel": lambda: [problem.cost(nodes) for nodes in swarms]}, repeats)["kernel"]
+        rows.append({"algorithm": name, **{f"{u}_updates_us": 1e6 * best[name, u] / iterations for u in UPDATES},
+                     f"{BACKENDS[-1]}_kernel_us": 1e6 * kernel / iterations})
+    return rows
 
 
 def forest(k: int, seed: int = 1, scale: float = 1.0) -> Scenario:
@@ -279,7 +293,8 @@ def large() -> dict:
 
 def startup() -> dict:
     """Wall time of a fresh process that builds the numba cost and evaluates one swarm: with an empty cache
-    (compilation) and with the cache just written; and ``thetaplan plan`` at the paper's budget per kernel."""
+    (compilation) and with the cache just written; and ``thetaplan plan`` at the paper's budget per kernel (numba:
+    the first plan, which compiles the optimisers' updates into the cache, and the next)."""
     if not numba_available():
         return {}
     snippet = ("import time; t = time.perf_counter(); import numpy as np; from thetaplan.scenario import load_scenario;"
@@ -291,12 +306,13 @@ def startup() -> dict:
         for key in ("cold_s", "cached_s"):
             run = subprocess.run([sys.executable, "-c", snippet], env=env, capture_output=True, text=True, check=True)
             out[key] = float(run.stdout.strip())
-        with tempfile.TemporaryDirectory() as tmp:
-            for kernel in ("numpy", "numba"):
+        with tempfile.TemporaryDirectory() as tmp:  # the first numba plan compiles the optimisers' updates
+            for key, kernel in (("plan_cli_numpy_s", "numpy"), ("plan_cli_numba_first_s", "numba"),
+                                ("plan_cli_numba_s", "numba")):
                 t0 = time.perf_counter()
                 subprocess.run([sys.executable, "-m", "thetaplan", "plan", "-o", str(Path(tmp) / "p.json")],
                                env={**env, "THETAPLAN_KERNEL": kernel}, capture_output=True)
-                out[f"plan_cli_{kernel}_s"] = time.perf_counter() - t0
+                out[key] = time.perf_counter() - t0
     return out
 
 
@@ -359,8 +375,6 @@ def main() -> None:
               + table(rows, cols))
     print("\n" + md[-1])
 
-    ovh = overhead(bridge, max(3, reps // 4))
-    report["overhead"] = ovh
     runs = whole_run(bridge, max(3, reps // 4))
     for r in runs:
         for b in BACKENDS[1:]:
@@ -376,10 +390,7 @@ def main() -> None:
               " to other jobs on the machine), minimum over repeats.\n\n"
               + table(runs, cols, "{:.1f}") + "\n"
               + table(runs, ["model"] + [f"{b}_final" for b in BACKENDS] + ["lockstep_rel", "until"], "{:.6f}")
-              + f"\nOptimiser overhead per iteration (θ-PSO ask/tell + run() bookkeeping): {ovh['ask_tell_us']:.0f} µs;"
-              f" particles → paths (`PathProblem.nodes`): {ovh['nodes_us']:.0f} µs; i.e. "
-              f"{300 * (ovh['ask_tell_us'] + ovh['nodes_us']) / 1e3:.0f} ms of every 300-iteration run.\n"
-              "`lockstep_rel`: largest relative difference between a kernel's and the reference's cost over every swarm"
+              + "\n`lockstep_rel`: largest relative difference between a kernel's and the reference's cost over every swarm"
               " of a reference-driven run; `until`: iterations for which the run with that kernel proposes swarms"
               " bit-identical to the reference run's.\n")
     print("\n" + md[-1])
@@ -387,8 +398,17 @@ def main() -> None:
     reference_ms = next(r["reference_ms"] for r in runs if r["model"] == "paper")
     report["by_algorithm"] = algos = by_algorithm(bridge, max(3, reps // 4), reference_ms)
     md.append("### The paper-sized run by algorithm (bridge, paper model, 100 particles × 300 iterations, seed 0)\n\n"
-              "Optimiser wall time, minimum over interleaved repeats; `vs_reference`: the reference cost's θ-PSO run"
-              " above divided by this.\n\n" + table(algos, ["algorithm", "kernel", "run_ms", "vs_reference"]))
+              "Optimiser wall time, minimum over interleaved repeats, with the optimiser's element-wise updates in"
+              " NumPy and compiled (the same numbers either way); `vs_reference`: the reference cost's θ-PSO run"
+              " above divided by the fastest.\n\n"
+              + table(algos, ["algorithm", "kernel"] + [f"{u}_updates_ms" for u in UPDATES] + ["vs_reference"]))
+    print("\n" + md[-1])
+    report["overhead"] = ovh = overhead(bridge, max(3, reps // 4))
+    md.append("### The optimiser's own time per iteration (µs), next to the kernel's\n\n"
+              "ask/tell and `run()` bookkeeping with a free objective, updates in NumPy and compiled; the kernel's"
+              " time per iteration is over the swarms of the same run. Particles → paths (`PathProblem.nodes`) and"
+              " the cost's bookkeeping come on top of both.\n\n"
+              + table(ovh, ["algorithm"] + [f"{u}_updates_us" for u in UPDATES] + [f"{BACKENDS[-1]}_kernel_us"]))
     print("\n" + md[-1])
 
     sc = scaling(max(3, reps // 4), args.quick)

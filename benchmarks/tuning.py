@@ -27,6 +27,8 @@ PARAMS_STUDY = [
     ("w decay 0.98", "theta-pso", {"inertia_decay": 0.98}, {}, None),
     ("g = global best, w decay 0.98", "theta-pso", {"social_mean": False, "inertia_decay": 0.98}, {}, None),
     ("polish σ0 0.005", "theta-pso", {"polish_step": 0.005}, {}, None),
+    ("polish σ0 0.1", "theta-pso", {"polish_step": 0.1}, {}, None),
+    ("polish not mirrored", "theta-pso", {"polish_mirrored": False}, {}, None),
     ("c1 = c2 = 1.5", "theta-pso", {"cognitive": 1.5, "social": 1.5}, {}, None),
     ("clamp π/4", "theta-pso", {"increment_clamp": math.pi / 4}, {}, None),
     ("r1, r2 per particle (paper)", "theta-pso", {"per_dimension_random": False}, {}, None),
