@@ -1,6 +1,6 @@
 """The study behind θ-PSO's defaults (issue 3): one factor at a time around the defaults, ≥ 10 seeds per setting.
 
-    python benchmarks/tuning.py [--runs 30] [--study all|params|init] [--scenarios bridge,forest,wall] [--seed 1]
+    python benchmarks/tuning.py [--runs 30] [--study all|params|init] [--scenarios bridge,forest,wall,urban] [--seed 1]
 
 At the paper's budget (100 particles × 300 iterations) on each scenario, for each setting: median and IQR of the
 final centroid length, median final cost, collision-free share (exact certificate). Seeds are spawned from one
@@ -29,7 +29,9 @@ PARAMS_STUDY = [
     ("polish σ0 0.005", "theta-pso", {"polish_step": 0.005}, {}, None),
     ("polish σ0 0.1", "theta-pso", {"polish_step": 0.1}, {}, None),
     ("polish not mirrored", "theta-pso", {"polish_mirrored": False}, {}, None),
+    ("c1 = c2 = 2 (earlier default)", "theta-pso", {"cognitive": 2.0, "social": 2.0}, {}, None),
     ("c1 = c2 = 1.5", "theta-pso", {"cognitive": 1.5, "social": 1.5}, {}, None),
+    ("c2 = 1", "theta-pso", {"social": 1.0}, {}, None),
     ("clamp π/4", "theta-pso", {"increment_clamp": math.pi / 4}, {}, None),
     ("r1, r2 per particle (paper)", "theta-pso", {"per_dimension_random": False}, {}, None),
     ("polish share 0", "theta-pso", {"polish_share": 0.0}, {}, None),
@@ -67,7 +69,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--study", choices=["all", *STUDIES], default="all")
-    ap.add_argument("--scenarios", default="bridge,forest,wall", help="comma-separated: bridge or benchmarks/scenarios/*")
+    ap.add_argument("--scenarios", default="bridge,forest,wall,urban", help="comma-separated: bridge or benchmarks/scenarios/*")
     ap.add_argument("--seed", type=int, default=1, help="SeedSequence root (peers.py uses 0: tune on other seeds)")
     args = ap.parse_args()
     RESULTS.mkdir(exist_ok=True)

@@ -71,6 +71,7 @@ def test_registry_round_trip_and_params_validation():
         get_algorithm("simulated-annealing")
     assert get_algorithm("theta-pso-paper").params == PAPER_THETA_PSO
     assert not PAPER_THETA_PSO.per_dimension_random and PAPER_THETA_PSO.polish_share == 0
+    assert (PAPER_THETA_PSO.cognitive, PAPER_THETA_PSO.social, PAPER_THETA_PSO.inertia_decay) == (2.0, 2.0, 0.98)
 
 
 def test_paper_update_hand_worked():
@@ -178,10 +179,10 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
 
 # Recorded with the pinned settings below (seed 1, paper budget). If θ-PSO's update or the cost model changes on
 # purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
-PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.99, inertia_min=0.0, cognitive=2.0, social=2.0,
+PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.99, inertia_min=0.0, cognitive=2.5, social=1.5,
                         social_mean=True, increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7,
                         polish_step=0.05, polish_mirrored=True)
-REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.353 m
+REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.319 m
 
 
 def test_theta_pso_regression_on_bridge(bridge):

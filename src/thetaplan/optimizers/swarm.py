@@ -42,8 +42,8 @@ class ThetaPSOParams:
     inertia: float = 1.0  # w at k = 0
     inertia_decay: float = 0.99  # w_k = max(w · decay^k, inertia_min)
     inertia_min: float = 0.0  # floor of w_k
-    cognitive: float = 2.0  # c1
-    social: float = 2.0  # c2
+    cognitive: float = 2.5  # c1
+    social: float = 1.5  # c2
     neighbours: int = 0  # the social term's best: 0 = global best (the paper); k = best of a ring of 2k + 1
     social_mean: bool = True  # g ← the rank-weighted mean of all personal bests (neighbours = 0 only)
     increment_clamp: float = HALF_PI  # |Δθ| ≤ clamp (the paper: π/2)
@@ -53,8 +53,8 @@ class ThetaPSOParams:
     polish_mirrored: bool = True  # the polish samples mirrored pairs, m ± σ·A·z, and selects within each pair
 
 
-PAPER_THETA_PSO = ThetaPSOParams(  # eq. 4 exactly, w_k = 0.98^k
-    inertia_decay=0.98, per_dimension_random=False, social_mean=False, polish_share=0.0,
+PAPER_THETA_PSO = ThetaPSOParams(  # eq. 4 exactly, w_k = 0.98^k, c1 = c2 = 2
+    inertia_decay=0.98, cognitive=2.0, social=2.0, per_dimension_random=False, social_mean=False, polish_share=0.0,
 )
 
 
