@@ -32,7 +32,7 @@ def test_a_colliding_plan_is_written_but_exits_3(tmp_path, bridge):
     r = runner.invoke(app, ["plan", str(site), "--particles", "30", "--iterations", "60", "--out", str(out)])
     assert r.exit_code == 3
     assert json.loads(out.read_text())["feasible"] is False
-    assert "NOT collision-free" in r.output and "obstacle" in r.output
+    assert "NOT collision-free" in r.output and "obstacle" in r.output and "--restarts 3" in r.output
 
 
 def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):

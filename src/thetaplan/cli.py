@@ -127,7 +127,8 @@ def plan(
     if not result.feasible:
         raise fail(
             f"the plan is NOT collision-free (written to {written} with feasible: false): "
-            f"{result.certificate.describe([u.name for u in result.uavs])}",
+            f"{result.certificate.describe([u.name for u in result.uavs])}; more independent runs may find one: "
+            f"--restarts {max(3, 2 * settings.restarts)}",
             EXIT_INFEASIBLE,
         )
 
