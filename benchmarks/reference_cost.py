@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from thetaplan.cost import CostTerms, Weights
+from thetaplan.cost import CostTerms
+from thetaplan.scenario import Weights
 from thetaplan.formation import formation_radius
 from thetaplan.scenario import Scenario
 

@@ -35,7 +35,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from reference_cost import ReferenceCost  # noqa: E402
 
-from thetaplan.cost import KERNEL_ENV, PathCost, Weights, numba_available  # noqa: E402
+from thetaplan.cost import PathCost  # noqa: E402
+from thetaplan.kernels.policy import KERNEL_ENV, numba_available  # noqa: E402
+from thetaplan.scenario import Weights  # noqa: E402
 from thetaplan.optimizers import get_algorithm  # noqa: E402
 from thetaplan.problem import PathProblem  # noqa: E402
 from thetaplan.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
@@ -285,7 +287,7 @@ def large() -> dict:
         out[f"{b}_peak_mb"] = tracemalloc.get_traced_memory()[1] / 1e6
         tracemalloc.stop()
     if "numba" in BACKENDS:
-        from thetaplan.cost_numba import _BLOCK_LEGS
+        from thetaplan.kernels.cost_numba import _BLOCK_LEGS
 
         out["numba_peak_mb"] = (min(n, _BLOCK_LEGS // (v + 1)) * (v + 1) * ((3 * 9 + 7) * 8 + 1) + 3 * n * 8) / 1e6
     return out

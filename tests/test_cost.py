@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from conftest import segment
-from thetaplan.cost import PathCost, Weights, subdivide
+from thetaplan.cost import PathCost, subdivide
+from thetaplan.scenario import Weights
 
 
 def cost(site, model="paper", subdivisions=1):

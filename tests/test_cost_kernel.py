@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from thetaplan import cost as cost_module
-from thetaplan.cost import KERNEL_ENV, PathCost, Weights, numba_available, resolve_kernel
+from thetaplan.cost import PathCost
+from thetaplan.kernels import policy
+from thetaplan.kernels.policy import KERNEL_ENV, numba_available, resolve_kernel
+from thetaplan.scenario import Weights
 from thetaplan.errors import InputError
 from thetaplan.scenario import parse_scenario
 
@@ -158,10 +161,10 @@ def test_kernel_choice(monkeypatch):
     monkeypatch.setenv(KERNEL_ENV, "numpy")
     assert resolve_kernel() == "numpy" and PathCost(ONE).kernel == "numpy"
     monkeypatch.setenv(KERNEL_ENV, "fortran")
-    with pytest.raises(InputError, match="THETAPLAN_KERNEL: unknown cost kernel 'fortran'"):
+    with pytest.raises(InputError, match="THETAPLAN_KERNEL: unknown kernel 'fortran'"):
         resolve_kernel()
     monkeypatch.delenv(KERNEL_ENV)
-    monkeypatch.setattr(cost_module, "numba_available", lambda: False)
+    monkeypatch.setattr(policy, "numba_available", lambda: False)
     assert resolve_kernel() == "numpy"
     with pytest.raises(InputError, match="kernel: the numba kernel needs numba"):
         resolve_kernel("numba")

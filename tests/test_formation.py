@@ -20,7 +20,7 @@ def test_rotation_matrix_is_a_rotation_and_its_inverse_is_the_transpose():
 def test_rotation_matrix_hand_worked_cases():
     # pure yaw ψ = 90°: x_F points along the inertial y axis
     assert np.allclose(rotation_matrix(0, 0, np.pi / 2) @ [1, 0, 0], [0, 1, 0])
-    # pure pitch θ = 90°: row 3 of eq. 2 is [-sθ, cθ sφ, cθ cφ] → x maps to -z
+    # pure pitch θ = 90°: row 3 of eq. (2) is [-sθ, cθ sφ, cθ cφ] → x maps to -z
     assert np.allclose(rotation_matrix(0, np.pi / 2, 0) @ [1, 0, 0], [0, 0, -1])
     # pure roll φ = 90°: y maps to z
     assert np.allclose(rotation_matrix(np.pi / 2, 0, 0) @ [0, 1, 0], [0, 0, 1])

@@ -77,7 +77,7 @@ def test_registry_round_trip_and_params_validation():
 def test_paper_update_hand_worked():
     """One particle in [0, 1]²: θ = (−π/6, 0), pbest (0, π/6), gbest (π/6, π/6), Δθ = (0.1, −0.2), k = 1.
 
-    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. 4):
+    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. (5)):
     Δθ = 0.98·Δθ + 2·r1·(pbest − θ) + 2·r2·(gbest − θ) = (1.33006469, 0.75354470); θ' = θ + Δθ.
     """
     opt = ThetaPSO(np.zeros(2), np.ones(2), np.array([[0.25, 0.5]]), np.random.default_rng(0), PAPER_THETA_PSO)

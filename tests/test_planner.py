@@ -17,7 +17,7 @@ SMALL = dict(particles=20, iterations=25)
 
 
 def paper_cost_by_loops(centroid, site, subdivisions, beta):
-    """An independent, loop-by-loop reading of the paper's eqs. 9-16 (with the path split into m segments, each
+    """An independent, loop-by-loop reading of the paper's eqs. (9)-(19) (with the path split into m segments, each
     evaluated at its point nearest the obstacle's axis)."""
     pts = []
     for a, b in zip(centroid[:-1], centroid[1:]):

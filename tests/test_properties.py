@@ -33,7 +33,7 @@ def boxes(draw, dims=st.integers(1, 12)):
     return lower, lower + width
 
 
-# --- encoding (eq. 5) ---
+# --- encoding (eq. (5)) ---
 
 @FAST
 @given(boxes(), st.data())
@@ -67,7 +67,7 @@ def test_particles_and_nodes_round_trip(n, v, data):
     assert np.array_equal(nodes_to_particles(nodes), x)
 
 
-# --- cost (eqs. 8-16) ---
+# --- cost (eqs. (9)-(19)) ---
 
 def scenario_with(obstacles: list[dict], **changes) -> Scenario:
     """A scenario from the bridge's data with other obstacles (pydantic validation only, any geometry)."""
@@ -158,7 +158,7 @@ def test_certificate_agrees_with_dense_sampling(base, radius, tall, r_q, p0, p1,
         assert verdict == (sampled >= r_q)
 
 
-# --- rotation matrices (eq. 2) ---
+# --- rotation matrices (eq. (2)) ---
 
 angles = hnp.arrays(float, st.integers(1, 20), elements=st.floats(-2 * np.pi, 2 * np.pi))
 

@@ -94,9 +94,9 @@ def test_formation_error_in_formation_frame_hand_worked():
     assert np.allclose(r_of, [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
     origin = np.array([[10.0, 20.0, 30.0]] * 3)
     slots = origin + OFFSETS @ r_of.T
-    own = slots - np.array([1.0, 0.0, 0.0])  # every UAV 1 m south of its slot: e = (1, 0, 0) inertial (eq. 16)
+    own = slots - np.array([1.0, 0.0, 0.0])  # every UAV 1 m south of its slot: e = (1, 0, 0) inertial (eq. (20))
     e_f = formation_errors(own, origin, np.repeat(r_of[None], 3, axis=0), OFFSETS)
-    assert np.allclose(e_f, [[0.0, -1.0, 0.0]] * 3)  # R_FO e = (0, -1, 0): 1 m along -y_F (eq. 17)
+    assert np.allclose(e_f, [[0.0, -1.0, 0.0]] * 3)  # R_FO e = (0, -1, 0): 1 m along -y_F (eq. (21))
 
 
 def test_fit_formation_recovers_a_rigid_motion_and_uses_the_prior_when_degenerate():

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from thetaplan import compiled
-from thetaplan.compiled import KERNEL_ENV, numba_available, twin
+from thetaplan.kernels import policy
+from thetaplan.kernels.policy import KERNEL_ENV, numba_available, twin
 from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
@@ -31,7 +31,7 @@ def swarm_inputs(rng, n=40, dims=7, per_dimension=True, ring=False):
 @pytest.mark.parametrize("per_dimension", [True, False])
 @pytest.mark.parametrize("ring", [True, False])
 def test_swarm_step_twins_agree_bit_for_bit(per_dimension, ring):
-    from thetaplan.optimizers import updates_numba
+    from thetaplan.kernels import updates_numba
 
     args = swarm_inputs(np.random.default_rng(7), per_dimension=per_dimension, ring=ring)
     position, velocity = swarm_step(*args)
@@ -45,7 +45,7 @@ def test_swarm_step_twins_agree_bit_for_bit(per_dimension, ring):
 @pytest.mark.parametrize("lam", [9, 10, 1])
 def test_polish_batch_twins_agree_bit_for_bit(lam):
     """Odd λ: the last draw has no mirror; λ = 1: one row; steps large enough that the clip to [0, 1] acts."""
-    from thetaplan.optimizers import updates_numba
+    from thetaplan.kernels import updates_numba
 
     rng = np.random.default_rng(lam)
     step = rng.normal(0, 0.4, ((lam + 1) // 2, 6))
@@ -59,7 +59,7 @@ def test_polish_batch_twins_agree_bit_for_bit(lam):
 
 
 def test_decode_sine_twins_agree_bit_for_bit():
-    from thetaplan.optimizers import updates_numba
+    from thetaplan.kernels import updates_numba
 
     rng = np.random.default_rng(5)
     lower, upper = rng.uniform(-100, 0, 11), rng.uniform(1, 100, 11)
@@ -76,7 +76,7 @@ def test_twin_follows_the_kernel_switch(monkeypatch):
     assert twin(swarm_step) is swarm_step
     monkeypatch.delenv(KERNEL_ENV)
     assert twin(swarm_step) is not swarm_step and twin(swarm_step).__name__ == "swarm_step"
-    monkeypatch.setattr(compiled, "numba_available", lambda: False)
+    monkeypatch.setattr(policy, "numba_available", lambda: False)
     assert twin(swarm_step) is swarm_step
 
 

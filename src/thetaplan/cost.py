@@ -1,4 +1,4 @@
-"""The paper's cost J = β1·J1 + β2·J2 + β3·J3 (eqs. 8-16), vectorised over a swarm of paths.
+"""The paper's cost J = β1·J1 + β2·J2 + β3·J3 (eqs. (9)-(19)), vectorised over a swarm of paths.
 
 Every function takes path nodes of shape ``(n, L, 3)`` (start and target included) and returns ``(n,)``.
 The path is split into m = (L − 1)·subdivisions segments before J2 and J3 are evaluated, and the paper model's V of a
@@ -8,41 +8,26 @@ J2 ≈ 0 cut through a cylinder's safe zone between two of them (docs/model.md).
 J2 is the hot path. Both kernels first test every leg against every obstacle with a cheap bound that is exact: a
 leg whose horizontal distance to the axis exceeds the obstacle's reach (``_prune_*``) has V = 0 at every one of its
 segments, so only the remaining leg–obstacle pairs are subdivided and evaluated. The ``numba`` kernel
-(``thetaplan[fast]``, :mod:`thetaplan.cost_numba`) fuses all of it into one loop; the ``numpy`` kernel does the
+(``thetaplan[fast]``, :mod:`thetaplan.kernels.cost_numba`) fuses all of it into one loop; the ``numpy`` kernel does the
 same in arrays and gives the same numbers (docs/performance.md).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
-from thetaplan.compiled import KERNEL_ENV, numba_available
-from thetaplan.errors import InputError
-from thetaplan.formation import formation_radius
 from thetaplan.geometry import segment_axis_distance
-from thetaplan.scenario import Scenario
+from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.table import (
+    CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
+)
+from thetaplan.scenario import Scenario, ViolationModel, Weights
 
-ViolationModel = Literal["paper", "exact"]
-Kernel = Literal["numpy", "numba"]
-KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
+DEFAULT_SUBDIVISIONS = 8  # segments per leg for J2 and J3 (m = 8 (L − 1)); the planner's default too
 _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache
 PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
-
-# Columns of the obstacle table (K, 10), shared by both kernels (cost_numba.py checks them: see there).
-CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE = range(10)
-
-
-@dataclass(frozen=True)
-class Weights:
-    """Weights of the cost terms (eq. 8). β2 = 1e6 makes the bridge optimum collision-free (see docs/model.md)."""
-
-    length: float = 1.0  # β1
-    violation: float = 1.0e6  # β2
-    altitude: float = 1.0  # β3
 
 
 @dataclass(frozen=True)
@@ -55,17 +40,6 @@ class CostTerms:
     total: np.ndarray  # J
 
 
-def resolve_kernel(kernel: str | None = None) -> Kernel:
-    """``kernel``, else ``$THETAPLAN_KERNEL``, else ``numba`` when it is installed, else ``numpy``."""
-    choice = kernel or os.environ.get(KERNEL_ENV) or ("numba" if numba_available() else "numpy")
-    source = "kernel" if kernel else KERNEL_ENV
-    if choice not in KERNELS:
-        raise InputError(None, source, f"unknown cost kernel {choice!r} (expected one of {', '.join(KERNELS)})")
-    if choice == "numba" and not numba_available():
-        raise InputError(None, source, "the numba kernel needs numba: pip install 'thetaplan[fast]'")
-    return choice  # type: ignore[return-value]
-
-
 def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
     """Split every leg into ``subdivisions`` equal segments: ``(n, L, d)`` → ``(n, (L − 1)·s + 1, d)``."""
     n, L, d = nodes.shape
@@ -76,12 +50,12 @@ def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
 
 
 def path_length(nodes: np.ndarray) -> np.ndarray:
-    """J1: the sum of leg lengths (eqs. 9-10). ``(n, L, 3)`` → ``(n,)``."""
+    """J1: the sum of leg lengths (eqs. (10)-(11)). ``(n, L, 3)`` → ``(n,)``."""
     return np.linalg.norm(np.diff(nodes, axis=1), axis=2).sum(axis=1)
 
 
 def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
-    """J3: summed distance outside the band [z_min, z_max] over the path's nodes, ∞ at or below ground (eq. 16).
+    """J3: summed distance outside the band [z_min, z_max] over the path's nodes, ∞ at or below ground (eq. (19)).
 
     ``points``: ``(n, m + 1, 3)``, or their heights alone ``(n, m + 1, 1)`` → ``(n,)``.
     """
@@ -89,19 +63,6 @@ def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarra
     dz = np.maximum(z - z_max, 0.0) + np.maximum(z_min - z, 0.0)
     dz = np.where(z <= 0.0, np.inf, dz)
     return dz.sum(axis=1)
-
-
-def obstacle_table(scenario: Scenario, margin: float) -> np.ndarray:
-    """Per-obstacle constants ``(K, 10)`` in the columns ``CX ... SAFE`` (``margin`` = r_Q + r_F)."""
-    c, r, top = scenario.centers, scenario.radii, scenario.tops
-    table = np.empty((len(r), 10))
-    table[:, CX], table[:, CY], table[:, CZ], table[:, TOP] = c[:, 0], c[:, 1], c[:, 2], top
-    table[:, R2] = r**2
-    table[:, REACH2] = r**2 + margin**2  # paper model's reach, see _prune_paper
-    table[:, FOUR_M2] = 4.0 * margin**2
-    table[:, Z_LOW], table[:, Z_HIGH] = c[:, 2] - margin, top + margin  # exact model's z range
-    table[:, SAFE] = r + margin  # exact model's safe radius
-    return table
 
 
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -150,15 +111,15 @@ def nearest_on_segment(a, b, obstacle):
 
 
 def _paper_pairs(a, b, obstacle, margin):
-    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. 11-14),
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. (12)-(16)),
     evaluated at the segment's point nearest the axis (the paper: its midpoint; see docs/model.md)."""
     p = nearest_on_segment(a, b, obstacle)
     d = np.sqrt(
         (p[..., 0] - obstacle[..., CX]) ** 2 + (p[..., 1] - obstacle[..., CY]) ** 2
         + (p[..., 2] - obstacle[..., CZ]) ** 2
-    )  # d_l,k (eq. 14)
+    )  # d_l,k (eq. (15))
     zc = np.minimum(p[..., 2], obstacle[..., TOP]) - obstacle[..., CZ]
-    r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
+    r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. (12)-(13))
     return np.maximum(1.0 - d / r_safe, 0.0)
 
 
@@ -179,23 +140,23 @@ class PathCost:
         scenario: Scenario,
         weights: Weights = Weights(),
         violation: ViolationModel = "paper",
-        subdivisions: int = 8,
+        subdivisions: int = DEFAULT_SUBDIVISIONS,
         kernel: Kernel | None = None,
     ):
         self.weights = weights
         self.violation_model = violation
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
-        self.margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)  # r_Q + r_F
+        self.margin = safe_margin(scenario)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
         self.kernel = resolve_kernel(kernel)
         if self.kernel == "numba":
-            from thetaplan.cost_numba import path_terms
+            from thetaplan.kernels.cost_numba import path_terms
 
             self._numba_terms = path_terms
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
-        """Σ over segments and obstacles of V_l,k (eq. 13) by the numpy kernel, in chunks of particles.
+        """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles.
         ``(n, L, 3)`` → ``(n,)``."""
         n, L, _ = nodes.shape
         step = max(1, _CHUNK_ELEMENTS // max(1, (L - 1) * self.subdivisions * len(self.table)))
@@ -227,7 +188,7 @@ class PathCost:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
             j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
-        j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eq. 15)
+        j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eqs. (17)-(18))
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3

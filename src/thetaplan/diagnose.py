@@ -15,10 +15,9 @@ import numpy as np
 from scipy import ndimage
 
 from thetaplan.errors import InputError
-from thetaplan.formation import formation_radius
-from thetaplan.planner import PlannerSettings
-from thetaplan.problem import centroid_box
-from thetaplan.scenario import Scenario, inside_cylinders, load_scenario, parse_planner_options
+from thetaplan.kernels.table import paper_safe_distance, safe_margin
+from thetaplan.planner import PlannerSettings, parse_planner_options
+from thetaplan.scenario import Scenario, centroid_box, inside_cylinders, load_scenario
 
 Severity = Literal["certain", "doubtful"]
 GRID_CELLS = 600  # cells along the longer horizontal side of the space in the wall check
@@ -51,13 +50,11 @@ def certain(findings: list[Finding]) -> list[Finding]:
 
 def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.ndarray:
     """Obstacles whose safe radius (violation model, margin r_Q + r_F) contains the centroid position ``p``."""
-    margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)
+    margin = safe_margin(scenario)
     if violation == "exact":  # r + r_Q + r_F horizontally, from base − margin to top + margin
         return inside_cylinders(scenario, p, margin)
-    base = scenario.centers[:, 2]
-    zc = np.minimum(p[2], scenario.tops) - base
-    r_safe = margin + np.sqrt(scenario.radii**2 + zc**2)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
-    return np.flatnonzero(np.linalg.norm(p - scenario.centers, axis=1) < r_safe)  # d_l,k (eq. 14)
+    r_safe = paper_safe_distance(scenario, p[2])
+    return np.flatnonzero(np.linalg.norm(p - scenario.centers, axis=1) < r_safe)  # d_l,k (eq. (15))
 
 
 def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
@@ -148,7 +145,7 @@ def _full_height_radii(scenario: Scenario, z_lo: float, z_hi: float) -> np.ndarr
 
 def _band_radii(scenario: Scenario) -> np.ndarray:
     """Per obstacle, its safe radius r_k + r_Q + r_F if it spans the whole band (with that margin), else 0."""
-    margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)
+    margin = safe_margin(scenario)
     base, top = scenario.centers[:, 2], scenario.tops
     spans = (base - margin <= scenario.altitude.min) & (top + margin >= scenario.altitude.max)
     return np.where(spans, scenario.radii + margin, 0.0)

@@ -1,4 +1,4 @@
-"""The angle encoding of θ-PSO (paper eq. 5) and the particle layout of a path (paper eqs. 6-8).
+"""The angle encoding of θ-PSO (paper eq. (5)) and the particle layout of a path (paper eqs. (6)-(8)).
 
 A particle is a vector of 3v numbers, ``[x_1..x_v, y_1..y_v, z_1..z_v]``: the coordinates of the v free
 waypoints between the fixed start and target.
@@ -12,7 +12,7 @@ HALF_PI = np.pi / 2
 
 
 def decode(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """Phase angles θ ∈ [-π/2, π/2] to positions: x = ½[(x_max − x_min) sin θ + x_max + x_min] (eq. 5).
+    """Phase angles θ ∈ [-π/2, π/2] to positions: x = ½[(x_max − x_min) sin θ + x_max + x_min] (eq. (5)).
 
     ``theta`` has shape ``(..., dims)``; ``lower`` and ``upper`` broadcast against it. The result is clipped to
     the box: at θ = ±π/2 rounding can otherwise land one ulp outside it. (In place on one fresh array: this runs
@@ -22,7 +22,7 @@ def decode(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarra
 
 
 def decode_sine(sine: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """:func:`decode` from sin θ; :func:`thetaplan.optimizers.updates_numba.decode_sine` does the same operations,
+    """:func:`decode` from sin θ; :func:`thetaplan.kernels.updates_numba.decode_sine` does the same operations,
     fused."""
     x = (upper - lower) * sine
     x += upper

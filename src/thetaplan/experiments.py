@@ -33,7 +33,7 @@ import numpy as np
 from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError
 from thetaplan.optimizers import get_algorithm
-from thetaplan.planner import PlannerSettings, plan
+from thetaplan.planner import PlannerSettings, plan, run_seed
 from thetaplan.report import (
     COMPARE_FORMAT, convergence_figure, runs_csv, summarize, table2_markdown, write_histories,
 )
@@ -111,11 +111,6 @@ class Experiment:
             "settings": {s.algorithm: dataclasses.replace(s, seed=self.seed).to_dict() for s in self.settings},
             "scenario": self.scenario.model_dump(mode="json"),
         })
-
-
-def run_seed(sequence: np.random.SeedSequence) -> int:
-    """The integer seed a run gives to ``plan`` (and a user to ``thetaplan plan --seed``)."""
-    return int(sequence.generate_state(1, dtype=np.uint32)[0])
 
 
 # --- one run --------------------------------------------------------------------------------------------------------

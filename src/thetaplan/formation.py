@@ -1,28 +1,26 @@
-"""The formation as a virtual rigid body (paper section II and eq. 18): centroid, radius, R_OF, UAV paths."""
+"""The formation as a virtual rigid body (paper section II and eq. (22)): centroid, radius, R_OF, UAV paths."""
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 
-Orientation = Literal["fixed", "heading"]
+from thetaplan.scenario import Orientation
 
 
 def centroid(positions: np.ndarray) -> np.ndarray:
-    """P_F = (1/N) Σ P_n (eq. 1): positions ``(N, ..., 3)`` → ``(..., 3)``."""
+    """P_F = (1/N) Σ P_n (eq. (1)): positions ``(N, ..., 3)`` → ``(..., 3)``."""
     return positions.mean(axis=0)
 
 
 def formation_radius(offsets: np.ndarray) -> float:
-    """r_F = max_n ‖ΔT_n‖ (eq. 12)."""
+    """r_F = max_n ‖ΔT_n‖ (eq. (14))."""
     return float(np.max(np.linalg.norm(offsets, axis=1)))
 
 
 def rotation_matrix(roll: np.ndarray | float, pitch: np.ndarray | float, yaw: np.ndarray | float) -> np.ndarray:
-    """R_OF(φ, θ, ψ) of eq. 2 (Z-Y-X Euler angles); array angles give shape ``(..., 3, 3)``.
+    """R_OF(φ, θ, ψ) of eq. (2) (Z-Y-X Euler angles); array angles give shape ``(..., 3, 3)``.
 
-    R_FO = R_OF⁻¹ = R_OFᵀ turns inertial vectors into the formation frame (eq. 17).
+    R_FO = R_OF⁻¹ = R_OFᵀ turns inertial vectors into the formation frame (eq. (21)).
     """
     roll, pitch, yaw = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
     cf, sf = np.cos(roll), np.sin(roll)
@@ -44,7 +42,7 @@ def headings(nodes: np.ndarray) -> np.ndarray:
 
 
 def uav_paths(centroid_nodes: np.ndarray, offsets: np.ndarray, orientation: Orientation = "fixed") -> np.ndarray:
-    """Individual paths T_n = T*_F + ΔT_n (eq. 18): centroid ``(L, 3)``, offsets ``(N, 3)`` → ``(N, L, 3)``.
+    """Individual paths T_n = T*_F + ΔT_n (eq. (22)): centroid ``(L, 3)``, offsets ``(N, 3)`` → ``(N, L, 3)``.
 
     ``fixed`` adds the offsets as given (the paper's case). ``heading`` turns them rigidly about the vertical by
     the change of heading since the first leg, so the formation keeps its shape relative to the direction of travel

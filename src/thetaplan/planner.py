@@ -18,13 +18,14 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
-from thetaplan.cost import PathCost, Weights
+from thetaplan.cost import DEFAULT_SUBDIVISIONS, PathCost
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
-from thetaplan.problem import Constraint, Initialisation, PathProblem
+from thetaplan.problem import PathProblem
 from thetaplan.scenario import (
-    PlannerSection, Scenario, Vec3, parse_planner_options, parse_scenario, read_mapping, validation_problem,
+    Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario, read_mapping,
+    validation_problem,
 )
 
 PLAN_FORMAT = "thetaplan-plan/1"
@@ -38,9 +39,9 @@ class PlannerSettings:
     particles: int = 100  # N
     waypoints: int = 10  # v
     iterations: int = 300
-    subdivisions: int = 8  # segments per leg for J2 and J3
+    subdivisions: int = DEFAULT_SUBDIVISIONS  # segments per leg for J2 and J3
     weights: Weights = Weights()  # β1, β2, β3
-    violation: str = "paper"  # "paper" (eqs. 11-15) or "exact"
+    violation: ViolationModel = "paper"  # "paper" (eqs. (12)-(18)) or "exact"
     constraint: Constraint = "penalty"
     init: Initialisation = "line"
     seed: int = 0
@@ -50,6 +51,7 @@ class PlannerSettings:
     def to_dict(self) -> dict[str, Any]:
         """Every setting as plain JSON data, the algorithm's hyper-parameters included (the plan file's ``settings``)."""
         out = dataclasses.asdict(self)
+        out["weights"] = self.weights.model_dump()
         out["params"] = dataclasses.asdict(self.params) if self.params is not None else None
         return out
 
@@ -61,11 +63,10 @@ class PlannerSettings:
     @classmethod
     def from_section(cls, planner: PlannerSection, **overrides: Any) -> "PlannerSettings":
         """Defaults, then a validated ``planner`` section, then ``overrides`` (checked by the same rules)."""
+        _check_section(planner)
         checked = set(PlannerSection.model_fields) - {"weights", "params"}  # those two come as dataclasses
         parse_planner_options({k: v for k, v in overrides.items() if k in checked}, prefix="")
-        section = planner.model_dump(exclude_none=True)
-        if "weights" in section:
-            section["weights"] = Weights(**section["weights"])
+        section = {name: getattr(planner, name) for name in planner.model_fields_set if getattr(planner, name) is not None}
         raw_params = section.pop("params", None)
         values = {**section, **{k: v for k, v in overrides.items() if v is not None}}
         settings = dataclasses.replace(cls(), **values)
@@ -73,6 +74,33 @@ class PlannerSettings:
         if not isinstance(settings.params, type(algorithm.params)):
             settings = dataclasses.replace(settings, params=algorithm.make_params(raw_params))
         return settings
+
+
+def _check_section(planner: PlannerSection) -> None:
+    """A scenario's ``planner`` section names a registered algorithm and only parameters it has."""
+    try:
+        get_algorithm(planner.algorithm or PlannerSettings.algorithm).make_params(planner.params)
+    except InputError as exc:
+        field = f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner"
+        raise InputError(None, field, exc.problem) from None
+
+
+def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
+    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
+
+    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
+    """
+    try:
+        section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
+    except ValidationError as exc:
+        field, problem = validation_problem(exc)
+        raise InputError(None, prefix + field, problem) from None
+    if section.algorithm is not None:
+        try:
+            get_algorithm(section.algorithm)
+        except InputError as exc:
+            raise InputError(None, prefix + "algorithm", exc.problem) from None
+    return section
 
 
 @dataclass(frozen=True)
@@ -143,7 +171,7 @@ def _finite_or_none(value: float) -> float | None:
 
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
     """The optimiser's view of ``scenario`` under ``settings``."""
-    cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)  # type: ignore[arg-type]
+    cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)
     return PathProblem(scenario, cost, settings.waypoints, settings.init, settings.constraint)
 
 
@@ -161,12 +189,18 @@ def make_plan(
                 elapsed_s, status)
 
 
+def run_seed(sequence: np.random.SeedSequence) -> int:
+    """The integer seed a spawned run gives to ``plan`` (and a user to ``thetaplan plan --seed``): the sequence's
+    first 32-bit word. The one seed derivation of ``--restarts`` and ``compare``."""
+    return int(sequence.generate_state(1, dtype=np.uint32)[0])
+
+
 def run_seeds(settings: PlannerSettings) -> list[int]:
-    """The seed of each run: ``seed`` itself for one run; for ``restarts`` = R > 1, R integer seeds spawned from
-    ``SeedSequence(seed)`` (``SeedSequence(seed).spawn(R)[i].generate_state(1)[0]``), each replayable alone."""
+    """The seed of each run: ``seed`` itself for one run; for ``restarts`` = R > 1, the :func:`run_seed` of each of
+    ``SeedSequence(seed).spawn(R)``, each replayable alone."""
     if settings.restarts == 1:
         return [settings.seed]
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(settings.seed).spawn(settings.restarts)]
+    return [run_seed(s) for s in np.random.SeedSequence(settings.seed).spawn(settings.restarts)]
 
 
 def plan(

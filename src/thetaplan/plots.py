@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from thetaplan.atomic import write_atomic
-from thetaplan.formation import formation_radius
+from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.planner import Plan
 from thetaplan.scenario import Scenario
 
@@ -45,21 +45,13 @@ def axis_labels(axes: str) -> tuple[str, str]:
     return ("y — east (m)", "x — north (m)") if axes == "NEU" else ("x — east (m)", "y — north (m)")
 
 
-def margin(scenario: Scenario) -> float:
-    """r_Q + r_F (eq. 12): what the formation adds to an obstacle's radius."""
-    return scenario.formation.uav_radius + formation_radius(scenario.offsets)
-
-
 def paper_safe_radius(scenario: Scenario, z: float) -> np.ndarray:
     """Horizontal radius of the paper's safe zone at altitude ``z`` per obstacle ``(K,)``, NaN where none.
 
-    The paper compares the 3D distance from the base centre C_k with r_s,k = r_Q + r_F + d_s,k (eqs. 11-14), so at
+    The paper compares the 3D distance from the base centre C_k with r_s,k = r_Q + r_F + d_s,k (eqs. (12)-(15)), so at
     altitude z the zone's horizontal cut has radius sqrt(r_s,k² − (z − z_k)²).
     """
-    base = scenario.centers[:, 2]
-    d_s = np.hypot(scenario.radii, np.minimum(z, scenario.tops) - base)
-    r_s = margin(scenario) + d_s
-    reach = r_s**2 - (z - base) ** 2
+    reach = paper_safe_distance(scenario, z) ** 2 - (z - scenario.centers[:, 2]) ** 2
     return np.where(reach > 0, np.sqrt(np.maximum(reach, 0.0)), np.nan)
 
 
@@ -141,7 +133,7 @@ def top_view(plan: Plan) -> Figure:
         ax.add_patch(Circle((ce, cn), ob.radius, color=LOW_OBSTACLE_COLOUR if low else OBSTACLE_COLOUR, alpha=0.8,
                             label=("obstacle below the band" if low else "obstacle (radius r_k)") if k == _first(s, low) else None))
         if not flown_over[k]:
-            ax.add_patch(Circle((ce, cn), ob.radius + margin(s), fill=False, linestyle="--", color="k", linewidth=0.9,
+            ax.add_patch(Circle((ce, cn), ob.radius + safe_margin(s), fill=False, linestyle="--", color="k", linewidth=0.9,
                                 label="exact safe radius r_k + r_Q + r_F" if k == int(np.argmin(flown_over)) else None))
         if np.isfinite(paper[k]):
             ax.add_patch(Circle((ce, cn), paper[k], fill=False, linestyle=":", color="tab:purple", linewidth=1.1,

@@ -6,38 +6,14 @@ bounds shrunk by the formation's extent, so every UAV's waypoint stays inside th
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 
 from thetaplan.cost import CostTerms, PathCost
 from thetaplan.encoding import particles_to_nodes
 from thetaplan.errors import InputError
-from thetaplan.scenario import Scenario
+from thetaplan.scenario import Constraint, Initialisation, Scenario, centroid_box
 
-Initialisation = Literal["line", "uniform"]
-Constraint = Literal["penalty", "feasibility-first"]
 INFEASIBLE = 1.0e9  # added to the fitness of colliding paths under "feasibility-first"
-
-
-def centroid_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Lower and upper corner ``(3,)`` of the region where the centroid keeps every UAV inside the bounds."""
-    offsets = scenario.offsets
-    if scenario.formation.orientation == "heading":
-        horizontal = float(np.max(np.linalg.norm(offsets[:, :2], axis=1)))
-        low_off = np.array([-horizontal, -horizontal, offsets[:, 2].min()])
-        high_off = np.array([horizontal, horizontal, offsets[:, 2].max()])
-    else:
-        low_off, high_off = offsets.min(axis=0), offsets.max(axis=0)
-    lower = scenario.bounds.lower - low_off
-    upper = scenario.bounds.upper - high_off
-    for axis, name in enumerate("xyz"):
-        if not lower[axis] < upper[axis]:
-            raise InputError(
-                None, "formation.offsets", f"the formation ({high_off[axis] - low_off[axis]:g} m along {name}) "
-                f"does not fit inside bounds.{name}",
-            )
-    return lower, upper
 
 
 class PathProblem:

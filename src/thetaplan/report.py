@@ -25,7 +25,7 @@ YARDSTICK_TOL = 1e-2  # iterations_to_best: within 1 % of the best final cost of
 DEFINITIONS = {
     "seed": "run i of the j-th algorithm uses SeedSequence(seed, spawn_key=(j, i)).generate_state(1)[0] "
     "(= SeedSequence(seed).spawn(A)[j].spawn(R)[i]); replay with `thetaplan plan --algorithm NAME --seed SEED`; settings.NAME.seed is the root seed",
-    "cost": "final best cost J of a run (eq. 8: length, weighted violation and altitude terms)",
+    "cost": "final best cost J of a run (eq. (9): length, weighted violation and altitude terms)",
     "feasible_rate": "share of runs whose plan is collision-free and inside the bounds by the exact certificate",
     "iterations_to_converge": "first iteration (1-based) whose best cost is within 0.1 % of the run's final best",
     "iterations_to_best": "first iteration (1-based) whose best cost is within 1 % of best_cost_any_run, the best "

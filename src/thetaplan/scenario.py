@@ -23,6 +23,11 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 
 from thetaplan.errors import InputError
 
+ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
+Constraint = Literal["penalty", "feasibility-first"]
+Initialisation = Literal["line", "uniform"]
+Orientation = Literal["fixed", "heading"]
+
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
 # Input limits (docs/errors.md): larger files, values or settings are refused as absurd, not run into overflow.
@@ -101,16 +106,16 @@ class Formation(BaseModel):
     model_config = _STRICT
     offsets: Annotated[list[Vec3], Field(min_length=2)]
     uav_radius: PositiveFloat = 0.5  # r_Q
-    orientation: Literal["fixed", "heading"] = "fixed"
+    orientation: Orientation = "fixed"
 
 
 class Weights(BaseModel):
-    """Weights β1, β2, β3 of the cost terms (paper eq. 8)."""
+    """Weights of the cost terms (eq. (9)). β2 = 1e6 makes the bridge optimum collision-free (see docs/model.md)."""
 
     model_config = _STRICT
-    length: NonNegativeFloat = 1.0
-    violation: NonNegativeFloat = 1.0e6
-    altitude: NonNegativeFloat = 1.0
+    length: NonNegativeFloat = 1.0  # β1
+    violation: NonNegativeFloat = 1.0e6  # β2
+    altitude: NonNegativeFloat = 1.0  # β3
 
 
 class PlannerSection(BaseModel):
@@ -123,9 +128,9 @@ class PlannerSection(BaseModel):
     iterations: Annotated[int, Field(ge=1, le=MAX_ITERATIONS)] | None = None
     subdivisions: Annotated[int, Field(ge=1, le=MAX_SUBDIVISIONS)] | None = None
     weights: Weights | None = None
-    violation: Literal["paper", "exact"] | None = None
-    constraint: Literal["penalty", "feasibility-first"] | None = None
-    init: Literal["line", "uniform"] | None = None
+    violation: ViolationModel | None = None
+    constraint: Constraint | None = None
+    init: Initialisation | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
     restarts: Annotated[int, Field(ge=1, le=MAX_RESTARTS)] | None = None
     params: dict[str, ParamValue] | None = None
@@ -290,10 +295,28 @@ def _obstacle_problems(s: Scenario) -> list[tuple[str, str]]:
     return problems
 
 
+def centroid_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corner ``(3,)`` of the region where the centroid keeps every UAV inside the bounds."""
+    offsets = scenario.offsets
+    if scenario.formation.orientation == "heading":
+        horizontal = float(np.max(np.linalg.norm(offsets[:, :2], axis=1)))
+        low_off = np.array([-horizontal, -horizontal, offsets[:, 2].min()])
+        high_off = np.array([horizontal, horizontal, offsets[:, 2].max()])
+    else:
+        low_off, high_off = offsets.min(axis=0), offsets.max(axis=0)
+    lower = scenario.bounds.lower - low_off
+    upper = scenario.bounds.upper - high_off
+    for axis, name in enumerate("xyz"):
+        if not lower[axis] < upper[axis]:
+            raise InputError(
+                None, "formation.offsets", f"the formation ({high_off[axis] - low_off[axis]:g} m along {name}) "
+                f"does not fit inside bounds.{name}",
+            )
+    return lower, upper
+
+
 def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
     """UAVs at least 2·r_Q apart (a rigid formation keeps these distances), and the formation fits the bounds."""
-    from thetaplan.problem import centroid_box  # local: the problem module imports this one
-
     offsets, gap = s.offsets, 2 * s.formation.uav_radius
     distance = np.linalg.norm(offsets[:, None, :] - offsets[None, :, :], axis=2)
     close = np.argwhere(np.tril(distance < gap, k=-1))  # pairs (n, m) with m < n, in order
@@ -309,25 +332,12 @@ def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
     return []
 
 
-def _planner_problems(s: Scenario) -> list[tuple[str, str]]:
-    """The ``planner`` section names a registered algorithm and only parameters it has."""
-    from thetaplan.optimizers import get_algorithm
-    from thetaplan.planner import PlannerSettings  # local: the planner imports this module
-
-    try:
-        get_algorithm(s.planner.algorithm or PlannerSettings.algorithm).make_params(s.planner.params)
-    except InputError as exc:
-        return [(f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner", exc.problem)]
-    return []
-
-
 def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
     """Cross-field rules that a single field cannot check, in the order they are reported (docs/errors.md)."""
     problems = _bounds_problems(s)
     if problems:
         return problems
-    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s),
-            *_planner_problems(s)]
+    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s)]
 
 
 def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
@@ -343,26 +353,6 @@ def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
     if problems:
         raise InputError(source, *problems[0])
     return scenario
-
-
-def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
-    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
-
-    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
-    """
-    from thetaplan.optimizers import get_algorithm
-
-    try:
-        section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
-    except ValidationError as exc:
-        field, problem = validation_problem(exc)
-        raise InputError(None, prefix + field, problem) from None
-    if section.algorithm is not None:
-        try:
-            get_algorithm(section.algorithm)
-        except InputError as exc:
-            raise InputError(None, prefix + "algorithm", exc.problem) from None
-    return section
 
 
 def _read_text(path: Path) -> str:

@@ -59,9 +59,9 @@ def get_algorithm(name: str) -> Algorithm:
         raise InputError(None, "algorithm", f"unknown algorithm {name!r} (known: {', '.join(REGISTRY)})") from None
 
 
-register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO (eq. 4), per-dimension r1, r2, final polish")
-register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. 4)")
-register("pso", PSO, PSOParams(), "conventional PSO on positions (eq. 3)")
+register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO (eq. (5)), per-dimension r1, r2, final polish")
+register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. (5))")
+register("pso", PSO, PSOParams(), "conventional PSO on positions (eqs. (3)-(4))")
 
 __all__ = [
     "REGISTRY", "Algorithm", "Optimizer", "OptimizeResult", "Status", "get_algorithm", "iterations_to_converge",

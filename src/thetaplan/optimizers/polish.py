@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.compiled import twin
+from thetaplan.kernels.policy import twin
 from thetaplan.optimizers.base import Optimizer
 
 
@@ -47,7 +47,7 @@ class PolishParams:
 def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np.ndarray, lam: int):
     """λ points from the steps σ·A·z ``(p, n)``: u = m + step for the p rows, then m − step for the first λ − p
     (mirrored), clipped to [0, 1]; returns u and x = lower + u·span, both ``(λ, n)``.
-    :func:`thetaplan.optimizers.updates_numba.polish_batch` does the same operations, fused."""
+    :func:`thetaplan.kernels.updates_numba.polish_batch` does the same operations, fused."""
     if lam > len(step):
         step = np.concatenate([step, -step[: lam - len(step)]])
     u = step + mean

@@ -1,7 +1,7 @@
-"""Particle swarms: the paper's θ-PSO (eq. 4) and conventional PSO (eq. 3).
+"""Particle swarms: the paper's θ-PSO (eq. (5)) and conventional PSO (eqs. (3)-(4)).
 
 Both run the same update in their own search space: θ-PSO moves phase angles θ ∈ [-π/2, π/2] with increments Δθ
-and evaluates x = f(θ) (eq. 5); PSO moves the positions x themselves. Components that leave the space are
+and evaluates x = f(θ) (eq. (5)); PSO moves the positions x themselves. Components that leave the space are
 clamped to it and their velocity is mirrored.
 
 Beyond the paper (all off in :data:`PAPER_THETA_PSO`, the paper-exact variant): random numbers r1, r2 drawn per
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.compiled import twin
+from thetaplan.kernels.policy import twin
 from thetaplan.encoding import HALF_PI, decode_sine, encode
 from thetaplan.optimizers.base import Optimizer
 from thetaplan.optimizers.polish import LocalSearch, PolishParams
@@ -53,7 +53,7 @@ class ThetaPSOParams:
     polish_mirrored: bool = True  # the polish samples mirrored pairs, m ± σ·A·z, and selects within each pair
 
 
-PAPER_THETA_PSO = ThetaPSOParams(  # eq. 4 exactly, w_k = 0.98^k, c1 = c2 = 2
+PAPER_THETA_PSO = ThetaPSOParams(  # eq. (5) exactly, w_k = 0.98^k, c1 = c2 = 2
     inertia_decay=0.98, cognitive=2.0, social=2.0, per_dimension_random=False, social_mean=False, polish_share=0.0,
 )
 
@@ -83,13 +83,13 @@ def _clamp(a: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
 
 def swarm_step(position, velocity, personal_best, social, r1, r2, inertia, cognitive, social_weight,
                max_velocity, low, high):
-    """The update of eqs. 3-4 (eq. 4 in angle space): v ← w·v + c1·r1·(p − x) + c2·r2·(g − x), clamped to
+    """The update of eqs. (3)-(4) (eq. (5) in angle space): v ← w·v + c1·r1·(p − x) + c2·r2·(g − x), clamped to
     ±``max_velocity``; x ← x + v, clamped to [``low``, ``high``], and v mirrored where x hit a bound.
 
     ``position``, ``velocity``, ``personal_best`` ``(n, dims)``; ``social`` g ``(1, dims)`` or ``(n, dims)``;
     ``r1``, ``r2`` ``(n, 1)`` (one per particle, the paper) or ``(n, dims)``; bounds ``(dims,)``. Returns fresh
     position and velocity arrays. The floating-point operations and their order are those of the equations as
-    written; :func:`thetaplan.optimizers.updates_numba.swarm_step` does the same ones, fused.
+    written; :func:`thetaplan.kernels.updates_numba.swarm_step` does the same ones, fused.
     """
     velocity = inertia * velocity
     velocity += cognitive * r1 * (personal_best - position)
@@ -103,7 +103,7 @@ def swarm_step(position, velocity, personal_best, social, r1, r2, inertia, cogni
 
 
 class _Swarm(Optimizer):
-    """The update of eqs. 3-4 in a search space given by the subclass (``_space``, ``_to_box``, ``_from_box``)."""
+    """The update of eqs. (3)-(4) in a search space given by the subclass (``_space``, ``_to_box``, ``_from_box``)."""
 
     def __init__(self, lower, upper, population, rng, params=None):
         super().__init__(lower, upper, population, rng, params)
@@ -192,7 +192,7 @@ class _Swarm(Optimizer):
 
 
 class ThetaPSO(_Swarm):
-    """Angle-encoded PSO (eq. 4): the swarm flies in phase-angle space, positions are x = f(θ) (eq. 5)."""
+    """Angle-encoded PSO (eq. (5)): the swarm flies in phase-angle space, positions are x = f(θ) (eq. (5))."""
 
     Params = ThetaPSOParams
 
@@ -206,14 +206,14 @@ class ThetaPSO(_Swarm):
         return np.full(dims, -HALF_PI), np.full(dims, HALF_PI), clamp
 
     def _to_box(self, position):
-        return self._decode_sine(np.sin(position), self.lower, self.upper)  # decode (eq. 5)
+        return self._decode_sine(np.sin(position), self.lower, self.upper)  # decode (eq. (5))
 
     def _from_box(self, x):
         return encode(x, self.lower, self.upper)
 
 
 class PSO(_Swarm):
-    """Conventional PSO on positions (eq. 3)."""
+    """Conventional PSO on positions (eqs. (3)-(4))."""
 
     Params = PSOParams
 

@@ -1,13 +1,13 @@
-"""Formation control (paper eqs. 16-18): each UAV estimates the formation from what it has heard and corrects its slot.
+"""Formation control (paper eqs. (20)-(22)): each UAV estimates the formation from what it has heard and corrects its slot.
 
 UAV i knows the last received state of every neighbour j (its GPS-derived position and velocity, extrapolated by
 the velocity over the state's age) and its own estimate. From these points it fits the formation as a rigid body
 — the origin P̂_F and rotation R̂_OF that best place the offsets ΔT_j on the points (weighted Procrustes, the
 paper's "inverse kinematics") — and takes its own slot P̂_F + R̂_OF ΔT_i as its desired position P_{i,d}:
 
-* eq. 16: e_i = P_{i,d} − P_i (inertial frame);
-* eq. 17: e_iF = R_FO e_i with R_FO = R̂_OFᵀ;
-* eq. 18: T_i = T*_F + ΔT_i', the correction in the formation frame, ΔT_i' = R_OF,ref (ΔT_i + K_F e_iF),
+* eq. (20): e_i = P_{i,d} − P_i (inertial frame);
+* eq. (21): e_iF = R_FO e_i with R_FO = R̂_OFᵀ;
+* eq. (22): T_i = T*_F + ΔT_i', the correction in the formation frame, ΔT_i' = R_OF,ref (ΔT_i + K_F e_iF),
   is added to the UAV's own reference (K_F: a gain per formation axis).
 """
 
@@ -52,17 +52,17 @@ def fit_formation(
 
 
 def formation_errors(own: np.ndarray, origin: np.ndarray, rot: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """eqs. 16-17: each UAV's slot error in its estimated formation frame, ``(N, 3)``."""
+    """eqs. (20)-(21): each UAV's slot error in its estimated formation frame, ``(N, 3)``."""
     slot = origin + np.einsum("nij,nj->ni", rot, offsets)
-    error = slot - own  # eq. 16, inertial frame
-    return np.einsum("nji,nj->ni", rot, error)  # eq. 17, R_FO = R_OFᵀ
+    error = slot - own  # eq. (20), inertial frame
+    return np.einsum("nji,nj->ni", rot, error)  # eq. (21), R_FO = R_OFᵀ
 
 
 def formation_correction(
     params: FormationControlParams, points: np.ndarray, weights: np.ndarray, offsets: np.ndarray,
     planned: np.ndarray,
 ) -> np.ndarray:
-    """Inertial correction ``(N, 3)`` of each UAV's reference (eq. 18) from what it knows.
+    """Inertial correction ``(N, 3)`` of each UAV's reference (eq. (22)) from what it knows.
 
     ``points (N, N, 3)``: UAV i's view of every UAV j (its own estimate on the diagonal); ``weights (N, N)``;
     ``planned (3, 3)``: the planned formation rotation R_OF,ref at this time. A UAV that knows no neighbour

@@ -46,7 +46,7 @@ class Flight:
     phase: np.ndarray  # (S,) mission phase of the references
     planned_p: np.ndarray  # the time-parameterised plan T_n(t)
     planned_v: np.ndarray
-    command_p: np.ndarray  # the reference each UAV tracked: plan + formation correction (eq. 18)
+    command_p: np.ndarray  # the reference each UAV tracked: plan + formation correction (eq. (22))
     flown_p: np.ndarray  # true position
     flown_v: np.ndarray
     estimated_p: np.ndarray  # GPS-derived estimate

@@ -1,6 +1,6 @@
 """Time-parameterised references: take-off, the centroid path at cruise speed with corner slow-downs, settle.
 
-Every UAV flies its own polyline (its ground point, then its planned path T_n = T*_F + ΔT_n, eq. 18). All UAVs
+Every UAV flies its own polyline (its ground point, then its planned path T_n = T*_F + ΔT_n, eq. (22)). All UAVs
 share one progress law: on leg j each is the same fraction of the way along its own leg at the same time, so they
 leave, pass every node and arrive together. The progress law is a trapezoidal speed profile per leg (entry and exit
 speed, cruise, acceleration limit), with the speed at every node capped so that no UAV's velocity jumps by more than

@@ -13,20 +13,20 @@ import math
 import numpy as np
 from numba import njit
 
-from thetaplan.cost import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
+from thetaplan.kernels.table import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
 from thetaplan.geometry import FLAT_DZ
 
 # numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
 # machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
 if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10)) or FLAT_DZ != 1e-12:
-    raise ImportError("thetaplan.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
+    raise ImportError("thetaplan.kernels.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
 
 _BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _paper_leg(pts, e, table, k, margin, v):
-    """Σ over leg e's segments of V (eqs. 11-14) at each segment's point nearest the axis (as
+    """Σ over leg e's segments of V (eqs. (12)-(16)) at each segment's point nearest the axis (as
     ``thetaplan.cost.nearest_on_segment``); ``pts`` ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)`` scratch.
     Branch-free, so that the compiler vectorises it."""
     cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
@@ -36,9 +36,9 @@ def _paper_leg(pts, e, table, k, margin, v):
         dd = dx * dx + dy * dy
         t = min(max(((cx - x0) * dx + (cy - y0) * dy) / dd, 0.0), 1.0) if dd > 0.0 else 0.5
         px, py, pz = x0 + t * dx, y0 + t * dy, z0 + t * dz
-        d = math.sqrt((px - cx) * (px - cx) + (py - cy) * (py - cy) + (pz - cz) * (pz - cz))  # d_l,k (eq. 14)
+        d = math.sqrt((px - cx) * (px - cx) + (py - cy) * (py - cy) + (pz - cz) * (pz - cz))  # d_l,k (eq. (15))
         zc = min(pz, top) - cz
-        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. 11-12)
+        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. (12)-(13))
     total = 0.0
     for j in range(v.shape[0]):
         total += v[j]
@@ -84,7 +84,7 @@ def _exact_leg(pts, e, table, k):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _excess(z, z_min, z_max):
-    """One node's term of J3 (eq. 16)."""
+    """One node's term of J3 (eq. (19))."""
     if z <= 0.0:
         return math.inf
     return max(z - z_max, 0.0) + max(z_min - z, 0.0)

@@ -1,0 +1,52 @@
+"""Which kernels run: compiled (numba, ``thetaplan[fast]``) or NumPy — one policy for the cost and the optimisers.
+
+Every compiled function has a NumPy twin that gives the same numbers (the cost kernels to rounding, the
+optimisers' element-wise updates bit for bit), so the choice changes speed, never results.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from typing import Literal, cast
+
+from thetaplan.errors import InputError
+
+KERNEL_ENV = "THETAPLAN_KERNEL"  # "numpy" or "numba" forces one; unset: numba if it imports, else numpy
+Kernel = Literal["numpy", "numba"]
+KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
+
+
+@functools.cache
+def numba_available() -> bool:
+    """Whether numba imports (it refuses numpy versions newer than it supports)."""
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def resolve_kernel(kernel: str | None = None) -> Kernel:
+    """``kernel``, else ``$THETAPLAN_KERNEL``, else ``numba`` when it is installed, else ``numpy``.
+
+    An unknown name, or ``numba`` asked for without numba installed, raises :class:`InputError` naming ``kernel``
+    or the environment variable.
+    """
+    choice = kernel or os.environ.get(KERNEL_ENV) or ("numba" if numba_available() else "numpy")
+    source = "kernel" if kernel else KERNEL_ENV
+    if choice not in KERNELS:
+        raise InputError(None, source, f"unknown kernel {choice!r} (expected one of {', '.join(KERNELS)})")
+    if choice == "numba" and not numba_available():
+        raise InputError(None, source, "the numba kernel needs numba: pip install 'thetaplan[fast]'")
+    return cast(Kernel, choice)
+
+
+def twin(function):
+    """``function``'s compiled twin, the function of the same name in :mod:`thetaplan.kernels.updates_numba`, when
+    :func:`resolve_kernel` picks numba; else ``function`` itself. Both give the same numbers."""
+    if resolve_kernel() != "numba":
+        return function
+    from thetaplan.kernels import updates_numba
+
+    return getattr(updates_numba, function.__name__)
