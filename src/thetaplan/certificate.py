@@ -1,12 +1,16 @@
-"""The exact collision certificate of a plan: every UAV segment against every cylinder, no sampling."""
+"""The exact collision certificate of a plan: every UAV segment against every obstacle, no sampling.
+
+Cylinders in closed form (:mod:`thetaplan.geometry`); polygon prisms by shapely's segment-to-polygon distance, so the
+certificate shares no code with the cost kernels' prism geometry (:mod:`thetaplan.polygons`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
-from thetaplan.geometry import axis_distance
+from thetaplan.geometry import FLAT_DZ, axis_distance
 from thetaplan.scenario import Scenario
 
 
@@ -17,7 +21,7 @@ class Conflict:
     uav: int
     segment: int  # from node `segment` to node `segment + 1`
     obstacle: int
-    clearance: float  # horizontal distance to the cylinder's surface, m (negative: inside)
+    clearance: float  # horizontal distance to the obstacle's surface, m (negative: inside a cylinder; 0: enters)
 
 
 @dataclass(frozen=True)
@@ -41,20 +45,51 @@ class Certificate:
 def _how_close(clearance: float) -> str:
     if clearance < 0:
         return f"cuts {-clearance:.2f} m into"
+    if clearance == 0:
+        return "enters"
     return f"passes only {clearance:.2f} m from the surface of"
 
 
 def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
-    """Surface clearance of each UAV segment to each cylinder: ``(N, L, 3)`` → ``(N, L − 1, K)``.
+    """Surface clearance of each UAV segment to each obstacle: ``(N, L, 3)`` → ``(N, L − 1, K)``, obstacles in
+    the order of ``scenario.obstacles``.
 
-    The horizontal distance from the cylinder's axis to the part of the segment between ``base − uav_radius`` and
-    ``height + uav_radius``, minus the radius; ``inf`` where the segment passes wholly above or below.
+    Cylinders: the horizontal distance from the axis to the part of the segment between ``base − uav_radius`` and
+    ``height + uav_radius``, minus the radius. Prisms: the horizontal distance from the footprint to the part of
+    the segment between ``base − uav_radius`` and ``top + uav_radius`` (0 if it enters). ``inf`` where the segment
+    passes wholly above or below.
     """
     r = scenario.formation.uav_radius
-    rho = axis_distance(
-        paths[:, :-1, :], paths[:, 1:, :], scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
-    )
-    return rho - scenario.radii
+    a, b = paths[:, :-1, :], paths[:, 1:, :]
+    out = np.empty((*a.shape[:-1], len(scenario.obstacles)))
+    out[..., scenario.cylinder_ids] = axis_distance(
+        a, b, scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
+    ) - scenario.radii
+    if len(scenario.prism_ids):
+        out[..., scenario.prism_ids] = prism_clearances(a, b, scenario, r)
+    return out
+
+
+def prism_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, r: float) -> np.ndarray:
+    """Horizontal distance from each prism's footprint to the part of each segment ``a → b`` ``(..., 3)`` with
+    z in [base − r, top + r], by shapely: ``(..., K_p)``; 0 where it enters, ``inf`` where it passes above/below."""
+    base = np.array([p.base for p in scenario.prisms]) - r
+    top = np.array([p.top for p in scenario.prisms]) + r
+    a, b = a[..., None, :], b[..., None, :]
+    z0, dz = a[..., 2], b[..., 2] - a[..., 2]
+    flat = np.abs(dz) < FLAT_DZ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(flat, -np.inf, (base - z0) / dz)
+        tb = np.where(flat, np.inf, (top - z0) / dz)
+    t0 = np.maximum(np.minimum(ta, tb), 0.0)
+    t1 = np.minimum(np.maximum(ta, tb), 1.0)
+    hit = np.where(flat, (z0 >= base) & (z0 <= top), t0 <= t1)
+    lo = a[..., :2] + t0[..., None] * (b - a)[..., :2]
+    hi = a[..., :2] + np.maximum(t0, t1)[..., None] * (b - a)[..., :2]
+    lines = shapely.linestrings(np.stack([lo, hi], axis=-2).reshape(-1, 2, 2))
+    polygons = np.broadcast_to(np.array(scenario.prism_polygons, dtype=object), hit.shape).reshape(-1)
+    distance = shapely.distance(lines, polygons).reshape(hit.shape)
+    return np.where(hit, distance, np.inf)
 
 
 def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:

@@ -23,7 +23,8 @@ import numpy as np
 from thetaplan.compiled import KERNEL_ENV, numba_available
 from thetaplan.errors import InputError
 from thetaplan.formation import formation_radius
-from thetaplan.geometry import segment_axis_distance
+from thetaplan.geometry import FLAT_DZ, segment_axis_distance
+from thetaplan.polygons import PBASE, PR, PTOP, PX, PY, PrismTable, depth, prism_table, segment_footprint
 from thetaplan.scenario import Scenario
 
 ViolationModel = Literal["paper", "exact"]
@@ -168,6 +169,79 @@ def _exact_pairs(a, b, obstacle, margin):
     return np.maximum(1.0 - rho / obstacle[..., SAFE], 0.0)
 
 
+# ------------------------------------------------------------------------------- polygon prisms (docs/model.md)
+
+
+def _prune_prisms(h2, z_a, z_b, table, margin, exact):
+    """V = 0 on the whole leg against a prism. g = √h² − PR (h: the leg's distance to the centre of the disc that
+    holds the footprint) bounds the horizontal distance δ of every point of the leg to the footprint from below.
+    Exact model: V > 0 needs δ < m and z within [base − m, top + m]. Paper model: V > 0 needs
+    δ² < m² + 2m·|z_c| (as for a cylinder of radius 0; |z_c| is largest at one of the leg's ends)."""
+    g = np.sqrt(h2) - table[:, PR]
+    if exact:
+        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, PBASE] - margin) + np.abs(table[:, PTOP] + margin))
+        below = np.maximum(z_a, z_b) < table[:, PBASE] - margin - z_slack
+        above = np.minimum(z_a, z_b) > table[:, PTOP] + margin + z_slack
+        return (g > (1.0 + PRUNE_SLACK) * margin) | below | above
+    zc_a = np.abs(np.minimum(z_a, table[:, PTOP]) - table[:, PBASE])
+    zc_b = np.abs(np.minimum(z_b, table[:, PTOP]) - table[:, PBASE])
+    reach2 = margin * margin + 2.0 * margin * np.maximum(zc_a, zc_b)
+    return (g > 0.0) & (g * g > (1.0 + PRUNE_SLACK) * reach2)
+
+
+def _slab(a, b, z_low, z_high):
+    """The part of segments ``a → b`` ``(..., 3)`` with z in [z_low, z_high] (as ``segment_axis_distance``): its
+    ends' parameters t0, t1 and whether it is not empty, each ``(...)``."""
+    z0, dz = a[..., 2], b[..., 2] - a[..., 2]
+    flat = np.abs(dz) < FLAT_DZ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(flat, -np.inf, (z_low - z0) / dz)
+        tb = np.where(flat, np.inf, (z_high - z0) / dz)
+    t0 = np.maximum(np.minimum(ta, tb), 0.0)
+    t1 = np.minimum(np.maximum(ta, tb), 1.0)
+    return t0, t1, np.where(flat, (z0 >= z_low) & (z0 <= z_high), t0 <= t1)
+
+
+def _prism_pairs(a, b, prism, edges, margin, exact):
+    """V of segments ``a → b`` ``(S, s, 3)`` against one prism each (table rows ``(S, 1, 5)``, edges
+    ``(S, 1, E, 4)``). Exact: σ = δ of the part within [base − m, top + m], or minus the larger depth of that
+    part's ends inside the footprint when δ = 0; V = max(1 − σ/m, 0). Paper (eqs. 11-14 with r = 0 about the
+    footprint): at the segment's point P nearest the footprint, d = √(δ² + (z_P − base)²), d_s = |z_c|,
+    V = max(1 − d/(m + d_s), 0)."""
+    base, top = prism[..., PBASE], prism[..., PTOP]
+    if exact:
+        t0, t1, hit = _slab(a, b, base - margin, top + margin)
+        d = b - a
+        a2 = a[..., :2] + t0[..., None] * d[..., :2]
+        b2 = a[..., :2] + t1[..., None] * d[..., :2]
+        delta, _ = segment_footprint(a2, b2, edges)
+        sigma = np.where(delta > 0.0, delta, -np.maximum(depth(a2, edges), depth(b2, edges)))
+        return np.where(hit, np.maximum(1.0 - sigma / margin, 0.0), 0.0)
+    delta, t = segment_footprint(a[..., :2], b[..., :2], edges)
+    z = a[..., 2] + t * (b[..., 2] - a[..., 2])
+    d_s = np.abs(np.minimum(z, top) - base)
+    d = np.sqrt(delta * delta + (z - base) * (z - base))
+    return np.maximum(1.0 - d / (margin + d_s), 0.0)
+
+
+def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
+    """Σ over segments and prisms of V (numpy kernel): ``(n, L, 3)`` → ``(n,)``, in chunks of leg–prism pairs."""
+    p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
+    legs = p1 - p0
+    h2 = leg_axis_distance2(p0, legs, prisms.table)  # PX, PY are the columns CX, CY: (n, L − 1, K_p)
+    i, leg, j = np.nonzero(~_prune_prisms(h2, p0[..., 2:3], p1[..., 2:3], prisms.table, margin, exact))
+    frac = np.arange(subdivisions) / subdivisions
+    total = np.zeros(len(nodes))
+    step = max(1, _CHUNK_ELEMENTS // (subdivisions * prisms.padded.shape[1]))
+    for c in range(0, len(i), step):
+        ic, lc, jc = i[c : c + step], leg[c : c + step], j[c : c + step]
+        points = p0[ic, lc][:, None, :] + frac[None, :, None] * legs[ic, lc][:, None, :]  # as subdivide()
+        ends = np.concatenate([points[:, 1:], p1[ic, lc][:, None, :]], axis=1)
+        v = _prism_pairs(points, ends, prisms.table[jc][:, None, :], prisms.padded[jc][:, None], margin, exact)
+        total += np.bincount(ic, weights=v.sum(axis=1), minlength=len(nodes))
+    return total
+
+
 class PathCost:
     """The cost of centroid paths in one scenario. Knows the paper's equations, nothing of optimisers.
 
@@ -188,11 +262,12 @@ class PathCost:
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
         self.margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
+        self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
         if self.kernel == "numba":
-            from thetaplan.cost_numba import path_terms
+            from thetaplan.cost_numba import path_terms, prism_violation_sum as numba_prisms
 
-            self._numba_terms = path_terms
+            self._numba_terms, self._numba_prisms = path_terms, numba_prisms
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. 13) by the numpy kernel, in chunks of particles.
@@ -227,11 +302,23 @@ class PathCost:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
             j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
-        j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eq. 15)
+        if len(self.prisms):
+            v_sum = v_sum + self._prism_sum(nodes)
+        obstacles = len(self.table) + len(self.prisms)
+        j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eq. 15)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3
         return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
+
+    def _prism_sum(self, nodes: np.ndarray) -> np.ndarray:
+        """Σ over segments and prisms of V, by the chosen kernel: ``(n, L, 3)`` → ``(n,)``."""
+        exact = self.violation_model == "exact"
+        if self.kernel == "numba":
+            p = self.prisms
+            return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
+                                      p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
+        return prism_violation_sum(nodes, self.subdivisions, self.prisms, self.margin, exact)
 
     def __call__(self, nodes: np.ndarray) -> np.ndarray:
         """J of paths ``(n, L, 3)`` → ``(n,)``."""

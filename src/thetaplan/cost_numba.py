@@ -180,3 +180,149 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
                     else:
                         v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
     return j1, v_sum, j3
+
+
+# ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)
+# The prism table's columns (thetaplan.polygons.PX ... PTOP) are 0 ... 4: checked below like the cylinders'.
+
+from thetaplan.polygons import PBASE, PR, PTOP, PX, PY  # noqa: E402
+
+if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
+    raise ImportError("thetaplan.cost_numba: the prism table changed; update the check and this file")
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _point_segment2(px, py, x0, y0, x1, y1):
+    """Scalar ``thetaplan.polygons.point_segment2``: squared distance and the segment's parameter."""
+    wx, wy = x1 - x0, y1 - y0
+    ww = wx * wx + wy * wy
+    t = min(max(((px - x0) * wx + (py - y0) * wy) / ww, 0.0), 1.0) if ww > 0.0 else 0.0
+    dx, dy = x0 + t * wx - px, y0 + t * wy - py
+    return dx * dx + dy * dy, t
+
+
+@njit(cache=True, error_model="numpy")
+def _inside(qx, qy, edges, e0, e1):
+    """Scalar ``thetaplan.polygons.inside`` over edges e0 ≤ e < e1 (even–odd rule)."""
+    count = 0
+    for e in range(e0, e1):
+        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (y0 > qy) != (y1 > qy) and qx < x0 + (qy - y0) * (x1 - x0) / (y1 - y0):
+            count += 1
+    return count % 2 == 1
+
+
+@njit(cache=True, error_model="numpy")
+def _depth(qx, qy, edges, e0, e1):
+    """Scalar ``thetaplan.polygons.depth``."""
+    if not _inside(qx, qy, edges, e0, e1):
+        return 0.0
+    best = math.inf
+    for e in range(e0, e1):
+        d2, _ = _point_segment2(qx, qy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3])
+        best = min(best, d2)
+    return math.sqrt(best)
+
+
+@njit(cache=True, error_model="numpy")
+def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
+    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order."""
+    if _inside(ax, ay, edges, e0, e1):
+        return 0.0, 0.0
+    best, t_best = math.inf, 0.0
+    for e in range(e0, e1):
+        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        oa = (x1 - x0) * (ay - y0) - (y1 - y0) * (ax - x0)
+        ob = (x1 - x0) * (by - y0) - (y1 - y0) * (bx - x0)
+        oc = (bx - ax) * (y0 - ay) - (by - ay) * (x0 - ax)
+        od = (bx - ax) * (y1 - ay) - (by - ay) * (x1 - ax)
+        if oa * ob < 0.0 and oc * od < 0.0 and 0.0 < best:
+            best, t_best = 0.0, oa / (oa - ob)
+        d2, _ = _point_segment2(ax, ay, x0, y0, x1, y1)
+        if d2 < best:
+            best, t_best = d2, 0.0
+        d2, _ = _point_segment2(bx, by, x0, y0, x1, y1)
+        if d2 < best:
+            best, t_best = d2, 1.0
+        d2, t = _point_segment2(x0, y0, ax, ay, bx, by)
+        if d2 < best:
+            best, t_best = d2, t
+        d2, t = _point_segment2(x1, y1, ax, ay, bx, by)
+        if d2 < best:
+            best, t_best = d2, t
+    return math.sqrt(best), t_best
+
+
+@njit(cache=True, error_model="numpy")
+def _prism_segment(x0, y0, z0, x1, y1, z1, table, j, edges, e0, e1, exact, margin):
+    """V of one segment against prism j (``thetaplan.cost._prism_pairs``)."""
+    base, top = table[j, PBASE], table[j, PTOP]
+    if exact:
+        dz = z1 - z0
+        if abs(dz) < FLAT_DZ:
+            if not (z0 >= base - margin and z0 <= top + margin):
+                return 0.0
+            t0, t1 = 0.0, 1.0
+        else:
+            ta, tb = (base - margin - z0) / dz, (top + margin - z0) / dz
+            t0, t1 = max(min(ta, tb), 0.0), min(max(ta, tb), 1.0)
+            if not t0 <= t1:
+                return 0.0
+        ax, ay = x0 + t0 * (x1 - x0), y0 + t0 * (y1 - y0)
+        bx, by = x0 + t1 * (x1 - x0), y0 + t1 * (y1 - y0)
+        delta, _ = _segment_footprint(ax, ay, bx, by, edges, e0, e1)
+        sigma = delta if delta > 0.0 else -max(_depth(ax, ay, edges, e0, e1), _depth(bx, by, edges, e0, e1))
+        return max(1.0 - sigma / margin, 0.0)
+    delta, t = _segment_footprint(x0, y0, x1, y1, edges, e0, e1)
+    z = z0 + t * (z1 - z0)
+    d_s = abs(min(z, top) - base)
+    d = math.sqrt(delta * delta + (z - base) * (z - base))
+    return max(1.0 - d / (margin + d_s), 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _prism_pruned(x0, y0, z0, bx, by, z1, table, j, exact, margin, slack):
+    """``thetaplan.cost._prune_prisms`` for one leg (start x0, y0, z0; horizontal step bx, by; end height z1)."""
+    ax, ay = table[j, PX] - x0, table[j, PY] - y0
+    bb = bx * bx + by * by
+    t = min(max((ax * bx + ay * by) / bb, 0.0), 1.0) if bb > 0.0 else 0.0
+    hx, hy = ax - t * bx, ay - t * by
+    g = math.sqrt(hx * hx + hy * hy) - table[j, PR]
+    base, top = table[j, PBASE], table[j, PTOP]
+    if exact:
+        z_slack = slack * (1.0 + abs(base - margin) + abs(top + margin))
+        return (g > (1.0 + slack) * margin) or max(z0, z1) < base - margin - z_slack or (
+            min(z0, z1) > top + margin + z_slack)
+    zc = max(abs(min(z0, top) - base), abs(min(z1, top) - base))
+    return g > 0.0 and g * g > (1.0 + slack) * (margin * margin + 2.0 * margin * zc)
+
+
+@njit(cache=True, error_model="numpy")
+def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margin, slack):
+    """Σ over segments and prisms of V of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64) → ``(n,)``.
+
+    ``table``, ``edges``, ``offsets``: ``thetaplan.polygons.PrismTable``; ``exact``: the exact model, else the paper's.
+    """
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    pts = np.empty((3, subdivisions + 1))
+    out = np.zeros(n)
+    for i in range(n):
+        for leg in range(L - 1):
+            x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
+            bx, by = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0
+            filled = False
+            for j in range(table.shape[0]):
+                if _prism_pruned(x0, y0, z0, bx, by, nodes[i, leg + 1, 2], table, j, exact, margin, slack):
+                    continue
+                if not filled:
+                    for c in range(3):
+                        a, b = nodes[i, leg, c], nodes[i, leg + 1, c]
+                        for s in range(subdivisions):
+                            pts[c, s] = a + frac[s] * (b - a)
+                        pts[c, subdivisions] = b
+                    filled = True
+                for s in range(subdivisions):
+                    out[i] += _prism_segment(pts[0, s], pts[1, s], pts[2, s], pts[0, s + 1], pts[1, s + 1],
+                                             pts[2, s + 1], table, j, edges, offsets[j], offsets[j + 1], exact, margin)
+    return out

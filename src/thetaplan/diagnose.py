@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+import shapely
 from scipy import ndimage
 
 from thetaplan.errors import InputError
@@ -57,7 +58,18 @@ def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.n
     base = scenario.centers[:, 2]
     zc = np.minimum(p[2], scenario.tops) - base
     r_safe = margin + np.sqrt(scenario.radii**2 + zc**2)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
-    return np.flatnonzero(np.linalg.norm(p - scenario.centers, axis=1) < r_safe)  # d_l,k (eq. 14)
+    hits = scenario.cylinder_ids[np.linalg.norm(p - scenario.centers, axis=1) < r_safe]  # d_l,k (eq. 14)
+    return np.sort(np.concatenate([hits, scenario.prism_ids[_paper_prism_hits(scenario, p, margin)]]))
+
+
+def _paper_prism_hits(scenario: Scenario, p: np.ndarray, margin: float) -> np.ndarray:
+    """Mask ``(K_p,)``: ``p`` inside the paper model's zone of each prism (docs/model.md: d < m + |z_c|)."""
+    if not scenario.prisms:
+        return np.zeros(0, dtype=bool)
+    base = np.array([o.base for o in scenario.prisms])
+    top = np.array([o.top for o in scenario.prisms])
+    delta = shapely.distance(shapely.Point(p[:2]), scenario.prism_polygons)
+    return np.hypot(delta, p[2] - base) < margin + np.abs(np.minimum(p[2], top) - base)
 
 
 def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
@@ -185,7 +197,7 @@ def _barrier(
     if labels[a] == 0 or labels[b] == 0 or labels[a] == labels[b]:
         return []  # an endpoint inside a disc is the endpoint check's finding
     edge = ndimage.binary_dilation(labels == labels[a], structure=np.ones((3, 3))) & blocked
-    return [k for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside)]
+    return [int(scenario.cylinder_ids[k]) for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside)]
 
 
 def _cell(p: np.ndarray, box_lo: np.ndarray, cell: float, shape: np.ndarray) -> tuple[int, int]:

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pyproj import Transformer
+from pyproj import CRS, Transformer
 
 from thetaplan.errors import InputError
-from thetaplan.scenario import Origin, Scenario
+
+if TYPE_CHECKING:  # the scenario module imports this one (map files in lat/lon are projected when loaded)
+    from thetaplan.scenario import Origin, Scenario
 
 
 @dataclass(frozen=True)
@@ -34,10 +37,16 @@ class LocalFrame:
         return cls(scenario.origin, scenario.axes)
 
     @cached_property
+    def crs(self) -> CRS:
+        """The local frame's horizontal CRS: azimuthal equidistant about the origin, (east, north) metres."""
+        return CRS.from_proj4(
+            f"+proj=aeqd +lat_0={self.origin.lat!r} +lon_0={self.origin.lon!r} +datum=WGS84 +units=m +no_defs"
+        )
+
+    @cached_property
     def _forward(self) -> Transformer:
         """(lon, lat) → (east, north) metres."""
-        proj = f"+proj=aeqd +lat_0={self.origin.lat!r} +lon_0={self.origin.lon!r} +datum=WGS84 +units=m +no_defs"
-        return Transformer.from_crs("EPSG:4326", proj, always_xy=True)
+        return Transformer.from_crs("EPSG:4326", self.crs, always_xy=True)
 
     def _east_north(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x, y = xy[..., 0], xy[..., 1]
@@ -54,6 +63,15 @@ class LocalFrame:
         lon, lat = self._forward.transform(east, north, direction="INVERSE")
         alt = points[..., 2] + (self.origin.alt if amsl else 0.0)
         return np.stack(np.broadcast_arrays(lat, lon, alt), axis=-1)
+
+    def project(self, xy: np.ndarray, crs: CRS) -> np.ndarray:
+        """Horizontal positions ``(..., 2)`` in ``crs`` (x, y in pyproj's ``always_xy`` order: lon, lat for
+        geographic CRSs) → local ``(..., 2)`` x, y metres; non-finite where pyproj cannot project a position."""
+        xy = np.asarray(xy, dtype=float)
+        east, north = Transformer.from_crs(crs, self.crs, always_xy=True).transform(xy[..., 0], xy[..., 1],
+                                                                                    errcheck=False)
+        east, north = np.asarray(east, dtype=float), np.asarray(north, dtype=float)
+        return np.stack((north, east) if self.axes == "NEU" else (east, north), axis=-1)
 
     def to_local(self, geodetic: np.ndarray, amsl: bool = False) -> np.ndarray:
         """Inverse of :meth:`to_geodetic`: ``(..., 3)`` latitude, longitude, altitude → local metres."""

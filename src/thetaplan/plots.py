@@ -12,17 +12,20 @@ from typing import Callable
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
+from matplotlib.patches import Polygon as PolygonPatch
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from thetaplan.atomic import write_atomic
 from thetaplan.formation import formation_radius
 from thetaplan.planner import Plan
-from thetaplan.scenario import Scenario
+from thetaplan.scenario import Obstacle, Prism, Scenario
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 UAV_MARKERS = ["o", "s", "^", "D", "v", "P"]
 OBSTACLE_COLOUR = "#8c564b"
 LOW_OBSTACLE_COLOUR = "#c7b299"  # obstacles whose top is below the altitude band
+LABELLED_OBSTACLES = 60  # the top view writes index and top on each obstacle up to this many
 
 
 def colour(n: int) -> str:
@@ -63,6 +66,43 @@ def paper_safe_radius(scenario: Scenario, z: float) -> np.ndarray:
     return np.where(reach > 0, np.sqrt(np.maximum(reach, 0.0)), np.nan)
 
 
+def paper_prism_reach(scenario: Scenario, z: float) -> np.ndarray:
+    """How far the paper model's zone reaches out from each prism's footprint at altitude ``z`` ``(K_p,)``, NaN
+    where none: d = √(δ² + (z − base)²) < m + |z_c| (docs/model.md) gives δ < √((m + |z_c|)² − (z − base)²)."""
+    base = np.array([p.base for p in scenario.prisms])
+    top = np.array([p.top for p in scenario.prisms])
+    reach = (margin(scenario) + np.abs(np.minimum(z, top) - base)) ** 2 - (z - base) ** 2
+    return np.where(reach > 0, np.sqrt(np.maximum(reach, 0.0)), np.nan)
+
+
+def paper_reach(scenario: Scenario, z: float) -> np.ndarray:
+    """Per obstacle ``(K,)``, in the order of ``obstacles``: how far the paper's zone at altitude ``z`` reaches from
+    the footprint's centre (cylinders: the zone's radius) or from the footprint (prisms); NaN where none."""
+    out = np.empty(len(scenario.obstacles))
+    out[scenario.cylinder_ids] = paper_safe_radius(scenario, z)
+    out[scenario.prism_ids] = paper_prism_reach(scenario, z)
+    return out
+
+
+def _prism_3d(ax, prism: Prism, axes: str, colour_: str) -> None:
+    """A prism's walls and roof on a 3D axes."""
+    ring = np.array(prism.polygon, dtype=float)
+    e, n = east_north(ring, axes)
+    walls = [[(e[i], n[i], prism.base), (e[i - 1], n[i - 1], prism.base), (e[i - 1], n[i - 1], prism.top),
+              (e[i], n[i], prism.top)] for i in range(len(ring))]
+    roof = [list(zip(e, n, np.full(len(e), prism.top)))]
+    ax.add_collection3d(Poly3DCollection(walls + roof, facecolor=colour_, edgecolor="k", linewidth=0.3, alpha=0.45))
+
+
+def _footprint_patch(ob: Obstacle | Prism, outline, grow: float, axes: str, **style):
+    """A map patch of an obstacle's footprint grown by ``grow`` metres (``outline``: its shapely footprint)."""
+    if isinstance(ob, Obstacle):
+        return Circle(east_north(np.array(ob.center), axes), ob.radius + grow, **style)
+    shape = outline.buffer(grow) if grow else outline
+    e, n = east_north(np.asarray(shape.exterior.coords), axes)
+    return PolygonPatch(np.column_stack([e, n]), closed=True, **style)
+
+
 def distance_along(path: np.ndarray) -> np.ndarray:
     """Cumulative 3D distance at each node of ``path`` ``(L, 3)`` → ``(L,)``, metres."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
@@ -84,7 +124,9 @@ def scene_3d(plan: Plan) -> Figure:
     fig = Figure(figsize=(10, 7.5), dpi=DPI, layout="constrained")
     ax = fig.add_subplot(projection="3d")
     theta = np.linspace(0, 2 * np.pi, 40)
-    for k in range(len(s.obstacles)):
+    for prism in s.prisms:
+        _prism_3d(ax, prism, s.axes, LOW_OBSTACLE_COLOUR if prism.top < s.altitude.min else OBSTACLE_COLOUR)
+    for k in range(len(s.centers)):
         c, r = s.centers[k], s.radii[k]
         z = np.array([c[2], s.tops[k]])
         t, zz = np.meshgrid(theta, z)
@@ -127,27 +169,37 @@ def top_view(plan: Plan) -> Figure:
     """Top view: obstacles, their exact safe radius r_k + r_Q + r_F and the paper's safe zone at flight altitude."""
     s = plan.scenario
     z_fly = float(plan.centroid[1:-1, 2].mean()) if len(plan.centroid) > 2 else float(plan.centroid[:, 2].mean())
-    paper = paper_safe_radius(s, z_fly)
+    paper = paper_reach(s, z_fly)
     lowest = min(float(u.path[:, 2].min()) for u in plan.uavs)
-    flown_over = s.tops + s.formation.uav_radius < lowest  # no UAV comes down to these tops: no horizontal limit
+    tops = np.array([ob.top for ob in s.obstacles])
+    flown_over = tops + s.formation.uav_radius < lowest  # no UAV comes down to these tops: no horizontal limit
     fig = Figure(figsize=(11, 6.6), dpi=DPI, layout="constrained")
     ax = fig.add_subplot()
     lo_e, lo_n = east_north(s.bounds.lower, s.axes)
     hi_e, hi_n = east_north(s.bounds.upper, s.axes)
     ax.add_patch(Rectangle((lo_e, lo_n), hi_e - lo_e, hi_n - lo_n, fill=False, color="0.5", label="bounds"))
+    outlines = s.footprints()
+    labelled = len(s.obstacles) <= LABELLED_OBSTACLES
     for k, ob in enumerate(s.obstacles):
-        ce, cn = east_north(s.centers[k], s.axes)
-        low = ob.height < s.altitude.min
-        ax.add_patch(Circle((ce, cn), ob.radius, color=LOW_OBSTACLE_COLOUR if low else OBSTACLE_COLOUR, alpha=0.8,
-                            label=("obstacle below the band" if low else "obstacle (radius r_k)") if k == _first(s, low) else None))
+        low = ob.top < s.altitude.min
+        ax.add_patch(_footprint_patch(ob, outlines[k], 0.0, s.axes, color=LOW_OBSTACLE_COLOUR if low else OBSTACLE_COLOUR,
+                                      alpha=0.8, label=("obstacle below the band" if low else "obstacle (footprint)")
+                                      if k == _first(s, low) else None))
         if not flown_over[k]:
-            ax.add_patch(Circle((ce, cn), ob.radius + margin(s), fill=False, linestyle="--", color="k", linewidth=0.9,
-                                label="exact safe radius r_k + r_Q + r_F" if k == int(np.argmin(flown_over)) else None))
+            ax.add_patch(_footprint_patch(ob, outlines[k], margin(s), s.axes, fill=False, linestyle="--", color="k",
+                                          linewidth=0.9, label="exact safe zone: footprint + r_Q + r_F"
+                                          if k == int(np.argmin(flown_over)) else None))
         if np.isfinite(paper[k]):
-            ax.add_patch(Circle((ce, cn), paper[k], fill=False, linestyle=":", color="tab:purple", linewidth=1.1,
-                                label=f"paper's safe zone (r_s) at z = {z_fly:.1f} m" if k == _first_finite(paper) else None))
-        ax.annotate(f"{k}\n{ob.height:g} m", (ce, cn), ha="center", va="center", fontsize=7,
-                    color="k" if low else "white")
+            grow = paper[k] - ob.radius if isinstance(ob, Obstacle) else paper[k]
+            ax.add_patch(_footprint_patch(ob, outlines[k], grow, s.axes, fill=False, linestyle=":",
+                                          color="tab:purple", linewidth=1.1,
+                                          label=f"paper's safe zone (r_s) at z = {z_fly:.1f} m"
+                                          if k == _first_finite(paper) else None))
+        if labelled:
+            spot = ob.center if isinstance(ob, Obstacle) else outlines[k].representative_point().coords[0]
+            ce, cn = east_north(np.array(spot), s.axes)
+            ax.annotate(f"{k}\n{ob.top:g} m", (ce, cn), ha="center", va="center", fontsize=7,
+                        color="k" if low else "white")
     for i, u in enumerate(plan.uavs):
         e, n = east_north(u.path, s.axes)
         ax.plot(e, n, "-o", color=colour(i), markersize=3, linewidth=1.6, label=u.name)
@@ -166,7 +218,7 @@ def top_view(plan: Plan) -> Figure:
 
 
 def _first(s: Scenario, low: bool) -> int:
-    return next(k for k, ob in enumerate(s.obstacles) if (ob.height < s.altitude.min) == low)
+    return next((k for k, ob in enumerate(s.obstacles) if (ob.top < s.altitude.min) == low), -1)
 
 
 def _first_finite(values: np.ndarray) -> int:

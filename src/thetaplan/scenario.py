@@ -12,16 +12,20 @@ import math
 import re
 import stat
 import tomllib
+from dataclasses import replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
+import shapely
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from thetaplan.errors import InputError
+from thetaplan.geodesy import LocalFrame
+from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
@@ -93,6 +97,96 @@ class Obstacle(BaseModel):
     center: Vec3
     radius: PositiveFloat
     height: Metres
+    name: str | None = None
+
+    @property
+    def base(self) -> float:
+        """The base's altitude z_k (as a prism's ``base``)."""
+        return self.center[2]
+
+    @property
+    def top(self) -> float:
+        """The absolute top z_max,k (as a prism's ``top``)."""
+        return self.height
+
+
+Vec2 = Annotated[list[Metres], Field(min_length=2, max_length=2)]
+LatLon = Annotated[list[float], Field(min_length=2, max_length=2)]
+Ring = Annotated[list[Vec2], Field(min_length=3)]
+
+
+class Prism(BaseModel):
+    """A vertical polygon prism (a building): footprint ``polygon`` ``[[x, y], ...]`` in local metres (the ring
+    closes itself; ``holes`` are inner rings), from altitude ``base`` up to the absolute ``top``."""
+
+    model_config = _STRICT
+    polygon: Ring
+    holes: list[Ring] = []
+    base: Metres = 0.0
+    top: Metres
+    name: str | None = None
+
+
+class GeoCircle(BaseModel):
+    """A cylinder given in WGS84 degrees: centre ``lat``, ``lon``, ``radius`` metres, from ``base`` to ``top``
+    (local z, metres above the origin). Becomes an :class:`Obstacle` when the scenario is loaded."""
+
+    model_config = _STRICT
+    lat: Annotated[float, Field(ge=-90, le=90)]
+    lon: Annotated[float, Field(ge=-180, le=180)]
+    radius: PositiveFloat
+    base: Metres = 0.0
+    top: Metres
+    name: str | None = None
+
+
+class GeoPrism(BaseModel):
+    """A :class:`Prism` whose footprint ``latlon`` is ``[[lat, lon], ...]`` (WGS84 degrees)."""
+
+    model_config = _STRICT
+    latlon: Annotated[list[LatLon], Field(min_length=3)]
+    base: Metres = 0.0
+    top: Metres
+    name: str | None = None
+
+
+class ObstacleImport(BaseModel):
+    """Obstacles read from a map file (docs/sites.md): GeoJSON, KML or a QGroundControl ``.plan`` geofence.
+
+    Each feature's top is ``base`` + its property ``height`` (metres), else ``base`` + ``storey_height`` × its
+    property ``levels_property``, else the fixed ``top``; a feature with none of them is an error.
+    """
+
+    model_config = _STRICT
+    file: Annotated[str, Field(min_length=1)]
+    format: Literal["geojson", "kml", "qgc"] | None = None  # None: by the file's extension
+    height: str | None = None  # the property holding the height above the base, metres
+    levels_property: str | None = None  # the property holding the number of storeys
+    storey_height: PositiveFloat = 3.0
+    top: Metres | None = None
+    base: Metres = 0.0
+    radius: PositiveFloat | None = None  # of point features (KML/GeoJSON Point), metres
+    crs: str | None = None  # overrides the file's CRS (GeoJSON: its "crs" member, else WGS84 lon/lat)
+    outside: Literal["error", "drop"] = "error"  # a feature wholly outside the bounds
+
+
+_OBSTACLE_KINDS = {"center": "cylinder", "polygon": "prism", "lat": "circle", "latlon": "geoprism"}
+
+
+def _obstacle_kind(value: Any) -> str | None:
+    """The kind of an obstacle entry, by its distinguishing key (pydantic's discriminator)."""
+    if isinstance(value, BaseModel):
+        return _OBSTACLE_KINDS[next(k for k in _OBSTACLE_KINDS if k in type(value).model_fields)]
+    if isinstance(value, dict):
+        return next((kind for key, kind in _OBSTACLE_KINDS.items() if key in value), None)
+    return None
+
+
+ObstacleEntry = Annotated[
+    Annotated[Obstacle, Tag("cylinder")] | Annotated[Prism, Tag("prism")] | Annotated[GeoCircle, Tag("circle")]
+    | Annotated[GeoPrism, Tag("geoprism")],
+    Discriminator(_obstacle_kind),
+]
 
 
 class Formation(BaseModel):
@@ -142,25 +236,61 @@ class Scenario(BaseModel):
     start: Vec3
     target: Vec3
     altitude: AltitudeBand
-    obstacles: Annotated[list[Obstacle], Field(min_length=1)]
+    obstacles: list[ObstacleEntry] = []  # once loaded: cylinders (Obstacle) and prisms (Prism) in local metres
+    obstacles_from: list[ObstacleImport] = []  # once loaded: empty, its obstacles appended to ``obstacles``
     formation: Formation
     planner: PlannerSection = PlannerSection()
 
-    # Arrays used by the numerics, computed once (the model is frozen).
+    # Arrays used by the numerics, computed once (the model is frozen). ``centers``, ``radii`` and ``tops`` are
+    # the cylinders' (K_c of them, ``cylinder_ids`` their places in ``obstacles``); prisms are apart.
+    @cached_property
+    def cylinder_ids(self) -> np.ndarray:
+        """Indices into ``obstacles`` of the cylinders, ``(K_c,)``."""
+        return np.array([k for k, o in enumerate(self.obstacles) if isinstance(o, Obstacle)], dtype=int)
+
+    @cached_property
+    def prism_ids(self) -> np.ndarray:
+        """Indices into ``obstacles`` of the prisms, ``(K_p,)``."""
+        return np.array([k for k, o in enumerate(self.obstacles) if isinstance(o, Prism)], dtype=int)
+
     @cached_property
     def centers(self) -> np.ndarray:
-        """Obstacle base centres C_k, shape ``(K, 3)``."""
-        return np.array([o.center for o in self.obstacles], dtype=float)
+        """Cylinder base centres C_k, shape ``(K_c, 3)``."""
+        return np.array([self.obstacles[k].center for k in self.cylinder_ids], dtype=float).reshape(-1, 3)
 
     @cached_property
     def radii(self) -> np.ndarray:
-        """Obstacle radii r_k, shape ``(K,)``."""
-        return np.array([o.radius for o in self.obstacles], dtype=float)
+        """Cylinder radii r_k, shape ``(K_c,)``."""
+        return np.array([self.obstacles[k].radius for k in self.cylinder_ids], dtype=float)
 
     @cached_property
     def tops(self) -> np.ndarray:
-        """Obstacle top altitudes z_max,k, shape ``(K,)``."""
-        return np.array([o.height for o in self.obstacles], dtype=float)
+        """Cylinder top altitudes z_max,k, shape ``(K_c,)``."""
+        return np.array([self.obstacles[k].height for k in self.cylinder_ids], dtype=float)
+
+    @cached_property
+    def prisms(self) -> list[Prism]:
+        """The prisms, in the order of ``prism_ids``."""
+        return [self.obstacles[k] for k in self.prism_ids]
+
+    @cached_property
+    def prism_polygons(self) -> list[shapely.Polygon]:
+        """The prisms' footprints as shapely polygons (exterior counter-clockwise in local x, y)."""
+        return [footprint(_rings(p)) for p in self.prisms]
+
+    def footprints(self, inflate: float = 0.0, quad_segs: int = 16) -> list[shapely.Polygon]:
+        """Every obstacle's footprint in local x, y, in the order of ``obstacles``, grown by ``inflate`` metres
+        (shapely's buffer, round joins). A cylinder's disc is shapely's inscribed polygon of 4·``quad_segs`` sides,
+        so it lies inside the true disc (by at most r·(1 − cos(π/(4·quad_segs))))."""
+        out: list[shapely.Polygon] = []
+        polygons = iter(self.prism_polygons)
+        for o in self.obstacles:
+            if isinstance(o, Obstacle):
+                out.append(shapely.Point(o.center[:2]).buffer(o.radius + inflate, quad_segs=quad_segs))
+            else:
+                polygon = next(polygons)
+                out.append(polygon.buffer(inflate, quad_segs=quad_segs) if inflate else polygon)
+        return out
 
     @cached_property
     def offsets(self) -> np.ndarray:
@@ -176,9 +306,16 @@ class Scenario(BaseModel):
         return np.array(self.target, dtype=float)
 
 
+def _rings(prism: Prism) -> list[np.ndarray]:
+    """A prism's rings ``(M, 2)``: the exterior, then the holes."""
+    return [np.array(prism.polygon, dtype=float), *(np.array(h, dtype=float) for h in prism.holes)]
+
+
 def _format_loc(loc: tuple[Any, ...]) -> str:
     out = ""
     for part in loc:
+        if part in _OBSTACLE_KINDS.values():  # the discriminator's tag of an obstacle entry
+            continue
         if isinstance(part, int):
             out += f"[{part}]"
         else:
@@ -190,6 +327,8 @@ _HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic er
     ("formation.offsets", "too_short"): "a formation needs at least 2 UAVs",
     ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
 }
+_OBSTACLE_FORMS = ("expected a cylinder {center, radius, height}, a circle {lat, lon, radius, top}, a prism "
+                   "{polygon: [[x, y], ...], top} or {latlon: [[lat, lon], ...], top}")
 
 
 def _shown(value: Any) -> str:
@@ -214,6 +353,8 @@ def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
         return field, "missing required key"
     if kind == "value_error":
         return field, str(err["ctx"]["error"])
+    if kind in ("union_tag_not_found", "union_tag_invalid"):
+        return field, _OBSTACLE_FORMS
     hint = _HINTS.get((field, kind))
     if hint is None and kind in ("too_short", "too_long"):
         ctx = err["ctx"]
@@ -247,10 +388,22 @@ def _bounds_problems(s: Scenario) -> list[tuple[str, str]]:
 
 
 def inside_cylinders(s: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Indices of the obstacles whose cylinder, widened by ``margin`` horizontally and vertically, contains ``p``."""
+    """Indices into ``obstacles`` of the obstacles (cylinders and prisms) that contain ``p`` once widened by
+    ``margin`` horizontally and vertically."""
     horizontal = np.hypot(p[0] - s.centers[:, 0], p[1] - s.centers[:, 1])
     inside = (horizontal < s.radii + margin) & (p[2] >= s.centers[:, 2] - margin) & (p[2] <= s.tops + margin)
-    return np.flatnonzero(inside)
+    return np.sort(np.concatenate([s.cylinder_ids[inside], s.prism_ids[_inside_prisms(s, p, margin)]]))
+
+
+def _inside_prisms(s: Scenario, p: np.ndarray, margin: float) -> np.ndarray:
+    """Mask ``(K_p,)`` of the prisms within ``margin`` of ``p`` (horizontally from the footprint, vertically)."""
+    if not s.prisms:
+        return np.zeros(0, dtype=bool)
+    base = np.array([o.base for o in s.prisms])
+    top = np.array([o.top for o in s.prisms])
+    near = shapely.distance(shapely.Point(p[:2]), s.prism_polygons) < margin if margin > 0 else shapely.intersects(
+        shapely.Point(p[:2]), s.prism_polygons)
+    return near & (p[2] >= base - margin) & (p[2] <= top + margin)
 
 
 def _point_problems(s: Scenario) -> list[tuple[str, str]]:
@@ -264,7 +417,8 @@ def _point_problems(s: Scenario) -> list[tuple[str, str]]:
         elif p[2] <= 0:
             problems.append((key, f"altitude {p[2]} is at or below the ground"))
         elif len(hit):
-            problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}] (the cylinder itself)"))
+            problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}]{_named(s, hit[0])} (the obstacle "
+                             "itself)"))
     return problems
 
 
@@ -277,17 +431,79 @@ def _band_problems(s: Scenario) -> list[tuple[str, str]]:
     return []
 
 
+def _named(s: Scenario, k: int) -> str:
+    name = s.obstacles[k].name
+    return f" ({name})" if name else ""
+
+
 def _obstacle_problems(s: Scenario) -> list[tuple[str, str]]:
-    """Each cylinder stands upright and is no larger than the site ("huge": radius above the bounds' diagonal)."""
+    """At least one obstacle; each stands upright and is no larger than the site ("huge": radius above the bounds'
+    diagonal); a prism's footprint is a valid polygon. (Obstacles in map coordinates must also touch the bounds:
+    :func:`_resolved`.)"""
+    if not s.obstacles:
+        return [("obstacles", "the obstacle list is empty: at least one obstacle is required (in obstacles or "
+                 "obstacles_from)")]
     problems: list[tuple[str, str]] = []
     diagonal = float(np.hypot(*(s.bounds.upper - s.bounds.lower)[:2]))
     for k, o in enumerate(s.obstacles):
-        if o.height <= o.center[2]:
+        if isinstance(o, Prism):
+            bad = polygon_problem(_rings(o))
+            if bad or o.top <= o.base:
+                problems.append((f"obstacles[{k}]{'.polygon' if bad else '.top'}",
+                                 bad or f"top {o.top} must be above the base {o.base}"))
+                continue
+        elif o.height <= o.center[2]:
             problems.append((f"obstacles[{k}].height", f"top {o.height} must be above the base z {o.center[2]}"))
+            continue
         elif o.radius > diagonal:
             problems.append((f"obstacles[{k}].radius", f"radius {o.radius} m is huge: larger than the whole site "
                              f"(the bounds' horizontal diagonal is {diagonal:.1f} m)"))
     return problems
+
+
+def _resolved(s: Scenario, source: str | Path | None, folder: Path) -> Scenario:
+    """``s`` with every obstacle in local metres: lat/lon circles and rings projected, ``obstacles_from`` read
+    (paths relative to ``folder``, the scenario file's) and appended in order."""
+    if not s.obstacles_from and all(isinstance(o, (Obstacle, Prism)) for o in s.obstacles):
+        return s
+    frame = LocalFrame(s.origin, s.axes) if s.origin is not None else None
+    out: list[Obstacle | Prism] = []
+    for k, o in enumerate(s.obstacles):
+        if isinstance(o, (Obstacle, Prism)):
+            out.append(o)
+            continue
+        if frame is None:
+            raise InputError(source, f"obstacles[{k}]", "an obstacle in lat/lon needs the scenario's origin "
+                             "{lat, lon, alt}")
+        if isinstance(o, GeoCircle):
+            x, y = frame.project(np.array([o.lon, o.lat]), WGS84)
+            ob = MapObstacle(o.name or "", o.base, o.top, center=(x, y), radius=o.radius)
+        else:
+            ob = MapObstacle(o.name or "", o.base, o.top, rings=[frame.project(np.array(o.latlon)[:, ::-1], WGS84)])
+        if outside_bounds(ob, (s.bounds.lower, s.bounds.upper)):
+            raise InputError(source, f"obstacles[{k}]", "lies wholly outside the bounds (wrong origin, or lat and "
+                             "lon swapped?)")
+        out.append(_built(source, f"obstacles[{k}]", ob))
+    for i, spec in enumerate(s.obstacles_from):
+        path = folder / spec.file
+        default_top = s.bounds.z[1]
+        for ob in map_obstacles(_read_text(path), path, spec, frame, (s.bounds.lower, s.bounds.upper), default_top):
+            out.append(_built(path, ob.label, replace(ob, label=f"{path.name} {ob.label}")))
+    return s.model_copy(update={"obstacles": out, "obstacles_from": []})
+
+
+def _built(source: str | Path | None, field: str, ob: MapObstacle) -> Obstacle | Prism:
+    """The scenario model of a projected obstacle; :class:`InputError` if it breaks the limits of a field."""
+    name = ob.label or None
+    try:
+        if ob.center is not None:
+            return Obstacle(center=[float(ob.center[0]), float(ob.center[1]), ob.base], radius=float(ob.radius),
+                            height=ob.top, name=name)
+        shell, *holes = [np.asarray(r, dtype=float).tolist() for r in ob.rings]
+        return Prism(polygon=shell, holes=holes, base=ob.base, top=ob.top, name=name)
+    except ValidationError as exc:
+        where, problem = validation_problem(exc)
+        raise InputError(source, f"{field} ({where})", problem) from None
 
 
 def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
@@ -330,8 +546,11 @@ def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
             *_planner_problems(s)]
 
 
-def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
-    """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field."""
+def parse_scenario(data: Any, source: str | Path | None = None, folder: str | Path = ".") -> Scenario:
+    """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field.
+
+    Map files named in ``obstacles_from`` are read relative to ``folder`` (the scenario file's).
+    """
     if not isinstance(data, dict):
         raise InputError(source, "(top level)", "expected a mapping of scenario keys at the top level")
     try:
@@ -339,6 +558,10 @@ def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
     except ValidationError as exc:
         field, problem = validation_problem(exc)
         raise InputError(source, field, problem) from None
+    problems = _bounds_problems(scenario)
+    if problems:
+        raise InputError(source, *problems[0])
+    scenario = _resolved(scenario, source, Path(folder))
     problems = _geometry_problems(scenario)
     if problems:
         raise InputError(source, *problems[0])
@@ -447,4 +670,4 @@ def embedded_scenario_path(name: str = "bridge") -> Path:
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Load and validate a scenario file; ``None`` loads the embedded bridge scenario."""
     path = Path(path) if path is not None else embedded_scenario_path()
-    return parse_scenario(read_mapping(path), source=path.name if path.parent == Path() else path)
+    return parse_scenario(read_mapping(path), source=path.name if path.parent == Path() else path, folder=path.parent)

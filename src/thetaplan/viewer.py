@@ -1,6 +1,6 @@
 """The interactive viewer: one self-contained HTML file (plotly, its JavaScript inlined, so it opens offline).
 
-The 3D scene (cylinders as meshes, bounds box, paths with hover labels in local metres and lat/lon) and an
+The 3D scene (cylinders and polygon prisms as meshes, bounds box, paths with hover labels in local metres and lat/lon) and an
 animation of the formation flying the plan: every UAV moves along its own path at a speed proportional to the
 path's length, so all arrive together, as the exported missions fly (docs/export.md).
 """
@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import plotly.graph_objects as go
+import shapely
 
 from thetaplan.atomic import write_text_atomic
 from thetaplan.geodesy import LocalFrame
@@ -58,9 +59,45 @@ def cylinder_mesh(scenario: Scenario, k: int) -> go.Mesh3d:
     tri = np.concatenate([np.c_[j, nxt, j + m], np.c_[nxt, nxt + m, j + m], np.c_[j + m, nxt + m, np.full(m, 2 * m)]])
     low = top < scenario.altitude.min
     xyz = _xyz(points, scenario.axes)
+    index = int(scenario.cylinder_ids[k])
     return go.Mesh3d(**xyz, i=tri[:, 0], j=tri[:, 1], k=tri[:, 2], color="#c7b299" if low else "#8c564b",
-                     opacity=0.55 if low else 0.75, flatshading=True, name=f"obstacle {k}", showlegend=False,
-                     hovertemplate=f"obstacle {k}<br>radius {r:g} m, top {top:g} m<extra></extra>")
+                     opacity=0.55 if low else 0.75, flatshading=True, name=f"obstacle {index}", showlegend=False,
+                     hovertemplate=f"obstacle {index}<br>radius {r:g} m, top {top:g} m<extra></extra>")
+
+
+def _prism_triangles(polygon: shapely.Polygon, base: float, top: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(V, 3)`` and triangles ``(T, 3)`` of a prism: two per wall edge (every ring), the roof by
+    shapely's constrained Delaunay triangulation (concave footprints and holes included)."""
+    points, tris = [], []
+    for ring in (polygon.exterior, *polygon.interiors):
+        xy = np.asarray(ring.coords)[:-1]
+        m, start = len(xy), sum(len(p) for p in points)
+        points.append(np.r_[np.c_[xy, np.full(m, base)], np.c_[xy, np.full(m, top)]])
+        j = np.arange(m)
+        nxt = (j + 1) % m
+        tris.append(start + np.r_[np.c_[j, nxt, j + m], np.c_[nxt, nxt + m, j + m]])
+    for triangle in shapely.get_parts(shapely.constrained_delaunay_triangles(polygon)):
+        corners = np.asarray(triangle.exterior.coords)[:3]
+        start = sum(len(p) for p in points)
+        points.append(np.c_[corners, np.full(3, top)])
+        tris.append(start + np.array([[0, 1, 2]]))
+    return np.concatenate(points), np.concatenate(tris)
+
+
+def prisms_mesh(scenario: Scenario) -> go.Mesh3d:
+    """Every prism as one mesh (walls and roof), each vertex's hover naming its obstacle and top."""
+    points, tris, text, count = [], [], [], 0
+    for k, polygon, prism in zip(scenario.prism_ids, scenario.prism_polygons, scenario.prisms):
+        p, t = _prism_triangles(polygon, prism.base, prism.top)
+        points.append(p)
+        tris.append(t + count)
+        text += [f"obstacle {k}{f' ({prism.name})' if prism.name else ''}<br>base {prism.base:g} m, top "
+                 f"{prism.top:g} m"] * len(p)
+        count += len(p)
+    points_, tri = np.concatenate(points), np.concatenate(tris)
+    return go.Mesh3d(**_xyz(points_, scenario.axes), i=tri[:, 0], j=tri[:, 1], k=tri[:, 2], color="#8c564b",
+                     opacity=0.75, flatshading=True, name="prisms", showlegend=False, text=text,
+                     hovertemplate="%{text}<extra></extra>")
 
 
 def _bounds_lines(scenario: Scenario) -> go.Scatter3d:
@@ -89,7 +126,9 @@ def figure(plan: Plan) -> go.Figure:
     """The plotly figure of the viewer."""
     s = plan.scenario
     frame = LocalFrame(s.origin, s.axes) if s.origin is not None else None
-    traces: list = [cylinder_mesh(s, k) for k in range(len(s.obstacles))] + [_bounds_lines(s)]
+    traces: list = [cylinder_mesh(s, k) for k in range(len(s.centers))] + [_bounds_lines(s)]
+    if s.prisms:
+        traces.insert(0, prisms_mesh(s))
     for n, u in enumerate(plan.uavs):
         traces.append(go.Scatter3d(**_xyz(u.path, s.axes), mode="lines+markers", name=u.name,
                                    line={"color": UAV_COLOURS[n % len(UAV_COLOURS)], "width": 5},

@@ -1,4 +1,5 @@
-"""GeoJSON (RFC 7946) of the site and the plan: the bounds polygon, obstacles as circle polygons, the centroid path
+"""GeoJSON (RFC 7946) of the site and the plan: the bounds polygon, obstacles as polygons (cylinders as circles,
+prisms as their footprints with holes), the centroid path
 and every UAV path as 3D LineStrings. Positions are ``[lon, lat, alt]`` with alt in metres above mean sea level
 (``origin.alt + z``)."""
 
@@ -9,9 +10,10 @@ import json
 import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.site import bounds_ring, circle_ring
+from thetaplan.export.site import bounds_ring, obstacle_rings
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
+from thetaplan.scenario import Obstacle
 
 
 def _positions(frame: LocalFrame, points: np.ndarray, decimals: int = 8) -> list[list[float]]:
@@ -19,9 +21,9 @@ def _positions(frame: LocalFrame, points: np.ndarray, decimals: int = 8) -> list
     return np.round(geo[:, [1, 0, 2]], decimals).tolist()
 
 
-def _polygon(frame: LocalFrame, ring: np.ndarray) -> list[list[list[float]]]:
-    """A Polygon's coordinates (one exterior ring of ``[lon, lat]``)."""
-    return [[p[:2] for p in _positions(frame, ring)]]
+def _polygon(frame: LocalFrame, *rings: np.ndarray) -> list[list[list[float]]]:
+    """A Polygon's coordinates (the exterior ring, then any holes, of ``[lon, lat]``)."""
+    return [[p[:2] for p in _positions(frame, ring)] for ring in rings]
 
 
 def _feature(geometry_type: str, coordinates, properties: dict) -> dict:
@@ -34,10 +36,10 @@ def features(plan: Plan, frame: LocalFrame) -> list[dict]:
     out = [_feature("Polygon", _polygon(frame, bounds_ring(s)),
                     {"kind": "bounds", "name": s.name, "z_min_m": s.bounds.z[0], "z_max_m": s.bounds.z[1]})]
     for k, ob in enumerate(s.obstacles):
-        ring = circle_ring(np.array(ob.center), ob.radius, 0.0, s.axes)
-        out.append(_feature("Polygon", _polygon(frame, ring), {
-            "kind": "obstacle", "index": k, "radius_m": ob.radius, "base_m": ob.center[2], "height_m": ob.height,
-            "top_amsl_m": frame.origin.alt + ob.height,
+        shape = {"radius_m": ob.radius} if isinstance(ob, Obstacle) else {"shape": "prism"}
+        out.append(_feature("Polygon", _polygon(frame, *obstacle_rings(s, k, 0.0)), {
+            "kind": "obstacle", "index": k, **shape, "base_m": ob.base, "height_m": ob.top,
+            "top_amsl_m": frame.origin.alt + ob.top, **({"name": ob.name} if ob.name else {}),
         }))
     out.append(_feature("LineString", _positions(frame, plan.centroid), {"kind": "centroid", "name": "centroid"}))
     for u in plan.uavs:

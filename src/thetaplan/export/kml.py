@@ -8,9 +8,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.site import bounds_ring, circle_ring
+from thetaplan.export.site import bounds_ring, obstacle_rings
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
+from thetaplan.scenario import Obstacle
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 # KML colours are aabbggrr.
@@ -48,11 +49,13 @@ def _placemark(folder: ET.Element, name: str, style: str, description: str = "")
     return pm
 
 
-def _polygon(pm: ET.Element, coordinates: str, extrude: bool) -> None:
+def _polygon(pm: ET.Element, coordinates: str, extrude: bool, holes: tuple[str, ...] = ()) -> None:
     poly = _sub(pm, "Polygon")
     _sub(poly, "extrude", "1" if extrude else "0")
     _sub(poly, "altitudeMode", "relativeToGround" if extrude else "clampToGround")
     _sub(_sub(_sub(poly, "outerBoundaryIs"), "LinearRing"), "coordinates", coordinates)
+    for hole in holes:
+        _sub(_sub(_sub(poly, "innerBoundaryIs"), "LinearRing"), "coordinates", hole)
 
 
 def _line(pm: ET.Element, coordinates: str) -> None:
@@ -75,8 +78,10 @@ def document(plan: Plan, frame: LocalFrame) -> ET.Element:
     _sub(site, "name", "site")
     _polygon(_placemark(site, "operation space", "bounds"), _coordinates(frame, bounds_ring(s)), extrude=False)
     for k, ob in enumerate(s.obstacles):
-        pm = _placemark(site, f"obstacle {k}", "obstacle", f"radius {ob.radius} m, top {ob.height} m above ground")
-        _polygon(pm, _coordinates(frame, circle_ring(np.array(ob.center), ob.radius, ob.height, s.axes)), extrude=True)
+        shape = f"radius {ob.radius} m" if isinstance(ob, Obstacle) else f"prism{f' {ob.name}' if ob.name else ''}"
+        pm = _placemark(site, f"obstacle {k}", "obstacle", f"{shape}, top {ob.top} m above ground")
+        outer, *holes = (_coordinates(frame, r) for r in obstacle_rings(s, k, ob.top))
+        _polygon(pm, outer, extrude=True, holes=tuple(holes))
     paths = _sub(doc, "Folder")
     _sub(paths, "name", "paths")
     _line(_placemark(paths, "centroid", "centroid"), _coordinates(frame, plan.centroid))

@@ -1,6 +1,7 @@
 """QGroundControl ``.plan`` JSON missions, one file per UAV (docs.qgroundcontrol.com, "Plan File Format").
 
-ArduPilot firmware, multirotor vehicle, relative altitudes; the operation space is an inclusion geofence polygon.
+ArduPilot firmware, multirotor vehicle, relative altitudes; the operation space is an inclusion geofence polygon,
+and the obstacles that reach the space's top (``export.site.no_fly``) are exclusion circles and polygons.
 No NaN anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used).
 """
 
@@ -8,11 +9,14 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.mission import Mission, plan_missions
-from thetaplan.export.site import bounds_ring
+from thetaplan.export.site import bounds_ring, no_fly, obstacle_rings
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
+from thetaplan.scenario import Obstacle
 
 FIRMWARE_ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
@@ -52,13 +56,29 @@ def plan_document(plan: Plan, frame: LocalFrame, mission: Mission) -> dict:
             "items": _items(mission),
             "plannedHomePosition": list(mission.home),
         },
-        "geoFence": {
-            "version": 2,
-            "circles": [],
-            "polygons": [{"inclusion": True, "polygon": frame.to_geodetic(bounds_ring(plan.scenario)[:-1])[:, :2].tolist(), "version": 1}],
-        },
+        "geoFence": geofence(plan, frame),
         "rallyPoints": {"version": 2, "points": []},
     }
+
+
+def geofence(plan: Plan, frame: LocalFrame) -> dict:
+    """The operation space (inclusion polygon), then the no-fly obstacles: cylinders as exclusion circles, prisms
+    as exclusion polygons of their exterior ring (vertices not repeated, as QGC writes them)."""
+    s = plan.scenario
+
+    def latlon(ring):
+        return frame.to_geodetic(ring[:-1])[:, :2].tolist()
+
+    polygons = [{"inclusion": True, "polygon": latlon(bounds_ring(s)), "version": 1}]
+    circles = []
+    for k in no_fly(s):
+        ob = s.obstacles[k]
+        if isinstance(ob, Obstacle):
+            center = frame.to_geodetic(np.array(ob.center))[:2].tolist()
+            circles.append({"circle": {"center": center, "radius": ob.radius}, "inclusion": False, "version": 1})
+        else:
+            polygons.append({"inclusion": False, "polygon": latlon(obstacle_rings(s, k, 0.0)[0]), "version": 1})
+    return {"version": 2, "circles": circles, "polygons": polygons}
 
 
 @register("plan", "QGroundControl .plan JSON mission per UAV")

@@ -1,10 +1,10 @@
-"""Site geometry in local metres for the map formats: the bounds ring and obstacle circles."""
+"""Site geometry in local metres for the map formats: the bounds ring, obstacle circles and prism footprints."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from thetaplan.scenario import Scenario
+from thetaplan.scenario import Obstacle, Scenario
 
 CIRCLE_VERTICES = 48
 
@@ -29,3 +29,21 @@ def circle_ring(center: np.ndarray, radius: float, z: float, axes: str, vertices
     ring = np.stack([center[0] + radius * np.cos(t), center[1] + radius * np.sin(t), np.full_like(t, z)], axis=1)
     ring[-1] = ring[0]
     return _counter_clockwise(ring, axes)
+
+
+def obstacle_rings(scenario: Scenario, k: int, z: float) -> list[np.ndarray]:
+    """Obstacle ``k``'s footprint at altitude ``z`` as closed rings ``(M, 3)``: the exterior counter-clockwise on
+    the map, then a prism's holes clockwise (a cylinder: its circle, :data:`CIRCLE_VERTICES` sides)."""
+    ob = scenario.obstacles[k]
+    if isinstance(ob, Obstacle):
+        return [circle_ring(np.array(ob.center), ob.radius, z, scenario.axes)]
+    polygon = scenario.footprints()[k]
+    rings = [np.c_[np.asarray(r.coords), np.full(len(r.coords), z)] for r in (polygon.exterior, *polygon.interiors)]
+    outer = _counter_clockwise(rings[0], scenario.axes)
+    return [outer] + [_counter_clockwise(r, scenario.axes)[::-1] for r in rings[1:]]
+
+
+def no_fly(scenario: Scenario) -> list[int]:
+    """The obstacles that reach the top of the operation space (bounds.z max): no path can pass over them, so a
+    vertical exclusion geofence describes them exactly."""
+    return [k for k, ob in enumerate(scenario.obstacles) if ob.top >= scenario.bounds.z[1]]
