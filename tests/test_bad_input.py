@@ -176,7 +176,7 @@ CASES = [
     Case("band-empty", scenario(at("altitude", {"min": 30, "max": 30})), "altitude", "empty"),
     Case("band-above-bounds", scenario(at("altitude", {"min": 35, "max": 45})), "altitude", "within bounds.z"),
     # formation
-    Case("one-uav", scenario(at("formation.offsets", [[0, 0, 0]])), "formation.offsets", "2 UAVs"),
+    Case("no-uav", scenario(at("formation.offsets", [])), "formation.offsets", "at least 1 UAV"),
     Case("coincident-offsets", scenario(at("formation.offsets", [[0, 0, 0], [3, 0, 0], [0, 0, 0]])),
          "formation.offsets[2]", "duplicates"),
     Case("offsets-too-close", scenario(at("formation.offsets", [[0, 0, 0], [0.6, 0, 0]])),

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import segment
+from conftest import segment, tiny_site
 from thetaplan.cost import PathCost, Weights, subdivide
 
 
@@ -57,12 +57,26 @@ def test_a_long_leg_cannot_slip_past_between_sample_points(tiny):
 
 
 def test_below_the_band(tiny):
-    # band 10..30; both nodes at z = 5 → 5 + 5; with 4 subdivisions the 5 nodes each count 5.
+    # band 10..30; both nodes at z = 5 → 5 + 5 for each of the 2 UAVs (offsets with Δz = 0); with 4 subdivisions
+    # the 5 nodes each count 5, per UAV.
     s = segment([10, 10, 5], [10, 30, 5])
-    assert cost(tiny).terms(s).altitude[0] == pytest.approx(10.0)
-    assert cost(tiny, subdivisions=4).terms(s).altitude[0] == pytest.approx(25.0)
+    assert cost(tiny).terms(s).altitude[0] == pytest.approx(2 * 10.0)
+    assert cost(tiny, subdivisions=4).terms(s).altitude[0] == pytest.approx(2 * 25.0)
     # above the band: 35 → 5 over the max at both ends
-    assert cost(tiny).terms(segment([10, 10, 35], [10, 30, 35])).altitude[0] == pytest.approx(10.0)
+    assert cost(tiny).terms(segment([10, 10, 35], [10, 30, 35])).altitude[0] == pytest.approx(2 * 10.0)
+
+
+def test_the_band_applies_to_each_uav_or_to_the_centroid():
+    # UAVs 2 m above and 3 m below the centroid, band 10..30, centroid at z = 11 on a one-leg path (2 nodes):
+    # each UAV: the lower one at 8 is 2 m below at both nodes → 4; the centroid alone (paper's code) is inside → 0.
+    offsets = [[0, 1, 2], [0, -1, -3]]
+    each = tiny_site(formation={"offsets": offsets, "uav_radius": 0.5})
+    centroid = tiny_site(formation={"offsets": offsets, "uav_radius": 0.5},
+                         altitude={"min": 10, "max": 30, "applies_to": "centroid"})
+    s = segment([10, 10, 11], [10, 30, 11])
+    assert cost(each).terms(s).altitude[0] == pytest.approx(4.0)
+    assert cost(centroid).terms(s).altitude[0] == 0.0
+    assert cost(each).terms(segment([10, 10, 2.5], [10, 30, 11])).altitude[0] == math.inf  # lower UAV at −0.5
 
 
 def test_at_or_below_ground_is_infinite(tiny):

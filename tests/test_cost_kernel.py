@@ -21,16 +21,18 @@ MODELS = ["paper", "exact"]
 TERMS = ("length", "violation", "altitude", "total")
 
 
-def site(obstacles, offsets=((1, 0, 0), (-1, 0, 0)), band=(10, 30)):
-    """A 100 × 100 × 50 box; r_F = 1 and r_Q = 0.5 (r_Q + r_F = 1.5) with the default offsets."""
+def site(obstacles, offsets=((1, 0, 0), (-1, 0, 0)), band=(10, 30), **changes):
+    """A 100 × 100 × 50 box; r_F = 1 and r_Q = 0.5 (r_Q + r_F = 1.5) with the default offsets. The band applies to
+    the centroid, as in the paper's code that the reference translates; ``changes`` replace top-level keys."""
     return parse_scenario({
         "name": "kernel-test",
         "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]},
         "start": [10, 10, 20],
         "target": [90, 90, 20],
-        "altitude": {"min": band[0], "max": band[1]},
+        "altitude": {"min": band[0], "max": band[1], "applies_to": "centroid"},
         "obstacles": [{"center": list(c), "radius": r, "height": h} for c, r, h in obstacles],
         "formation": {"offsets": [list(o) for o in offsets], "uav_radius": 0.5},
+        **changes,
     }, source="kernel-test.yaml")
 
 

@@ -37,7 +37,8 @@ def paper_cost_by_loops(centroid, site, subdivisions, beta):
             ds = math.sqrt(o.radius**2 + (min(mz, o.height) - zk) ** 2)
             viol += max(1 - d / (site.formation.uav_radius + r_f + ds), 0) / len(site.obstacles)
     viol /= len(pts) - 1
-    alt = sum(max(p[2] - site.altitude.max, 0) + max(site.altitude.min - p[2], 0) for p in pts)
+    alt = sum(max(p[2] + dz - site.altitude.max, 0) + max(site.altitude.min - p[2] - dz, 0)
+              for p in pts for _, _, dz in site.formation.offsets)  # every UAV's path (altitude.applies_to: each)
     return length, viol, alt, beta[0] * length + beta[1] * viol + beta[2] * alt
 
 

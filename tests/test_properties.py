@@ -88,7 +88,7 @@ def paths(n: int, L: int, low=(0.0, 0.0, 0.01), high=(101.0, 141.0, 40.0)):
 
 
 @FAST
-@given(st.lists(obstacle, min_size=1, max_size=6), paths(4, 5), st.sampled_from(["paper", "exact"]))
+@given(st.lists(obstacle, min_size=1, max_size=6), paths(4, 5, low=(0.0, 0.0, 1.01)), st.sampled_from(["paper", "exact"]))
 def test_cost_terms_are_finite_and_non_negative_above_ground(obstacles, nodes, violation):
     terms = PathCost(scenario_with(obstacles), violation=violation, subdivisions=3).terms(nodes)
     for term in (terms.length, terms.violation, terms.altitude, terms.total):

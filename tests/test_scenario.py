@@ -46,7 +46,7 @@ def test_embedded_bridge_is_the_papers_site(bridge):
         ({"start": [10, 10, float("nan")]}, "start[2]", "finite"),
         ({"colour": "red"}, "colour", "unknown key"),
         ({"target": [200, 10, 20]}, "target", "outside the bounds"),
-        ({"formation": {"offsets": [[1, 0, 0]]}}, "formation.offsets", "at least 2"),
+        ({"formation": {"offsets": []}}, "formation.offsets", "at least 1 UAV"),
         ({"formation": {"offsets": [[1, 0, 0], [1, 0, 0]]}}, "formation.offsets[1]", "duplicates"),
         ({"altitude": {"min": "low", "max": 30}}, "altitude.min", "number"),
     ],

@@ -101,6 +101,8 @@ def plan(
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
+    cost: Annotated[Optional[str], typer.Option(
+        help="Cost model: paper (eq. 8) or spso (the SPSO benchmark's J, docs/sites.md) (default paper).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
 ) -> None:
     """Plan a collision-free formation path and write the plan JSON."""
@@ -110,7 +112,7 @@ def plan(
 
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
-        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
+        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts, cost=cost,
     )
     check_writable(out, inputs=(scenario,))
     report_findings(findings, _scenario_source(scenario))
@@ -147,8 +149,13 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
         table.add_row("restarts", f"best of {len(runs)} runs (costs {costs}): run seed {kept['seed']}")
     table.add_row("cost J", f"{c['total']:.3f}")
     table.add_row("  length J1", f"{c['length']:.3f} m")
-    table.add_row("  violation J2", f"{c['violation']:.3g}  ({s.violation} model)")
+    table.add_row("  violation J2", f"{c['violation']:.3g}  ({'spso threats' if s.cost == 'spso' else s.violation + ' model'})")
     table.add_row("  altitude J3", f"{c['altitude']:.3f}")
+    if "smoothness" in c:
+        table.add_row("  smoothness J4", f"{c['smoothness']:.3f}  (spso cost)")
+    band = result.certificate.band
+    table.add_row("altitude band", "every UAV inside it" if not band else f"[yellow]{len(band)} excursions[/], the "
+                  f"largest {max(b.excess for b in band):.2f} m ({result.uavs[band[0].uav].name} {band[0].where})")
     clearance = result.certificate.clearance
     table.add_row("clearance", f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {result.scenario.formation.uav_radius} m)")
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"

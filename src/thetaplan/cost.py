@@ -22,9 +22,10 @@ import numpy as np
 
 from thetaplan.compiled import KERNEL_ENV, numba_available
 from thetaplan.errors import InputError
-from thetaplan.formation import formation_radius
+from thetaplan.formation import formation_radius, uav_paths
 from thetaplan.geometry import segment_axis_distance
 from thetaplan.scenario import Scenario
+from thetaplan.terrain import TerrainGrid
 
 ViolationModel = Literal["paper", "exact"]
 Kernel = Literal["numpy", "numba"]
@@ -53,6 +54,7 @@ class CostTerms:
     violation: np.ndarray  # J2
     altitude: np.ndarray  # J3
     total: np.ndarray  # J
+    smoothness: np.ndarray | None = None  # J4 of the SPSO cost (thetaplan.cost_spso); None in the paper's
 
 
 def resolve_kernel(kernel: str | None = None) -> Kernel:
@@ -89,6 +91,50 @@ def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarra
     dz = np.maximum(z - z_max, 0.0) + np.maximum(z_min - z, 0.0)
     dz = np.where(z <= 0.0, np.inf, dz)
     return dz.sum(axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class Band:
+    """J3's band (eq. 16) as the scenario applies it (``altitude``, ``terrain``): to every UAV's path or to the
+    centroid's, above the datum or above the ground; ∞ where a point is within ``clearance`` of the ground."""
+
+    z_min: float
+    z_max: float
+    offsets: np.ndarray  # (N, 3): each UAV's ΔT_n, or one zero offset (the centroid)
+    rotate: bool  # the offsets turn with the heading (formation.orientation: heading)
+    above_ground: bool  # altitude.reference: ground
+    clearance: float  # terrain.clearance; 0 on flat ground (the paper: ∞ at or below z = 0)
+    grid: TerrainGrid | None
+
+    @classmethod
+    def of(cls, scenario: Scenario) -> "Band":
+        each = scenario.altitude.applies_to == "each"
+        return cls(
+            scenario.altitude.min, scenario.altitude.max, scenario.offsets if each else np.zeros((1, 3)),
+            each and scenario.formation.orientation == "heading", scenario.altitude.reference == "ground",
+            scenario.terrain.clearance if scenario.terrain else 0.0, scenario.terrain_grid,
+        )
+
+    @property
+    def paper(self) -> bool:
+        """The paper's code: the centroid alone over flat ground (the kernels' fused J3, :func:`altitude_excess`)."""
+        return self.grid is None and not np.any(self.offsets) and not self.above_ground and self.clearance == 0.0
+
+
+def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
+    """J3 over every UAV's path (:class:`Band`), each leg split into ``subdivisions``: ``(n, L, 3)`` → ``(n,)``.
+
+    Per point: the distance outside [z_min, z_max] of z (or of z − ground), ∞ if z − ground ≤ clearance (eq. 16).
+    """
+    n, L, _ = nodes.shape
+    paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
+    points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
+    z = points[..., 2]
+    ground = band.grid.ground(points[..., :2]) if band.grid is not None else np.zeros_like(z)
+    h = z - ground if band.above_ground else z
+    dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
+    dz = np.where(z - ground <= band.clearance, np.inf, dz)
+    return dz.sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
 
 
 def obstacle_table(scenario: Scenario, margin: float) -> np.ndarray:
@@ -168,6 +214,9 @@ def _exact_pairs(a, b, obstacle, margin):
     return np.maximum(1.0 - rho / obstacle[..., SAFE], 0.0)
 
 
+_FLAT = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
+
+
 class PathCost:
     """The cost of centroid paths in one scenario. Knows the paper's equations, nothing of optimisers.
 
@@ -186,13 +235,14 @@ class PathCost:
         self.violation_model = violation
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
+        self.band = Band.of(scenario)
         self.margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
         self.kernel = resolve_kernel(kernel)
         if self.kernel == "numba":
-            from thetaplan.cost_numba import path_terms
+            from thetaplan.cost_numba import band_sum, path_terms
 
-            self._numba_terms = path_terms
+            self._numba_terms, self._numba_band = path_terms, band_sum
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. 13) by the numpy kernel, in chunks of particles.
@@ -214,6 +264,18 @@ class PathCost:
         v = pairs(points, ends, self.table[k][:, None, :], self.margin)  # (S, s)
         return np.bincount(i, weights=v.sum(axis=1), minlength=len(nodes))
 
+    def band_sum(self, nodes: np.ndarray) -> np.ndarray:
+        """J3 by :func:`band_excess` (every UAV, terrain) in the chosen kernel: ``(n, L, 3)`` → ``(n,)``."""
+        b = self.band
+        if self.kernel == "numpy":
+            return band_excess(nodes, b, self.subdivisions)
+        grid = b.grid or _FLAT
+        return self._numba_band(
+            np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, np.ascontiguousarray(b.offsets),
+            b.rotate, b.z_min, b.z_max, b.above_ground, b.clearance, b.grid is not None,
+            grid.sampling == "nearest", np.ascontiguousarray(grid.heights, dtype=np.float64), grid.padded, grid.table,
+        )
+
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All cost terms of paths ``(n, L, 3)``."""
         n, L, _ = nodes.shape
@@ -227,6 +289,8 @@ class PathCost:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
             j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
+        if not self.band.paper:
+            j3 = self.band_sum(nodes)
         j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eq. 15)
         w = self.weights
         with np.errstate(invalid="ignore"):

@@ -180,3 +180,70 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
                     else:
                         v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
     return j1, v_sum, j3
+
+
+# --- J3 over every UAV's path and over terrain (thetaplan.cost.band_excess) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ground(x, y, to_index, heights, padded, nearest):
+    """``thetaplan.terrain.TerrainGrid.ground`` at one point; ``to_index`` ``(6,)``, ``padded`` the edge-ringed
+    heights."""
+    u = to_index[0] * x + to_index[1] * y + to_index[2]
+    v = to_index[3] * x + to_index[4] * y + to_index[5]
+    rows, cols = heights.shape
+    if nearest:
+        c = int(min(max(math.floor(u + 0.5), 0.0), cols - 1.0))
+        r = int(min(max(math.floor(v + 0.5), 0.0), rows - 1.0))
+        return heights[r, c]
+    uu, vv = min(max(u + 1.0, 0.0), cols + 1.0), min(max(v + 1.0, 0.0), rows + 1.0)
+    c0, r0 = int(min(math.floor(uu), cols)), int(min(math.floor(vv), rows))
+    fu, fv = uu - c0, vv - r0
+    top = padded[r0, c0] + fu * (padded[r0, c0 + 1] - padded[r0, c0])
+    bottom = padded[r0 + 1, c0] + fu * (padded[r0 + 1, c0 + 1] - padded[r0 + 1, c0])
+    return top + fv * (bottom - top)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest, heights, padded, to_index):
+    """One point's term of J3 (eq. 16) over the ground."""
+    g = _ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0
+    if z - g <= clearance:
+        return math.inf
+    h = z - g if above_ground else z
+    return max(h - z_max, 0.0) + max(z_min - h, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def band_sum(nodes, subdivisions, offsets, rotate, z_min, z_max, above_ground, clearance, terrain, nearest,
+             heights, padded, to_index):
+    """J3 of centroid paths ``nodes`` ``(n, L, 3)`` over each UAV's path centroid + ΔT_n (turned with the heading
+    when ``rotate``, as ``thetaplan.formation.uav_paths``), every leg split into ``subdivisions``: ``(n,)``."""
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    out = np.zeros(n)
+    uav = np.empty((L, 3))
+    for i in range(n):
+        psi0 = math.atan2(nodes[i, 1, 1] - nodes[i, 0, 1], nodes[i, 1, 0] - nodes[i, 0, 0])
+        for k in range(offsets.shape[0]):
+            for node in range(L):
+                ox, oy = offsets[k, 0], offsets[k, 1]
+                if rotate:
+                    a = min(node, L - 2)  # the outgoing leg's heading; the last node the incoming
+                    psi = math.atan2(nodes[i, a + 1, 1] - nodes[i, a, 1], nodes[i, a + 1, 0] - nodes[i, a, 0]) - psi0
+                    c, s = math.cos(psi), math.sin(psi)
+                    ox, oy = c * offsets[k, 0] - s * offsets[k, 1], s * offsets[k, 0] + c * offsets[k, 1]
+                uav[node, 0], uav[node, 1] = nodes[i, node, 0] + ox, nodes[i, node, 1] + oy
+                uav[node, 2] = nodes[i, node, 2] + offsets[k, 2]
+            total = 0.0
+            for leg in range(L - 1):
+                for j in range(subdivisions):
+                    x = uav[leg, 0] + frac[j] * (uav[leg + 1, 0] - uav[leg, 0])
+                    y = uav[leg, 1] + frac[j] * (uav[leg + 1, 1] - uav[leg, 1])
+                    z = uav[leg, 2] + frac[j] * (uav[leg + 1, 2] - uav[leg, 2])
+                    total += _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest,
+                                         heights, padded, to_index)
+            total += _band_point(uav[L - 1, 0], uav[L - 1, 1], uav[L - 1, 2], z_min, z_max, above_ground, clearance,
+                                 terrain, nearest, heights, padded, to_index)
+            out[i] += total
+    return out

@@ -37,22 +37,23 @@ def rotation_matrix(roll: np.ndarray | float, pitch: np.ndarray | float, yaw: np
 
 
 def headings(nodes: np.ndarray) -> np.ndarray:
-    """Horizontal heading ψ of the path at each node ``(L, 3)`` → ``(L,)``: the outgoing leg's, the last node the incoming."""
-    legs = np.diff(nodes, axis=0)
-    psi = np.arctan2(legs[:, 1], legs[:, 0])
-    return np.append(psi, psi[-1])
+    """Horizontal heading ψ of paths at each node ``(..., L, 3)`` → ``(..., L)``: the outgoing leg's, the last node
+    the incoming."""
+    legs = np.diff(nodes, axis=-2)
+    psi = np.arctan2(legs[..., 1], legs[..., 0])
+    return np.concatenate([psi, psi[..., -1:]], axis=-1)
 
 
 def uav_paths(centroid_nodes: np.ndarray, offsets: np.ndarray, orientation: Orientation = "fixed") -> np.ndarray:
-    """Individual paths T_n = T*_F + ΔT_n (eq. 18): centroid ``(L, 3)``, offsets ``(N, 3)`` → ``(N, L, 3)``.
+    """Individual paths T_n = T*_F + ΔT_n (eq. 18): centroid ``(..., L, 3)``, offsets ``(N, 3)`` → ``(..., N, L, 3)``.
 
     ``fixed`` adds the offsets as given (the paper's case). ``heading`` turns them rigidly about the vertical by
     the change of heading since the first leg, so the formation keeps its shape relative to the direction of travel
     and starts exactly as the offsets say.
     """
     if orientation == "fixed":
-        return centroid_nodes[None, :, :] + offsets[:, None, :]
+        return centroid_nodes[..., None, :, :] + offsets[:, None, :]
     psi = headings(centroid_nodes)
-    rot = rotation_matrix(0.0, 0.0, psi - psi[0])  # (L, 3, 3)
-    turned = np.einsum("lij,nj->nli", rot, offsets)
-    return centroid_nodes[None, :, :] + turned
+    rot = rotation_matrix(0.0, 0.0, psi - psi[..., :1])  # (..., L, 3, 3)
+    turned = np.einsum("...lij,nj->...nli", rot, offsets)
+    return centroid_nodes[..., None, :, :] + turned

@@ -41,6 +41,7 @@ class PlannerSettings:
     subdivisions: int = 8  # segments per leg for J2 and J3
     weights: Weights = Weights()  # β1, β2, β3
     violation: str = "paper"  # "paper" (eqs. 11-15) or "exact"
+    cost: str = "paper"  # "paper" (eq. 8) or "spso" (thetaplan.cost_spso: the SPSO benchmark's J)
     constraint: Constraint = "penalty"
     init: Initialisation = "line"
     seed: int = 0
@@ -143,7 +144,12 @@ def _finite_or_none(value: float) -> float | None:
 
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
     """The optimiser's view of ``scenario`` under ``settings``."""
-    cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)  # type: ignore[arg-type]
+    if settings.cost == "spso":
+        from thetaplan.cost_spso import SpsoCost
+
+        cost = SpsoCost(scenario)
+    else:
+        cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)  # type: ignore[arg-type]
     return PathProblem(scenario, cost, settings.waypoints, settings.init, settings.constraint)
 
 
@@ -156,7 +162,8 @@ def make_plan(
     terms = problem.cost.terms(centroid[None])
     paths = uav_paths(centroid, scenario.offsets, scenario.formation.orientation)
     uavs = [UavPlan(f"uav{n + 1}", scenario.offsets[n], paths[n]) for n in range(len(paths))]
-    cost = {k: float(getattr(terms, k)[0]) for k in ("total", "length", "violation", "altitude")}
+    cost = {k: float(getattr(terms, k)[0]) for k in ("total", "length", "violation", "altitude", "smoothness")
+            if getattr(terms, k) is not None}
     return Plan(scenario, settings, centroid, uavs, cost, certify(paths, scenario), history, evaluations,
                 elapsed_s, status)
 

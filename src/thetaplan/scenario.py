@@ -15,13 +15,16 @@ import tomllib
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from thetaplan.errors import InputError
+
+if TYPE_CHECKING:
+    from thetaplan.terrain import TerrainGrid
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
@@ -79,11 +82,35 @@ class Bounds(BaseModel):
 
 
 class AltitudeBand(BaseModel):
-    """The safe altitude band z_min..z_max of the paper's J3."""
+    """The safe altitude band z_min..z_max of the paper's J3.
+
+    ``reference``: ``datum`` (z itself) or ``ground`` (z above the terrain under the UAV; then the z of ``start`` and
+    ``target`` is above the ground too). ``applies_to``: ``each`` UAV's path (the paper's words) or the ``centroid``'s
+    alone (the paper's code and its published numbers; docs/model.md).
+    """
 
     model_config = _STRICT
     min: Metres
     max: Metres
+    reference: Literal["datum", "ground"] = "datum"
+    applies_to: Literal["each", "centroid"] = "each"
+
+
+class TerrainSection(BaseModel):
+    """A DEM under the site (docs/sites.md): ``dem`` a GeoTIFF, its path relative to the scenario file.
+
+    ``frame``: ``crs`` (local metres are the DEM's projected CRS, from ``origin``) or ``pixels`` (x = column,
+    y = row, 1-based: the SPSO code's units). ``sampling``: the ground surface between samples. ``floor``: heights
+    below it are raised to it (SPSO sets negative cells to 0). ``clearance``: the least height above ground that the
+    certificate accepts.
+    """
+
+    model_config = _STRICT
+    dem: Annotated[str, Field(min_length=1)]
+    frame: Literal["crs", "pixels"] = "crs"
+    sampling: Literal["bilinear", "nearest"] = "bilinear"
+    floor: Metres | None = None
+    clearance: Annotated[float, Field(ge=0, le=MAX_METRES)] = 0.0
 
 
 class Obstacle(BaseModel):
@@ -99,7 +126,7 @@ class Formation(BaseModel):
     """The formation as a rigid body: offsets ΔT_n of each UAV from the centroid, in metres."""
 
     model_config = _STRICT
-    offsets: Annotated[list[Vec3], Field(min_length=2)]
+    offsets: Annotated[list[Vec3], Field(min_length=1)]
     uav_radius: PositiveFloat = 0.5  # r_Q
     orientation: Literal["fixed", "heading"] = "fixed"
 
@@ -124,6 +151,7 @@ class PlannerSection(BaseModel):
     subdivisions: Annotated[int, Field(ge=1, le=MAX_SUBDIVISIONS)] | None = None
     weights: Weights | None = None
     violation: Literal["paper", "exact"] | None = None
+    cost: Literal["paper", "spso"] | None = None
     constraint: Literal["penalty", "feasibility-first"] | None = None
     init: Literal["line", "uniform"] | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
@@ -144,6 +172,7 @@ class Scenario(BaseModel):
     altitude: AltitudeBand
     obstacles: Annotated[list[Obstacle], Field(min_length=1)]
     formation: Formation
+    terrain: TerrainSection | None = None
     planner: PlannerSection = PlannerSection()
 
     # Arrays used by the numerics, computed once (the model is frozen).
@@ -167,13 +196,40 @@ class Scenario(BaseModel):
         """Formation offsets ΔT_n, shape ``(N, 3)``."""
         return np.array(self.formation.offsets, dtype=float)
 
+    @cached_property
+    def terrain_grid(self) -> "TerrainGrid | None":
+        """The DEM read once (:mod:`thetaplan.terrain`); None on the paper's flat ground."""
+        if self.terrain is None:
+            return None
+        from thetaplan.terrain import read_dem
+
+        t, origin = self.terrain, self.origin
+        return read_dem(Path(t.dem), t.frame, None if origin is None else (origin.lat, origin.lon), self.axes,
+                        t.sampling, t.floor)
+
+    def ground_height(self, xy: np.ndarray) -> np.ndarray:
+        """Height of the ground under local points ``xy`` ``(..., 2)`` → ``(...)``: 0 on flat ground, else the
+        DEM's surface (``terrain.sampling``). The one place terrain is queried; unknown ground (nodata, off the
+        raster) is :data:`thetaplan.terrain.UNKNOWN_HEIGHT`."""
+        xy = np.asarray(xy, dtype=float)
+        grid = self.terrain_grid
+        return np.zeros(xy.shape[:-1]) if grid is None else grid.ground(xy)
+
+    def _point(self, p: list[float]) -> np.ndarray:
+        point = np.array(p, dtype=float)
+        if self.altitude.reference == "ground":
+            point[2] += self.ground_height(point[:2])
+        return point
+
     @property
     def start_point(self) -> np.ndarray:
-        return np.array(self.start, dtype=float)
+        """The start (z above the datum; ``start``'s z is above the ground with ``altitude.reference: ground``)."""
+        return self._point(self.start)
 
     @property
     def target_point(self) -> np.ndarray:
-        return np.array(self.target, dtype=float)
+        """The target, as :attr:`start_point`."""
+        return self._point(self.target)
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:
@@ -187,7 +243,7 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 
 
 _HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic error type)
-    ("formation.offsets", "too_short"): "a formation needs at least 2 UAVs",
+    ("formation.offsets", "too_short"): "a formation needs at least 1 UAV (offset [0, 0, 0] flies one alone)",
     ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
 }
 
@@ -257,12 +313,13 @@ def _point_problems(s: Scenario) -> list[tuple[str, str]]:
     problems: list[tuple[str, str]] = []
     lower, upper = s.bounds.lower, s.bounds.upper
     for key in ("start", "target"):
-        p = np.array(getattr(s, key))
+        p = getattr(s, f"{key}_point")
         hit = inside_cylinders(s, p)
+        ground = float(s.ground_height(p[:2]))
         if np.any(p < lower) or np.any(p > upper):
             problems.append((key, f"{p.tolist()} lies outside the bounds"))
-        elif p[2] <= 0:
-            problems.append((key, f"altitude {p[2]} is at or below the ground"))
+        elif p[2] <= ground:
+            problems.append((key, f"altitude {p[2]:g} is at or below the ground ({ground:g})"))
         elif len(hit):
             problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}] (the cylinder itself)"))
     return problems
@@ -272,6 +329,8 @@ def _band_problems(s: Scenario) -> list[tuple[str, str]]:
     a, (z_lo, z_hi) = s.altitude, s.bounds.z
     if not a.min < a.max:
         return [("altitude", f"min must be less than max (got {a.min}, {a.max}): the band is inverted or empty")]
+    if a.reference == "ground":
+        return [] if a.min >= 0 else [("altitude.min", f"a band above the ground starts at 0 or higher (got {a.min})")]
     if a.min < z_lo or a.max > z_hi:
         return [("altitude", f"the band [{a.min}, {a.max}] must lie within bounds.z [{z_lo}, {z_hi}]")]
     return []
@@ -321,19 +380,48 @@ def _planner_problems(s: Scenario) -> list[tuple[str, str]]:
     return []
 
 
+def _terrain_problems(s: Scenario) -> list[tuple[str, str]]:
+    """The DEM reads, covers the bounds, and its heights share the datum of z (``origin.alt`` 0)."""
+    if s.terrain is None:
+        return []
+    try:
+        grid = s.terrain_grid
+    except InputError as exc:
+        return [(exc.field or "terrain.dem", exc.problem)]
+    rows, cols = grid.heights.shape
+    corners = np.array([[x, y] for x in s.bounds.x for y in s.bounds.y])
+    u, v = grid.index(corners)
+    if np.any((u < -0.5) | (u > cols - 0.5) | (v < -0.5) | (v > rows - 0.5)):
+        return [("bounds", f"the bounds reach beyond the DEM {Path(s.terrain.dem).name} ({cols} × {rows} cells): "
+                 "the ground there is unknown")]
+    if s.terrain.frame == "crs" and s.origin is not None and s.origin.alt != 0:
+        return [("origin.alt", f"must be 0 with a DEM: z is measured from the DEM's datum (got {s.origin.alt})")]
+    return []
+
+
 def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
     """Cross-field rules that a single field cannot check, in the order they are reported (docs/errors.md)."""
-    problems = _bounds_problems(s)
+    problems = _bounds_problems(s) or _terrain_problems(s)
     if problems:
         return problems
     return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s),
             *_planner_problems(s)]
 
 
+def _resolve_dem(data: dict[str, Any], source: str | Path | None) -> dict[str, Any]:
+    """``terrain.dem`` made absolute, relative to the scenario file's folder (a plan file then stores it so)."""
+    terrain = data.get("terrain")
+    if not (isinstance(terrain, dict) and isinstance(terrain.get("dem"), str) and terrain["dem"]):
+        return data
+    folder = Path(source).parent if source is not None else Path()
+    return {**data, "terrain": {**terrain, "dem": str((folder / terrain["dem"]).resolve())}}
+
+
 def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
     """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field."""
     if not isinstance(data, dict):
         raise InputError(source, "(top level)", "expected a mapping of scenario keys at the top level")
+    data = _resolve_dem(data, source)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:

@@ -1,0 +1,168 @@
+"""Terrain from a digital elevation model (GeoTIFF, read with rasterio): ground heights in the local frame.
+
+A :class:`TerrainGrid` holds the DEM's heights ``(R, C)`` and the affine map from local metres (x, y) to fractional
+sample indices (u = column, v = row, 0-based, sample centres at integers). Two surfaces are defined on it
+(docs/sites.md):
+
+- ``bilinear``: the bilinear interpolation of the four samples around (u, v); beyond the outermost sample centres
+  the edge samples extend as constants (the half-pixel border of the raster).
+- ``nearest``: the sample (round(v), round(u)), halves rounded up; the SPSO benchmark's rule.
+
+Nodata cells and the space beyond the raster are *unknown*: they are given the height :data:`UNKNOWN_HEIGHT`, a wall
+that no path clears, so a plan over them is infinitely costly and never certified. :func:`ground` samples either
+surface in numpy (``thetaplan.cost_numba._ground`` does the same in numba); :func:`segment_ground_clearance` bounds
+the clearance of straight segments over the surface from below, exactly: it visits every cell a segment crosses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from thetaplan.errors import InputError
+
+Sampling = Literal["bilinear", "nearest"]
+UNKNOWN_HEIGHT = 1.0e7  # metres: nodata and off-raster ground; scenario.MAX_METRES, above any bound
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainGrid:
+    """Heights ``(R, C)`` (metres above the datum) and ``to_index`` ``(2, 3)``: (u, v) = to_index @ (x, y, 1)."""
+
+    heights: np.ndarray
+    to_index: np.ndarray
+    sampling: Sampling = "bilinear"
+    crs: str | None = None  # WKT of the projected CRS whose metres, minus ``anchor``, are the local frame
+    anchor: tuple[float, float] = (0.0, 0.0)  # easting, northing of the local origin in ``crs``
+
+    @cached_property
+    def table(self) -> np.ndarray:
+        """The map's six coefficients ``(6,)`` (row-major), as the numba kernel reads them."""
+        return np.ascontiguousarray(self.to_index.reshape(6), dtype=np.float64)
+
+    @cached_property
+    def padded(self) -> np.ndarray:
+        """Heights with a one-sample edge ring ``(R + 2, C + 2)``: the bilinear surface with constant extension."""
+        return np.ascontiguousarray(np.pad(self.heights, 1, mode="edge"), dtype=np.float64)
+
+    @cached_property
+    def cell_max(self) -> np.ndarray:
+        """The surface's maximum on each cell: bilinear, cell (i, j) spans u ∈ [j − 1, j], v ∈ [i − 1, i] and its
+        maximum is that of its 4 corner samples, ``(R + 1, C + 1)``; nearest, cell (i, j) is sample (i, j)'s pixel."""
+        if self.sampling == "nearest":
+            return self.heights
+        p = self.padded
+        return np.maximum(np.maximum(p[:-1, :-1], p[:-1, 1:]), np.maximum(p[1:, :-1], p[1:, 1:]))
+
+    @property
+    def cell_shift(self) -> float:
+        """Cell index = floor(u + shift): 1 for bilinear cells (padded grid), ½ for nearest pixels."""
+        return 0.5 if self.sampling == "nearest" else 1.0
+
+    def index(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fractional sample indices (u, v) of local points ``(..., 2)``, each ``(...)``."""
+        a = self.to_index
+        x, y = xy[..., 0], xy[..., 1]
+        return a[0, 0] * x + a[0, 1] * y + a[0, 2], a[1, 0] * x + a[1, 1] * y + a[1, 2]
+
+    def ground(self, xy: np.ndarray) -> np.ndarray:
+        """Ground height under local points ``(..., 2)`` → ``(...)``, by the grid's sampling."""
+        u, v = self.index(np.asarray(xy, dtype=float))
+        rows, cols = self.heights.shape
+        if self.sampling == "nearest":
+            c = np.clip(np.floor(u + 0.5), 0, cols - 1).astype(np.intp)
+            r = np.clip(np.floor(v + 0.5), 0, rows - 1).astype(np.intp)
+            return self.heights[r, c]
+        p = self.padded  # sample (r, c) is p[r + 1, c + 1]; u ∈ [−1, C] covers the ring
+        uu, vv = np.clip(u + 1.0, 0.0, cols + 1.0), np.clip(v + 1.0, 0.0, rows + 1.0)
+        c0 = np.minimum(np.floor(uu), cols).astype(np.intp)
+        r0 = np.minimum(np.floor(vv), rows).astype(np.intp)
+        fu, fv = uu - c0, vv - r0
+        top = p[r0, c0] + fu * (p[r0, c0 + 1] - p[r0, c0])
+        bottom = p[r0 + 1, c0] + fu * (p[r0 + 1, c0 + 1] - p[r0 + 1, c0])
+        return top + fv * (bottom - top)
+
+    def segment_clearance(self, p0: np.ndarray, p1: np.ndarray) -> float:
+        """A lower bound, exact to the DEM's cells, of min over the segment p0 → p1 ``(3,)`` of z − ground(x, y).
+
+        The segment is cut where it crosses the cell boundaries (integer u + shift or v + shift); on each piece,
+        which lies in one cell, its lowest z (at an end: z is linear) is compared with the cell's maximum
+        (:attr:`cell_max`); each cut point is also checked against the sampled ground there (the nearest surface
+        jumps at boundaries).
+        """
+        (u0, v0), (u1, v1) = (self.index(np.asarray(p[:2], dtype=float)) for p in (p0, p1))
+        s = self.cell_shift
+        cuts = [np.array([0.0, 1.0])]
+        for a, b in ((u0, u1), (v0, v1)):
+            if b != a:
+                lines = np.arange(np.ceil(min(a, b) + s), np.floor(max(a, b) + s) + 1) - s
+                cuts.append((lines - a) / (b - a))
+        t = np.unique(np.clip(np.concatenate(cuts), 0.0, 1.0))
+        z = p0[2] + t * (p1[2] - p0[2])
+        mid = 0.5 * (t[:-1] + t[1:]) if len(t) > 1 else t
+        m = self.cell_max
+        j = np.clip(np.floor(u0 + mid * (u1 - u0) + s), 0, m.shape[1] - 1).astype(np.intp)
+        i = np.clip(np.floor(v0 + mid * (v1 - v0) + s), 0, m.shape[0] - 1).astype(np.intp)
+        lowest = np.minimum(z[:-1], z[1:]) if len(t) > 1 else z
+        xy = p0[:2] + t[:, None] * (p1[:2] - p0[:2])
+        return float(min(np.min(lowest - m[i, j]), np.min(z - self.ground(xy))))
+
+
+def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: str, sampling: Sampling,
+             floor: float | None, source: str | Path | None = None) -> TerrainGrid:
+    """Read band 1 of a GeoTIFF into a :class:`TerrainGrid`.
+
+    ``frame``: ``pixels`` (x = column, y = row, 1-based, as the SPSO code; the CRS is not used) or ``crs`` (local
+    metres = the DEM's projected CRS minus the easting and northing of ``origin`` (lat, lon), projected with pyproj;
+    no origin: the raster's lower-left corner).
+    ``axes``: ``ENU`` (x east) or ``NEU`` (x north). ``floor``: heights below it are raised to it.
+    """
+    import rasterio
+    from rasterio.errors import RasterioIOError
+
+    field = "terrain.dem"
+    if not path.is_file():
+        raise InputError(source, field, f"DEM file {str(path)!r} not found")
+    try:
+        with rasterio.open(path) as dem:
+            heights = dem.read(1, masked=True).astype(np.float64)
+            transform, crs, rows = dem.transform, dem.crs, dem.height
+    except (RasterioIOError, ValueError) as exc:
+        raise InputError(source, field, f"{path.name} is not a readable raster (GeoTIFF): {str(exc)[:80]}") from None
+    values = heights.filled(np.nan)
+    if floor is not None:
+        values = np.where(values < floor, floor, values)
+    values = np.where(np.isfinite(values), values, UNKNOWN_HEIGHT)
+    if frame == "pixels":
+        return TerrainGrid(values, np.array([[1.0, 0.0, -1.0], [0.0, 1.0, -1.0]]), sampling)
+    if crs is None:
+        raise InputError(source, field, f"{path.name} has no CRS: use terrain.frame: pixels, or give it one")
+    if not crs.is_projected:
+        raise InputError(source, field, f"{path.name} is in a geographic CRS ({crs.to_string()}), not in metres: "
+                         "reproject it to a projected CRS first (e.g. gdalwarp -t_srs EPSG:326xx)")
+    east0, north0 = transform @ (0, rows) if origin is None else _project(origin, crs, path, source)
+    inverse = ~transform  # CRS (E, N) → (col, row) of the pixel's corner; centres at + ½
+    a = np.array([[inverse.a, inverse.b, inverse.c - 0.5], [inverse.d, inverse.e, inverse.f - 0.5]])
+    shift = np.array([[1.0, 0.0, east0], [0.0, 1.0, north0], [0.0, 0.0, 1.0]])  # local (E, N, 1) → CRS
+    if axes == "NEU":
+        shift = shift[:, [1, 0, 2]]
+    return TerrainGrid(values, a @ shift, sampling, crs.to_wkt(), (float(east0), float(north0)))
+
+
+def _project(origin: tuple[float, float], crs, path: Path, source: str | Path | None) -> tuple[float, float]:
+    """Easting and northing in ``crs`` of ``origin`` (lat, lon), WGS84."""
+    from pyproj import Transformer
+    from pyproj.exceptions import ProjError
+
+    try:
+        east, north = Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(origin[1], origin[0])
+    except ProjError as exc:
+        raise InputError(source, "terrain.dem", f"the CRS of {path.name} cannot be projected from WGS84: "
+                         f"{str(exc)[:80]}") from None
+    if not (np.isfinite(east) and np.isfinite(north)):
+        raise InputError(source, "origin", f"cannot be projected into the CRS of {path.name} (outside its area)")
+    return east, north

@@ -1,0 +1,121 @@
+"""The SPSO benchmark's cost on its published site: a plan's cost recomputed from the site README's facts alone (its
+own loops, the DEM read with rasterio), and the planned path above the ground and clear of every threat."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import rasterio
+
+from thetaplan.cost_spso import SpsoCost
+from thetaplan.planner import plan
+from thetaplan.scenario import embedded_scenario_path, load_scenario
+
+SITE = "christmas-island-spso"
+# README facts: start/end (x, y, z above ground), band, threats (x, y, R), drone size 1, danger distance 10.
+START, END = (200, 100, 150), (800, 800, 150)
+Z_MIN, Z_MAX = 100, 200
+THREATS = [(400, 500, 80), (600, 200, 70), (500, 350, 80), (350, 200, 70), (700, 550, 70), (650, 750, 80)]
+
+
+def read_terrain():
+    path = embedded_scenario_path(SITE).parent / "sites" / "christmas-island" / "ChrismasTerrain.tif"
+    with rasterio.open(path) as dem:
+        h = dem.read(1).astype(float)
+    h[h < 0] = 0.0
+    return h
+
+
+def matlab_round(v):
+    return math.floor(v + 0.5)  # half away from zero, for the positive pixel coordinates
+
+
+def point_segment(p, a, b):
+    """Horizontal distance from point p to segment a–b."""
+    ax, ay, bx, by = a[0], a[1], b[0], b[1]
+    dx, dy = bx - ax, by - ay
+    if dx == 0 and dy == 0:
+        return math.hypot(p[0] - ax, p[1] - ay)
+    if (ax - bx) * (p[0] - bx) + (ay - by) * (p[1] - by) >= 0 and dx * (p[0] - ax) + dy * (p[1] - ay) >= 0:
+        return abs(dx * (p[1] - ay) - dy * (p[0] - ax)) / math.hypot(dx, dy)
+    return min(math.hypot(p[0] - ax, p[1] - ay), math.hypot(p[0] - bx, p[1] - by))
+
+
+def spso_cost_by_loops(x, y, z_rel, H):
+    """J = 5·J1 + J2 + 10·J3 + J4 of the path (start, free nodes, end), z above the ground, from the README."""
+    xs, ys, zs = [START[0], *x, END[0]], [START[1], *y, END[1]], [START[2], *z_rel, END[2]]
+    N = len(xs)
+    z_abs = [zs[i] + H[matlab_round(ys[i]) - 1, matlab_round(xs[i]) - 1] for i in range(N)]
+    j1 = sum(math.dist((xs[i], ys[i], z_abs[i]), (xs[i + 1], ys[i + 1], z_abs[i + 1])) for i in range(N - 1))
+    j2 = 0.0
+    for tx, ty, r in THREATS:
+        for i in range(N - 1):
+            d = point_segment((tx, ty), (xs[i], ys[i]), (xs[i + 1], ys[i + 1]))
+            j2 += 0.0 if d > r + 1 + 10 else (math.inf if d < r + 1 else r + 1 + 10 - d)
+    j3 = sum(math.inf if zr < 0 else abs(zr - (Z_MIN + Z_MAX) / 2) for zr in z_rel)
+    j4 = 0.0
+    for i in range(N - 2):
+        for j in range(i, -1, -1):
+            s1 = (xs[j + 1] - xs[j], ys[j + 1] - ys[j])
+            if s1 != (0, 0):
+                break
+        for j in range(i, N - 2):
+            s2 = (xs[j + 2] - xs[j + 1], ys[j + 2] - ys[j + 1])
+            if s2 != (0, 0):
+                break
+        climb1 = math.degrees(math.atan2(z_abs[i + 1] - z_abs[i], math.hypot(*s1)))
+        climb2 = math.degrees(math.atan2(z_abs[i + 2] - z_abs[i + 1], math.hypot(*s2)))
+        turn = math.degrees(math.atan2(abs(s1[0] * s2[1] - s1[1] * s2[0]), s1[0] * s2[0] + s1[1] * s2[1]))
+        j4 += (turn if turn > 45 else 0.0) + (abs(climb2 - climb1) if abs(climb2 - climb1) > 45 else 0.0)
+    return 5 * j1 + j2 + 10 * j3 + j4
+
+
+@pytest.fixture(scope="module")
+def site():
+    return load_scenario(embedded_scenario_path(SITE))
+
+
+@pytest.fixture(scope="module")
+def planned(site, tmp_path_factory):
+    p = plan(site, particles=60, iterations=40, seed=0)
+    return json.loads(p.write(tmp_path_factory.mktemp("spso") / "plan.json").read_text()), p
+
+
+def test_a_planned_paths_cost_agrees_with_the_readme_by_loops(planned):
+    data, _ = planned
+    H = read_terrain()
+    nodes = np.array(data["centroid"])
+    assert data["settings"]["cost"] == "spso" and len(nodes) == 12
+    assert nodes[0, :2].tolist() == [200, 100] and nodes[-1, :2].tolist() == [800, 800]
+    ground = [H[matlab_round(y) - 1, matlab_round(x) - 1] for x, y, _ in nodes]
+    assert nodes[0, 2] == pytest.approx(150 + ground[0]) and nodes[-1, 2] == pytest.approx(150 + ground[-1])
+    z_rel = [z - g for (_, _, z), g in zip(nodes[1:-1], ground[1:-1])]
+    want = spso_cost_by_loops(nodes[1:-1, 0], nodes[1:-1, 1], z_rel, H)
+    assert math.isfinite(want)
+    assert data["cost"]["total"] == pytest.approx(want, rel=1e-9)
+
+
+def test_the_planned_path_never_goes_below_ground_or_into_a_threat(planned, site):
+    data, p = planned
+    assert p.feasible and not p.certificate.ground
+    nodes = np.array(data["centroid"])
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        for tx, ty, r in THREATS:
+            assert point_segment((tx, ty), a, b) > r + 1
+    H = read_terrain()
+    for a, b in zip(nodes[:-1], nodes[1:]):  # densely sampled, the nearest cell: an independent look
+        for t in np.linspace(0, 1, 2001):
+            x, y, z = a + t * (b - a)
+            assert z > H[matlab_round(y) - 1, matlab_round(x) - 1]
+
+
+def test_the_infinities_are_kept(site):
+    cost = SpsoCost(site)
+    line = np.linspace(site.start_point, site.target_point, 12)[None]
+    into_threat = line.copy()
+    into_threat[0, 5, :2] = [400, 500]  # a node on a threat's axis
+    underground = line.copy()
+    underground[0, 5, 2] = 0.0
+    t = cost.terms(np.concatenate([into_threat, underground]))
+    assert t.violation[0] == math.inf and t.altitude[1] == math.inf and np.all(np.isinf(t.total))
