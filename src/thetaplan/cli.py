@@ -203,6 +203,8 @@ def export(
     speed: Annotated[float, typer.Option(min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")] = 5.0,
     end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
     force: Annotated[bool, typer.Option("--force", help="Export even a plan that is not collision-free.")] = False,
+    alt_frame: Annotated[str, typer.Option(
+        help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
 ) -> None:
     """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
     from thetaplan.export import ExportOptions, export as write_exports, parse_formats
@@ -210,11 +212,13 @@ def export(
 
     if end not in ("rtl", "land"):
         raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
+    if alt_frame not in ("relative", "terrain", "amsl"):
+        raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
     names = parse_formats(formats)
     _folder_option(out, "--out")
     result = read_plan(plan_file)
     _refuse_infeasible(result, plan_file, force)
-    written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
+    written = write_exports(result, names, out, ExportOptions(speed=speed, end=end, alt_frame=alt_frame), source=f"{plan_file}: site")
     _print_paths(written)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")

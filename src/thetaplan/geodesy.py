@@ -5,6 +5,9 @@ horizontal distances and bearings from the origin are exact, and the vertical is
 so ``z`` maps one-to-one to the altitude above the origin that a relative-altitude mission flies
 (see docs/export.md for why not a topocentric frame). ``axes`` says how x and y lie: ``NEU`` x north, y east;
 ``ENU`` x east, y north. z is up in both.
+
+Over a DEM in a projected CRS (``terrain.frame: crs``) the local frame is instead that CRS's grid metres minus the
+origin's easting and northing, so that the DEM's cells are the frame's (docs/sites.md).
 """
 
 from __future__ import annotations
@@ -25,23 +28,34 @@ class LocalFrame:
 
     origin: Origin
     axes: str = "NEU"
+    crs: str | None = None  # a projected CRS (WKT) whose grid metres minus ``anchor`` are the frame; None: aeqd
+    anchor: tuple[float, float] = (0.0, 0.0)  # the origin's easting, northing in ``crs``
 
     @classmethod
     def of(cls, scenario: Scenario, source: str | None = None) -> "LocalFrame":
         """The frame of ``scenario``; :class:`InputError` naming ``origin`` if the scenario has none."""
         if scenario.origin is None:
             raise InputError(source, "origin", "the scenario has no origin {lat, lon, alt}: cannot place it on Earth")
+        grid = scenario.terrain_grid
+        if grid is not None and scenario.terrain.frame == "pixels":
+            raise InputError(source, "terrain.frame", "a site in DEM pixels cannot be placed on Earth: use its "
+                             "georeferenced variant (terrain.frame: crs)")
+        if grid is not None:
+            return cls(scenario.origin, scenario.axes, grid.crs, grid.anchor)
         return cls(scenario.origin, scenario.axes)
 
     @cached_property
     def _forward(self) -> Transformer:
-        """(lon, lat) → (east, north) metres."""
+        """(lon, lat) → (east, north) metres, before the anchor is subtracted."""
+        if self.crs is not None:
+            return Transformer.from_crs("EPSG:4326", self.crs, always_xy=True)
         proj = f"+proj=aeqd +lat_0={self.origin.lat!r} +lon_0={self.origin.lon!r} +datum=WGS84 +units=m +no_defs"
         return Transformer.from_crs("EPSG:4326", proj, always_xy=True)
 
     def _east_north(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x, y = xy[..., 0], xy[..., 1]
-        return (y, x) if self.axes == "NEU" else (x, y)
+        east, north = (y, x) if self.axes == "NEU" else (x, y)
+        return east + self.anchor[0], north + self.anchor[1]
 
     def to_geodetic(self, points: np.ndarray, amsl: bool = False) -> np.ndarray:
         """Local ``(..., 3)`` → ``(..., 3)`` of latitude, longitude (degrees) and altitude (m).
@@ -59,6 +73,7 @@ class LocalFrame:
         """Inverse of :meth:`to_geodetic`: ``(..., 3)`` latitude, longitude, altitude → local metres."""
         geodetic = np.asarray(geodetic, dtype=float)
         east, north = self._forward.transform(geodetic[..., 1], geodetic[..., 0])
+        east, north = east - self.anchor[0], north - self.anchor[1]
         z = geodetic[..., 2] - (self.origin.alt if amsl else 0.0)
         x, y = (north, east) if self.axes == "NEU" else (east, north)
         return np.stack(np.broadcast_arrays(x, y, z), axis=-1)

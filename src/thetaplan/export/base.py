@@ -9,6 +9,7 @@ from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
 MissionEnd = Literal["rtl", "land"]
+AltitudeFrame = Literal["relative", "terrain", "amsl"]
 
 
 @dataclass(frozen=True)
@@ -17,6 +18,7 @@ class ExportOptions:
 
     speed: float = 5.0  # m/s, reference cruise speed
     end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
+    alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
 
 Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]

@@ -1,6 +1,7 @@
 """QGroundControl ``.plan`` JSON missions, one file per UAV (docs.qgroundcontrol.com, "Plan File Format").
 
-ArduPilot firmware, multirotor vehicle, relative altitudes; the operation space is an inclusion geofence polygon.
+ArduPilot firmware, multirotor vehicle, relative altitudes (or those of ``--alt-frame``); the operation space is an
+inclusion geofence polygon.
 No NaN anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used).
 """
 
@@ -9,7 +10,7 @@ from __future__ import annotations
 import json
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.mission import Mission, plan_missions
+from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_TERRAIN_ALT, Mission, plan_missions
 from thetaplan.export.site import bounds_ring
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
@@ -17,6 +18,12 @@ from thetaplan.planner import Plan
 FIRMWARE_ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
 ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home
+ALTITUDE_MODES = {FRAME_GLOBAL: 2, FRAME_GLOBAL_TERRAIN_ALT: 4}  # QGC's Absolute, TerrainFrame; else Relative
+
+
+def _mode(mission: Mission) -> int:
+    """QGC's AltitudeMode of the mission's positions (the first item is the take-off)."""
+    return ALTITUDE_MODES.get(mission.items[0].frame, ALTITUDE_MODE_RELATIVE)
 
 
 def _items(mission: Mission) -> list[dict]:
@@ -30,7 +37,7 @@ def _items(mission: Mission) -> list[dict]:
             "doJumpId": jump_id,
             "AMSLAltAboveTerrain": None,
             "Altitude": item.params[6],
-            "AltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "AltitudeMode": _mode(mission),
         }
         for jump_id, item in enumerate(mission.items, start=1)
     ]
@@ -48,7 +55,7 @@ def plan_document(plan: Plan, frame: LocalFrame, mission: Mission) -> dict:
             "vehicleType": VEHICLE_MULTIROTOR,
             "cruiseSpeed": mission.speed,
             "hoverSpeed": mission.speed,
-            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "globalPlanAltitudeMode": _mode(mission),
             "items": _items(mission),
             "plannedHomePosition": list(mission.home),
         },
