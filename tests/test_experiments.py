@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from thetaplan import plan
@@ -114,13 +115,26 @@ def test_resume_refuses_other_settings(experiment, bridge, tmp_path):
         run_compare(other, tmp_path, InProcess(), resume=True)
 
 
-def test_resume_may_add_runs(experiment, bridge, baseline, tmp_path):
+def test_resume_may_add_runs_when_forced(experiment, bridge, baseline, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
     more = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS + 1, seed=7, **BUDGET)
-    grown = run_compare(more, tmp_path, InProcess(), resume=True)
+    with pytest.raises(InputError, match=r"compare.json: runs: the stored compare has 4, this command 5; .*--force"):
+        run_compare(more, tmp_path, InProcess(), resume=True)
+    done = []
+    grown = run_compare(more, tmp_path, InProcess(), resume=True, force=True, progress=lambda f, t, r: done.append(r))
+    assert len(done) == 1 + 2  # the four runs of each algorithm kept, one more each
     kept = [(r.key, r.seed, r.cost) for r in grown.records if r.index < RUNS]
     assert kept == [(r.key, r.seed, r.cost) for r in baseline.records]
     assert grown.summary["algorithms"]["pso"]["runs"] == RUNS + 1
+
+
+def test_resume_with_force_redoes_the_runs_a_changed_setting_changes(experiment, bridge, tmp_path):
+    run_compare(experiment, tmp_path, InProcess())
+    other = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, particles=20, iterations=31)
+    done = []
+    redone = run_compare(other, tmp_path, InProcess(), resume=True, force=True, progress=lambda f, t, r: done.append(r))
+    assert len(done) == 1 + 2 * RUNS and redone.summary["settings"]["pso"]["iterations"] == 31
+    assert json.loads((tmp_path / "compare.json").read_text())["settings"]["pso"]["iterations"] == 31
 
 
 def test_bad_experiments_are_input_errors(bridge):
@@ -164,6 +178,27 @@ def test_cli_writes_all_outputs_and_refuses_to_overwrite(tmp_path):
     resumed = runner.invoke(app, ["compare", "--out", str(out), "--resume", *SMALL])
     assert resumed.exit_code == 0, resumed.output
     assert without_timings(json.loads((out / "summary.json").read_text())) == without_timings(json.loads(before))
+
+
+def test_cli_resume_remembers_the_settings_and_refuses_a_change_unless_forced(tmp_path, bridge):
+    out, site = tmp_path / "cmp", tmp_path / "site.yaml"
+    site.write_text(yaml.safe_dump({**bridge.model_dump(mode="json"), "name": "other"}))
+    first = runner.invoke(app, ["compare", str(site), "--out", str(out), "--algorithms", "pso", "--seed", "3", *SMALL])
+    assert first.exit_code == 0, first.output
+    before = without_timings(json.loads((out / "summary.json").read_text()))
+    # no options at all: the scenario, algorithms, runs, seed and budget come from compare.json
+    resumed = runner.invoke(app, ["compare", "--out", str(out), "--resume", "--workers", "1", "--json"])
+    assert resumed.exit_code == 0, resumed.output
+    summary = json.loads(resumed.stdout)
+    assert summary["scenario"] == "other" and summary["runs"] == 2 and summary["seed"] == 3
+    assert without_timings({k: v for k, v in summary.items() if k not in ("command", "written", "wall_s")}) == before
+    changed = runner.invoke(app, ["compare", "--out", str(out), "--resume", "--runs", "3", "--workers", "1"])
+    assert changed.exit_code == 2
+    assert "compare.json: runs: the stored compare has 2, this command 3" in changed.stderr
+    assert "--force" in changed.stderr and changed.stderr.strip().count("\n") == 0
+    grown = runner.invoke(app, ["compare", "--out", str(out), "--resume", "--force", "--runs", "3", "--workers", "1"])
+    assert grown.exit_code == 0, grown.output
+    assert json.loads((out / "summary.json").read_text())["algorithms"]["pso"]["runs"] == 3
 
 
 def test_cli_unknown_algorithm_lists_the_known_ones(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 import time
@@ -10,12 +11,13 @@ from typing import Annotated, Callable, Optional
 
 import typer
 from typer.core import TyperGroup
-from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
 from thetaplan.errors import InputError
+from thetaplan.formation import CRUISE_SPEED
 from thetaplan.optimizers import REGISTRY
 
 _UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
@@ -38,13 +40,25 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
-console = Console()
-err_console = Console(stderr=True)
+console = make_console()
+err_console = make_console(stderr=True)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from thetaplan import __version__
+
+        console.print(f"thetaplan {__version__}", highlight=False)
+        raise typer.Exit()
 
 
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[bool, typer.Option("--version", "-V", is_eager=True, callback=_print_version,
+                                          help="Print the version and exit.")] = False,
+) -> None:
     """Plan, export, show and simulate UAV formation paths with angle-encoded PSO."""
 
 EXIT_INPUT = 2
@@ -70,12 +84,13 @@ def reports_input_errors(command: Callable) -> Callable:
     return wrapper
 
 
-def progress_bar(total: int, description: str) -> Progress:
-    """A rich progress bar, drawn only when stderr is a terminal."""
+def progress_bar(total: int, description: str, output: Output | None = None) -> Progress:
+    """A rich progress bar, drawn only when stderr is a terminal (and not with ``--quiet``/``--json``)."""
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-        console=err_console, disable=not err_console.is_terminal, transient=False,
+        console=err_console, disable=not err_console.is_terminal or (output is not None and not output.human),
+        transient=False,
     )
 
 
@@ -83,6 +98,8 @@ def _scenario_source(scenario: Optional[Path]) -> str:
     return str(scenario) if scenario is not None else "embedded bridge scenario"
 
 
+SpeedOption = Annotated[float, typer.Option(
+    min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")]
 AlgorithmOption = Annotated[
     Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
 ]
@@ -97,17 +114,21 @@ def plan(
     particles: Annotated[Optional[int], typer.Option(help="Swarm size N (default 100).")] = None,
     waypoints: Annotated[Optional[int], typer.Option(help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(help="Iterations (default 300).")] = None,
-    subdivisions: Annotated[Optional[int], typer.Option(help="Segments per leg for J2, J3 (default 8).")] = None,
+    subdivisions: Annotated[Optional[int], typer.Option(
+        help="Segments per leg where obstacles and the altitude band are checked (default 8).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
 ) -> None:
     """Plan a collision-free formation path and write the plan JSON."""
     from thetaplan.atomic import check_writable
     from thetaplan.diagnose import prepare
     from thetaplan.planner import plan as run_plan
 
+    output = Output(as_json, quiet)
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
         iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
@@ -116,14 +137,16 @@ def plan(
     report_findings(findings, _scenario_source(scenario))
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
-    with progress_bar(total, "planning") as bar:
+    with progress_bar(total, "planning", output) as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
     try:
         written = result.write(out)
     except OSError as exc:
         raise fail(f"{out}: cannot write the plan: {exc.strerror or exc}", 1) from None
-    _print_summary(result, _scenario_source(scenario), written, time.perf_counter() - t0)
+    wall_s = time.perf_counter() - t0
+    output.print(_plan_table(result, _scenario_source(scenario), written, wall_s))
+    output.emit(_plan_json(result, _scenario_source(scenario), written, wall_s))
     if not result.feasible:
         raise fail(
             f"the plan is NOT collision-free (written to {written} with feasible: false): "
@@ -133,10 +156,8 @@ def plan(
         )
 
 
-def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
-    table = Table(title=f"thetaplan plan — {result.scenario.name} ({source})", show_header=False, box=None)
-    table.add_column(style="bold")
-    table.add_column()
+def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
+    table = key_value_table(f"thetaplan plan — {result.scenario.name} ({source})")
     c = result.cost
     s = result.settings
     table.add_row("algorithm", f"{s.algorithm}  seed {s.seed}  {s.particles} particles × {len(result.history)} iterations")
@@ -157,7 +178,47 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
     table.add_row("written", str(written))
-    console.print(table)
+    return table
+
+
+def _plan_json(result, source: str, written: Path, wall_s: float) -> dict:
+    """``plan --json``: the summary's numbers (the plan file holds the paths)."""
+    s = result.settings
+    return {
+        "command": "plan", "scenario": result.scenario.name, "source": source, "written": str(written),
+        "algorithm": s.algorithm, "seed": s.seed, "particles": s.particles, "iterations": len(result.history),
+        "violation_model": s.violation, "cost": result.cost, "feasible": result.feasible,
+        "clearance": result.certificate.clearance, "uav_radius": result.scenario.formation.uav_radius,
+        "conflicts": [dataclasses.asdict(c) for c in result.certificate.conflicts],
+        "iterations_to_converge": result.iterations_to_converge, "evaluations": result.evaluations,
+        "elapsed_s": result.elapsed_s, "wall_s": wall_s, **result.extra,
+    }
+
+
+# --- init ---
+
+
+@app.command()
+@reports_input_errors
+def init(
+    folder: Annotated[Path, typer.Argument(metavar="[DIR]", help="Folder to write site.yaml into (default: here).")] = Path("."),
+    force: Annotated[bool, typer.Option("--force/--no-force", help="Overwrite an existing site.yaml.")] = False,
+) -> None:
+    """Write a commented template scenario (the bridge) as DIR/site.yaml, to edit into your own site."""
+    from importlib.resources import files
+
+    from thetaplan.atomic import check_writable, write_text_atomic
+
+    _folder_option(folder, "DIR")
+    target = folder / "site.yaml"
+    if target.exists() and not force:
+        raise InputError(target, None, "already exists; pass --force to overwrite it")
+    check_writable(target, "DIR")
+    text = files("thetaplan").joinpath("data", "template.yaml").read_text(encoding="utf-8")
+    written = write_text_atomic(target, text)
+    console.print(str(written), markup=False, highlight=False, soft_wrap=True)
+    err_console.print(f"next: thetaplan validate {written} && thetaplan plan {written}", markup=False, highlight=False,
+                      soft_wrap=True)
 
 
 # --- export ---
@@ -193,9 +254,9 @@ def export(
     plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
     formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, csv (comma-separated) or all.")] = "all",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
-    speed: Annotated[float, typer.Option(min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")] = 5.0,
+    speed: SpeedOption = CRUISE_SPEED,
     end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
-    force: Annotated[bool, typer.Option("--force", help="Export even a plan that is not collision-free.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan that is not collision-free.")] = False,
 ) -> None:
     """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
     from thetaplan.export import ExportOptions, export as write_exports, parse_formats
@@ -264,6 +325,7 @@ def simulate(
     jitter: Annotated[Optional[float], typer.Option(metavar="S", help="Extra delay, uniform in [0, S] (default 0.02).")] = None,
     rate: Annotated[Optional[float], typer.Option(metavar="HZ", help="Broadcast rate per UAV, Hz (default 10).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed of noise, gusts and link.")] = 0,
+    speed: SpeedOption = CRUISE_SPEED,
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
     from thetaplan.planner import read_plan
@@ -272,7 +334,7 @@ def simulate(
     from thetaplan.simulate.options import sim_params
     from thetaplan.simulate.output import write_outputs
 
-    params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed)
+    params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed, speed)
     flight_plan = read_plan(plan_file)
     if not flight_plan.feasible:
         err_console.print(f"[yellow]warning:[/] {plan_file} is NOT collision-free as planned; simulating it anyway")
@@ -290,18 +352,18 @@ def simulate(
 
 
 def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
-    per_uav = Table(title=f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}")
-    for column in ("UAV", "RMS err m", "max err m", "closest m", "clear m", "arrive s", "dist m"):
-        per_uav.add_column(column, justify="right")
+    per_uav = numeric_table(
+        f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}",
+        ["UAV", "tracking error RMS m", "tracking error max m", "closest-point error RMS m", "clearance m",
+         "arrival s", "distance m"],
+    )
     fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
     for u in m["uavs"]:
         per_uav.add_row(u["name"], fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
                         fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
                         fmt(u["distance"], ".1f"))
     console.print(per_uav)
-    table = Table(show_header=False, box=None)
-    table.add_column(style="bold")
-    table.add_column()
+    table = key_value_table()
     verdict = "[green]yes[/]" if m["collision_free"] else "[bold red]NO[/]"
     table.add_row("collision-free", f"{verdict} (clearance {fmt(m['min_obstacle_clearance'])} m ≥ {m['uav_radius']} m, "
                   f"closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {2 * m['uav_radius']} m)")
@@ -319,37 +381,56 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
 # --- compare ---
 
 
+COMPARE_DEFAULTS = {"algorithms": "theta-pso,pso", "runs": 30, "seed": 0}
+
+
 @app.command()
 @reports_input_errors
 def compare(
-    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
-    algorithms: Annotated[str, typer.Option("--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}).")] = "theta-pso,pso",
-    runs: Annotated[int, typer.Option(min=1, help="Seeded runs per algorithm.")] = 30,
+    scenario: Annotated[Optional[Path], typer.Argument(
+        help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge (with --resume: the stored one).")] = None,
+    algorithms: Annotated[Optional[str], typer.Option(
+        "--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}; default theta-pso,pso).")] = None,
+    runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
-    seed: Annotated[int, typer.Option(min=0, help="Root seed; every run's seed is spawned from it (see docs/compare.md).")] = 0,
+    seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,
     workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Keep the finished runs in --out and do the rest.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite a compare already in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume/--no-resume", help=(
+        "Keep the finished runs in --out and do the rest, with the stored settings; an option that changes "
+        "them needs --force."))] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+        "Overwrite a compare already in --out; with --resume, accept changed settings and redo the runs they "
+        "change."))] = False,
     particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
     waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
 ) -> None:
     """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
-    from thetaplan.experiments import CompareInterrupted, Experiment, make_backend, run_compare
+    from thetaplan.experiments import CompareInterrupted, Experiment, make_backend, remembered_options, run_compare
     from thetaplan.scenario import load_scenario
 
+    output = Output(as_json, quiet)
     if violation is not None and violation not in ("paper", "exact"):
         raise InputError(None, "--violation", f"must be 'paper' or 'exact' (got {violation!r})")
-    site = load_scenario(scenario)
-    names = [a.strip() for a in algorithms.split(",") if a.strip()]
-    experiment = Experiment.resolve(
-        site, names, runs, seed, particles=particles, waypoints=waypoints, iterations=iterations, violation=violation,
-    )
+    stored = remembered_options(out) if resume else {}
+    given = {"algorithms": algorithms, "runs": runs, "seed": seed, "particles": particles, "waypoints": waypoints,
+             "iterations": iterations, "violation": violation}
+    options = {k: v if v is not None else stored.get(k, COMPARE_DEFAULTS.get(k)) for k, v in given.items()}
+    if options["runs"] is None:  # a compare.json written before the number of runs was stored
+        options["runs"] = COMPARE_DEFAULTS["runs"]
+    site = load_scenario(scenario) if scenario is not None or "scenario" not in stored else stored["scenario"]
+    names = options.pop("algorithms")
+    if isinstance(names, str):
+        names = [a.strip() for a in names.split(",") if a.strip()]
+    experiment = Experiment.resolve(site, names, options.pop("runs"), options.pop("seed"), **options)
     t0 = time.perf_counter()
-    with progress_bar(runs * len(names), "runs") as bar:
-        task = bar.add_task("runs", total=runs * len(names), status="")
+    total = experiment.runs * len(names)
+    with progress_bar(total, "runs", output) as bar:
+        task = bar.add_task("runs", total=total, status="")
 
         def show(finished: int, total: int, record) -> None:
             status = "" if record is None else f"{record.algorithm} #{record.index}: J={record.cost:.2f}"
@@ -359,38 +440,46 @@ def compare(
             result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
         except CompareInterrupted as exc:
             raise fail(str(exc), 130) from None
-    _print_compare(result.summary, result.written, time.perf_counter() - t0)
+    wall_s = time.perf_counter() - t0
+    _print_compare(output, result.summary, result.written, wall_s)
+    output.emit({"command": "compare", **result.summary, "written": [str(p) for p in result.written], "wall_s": wall_s})
 
 
-def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
-    table = Table(title=f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}")
-    for column in ("algorithm", "feasible", "min J", "median J", "max J", "length m", "converge it", "1 % of best",
-                   "time s"):
-        table.add_column(column, justify="left" if column == "algorithm" else "right", no_wrap=column == "algorithm")
+def _print_compare(output: Output, summary: dict, written: list[Path], wall_s: float) -> None:
+    """Two tables that fit 80 columns: the costs, then the convergence."""
+    if not output.human:
+        return
+    title = f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}"
+    costs = numeric_table(title, ["algorithm", "feasible", "min J", "median J", "max J", "median length m",
+                                  "median time s"])
+    convergence = numeric_table(None, ["algorithm", "iterations to converge (median)", "interquartile range",
+                                       "iterations to 1 % of best (median)", "runs that got there"])
     for name, a in summary["algorithms"].items():
         c, it, best = a["cost"], a["iterations_to_converge"], a["iterations_to_best"]
         feasible = f"{a['feasible']}/{a['runs']}"
-        table.add_row(
+        costs.add_row(
             name, feasible if a["feasible"] == a["runs"] else f"[bold red]{feasible}[/]", f"{c['min']:.2f}",
-            f"{c['median']:.2f}", f"{c['max']:.2f}", f"{a['median_length']:.2f}",
-            f"{it['median']:.0f} [{it['q1']:.0f}–{it['q3']:.0f}]",
-            f"{best['median']:.0f} ({best['reached']})" if best["median"] is not None else "never",
-            f"{a['median_elapsed_s']:.2f}",
+            f"{c['median']:.2f}", f"{c['max']:.2f}", f"{a['median_length']:.2f}", f"{a['median_elapsed_s']:.2f}",
         )
-    console.print(table)
-    console.print(
-        "medians; converge it = iterations to within 0.1 % of the run's final best, interquartile range in brackets; "
-        "1 % of best = iterations to within 1 % of the best cost of any run (runs that got there)", highlight=False,
+        convergence.add_row(
+            name, f"{it['median']:.0f}", f"{it['q1']:.0f}–{it['q3']:.0f}",
+            f"{best['median']:.0f}" if best["median"] is not None else "never", f"{best['reached']}",
+        )
+    output.print(costs)
+    output.print(convergence)
+    output.print(
+        "converge = within 0.1 % of the run's final best; 1 % of best = within 1 % of the best cost of any run",
+        highlight=False,
     )
     for t in summary["tests"]:
         p_cost, p_iter = ("undefined" if t[k]["p"] is None else f"{t[k]['p']:.3g}" for k in ("cost", "iterations_to_converge"))
-        console.print(
+        output.print(
             f"two-sided Mann–Whitney U, {t['a']} vs {t['b']}: final cost p = {p_cost}, "
             f"iterations to converge p = {p_iter}", highlight=False,
         )
-    console.print(f"wall time {wall_s:.1f} s; written:", highlight=False)
+    output.print(f"wall time {wall_s:.1f} s; written:", highlight=False)
     for path in written:
-        console.print(f"  {path}", highlight=False, soft_wrap=True)
+        output.print(f"  {path}", highlight=False, soft_wrap=True)
 
 
 # --- validate ---
@@ -414,41 +503,52 @@ def validate(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
 ) -> None:
     """Check a scenario (and a plan) without planning; exit 2 if planning cannot succeed, 3 if the plan collides."""
     from thetaplan.diagnose import certain, prepare
     from thetaplan.planner import check_plan_matches, read_plan
 
-    if plan_file is not None:
-        made = read_plan(plan_file)
-        if scenario is None:
-            return _validate_plan(made, plan_file)
-    site, settings, findings = prepare(scenario, violation=violation)
-    if plan_file is not None:
-        check_plan_matches(made, site, plan_file)
-        _validate_plan(made, plan_file)
-    source = _scenario_source(scenario)
-    if not findings:
-        console.print(f"{source}: no findings ({settings.violation} violation model)", soft_wrap=True)
-        return
-    table = Table(title=f"thetaplan validate — {source} ({settings.violation} violation model)")
-    for column in ("severity", "field", "finding"):
-        table.add_column(column)
-    for f in findings:
-        style = "bold red" if f.severity == "certain" else "yellow"
-        table.add_row(f"[{style}]{f.severity}[/]", escape(f.field), escape(f.problem))
-    console.print(table)
+    output = Output(as_json, quiet)
+    summary: dict = {"command": "validate"}
+    made = read_plan(plan_file) if plan_file is not None else None
+    findings = []
+    if made is None or scenario is not None:
+        site, settings, findings = prepare(scenario, violation=violation)
+        if made is not None:
+            check_plan_matches(made, site, plan_file)
+        source = _scenario_source(scenario)
+        summary.update(source=source, scenario=site.name, violation_model=settings.violation, certain=len(certain(findings)),
+                       findings=[{"severity": f.severity, "field": f.field, "problem": f.problem} for f in findings])
+        output.print(_findings_table(findings, source, settings.violation))
+    if made is not None:
+        summary.update(plan=str(plan_file), plan_scenario=made.scenario.name, feasible=made.feasible,
+                       clearance=made.certificate.clearance,
+                       conflicts=[dataclasses.asdict(c) for c in made.certificate.conflicts])
+        if made.feasible:
+            output.print(f"{plan_file}: plan for {made.scenario.name!r} is consistent and collision-free "
+                         f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)
+    output.emit(summary)
+    if made is not None and not made.feasible:
+        raise fail(f"{plan_file}: the plan is NOT collision-free: "
+                   f"{made.certificate.describe([u.name for u in made.uavs])}", EXIT_INFEASIBLE)
     if certain(findings):
         raise fail(f"{source}: {len(certain(findings))} certain finding(s): planning cannot succeed")
 
 
-def _validate_plan(made, source: Path) -> None:
-    """Print a plan's verdict; exit 3 if its certificate fails."""
-    if not made.feasible:
-        raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
-                   EXIT_INFEASIBLE)
-    console.print(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free "
-                  f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)
+def _findings_table(findings, source: str, violation: str):
+    """The findings as a table (or one line when there are none)."""
+    if not findings:
+        return f"{source}: no findings ({violation} violation model)"
+    table = Table(title=f"thetaplan validate — {source} ({violation} violation model)")
+    table.add_column("severity", no_wrap=True)
+    table.add_column("field", overflow="fold")
+    table.add_column("finding", overflow="fold")
+    for f in findings:
+        style = "bold red" if f.severity == "certain" else "yellow"
+        table.add_row(f"[{style}]{f.severity}[/]", escape(f.field), escape(f.problem))
+    return table
 
 
 def main() -> None:

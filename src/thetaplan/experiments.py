@@ -37,7 +37,7 @@ from thetaplan.planner import PlannerSettings, plan, run_seed
 from thetaplan.report import (
     COMPARE_FORMAT, convergence_figure, runs_csv, summarize, table2_markdown, write_histories,
 )
-from thetaplan.scenario import Scenario
+from thetaplan.scenario import Scenario, parse_scenario
 
 RUN_FORMAT = "thetaplan-compare-run/1"
 
@@ -103,14 +103,33 @@ class Experiment:
         ]
 
     def manifest(self) -> dict[str, Any]:
-        """What a resumed compare must share with the stored one (the number of runs may grow or shrink)."""
+        """What a resumed compare must share with the stored one (``compare.json``)."""
         return _json_roundtrip({
             "format": COMPARE_FORMAT,
             "seed": self.seed,
+            "runs": self.runs,
             "algorithms": self.algorithms,
             "settings": {s.algorithm: dataclasses.replace(s, seed=self.seed).to_dict() for s in self.settings},
             "scenario": self.scenario.model_dump(mode="json"),
         })
+
+
+def remembered_options(folder: str | Path) -> dict[str, Any]:
+    """The options the compare in ``folder`` was started with (empty if it has none): ``scenario`` (a
+    :class:`Scenario`), ``algorithms``, ``runs``, ``seed`` and the budget (``particles``, ``waypoints``,
+    ``iterations``, ``violation``), so that a resumed compare repeats them without being told."""
+    store = CompareStore(folder)
+    stored = store.stored_manifest()
+    if stored is None:
+        return {}
+    try:
+        first = stored["settings"][stored["algorithms"][0]]
+        options = {key: first[key] for key in ("particles", "waypoints", "iterations", "violation")}
+        options.update(algorithms=list(stored["algorithms"]), seed=stored["seed"], runs=stored.get("runs"),
+                       scenario=parse_scenario(stored["scenario"], source=store.manifest_path))
+    except (KeyError, IndexError, TypeError) as exc:
+        raise InputError(store.manifest_path, None, f"not a compare manifest ({exc}); use --force to start over") from None
+    return options
 
 
 # --- one run --------------------------------------------------------------------------------------------------------
@@ -291,15 +310,26 @@ class CompareStore:
     def holds_compare(self) -> bool:
         return self.manifest_path.exists() or bool(self._run_files()) or (self.folder / "summary.json").exists()
 
+    def stored_manifest(self) -> dict[str, Any] | None:
+        """The ``compare.json`` of the compare in this folder, None if there is none."""
+        return _read_json(self.manifest_path) if self.manifest_path.is_file() else None
+
     def check(self, experiment: Experiment, resume: bool = False, force: bool = False) -> dict[tuple[str, int], RunRecord] | None:
-        """Validate the folder for ``experiment`` (nothing written): the finished runs to keep, or None to start afresh."""
+        """Validate the folder for ``experiment`` (nothing written): the finished runs to keep, or None to start afresh.
+
+        ``resume``: keep the finished runs; a setting that differs from the stored compare's is refused unless
+        ``force`` too, which keeps the runs that still match (all of them when only the number of runs changed).
+        ``force`` alone: start over.
+        """
         if self.folder.exists() and not self.folder.is_dir():
             raise InputError(self.folder, None, "--out must be a folder, this is a file")
-        if resume and force:
-            raise InputError(None, "--force", "cannot be combined with --resume (resume keeps runs, force drops them)")
         if resume and self.manifest_path.exists():
-            self._check_manifest(experiment.manifest())
-            return self._finished_runs(experiment)
+            stored, manifest = _read_json(self.manifest_path), experiment.manifest()
+            if not force:
+                self._check_manifest(stored, manifest)
+            elif stored.get("scenario") != manifest["scenario"] or stored.get("format") != manifest["format"]:
+                return None
+            return self._finished_runs(experiment, drop_others=force)
         if self.holds_compare() and not force:
             hint = "it has no compare.json to resume from" if resume else "use --resume to continue it"
             raise InputError(self.folder, None, f"already holds a compare; {hint}, or --force to start over")
@@ -312,22 +342,26 @@ class CompareStore:
                 path.unlink(missing_ok=True)
         write_text_atomic(self.manifest_path, json.dumps(experiment.manifest(), indent=1) + "\n")
 
-    def _check_manifest(self, manifest: dict[str, Any]) -> None:
-        difference = _first_difference(_read_json(self.manifest_path), manifest)
+    def _check_manifest(self, stored: dict[str, Any], manifest: dict[str, Any]) -> None:
+        difference = _first_difference(stored, manifest)
         if difference is not None:
-            where, stored, now = difference
+            where, was, now = difference
             raise InputError(
-                self.manifest_path, where, f"the stored compare has {stored!r}, this command {now!r}; "
-                "repeat its options, or use --force to start over",
+                self.manifest_path, where, f"the stored compare has {was!r}, this command {now!r}; drop the option "
+                "to resume as stored, add --force to resume with the change, or --force without --resume to start over",
             )
 
-    def _finished_runs(self, experiment: Experiment) -> dict[tuple[str, int], RunRecord]:
+    def _finished_runs(self, experiment: Experiment, drop_others: bool = False) -> dict[tuple[str, int], RunRecord]:
+        """The stored runs of ``experiment``'s specs; one made with other settings is an error (or, with
+        ``drop_others``, left out to be redone)."""
         done = {}
         for spec in experiment.specs():
             path = self.run_path(spec.key)
             if path.exists():
                 data = _read_json(path)
                 if data.get("format") != RUN_FORMAT or data.get("settings") != _json_roundtrip(spec.settings.to_dict()):
+                    if drop_others:
+                        continue
                     raise InputError(path, "settings", "this run was made with other settings; use --force to start over")
                 try:
                     done[spec.key] = RunRecord.from_dict(data["record"])

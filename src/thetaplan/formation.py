@@ -6,6 +6,8 @@ import numpy as np
 
 from thetaplan.scenario import Orientation
 
+CRUISE_SPEED = 5.0  # m/s on the longest UAV path: the default of the exported missions and of the simulation
+
 
 def centroid(positions: np.ndarray) -> np.ndarray:
     """P_F = (1/N) Σ P_n (eq. (1)): positions ``(N, ..., 3)`` → ``(..., 3)``."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Literal
 
+from thetaplan.formation import CRUISE_SPEED
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
@@ -15,7 +16,7 @@ MissionEnd = Literal["rtl", "land"]
 class ExportOptions:
     """How missions are flown. ``speed`` is the cruise speed on the longest UAV path; see :func:`uav_speeds`."""
 
-    speed: float = 5.0  # m/s, reference cruise speed
+    speed: float = CRUISE_SPEED  # m/s, reference cruise speed
     end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
 
 

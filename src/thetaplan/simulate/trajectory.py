@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from thetaplan.formation import CRUISE_SPEED
+
 # Mission phases, broadcast as the "status" of every UAV.
 ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED = 0, 1, 2, 3
 
@@ -21,7 +23,7 @@ ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED = 0, 1, 2, 3
 class TrajectoryParams:
     """Speed limits of the references. Every UAV (not just the centroid) respects them."""
 
-    cruise_speed: float = 3.0  # m/s along the path
+    cruise_speed: float = CRUISE_SPEED  # m/s along the path, of the fastest UAV (the export's --speed)
     climb_speed: float = 1.5  # m/s during the take-off
     max_acceleration: float = 1.0  # m/s² along the path
     corner_jump: float = 0.25  # m/s, the largest velocity change of any UAV's reference at a node

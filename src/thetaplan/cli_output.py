@@ -1,0 +1,81 @@
+"""What a command prints on stdout: rich tables (default), nothing (``--quiet``) or one JSON object (``--json``).
+
+Errors, warnings and progress go to stderr whatever the mode, so ``thetaplan plan --json | jq`` reads only JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich import box
+from rich.console import Console
+from rich.table import Table
+
+QuietOption = Annotated[bool, typer.Option("--quiet/--no-quiet", "-q", help="Print no summary (errors and warnings still go to stderr).")]
+JsonOption = Annotated[bool, typer.Option("--json/--no-json", help="Print a machine-readable summary on stdout, and nothing else there.")]
+
+
+def make_console(stderr: bool = False) -> Console:
+    """A console that keeps numbers whole: at least 80 columns, soft-wrapped text when piped (no ``114.…``)."""
+    return Console(stderr=stderr)
+
+
+@dataclass
+class Output:
+    """The stdout of one command run: human tables, JSON or nothing."""
+
+    as_json: bool = False
+    quiet: bool = False
+    console: Console | None = None
+
+    def __post_init__(self) -> None:
+        self.console = self.console or make_console()
+
+    @property
+    def human(self) -> bool:
+        return not (self.as_json or self.quiet)
+
+    def print(self, *renderables: Any, **options: Any) -> None:
+        """``console.print`` in human mode; nothing otherwise."""
+        if self.human:
+            self.console.print(*renderables, **options)
+
+    def emit(self, summary: dict[str, Any]) -> None:
+        """The summary as one JSON object on stdout (``--json`` only); NaN and infinity become null."""
+        if self.as_json:
+            self.console.file.write(json.dumps(_json_safe(summary), indent=1, allow_nan=False) + "\n")
+            self.console.file.flush()
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def key_value_table(title: str | None = None) -> Table:
+    """A two-column ``name  value`` summary; the values wrap at spaces and fold, never end in an ellipsis."""
+    table = Table(title=title, show_header=False, box=None)
+    table.add_column(style="bold", no_wrap=True)
+    table.add_column(overflow="fold")
+    return table
+
+
+def numeric_table(title: str | None, columns: list[str], first_left: bool = True) -> Table:
+    """A table of numbers that fits 80 columns: headers wrap at spaces, numbers fold rather than being cut to ``…``."""
+    table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    for i, column in enumerate(columns):
+        left = first_left and i == 0
+        table.add_column(column, justify="left" if left else "right", overflow="fold", no_wrap=left)
+    return table
