@@ -7,6 +7,7 @@ from pymavlink import mavwp
 from typer.testing import CliRunner
 
 from thetaplan.cli import app
+from thetaplan.cost import path_length
 from thetaplan.errors import InputError
 from thetaplan.export import FORMATS, ExportOptions, export, parse_formats, render
 from thetaplan.export.mission import uav_speeds
@@ -47,7 +48,7 @@ def test_all_formats_write_the_expected_files(written, detour):
     names = sorted(p.name for p in paths)
     uavs = [u.name for u in detour.uavs]
     expected = [f"bridge-{u}.{ext}" for u in uavs for ext in ("csv", "plan", "waypoints")]
-    assert names == sorted(expected + ["bridge.geojson", "bridge.kml"])
+    assert names == sorted(expected + ["bridge.geojson", "bridge.kml", "bridge.kmz"])
     assert not list(out.glob(".*.tmp"))
 
 
@@ -175,10 +176,23 @@ def test_kml_parses_with_site_and_paths(written, detour, bridge):
 def test_csv_rows(written, detour):
     for path, uav in zip(_files(written, ".csv"), detour.uavs):
         lines = path.read_text().splitlines()
-        assert lines[0] == "seq,x,y,z,lat,lon,alt"
+        assert lines[0] == "seq,time_s,x_m,y_m,z_m,lat_deg,lon_deg,alt_amsl_m"
         values = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-        np.testing.assert_allclose(values[:, 1:4], uav.path, atol=1e-4)
+        np.testing.assert_allclose(values[:, 2:5], uav.path, atol=1e-4)
         assert np.array_equal(values[:, 0], np.arange(len(uav.path)))
+    # the times are those of the missions: each UAV at its exported speed, all arriving together
+    speeds = uav_speeds(np.stack([u.path for u in detour.uavs]), ExportOptions().speed)
+    ends = [float(p.read_text().splitlines()[-1].split(",")[1]) for p in _files(written, ".csv")]
+    np.testing.assert_allclose(ends, path_length(np.stack([u.path for u in detour.uavs])) / speeds, atol=1e-3)
+    assert max(speeds) == ExportOptions().speed and ends == pytest.approx([ends[0]] * len(ends), abs=1e-3)
+
+
+def test_kmz_is_the_kml_zipped_as_doc_kml(written):
+    import zipfile
+
+    with zipfile.ZipFile(_files(written, ".kmz")[0]) as archive:
+        assert archive.namelist() == ["doc.kml"]
+        assert archive.read("doc.kml").decode() == _files(written, ".kml")[0].read_text()
 
 
 def test_no_origin_refuses_geographic_formats_but_csv_gives_xyz(detour):
@@ -186,11 +200,11 @@ def test_no_origin_refuses_geographic_formats_but_csv_gives_xyz(detour):
     with pytest.raises(InputError, match="origin"):
         render(local, ["waypoints"], source="plan.json: site")
     tables = render(local, ["csv"])
-    assert len(tables) == 3 and all(t.splitlines()[0] == "seq,x,y,z" for t in tables.values())
+    assert len(tables) == 3 and all(t.splitlines()[0] == "seq,time_s,x_m,y_m,z_m" for t in tables.values())
 
 
 def test_parse_formats():
-    assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "csv"]
+    assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "kmz", "csv"]
     assert parse_formats("csv, kml") == ["csv", "kml"]
     with pytest.raises(InputError, match="--format"):
         parse_formats("shapefile")

@@ -7,7 +7,8 @@ import pytest
 from PIL import Image
 from typer.testing import CliRunner
 
-from thetaplan import plan
+from thetaplan import PlannerSettings, plan
+from thetaplan.planner import make_plan
 from thetaplan.cli import app
 from thetaplan.plots import FIGURES, distance_along, paper_safe_radius, write_figures
 from thetaplan.viewer import figure, positions_at, write_html
@@ -32,6 +33,25 @@ def test_figures_are_written_and_not_blank(small_plan, tmp_path):
         with Image.open(p) as im:
             assert im.format == "PNG" and im.width >= 800 and im.height >= 400
         assert len(np.unique(_pixels(p), axis=0)) > 50, f"{p.name} is (nearly) one colour"
+
+
+def test_scene_3d_is_right_handed_east_north_up(bridge):
+    centroid = np.array([[40.0, 8.0, 30.0], [50.0, 8.0, 30.0], [50.0, 20.0, 30.0], [50.0, 20.0, 33.0]])
+    made = make_plan(bridge, PlannerSettings(), centroid, np.zeros(1), 0, 0.0, "hand-made")
+    ax = FIGURES["scene3d"](made).axes[0]
+    nodes = np.array(next(line for line in ax.lines if line.get_label() == "uav1").get_data_3d()).T
+    north, east, up = (nodes[i + 1] - nodes[i] for i in range(3))  # 10 m north, 12 m east, 3 m up
+    assert np.cross(east, north) @ up > 0
+    np.testing.assert_allclose(east, [12, 0, 0], atol=1e-9)
+
+
+def test_altitude_profile_has_one_panel_per_uav_and_convergence_a_log_axis(small_plan):
+    fig = FIGURES["altitude"](small_plan)
+    assert len(fig.axes) == len(small_plan.uavs)
+    for ax, u in zip(fig.axes, small_plan.uavs):
+        np.testing.assert_allclose(ax.lines[-1].get_ydata(), u.path[:, 2])
+        assert ax.get_legend().get_texts()[0].get_text() == "altitude band 28–32 m"
+    assert FIGURES["convergence"](small_plan).axes[0].get_yscale() == "log"
 
 
 def test_paper_safe_radius_cut_at_flight_altitude(bridge):

@@ -236,7 +236,7 @@ def test_cli_simulate_writes_every_file(short_plan_file, tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["collision_free"] and metrics["seed"] == 2 and len(metrics["uavs"]) == 3
     header = (out / "flight.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t", "phase", "uav1_ref_x"] and len(header) == 2 + 3 * 12
+    assert header[:3] == ["t_s", "phase", "uav1_ref_x_m"] and len(header) == 2 + 3 * 12
 
 
 @pytest.mark.parametrize("args, field", [
@@ -250,3 +250,54 @@ def test_cli_simulate_rejects_bad_values_with_one_line(short_plan_file, tmp_path
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], result.output
     assert not out.exists()
+
+
+# --- figures ---
+
+
+@pytest.fixture(scope="module")
+def north_then_east(bridge):
+    """A short flight on the bridge site: 10 m north, then 12 m east (NEU: +x, then +y), at 30 m."""
+    centroid = np.array([[40.0, 8.0, 30.0], [50.0, 8.0, 30.0], [50.0, 20.0, 30.0]])
+    params = SimParams(trajectory=TrajectoryParams(hold=0.2, settle=0.2, climb_speed=3.0), gps=QUIET_GPS)
+    return fly(uav_paths(centroid, bridge.offsets), bridge.offsets, params)
+
+
+def test_3d_figure_is_right_handed_east_north_up(north_then_east, bridge):
+    from thetaplan.simulate.figures import trajectories_3d
+
+    ax = trajectories_3d(north_then_east, bridge, ["uav1", "uav2", "uav3"]).axes[0]
+    planned = np.array(next(line for line in ax.lines if line.get_label() == "uav1 planned").get_data_3d()).T
+    up, north, east = (planned[i + 1] - planned[i] for i in range(3))  # ground → first node, then the two legs
+    assert np.cross(east, north) @ up > 0  # right-handed: east × north points up (NEU plotted as x, y, z is not)
+    np.testing.assert_allclose(east, [12, 0, 0], atol=1e-9)  # east along the plot's x, to the right
+    np.testing.assert_allclose(north, [0, 10, 0], atol=1e-9)
+    assert "east" in ax.get_xlabel() and "north" in ax.get_ylabel()
+
+
+def test_altitude_figure_has_one_panel_per_uav_with_its_band(north_then_east, bridge):
+    from thetaplan.plots import uav_bands
+    from thetaplan.simulate.figures import altitudes
+    from thetaplan.simulate.metrics import logged
+
+    fig = altitudes(north_then_east, bridge, ["uav1", "uav2", "uav3"])
+    assert len(fig.axes) == 3
+    flown = logged(north_then_east, north_then_east.flown_p)
+    for n, (ax, (low, high)) in enumerate(zip(fig.axes, uav_bands(bridge))):
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert labels[0] == f"altitude band {low:g}–{high:g} m" and f"uav{n + 1} flown" in labels
+        np.testing.assert_allclose(ax.lines[0].get_ydata(), flown[:, n, 2])
+
+
+def test_simulation_speed_is_the_exports_and_an_option(short_plan_file, tmp_path):
+    from thetaplan.export import ExportOptions
+    from thetaplan.simulate.options import sim_params
+
+    assert SimParams().trajectory.cruise_speed == ExportOptions().speed
+    assert sim_params(speed=2.0).trajectory.cruise_speed == 2.0
+    slow = CliRunner().invoke(app, ["simulate", str(short_plan_file), "--out", str(tmp_path / "a"), "--speed", "1"])
+    fast = CliRunner().invoke(app, ["simulate", str(short_plan_file), "--out", str(tmp_path / "b"), "--speed", "4"])
+    assert slow.exit_code == fast.exit_code == 0, slow.output + fast.output
+    times = [json.loads((tmp_path / d / "metrics.json").read_text())["flight_time"] for d in "ab"]
+    assert times[0] > times[1]
+    assert "tracking error" in fast.stdout

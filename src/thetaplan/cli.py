@@ -252,13 +252,13 @@ def _refuse_infeasible(result, path: Path, force: bool) -> None:
 @reports_input_errors
 def export(
     plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
-    formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, csv (comma-separated) or all.")] = "all",
+    formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, kmz, csv (comma-separated) or all.")] = "all",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
     speed: SpeedOption = CRUISE_SPEED,
     end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
     force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan that is not collision-free.")] = False,
 ) -> None:
-    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
+    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML, KMZ and CSV."""
     from thetaplan.export import ExportOptions, export as write_exports, parse_formats
     from thetaplan.planner import read_plan
 
@@ -367,6 +367,8 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     verdict = "[green]yes[/]" if m["collision_free"] else "[bold red]NO[/]"
     table.add_row("collision-free", f"{verdict} (clearance {fmt(m['min_obstacle_clearance'])} m ≥ {m['uav_radius']} m, "
                   f"closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {2 * m['uav_radius']} m)")
+    table.add_row("tracking error", f"RMS ≤ {m['max_rms_tracking_error']:.2f} m, max "
+                  f"{max(u['max_tracking_error'] for u in m['uavs']):.2f} m (flown vs planned at equal time)")
     table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
     table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
                   + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))

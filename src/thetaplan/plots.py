@@ -13,6 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
+from matplotlib.ticker import FuncFormatter
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from thetaplan.atomic import write_atomic
@@ -22,7 +23,6 @@ from thetaplan.scenario import Obstacle, Prism, Scenario
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
-UAV_MARKERS = ["o", "s", "^", "D", "v", "P"]
 OBSTACLE_COLOUR = "#8c564b"
 LOW_OBSTACLE_COLOUR = "#c7b299"  # obstacles whose top is below the altitude band
 LABELLED_OBSTACLES = 60  # the top view writes index and top on each obstacle up to this many
@@ -32,10 +32,10 @@ def colour(n: int) -> str:
     return UAV_COLOURS[n % len(UAV_COLOURS)]
 
 
-def uav_style(n: int, count: int) -> dict:
-    """Line style of UAV ``n`` of ``count``: colour, marker, and widths that shrink so overlapping lines all show."""
-    return {"color": colour(n), "marker": UAV_MARKERS[n % len(UAV_MARKERS)], "markersize": 3 + 1.5 * (count - 1 - n),
-            "linewidth": 1.2 + 0.9 * (count - 1 - n)}
+def uav_bands(scenario: Scenario) -> np.ndarray:
+    """The altitude band ``[z_min, z_max]`` each UAV must fly in, ``(N, 2)``: the site's band for every UAV, as the
+    paper asks of each UAV (a figure shows a UAV outside it even where the cost bounds only the centroid)."""
+    return np.tile([scenario.altitude.min, scenario.altitude.max], (len(scenario.offsets), 1))
 
 
 def east_north(points: np.ndarray, axes: str) -> tuple[np.ndarray, np.ndarray]:
@@ -218,33 +218,34 @@ def _first_finite(values: np.ndarray) -> int:
 
 
 def altitude_profile(plan: Plan) -> Figure:
-    """Altitude of every UAV and the centroid against distance along its path, with the band z_min..z_max."""
+    """Altitude of every UAV against distance along its path, one panel per UAV (so that UAVs at the same height
+    do not hide each other) with its altitude band and the centroid for reference."""
     s = plan.scenario
-    fig = Figure(figsize=(10, 5), dpi=DPI, layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(10, 1.5 + 1.9 * len(plan.uavs)), dpi=DPI, layout="constrained")
+    panels = fig.subplots(len(plan.uavs), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     d_max = max(distance_along(u.path)[-1] for u in plan.uavs)
-    ax.axhspan(s.altitude.min, s.altitude.max, color="tab:green", alpha=0.12,
-               label=f"altitude band {s.altitude.min:g}–{s.altitude.max:g} m")
-    for i, u in enumerate(plan.uavs):
-        ax.plot(distance_along(u.path), u.path[:, 2], label=u.name, **uav_style(i, len(plan.uavs)))
-    ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="k", label="centroid")
-    ax.set(xlabel="distance along path (m)", ylabel="z — altitude above the origin (m)", xlim=(0, d_max))
-    ax.set_title(_title(plan, "altitude profile"))
-    ax.legend(loc="best", fontsize=8)
-    ax.grid(alpha=0.3)
+    for i, (u, ax, (low, high)) in enumerate(zip(plan.uavs, panels, uav_bands(s))):
+        ax.axhspan(low, high, color="tab:green", alpha=0.12, label=f"altitude band {low:g}–{high:g} m")
+        ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="0.5", linewidth=1, label="centroid")
+        ax.plot(distance_along(u.path), u.path[:, 2], "-o", color=colour(i), markersize=3, linewidth=1.6, label=u.name)
+        ax.set(ylabel=f"{u.name} z (m)", xlim=(0, d_max))
+        ax.legend(loc="lower right", fontsize=7, ncol=3)
+        ax.grid(alpha=0.3)
+    panels[-1].set_xlabel("distance along path (m); z = altitude above the origin")
+    panels[0].set_title(_title(plan, "altitude profile"))
     return fig
 
 
 def convergence(plan: Plan) -> Figure:
-    """Best cost J per iteration, log scale when it spans more than two decades."""
+    """Best cost J per iteration on a logarithmic axis (collision penalties early on, metres at the end)."""
     fig = Figure(figsize=(8, 4.5), dpi=DPI, layout="constrained")
     ax = fig.add_subplot()
     history = plan.history
     iterations = np.arange(1, len(history) + 1)
     ax.plot(iterations, history, color="tab:blue", linewidth=1.6, label="best cost J")
-    finite = history[np.isfinite(history) & (history > 0)]
-    if len(finite) and finite.max() / finite.min() > 100:
+    if np.any(np.isfinite(history) & (history > 0)):
         ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
     if len(history):
         k = plan.iterations_to_converge
         ax.axvline(k, color="0.4", linestyle=":", label=f"within 0.1 % of the final best (iteration {k})")

@@ -211,16 +211,16 @@ def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], pa
 
     fig = Figure(figsize=(7.5, 4.5), layout="constrained")
     ax = fig.subplots()
-    low, high = math.inf, 0.0
+    low = math.inf
     for name in summary["algorithms"]:
         histories = np.array([r.history for r in records if r.algorithm == name])  # (runs, iterations)
         q1, median, q3 = np.percentile(histories, [25, 50, 75], axis=0)
         k = np.arange(1, histories.shape[1] + 1)
         (line,) = ax.plot(k, median, label=f"{name}: median of {len(histories)} runs")
         ax.fill_between(k, q1, q3, color=line.get_color(), alpha=0.25, linewidth=0, label=f"{name}: interquartile range")
-        low, high = min(low, float(q1.min())), max(high, float(q3.max()))
+        low = min(low, float(q1.min()))
     ax.axhline(summary["best_cost_any_run"], color="0.4", linestyle=":", linewidth=1, label="best final cost of any run")
-    if low > 0 and high / low > 10:
+    if low > 0:  # log axis: penalties early on, metres at the end
         ax.set_yscale("log")
         plain = FuncFormatter(lambda value, _: f"{value:g}")
         ax.yaxis.set_major_formatter(plain)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from thetaplan.atomic import write_text_atomic
+from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError
 from thetaplan.export.base import FORMATS, ExportOptions, Format, register
 # The modules register themselves, in this order (the order of `--format all`).
@@ -30,12 +30,12 @@ def parse_formats(text: str) -> list[str]:
 
 
 def render(plan: Plan, names: list[str], options: ExportOptions = ExportOptions(),
-           source: str | None = None) -> dict[str, str]:
-    """The files of formats ``names`` as ``{file name: text}``, nothing written yet."""
+           source: str | None = None) -> dict[str, str | bytes]:
+    """The files of formats ``names`` as ``{file name: text or bytes}``, nothing written yet."""
     formats = [FORMATS[n] for n in names]
     needs_origin = any(f.geographic for f in formats)
     frame = LocalFrame.of(plan.scenario, source) if needs_origin or plan.scenario.origin is not None else None
-    files: dict[str, str] = {}
+    files: dict[str, str | bytes] = {}
     for fmt in formats:
         files.update(fmt.render(plan, frame, options))
     return files
@@ -45,4 +45,10 @@ def export(plan: Plan, names: list[str], out_dir: str | Path, options: ExportOpt
            source: str | None = None) -> list[Path]:
     """Render formats ``names`` and write them into ``out_dir`` atomically; returns the paths written."""
     files = render(plan, names, options, source)
-    return [write_text_atomic(Path(out_dir) / name, text) for name, text in files.items()]
+    return [_write(Path(out_dir) / name, content) for name, content in files.items()]
+
+
+def _write(path: Path, content: str | bytes) -> Path:
+    if isinstance(content, bytes):
+        return write_atomic(path, lambda tmp: tmp.write_bytes(content))
+    return write_text_atomic(path, content)

@@ -20,12 +20,12 @@ class ExportOptions:
     end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
 
 
-Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]
+Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], "dict[str, str] | dict[str, bytes]"]
 
 
 @dataclass(frozen=True)
 class Format:
-    """One export format: ``render(plan, frame, options) -> {file name: text}``."""
+    """One export format: ``render(plan, frame, options) -> {file name: text (or bytes, for a binary file)}``."""
 
     name: str
     description: str

@@ -3,7 +3,9 @@ centroid path and every UAV path, altitudes relative to the ground (flat ground 
 
 from __future__ import annotations
 
+import io
 import xml.etree.ElementTree as ET
+import zipfile
 
 import numpy as np
 
@@ -90,9 +92,24 @@ def document(plan: Plan, frame: LocalFrame) -> ET.Element:
     return root
 
 
-@register("kml", "KML for Google Earth: site, extruded obstacles, centroid and UAV paths")
-def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+def kml_text(plan: Plan, frame: LocalFrame) -> str:
     tree = ET.ElementTree(document(plan, frame))
     ET.indent(tree)
     text = ET.tostring(tree.getroot(), encoding="unicode", xml_declaration=False)
-    return {f"{file_stem(plan)}.kml": '<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n"}
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n"
+
+
+@register("kml", "KML for Google Earth: site, extruded obstacles, centroid and UAV paths")
+def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+    return {f"{file_stem(plan)}.kml": kml_text(plan, frame)}
+
+
+KMZ_TIMESTAMP = (1980, 1, 1, 0, 0, 0)  # a fixed date in the zip: the same plan gives the same bytes
+
+
+@register("kmz", "KMZ: the same KML zipped (doc.kml inside), one file to send or open in Google Earth")
+def render_kmz(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, bytes]:
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        archive.writestr(zipfile.ZipInfo("doc.kml", KMZ_TIMESTAMP), kml_text(plan, frame), zipfile.ZIP_DEFLATED)
+    return {f"{file_stem(plan)}.kmz": buffer.getvalue()}

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from thetaplan.atomic import write_atomic  # noqa: E402
+from thetaplan.plots import axis_labels, east_north, uav_bands  # noqa: E402
 from thetaplan.scenario import Scenario  # noqa: E402
 from thetaplan.simulate.metrics import closest_point_error, equal_time_error, logged  # noqa: E402
 from thetaplan.simulate.run import Flight  # noqa: E402
@@ -22,57 +23,63 @@ def _save(fig, path: Path) -> Path:
     return written
 
 
-def _cylinder(ax, center, radius, top, color="0.6"):
+def _cylinder(ax, center, radius, top, axes: str, color="0.6"):
     theta = np.linspace(0, 2 * np.pi, 30)
     z = np.array([center[2], top])
     th, zz = np.meshgrid(theta, z)
-    ax.plot_surface(center[0] + radius * np.cos(th), center[1] + radius * np.sin(th), zz, color=color, alpha=0.25,
-                    linewidth=0)
+    e, n = east_north(np.stack([center[0] + radius * np.cos(th), center[1] + radius * np.sin(th)], axis=-1), axes)
+    ax.plot_surface(e, n, zz, color=color, alpha=0.25, linewidth=0)
 
 
-def trajectories_3d(flight: Flight, scenario: Scenario, names: list[str], path: Path) -> Path:
-    """Planned (dashed) and flown (solid) path of every UAV among the obstacles."""
+def _enu(points: np.ndarray, axes: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Plot coordinates of local points ``(..., 3)``: east, north, up (a right-handed frame, as matplotlib's)."""
+    return (*east_north(points, axes), points[..., 2])
+
+
+def trajectories_3d(flight: Flight, scenario: Scenario, names: list[str]):
+    """Planned (dashed) and flown (solid) path of every UAV among the obstacles, east to the right, north ahead."""
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
     for c, r, top in zip(scenario.centers, scenario.radii, scenario.tops):
-        _cylinder(ax, c, r, top)
+        _cylinder(ax, c, r, top, scenario.axes)
     flown = logged(flight, flight.flown_p)
     for n, name in enumerate(names):
-        nodes = flight.trajectory.nodes[n]
-        line, = ax.plot(*nodes.T, "--", lw=1, label=f"{name} planned")
-        ax.plot(*flown[:, n].T, "-", lw=1.5, color=line.get_color(), label=f"{name} flown")
-    ax.set_xlabel(f"x ({'north' if scenario.axes == 'NEU' else 'east'}), m")
-    ax.set_ylabel(f"y ({'east' if scenario.axes == 'NEU' else 'north'}), m")
-    ax.set_zlabel("z (up), m")
-    lower, upper = scenario.bounds.lower, scenario.bounds.upper
+        line, = ax.plot(*_enu(flight.trajectory.nodes[n], scenario.axes), "--", lw=1, label=f"{name} planned")
+        ax.plot(*_enu(flown[:, n], scenario.axes), "-", lw=1.5, color=line.get_color(), label=f"{name} flown")
+    xlabel, ylabel = axis_labels(scenario.axes)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_zlabel("z — up (m)")
+    lower, upper = (np.array(_enu(b, scenario.axes)) for b in (scenario.bounds.lower, scenario.bounds.upper))
     ax.set_xlim(lower[0], upper[0])
     ax.set_ylim(lower[1], upper[1])
     ax.set_zlim(lower[2], upper[2])
     ax.set_box_aspect(upper - lower)
     ax.set_title(f"{scenario.name}: planned vs flown paths")
     ax.legend(loc="upper left", fontsize=7)
-    return _save(fig, path)
+    return fig
 
 
-def altitudes(flight: Flight, scenario: Scenario, names: list[str], path: Path) -> Path:
-    """Altitude of every UAV over time, planned and flown, with the safe altitude band (the paper's figure)."""
-    fig, ax = plt.subplots(figsize=(9, 4.5))
+def altitudes(flight: Flight, scenario: Scenario, names: list[str]):
+    """Altitude of every UAV over time, planned and flown, one panel per UAV with its altitude band (the paper's
+    figure, with the UAVs' lines apart: UAVs at the same height would hide each other in one panel)."""
+    fig, panels = plt.subplots(len(names), 1, figsize=(9, 1.2 + 1.8 * len(names)), sharex=True, sharey=True,
+                               squeeze=False)
     t = logged(flight, flight.times)
-    ax.axhspan(scenario.altitude.min, scenario.altitude.max, color="tab:green", alpha=0.12,
-               label=f"altitude band {scenario.altitude.min:g}–{scenario.altitude.max:g} m (centroid)")
     planned, flown = logged(flight, flight.planned_p), logged(flight, flight.flown_p)
-    for n, name in enumerate(names):
-        line, = ax.plot(t, flown[:, n, 2], lw=1.5, label=f"{name} flown")
-        ax.plot(t, planned[:, n, 2], "--", lw=1, color=line.get_color(), label=f"{name} planned")
-    ax.set_xlabel("time, s")
-    ax.set_ylabel("altitude z, m")
-    ax.set_title("UAV altitudes")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    return _save(fig, path)
+    for n, (name, ax, (low, high)) in enumerate(zip(names, panels[:, 0], uav_bands(scenario))):
+        ax.axhspan(low, high, color="tab:green", alpha=0.12, label=f"altitude band {low:g}–{high:g} m")
+        line, = ax.plot(t, flown[:, n, 2], lw=1.5, color=f"C{n}", label=f"{name} flown")
+        ax.plot(t, planned[:, n, 2], "--", lw=1, color="k", label=f"{name} planned")
+        ax.set_ylabel(f"{name} z, m")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=3, loc="lower right")
+    panels[-1, 0].set_xlabel("time, s")
+    panels[0, 0].set_title("UAV altitudes")
+    return fig
 
 
-def errors(flight: Flight, names: list[str], path: Path) -> Path:
+def errors(flight: Flight, scenario: Scenario, names: list[str]):
     """Planned-vs-flown error: closest flown point to each planned point (the paper's), and at equal time."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     t_closest, closest = closest_point_error(flight)
@@ -88,12 +95,12 @@ def errors(flight: Flight, names: list[str], path: Path) -> Path:
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    return _save(fig, path)
+    return fig
+
+
+FIGURES = {"trajectories.png": trajectories_3d, "altitude.png": altitudes, "error.png": errors}
 
 
 def write_figures(flight: Flight, scenario: Scenario, names: list[str], out: Path) -> list[Path]:
-    return [
-        trajectories_3d(flight, scenario, names, out / "trajectories.png"),
-        altitudes(flight, scenario, names, out / "altitude.png"),
-        errors(flight, names, out / "error.png"),
-    ]
+    """Draw and write every figure of :data:`FIGURES` into ``out``."""
+    return [_save(draw(flight, scenario, names), out / name) for name, draw in FIGURES.items()]

@@ -14,12 +14,13 @@ from thetaplan.scenario import Scenario
 from thetaplan.simulate.metrics import logged
 from thetaplan.simulate.run import Flight
 
-COLUMNS = ("ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "x", "y", "z", "vx", "vy", "vz")
+COLUMNS = ("ref_x_m", "ref_y_m", "ref_z_m", "ref_vx_mps", "ref_vy_mps", "ref_vz_mps",
+           "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps")  # per UAV; m and m/s
 
 
 def flight_table(flight: Flight, names: list[str]) -> tuple[list[str], np.ndarray]:
     """Header and rows ``(T, 2 + 12 N)`` of flight.csv at the log rate: time, phase, then per UAV the columns."""
-    header = ["t", "phase"] + [f"{name}_{c}" for name in names for c in COLUMNS]
+    header = ["t_s", "phase"] + [f"{name}_{c}" for name in names for c in COLUMNS]
     per_uav = np.concatenate(
         [logged(flight, a) for a in (flight.planned_p, flight.planned_v, flight.flown_p, flight.flown_v)], axis=2
     )  # (T, N, 12)
