@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import time
 from pathlib import Path
@@ -16,6 +17,15 @@ from thetaplan.planner import PlannerSettings, build_problem
 from thetaplan.scenario import Scenario, load_scenario
 
 SCENARIOS = Path(__file__).parent / "scenarios"
+PUBLISHED = Path(__file__).resolve().parent / "results"  # tracked: the numbers the docs quote
+DEFAULT_OUT = Path("benchmark-results")  # in the working directory, ignored by git
+
+
+def add_out_option(parser: argparse.ArgumentParser) -> None:
+    """``--out DIR``: where a script writes its results. The tracked ``benchmarks/results/`` changes only when it is
+    named here, by someone who means to publish new numbers."""
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"folder for the results (default ./{DEFAULT_OUT}/; {PUBLISHED} to publish)")
 
 
 def scenario_by_name(name: str) -> Scenario:

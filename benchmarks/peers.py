@@ -7,18 +7,16 @@ Every algorithm gets the same cost function, box, budget (particles × iteration
 30,000) and, run by run, the same seed — hence the same initial population (line initialisation) — with seeds
 spawned from one SeedSequence. Collision-free = the exact certificate of all UAV paths. Wall time is the
 optimiser's, measured in this one process (compare ratios, not absolute values, on a shared machine).
-Needs ``pip install 'thetaplan[bench]'`` for cma-es and pyswarms. Writes benchmarks/results/peers.{md,json}.
+Needs ``pip install 'thetaplan[bench]'`` for cma-es and pyswarms. Writes peers.md and peers.json into --out (default ./benchmark-results/).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
-from common import fmt, machine, markdown_table, run_one, scenario_by_name, spawn_seeds, summarize
+from common import add_out_option, fmt, machine, markdown_table, run_one, scenario_by_name, spawn_seeds, summarize
 
-RESULTS = Path(__file__).parent / "results"
 
 
 def main() -> None:
@@ -27,7 +25,7 @@ def main() -> None:
     ap.add_argument("--scenarios", default="bridge,forest,wall,urban")
     ap.add_argument("--algorithms", default="theta-pso,pso,cma-es,de,pyswarms")
     ap.add_argument("--seed", type=int, default=0, help="root of the SeedSequence")
-    ap.add_argument("--out", type=Path, default=RESULTS / "peers")
+    add_out_option(ap)
     args = ap.parse_args()
     seeds = spawn_seeds(args.seed, args.runs)
     table, records = [], []
@@ -45,9 +43,10 @@ def main() -> None:
               "collision-free", "wall time median (s)"]
     text = f"Machine: {machine()}; seed root {args.seed}.\n\n" + markdown_table(header, table) + "\n"
     print("\n" + text)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.with_suffix(".md").write_text(text)
-    args.out.with_suffix(".json").write_text(json.dumps(records, indent=1) + "\n")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "peers.md").write_text(text)
+    (args.out / "peers.json").write_text(json.dumps(records, indent=1) + "\n")
+    print(f"written: {args.out / 'peers.md'}, peers.json")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
     python benchmarks/speed.py            # everything (a few minutes on a busy 2-core machine)
     python benchmarks/speed.py --quick    # fewer repeats, smaller scaling sweep
 
-Prints, and writes to ``benchmarks/results/`` (speed.md, speed.json, speed_scaling.png):
+Prints, and writes to ``--out`` (default ``./benchmark-results/``; speed.md, speed.json, speed_scaling.png):
 1. the machine; 2. time per swarm evaluation on the bridge (100 particles, 10 waypoints, 8 subdivisions), both
 violation models: reference vs numpy vs numba kernel, and their ratio; 3. the paper's whole run (300 iterations of
 θ-PSO, same seed) with each cost, the optimiser's own overhead per iteration, and a lock-step check that the kernels
@@ -33,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import add_out_option  # noqa: E402
 from reference_cost import ReferenceCost  # noqa: E402
 
 from thetaplan.cost import PathCost  # noqa: E402
@@ -42,7 +43,6 @@ from thetaplan.optimizers import get_algorithm  # noqa: E402
 from thetaplan.problem import PathProblem  # noqa: E402
 from thetaplan.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
 BACKENDS = ["reference", "numpy"] + (["numba"] if numba_available() else [])
 MODELS = ("paper", "exact")
 
@@ -357,7 +357,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and a smaller sweep")
     parser.add_argument("--no-large", action="store_true", help="skip the issue-7-sized evaluation")
+    add_out_option(parser)
     args = parser.parse_args()
+    out = args.out
     reps = 10 if args.quick else 40
     bridge = load_scenario()
     if numba_available():  # compile (or load) the kernel before anything is timed
@@ -415,11 +417,11 @@ def main() -> None:
 
     sc = scaling(max(3, reps // 4), args.quick)
     report["scaling"] = sc
-    RESULTS.mkdir(exist_ok=True)
-    plot(sc, RESULTS / "speed_scaling.png")
+    out.mkdir(parents=True, exist_ok=True)
+    plot(sc, out / "speed_scaling.png")
     md.append("### Kernel time against the problem's size (paper model, initial swarms; µs per evaluation)\n\n"
               + table(sc, ["sweep", "value", "pairs"] + [f"{b}_us" for b in BACKENDS[1:]])
-              + "\n![scaling](../benchmarks/results/speed_scaling.png)\n")
+              + "\n![scaling](speed_scaling.png)\n")
     print("\n" + md[-1])
 
     if not args.no_large:
@@ -432,9 +434,9 @@ def main() -> None:
         md.append("### Start-up (fresh process; seconds)\n\n" + table([st], list(st), "{:.2f}"))
         print("\n" + md[-1])
 
-    (RESULTS / "speed.json").write_text(json.dumps(report, indent=1, default=str) + "\n")
-    (RESULTS / "speed.md").write_text("\n".join(md))
-    print(f"\nwritten: {RESULTS / 'speed.md'}, speed.json, speed_scaling.png")
+    (out / "speed.json").write_text(json.dumps(report, indent=1, default=str) + "\n")
+    (out / "speed.md").write_text("\n".join(md))
+    print(f"\nwritten: {out / 'speed.md'}, speed.json, speed_scaling.png")
 
 
 if __name__ == "__main__":

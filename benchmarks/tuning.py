@@ -7,18 +7,16 @@ final centroid length, median final cost, collision-free share (exact certificat
 SeedSequence and shared by all settings. ``params`` varies θ-PSO's social target, inertia schedule, c1, c2, increment
 clamp, r1/r2 drawing, polish share and step and the line initialisation's spread; ``init`` compares line against
 uniform initialisation
-for θ-PSO, the paper-exact θ-PSO and PSO. Writes benchmarks/results/tuning-<study>.md.
+for θ-PSO, the paper-exact θ-PSO and PSO. Writes tuning-<study>.md into --out (default ./benchmark-results/).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from pathlib import Path
 
-from common import fmt, machine, markdown_table, run_one, scenario_by_name, spawn_seeds, summarize
+from common import add_out_option, fmt, machine, markdown_table, run_one, scenario_by_name, spawn_seeds, summarize
 
-RESULTS = Path(__file__).parent / "results"
 
 # (label, algorithm, θ-PSO parameter overrides, PathProblem attribute overrides, init)
 PARAMS_STUDY = [
@@ -71,12 +69,14 @@ def main() -> None:
     ap.add_argument("--study", choices=["all", *STUDIES], default="all")
     ap.add_argument("--scenarios", default="bridge,forest,wall,urban", help="comma-separated: bridge or benchmarks/scenarios/*")
     ap.add_argument("--seed", type=int, default=1, help="SeedSequence root (peers.py uses 0: tune on other seeds)")
+    add_out_option(ap)
     args = ap.parse_args()
-    RESULTS.mkdir(exist_ok=True)
+    args.out.mkdir(parents=True, exist_ok=True)
     for name in STUDIES if args.study == "all" else [args.study]:
         text = run_study(name, STUDIES[name], args.runs, args.scenarios.split(","), args.seed)
         print("\n" + text)
-        (RESULTS / f"tuning-{name}.md").write_text(text)
+        (args.out / f"tuning-{name}.md").write_text(text)
+        print(f"written: {args.out / f'tuning-{name}.md'}")
 
 
 if __name__ == "__main__":
