@@ -7,6 +7,7 @@ import pytest
 
 from conftest import segment
 from thetaplan.cost import PathCost, subdivide
+from thetaplan.kernels.policy import numba_available
 from thetaplan.scenario import Weights
 
 
@@ -77,3 +78,23 @@ def test_subdivide_keeps_the_nodes_and_splits_legs_evenly():
     assert pts.shape == (1, 9, 3)
     assert np.allclose(pts[0, ::4], nodes[0])
     assert np.allclose(np.linalg.norm(np.diff(pts[0], axis=0), axis=1), [1, 1, 1, 1, 2, 2, 2, 2])
+
+
+@pytest.mark.parametrize("kernel", ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    not numba_available(), reason="no numba"))])
+def test_altitude_nodes_choose_the_nodes_j3_sums_over(tiny, kernel):
+    # band 10..30; one leg from z = 20 to z = 40 split in 8: z = 20, 22.5, ..., 40 → excess 2.5 + 5 + 7.5 + 10 = 25
+    nodes = segment([10, 10, 20], [30, 10, 40])
+    split = PathCost(tiny, subdivisions=8, kernel=kernel).terms(nodes).altitude
+    own = PathCost(tiny, subdivisions=8, kernel=kernel, altitude_nodes="waypoints").terms(nodes).altitude
+    np.testing.assert_allclose(split, [25.0])
+    np.testing.assert_allclose(own, [10.0])  # only the target node is above the band
+
+
+def test_split_nodes_weigh_the_band_about_seven_times_the_waypoints(bridge):
+    # a path 1 m above the band everywhere: J3 counts 8 (v + 1) + 1 = 89 nodes against v + 2 = 12
+    nodes = np.zeros((1, 12, 3))
+    nodes[..., 2] = bridge.altitude.max + 1.0
+    split = PathCost(bridge).terms(nodes).altitude[0]
+    own = PathCost(bridge, altitude_nodes="waypoints").terms(nodes).altitude[0]
+    assert (split, own) == (89.0, 12.0) and 7 < split / own < 7.5

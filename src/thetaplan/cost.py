@@ -24,7 +24,7 @@ from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
 )
 from thetaplan.polygons import PBASE, PR, PTOP, PX, PY, PrismTable, depth, prism_table, segment_footprint
-from thetaplan.scenario import Scenario, ViolationModel, Weights
+from thetaplan.scenario import AltitudeNodes, Scenario, ViolationModel, Weights
 
 DEFAULT_SUBDIVISIONS = 8  # segments per leg for J2 and J3 (m = 8 (L − 1)); the planner's default too
 _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache
@@ -216,8 +216,10 @@ class PathCost:
         violation: ViolationModel = "paper",
         subdivisions: int = DEFAULT_SUBDIVISIONS,
         kernel: Kernel | None = None,
+        altitude_nodes: AltitudeNodes = "split",
     ):
         self.weights = weights
+        self.altitude_nodes = altitude_nodes
         self.violation_model = violation
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
@@ -250,6 +252,12 @@ class PathCost:
         v = pairs(points, ends, self.table[k][:, None, :], self.margin)  # (S, s)
         return np.bincount(i, weights=v.sum(axis=1), minlength=len(nodes))
 
+    def altitude_points(self, nodes: np.ndarray) -> np.ndarray:
+        """The altitudes J3 sums over (eq. (19)): of the split path's (L − 1)·s + 1 nodes (``split``), or of the
+        path's own L = v + 2 nodes (``waypoints``). ``(n, L, 3)`` → ``(n, L', 1)``."""
+        z = nodes[..., 2:]
+        return z if self.altitude_nodes == "waypoints" else subdivide(z, self.subdivisions)
+
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All cost terms of paths ``(n, L, 3)``."""
         n, L, _ = nodes.shape
@@ -262,7 +270,9 @@ class PathCost:
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
-            j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
+            j3 = altitude_excess(self.altitude_points(nodes), self.z_min, self.z_max)
+        if self.kernel == "numba" and self.altitude_nodes == "waypoints":  # the kernel sums over the split nodes
+            j3 = altitude_excess(nodes[..., 2:], self.z_min, self.z_max)
         if len(self.prisms):
             v_sum = v_sum + self._prism_sum(nodes)
         obstacles = len(self.table) + len(self.prisms)

@@ -24,8 +24,8 @@ from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
 from thetaplan.problem import PathProblem
 from thetaplan.scenario import (
-    Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario, read_mapping,
-    validation_problem,
+    AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario,
+    read_mapping, validation_problem,
 )
 
 PLAN_FORMAT = "thetaplan-plan/1"
@@ -42,6 +42,7 @@ class PlannerSettings:
     subdivisions: int = DEFAULT_SUBDIVISIONS  # segments per leg for J2 and J3
     weights: Weights = Weights()  # β1, β2, β3
     violation: ViolationModel = "paper"  # "paper" (eqs. (12)-(18)) or "exact"
+    altitude_nodes: AltitudeNodes = "split"  # J3 over the split path's nodes or over the v + 2 nodes (docs/model.md)
     constraint: Constraint = "penalty"
     init: Initialisation = "line"
     seed: int = 0
@@ -171,7 +172,8 @@ def _finite_or_none(value: float) -> float | None:
 
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
     """The optimiser's view of ``scenario`` under ``settings``."""
-    cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)
+    cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions,
+                    altitude_nodes=settings.altitude_nodes)
     return PathProblem(scenario, cost, settings.waypoints, settings.init, settings.constraint)
 
 

@@ -27,6 +27,7 @@ from thetaplan.errors import InputError
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
 
+AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
 ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
 Constraint = Literal["penalty", "feasibility-first"]
 Initialisation = Literal["line", "uniform"]
@@ -223,6 +224,7 @@ class PlannerSection(BaseModel):
     subdivisions: Annotated[int, Field(ge=1, le=MAX_SUBDIVISIONS)] | None = None
     weights: Weights | None = None
     violation: ViolationModel | None = None
+    altitude_nodes: AltitudeNodes | None = None
     constraint: Constraint | None = None
     init: Initialisation | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
