@@ -300,4 +300,5 @@ def test_simulation_speed_is_the_exports_and_an_option(short_plan_file, tmp_path
     assert slow.exit_code == fast.exit_code == 0, slow.output + fast.output
     times = [json.loads((tmp_path / d / "metrics.json").read_text())["flight_time"] for d in "ab"]
     assert times[0] > times[1]
-    assert "tracking error" in fast.stdout
+    assert "tracking error" in fast.stdout and "…" not in fast.stdout  # the table fits rich's 80 columns when piped
+    assert max(len(line) for line in fast.stdout.splitlines() if str(tmp_path) not in line) <= 80

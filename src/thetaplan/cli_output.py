@@ -21,7 +21,8 @@ JsonOption = Annotated[bool, typer.Option("--json/--no-json", help="Print a mach
 
 
 def make_console(stderr: bool = False) -> Console:
-    """A console that keeps numbers whole: at least 80 columns, soft-wrapped text when piped (no ``114.…``)."""
+    """A rich console on stdout (or stderr); made when a command runs, so that it reads ``COLUMNS`` then (80 when
+    piped). The tables below fit that width without cutting numbers."""
     return Console(stderr=stderr)
 
 
@@ -72,10 +73,10 @@ def key_value_table(title: str | None = None) -> Table:
     return table
 
 
-def numeric_table(title: str | None, columns: list[str], first_left: bool = True) -> Table:
-    """A table of numbers that fits 80 columns: headers wrap at spaces, numbers fold rather than being cut to ``…``."""
+def numeric_table(title: str | None, columns: list[str]) -> Table:
+    """A table of numbers that fits 80 columns: headers wrap at spaces, numbers fold rather than being cut to ``…``;
+    the first column (names) stays whole, on the left."""
     table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
     for i, column in enumerate(columns):
-        left = first_left and i == 0
-        table.add_column(column, justify="left" if left else "right", overflow="fold", no_wrap=left)
+        table.add_column(column, justify="right" if i else "left", overflow="fold", no_wrap=i == 0)
     return table
