@@ -25,7 +25,7 @@ from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
 )
 from thetaplan.polygons import PBASE, PR, PTOP, PX, PY, PrismTable, depth, prism_table, segment_footprint
-from thetaplan.scenario import Scenario, ViolationModel, Weights
+from thetaplan.scenario import AltitudeNodes, Scenario, ViolationModel, Weights
 from thetaplan.terrain import TerrainGrid
 
 DEFAULT_SUBDIVISIONS = 8  # segments per leg for J2 and J3 (m = 8 (L − 1)); the planner's default too
@@ -266,8 +266,10 @@ class PathCost:
         violation: ViolationModel = "paper",
         subdivisions: int = DEFAULT_SUBDIVISIONS,
         kernel: Kernel | None = None,
+        altitude_nodes: AltitudeNodes = "split",
     ):
         self.weights = weights
+        self.altitude_nodes = altitude_nodes
         self.violation_model = violation
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
@@ -305,13 +307,24 @@ class PathCost:
         """J3 by :func:`band_excess` (every UAV, terrain) in the chosen kernel: ``(n, L, 3)`` → ``(n,)``."""
         b = self.band
         if self.kernel == "numpy":
-            return band_excess(nodes, b, self.subdivisions)
+            return band_excess(nodes, b, self._altitude_subdivisions)
         grid = b.grid or _FLAT
         return self._numba_band(
-            np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, np.ascontiguousarray(b.offsets),
+            np.ascontiguousarray(nodes, dtype=np.float64), self._altitude_subdivisions, np.ascontiguousarray(b.offsets),
             b.rotate, b.z_min, b.z_max, b.above_ground, b.clearance, b.grid is not None,
             grid.sampling == "nearest", np.ascontiguousarray(grid.heights, dtype=np.float64), grid.padded, grid.table,
         )
+
+    def altitude_points(self, nodes: np.ndarray) -> np.ndarray:
+        """The altitudes J3 sums over (eq. (19)): of the split path's (L − 1)·s + 1 nodes (``split``), or of the
+        path's own L = v + 2 nodes (``waypoints``). ``(n, L, 3)`` → ``(n, L', 1)``."""
+        z = nodes[..., 2:]
+        return subdivide(z, self._altitude_subdivisions)
+
+    @property
+    def _altitude_subdivisions(self) -> int:
+        """Segments per leg of J3's node set: ``subdivisions`` (split) or 1 (the path's own nodes)."""
+        return 1 if self.altitude_nodes == "waypoints" else self.subdivisions
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All cost terms of paths ``(n, L, 3)``."""
@@ -325,13 +338,15 @@ class PathCost:
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
-            j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
+            j3 = None
         if len(self.prisms):
             v_sum = v_sum + self._prism_sum(nodes)
         obstacles = len(self.table) + len(self.prisms)
         j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
         if not self.band.paper:
             j3 = self.band_sum(nodes)
+        elif j3 is None or self.altitude_nodes == "waypoints":  # the fused numba kernel sums over the split nodes
+            j3 = altitude_excess(self.altitude_points(nodes), self.z_min, self.z_max)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3

@@ -24,8 +24,8 @@ from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
 from thetaplan.problem import PathProblem
 from thetaplan.scenario import (
-    Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario, read_mapping,
-    validation_problem,
+    AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario,
+    read_mapping, validation_problem,
 )
 
 PLAN_FORMAT = "thetaplan-plan/1"
@@ -43,6 +43,7 @@ class PlannerSettings:
     weights: Weights = Weights()  # β1, β2, β3
     violation: ViolationModel = "paper"  # "paper" (eqs. (12)-(18)) or "exact"
     cost: str = "paper"  # "paper" (eq. (9)) or "spso" (thetaplan.cost_spso: the SPSO benchmark's J)
+    altitude_nodes: AltitudeNodes = "split"  # J3 over the split path's nodes or over the v + 2 nodes (docs/model.md)
     constraint: Constraint = "penalty"
     init: Initialisation = "line"
     seed: int = 0
@@ -177,7 +178,8 @@ def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
 
         cost = SpsoCost(scenario)
     else:
-        cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)
+        cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions,
+                        altitude_nodes=settings.altitude_nodes)
     return PathProblem(scenario, cost, settings.waypoints, settings.init, settings.constraint)
 
 
