@@ -212,7 +212,8 @@ def test_cli_export_prints_the_files(detour, tmp_path):
     result = CliRunner().invoke(app, ["export", str(plan_file), "--format", "waypoints", "--out", str(tmp_path / "m"),
                                       "--end", "land", "--speed", "3"])
     assert result.exit_code == 0, result.output
-    assert result.output.split() == [str(tmp_path / "m" / f"bridge-uav{n}.waypoints") for n in (1, 2, 3)]
+    assert result.stdout.split() == [str(tmp_path / "m" / f"bridge-uav{n}.waypoints") for n in (1, 2, 3)]
+    assert "certified against the site stored in the plan file only" in result.stderr
     bad = CliRunner().invoke(app, ["export", str(plan_file), "--end", "hover", "--out", str(tmp_path / "n")])
     assert bad.exit_code == 2 and "--end" in bad.output and not (tmp_path / "n").exists()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import sys
 import time
 from pathlib import Path
@@ -11,11 +12,10 @@ from typing import Annotated, Callable, Optional
 import typer
 from typer.core import TyperGroup
 from rich.console import Console
-from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from thetaplan.errors import InputError
+from thetaplan.errors import InputError, Interrupted, caused_by_interrupt, literal
 from thetaplan.optimizers import REGISTRY
 
 _UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
@@ -39,8 +39,8 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-console = Console()
-err_console = Console(stderr=True)
+console = Console(emoji=False)  # emoji=False: a ":name:" in user text stays text
+err_console = Console(stderr=True, emoji=False)
 
 
 @app.callback()
@@ -49,38 +49,126 @@ def _root() -> None:
 
 EXIT_INPUT = 2
 EXIT_INFEASIBLE = 3
+EXIT_INTERRUPTED = 130
 
 
 def fail(message: str, code: int = EXIT_INPUT) -> typer.Exit:
     """Print one error line to stderr and return the Exit to raise."""
-    err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {literal(message)}", highlight=False, soft_wrap=True)
     return typer.Exit(code)
 
 
+def warn(message: str) -> None:
+    """One warning line on stderr (``message`` is shown literally)."""
+    err_console.print(f"[bold yellow]warning:[/] {literal(message)}", highlight=False, soft_wrap=True)
+
+
+def say(text: str) -> None:
+    """One line on stdout, shown literally (paths and names the user chose)."""
+    console.print(literal(text), highlight=False, soft_wrap=True)
+
+
+def _interrupted(exc: BaseException, first_written: int) -> typer.Exit:
+    """Ctrl-C or SIGTERM: one line saying what was kept (docs/errors.md), exit 130."""
+    from thetaplan.atomic import WRITTEN
+
+    if isinstance(exc, Interrupted) and str(exc):
+        return fail(str(exc), EXIT_INTERRUPTED)
+    kept = WRITTEN[first_written:]
+    what = f"kept {', '.join(map(str, kept))}" if kept else "kept every file as it was, nothing half-written"
+    return fail(f"interrupted: {what}", EXIT_INTERRUPTED)
+
+
 def reports_input_errors(command: Callable) -> Callable:
-    """Turn :class:`InputError` from a command into one line on stderr and exit status 2."""
+    """Turn :class:`InputError` from a command into one line on stderr and exit status 2; Ctrl-C into one line and
+    exit 130; an output that fails while being written (disk full) into one line and exit 1."""
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
+        from thetaplan.atomic import WRITTEN
+
+        first_written = len(WRITTEN)
         try:
             return command(*args, **kwargs)
         except InputError as exc:
             raise fail(exc.line()) from None
+        except typer.Exit:
+            raise
+        except OSError as exc:
+            where = f"{exc.filename}: " if exc.filename else ""
+            raise fail(f"{where}cannot write: {exc.strerror or exc}", 1) from None
+        except BaseException as exc:  # noqa: BLE001 (Ctrl-C, also as numba's SystemError inside a compiled call)
+            if caused_by_interrupt(exc):
+                raise _interrupted(exc, first_written) from None
+            raise
 
     return wrapper
 
 
-def progress_bar(total: int, description: str) -> Progress:
-    """A rich progress bar, drawn only when stderr is a terminal."""
+PROGRESS_LINE_S = 10.0  # without a terminal, a progress line every this many seconds (none for shorter work)
+
+
+class _ProgressLines:
+    """What :func:`progress_bar` gives when stderr is not a terminal: a plain line now and then, never a bar."""
+
+    def __init__(self, description: str):
+        self.description, self.tasks, self.t0 = description, {}, time.monotonic()
+        self.last = self.t0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def add_task(self, name: str, total: int, status: str = "") -> int:
+        self.tasks[len(self.tasks)] = (name, total)
+        return len(self.tasks) - 1
+
+    def update(self, task: int, completed: int = 0, status: str = "") -> None:
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_LINE_S:
+            self.last = now
+            name, total = self.tasks[task]
+            err_console.print(literal(f"{self.description}: {name} {completed}/{total} {status} "
+                                      f"({now - self.t0:.0f} s)"), highlight=False, soft_wrap=True)
+
+
+def progress_bar(total: int, description: str) -> Progress | _ProgressLines:
+    """A rich progress bar when stderr is a terminal; else a progress line every :data:`PROGRESS_LINE_S` seconds."""
+    if not err_console.is_terminal:
+        return _ProgressLines(description)
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-        console=err_console, disable=not err_console.is_terminal, transient=False,
+        console=err_console, transient=False,
     )
 
 
 def _scenario_source(scenario: Optional[Path]) -> str:
     return str(scenario) if scenario is not None else "embedded bridge scenario"
+
+
+MaxMemoryOption = Annotated[Optional[float], typer.Option(
+    "--max-memory", metavar="GIB", help="Refuse work estimated to need more memory than this, GiB (default 4).",
+    show_default=False)]
+
+
+def _check_budget(budget, max_memory: Optional[float]) -> None:
+    """Refuse work estimated above the memory limit (exit 2); announce it when it will take over a minute."""
+    from thetaplan.budget import ANNOUNCE_S, check, describe_time
+
+    check(budget, max_memory)
+    if budget.seconds > ANNOUNCE_S:
+        err_console.print(literal(f"estimate: {budget.what} will take about {describe_time(budget.seconds)} "
+                                  f"(lower {budget.lowers} to shorten it)"), highlight=False, soft_wrap=True)
+
+
+def _plan_budget(site, settings):
+    from thetaplan.budget import plan_budget
+
+    return plan_budget(len(site.obstacles), settings.particles, settings.waypoints, settings.iterations,
+                       settings.subdivisions, settings.restarts)
 
 
 AlgorithmOption = Annotated[
@@ -102,9 +190,11 @@ def plan(
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
+    force: Annotated[bool, typer.Option("--force", help="Replace a collision-free --out even by a plan that is not.")] = False,
+    max_memory: MaxMemoryOption = None,
 ) -> None:
     """Plan a collision-free formation path and write the plan JSON."""
-    from thetaplan.atomic import check_writable
+    from thetaplan.atomic import check_target
     from thetaplan.diagnose import prepare
     from thetaplan.planner import plan as run_plan
 
@@ -112,29 +202,49 @@ def plan(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
         iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
     )
-    check_writable(out, inputs=(scenario,))
+    check_target(out, inputs=(scenario,))
+    keep = None if force else _feasible_plan_at(out)
+    if keep is not None:
+        check_target(keep, "--out", inputs=(scenario,))
     report_findings(findings, _scenario_source(scenario))
+    _check_budget(_plan_budget(site, settings), max_memory)
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning") as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
+    target = keep if keep is not None and not result.feasible else out
     try:
-        written = result.write(out)
+        written = result.write(target)
     except OSError as exc:
-        raise fail(f"{out}: cannot write the plan: {exc.strerror or exc}", 1) from None
+        raise fail(f"{target}: cannot write the plan: {exc.strerror or exc}", 1) from None
     _print_summary(result, _scenario_source(scenario), written, time.perf_counter() - t0)
     if not result.feasible:
+        kept = f"; {out}, a collision-free plan, is kept (--force replaces it)" if target != out else ""
         raise fail(
-            f"the plan is NOT collision-free (written to {written} with feasible: false): "
+            f"the plan is NOT collision-free (written to {written} with feasible: false{kept}): "
             f"{result.certificate.describe([u.name for u in result.uavs])}; more independent runs may find one: "
             f"--restarts {max(3, 2 * settings.restarts)}",
             EXIT_INFEASIBLE,
         )
 
 
+def _feasible_plan_at(out: Path) -> Path | None:
+    """Where a plan that is not collision-free goes if ``out`` holds a collision-free plan (which it must not
+    silently replace): ``NAME.infeasible.json`` beside it; None if ``out`` holds no such plan."""
+    import json
+
+    try:
+        data = json.loads(out.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if isinstance(data, dict) and data.get("format") == "thetaplan-plan/1" and data.get("feasible") is True:
+        return out.with_name(f"{out.stem}.infeasible{out.suffix or '.json'}")
+    return None
+
+
 def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
-    table = Table(title=f"thetaplan plan — {result.scenario.name} ({source})", show_header=False, box=None)
+    table = Table(title=literal(f"thetaplan plan — {result.scenario.name} ({source})"), show_header=False, box=None)
     table.add_column(style="bold")
     table.add_column()
     c = result.cost
@@ -149,15 +259,21 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     table.add_row("  length J1", f"{c['length']:.3f} m")
     table.add_row("  violation J2", f"{c['violation']:.3g}  ({s.violation} model)")
     table.add_row("  altitude J3", f"{c['altitude']:.3f}")
-    clearance = result.certificate.clearance
-    table.add_row("clearance", f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {result.scenario.formation.uav_radius} m)")
+    table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
-    table.add_row("written", str(written))
+    table.add_row("written", literal(written))
     console.print(table)
+
+
+def _clearance_text(clearance: float, uav_radius: float) -> str:
+    """The certificate's clearance in words; infinite means that no obstacle is at any altitude a UAV flies."""
+    if math.isinf(clearance):
+        return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} m)"
+    return f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {uav_radius:g} m)"
 
 
 # --- export ---
@@ -166,14 +282,7 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
 def _print_paths(paths: list[Path]) -> None:
     """The files a command wrote, one per line."""
     for path in paths:
-        console.print(str(path), highlight=False, soft_wrap=True)
-
-
-def _folder_option(path: Path, option: str) -> Path:
-    """``path`` as an output folder: it must not be an existing file."""
-    if path.exists() and not path.is_dir():
-        raise InputError(path, option, "is a file, expected a folder")
-    return path
+        say(str(path))
 
 
 def _refuse_infeasible(result, path: Path, force: bool) -> None:
@@ -187,28 +296,53 @@ def _refuse_infeasible(result, path: Path, force: bool) -> None:
         )
 
 
+def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
+    """The plan, checked against ``scenario`` if given; else a note that it is certified against its own copy of
+    the site only (a plan file can be edited: docs/errors.md, "Trust")."""
+    from thetaplan.planner import check_plan_matches, read_plan
+
+    result = read_plan(plan_file)
+    if scenario is not None:
+        from thetaplan.scenario import load_scenario
+
+        check_plan_matches(result, load_scenario(scenario), plan_file)
+    else:
+        err_console.print(literal(f"note: {plan_file}: certified against the site stored in the plan file only; "
+                                  "give --scenario SITE to check it against your site"), highlight=False,
+                          soft_wrap=True)
+    return result
+
+
+ScenarioOption = Annotated[Optional[Path], typer.Option(
+    "--scenario", "-s", help="The scenario the plan was made for: check that the plan's site is this one.")]
+
+
 @app.command()
 @reports_input_errors
 def export(
     plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
     formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, csv (comma-separated) or all.")] = "all",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
-    speed: Annotated[float, typer.Option(min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")] = 5.0,
+    speed: Annotated[float, typer.Option(help="Cruise speed on the longest UAV path, 0.1-30 m/s; the others are scaled to arrive together.")] = 5.0,
     end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
     force: Annotated[bool, typer.Option("--force", help="Export even a plan that is not collision-free.")] = False,
+    scenario: ScenarioOption = None,
 ) -> None:
     """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
-    from thetaplan.export import ExportOptions, export as write_exports, parse_formats
-    from thetaplan.planner import read_plan
+    from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.export import ExportOptions, parse_formats, render, write_files
 
     if end not in ("rtl", "land"):
         raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
+    if not (math.isfinite(speed) and 0.1 <= speed <= 30.0):
+        raise InputError(None, "--speed", f"must be a finite number in [0.1, 30] m/s (got {speed})")
     names = parse_formats(formats)
-    _folder_option(out, "--out")
-    result = read_plan(plan_file)
+    check_folder(out, "--out")
+    result = _read_plan_for(plan_file, scenario)
     _refuse_infeasible(result, plan_file, force)
-    written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
-    _print_paths(written)
+    files = render(result, names, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
+    check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
+    _print_paths(write_files(files, out))
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 
@@ -224,24 +358,27 @@ def show(
     html: Annotated[Optional[Path], typer.Option("--html", help="Self-contained interactive HTML viewer to write.")] = None,
 ) -> None:
     """Draw a plan: PNG figures (--out DIR) and/or an interactive offline HTML viewer (--html FILE)."""
+    from thetaplan.atomic import all_or_nothing, check_folder, check_target, check_targets
     from thetaplan.planner import read_plan
 
     if out is None and html is None:
         raise InputError(None, "--out/--html", "give --out DIR for PNG figures and/or --html FILE for the viewer")
     if out is not None:
-        _folder_option(out, "--out")
-    if html is not None and html.is_dir():
-        raise InputError(html, "--html", "is a folder, expected an .html file name")
+        check_folder(out, "--out")
+    if html is not None:
+        check_target(html, "--html", inputs=(plan_file,))
     result = read_plan(plan_file)
     written: list[Path] = []
-    if out is not None:
-        from thetaplan.plots import write_figures
+    with all_or_nothing():
+        if out is not None:
+            from thetaplan.plots import figure_paths, write_figures
 
-        written += write_figures(result, out)
-    if html is not None:
-        from thetaplan.viewer import write_html
+            check_targets(figure_paths(result, out).values(), "--out", inputs=(plan_file, html))
+            written += write_figures(result, out)
+        if html is not None:
+            from thetaplan.viewer import write_html
 
-        written.append(write_html(result, html))
+            written.append(write_html(result, html))
     _print_paths(written)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] this plan is NOT collision-free (feasible: false)")
@@ -264,18 +401,24 @@ def simulate(
     jitter: Annotated[Optional[float], typer.Option(metavar="S", help="Extra delay, uniform in [0, S] (default 0.02).")] = None,
     rate: Annotated[Optional[float], typer.Option(metavar="HZ", help="Broadcast rate per UAV, Hz (default 10).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed of noise, gusts and link.")] = 0,
+    max_memory: MaxMemoryOption = None,
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
+    from thetaplan.atomic import check_folder, check_targets
     from thetaplan.planner import read_plan
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
-    from thetaplan.simulate.output import write_outputs
+    from thetaplan.simulate.output import output_paths, write_outputs
+    from thetaplan.simulate.run import flight_budget
 
     params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed)
+    check_folder(out, "--out")
+    check_targets(output_paths(out), "--out", inputs=(plan_file,))
     flight_plan = read_plan(plan_file)
+    _check_budget(flight_budget(flight_plan, params), max_memory)
     if not flight_plan.feasible:
-        err_console.print(f"[yellow]warning:[/] {plan_file} is NOT collision-free as planned; simulating it anyway")
+        warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
     names = [u.name for u in flight_plan.uavs]
     with progress_bar(100, "simulating") as bar:
         task = bar.add_task(params.engine, total=100, status="")
@@ -287,6 +430,9 @@ def simulate(
         raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
                    f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
                    EXIT_INFEASIBLE)
+    if not metrics["completed"]:
+        raise fail(f"the simulated flight did not complete: not every UAV reached its target; see "
+                   f"{out / 'metrics.json'}", EXIT_INFEASIBLE)
 
 
 def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
@@ -335,9 +481,10 @@ def compare(
     waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    max_memory: MaxMemoryOption = None,
 ) -> None:
     """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
-    from thetaplan.experiments import CompareInterrupted, Experiment, make_backend, run_compare
+    from thetaplan.experiments import Experiment, make_backend, run_compare
     from thetaplan.scenario import load_scenario
 
     if violation is not None and violation not in ("paper", "exact"):
@@ -347,6 +494,7 @@ def compare(
     experiment = Experiment.resolve(
         site, names, runs, seed, particles=particles, waypoints=waypoints, iterations=iterations, violation=violation,
     )
+    _check_compare_budget(experiment, workers, dask, max_memory)
     t0 = time.perf_counter()
     with progress_bar(runs * len(names), "runs") as bar:
         task = bar.add_task("runs", total=runs * len(names), status="")
@@ -355,15 +503,27 @@ def compare(
             status = "" if record is None else f"{record.algorithm} #{record.index}: J={record.cost:.2f}"
             bar.update(task, completed=finished, status=status)
 
-        try:
-            result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
-        except CompareInterrupted as exc:
-            raise fail(str(exc), 130) from None
+        result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
     _print_compare(result.summary, result.written, time.perf_counter() - t0)
 
 
+def _check_compare_budget(experiment, workers: Optional[int], dask: Optional[str], max_memory: Optional[float]) -> None:
+    """Every local worker holds one run at a time: memory is the largest run's times the local workers; time is
+    the sum of the runs spread over them."""
+    import dataclasses
+    import os
+
+    budgets = [_plan_budget(experiment.scenario, s) for s in experiment.settings]
+    local = 1 if dask is not None and dask != "local" else min(workers or os.cpu_count() or 1, experiment.runs * len(budgets))
+    largest = max(budgets, key=lambda b: b.bytes)
+    seconds = sum(b.seconds for b in budgets) * experiment.runs / local
+    _check_budget(dataclasses.replace(largest, what=f"the compare ({local} worker(s))", bytes=largest.bytes * local,
+                                      seconds=seconds, lowers=f"--workers, {largest.lowers.replace(' or --restarts', '')} or --runs"),
+                  max_memory)
+
+
 def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
-    table = Table(title=f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}")
+    table = Table(title=literal(f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}"))
     for column in ("algorithm", "feasible", "min J", "median J", "max J", "length m", "converge it", "1 % of best",
                    "time s"):
         table.add_column(column, justify="left" if column == "algorithm" else "right", no_wrap=column == "algorithm")
@@ -390,7 +550,7 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
         )
     console.print(f"wall time {wall_s:.1f} s; written:", highlight=False)
     for path in written:
-        console.print(f"  {path}", highlight=False, soft_wrap=True)
+        say(f"  {path}")
 
 
 # --- validate ---
@@ -404,8 +564,7 @@ def report_findings(findings, source: str) -> None:
     if error is not None:
         raise error
     for f in findings:
-        err_console.print(f"[bold yellow]warning:[/] {escape(f'{source}: {f.field}: {f.problem}')}", highlight=False,
-                          soft_wrap=True)
+        warn(f"{source}: {f.field}: {f.problem}")
 
 
 @app.command()
@@ -422,39 +581,53 @@ def validate(
     if plan_file is not None:
         made = read_plan(plan_file)
         if scenario is None:
-            return _validate_plan(made, plan_file)
+            return _validate_plan(made, plan_file, "against the site stored in the plan file only; give SCENARIO "
+                                  "to check it against your site")
     site, settings, findings = prepare(scenario, violation=violation)
     if plan_file is not None:
         check_plan_matches(made, site, plan_file)
-        _validate_plan(made, plan_file)
+        _validate_plan(made, plan_file, f"against {_scenario_source(scenario)}")
     source = _scenario_source(scenario)
     if not findings:
-        console.print(f"{source}: no findings ({settings.violation} violation model)", soft_wrap=True)
+        say(f"{source}: no findings ({settings.violation} violation model)")
         return
-    table = Table(title=f"thetaplan validate — {source} ({settings.violation} violation model)")
+    table = Table(title=literal(f"thetaplan validate — {source} ({settings.violation} violation model)"))
     for column in ("severity", "field", "finding"):
         table.add_column(column)
     for f in findings:
         style = "bold red" if f.severity == "certain" else "yellow"
-        table.add_row(f"[{style}]{f.severity}[/]", escape(f.field), escape(f.problem))
+        table.add_row(f"[{style}]{f.severity}[/]", literal(f.field), literal(f.problem))
     console.print(table)
     if certain(findings):
         raise fail(f"{source}: {len(certain(findings))} certain finding(s): planning cannot succeed")
 
 
-def _validate_plan(made, source: Path) -> None:
-    """Print a plan's verdict; exit 3 if its certificate fails."""
+def _validate_plan(made, source: Path, against: str) -> None:
+    """Print a plan's verdict, saying what it was certified ``against``; exit 3 if its certificate fails."""
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
-    console.print(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free "
-                  f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)
+    clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius)
+    say(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free ({clearance}), certified "
+        f"{against}")
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
+    raise KeyboardInterrupt
 
 
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
+    import signal
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _terminate)
     try:
         app()
-    except KeyboardInterrupt:
-        err_console.print("interrupted")
-        sys.exit(130)
+    except BaseException as exc:  # an interrupt outside a command (while importing, parsing the options)
+        if not caused_by_interrupt(exc):
+            raise
+        err_console.print("error: interrupted: nothing written", highlight=False)
+        sys.exit(EXIT_INTERRUPTED)

@@ -201,6 +201,8 @@ def prepare(path: Path | None, **options: object) -> tuple[Scenario, PlannerSett
     try:
         settings = PlannerSettings.resolve(scenario, **options)
     except InputError as exc:  # e.g. planner.params of another algorithm than --algorithm
+        if exc.field == "particles":  # --particles too small for the algorithm
+            raise InputError(None, "--particles", exc.problem) from None
         raise exc.with_source(path) from None
     return scenario, settings, diagnose(scenario, settings)
 

@@ -2,7 +2,40 @@
 
 from __future__ import annotations
 
+import unicodedata
 from pathlib import Path
+
+from rich.markup import escape
+
+
+def printable(text: object) -> str:
+    """``text`` with every control or format character (terminal escapes, bidi overrides, NUL, ...) written as its
+    Python escape (``\\x1b``, ``\\u202e``), so that a message shows what is in a file and never acts on the terminal."""
+    return "".join(repr(c)[1:-1] if unicodedata.category(c)[0] == "C" else c for c in str(text))
+
+
+def literal(text: object) -> str:
+    """User-supplied text ready for rich: control characters escaped (:func:`printable`) and markup such as ``[/]``
+    or ``[link=...]`` escaped, so it is shown as written. Use it for every user string a message or table shows."""
+    return escape(printable(text))
+
+
+def caused_by_interrupt(exc: BaseException) -> bool:
+    """True for Ctrl-C, also when it surfaced inside compiled code: a KeyboardInterrupt raised while a numba function
+    ran comes out as ``SystemError: ... returned a result with an exception set`` with the interrupt as its context."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        if not isinstance(exc, SystemError):
+            return False
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C (or SIGTERM) with a message saying what was kept, e.g. the runs of a compare that ``--resume`` continues."""
 
 
 class InputError(Exception):
@@ -15,9 +48,10 @@ class InputError(Exception):
         super().__init__(self.line())
 
     def line(self) -> str:
-        """The one-line message shown to the user (any line breaks in the parts become spaces)."""
+        """The one-line message shown to the user (line breaks in the parts become spaces, other control characters
+        are shown escaped)."""
         parts = [p for p in (self.source, self.field) if p]
-        return " ".join(": ".join([*parts, self.problem]).split())
+        return printable(" ".join(": ".join([*parts, self.problem]).split()))
 
     def with_source(self, source: str | Path | None) -> "InputError":
         """This error with ``source`` filled in if it had none (command-line options, field ``--name``, keep none)."""

@@ -31,7 +31,7 @@ from typing import Any, Callable, Iterator, Sequence
 import numpy as np
 
 from thetaplan.atomic import write_atomic, write_text_atomic
-from thetaplan.errors import InputError
+from thetaplan.errors import InputError, Interrupted, caused_by_interrupt
 from thetaplan.optimizers import get_algorithm
 from thetaplan.planner import PlannerSettings, plan
 from thetaplan.report import (
@@ -384,7 +384,7 @@ def _json_roundtrip(data: Any) -> Any:
 # --- running a compare ----------------------------------------------------------------------------------------------
 
 
-class CompareInterrupted(KeyboardInterrupt):
+class CompareInterrupted(Interrupted):
     """Ctrl-C during a compare: ``kept`` of ``total`` runs are stored and ``--resume`` continues."""
 
     def __init__(self, kept: int, total: int, folder: Path):
@@ -428,8 +428,10 @@ def run_compare(
                 done[record.key] = record
                 if progress:
                     progress(len(done), len(specs), record)
-    except KeyboardInterrupt:
-        raise CompareInterrupted(len(done), len(specs), store.runs_dir) from None
+    except BaseException as exc:  # Ctrl-C, also as numba's SystemError when it struck inside a compiled call
+        if caused_by_interrupt(exc):
+            raise CompareInterrupted(len(done), len(specs), store.runs_dir) from None
+        raise
     records = [done[s.key] for s in specs]
     summary = summarize(experiment, records)
     return Comparison(summary, records, store.write_outputs(summary, records))

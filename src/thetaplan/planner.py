@@ -72,6 +72,8 @@ class PlannerSettings:
         algorithm = get_algorithm(settings.algorithm)
         if not isinstance(settings.params, type(algorithm.params)):
             settings = dataclasses.replace(settings, params=algorithm.make_params(raw_params))
+        given = "particles" if overrides.get("particles") is not None else "planner.particles"
+        algorithm.check_population(settings.particles, settings.params, field=given)
         return settings
 
 

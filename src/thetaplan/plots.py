@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
-from thetaplan.atomic import write_atomic
+from thetaplan.atomic import safe_name, write_atomic
 from thetaplan.formation import formation_radius
 from thetaplan.planner import Plan
 from thetaplan.scenario import Scenario
@@ -219,11 +219,15 @@ FIGURES: dict[str, Callable[[Plan], Figure]] = {
 }
 
 
+def figure_paths(plan: Plan, out_dir: str | Path) -> dict[str, Path]:
+    """Where :func:`write_figures` puts each figure: ``<scenario>-<name>.png`` (the name made file-safe)."""
+    return {name: Path(out_dir) / f"{safe_name(plan.scenario.name)}-{name}.png" for name in FIGURES}
+
+
 def write_figures(plan: Plan, out_dir: str | Path) -> list[Path]:
-    """Write every figure of :data:`FIGURES` as ``<scenario>-<name>.png`` into ``out_dir``, atomically."""
+    """Write every figure of :data:`FIGURES` into ``out_dir`` (see :func:`figure_paths`), atomically."""
     written = []
-    for name, draw in FIGURES.items():
+    for (name, draw), path in zip(FIGURES.items(), figure_paths(plan, out_dir).values()):
         fig = draw(plan)
-        path = Path(out_dir) / f"{plan.scenario.name}-{name}.png"
         written.append(write_atomic(path, lambda tmp, fig=fig: fig.savefig(tmp, format="png", bbox_inches="tight", pad_inches=0.2)))
     return written

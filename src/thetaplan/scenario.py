@@ -315,7 +315,10 @@ def _planner_problems(s: Scenario) -> list[tuple[str, str]]:
     from thetaplan.planner import PlannerSettings  # local: the planner imports this module
 
     try:
-        get_algorithm(s.planner.algorithm or PlannerSettings.algorithm).make_params(s.planner.params)
+        algorithm = get_algorithm(PlannerSettings.algorithm if s.planner.algorithm is None else s.planner.algorithm)
+        params = algorithm.make_params(s.planner.params)
+        if s.planner.particles is not None:
+            algorithm.check_population(s.planner.particles, params, field="planner.particles")
     except InputError as exc:
         return [(f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner", exc.problem)]
     return []

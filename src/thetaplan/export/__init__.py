@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from thetaplan.atomic import write_text_atomic
+from thetaplan.atomic import all_or_nothing, check_targets, write_text_atomic
 from thetaplan.errors import InputError
 from thetaplan.export.base import FORMATS, ExportOptions, Format, register
 # The modules register themselves, in this order (the order of `--format all`).
@@ -16,7 +16,7 @@ from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table  # noqa
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
-__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats"]
+__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats", "write_files"]
 
 
 def parse_formats(text: str) -> list[str]:
@@ -41,8 +41,15 @@ def render(plan: Plan, names: list[str], options: ExportOptions = ExportOptions(
     return files
 
 
+def write_files(files: dict[str, str], out_dir: str | Path) -> list[Path]:
+    """Write rendered ``files`` into ``out_dir``: every target checked first, then all written or none."""
+    paths = {Path(out_dir) / name: text for name, text in files.items()}
+    check_targets(paths, None)
+    with all_or_nothing():
+        return [write_text_atomic(path, text) for path, text in paths.items()]
+
+
 def export(plan: Plan, names: list[str], out_dir: str | Path, options: ExportOptions = ExportOptions(),
            source: str | None = None) -> list[Path]:
-    """Render formats ``names`` and write them into ``out_dir`` atomically; returns the paths written."""
-    files = render(plan, names, options, source)
-    return [write_text_atomic(Path(out_dir) / name, text) for name, text in files.items()]
+    """Render formats ``names`` and write them into ``out_dir`` (all or nothing); returns the paths written."""
+    return write_files(render(plan, names, options, source), out_dir)

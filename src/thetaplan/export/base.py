@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Literal
 
+from thetaplan.atomic import safe_name
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
@@ -47,4 +48,4 @@ def register(name: str, description: str, geographic: bool = True) -> Callable[[
 
 def file_stem(plan: Plan) -> str:
     """Prefix of every exported file: the scenario name, safe for file systems."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in plan.scenario.name)
+    return safe_name(plan.scenario.name)

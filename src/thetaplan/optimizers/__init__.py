@@ -28,6 +28,12 @@ class Algorithm:
         algorithm's registered hyper-parameters (not the class's defaults: ``theta-pso-paper`` is a ThetaPSO)."""
         return self.optimizer(lower, upper, population, rng, self.params if params is None else params)
 
+    def check_population(self, particles: int, params: Any = None, field: str = "particles") -> None:
+        """:class:`InputError` on ``field`` if this algorithm cannot run with ``particles`` (its minimum)."""
+        least = self.optimizer.min_population(self.params if params is None else params)
+        if particles < least:
+            raise InputError(None, field, f"{self.name} needs at least {least} particles (got {particles})")
+
     def make_params(self, overrides: Mapping[str, Any] | None, field: str = "planner.params") -> Any:
         """The default hyper-parameters with ``overrides`` applied; unknown names raise :class:`InputError`."""
         if not overrides:

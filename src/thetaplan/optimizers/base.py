@@ -82,6 +82,11 @@ class Optimizer(ABC):
         self.best_f = np.inf
         self.budget: int | None = None  # iterations the run will make, if known (see :meth:`set_budget`)
 
+    @classmethod
+    def min_population(cls, params: Any) -> int:
+        """The smallest population this optimiser can run with ``params`` (checked before a run starts)."""
+        return 1
+
     def set_budget(self, iterations: int) -> None:
         """Tell the optimiser how many ask/tell iterations it will get (phase schedules use it; optional)."""
         self.budget = int(iterations)

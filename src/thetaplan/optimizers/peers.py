@@ -55,6 +55,13 @@ class _Stop(Exception):
     """Ends a solver's thread when its optimiser is discarded."""
 
 
+@dataclass(frozen=True)
+class _Failed:
+    """What the solver's thread hands over instead of a batch when the solver raised: the caller re-raises it."""
+
+    error: BaseException
+
+
 def _serve(solve: Solve, requests: queue.Queue, replies: queue.Queue) -> None:
     """Thread body: run ``solve`` again and again, passing each batch out and each fitness back in."""
 
@@ -70,6 +77,8 @@ def _serve(solve: Solve, requests: queue.Queue, replies: queue.Queue) -> None:
             solve(objective)
     except _Stop:
         pass
+    except BaseException as exc:  # noqa: BLE001 (the waiting caller must not wait forever: it re-raises this)
+        requests.put(_Failed(exc))
 
 
 class CallbackBridge:
@@ -86,14 +95,21 @@ class CallbackBridge:
         self._thread = threading.Thread(target=_serve, args=(solve, self._requests, self._replies), daemon=True)
         self._thread.start()
         weakref.finalize(self, self._replies.put, None)
-        self._next = self._requests.get()
+        self._next = self._receive()
+
+    def _receive(self) -> np.ndarray:
+        """The solver's next batch; its exception, re-raised here, if it failed instead."""
+        item = self._requests.get()
+        if isinstance(item, _Failed):
+            raise item.error
+        return item
 
     def ask(self) -> np.ndarray:
         return self._next
 
     def tell(self, fitness: np.ndarray) -> None:
         self._replies.put(np.asarray(fitness, dtype=float))
-        self._next = self._requests.get()
+        self._next = self._receive()
 
 
 class _Bridged(Optimizer):
@@ -127,6 +143,10 @@ class DifferentialEvolution(_Bridged):
     """scipy's differential evolution, vectorised, deferred updating, from the given population."""
 
     Params = DEParams
+
+    @classmethod
+    def min_population(cls, params) -> int:
+        return 5  # scipy: the strategy best1bin draws 4 distinct others besides the target
 
     def _solver(self) -> Solve:
         from scipy.optimize import differential_evolution  # scipy.optimize costs 0.4 s to import: only when used
@@ -211,6 +231,10 @@ class CMAES(Optimizer):
     """pycma's CMA-ES in box-normalised coordinates, λ = the population size, native ask/tell."""
 
     Params = CMAESParams
+
+    @classmethod
+    def min_population(cls, params) -> int:
+        return 2  # pycma: at least two recombination weights
 
     def __init__(self, lower, upper, population, rng, params=None):
         cma = require("cma", "cma-es")

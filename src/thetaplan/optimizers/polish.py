@@ -105,6 +105,9 @@ class _Constants:
         )
 
 
+MIN_POPULATION = 4  # the polish's λ: mirrored pairs and a rank-μ update need a few samples
+
+
 class LocalSearch(Optimizer):
     """CMA-ES from ``centre`` (default ``population[0]``) with σ0 = ``step``; λ = ``len(population)`` points per
     batch, from p = ⌈λ/2⌉ mirrored draws (``mirrored``) or λ."""
@@ -116,8 +119,8 @@ class LocalSearch(Optimizer):
         """``centre_fitness``: the start point's fitness if known (it then counts as the best so far)."""
         super().__init__(lower, upper, population, rng, params)
         lam, n = self.population.shape
-        if lam < 4:
-            raise ValueError("the polish needs a population of at least 4")
+        if lam < MIN_POPULATION:
+            raise ValueError(f"the polish needs a population of at least {MIN_POPULATION}")
         if centre is not None:
             self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
         self.directions = (lam + 1) // 2 if self.params.mirrored else lam  # z's drawn per batch

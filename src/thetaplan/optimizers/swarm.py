@@ -21,7 +21,7 @@ import numpy as np
 from thetaplan.compiled import twin
 from thetaplan.encoding import HALF_PI, decode_sine, encode
 from thetaplan.optimizers.base import Optimizer
-from thetaplan.optimizers.polish import LocalSearch, PolishParams
+from thetaplan.optimizers.polish import MIN_POPULATION as POLISH_MIN_POPULATION, LocalSearch, PolishParams
 
 
 @dataclass(frozen=True)
@@ -121,6 +121,11 @@ class _Swarm(Optimizer):
         self._rank_weights = ranks / ranks.sum()  # for social_mean, (n,)
         self.polisher: LocalSearch | None = None
         self._step = twin(swarm_step)
+
+    @classmethod
+    def min_population(cls, params) -> int:
+        """The final polish needs :data:`~.polish.MIN_POPULATION` samples; a swarm alone runs with one particle."""
+        return POLISH_MIN_POPULATION if (params or cls.Params()).polish_share > 0 else 1
 
     def _space(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError

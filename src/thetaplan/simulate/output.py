@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from thetaplan.atomic import write_atomic, write_text_atomic
+from thetaplan.atomic import all_or_nothing, write_atomic, write_text_atomic
 from thetaplan.scenario import Scenario
 from thetaplan.simulate.metrics import logged
 from thetaplan.simulate.run import Flight
@@ -39,17 +39,26 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+OUTPUTS = ("flight.csv", "metrics.json", "trajectories.png", "altitude.png", "error.png")  # what write_outputs writes
+
+
+def output_paths(out: Path) -> list[Path]:
+    """The files :func:`write_outputs` writes into ``out`` (checked before a simulation starts)."""
+    return [out / name for name in OUTPUTS]
+
+
 def write_outputs(
     flight: Flight, metrics: dict[str, Any], scenario: Scenario, names: list[str], out: Path
 ) -> list[Path]:
-    """Write flight.csv, metrics.json and the three figures into ``out``; returns the paths written."""
+    """Write flight.csv, metrics.json and the three figures into ``out`` (all or nothing); returns the paths."""
     from thetaplan.simulate.figures import write_figures
 
     header, rows = flight_table(flight, names)
     fmt = ["%.3f", "%d"] + ["%.4f"] * (rows.shape[1] - 2)
-    written = [
-        write_atomic(out / "flight.csv",
-                     lambda tmp: np.savetxt(tmp, rows, fmt=fmt, delimiter=",", header=",".join(header), comments="")),
-        write_text_atomic(out / "metrics.json", json.dumps(_json_safe(metrics), indent=1, allow_nan=False) + "\n"),
-    ]
-    return written + write_figures(flight, scenario, names, out)
+    with all_or_nothing():
+        written = [
+            write_atomic(out / "flight.csv",
+                         lambda tmp: np.savetxt(tmp, rows, fmt=fmt, delimiter=",", header=",".join(header), comments="")),
+            write_text_atomic(out / "metrics.json", json.dumps(_json_safe(metrics), indent=1, allow_nan=False) + "\n"),
+        ]
+        return written + write_figures(flight, scenario, names, out)

@@ -8,6 +8,7 @@ from typing import Callable
 
 import numpy as np
 
+from thetaplan.budget import Budget, simulation_budget
 from thetaplan.planner import Plan
 from thetaplan.simulate.control import FormationControlParams, fit_formation, formation_correction
 from thetaplan.simulate.dynamics import PositionGains, VehicleParams
@@ -70,6 +71,12 @@ def neighbour_view(hist_p, hist_v, latest, k, dt, max_age, valid_phase):
     points = hist_p[src, cols] + hist_v[src, cols] * age[..., None]
     weights = (seen & (age <= max_age) & valid_phase[src]).astype(float)
     return points, weights, age
+
+
+def flight_budget(plan: Plan, params: SimParams = SimParams()) -> Budget:
+    """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.budget`), known before it runs."""
+    traj = build_trajectory(np.stack([u.path for u in plan.uavs]), params.trajectory)
+    return simulation_budget(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
 
 
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:
