@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import fcntl
 import functools
 import json
 import logging
@@ -22,8 +23,9 @@ import math
 import multiprocessing
 import os
 import signal
+import threading
+import time
 from abc import ABC, abstractmethod
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
@@ -33,13 +35,13 @@ import numpy as np
 from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError, Interrupted, caused_by_interrupt
 from thetaplan.optimizers import get_algorithm
-from thetaplan.planner import PlannerSettings, plan
+from thetaplan.planner import PlannerSettings, make_plan, plan
 from thetaplan.report import (
     COMPARE_FORMAT, convergence_figure, runs_csv, summarize, table2_markdown, write_histories,
 )
 from thetaplan.scenario import Scenario
 
-RUN_FORMAT = "thetaplan-compare-run/1"
+RUN_FORMAT = "thetaplan-compare-run/2"  # /2: a run stores its centroid path, re-verified on --resume
 
 
 # --- the experiment -------------------------------------------------------------------------------------------------
@@ -139,6 +141,7 @@ class RunRecord:
     status: str
     elapsed_s: float
     history: np.ndarray  # best cost per iteration, (iterations,)
+    centroid: np.ndarray | None = None  # the final centroid path (L, 3): lets a stored run be re-verified
 
     @property
     def key(self) -> tuple[str, int]:
@@ -147,12 +150,43 @@ class RunRecord:
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["history"] = self.history.tolist()
+        d["centroid"] = None if self.centroid is None else self.centroid.tolist()
         return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunRecord":
         fields = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{**{k: v for k, v in d.items() if k in fields}, "history": np.array(d["history"], dtype=float)})
+        arrays = {"history": np.array(d["history"], dtype=float),
+                  "centroid": None if d.get("centroid") is None else np.array(d["centroid"], dtype=float)}
+        return cls(**{**{k: v for k, v in d.items() if k in fields}, **arrays})
+
+
+VERIFY_RTOL = 1e-9  # a stored run's cost terms must be what its stored path costs, to this relative tolerance
+
+
+def verify_record(scenario: Scenario, settings: PlannerSettings, record: RunRecord) -> str | None:
+    """Why ``record`` is not what its own path gives (cost terms, certificate, history), or None if it is.
+
+    A run file can be edited (``cost: -1000``); before it enters a summary its path is costed and certified again.
+    """
+    if record.centroid is None or record.centroid.ndim != 2 or record.centroid.shape[1:] != (3,):
+        return "it stores no centroid path to verify"
+    if len(record.history) == 0 or not np.isclose(record.history[-1], record.cost, rtol=VERIFY_RTOL, atol=0):
+        return "its cost is not the last value of its history"
+    try:
+        again = make_plan(scenario, settings, record.centroid, record.history, record.evaluations,
+                          record.elapsed_s, record.status)
+    except (ValueError, IndexError) as exc:
+        return f"its path cannot be costed ({exc})"
+    for name in ("total", "length", "violation", "altitude"):
+        stored = record.cost if name == "total" else getattr(record, name)
+        if not np.isclose(stored, again.cost[name], rtol=VERIFY_RTOL, atol=1e-12):
+            return f"its {'cost' if name == 'total' else name} {stored!r} is not its path's {again.cost[name]!r}"
+    if again.feasible != record.feasible:
+        return f"it says feasible: {record.feasible}, its path's certificate says {again.feasible}"
+    if again.iterations_to_converge != record.iterations_to_converge:
+        return "its iterations_to_converge does not follow from its history"
+    return None
 
 
 def run_one(scenario: Scenario, spec: RunSpec) -> RunRecord:
@@ -165,7 +199,7 @@ def run_one(scenario: Scenario, spec: RunSpec) -> RunRecord:
         altitude=result.cost["altitude"], feasible=result.feasible,
         clearance=clearance if math.isfinite(clearance) else None,
         iterations_to_converge=result.iterations_to_converge, evaluations=result.evaluations,
-        status=result.status, elapsed_s=result.elapsed_s, history=result.history,
+        status=result.status, elapsed_s=result.elapsed_s, history=result.history, centroid=result.centroid,
     )
 
 
@@ -194,7 +228,11 @@ class InProcess(Backend):
 
 
 class ProcessPool(Backend):
-    """A local :class:`concurrent.futures.ProcessPoolExecutor` (forkserver: safe beside the progress bar's thread)."""
+    """A local pool of worker processes (forkserver: safe beside the progress bar's thread).
+
+    Workers ignore SIGINT and die with their parent (:func:`_die_with_parent`): on Ctrl-C, SIGTERM or any error this
+    process terminates them at once, and if it is killed outright they go too, so none outlives the command.
+    """
 
     def __init__(self, workers: int):
         self.workers = workers
@@ -202,17 +240,44 @@ class ProcessPool(Backend):
     def __enter__(self):
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload([__name__])
-        self.executor = ProcessPoolExecutor(self.workers, mp_context=context)
+        self.pool = context.Pool(self.workers, initializer=_die_with_parent, initargs=(os.getpid(),))
         return self
 
     def __exit__(self, *exc):
-        self.executor.shutdown(wait=exc[0] is None, cancel_futures=True)
+        if exc[0] is None:
+            self.pool.close()
+        else:
+            self.pool.terminate()
+        self.pool.join()
 
     def map_unordered(self, fn, items):
-        pending = {self.executor.submit(fn, item) for item in items}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            yield from (future.result() for future in done)
+        return self.pool.imap_unordered(fn, items)
+
+
+PARENT_POLL_S = 0.5  # how often a worker checks that the command that started it is still there
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: ignore SIGINT (the parent handles Ctrl-C and ends the workers), and exit as soon as the
+    parent is gone. Linux: the kernel sends SIGKILL when the worker's parent (the forkserver, which exits with the
+    command) dies (PR_SET_PDEATHSIG); everywhere: a daemon thread polls the command's pid."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG = 1
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL_S)
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:  # the pid was taken by another user's process: ours is gone
+            os._exit(1)
 
 
 class Dask(Backend):
@@ -287,6 +352,35 @@ class CompareStore:
         self.manifest_path = self.folder / "compare.json"
         self.runs_dir = self.folder / "runs"
 
+    LOCK = ".lock"
+
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold an exclusive lock on the folder (``flock`` on ``DIR/.lock``) for the whole compare: a second compare
+        into the same folder is refused at once, whatever the timing. A folder made only for a refused compare is
+        removed again."""
+        if self.folder.exists() and not self.folder.is_dir():
+            raise InputError(self.folder, None, "--out must be a folder, this is a file")
+        created = not self.folder.exists()
+        self.folder.mkdir(parents=True, exist_ok=True)
+        lock = self.folder / self.LOCK
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise InputError(self.folder, None, "is in use by another thetaplan compare running now: wait for "
+                                 "it to end, or choose another --out") from None
+            yield
+        except InputError:
+            if created:
+                lock.unlink(missing_ok=True)
+                with contextlib.suppress(OSError):
+                    self.folder.rmdir()
+            raise
+        finally:
+            os.close(fd)
+
     def run_path(self, key: tuple[str, int]) -> Path:
         return self.runs_dir / f"{key[0]}-{key[1]:04d}.json"
 
@@ -335,9 +429,16 @@ class CompareStore:
                 if data.get("format") != RUN_FORMAT or data.get("settings") != _json_roundtrip(spec.settings.to_dict()):
                     raise InputError(path, "settings", "this run was made with other settings; use --force to start over")
                 try:
-                    done[spec.key] = RunRecord.from_dict(data["record"])
+                    record = RunRecord.from_dict(data["record"])
                 except (KeyError, TypeError, ValueError) as exc:
                     raise InputError(path, "record", f"not a finished run ({exc}); delete the file to redo it") from None
+                try:
+                    problem = verify_record(experiment.scenario, spec.settings, record)
+                except (TypeError, ValueError) as exc:  # e.g. text where a number belongs
+                    problem = f"not a finished run ({exc})"
+                if problem is not None:
+                    raise InputError(path, "record", f"does not verify: {problem}; delete the file to redo the run")
+                done[spec.key] = record
         return done
 
     def save_run(self, spec: RunSpec, record: RunRecord) -> Path:
@@ -413,6 +514,11 @@ def run_compare(
     ``progress(finished, total, record)`` is called once before the first new run (record None) and after each.
     """
     store = CompareStore(out)
+    with store.locked():
+        return _run_locked(store, experiment, backend, resume, force, progress)
+
+
+def _run_locked(store, experiment, backend, resume, force, progress) -> Comparison:
     kept = store.check(experiment, resume=resume, force=force)
     done = dict(kept or {})
     specs = experiment.specs()

@@ -7,6 +7,7 @@ and writes (and reads back) the plan JSON that the other commands consume.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -130,12 +131,20 @@ class Plan:
             "status": self.status,
             "settings": self.settings.to_dict(),
             "site": self.scenario.model_dump(mode="json", exclude={"planner"}),
+            "site_sha256": site_digest(self.scenario),
             **self.extra,
         }
 
     def write(self, path: str | Path) -> Path:
         """Write the plan JSON atomically."""
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+
+def site_digest(scenario: Scenario) -> str:
+    """SHA-256 of the site a plan is made for (the scenario without its ``planner`` section, as canonical JSON):
+    a plan file carries it, so an edit of its embedded site is detected and a site can be named by it."""
+    site = scenario.model_dump(mode="json", exclude={"planner"})
+    return hashlib.sha256(json.dumps(site, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def _finite_or_none(value: float) -> float | None:
@@ -234,6 +243,7 @@ class _PlanFile(BaseModel):
     status: str
     settings: PlannerSection
     site: dict[str, Any]
+    site_sha256: Annotated[str, Field(pattern="^[0-9a-f]{64}$")] | None = None  # None: a plan file from before it
 
 
 PLAN_TOLERANCE = 1e-6  # metres: a plan's nodes may differ this much from the site's start, target and offsets
@@ -287,6 +297,8 @@ def read_plan(path: str | Path) -> Plan:
     except InputError as exc:
         field = (exc.field or "").removeprefix("planner.")
         raise InputError(path, f"settings.{field}" if field else "settings", exc.problem) from None
+    if entry.site_sha256 is not None and entry.site_sha256 != site_digest(scenario):
+        raise InputError(path, "site_sha256", "does not match the plan's site: the site was edited after planning")
     centroid = np.array(entry.centroid, dtype=float)
     _check_plan_geometry(path, entry, scenario, centroid)
     history = np.array([np.inf if h is None else h for h in entry.history], dtype=float)

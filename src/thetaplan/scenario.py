@@ -8,6 +8,8 @@ message carries the path of the field it is about.
 from __future__ import annotations
 
 import json
+import json.decoder
+import json.scanner
 import math
 import re
 import stat
@@ -21,7 +23,7 @@ import numpy as np
 import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from thetaplan.errors import InputError
+from thetaplan.errors import InputError, printable
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
@@ -35,6 +37,8 @@ MAX_WAYPOINTS = 1_000
 MAX_ITERATIONS = 10_000_000
 MAX_RESTARTS = 1000
 MAX_SUBDIVISIONS = 1_000
+MAX_ALTITUDE_MSL = 1.0e5  # |origin.alt|, m: 100 km, far above any flight and below any overflow
+MAX_NAME_BYTES = 200  # the scenario name in UTF-8: exported file names (name + suffix) stay under 255 bytes
 
 Metres = Annotated[float, Field(ge=-MAX_METRES, le=MAX_METRES)]
 Vec3 = Annotated[list[Metres], Field(min_length=3, max_length=3)]
@@ -52,13 +56,23 @@ def _param_value(value: Any) -> Any:
 ParamValue = Annotated[Any, AfterValidator(_param_value)]
 
 
+def _name(value: str) -> str:
+    size = len(value.encode("utf-8", "surrogatepass"))
+    if size > MAX_NAME_BYTES:
+        raise ValueError(f"is {size} bytes long in UTF-8, at most {MAX_NAME_BYTES} (file names are made from it)")
+    return value
+
+
+Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]
+
+
 class Origin(BaseModel):
     """Geodetic position of the local frame's origin (WGS84 degrees, metres above mean sea level)."""
 
     model_config = _STRICT
     lat: Annotated[float, Field(ge=-90, le=90)]
     lon: Annotated[float, Field(ge=-180, le=180)]
-    alt: float = 0.0
+    alt: Annotated[float, Field(ge=-MAX_ALTITUDE_MSL, le=MAX_ALTITUDE_MSL)] = 0.0
 
 
 class Bounds(BaseModel):
@@ -135,7 +149,7 @@ class Scenario(BaseModel):
     """A validated planning scenario. Coordinates are local metres in the file's ``axes`` convention."""
 
     model_config = _STRICT
-    name: Annotated[str, Field(min_length=1)]
+    name: Name
     origin: Origin | None = None
     axes: Literal["NEU", "ENU"] = "NEU"
     bounds: Bounds
@@ -402,22 +416,127 @@ def _check_size(data: Any, path: Path) -> None:
         item = stack.pop()
         count += 1
         if count > MAX_VALUES:
-            raise InputError(path, None, f"holds more than {MAX_VALUES:,} values (repeated or self-referring aliases?)")
+            why = " (repeated or self-referring aliases?)" if _kind(path) == "YAML" else ""
+            raise InputError(path, None, f"holds more than {MAX_VALUES:,} values{why}")
         if isinstance(item, dict):
             stack.extend(item.values())
         elif isinstance(item, list):
             stack.extend(item)
 
 
+class _DuplicateKey(Exception):
+    """A mapping gives ``key`` twice, at 1-based lines ``first`` and ``second``."""
+
+    def __init__(self, key: Any, first: int, second: int):
+        super().__init__(key, first, second)
+        self.key, self.first, self.second = key, first, second
+
+
+_YAML_MERGE = "tag:yaml.org,2002:merge"
+
+
+class _YamlLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """yaml's safe loader (libyaml's when present) refusing a key given twice in one mapping (PyYAML keeps the last).
+    ``<<`` merge keys may still be overridden, as YAML intends."""
+
+    def construct_mapping(self, node: yaml.Node, deep: bool = False) -> dict[Any, Any]:
+        if isinstance(node, yaml.MappingNode):
+            lines: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _YAML_MERGE:
+                    continue
+                key, line = self.construct_object(key_node, deep=True), key_node.start_mark.line + 1
+                try:
+                    if key in lines:
+                        raise _DuplicateKey(key, lines[key], line)
+                    lines[key] = line
+                except TypeError:  # an unhashable key: the constructor reports it
+                    continue
+        return super().construct_mapping(node, deep=deep)
+
+
+def _yaml_load(text: str, path: Path) -> Any:
+    """YAML, bounded like JSON: the events are counted (libyaml, fast) before anything is built, so a file holding
+    millions of values is refused in seconds instead of being composed into gigabytes."""
+    for count, _ in enumerate(yaml.parse(text, Loader=_YamlLoader), start=1):
+        if count > 2 * MAX_VALUES:  # a scalar is one event, a collection two
+            raise InputError(path, None, f"holds more than {MAX_VALUES:,} values")
+    return yaml.load(text, Loader=_YamlLoader)  # noqa: S506 (a SafeLoader subclass)
+
+
+class _JsonDecoder(json.JSONDecoder):
+    """JSON refusing a key given twice in one object. The fast C parser finds it; then the pure-Python parser, which
+    knows where each object starts, is run to find the lines of both (only for a file that has one)."""
+
+    def __init__(self, locate: bool = False):
+        super().__init__(object_pairs_hook=self._pairs)
+        if locate:
+            self._parse_object = self.parse_object
+            self.parse_object = self._located_object
+            self.scan_once = json.scanner.py_make_scanner(self)
+
+    @staticmethod
+    def _pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        out = dict(pairs)
+        if len(out) != len(pairs):
+            seen: set[str] = set()
+            key = next(k for k, _ in pairs if k in seen or seen.add(k))
+            raise _DuplicateKey(key, 0, 0)
+        return out
+
+    def _located_object(self, s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo=None, _w=None):
+        start = s_and_end[1] - 1  # at the "{"
+        try:
+            return self._parse_object(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo)
+        except _DuplicateKey as exc:
+            if exc.first:
+                raise
+            first, second = _json_key_offsets(s_and_end[0], start, exc.key)
+            raise _DuplicateKey(exc.key, _line(s_and_end[0], first), _line(s_and_end[0], second)) from None
+
+
+def _line(text: str, offset: int) -> int:
+    return text.count("\n", 0, offset) + 1
+
+
+def _json_key_offsets(text: str, start: int, key: str) -> tuple[int, int]:
+    """Offsets of the first two occurrences of ``key`` as a key of the object starting at ``text[start]``."""
+    found, depth, i = [], 0, start
+    while i < len(text) and len(found) < 2:
+        c = text[i]
+        if c == '"':
+            value, end = json.decoder.scanstring(text, i + 1)
+            if depth == 1 and value == key and text[end:].lstrip().startswith(":"):
+                found.append(i)
+            i = end
+            continue
+        depth += c in "{[" or -(c in "}]")
+        i += 1
+    return (found + [start, start])[0], (found + [start, start])[1]
+
+
+def _json_load(text: str) -> Any:
+    try:
+        return json.loads(text, cls=_JsonDecoder)
+    except _DuplicateKey:
+        return json.loads(text, cls=_JsonDecoder, locate=True)
+
+
+def _kind(path: Path) -> str:
+    return {".json": "JSON", ".toml": "TOML"}.get(path.suffix.lower(), "YAML")
+
+
 def _parse_text(text: str, path: Path) -> Any:
-    suffix = path.suffix.lower()
-    kind = {".json": "JSON", ".toml": "TOML"}.get(suffix, "YAML")
+    kind = _kind(path)
     try:
         if kind == "JSON":
-            return json.loads(text)
+            return _json_load(text)
         if kind == "TOML":
             return tomllib.loads(text)
-        return yaml.safe_load(text)
+        return _yaml_load(text, path)
+    except _DuplicateKey as exc:
+        raise InputError(path, f"line {exc.second}", f"key {printable(repr(exc.key))[:80]} given twice (lines "
+                         f"{exc.first} and {exc.second}): remove one") from None
     except json.JSONDecodeError as exc:
         raise InputError(path, f"line {exc.lineno}", f"invalid JSON: {exc.msg}") from None
     except tomllib.TOMLDecodeError as exc:
