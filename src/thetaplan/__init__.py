@@ -1,8 +1,19 @@
 """thetaplan: formation path planning for UAVs with angle-encoded particle swarm optimisation (θ-PSO)."""
 
-from thetaplan.errors import InputError
-from thetaplan.planner import Plan, PlannerSettings, plan, read_plan
-from thetaplan.scenario import Scenario, load_scenario
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
 __all__ = ["InputError", "Plan", "PlannerSettings", "Scenario", "load_scenario", "plan", "read_plan"]
+
+# Imported on first use (PEP 562), so that ``python -m thetaplan`` can handle a Ctrl-C while numpy and numba load.
+_HOME = {"InputError": "errors", "Plan": "planner", "PlannerSettings": "planner", "plan": "planner",
+         "read_plan": "planner", "Scenario": "scenario", "load_scenario": "scenario"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _HOME:
+        return getattr(importlib.import_module(f"thetaplan.{_HOME[name]}"), name)
+    raise AttributeError(f"module 'thetaplan' has no attribute {name!r}")

@@ -297,8 +297,7 @@ def _refuse_infeasible(result, path: Path, force: bool) -> None:
 
 
 def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
-    """The plan, checked against ``scenario`` if given; else a note that it is certified against its own copy of
-    the site only (a plan file can be edited: docs/errors.md, "Trust")."""
+    """The plan, checked against ``scenario`` if given (a plan file can be edited: docs/errors.md, "Trust")."""
     from thetaplan.planner import check_plan_matches, read_plan
 
     result = read_plan(plan_file)
@@ -306,11 +305,15 @@ def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
         from thetaplan.scenario import load_scenario
 
         check_plan_matches(result, load_scenario(scenario), plan_file)
-    else:
+    return result
+
+
+def _note_own_site(plan_file: Path, scenario: Optional[Path]) -> None:
+    """Say plainly, after the work, when a plan was certified against the site stored in it only."""
+    if scenario is None:
         err_console.print(literal(f"note: {plan_file}: certified against the site stored in the plan file only; "
                                   "give --scenario SITE to check it against your site"), highlight=False,
                           soft_wrap=True)
-    return result
 
 
 ScenarioOption = Annotated[Optional[Path], typer.Option(
@@ -343,6 +346,7 @@ def export(
     files = render(result, names, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
+    _note_own_site(plan_file, scenario)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 

@@ -24,6 +24,7 @@ from thetaplan.compiled import KERNEL_ENV, numba_available
 from thetaplan.errors import InputError
 from thetaplan.formation import formation_radius
 from thetaplan.geometry import segment_axis_distance
+from thetaplan.interrupts import deferred
 from thetaplan.scenario import Scenario
 
 ViolationModel = Literal["paper", "exact"]
@@ -219,10 +220,11 @@ class PathCost:
         n, L, _ = nodes.shape
         if self.kernel == "numba":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
-            j1, v_sum, j3 = self._numba_terms(
-                nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
-                self.z_min, self.z_max, PRUNE_SLACK,
-            )
+            with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
+                j1, v_sum, j3 = self._numba_terms(
+                    nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
+                    self.z_min, self.z_max, PRUNE_SLACK,
+                )
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)

@@ -16,6 +16,8 @@ from typing import Any, Callable, ClassVar
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
+from thetaplan.interrupts import deferred
+
 Objective = Callable[[np.ndarray], np.ndarray]  # (n, dims) -> (n,)
 
 
@@ -123,13 +125,14 @@ class Optimizer(ABC):
             n = len(self.population)
             self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
             for k in range(iterations):
-                x = self.ask()
-                if max_evaluations is not None and evaluations + len(x) > max_evaluations:
-                    status = Status.MAX_EVALUATIONS
-                    break
-                fitness = sanitize(objective(x))
-                evaluations += len(x)
-                self.tell(x, fitness)
+                with deferred():  # Ctrl-C waits for the end of the iteration: never inside compiled code
+                    x = self.ask()
+                    if max_evaluations is not None and evaluations + len(x) > max_evaluations:
+                        status = Status.MAX_EVALUATIONS
+                        break
+                    fitness = sanitize(objective(x))
+                    evaluations += len(x)
+                    self.tell(x, fitness)
                 history.append(self.best_f)
                 if callback is not None:
                     callback(k + 1, self.best_f)

@@ -52,6 +52,8 @@ def schedule(params: LinkParams, n_uavs: int, steps: int, dt: float, rng: np.ran
     latest = np.full((steps, n_uavs, n_uavs), -1, dtype=np.int64)
     for i, j in zip(*np.nonzero(off_diagonal)):
         keep = ok[i, j]
+        if not keep.any():  # every copy lost (loss = 1): i never hears j
+            continue
         arrive, sent = arrive_step[i, j, keep], send_step[i, j, keep]
         order = np.argsort(arrive, kind="stable")
         newest = np.maximum.accumulate(sent[order])  # late copies never replace newer states
