@@ -23,7 +23,7 @@ JsonOption = Annotated[bool, typer.Option("--json/--no-json", help="Print a mach
 def make_console(stderr: bool = False) -> Console:
     """A rich console on stdout (or stderr); made when a command runs, so that it reads ``COLUMNS`` then (80 when
     piped). The tables below fit that width without cutting numbers."""
-    return Console(stderr=stderr)
+    return Console(stderr=stderr, emoji=False)  # emoji=False: a ":name:" in user text stays text
 
 
 @dataclass
