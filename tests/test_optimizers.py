@@ -1,7 +1,7 @@
 """The optimisers: ask/tell contract, registry, the paper's update by hand, polish, determinism, peers, regression."""
 
 import dataclasses
-import importlib
+import importlib.util
 import math
 
 import numpy as np
@@ -23,8 +23,8 @@ def shifted_sphere(x: np.ndarray) -> np.ndarray:
 
 def make(name: str, seed: int = 0, n: int = 12, params=None):
     algorithm = get_algorithm(name)
-    if name in PEER_PACKAGES:
-        pytest.importorskip(PEER_PACKAGES[name], reason=f"{name} needs the bench extra")
+    if name in PEER_PACKAGES and importlib.util.find_spec(PEER_PACKAGES[name]) is None:  # no import: pyswarms
+        pytest.skip(f"{name} needs the bench extra")  # writes ./report.log when imported plainly
     rng = np.random.default_rng(seed)
     population = rng.uniform(LOWER, UPPER, size=(n, len(LOWER)))
     return algorithm.create(LOWER, UPPER, population, rng, params)
