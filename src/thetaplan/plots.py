@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
-from matplotlib.ticker import FuncFormatter
+from matplotlib.ticker import FuncFormatter, LogLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from thetaplan.atomic import write_atomic
@@ -229,7 +229,7 @@ def altitude_profile(plan: Plan) -> Figure:
         ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="0.5", linewidth=1, label="centroid")
         ax.plot(distance_along(u.path), u.path[:, 2], "-o", color=colour(i), markersize=3, linewidth=1.6, label=u.name)
         ax.set(ylabel=f"{u.name} z (m)", xlim=(0, d_max))
-        ax.legend(loc="lower right", fontsize=7, ncol=3)
+        ax.legend(loc="best", fontsize=7, ncol=3)
         ax.grid(alpha=0.3)
     panels[-1].set_xlabel("distance along path (m); z = altitude above the origin")
     panels[0].set_title(_title(plan, "altitude profile"))
@@ -245,7 +245,10 @@ def convergence(plan: Plan) -> Figure:
     ax.plot(iterations, history, color="tab:blue", linewidth=1.6, label="best cost J")
     if np.any(np.isfinite(history) & (history > 0)):
         ax.set_yscale("log")
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+        plain = FuncFormatter(lambda value, _: f"{value:g}")
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2, 3, 5)))
+        ax.yaxis.set_minor_formatter(plain)
     if len(history):
         k = plan.iterations_to_converge
         ax.axvline(k, color="0.4", linestyle=":", label=f"within 0.1 % of the final best (iteration {k})")

@@ -73,7 +73,7 @@ def altitudes(flight: Flight, scenario: Scenario, names: list[str]):
         ax.plot(t, planned[:, n, 2], "--", lw=1, color="k", label=f"{name} planned")
         ax.set_ylabel(f"{name} z, m")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=3, loc="lower right")
+        ax.legend(fontsize=7, ncol=3, loc="best")
     panels[-1, 0].set_xlabel("time, s")
     panels[0, 0].set_title("UAV altitudes")
     return fig
