@@ -7,6 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 import thetaplan
+from thetaplan import PlannerSettings
 from thetaplan.cli import app
 from thetaplan.scenario import load_scenario
 
@@ -100,6 +101,8 @@ def test_init_writes_a_commented_template_that_loads_and_plans(tmp_path):
         assert re.search(rf"^# .*\n{key}:", text, re.MULTILINE), f"{key} has no comment above it"
     scenario = load_scenario(site)
     assert scenario.model_dump(exclude={"planner"}) == load_scenario().model_dump(exclude={"planner"})
+    # the planner section shows the defaults: planning the template is planning the bridge
+    assert PlannerSettings.resolve(scenario) == PlannerSettings.resolve(load_scenario())
     planned = invoke(["plan", str(site), *TINY, "--out", str(tmp_path / "p.json"), "--json"])
     assert json.loads(planned.stdout)["scenario"] == "bridge"
 
