@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from thetaplan import PlannerSettings, plan
 from thetaplan.planner import make_plan
 from thetaplan.cli import app
-from thetaplan.plots import FIGURES, distance_along, paper_safe_radius, write_figures
+from thetaplan.plots import FIGURES, distance_along, paper_safe_radius, uav_bands, write_figures
 from thetaplan.viewer import figure, positions_at, write_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -105,3 +105,9 @@ def test_html_renders_in_headless_chromium(small_plan, tmp_path):
     assert len(np.unique(pixels, axis=0)) > 100, "the screenshot is blank"
     assert np.sum(np.abs(pixels.astype(int) - OBSTACLE_RGB).sum(axis=1) < 60) > 1000, "no obstacle was drawn"
     assert 'class="main-svg"' in dom and "gl-container" in dom, "plotly did not render the scene"
+
+
+def test_uav_bands_follow_what_the_band_applies_to(bridge):
+    np.testing.assert_allclose(uav_bands(bridge), [[28, 32]] * 3)  # each UAV (the default)
+    centroid = bridge.model_copy(update={"altitude": bridge.altitude.model_copy(update={"applies_to": "centroid"})})
+    np.testing.assert_allclose(uav_bands(centroid), [[30, 34], [27, 31], [27, 31]])  # offsets z = 2, -1, -1

@@ -33,9 +33,13 @@ def colour(n: int) -> str:
 
 
 def uav_bands(scenario: Scenario) -> np.ndarray:
-    """The altitude band ``[z_min, z_max]`` each UAV must fly in, ``(N, 2)``: the site's band for every UAV, as the
-    paper asks of each UAV (a figure shows a UAV outside it even where the cost bounds only the centroid)."""
-    return np.tile([scenario.altitude.min, scenario.altitude.max], (len(scenario.offsets), 1))
+    """The altitude band ``[z_min, z_max]`` each UAV is held to, ``(N, 2)``: the site's band for every UAV
+    (``applies_to: each``, the paper's words), or the centroid's band shifted by the UAV's z offset (``centroid``).
+    In z (above the datum) as the figures plot it; a band above ground (``reference: ground``) is drawn as given."""
+    band = np.array([[scenario.altitude.min, scenario.altitude.max]])
+    if scenario.altitude.applies_to == "centroid":
+        return band + scenario.offsets[:, 2:3]
+    return np.repeat(band, len(scenario.offsets), axis=0)
 
 
 def east_north(points: np.ndarray, axes: str) -> tuple[np.ndarray, np.ndarray]:
