@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 from thetaplan.cli import app
 from thetaplan.errors import InputError
 from thetaplan.export import FORMATS, ExportOptions, export, parse_formats, render
-from thetaplan.export.mission import uav_speeds
+from thetaplan.mission import uav_speeds
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import PlannerSettings, make_plan
 from thetaplan.scenario import parse_scenario
@@ -57,11 +57,11 @@ def test_waypoints_load_in_pymavlink_and_match_the_paths(written, detour, bridge
     for path, uav, speed in zip(_files(written, ".waypoints"), detour.uavs, speeds):
         loader = mavwp.MAVWPLoader()
         L = len(uav.path)
-        assert loader.load(str(path)) == 1 + 1 + 1 + L + 1
+        assert loader.load(str(path)) == 1 + 1 + 1 + L + (L - 1) + 1  # the default end: the path reversed, land
         items = loader.wpoints
         assert [w.seq for w in items] == list(range(len(items)))
-        assert [w.command for w in items] == [16, 22, 178] + [16] * L + [20]
-        assert [w.frame for w in items] == [0, 3, 2] + [3] * L + [2]
+        assert [w.command for w in items] == [16, 22, 178] + [16] * (2 * L - 1) + [21]
+        assert [w.frame for w in items] == [0, 3, 2] + [3] * (2 * L - 1) + [3]
         assert all(w.autocontinue == 1 for w in items)
         assert [w.current for w in items] == [1] + [0] * (len(items) - 1)
         home, takeoff, change_speed = items[:3]
@@ -71,6 +71,8 @@ def test_waypoints_load_in_pymavlink_and_match_the_paths(written, detour, bridge
         geo = np.array([[w.x, w.y, w.z] for w in items[3 : 3 + L]])
         np.testing.assert_allclose(frame.to_local(geo), uav.path, atol=0.01)
         np.testing.assert_allclose(geo[:, 2], uav.path[:, 2], atol=1e-6)
+        back = np.array([[w.x, w.y, w.z] for w in items[3 + L:]])
+        np.testing.assert_allclose(frame.to_local(back), [*uav.path[-2::-1], [*uav.path[0, :2], 0]], atol=0.01)
 
 
 def test_waypoints_read_like_qgroundcontrol(written):
@@ -93,7 +95,7 @@ def test_speeds_make_paths_of_different_length_arrive_together(bridge):
     data["formation"]["orientation"] = "heading"
     turning = make(parse_scenario(data), DETOUR)
     paths = np.stack([u.path for u in turning.uavs])
-    lengths = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
+    lengths = np.linalg.norm(np.diff(paths[..., :2], axis=1), axis=2).sum(axis=1)  # horizontal, as WPNAV_SPEED
     assert np.ptp(lengths) > 0.5  # the case this is about
     speeds = uav_speeds(paths, 4.0)
     assert speeds.max() == pytest.approx(4.0)
@@ -122,20 +124,21 @@ def test_qgc_plan_json(written, detour, bridge):
     for path, uav in zip(_files(written, ".plan"), detour.uavs):
         doc = _strict_json(path)
         assert (doc["fileType"], doc["version"]) == ("Plan", 1)
-        assert set(doc) == {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"}
+        assert set(doc) == {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints", "thetaplan"}
         mission = doc["mission"]
         assert (mission["version"], mission["firmwareType"], mission["vehicleType"]) == (2, 3, 2)
         assert mission["cruiseSpeed"] > 0 and mission["hoverSpeed"] > 0
         assert len(mission["plannedHomePosition"]) == 3
         items = mission["items"]
-        assert [i["command"] for i in items] == [22, 178] + [16] * len(uav.path) + [20]
+        L = len(uav.path)
+        assert [i["command"] for i in items] == [22, 178] + [16] * (2 * L - 1) + [21]
         assert [i["doJumpId"] for i in items] == list(range(1, len(items) + 1))
         for item in items:
             assert item["type"] == "SimpleItem" and item["autoContinue"] is True
             assert len(item["params"]) == 7 and all(isinstance(p, (int, float)) for p in item["params"])
             assert item["AMSLAltAboveTerrain"] is None and item["AltitudeMode"] == 1
             assert item["Altitude"] == item["params"][6]
-        geo = np.array([i["params"][4:] for i in items[2:-1]])
+        geo = np.array([i["params"][4:] for i in items[2:2 + L]])
         np.testing.assert_allclose(frame.to_local(geo), uav.path, atol=0.01)
         assert len(doc["geoFence"]["polygons"][0]["polygon"]) == 4
 
@@ -212,7 +215,7 @@ def test_cli_export_prints_the_files(detour, tmp_path):
     result = CliRunner().invoke(app, ["export", str(plan_file), "--format", "waypoints", "--out", str(tmp_path / "m"),
                                       "--end", "land", "--speed", "3"])
     assert result.exit_code == 0, result.output
-    assert result.output.split() == [str(tmp_path / "m" / f"bridge-uav{n}.waypoints") for n in (1, 2, 3)]
+    assert result.stdout.split() == [str(tmp_path / "m" / f"bridge-uav{n}.waypoints") for n in (1, 2, 3)]
     bad = CliRunner().invoke(app, ["export", str(plan_file), "--end", "hover", "--out", str(tmp_path / "n")])
     assert bad.exit_code == 2 and "--end" in bad.output and not (tmp_path / "n").exists()
 

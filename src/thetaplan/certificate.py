@@ -44,17 +44,35 @@ def _how_close(clearance: float) -> str:
     return f"passes only {clearance:.2f} m from the surface of"
 
 
-def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
-    """Surface clearance of each UAV segment to each cylinder: ``(N, L, 3)`` → ``(N, L − 1, K)``.
+def segment_clearances(p0: np.ndarray, p1: np.ndarray, scenario: Scenario, inflate: float | None = None) -> np.ndarray:
+    """Certify segments against the site's obstacles: surface clearance of each segment ``p0 → p1`` (``(..., 3)``
+    each) to each cylinder, ``(..., K)``.
 
-    The horizontal distance from the cylinder's axis to the part of the segment between ``base − uav_radius`` and
-    ``height + uav_radius``, minus the radius; ``inf`` where the segment passes wholly above or below.
+    The horizontal distance from the cylinder's axis to the part of the segment between ``base − inflate`` and
+    ``height + inflate`` (``inflate`` defaults to uav_radius), minus the radius; ``inf`` where the segment passes
+    wholly above or below. Every check of a path or a mission leg against the obstacles goes through here.
     """
-    r = scenario.formation.uav_radius
-    rho = axis_distance(
-        paths[:, :-1, :], paths[:, 1:, :], scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
-    )
+    r = scenario.formation.uav_radius if inflate is None else inflate
+    rho = axis_distance(p0, p1, scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r)
     return rho - scenario.radii
+
+
+def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Surface clearance of each UAV segment to each cylinder: ``(N, L, 3)`` → ``(N, L − 1, K)``
+    (:func:`segment_clearances` of consecutive nodes)."""
+    return segment_clearances(paths[:, :-1, :], paths[:, 1:, :], scenario)
+
+
+def outside_site(points: np.ndarray, scenario: Scenario, on_ground: bool = False) -> np.ndarray:
+    """Points ``(..., 3)`` outside the bounds, or at/below the ground (below it only, with ``on_ground``): ``(...)``.
+
+    The bounds are a box, so a segment is inside them exactly when both its ends are.
+    """
+    tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
+    lower, upper = scenario.bounds.lower, scenario.bounds.upper
+    z = points[..., 2]
+    below = z < -tol if on_ground else z <= 0
+    return np.any((points < lower - tol) | (points > upper + tol), axis=-1) | below
 
 
 def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
@@ -63,9 +81,6 @@ def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
     c = clearances(paths, scenario)
     bad = np.argwhere(c < r)
     conflicts = [Conflict(int(n), int(s), int(k), float(c[n, s, k])) for n, s, k in bad]
-    lower, upper = scenario.bounds.lower, scenario.bounds.upper
-    tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
-    outside = np.any((paths < lower - tol) | (paths > upper + tol), axis=2) | (paths[..., 2] <= 0)
-    out = [(int(n), int(i)) for n, i in np.argwhere(outside)]
+    out = [(int(n), int(i)) for n, i in np.argwhere(outside_site(paths, scenario))]
     conflicts.sort(key=lambda x: x.clearance)
     return Certificate(feasible=not conflicts and not out, clearance=float(c.min()), conflicts=conflicts, out_of_bounds=out)

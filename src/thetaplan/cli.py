@@ -86,6 +86,73 @@ def _scenario_source(scenario: Optional[Path]) -> str:
 AlgorithmOption = Annotated[
     Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
 ]
+EndOption = Annotated[Optional[str], typer.Option(
+    help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
+         "(return to launch at --rtl-alt). Default: the first of these that is certified on the site.",
+    show_default=False)]
+RtlAltOption = Annotated[Optional[float], typer.Option(
+    "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
+    "60 m PX4).", show_default=False)]
+FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
+
+
+def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = 5.0):
+    """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
+    from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
+
+    if end is not None and end not in ENDS:
+        raise InputError(None, "--end", f"must be one of {', '.join(ENDS)} (got {end!r})")
+    if firmware not in FIRMWARES:
+        raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed)
+
+
+def certified_mission(result, spec, chosen: bool):
+    """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
+    end certified on the site (reverse, land, rtl) is taken."""
+    import dataclasses
+
+    from thetaplan.mission import safe_ends
+
+    if not chosen and result.feasible:
+        safe = safe_ends(result.names, result.paths, result.scenario, spec)
+        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
+    return result.with_mission(spec)
+
+
+def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
+    """Exit 3 if the plan's path is collision-free but its missions are not, naming the leg, the obstacle and the
+    certified ends; with ``force`` only a warning. (A colliding path is refused by the caller first.)"""
+    from thetaplan.mission import safe_ends
+
+    cert = made.mission
+    if cert.feasible or not made.feasible:
+        return
+    safe = safe_ends(made.names, made.paths, made.scenario, cert.spec)
+    others = ", ".join(f"--end {e}" for e in safe) or "none of --end reverse, land, rtl at these settings"
+    rtl = f" --rtl-alt {cert.spec.return_alt:g}" if cert.spec.end == "rtl" else ""
+    message = (f"--end {cert.spec.end}{rtl}: the mission is NOT collision-free{where}: "
+               f"{cert.describe(made.names)}; certified alternatives: {others}")
+    if not force:
+        raise fail(message + " (pass --force to accept it anyway)", EXIT_INFEASIBLE)
+    err_console.print(f"[bold red]warning:[/] {escape(message)} (--force)", highlight=False, soft_wrap=True)
+
+
+def mission_rows(table: Table, cert, names: list[str]) -> None:
+    """The mission certificate's lines of a summary table."""
+    spec, sep = cert.spec, cert.separation
+    rtl = f" at {spec.return_alt:g} m" if spec.end == "rtl" else ""
+    verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
+    table.add_row("mission", f"end {spec.end}{rtl} ({spec.firmware}), {spec.speed:g} m/s: {verdict}; "
+                  f"{max(cert.durations):.1f} s take-off to landing")
+    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
+    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
+                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    table.add_row("  separation", f"{sep.distance:.2f} m between {names[sep.pair[0]]} and {names[sep.pair[1]]} at "
+                  f"t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if cert.band:
+        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
+            f"{names[n]} {low:.2f}–{high:.2f} m" for n, low, high in cert.band) + "[/]")
 
 
 @app.command()
@@ -102,8 +169,12 @@ def plan(
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
+    end: EndOption = None,
+    rtl_alt: RtlAltOption = None,
+    firmware: FirmwareOption = "ardupilot",
+    force: Annotated[bool, typer.Option("--force", help="Keep an --end whose mission is not certified.")] = False,
 ) -> None:
-    """Plan a collision-free formation path and write the plan JSON."""
+    """Plan a collision-free formation path, certify the missions flown, and write the plan JSON."""
     from thetaplan.atomic import check_writable
     from thetaplan.diagnose import prepare
     from thetaplan.planner import plan as run_plan
@@ -112,6 +183,7 @@ def plan(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
         iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
     )
+    spec = mission_spec(end, rtl_alt, firmware)
     check_writable(out, inputs=(scenario,))
     report_findings(findings, _scenario_source(scenario))
     t0 = time.perf_counter()
@@ -119,6 +191,7 @@ def plan(
     with progress_bar(total, "planning") as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
+    result = certified_mission(result, spec, end is not None)
     try:
         written = result.write(out)
     except OSError as exc:
@@ -131,6 +204,7 @@ def plan(
             f"--restarts {max(3, 2 * settings.restarts)}",
             EXIT_INFEASIBLE,
         )
+    refuse_unsafe_mission(result, force, f" (written to {written})")
 
 
 def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
@@ -153,6 +227,8 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     table.add_row("clearance", f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {result.scenario.formation.uav_radius} m)")
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
+    if result.mission is not None:
+        mission_rows(table, result.mission, result.names)
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
@@ -194,21 +270,33 @@ def export(
     formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, csv (comma-separated) or all.")] = "all",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
     speed: Annotated[float, typer.Option(min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")] = 5.0,
-    end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
-    force: Annotated[bool, typer.Option("--force", help="Export even a plan that is not collision-free.")] = False,
+    end: EndOption = None,
+    rtl_alt: RtlAltOption = None,
+    firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
+                                                        "ardupilot).", show_default=False)] = None,
+    force: Annotated[bool, typer.Option("--force", help="Export even a plan or an end that is not collision-free.")] = False,
 ) -> None:
-    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
-    from thetaplan.export import ExportOptions, export as write_exports, parse_formats
+    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV; the missions are certified
+    end to end first (--end: the plan's end unless given)."""
+    from thetaplan.export import export as write_exports, parse_formats
     from thetaplan.planner import read_plan
 
-    if end not in ("rtl", "land"):
-        raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
     names = parse_formats(formats)
     _folder_option(out, "--out")
     result = read_plan(plan_file)
+    recorded = result.mission.spec if result.mission is not None else None
+    spec = mission_spec(end or (recorded.end if recorded else None),
+                        rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
+                        firmware or (recorded.firmware if recorded else "ardupilot"), speed)
     _refuse_infeasible(result, plan_file, force)
-    written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
+    result = certified_mission(result, spec, end is not None or recorded is not None)
+    refuse_unsafe_mission(result, force, f" ({plan_file})")
+    written = write_exports(result, names, out, result.mission.spec, source=f"{plan_file}: site")
     _print_paths(written)
+    m = result.mission
+    status = "certified" if m.feasible else "NOT certified"
+    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every leg, "
+                  f"UAVs ≥ {m.separation.distance:.2f} m apart over time", highlight=False, soft_wrap=True)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 

@@ -11,7 +11,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Callable
+from typing import Annotated, Any, Callable, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -21,6 +21,7 @@ from thetaplan.certificate import Certificate, certify
 from thetaplan.cost import PathCost, Weights
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
+from thetaplan.mission import ENDS, FIRMWARES, MissionCertificate, MissionSpec, certify_plan
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
 from thetaplan.problem import Constraint, Initialisation, PathProblem
 from thetaplan.scenario import (
@@ -97,10 +98,24 @@ class Plan:
     elapsed_s: float
     status: str
     extra: dict[str, Any] = field(default_factory=dict)
+    mission: MissionCertificate | None = None  # the certificate of the missions flown, once an end is chosen
 
     @property
     def feasible(self) -> bool:
         return self.certificate.feasible
+
+    @property
+    def names(self) -> list[str]:
+        return [u.name for u in self.uavs]
+
+    @property
+    def paths(self) -> np.ndarray:
+        """Every UAV's path, ``(N, L, 3)``."""
+        return np.stack([u.path for u in self.uavs])
+
+    def with_mission(self, spec: MissionSpec) -> "Plan":
+        """This plan with the certificate of the missions that ``spec`` writes for it (docs/model.md, "Missions")."""
+        return dataclasses.replace(self, mission=certify_plan(self.names, self.paths, self.scenario, spec))
 
     @property
     def iterations_to_converge(self) -> int:
@@ -128,6 +143,7 @@ class Plan:
             "status": self.status,
             "settings": self.settings.to_dict(),
             "site": self.scenario.model_dump(mode="json", exclude={"planner"}),
+            **({"mission": self.mission.to_dict(self.names)} if self.mission is not None else {}),
             **self.extra,
         }
 
@@ -218,6 +234,18 @@ class _UavEntry(BaseModel):
     path: list[Vec3]
 
 
+class _MissionEntry(BaseModel):
+    """The mission settings a plan file records (its certificate is always recomputed)."""
+
+    model_config = _PLAN_CONFIG
+    end: Literal[ENDS]  # type: ignore[valid-type]
+    firmware: Literal[tuple(FIRMWARES)]  # type: ignore[valid-type]
+    rtl_alt: Annotated[float, Field(ge=0, le=10_000)]
+    speed: Annotated[float, Field(gt=0, le=100)]
+    margin: Annotated[float, Field(ge=0, le=1000)] = 0.0
+    separation_margin: Annotated[float, Field(ge=0, le=1000)] = MissionSpec.separation_margin
+
+
 class _PlanFile(BaseModel):
     """The keys of a plan file that :func:`read_plan` uses (docs/plan-format.md); other keys are kept by others."""
 
@@ -232,6 +260,8 @@ class _PlanFile(BaseModel):
     status: str
     settings: PlannerSection
     site: dict[str, Any]
+    mission: _MissionEntry | None = None
+
 
 
 PLAN_TOLERANCE = 1e-6  # metres: a plan's nodes may differ this much from the site's start, target and offsets
@@ -288,7 +318,11 @@ def read_plan(path: str | Path) -> Plan:
     centroid = np.array(entry.centroid, dtype=float)
     _check_plan_geometry(path, entry, scenario, centroid)
     history = np.array([np.inf if h is None else h for h in entry.history], dtype=float)
-    return make_plan(scenario, settings, centroid, history, entry.evaluations, entry.elapsed_s, entry.status)
+    made = make_plan(scenario, settings, centroid, history, entry.evaluations, entry.elapsed_s, entry.status)
+    if entry.mission is None:
+        return made
+    m = entry.mission
+    return made.with_mission(MissionSpec(m.end, m.firmware, m.rtl_alt, m.speed, m.margin, m.separation_margin))
 
 
 def check_plan_matches(plan: Plan, scenario: Scenario, source: str | Path | None = None) -> None:

@@ -3,20 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Callable
 
 from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import MissionSpec
 from thetaplan.planner import Plan
 
-MissionEnd = Literal["rtl", "land"]
-
-
-@dataclass(frozen=True)
-class ExportOptions:
-    """How missions are flown. ``speed`` is the cruise speed on the longest UAV path; see :func:`uav_speeds`."""
-
-    speed: float = 5.0  # m/s, reference cruise speed
-    end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
+# How missions are written and flown (end, firmware, RTL altitude, speed, margins): the mission model's settings.
+ExportOptions = MissionSpec
 
 
 Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]

@@ -7,7 +7,8 @@ Line 0 is home in the absolute frame (Mission Planner's convention; the autopilo
 from __future__ import annotations
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.mission import CMD_NAV_WAYPOINT, FRAME_GLOBAL, MissionItem, plan_missions
+from thetaplan.export.mission import FRAME_GLOBAL, MissionItem, plan_missions
+from thetaplan.mission import CMD_NAV_WAYPOINT
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 

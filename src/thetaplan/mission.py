@@ -1,0 +1,388 @@
+"""The mission each UAV flies, modelled as its autopilot flies it, and its certificate (docs/model.md, "Missions").
+
+A mission is a list of MAVLink items (:class:`Item`, in local metres). :func:`fly` turns it into the straight legs
+the vehicle flies, each at constant velocity, as ArduPilot Copter or PX4 fly them (:class:`Firmware`): the take-off
+climb at home, the transit to the first waypoint, the waypoints at the DO_CHANGE_SPEED speed, and the end — NAV_LAND
+(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`plan_missions` writes thetaplan's
+missions for a plan with the end the user chose (:data:`ENDS`); :func:`certify_missions` checks every leg of every
+UAV against the site and every pair of UAVs over time. Export, ``validate --mission`` and the simulation use the same
+legs, so what is certified is what is written and flown.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+
+from thetaplan.certificate import outside_site, segment_clearances
+from thetaplan.errors import InputError
+from thetaplan.scenario import Scenario
+from thetaplan.separation import Approach, min_separation
+
+# MAV_CMD
+CMD_NAV_WAYPOINT = 16
+CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_DO_CHANGE_SPEED = 178
+# DO_ commands that do not move the vehicle (servo, relay, camera, gimbal, ROI): passed over by the model.
+PASSIVE_COMMANDS = frozenset({181, 182, 183, 184, 200, 201, 202, 203, 205, 206, 214, 1000, 2000, 2001, 2003, 2004})
+COMMAND_NAMES = {CMD_NAV_WAYPOINT: "NAV_WAYPOINT", CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
+                 CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
+
+End = Literal["reverse", "land", "rtl"]
+ENDS: tuple[End, ...] = ("reverse", "land", "rtl")  # the order of preference of the default end
+SEPARATION_MARGIN = 1.0  # m beyond 2·uav_radius between UAVs (docs/model.md: what the timing model leaves out)
+
+
+@dataclass(frozen=True)
+class Firmware:
+    """The autopilot behaviour the model assumes: parameter defaults of ArduPilot Copter 4.x or PX4 (docs/model.md)."""
+
+    name: str
+    autopilot: int  # MAV_AUTOPILOT of a .plan file
+    cruise_speed: float  # m/s horizontally before any DO_CHANGE_SPEED (WPNAV_SPEED; MPC_XY_CRUISE)
+    climb_speed: float  # m/s up (WPNAV_SPEED_UP; MPC_TKO_SPEED for the take-off, MPC_Z_V_AUTO_UP)
+    descent_speed: float  # m/s down (WPNAV_SPEED_DN = LAND_SPEED_HIGH 0; MPC_Z_V_AUTO_DN)
+    land_speed: float  # m/s for the last metres of a landing (LAND_SPEED; MPC_LAND_SPEED)
+    land_slow_alt: float  # m: below this a landing descends at land_speed (LAND_ALT_LOW; MPC_LAND_ALT2)
+    rtl_alt: float  # m above home, the return altitude (RTL_ALT; RTL_RETURN_ALT)
+    rtl_climb_min: float  # m climbed at least before returning (RTL_CLIMB_MIN; none)
+    rtl_cone_slope: float  # climb limit near home, m per m (RTL_CONE_SLOPE; 0: not modelled, see docs)
+    rtl_speed: float  # m/s of the return leg (RTL_SPEED 0 = WPNAV_SPEED; MPC_XY_CRUISE)
+    rtl_loiter_s: float  # s hovering above home before landing (RTL_LOIT_TIME; RTL_LAND_DELAY)
+    rtl_descend_alt: float  # m: a fast descent above home stops here before the landing (none: 0; RTL_DESCEND_ALT)
+    rtl_min_dist: float  # m: closer than this to home the vehicle lands where it is (none: 0; RTL_MIN_DIST)
+    takeoff_to_position: bool  # does NAV_TAKEOFF fly to its lat/lon after the climb (ArduPilot Copter ignores them)
+
+
+ARDUPILOT = Firmware("ardupilot", 3, cruise_speed=10.0, climb_speed=2.5, descent_speed=1.5, land_speed=0.5,
+                     land_slow_alt=10.0, rtl_alt=15.0, rtl_climb_min=0.0, rtl_cone_slope=3.0, rtl_speed=10.0,
+                     rtl_loiter_s=5.0, rtl_descend_alt=0.0, rtl_min_dist=0.0, takeoff_to_position=False)
+PX4 = Firmware("px4", 12, cruise_speed=5.0, climb_speed=1.5, descent_speed=1.5, land_speed=0.7, land_slow_alt=5.0,
+               rtl_alt=60.0, rtl_climb_min=0.0, rtl_cone_slope=0.0, rtl_speed=5.0, rtl_loiter_s=0.0,
+               rtl_descend_alt=30.0, rtl_min_dist=5.0, takeoff_to_position=True)
+FIRMWARES = {f.name: f for f in (ARDUPILOT, PX4)}
+ARDUPILOT_CONE_MIN_SLOPE = 0.5  # RTL_MIN_CONE_SLOPE: shallower cones are ignored (ArduCopter mode_rtl.cpp)
+ARDUPILOT_CONE_MIN_CLIMB = 2.5  # m, RTL_ABS_MIN_CLIMB: the cone never limits the climb below this
+
+
+@dataclass(frozen=True)
+class MissionSpec:
+    """How the missions are written and flown: the end, the firmware, speeds and the margins certified."""
+
+    end: End = "reverse"
+    firmware: str = "ardupilot"
+    rtl_alt: float | None = None  # m above home for --end rtl; None: the firmware's default
+    speed: float = 5.0  # m/s, cruise speed on the longest UAV path
+    margin: float = 0.0  # m beyond uav_radius to every obstacle, on every leg
+    separation_margin: float = SEPARATION_MARGIN  # m beyond 2·uav_radius between UAVs
+
+    @property
+    def autopilot(self) -> Firmware:
+        return FIRMWARES[self.firmware]
+
+    @property
+    def return_alt(self) -> float:
+        return self.autopilot.rtl_alt if self.rtl_alt is None else self.rtl_alt
+
+    def to_dict(self) -> dict:
+        return {"end": self.end, "firmware": self.firmware, "rtl_alt": self.return_alt, "speed": self.speed,
+                "margin": self.margin, "separation_margin": self.separation_margin}
+
+
+@dataclass(frozen=True)
+class Item:
+    """One mission item in local metres: ``position`` None for items without one (DO_ items, RTL, LAND "here")."""
+
+    command: int
+    params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # param1..param4
+    position: tuple[float, float, float] | None = None
+    seq: int = 0  # the item's number in the mission file (home is 0)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A straight piece of flight at constant velocity, from ``start`` to ``end`` (local metres) in ``duration`` s."""
+
+    label: str  # what flies it, e.g. "take-off (item 1)", "item 3->4", "RTL return"
+    kind: Literal["climb", "transit", "path", "hold", "end"]  # "path": between two waypoints (the band applies)
+    start: np.ndarray
+    end: np.ndarray
+    duration: float
+
+
+@dataclass(frozen=True)
+class UavMission:
+    """What one UAV flies: its ``home`` on the ground and its legs, back to back from time 0."""
+
+    name: str
+    home: np.ndarray  # (3,)
+    legs: list[Leg]
+    items: list[Item] = field(default_factory=list)
+
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
+        """Breakpoint times ``(M + 1,)`` and positions ``(M + 1, 3)``: position is linear in time between them."""
+        times = np.concatenate([[0.0], np.cumsum([leg.duration for leg in self.legs])])
+        points = np.array([self.home] + [leg.end for leg in self.legs], dtype=float)
+        return times, points
+
+    @property
+    def duration(self) -> float:
+        return float(sum(leg.duration for leg in self.legs))
+
+
+def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Firmware) -> float:
+    """Time of a straight leg: the horizontal part at ``speed``, climbs and descents within the firmware's limits
+    (ArduPilot and PX4 scale the track speed so that neither the horizontal nor the vertical limit is exceeded)."""
+    horizontal = float(np.hypot(*(end[:2] - start[:2])))
+    dz = float(end[2] - start[2])
+    return max(horizontal / speed, max(dz, 0.0) / firmware.climb_speed, max(-dz, 0.0) / firmware.descent_speed)
+
+
+class _Flyer:
+    """The state of a vehicle while :func:`fly` steps through its items."""
+
+    def __init__(self, home: np.ndarray, firmware: Firmware):
+        self.fw = firmware
+        self.home = home
+        self.pos = home.copy()
+        self.speed = firmware.cruise_speed
+        self.legs: list[Leg] = []
+
+    def go(self, to, label: str, kind: str, speed: float | None = None) -> None:
+        to = np.asarray(to, dtype=float)
+        self.legs.append(Leg(label, kind, self.pos.copy(), to, leg_duration(self.pos, to, speed or self.speed, self.fw)))
+        self.pos = to
+
+    def hold(self, seconds: float, label: str) -> None:
+        if seconds > 0:
+            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds)))
+
+    def descend(self, to_z: float, label: str) -> None:
+        """Vertical descent to ``to_z``: fast down to the slow-landing altitude, then at the landing speed."""
+        slow = min(max(self.fw.land_slow_alt, to_z), self.pos[2])
+        self.go([*self.pos[:2], slow], f"{label}: descent", "end")
+        below = Leg(f"{label}: final descent", "end", self.pos.copy(), np.array([*self.pos[:2], to_z]),
+                    float(max(self.pos[2] - to_z, 0.0) / self.fw.land_speed))
+        self.legs.append(below)
+        self.pos = below.end
+
+
+def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
+    """Return to launch as the firmware flies it: climb, straight line home at that altitude, loiter, land."""
+    fw, pos, home = flyer.fw, flyer.pos, flyer.home
+    dist = float(np.hypot(*(pos[:2] - home[:2])))
+    if dist < fw.rtl_min_dist:  # PX4: close to home it lands where it is
+        flyer.descend(home[2], label)
+        return
+    z = pos[2] - home[2]
+    target = max(rtl_alt, z + fw.rtl_climb_min) if rtl_alt > 0 else z
+    if fw.rtl_cone_slope >= ARDUPILOT_CONE_MIN_SLOPE:
+        target = max(z, min(target, max(dist * fw.rtl_cone_slope, z + ARDUPILOT_CONE_MIN_CLIMB)))
+    target = home[2] + max(target, z)
+    flyer.go([*pos[:2], target], f"{label}: climb", "end")
+    flyer.go([*home[:2], target], f"{label}: return", "end", fw.rtl_speed)
+    if fw.rtl_descend_alt > 0 and target > home[2] + fw.rtl_descend_alt:
+        flyer.go([*home[:2], home[2] + fw.rtl_descend_alt], f"{label}: descent to RTL_DESCEND_ALT", "end")
+    flyer.hold(fw.rtl_loiter_s, f"{label}: loiter")
+    flyer.descend(home[2], label)
+
+
+def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None) -> UavMission:
+    """The legs a vehicle armed at ``home`` flies for ``items``; :class:`InputError` (field ``item N``) for an item
+    the model does not know, so that nothing unmodelled is certified."""
+    flyer = _Flyer(np.asarray(home, dtype=float), firmware)
+    rtl_alt = firmware.rtl_alt if rtl_alt is None else rtl_alt
+    airborne, waypoints = False, 0
+    for item in items:
+        c, where = item.command, f"item {item.seq}"
+        if c in PASSIVE_COMMANDS:
+            continue
+        if c == CMD_DO_CHANGE_SPEED:
+            if item.params[1] > 0:
+                flyer.speed = float(item.params[1])
+            continue
+        if c not in COMMAND_NAMES:
+            raise InputError(None, where, f"command {c} is not modelled (thetaplan certifies NAV_TAKEOFF, "
+                             "NAV_WAYPOINT, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive DO_ items)")
+        if c == CMD_NAV_TAKEOFF:
+            if item.position is None:
+                raise InputError(None, where, "NAV_TAKEOFF has no altitude")
+            flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb")
+            if firmware.takeoff_to_position and np.hypot(*(np.array(item.position[:2]) - flyer.pos[:2])) > 0:
+                flyer.go([*item.position[:2], flyer.pos[2]], f"take-off to its position ({where})", "transit")
+            airborne = True
+            continue
+        if not airborne:
+            raise InputError(None, where, f"{COMMAND_NAMES[c]} comes before any NAV_TAKEOFF: a copter on the ground "
+                             "does not start a mission without one")
+        if c == CMD_NAV_WAYPOINT:
+            if item.position is None:
+                raise InputError(None, where, "NAV_WAYPOINT has no position")
+            label = f"item {item.seq - 1}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
+            flyer.go(item.position, label, "path" if waypoints else "transit")
+            flyer.hold(item.params[0], f"hold at {where}")
+            waypoints += 1
+        elif c == CMD_NAV_LAND:
+            if item.position is not None:
+                flyer.go([*item.position[:2], flyer.pos[2]], f"land ({where}): approach", "end")
+            flyer.descend(flyer.home[2], f"land ({where})")
+            break
+        else:
+            _rtl(flyer, rtl_alt, f"RTL ({where})")
+            break
+    return UavMission(name, flyer.home, flyer.legs, list(items))
+
+
+# --- the missions thetaplan writes for a plan ------------------------------------------------------------------------
+
+
+def uav_speeds(paths: np.ndarray, speed: float) -> np.ndarray:
+    """Cruise speed per UAV so that all arrive together: ``speed`` on the longest path (horizontally, as the
+    autopilot's speed limit counts), the others scaled by their length ratio. Paths ``(N, L, 3)`` → ``(N,)`` m/s."""
+    lengths = np.linalg.norm(np.diff(paths[..., :2], axis=1), axis=2).sum(axis=1)
+    longest = lengths.max()
+    return speed * lengths / longest if longest > 0 else np.full(len(paths), speed)
+
+
+def start_holds(paths: np.ndarray, firmware: Firmware) -> np.ndarray:
+    """Hold at the first waypoint per UAV, s (0.1 s steps), so that all leave it together after climbs of different
+    heights from the ground: ``(N,)``."""
+    climb = paths[:, 0, 2] / firmware.climb_speed
+    return np.round(climb.max() - climb, 1)
+
+
+def mission_items(path: np.ndarray, speed: float, hold: float, end: End) -> list[Item]:
+    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path (a hold at its first node), the end."""
+    nodes = [tuple(map(float, p)) for p in path]
+    items = [Item(CMD_NAV_TAKEOFF, position=nodes[0]), Item(CMD_DO_CHANGE_SPEED, (1.0, float(speed), -1.0, 0.0)),
+             Item(CMD_NAV_WAYPOINT, (float(hold), 0.0, 0.0, 0.0), nodes[0])]
+    items += [Item(CMD_NAV_WAYPOINT, position=p) for p in nodes[1:]]
+    if end == "land":
+        items.append(Item(CMD_NAV_LAND, position=(*nodes[-1][:2], 0.0)))
+    elif end == "reverse":
+        items += [Item(CMD_NAV_WAYPOINT, position=p) for p in nodes[-2::-1]]
+        items.append(Item(CMD_NAV_LAND, position=(*nodes[0][:2], 0.0)))
+    else:
+        items.append(Item(CMD_NAV_RETURN_TO_LAUNCH))
+    return [Item(it.command, it.params, it.position, seq) for seq, it in enumerate(items, start=1)]
+
+
+def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec) -> list[UavMission]:
+    """The mission of every UAV path ``(N, L, 3)``, home on the ground below each path's start."""
+    fw = spec.autopilot
+    speeds, holds = uav_speeds(paths, spec.speed), start_holds(paths, fw)
+    return [fly(name, [*path[0, :2], 0.0], mission_items(path, v, h, spec.end), fw, spec.return_alt)
+            for name, path, v, h in zip(names, paths, speeds, holds)]
+
+
+# --- the certificate of the missions ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LegConflict:
+    """A leg of UAV ``uav`` closer than uav_radius + margin to obstacle ``obstacle`` (surface clearance, m)."""
+
+    uav: int
+    label: str
+    obstacle: int
+    clearance: float
+
+
+@dataclass(frozen=True)
+class MissionCertificate:
+    """Every leg of every UAV against the site, and every pair of UAVs over time (:func:`certify_missions`)."""
+
+    spec: MissionSpec
+    clearance: float  # smallest surface clearance over all legs, m
+    required_clearance: float  # uav_radius + margin
+    conflicts: list[LegConflict]
+    out_of_bounds: list[tuple[int, str]]  # (uav, leg label)
+    separation: Approach  # closest approach of two UAVs over time
+    required_separation: float  # 2·uav_radius + separation margin
+    band: list[tuple[int, float, float]]  # UAVs whose path legs leave the altitude band: (uav, lowest, highest) m
+    durations: list[float]  # s, each UAV's mission from take-off to landing
+
+    @property
+    def feasible(self) -> bool:
+        return not self.conflicts and not self.out_of_bounds and self.separation.distance >= self.required_separation
+
+    def problems(self, names: list[str]) -> list[str]:
+        """A phrase per reason the missions are unsafe, naming the UAV, the leg and the obstacle."""
+        out = [f"{names[c.uav]} leg '{c.label}' {_how_close(c.clearance, self.required_clearance)} obstacles"
+               f"[{c.obstacle}]" for c in self.conflicts]
+        out += [f"{names[u]} leg '{label}' leaves the bounds" for u, label in self.out_of_bounds]
+        s = self.separation
+        if s.distance < self.required_separation:
+            out.append(f"{names[s.pair[0]]} and {names[s.pair[1]]} come {s.distance:.2f} m apart at t = {s.time:.1f} s "
+                       f"(need ≥ {self.required_separation:g} m)")
+        return out
+
+    def describe(self, names: list[str]) -> str:
+        parts = self.problems(names)
+        return "; ".join(parts[:5]) + (f"; and {len(parts) - 5} more" if len(parts) > 5 else "")
+
+    def to_dict(self, names: list[str]) -> dict:
+        s = self.separation
+        return {
+            **self.spec.to_dict(),
+            "certified": self.feasible,
+            "clearance": _finite(self.clearance),
+            "required_clearance": self.required_clearance,
+            "min_separation": _finite(s.distance),
+            "min_separation_time_s": s.time,
+            "min_separation_pair": [names[s.pair[0]], names[s.pair[1]]],
+            "required_separation": self.required_separation,
+            "problems": self.problems(names),
+            "band_excursions": [{"uav": names[u], "lowest": lo, "highest": hi} for u, lo, hi in self.band],
+            "durations_s": self.durations,
+        }
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _how_close(clearance: float, need: float) -> str:
+    if clearance < 0:
+        return f"cuts {-clearance:.2f} m into"
+    return f"passes {clearance:.2f} m from the surface (need ≥ {need:g} m) of"
+
+
+def certify_missions(missions: list[UavMission], scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
+    """Certify every leg of every mission against ``scenario`` (obstacles with uav_radius + margin, bounds; the band
+    on path legs only, reported) and the separation of every pair over time."""
+    r = scenario.formation.uav_radius
+    need = r + spec.margin
+    conflicts, out, band, lowest = [], [], [], np.inf
+    z_lo, z_hi = scenario.altitude.min, scenario.altitude.max
+    for n, mission in enumerate(missions):
+        if not mission.legs:
+            continue
+        p0 = np.array([leg.start for leg in mission.legs])
+        p1 = np.array([leg.end for leg in mission.legs])
+        c = segment_clearances(p0, p1, scenario, inflate=need)  # (M, K)
+        lowest = min(lowest, float(c.min()))
+        conflicts += [LegConflict(n, mission.legs[m].label, int(k), float(c[m, k])) for m, k in np.argwhere(c < need)]
+        outside = outside_site(p0, scenario, on_ground=True) | outside_site(p1, scenario, on_ground=True)
+        out += [(n, mission.legs[m].label) for m in np.flatnonzero(outside)[:1]]  # the first leg that leaves
+        z = [p[2] for leg in mission.legs if leg.kind == "path" for p in (leg.start, leg.end)]
+        if z and not z_lo <= min(z) <= max(z) <= z_hi:
+            band.append((n, float(min(z)), float(max(z))))
+    conflicts.sort(key=lambda x: x.clearance)
+    separation = min_separation([m.trajectory() for m in missions])
+    return MissionCertificate(spec, lowest, need, conflicts, out, separation, 2 * r + spec.separation_margin, band,
+                              [m.duration for m in missions])
+
+
+def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
+    """The certificate of the missions thetaplan writes for UAV paths ``(N, L, 3)`` under ``spec``."""
+    return certify_missions(plan_missions(names, paths, spec), scenario, spec)
+
+
+def safe_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> list[End]:
+    """The ends (in :data:`ENDS` order) whose missions are certified, other settings as in ``spec``."""
+    return [e for e in ENDS if certify_plan(names, paths, scenario, replace(spec, end=e)).feasible]
