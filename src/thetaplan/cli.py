@@ -502,11 +502,19 @@ def validate(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+    missions: Annotated[Optional[list[Path]], typer.Option("--mission", help="Certify these .waypoints/.plan missions "
+                        "(edited ones too) against SCENARIO and each other; repeat for each UAV.", show_default=False)] = None,
+    firmware: Annotated[Optional[str], typer.Option(help="Autopilot of the missions: ardupilot or px4 (default: the "
+                        ".plan's firmwareType, else ardupilot).", show_default=False)] = None,
+    rtl_alt: RtlAltOption = None,
 ) -> None:
-    """Check a scenario (and a plan) without planning; exit 2 if planning cannot succeed, 3 if the plan collides."""
+    """Check a scenario (and a plan, or missions) without planning; exit 2 if planning cannot succeed, 3 if the plan or
+    a mission collides."""
     from thetaplan.diagnose import certain, prepare
     from thetaplan.planner import check_plan_matches, read_plan
 
+    if missions:
+        return _validate_missions(scenario, missions, firmware, rtl_alt)
     if plan_file is not None:
         made = read_plan(plan_file)
         if scenario is None:
@@ -531,12 +539,70 @@ def validate(
 
 
 def _validate_plan(made, source: Path) -> None:
-    """Print a plan's verdict; exit 3 if its certificate fails."""
+    """Print a plan's verdict and its missions'; exit 3 if either certificate fails."""
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
     console.print(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free "
                   f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)
+    if made.mission is not None:
+        table = Table(show_header=False, box=None)
+        table.add_column(style="bold")
+        table.add_column()
+        mission_rows(table, made.mission, made.names)
+        console.print(table)
+        refuse_unsafe_mission(made, False, f" ({source})")
+
+
+def _validate_missions(scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt) -> None:
+    """``validate --mission``: rebuild what each vehicle flies from its file and certify all of them together."""
+    from thetaplan.export.readback import read_mission
+    from thetaplan.geodesy import LocalFrame
+    from thetaplan.mission import FIRMWARES, MissionSpec, certify_missions, fly
+    from thetaplan.scenario import load_scenario
+
+    site = load_scenario(scenario)
+    source = _scenario_source(scenario)
+    if firmware is not None and firmware not in FIRMWARES:
+        raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    frame = LocalFrame.of(site, source)
+    read = [read_mission(f, frame) for f in files]
+    chosen = {firmware or m.firmware or "ardupilot" for m in read}
+    if len(chosen) > 1:
+        raise InputError(None, "--firmware", f"the missions name different firmware ({', '.join(sorted(chosen))}): "
+                         "give --firmware")
+    spec = MissionSpec(firmware=chosen.pop(), rtl_alt=rtl_alt)
+    flown = []
+    for path, m in zip(files, read):
+        try:
+            flown.append(fly(m.name, m.home, m.items, spec.autopilot, spec.return_alt))
+        except InputError as exc:
+            raise exc.with_source(path) from None
+    cert = certify_missions(flown, site, spec)
+    names = [m.name for m in flown]
+    table = Table(title=f"thetaplan validate — {len(files)} mission(s) on {site.name} ({source}), {spec.firmware}",
+                  show_header=False, box=None)
+    table.add_column(style="bold")
+    table.add_column()
+    for m in flown:
+        ends = {20: "RTL", 21: "LAND"}
+        last = next((ends[it.command] for it in reversed(m.items) if it.command in ends), "hovers at its last waypoint")
+        table.add_row(escape(m.name), f"{len(m.items)} items, {len(m.legs)} legs, {m.duration:.1f} s, ends: {last}")
+    verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
+    table.add_row("missions", verdict)
+    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
+    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
+                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    sep = cert.separation
+    if len(flown) > 1:
+        table.add_row("  separation", f"{sep.distance:.2f} m between {escape(names[sep.pair[0]])} and "
+                      f"{escape(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if cert.band:
+        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
+            f"{escape(names[n])} {lo:.2f}–{hi:.2f} m" for n, lo, hi in cert.band) + "[/]")
+    console.print(table)
+    if not cert.feasible:
+        raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
 
 
 def main() -> None:
