@@ -1,0 +1,139 @@
+import numpy as np
+import pytest
+
+from thetaplan.mission import (
+    ARDUPILOT, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, PX4,
+    Item, MissionSpec, certify_missions, certify_plan, fly, mission_items, plan_missions, safe_ends, start_holds,
+)
+from thetaplan.errors import InputError
+from thetaplan.formation import uav_paths
+from thetaplan.scenario import parse_scenario
+from thetaplan.separation import closest_approach, min_separation
+
+HOME = (0.0, 0.0, 0.0)
+# A hand-made centroid path around the bridge's obstacles (the same as tests/test_export.py's).
+DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
+
+
+def legs_of(items, firmware=ARDUPILOT, rtl_alt=None, home=HOME):
+    return fly("u", home, [Item(c, p, pos, seq) for seq, (c, p, pos) in enumerate(items, 1)], firmware, rtl_alt).legs
+
+
+def test_takeoff_waypoint_land_times_by_hand():
+    legs = legs_of([
+        (CMD_NAV_TAKEOFF, (0, 0, 0, 0), (0, 0, 30)),
+        (CMD_DO_CHANGE_SPEED, (1, 5, -1, 0), None),
+        (CMD_NAV_WAYPOINT, (4, 0, 0, 0), (0, 0, 30)),  # hold 4 s
+        (CMD_NAV_WAYPOINT, (0, 0, 0, 0), (100, 0, 30)),
+        (CMD_NAV_LAND, (0, 0, 0, 0), (100, 0, 0)),
+    ])
+    assert [leg.kind for leg in legs] == ["climb", "transit", "hold", "path", "end", "end", "end"]
+    # 30 m up at WPNAV_SPEED_UP 2.5 m/s; 100 m at 5 m/s; LAND: 20 m at 1.5 m/s to LAND_ALT_LOW, 10 m at 0.5 m/s.
+    assert [leg.duration for leg in legs] == pytest.approx([12, 0, 4, 20, 0, 20 / 1.5, 20])
+    np.testing.assert_allclose(legs[-1].end, [100, 0, 0])
+
+
+def test_a_sloped_leg_is_limited_by_the_climb_rate():
+    legs = legs_of([(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 10)), (CMD_NAV_WAYPOINT, (0,) * 4, (10, 0, 30))])
+    assert legs[-1].duration == pytest.approx(20 / 2.5)  # 10 m at 10 m/s would take 1 s; 20 m up takes 8 s
+
+
+def test_ardupilot_rtl_climbs_to_rtl_alt_returns_straight_loiters_and_lands():
+    items = [(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 20)), (CMD_NAV_WAYPOINT, (0,) * 4, (100, 0, 20)),
+             (CMD_NAV_RETURN_TO_LAUNCH, (0,) * 4, None)]
+    at_15 = legs_of(items, rtl_alt=15)  # below the current altitude: returns at 20 m (max(RTL_ALT, current))
+    rtl = [leg for leg in at_15 if leg.label.startswith("RTL")]
+    assert [leg.label.split(": ")[1] for leg in rtl] == ["climb", "return", "loiter", "descent", "final descent"]
+    np.testing.assert_allclose(rtl[1].start, [100, 0, 20])
+    np.testing.assert_allclose(rtl[1].end, [0, 0, 20])
+    assert [leg.duration for leg in rtl] == pytest.approx([0, 100 / 10, 5, 10 / 1.5, 10 / 0.5])
+    at_40 = [leg for leg in legs_of(items, rtl_alt=40) if leg.label.startswith("RTL")]
+    assert at_40[0].end[2] == 40 and at_40[0].duration == pytest.approx(20 / 2.5)
+
+
+def test_ardupilot_rtl_cone_limits_the_climb_near_home():
+    items = [(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 10)), (CMD_NAV_WAYPOINT, (0,) * 4, (4, 3, 10)),
+             (CMD_NAV_RETURN_TO_LAUNCH, (0,) * 4, None)]
+    climb = next(leg for leg in legs_of(items, rtl_alt=40) if leg.label.endswith("climb"))
+    assert climb.end[2] == pytest.approx(15)  # 5 m from home × RTL_CONE_SLOPE 3, above current + 2.5 m
+
+
+def test_px4_return_climbs_to_rtl_return_alt_and_descends_to_rtl_descend_alt():
+    items = [(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 30)), (CMD_NAV_WAYPOINT, (0,) * 4, (50, 0, 30)),
+             (CMD_NAV_RETURN_TO_LAUNCH, (0,) * 4, None)]
+    rtl = [leg for leg in legs_of(items, PX4) if leg.label.startswith("RTL")]
+    ends = [tuple(leg.end) for leg in rtl]
+    assert ends[:3] == [(50, 0, 60), (0, 0, 60), (0, 0, 30)]  # RTL_RETURN_ALT 60 m, RTL_DESCEND_ALT 30 m
+    assert ends[-1] == (0, 0, 0)
+
+
+def test_unmodelled_items_and_a_waypoint_before_takeoff_are_refused():
+    with pytest.raises(InputError, match="item 1: command 82 is not modelled"):
+        legs_of([(82, (0,) * 4, (0, 0, 10))])
+    with pytest.raises(InputError, match="item 1: NAV_WAYPOINT comes before any NAV_TAKEOFF"):
+        legs_of([(CMD_NAV_WAYPOINT, (0,) * 4, (0, 0, 10))])
+
+
+def test_closest_approach_of_two_crossing_uavs_by_hand():
+    a = (np.array([0.0, 20.0]), np.array([[-10, 0, 10], [10, 0, 10]], dtype=float))
+    b = (np.array([0.0, 20.0]), np.array([[0, -10, 10], [0, 10, 10]], dtype=float))
+    assert closest_approach(a, b) == pytest.approx((0.0, 10.0))
+    late = (np.array([0.0, 5.0, 25.0]), np.array([[0, -10, 10], [0, -10, 10], [0, 10, 10]], dtype=float))
+    # a(t) − b(t) = (t − 10, 15 − t) on 5 ≤ t ≤ 20: smallest at t = 12.5, 2.5·√2 m.
+    assert closest_approach(a, late) == pytest.approx((2.5 * np.sqrt(2), 12.5))
+    assert min_separation([a, b, late]).pair == (0, 1)
+
+
+def test_start_holds_make_the_uavs_leave_the_first_node_together(bridge):
+    paths = uav_paths(DETOUR, bridge.offsets)
+    holds = start_holds(paths, ARDUPILOT)
+    np.testing.assert_allclose(paths[:, 0, 2] / 2.5 + holds, 32 / 2.5)  # uav1 starts at 32 m, the others at 29 m
+    items = mission_items(paths[1], 5.0, holds[1], "reverse")
+    assert [it.command for it in items] == [22, 178] + [16] * (2 * len(DETOUR) - 1) + [21]
+    assert items[2].params[0] == pytest.approx(1.2)
+
+
+def test_bridge_rtl_at_15_m_passes_through_the_tower_and_the_pylon(bridge):
+    paths = uav_paths(DETOUR, bridge.offsets)
+    names = ["uav1", "uav2", "uav3"]
+    cert = certify_plan(names, paths, bridge, MissionSpec(end="rtl"))
+    assert not cert.feasible
+    hit = {(c.uav, c.obstacle) for c in cert.conflicts if "RTL" in c.label and "return" in c.label}
+    assert {(0, 0), (1, 1)} <= hit  # the 40 m tower and the pylon, as the issue found
+    assert "uav1 leg 'RTL (item" in cert.describe(names) and "obstacles[" in cert.describe(names)
+    assert safe_ends(names, paths, bridge, MissionSpec()) == ["reverse", "land"]
+    above = certify_plan(names, paths, bridge, MissionSpec(end="rtl", rtl_alt=45))
+    assert not above.conflicts and above.out_of_bounds  # over the tops, but above bounds.z = 40
+
+
+def test_reverse_and_land_missions_are_certified_with_separation_over_time(bridge):
+    paths = uav_paths(DETOUR, bridge.offsets)
+    for end in ("reverse", "land"):
+        cert = certify_plan(["a", "b", "c"], paths, bridge, MissionSpec(end=end))
+        assert cert.feasible, cert.describe(["a", "b", "c"])
+        assert cert.separation.distance == pytest.approx(3.0)  # uav1 and uav2 on the ground, 3 m apart
+
+
+def test_heading_formation_turns_and_stays_separated(bridge):
+    data = bridge.model_dump(mode="json")
+    data["formation"]["orientation"] = "heading"
+    turning = parse_scenario(data)
+    paths = uav_paths(DETOUR, turning.offsets, "heading")
+    missions = plan_missions(["a", "b", "c"], paths, MissionSpec())
+    cert = certify_missions(missions, turning, MissionSpec())
+    assert cert.feasible and cert.separation.distance >= 2 * 0.5 + 1.0
+    # Every pair keeps its distance at all breakpoints of the path part, where the rigid shape holds.
+    t, p = missions[0].trajectory()
+    assert len(t) == len(p) == len(missions[0].legs) + 1
+
+
+def test_a_uav_flying_into_another_is_caught(tiny):
+    climb = [(CMD_NAV_TAKEOFF, (0,) * 4, (10, 50, 25)), (CMD_DO_CHANGE_SPEED, (1, 5, -1, 0), None)]
+    a = fly("a", (10, 50, 0), [Item(c, p, q, i) for i, (c, p, q) in enumerate(
+        climb + [(CMD_NAV_WAYPOINT, (0,) * 4, (90, 50, 25))], 1)], ARDUPILOT)
+    b = fly("b", (50, 10, 0), [Item(c, p, q, i) for i, (c, p, q) in enumerate(
+        [(CMD_NAV_TAKEOFF, (0,) * 4, (50, 10, 25)), (CMD_DO_CHANGE_SPEED, (1, 5, -1, 0), None),
+         (CMD_NAV_WAYPOINT, (0,) * 4, (50, 90, 25))], 1)], ARDUPILOT)
+    cert = certify_missions([a, b], tiny, MissionSpec())
+    assert cert.separation.distance == pytest.approx(0.0, abs=1e-9) and not cert.feasible
+    assert "a and b come 0.00 m apart at t = 18.0 s" in cert.describe(["a", "b"])  # 10 s climb + 40 m at 5 m/s

@@ -1,0 +1,120 @@
+"""``thetaplan validate SCENARIO --mission FILE...``: missions read back, edits included, and certified again."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from thetaplan.cli import app
+from thetaplan.export import export
+from thetaplan.geodesy import LocalFrame
+from thetaplan.planner import PlannerSettings, make_plan
+from thetaplan.scenario import Origin
+
+DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
+TAB = "\t"
+
+
+@pytest.fixture(scope="module")
+def exported(bridge, tmp_path_factory):
+    plan = make_plan(bridge, PlannerSettings.resolve(bridge), DETOUR, np.array([1.0]), 1, 0.0, "max_iterations")
+    out = tmp_path_factory.mktemp("exported")
+    export(plan, ["waypoints", "plan"], out)
+    return out
+
+
+def validate(*args):
+    return CliRunner().invoke(app, ["validate", *map(str, args)])
+
+
+def missions(folder, suffix):
+    return [arg for n in (1, 2, 3) for arg in ("--mission", folder / f"bridge-uav{n}{suffix}")]
+
+
+@pytest.mark.parametrize("suffix", [".waypoints", ".plan"])
+def test_exported_missions_validate(exported, suffix):
+    result = validate(*missions(exported, suffix))
+    assert result.exit_code == 0, result.output
+    assert "certified" in result.output and "NOT" not in result.output
+
+
+def _edit_line(path, index, change):
+    lines = path.read_text().splitlines()
+    fields = lines[index + 1].split(TAB)
+    change(fields)
+    lines[index + 1] = TAB.join(fields)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_a_waypoint_moved_into_an_obstacle_is_caught(exported, bridge, tmp_path):
+    for n in (1, 2, 3):
+        (tmp_path / f"bridge-uav{n}.waypoints").write_text((exported / f"bridge-uav{n}.waypoints").read_text())
+    tower = LocalFrame.of(bridge).to_geodetic(np.array([48.0, 40.0, 30.0]))
+    _edit_line(tmp_path / "bridge-uav1.waypoints", 5, lambda f: f.__setitem__(slice(8, 10), [f"{tower[0]:.8f}",
+                                                                                              f"{tower[1]:.8f}"]))
+    result = validate(*missions(tmp_path, ".waypoints"))
+    assert result.exit_code == 3, result.output
+    assert "NOT collision-free" in result.output and "bridge-uav1 leg 'item 4->5' cuts" in result.output
+    assert "obstacles[0]" in result.output
+
+
+def test_speeds_edited_so_two_uavs_meet_are_caught(tmp_path):
+    """Two crossing missions on a one-cylinder site: uav b is slow enough to cross behind a; edited to 5 m/s like a,
+    both reach the crossing (50, 50, 25) at the same time."""
+    site = {"name": "cross", "origin": {"lat": 47.0, "lon": 8.0, "alt": 400.0},
+            "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]}, "start": [10, 50, 25], "target": [90, 50, 25],
+            "altitude": {"min": 10, "max": 30}, "obstacles": [{"center": [50, 50, 0], "radius": 4, "height": 20}],
+            "formation": {"offsets": [[1, 0, 0], [-1, 0, 0]], "uav_radius": 0.5}}
+    (tmp_path / "cross.yaml").write_text(yaml.safe_dump(site))
+    frame = LocalFrame(Origin(**site["origin"]))
+
+    def write(name, home, end, speed):
+        h = frame.to_geodetic(np.array(home, dtype=float), amsl=True)
+        up = frame.to_geodetic(np.array([*home[:2], 25.0]))
+        to = frame.to_geodetic(np.array([*end, 25.0]))
+        rows = [[0, 1, 0, 16, 0, 0, 0, 0, *h, 1], [1, 0, 3, 22, 0, 0, 0, 0, *up, 1],
+                [2, 0, 2, 178, 1, speed, -1, 0, 0, 0, 0, 1], [3, 0, 3, 16, 0, 0, 0, 0, *to, 1],
+                [4, 0, 3, 21, 0, 0, 0, 0, to[0], to[1], 0, 1]]
+        text = "QGC WPL 110\n" + "".join(TAB.join(f"{v:.8f}" if isinstance(v, float) else str(v) for v in r) + "\n"
+                                         for r in rows)
+        (tmp_path / f"{name}.waypoints").write_text(text)
+
+    write("a", [10, 50, 0], [90, 50], 5)
+    write("b", [50, 10, 0], [50, 90], 2)
+    args = [tmp_path / "cross.yaml", "--mission", tmp_path / "a.waypoints", "--mission", tmp_path / "b.waypoints"]
+    ok = validate(*args)
+    assert ok.exit_code == 0, ok.output
+    write("b", [50, 10, 0], [50, 90], 5)
+    met = validate(*args)
+    assert met.exit_code == 3, met.output
+    assert "a and b come 0.00 m apart at t = 18.0 s" in met.output
+
+
+@pytest.mark.parametrize("change, problem", [
+    (lambda text: text.replace(TAB, " "), "line 2: has 1 TAB-separated fields, QGroundControl needs exactly 12 "
+                                          "(separated by spaces, not TABs?)"),
+    (lambda text: text.replace(f"{TAB}1\n", "\n", 2), "line 2: has 11 TAB-separated fields"),
+    (lambda text: text.replace("QGC WPL 110", "QGC WPL 100"), "line 1: expected the header 'QGC WPL 110'"),
+    (lambda text: text[: text.rindex(TAB)] + f"{TAB}0\n", "autocontinue 0"),
+])
+def test_waypoints_that_qgroundcontrol_would_not_read_are_refused(exported, tmp_path, change, problem):
+    bad = tmp_path / "bad.waypoints"
+    bad.write_text(change((exported / "bridge-uav1.waypoints").read_text()))
+    result = validate("--mission", bad)
+    assert result.exit_code == 2 and problem in " ".join(result.output.split()), result.output
+    assert "Traceback" not in result.output
+
+
+def test_plan_survey_items_and_an_unmodelled_command_are_refused(exported, tmp_path):
+    doc = json.loads((exported / "bridge-uav1.plan").read_text())
+    doc["mission"]["items"][3] = {"type": "ComplexItem", "complexItemType": "survey"}
+    (tmp_path / "survey.plan").write_text(json.dumps(doc))
+    result = validate("--mission", tmp_path / "survey.plan")
+    assert result.exit_code == 2 and "mission.items[3]: only SimpleItems are modelled" in result.output
+    doc = json.loads((exported / "bridge-uav1.plan").read_text())
+    doc["mission"]["items"][4]["command"] = 82  # NAV_SPLINE_WAYPOINT
+    (tmp_path / "spline.plan").write_text(json.dumps(doc))
+    result = validate("--mission", tmp_path / "spline.plan")
+    assert result.exit_code == 2 and "spline.plan: item 5: command 82 is not modelled" in result.output
