@@ -216,6 +216,29 @@ def test_lossy_late_link_still_completes_collision_free_and_shows_degradation(br
     assert np.all(flight.phase[-1] >= IN_FORMATION)
 
 
+def test_a_plan_with_a_mission_is_flown_from_take_off_to_landing(bridge):
+    from thetaplan.mission import MissionSpec
+    from thetaplan.simulate.run import mission_tail
+    from thetaplan.simulate.trajectory import LANDED, RETURNING
+
+    centroid = np.array([[40.0, 8.0, 6.0], [44.0, 10.0, 6.0], [46.0, 14.0, 7.0]])
+    scenario = bridge.model_copy(update={"start": list(centroid[0]), "target": list(centroid[-1])})
+    made = make_plan(scenario, PlannerSettings(), centroid, np.zeros(1), 0, 0.0, "hand-made")
+    made = made.with_mission(MissionSpec(end="reverse"))
+    tail = mission_tail(made)
+    paths = made.paths
+    # The path back to the start, then LAND: approach (in place), descent to LAND_ALT_LOW (none, below it), final.
+    np.testing.assert_allclose(tail[:, :2], paths[:, -2::-1][:, :2])
+    np.testing.assert_allclose(tail[:, -1], np.concatenate([paths[:, 0, :2], np.zeros((3, 1))], axis=1))
+    params = SimParams(trajectory=TrajectoryParams(hold=0.5, settle=2.0), gps=QUIET_GPS)
+    flight = simulate(made, params)
+    assert {RETURNING, LANDED} <= set(np.unique(flight.phase))
+    m = flight_metrics(flight, made.scenario, made.names, made.mission)
+    assert m["whole_mission"] and m["landed"] and m["completed"] and m["collision_free"]
+    np.testing.assert_allclose(flight.flown_p[-1, :, :2], paths[:, 0, :2], atol=0.2)  # back home
+    assert m["planned_mission"]["certified"] and m["min_inter_uav_distance"] >= 2 * bridge.formation.uav_radius
+
+
 # --- command line ---
 
 @pytest.fixture()

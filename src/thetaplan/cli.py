@@ -362,13 +362,15 @@ def simulate(
 
     params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed)
     flight_plan = read_plan(plan_file)
+    if flight_plan.mission is None and flight_plan.feasible:  # a plan file without one: the default certified end
+        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
     if not flight_plan.feasible:
         err_console.print(f"[yellow]warning:[/] {plan_file} is NOT collision-free as planned; simulating it anyway")
     names = [u.name for u in flight_plan.uavs]
     with progress_bar(100, "simulating") as bar:
         task = bar.add_task(params.engine, total=100, status="")
         flight = run_simulation(flight_plan, params, progress=lambda f: bar.update(task, completed=round(100 * f)))
-    metrics = flight_metrics(flight, flight_plan.scenario, names)
+    metrics = flight_metrics(flight, flight_plan.scenario, names, flight_plan.mission)
     written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
     _print_simulation_summary(metrics, out, written)
     if not metrics["collision_free"]:
@@ -396,6 +398,12 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
     table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
                   + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    planned = m.get("planned_mission")
+    if planned is not None:
+        table.add_row("mission", f"take-off to landing, end {planned['end']}: "
+                      f"{'landed' if m['landed'] else '[bold red]not landed[/]'}; closest UAVs certified "
+                      f"{fmt(planned['min_separation'])} m, flown {m['min_inter_uav_distance']:.2f} m; clearance certified "
+                      f"{fmt(planned['min_obstacle_clearance'])} m, flown {fmt(m['min_obstacle_clearance'])} m")
     link = m["link"]
     table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
                   f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")

@@ -11,7 +11,7 @@ from scipy.spatial import cKDTree
 from thetaplan.certificate import clearances
 from thetaplan.scenario import Scenario
 from thetaplan.simulate.run import Flight
-from thetaplan.simulate.trajectory import CLIMBING, IN_FORMATION
+from thetaplan.simulate.trajectory import CLIMBING, FORMATION_PHASES
 
 
 def logged(flight: Flight, array: np.ndarray) -> np.ndarray:
@@ -45,9 +45,13 @@ def closest_point_error(flight: Flight) -> tuple[np.ndarray, np.ndarray]:
 
 
 def arrival_times(flight: Flight, radius: float) -> np.ndarray:
-    """Time each UAV enters, for good, the ball of ``radius`` about its target; NaN if it never does. ``(N,)``."""
-    targets = flight.trajectory.nodes[:, -1, :]
-    outside = np.linalg.norm(flight.flown_p - targets[None], axis=2) > radius  # (S, N)
+    """Time each UAV enters, for good, the ball of ``radius`` about its target; NaN if it never does. ``(N,)``.
+
+    "For good": until the end of the settle at the target (a whole mission flies on from there)."""
+    traj = flight.trajectory
+    targets = traj.nodes[:, traj.target_leg + 1 if traj.target_leg >= 0 else -1, :]
+    window = flight.times <= traj.arrival + traj.settle
+    outside = np.linalg.norm(flight.flown_p[window] - targets[None], axis=2) > radius  # (S, N)
     last_out = len(outside) - 1 - np.argmax(outside[::-1], axis=0)
     arrived = ~outside[-1]
     times = flight.times[np.minimum(last_out + 1, len(flight.times) - 1)]
@@ -58,13 +62,15 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
-def flight_metrics(flight: Flight, scenario: Scenario, names: list[str]) -> dict[str, Any]:
-    """All metrics of ``flight`` over ``scenario`` (the metrics.json content)."""
+def flight_metrics(flight: Flight, scenario: Scenario, names: list[str], mission=None) -> dict[str, Any]:
+    """All metrics of ``flight`` over ``scenario`` (the metrics.json content); with the plan's ``mission``
+    certificate, what it certified next to what was flown (``planned_mission``)."""
     r = scenario.formation.uav_radius
     airborne = flight.phase >= CLIMBING
     err = equal_time_error(flight)[airborne]
     _, closest = closest_point_error(flight)
-    shape = np.abs(pair_distances(flight.flown_p[flight.phase >= IN_FORMATION]) - pair_distances(flight.offsets))
+    formation = np.isin(flight.phase, FORMATION_PHASES)
+    shape = np.abs(pair_distances(flight.flown_p[formation]) - pair_distances(flight.offsets))
     separation = pair_distances(flight.flown_p).min()
     polylines = logged(flight, flight.flown_p).transpose(1, 0, 2)  # (N, T, 3)
     clearance = clearances(polylines, scenario).min(axis=(1, 2))  # (N,)
@@ -104,6 +110,8 @@ def flight_metrics(flight: Flight, scenario: Scenario, names: list[str]) -> dict
         "completed": completed,
         "arrival_time_spread": float(np.ptp(arrival)) if completed else None,
         "planned_arrival_time": flight.trajectory.arrival,
+        "whole_mission": flight.trajectory.has_tail,  # take-off to landing (the plan's end), not only the path
+        "landed": bool(np.all(flight.flown_p[-1, :, 2] < 0.5)) if flight.trajectory.has_tail else None,
         "flight_time": float(np.max(arrival) - takeoff) if completed else None,
         "link": {
             "messages_sent": link.sent,
@@ -112,6 +120,10 @@ def flight_metrics(flight: Flight, scenario: Scenario, names: list[str]) -> dict
             "mean_delay_s": float(link.delays.mean()) if link.delays.size else None,
             "mean_state_age_s": _finite(flight.neighbour_age),
             "neighbour_error_rms": _finite(flight.neighbour_error),
+        },
+        "planned_mission": None if mission is None else {
+            "end": mission.spec.end, "min_separation": _finite(mission.separation.distance),
+            "min_obstacle_clearance": _finite(mission.clearance), "certified": mission.feasible,
         },
         "elapsed_s": flight.elapsed_s,
         "params": dataclasses.asdict(flight.params),

@@ -14,7 +14,7 @@ from thetaplan.simulate.dynamics import PositionGains, VehicleParams
 from thetaplan.simulate.engines import get_engine
 from thetaplan.simulate.environment import GpsParams, WindParams, gps_errors, wind_field
 from thetaplan.simulate.link import LinkParams, LinkSchedule, schedule
-from thetaplan.simulate.trajectory import IN_FORMATION, ON_GROUND, Trajectory, TrajectoryParams, build_trajectory
+from thetaplan.simulate.trajectory import FORMATION_PHASES, ON_GROUND, Trajectory, TrajectoryParams, build_trajectory
 
 
 @dataclass(frozen=True)
@@ -72,20 +72,40 @@ def neighbour_view(hist_p, hist_v, latest, k, dt, max_age, valid_phase):
     return points, weights, age
 
 
+def mission_tail(plan: Plan) -> np.ndarray | None:
+    """The nodes every UAV flies after its target in the plan's certified missions ``(N, E, 3)`` (thetaplan.mission's
+    end legs, holds left out); None for a plan without a mission."""
+    if plan.mission is None:
+        return None
+    from thetaplan.mission import plan_missions
+
+    paths = plan.paths
+    tails = []
+    for mission, path in zip(plan_missions(plan.names, paths, plan.mission.spec), paths):
+        moving = [leg for leg in mission.legs if leg.kind != "hold"]
+        reached = [i for i, leg in enumerate(moving) if leg.kind == "path"][len(path) - 2]  # the leg to the target
+        tails.append([leg.end for leg in moving[reached + 1:]])
+    if len({len(t) for t in tails}) != 1:
+        raise ValueError("the UAVs' end legs differ in number: the shared progress law cannot fly them")
+    return np.array(tails, dtype=float)
+
+
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:
-    """Fly ``plan`` with ``params``; ``progress(fraction)`` is called about a hundred times."""
-    return fly(np.stack([u.path for u in plan.uavs]), np.stack([u.offset for u in plan.uavs]), params, progress)
+    """Fly ``plan`` with ``params`` — its whole mission, take-off to landing, when the plan has one (``plan.mission``);
+    ``progress(fraction)`` is called about a hundred times."""
+    return fly(plan.paths, np.stack([u.offset for u in plan.uavs]), params, progress, tail=mission_tail(plan))
 
 
 def fly(
     paths: np.ndarray, offsets: np.ndarray, params: SimParams = SimParams(),
-    progress: Callable[[float], None] | None = None,
+    progress: Callable[[float], None] | None = None, tail: np.ndarray | None = None,
 ) -> Flight:
-    """Fly planned UAV paths ``(N, L, 3)`` (each the centroid path plus its offset ``(N, 3)``) from the ground."""
+    """Fly planned UAV paths ``(N, L, 3)`` (each the centroid path plus its offset ``(N, 3)``) from the ground, then
+    the ``tail`` ``(N, E, 3)`` of a whole mission if given."""
     t0 = time.perf_counter()
     spec = get_engine(params.engine)
     n = len(paths)
-    traj = build_trajectory(paths, params.trajectory)
+    traj = build_trajectory(paths, params.trajectory, tail)
     dt = 1.0 / params.step_hz
     steps = int(np.ceil(traj.duration / dt)) + 1
     times = np.arange(steps) * dt
@@ -104,7 +124,7 @@ def fly(
     flown_p = np.empty((steps, n, 3))
     flown_v = np.empty((steps, n, 3))
     command_p = ref_p.copy()
-    in_formation = phase >= IN_FORMATION
+    in_formation = np.isin(phase, FORMATION_PHASES)
     est_p = engine.p.copy()
     integral = np.zeros((n, 3))
     ki = np.asarray(params.formation.integral_gain)

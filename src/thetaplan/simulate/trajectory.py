@@ -5,6 +5,10 @@ share one progress law: on leg j each is the same fraction of the way along its 
 leave, pass every node and arrive together. The progress law is a trapezoidal speed profile per leg (entry and exit
 speed, cruise, acceleration limit), with the speed at every node capped so that no UAV's velocity jumps by more than
 ``corner_jump`` there (a sharp turn is taken at a near stop, a straight continuation at cruise speed).
+
+A whole mission adds a ``tail`` after the target (thetaplan.mission's end legs: the path back, an RTL, the
+landing): after ``settle`` s at the target the UAVs fly it from rest under the same kind of progress law, vertical
+legs at the climb speed, and then stay where it ends (on the ground).
 """
 
 from __future__ import annotations
@@ -13,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Mission phases, broadcast as the "status" of every UAV.
-ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED = 0, 1, 2, 3
+# Mission phases, broadcast as the "status" of every UAV; RETURNING and LANDED only in a whole mission (a tail).
+ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED, RETURNING, LANDED = 0, 1, 2, 3, 4, 5
+FORMATION_PHASES = (IN_FORMATION, ARRIVED)  # the formation controller acts on the path and at the target
 
 
 @dataclass(frozen=True)
@@ -22,7 +27,7 @@ class TrajectoryParams:
     """Speed limits of the references. Every UAV (not just the centroid) respects them."""
 
     cruise_speed: float = 3.0  # m/s along the path
-    climb_speed: float = 1.5  # m/s during the take-off
+    climb_speed: float = 1.5  # m/s on vertical legs (the take-off, the landing)
     max_acceleration: float = 1.0  # m/s² along the path
     corner_jump: float = 0.25  # m/s, the largest velocity change of any UAV's reference at a node
     hold: float = 2.0  # s on the ground before take-off
@@ -33,7 +38,7 @@ class TrajectoryParams:
 class Trajectory:
     """UAV polylines ``nodes (N, M+1, 3)`` and a shared progress law over the M legs (trapezoid per leg)."""
 
-    nodes: np.ndarray  # (N, M+1, 3): ground point, then the planned path of each UAV
+    nodes: np.ndarray  # (N, M+1, 3): ground point, the planned path of each UAV, then the tail if any
     lengths: np.ndarray  # (M,) driver length of each leg (the longest climb for leg 0, the centroid's after)
     t_start: np.ndarray  # (M,) time each leg starts, s
     entry: np.ndarray  # (M,) entry speed of the driver, m/s
@@ -43,11 +48,24 @@ class Trajectory:
     t_cruise: np.ndarray
     t_decel: np.ndarray
     settle: float
+    target_leg: int = -1  # the last leg of the planned path (the others after it are the tail)
+
+    def _leg_end(self, leg: int) -> float:
+        return float(self.t_start[leg] + self.t_accel[leg] + self.t_cruise[leg] + self.t_decel[leg])
+
+    @property
+    def has_tail(self) -> bool:
+        return self.target_leg not in (-1, len(self.t_start) - 1)
 
     @property
     def arrival(self) -> float:
         """Time every reference reaches its target, s."""
-        return float(self.t_start[-1] + self.t_accel[-1] + self.t_cruise[-1] + self.t_decel[-1])
+        return self._leg_end(self.target_leg)
+
+    @property
+    def mission_end(self) -> float:
+        """Time every reference reaches the end of its mission (its target, or the tail's end), s."""
+        return self._leg_end(-1)
 
     @property
     def takeoff_end(self) -> float:
@@ -56,7 +74,7 @@ class Trajectory:
 
     @property
     def duration(self) -> float:
-        return self.arrival + self.settle
+        return self.mission_end + self.settle
 
     def progress(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Leg index, distance along the leg, speed and acceleration of the driver at times ``t (T,)``."""
@@ -84,10 +102,12 @@ class Trajectory:
     def phase(self, t: np.ndarray) -> np.ndarray:
         """Mission phase (ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED) at times ``t (T,)``."""
         t = np.asarray(t, dtype=float)
-        return np.select(
-            [t < self.t_start[0], t < self.takeoff_end, t < self.arrival], [ON_GROUND, CLIMBING, IN_FORMATION],
-            ARRIVED,
-        )
+        if not self.has_tail:
+            return np.select([t < self.t_start[0], t < self.takeoff_end, t < self.arrival],
+                             [ON_GROUND, CLIMBING, IN_FORMATION], ARRIVED)
+        return np.select([t < self.t_start[0], t < self.takeoff_end, t < self.arrival,
+                          t < self.t_start[self.target_leg + 1], t < self.mission_end],
+                         [ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED, RETURNING], LANDED)
 
 
 def _trapezoids(lengths, v_max, a_max, v_nodes):
@@ -115,24 +135,42 @@ def _node_speed_caps(nodes: np.ndarray, lengths: np.ndarray, corner_jump: float,
     return np.concatenate([[0.0], caps, [0.0]])
 
 
-def build_trajectory(uav_paths: np.ndarray, params: TrajectoryParams = TrajectoryParams()) -> Trajectory:
-    """The mission reference for planned UAV paths ``(N, L, 3)``: hold, climb from the ground, fly, settle."""
+def _profile(nodes: np.ndarray, driver: np.ndarray, params: TrajectoryParams) -> tuple[np.ndarray, ...]:
+    """Repeated nodes dropped, then the trapezoids of a chain of legs that starts and ends at rest: ``nodes``,
+    ``lengths``, ``a_max`` and the trapezoid arrays. ``driver``: each leg's length in progress units ``(M,)``."""
+    keep = np.concatenate([[True], driver > 1e-9])  # drop repeated nodes
+    nodes, lengths = nodes[:, keep, :], driver[keep[1:]]
+    # The driver is scaled so that no UAV exceeds the limits: UAV speed = driver speed × (its leg / driver leg).
+    legs = np.diff(nodes, axis=1)
+    ratio = (np.linalg.norm(legs, axis=2) / lengths).max(axis=0)  # (M,)
+    vertical = np.linalg.norm(legs[..., :2], axis=2).max(axis=0) < 1e-6
+    v_max = np.where(vertical, params.climb_speed, params.cruise_speed) / ratio
+    a_max = params.max_acceleration / ratio
+    caps = _node_speed_caps(nodes, lengths, params.corner_jump, v_max)
+    return (nodes, lengths, a_max, *_trapezoids(lengths, v_max, a_max, caps))
+
+
+def build_trajectory(uav_paths: np.ndarray, params: TrajectoryParams = TrajectoryParams(),
+                     tail: np.ndarray | None = None) -> Trajectory:
+    """The mission reference for planned UAV paths ``(N, L, 3)``: hold, climb from the ground, fly, settle; with a
+    ``tail`` ``(N, E, 3)`` (the nodes after the target), then fly it and settle where it ends."""
     paths = np.asarray(uav_paths, dtype=float)
     ground = paths[:, :1, :].copy()
     ground[..., 2] = 0.0
     nodes = np.concatenate([ground, paths], axis=1)  # (N, L+1, 3)
-    centre = nodes.mean(axis=0)
-    lengths = np.linalg.norm(np.diff(centre, axis=0), axis=1)
-    lengths[0] = np.linalg.norm(nodes[:, 1] - nodes[:, 0], axis=1).max()  # the longest climb sets its time
-    keep = np.concatenate([[True], lengths > 1e-9])  # drop repeated nodes
-    nodes, lengths = nodes[:, keep, :], lengths[keep[1:]]
-    # The driver is scaled so that no UAV exceeds the limits: UAV speed = driver speed × (its leg / driver leg).
-    ratio = (np.linalg.norm(np.diff(nodes, axis=1), axis=2) / lengths).max(axis=0)  # (M,)
-    limit = np.full(len(lengths), params.cruise_speed)
-    limit[0] = params.climb_speed
-    v_max = limit / ratio
-    a_max = params.max_acceleration / ratio
-    caps = _node_speed_caps(nodes, lengths, params.corner_jump, v_max)
-    u0, peak, t1, t2, t3 = _trapezoids(lengths, v_max, a_max, caps)
+    driver = np.linalg.norm(np.diff(nodes.mean(axis=0), axis=0), axis=1)
+    driver[0] = np.linalg.norm(nodes[:, 1] - nodes[:, 0], axis=1).max()  # the longest climb sets its time
+    nodes, lengths, a_max, u0, peak, t1, t2, t3 = _profile(nodes, driver, params)
     t_start = params.hold + np.concatenate([[0.0], np.cumsum(t1 + t2 + t3)[:-1]])
-    return Trajectory(nodes, lengths, t_start, u0, peak, a_max, t1, t2, t3, params.settle)
+    target_leg = len(lengths) - 1
+    if tail is not None and len(tail[0]):
+        back = np.concatenate([nodes[:, -1:], np.asarray(tail, dtype=float)], axis=1)
+        driver = np.linalg.norm(np.diff(back, axis=1), axis=2).max(axis=0)  # the longest UAV leg: centroids may rest
+        more = _profile(back, driver, params)
+        if len(more[1]):
+            begin = t_start[-1] + t1[-1] + t2[-1] + t3[-1] + params.settle
+            t_start = np.concatenate([t_start, begin + np.concatenate([[0.0], np.cumsum(sum(more[-3:]))[:-1]])])
+            nodes = np.concatenate([nodes, more[0][:, 1:]], axis=1)
+            lengths, a_max, u0, peak, t1, t2, t3 = (np.concatenate([a, b]) for a, b in
+                                                   zip((lengths, a_max, u0, peak, t1, t2, t3), more[1:]))
+    return Trajectory(nodes, lengths, t_start, u0, peak, a_max, t1, t2, t3, params.settle, target_leg)
