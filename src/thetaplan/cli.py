@@ -94,9 +94,14 @@ RtlAltOption = Annotated[Optional[float], typer.Option(
     "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
     "60 m PX4).", show_default=False)]
 FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
+MarginOption = Annotated[Optional[float], typer.Option(
+    min=0.0, max=1000.0, help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
+    "model leaves out (wind drift, corner cutting; docs/model.md). Default 0 (the plan's, on export).",
+    show_default=False)]
 
 
-def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = 5.0):
+def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = 5.0,
+                 margin: Optional[float] = None):
     """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
     from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
 
@@ -104,7 +109,7 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
         raise InputError(None, "--end", f"must be one of {', '.join(ENDS)} (got {end!r})")
     if firmware not in FIRMWARES:
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
-    return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed)
+    return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
 
 
 def certified_mission(result, spec, chosen: bool):
@@ -274,6 +279,7 @@ def export(
     rtl_alt: RtlAltOption = None,
     firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
                                                         "ardupilot).", show_default=False)] = None,
+    margin: MarginOption = None,
     force: Annotated[bool, typer.Option("--force", help="Export even a plan or an end that is not collision-free.")] = False,
 ) -> None:
     """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV; the missions are certified
@@ -287,7 +293,8 @@ def export(
     recorded = result.mission.spec if result.mission is not None else None
     spec = mission_spec(end or (recorded.end if recorded else None),
                         rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
-                        firmware or (recorded.firmware if recorded else "ardupilot"), speed)
+                        firmware or (recorded.firmware if recorded else "ardupilot"), speed,
+                        margin if margin is not None or recorded is None else recorded.margin)
     _refuse_infeasible(result, plan_file, force)
     result = certified_mission(result, spec, end is not None or recorded is not None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
@@ -515,6 +522,7 @@ def validate(
     firmware: Annotated[Optional[str], typer.Option(help="Autopilot of the missions: ardupilot or px4 (default: the "
                         ".plan's firmwareType, else ardupilot).", show_default=False)] = None,
     rtl_alt: RtlAltOption = None,
+    margin: MarginOption = None,
 ) -> None:
     """Check a scenario (and a plan, or missions) without planning; exit 2 if planning cannot succeed, 3 if the plan or
     a mission collides."""
@@ -522,7 +530,7 @@ def validate(
     from thetaplan.planner import check_plan_matches, read_plan
 
     if missions:
-        return _validate_missions(scenario, missions, firmware, rtl_alt)
+        return _validate_missions(scenario, missions, firmware, rtl_alt, margin or 0.0)
     if plan_file is not None:
         made = read_plan(plan_file)
         if scenario is None:
@@ -562,7 +570,8 @@ def _validate_plan(made, source: Path) -> None:
         refuse_unsafe_mission(made, False, f" ({source})")
 
 
-def _validate_missions(scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt) -> None:
+def _validate_missions(scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt,
+                       margin: float) -> None:
     """``validate --mission``: rebuild what each vehicle flies from its file and certify all of them together."""
     from thetaplan.export.readback import read_mission
     from thetaplan.geodesy import LocalFrame
@@ -579,7 +588,7 @@ def _validate_missions(scenario: Optional[Path], files: list[Path], firmware: Op
     if len(chosen) > 1:
         raise InputError(None, "--firmware", f"the missions name different firmware ({', '.join(sorted(chosen))}): "
                          "give --firmware")
-    spec = MissionSpec(firmware=chosen.pop(), rtl_alt=rtl_alt)
+    spec = MissionSpec(firmware=chosen.pop(), rtl_alt=rtl_alt, margin=margin)
     flown = []
     for path, m in zip(files, read):
         try:
