@@ -12,7 +12,7 @@ legs, so what is certified is what is written and flown.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -33,7 +33,8 @@ COMMAND_NAMES = {CMD_NAV_WAYPOINT: "NAV_WAYPOINT", CMD_NAV_RETURN_TO_LAUNCH: "NA
                  CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
 
 End = Literal["reverse", "land", "rtl"]
-ENDS: tuple[End, ...] = ("reverse", "land", "rtl")  # the order of preference of the default end
+ENDS: tuple[End, ...] = get_args(End)  # in the order of preference of the default end
+FirmwareName = Literal["ardupilot", "px4"]
 SEPARATION_MARGIN = 1.0  # m beyond 2·uav_radius between UAVs (docs/model.md: what the timing model leaves out)
 
 
@@ -74,7 +75,7 @@ class MissionSpec:
     """How the missions are written and flown: the end, the firmware, speeds and the margins certified."""
 
     end: End = "reverse"
-    firmware: str = "ardupilot"
+    firmware: FirmwareName = "ardupilot"
     rtl_alt: float | None = None  # m above home for --end rtl; None: the firmware's default
     speed: float = 5.0  # m/s, cruise speed on the longest UAV path
     margin: float = 0.0  # m beyond uav_radius to every obstacle, on every leg
@@ -185,8 +186,8 @@ def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
     target = home[2] + max(target, z)
     flyer.go([*pos[:2], target], f"{label}: climb", "end")
     flyer.go([*home[:2], target], f"{label}: return", "end", fw.rtl_speed)
-    if fw.rtl_descend_alt > 0 and target > home[2] + fw.rtl_descend_alt:
-        flyer.go([*home[:2], home[2] + fw.rtl_descend_alt], f"{label}: descent to RTL_DESCEND_ALT", "end")
+    if fw.rtl_descend_alt > 0:  # a leg even when already lower (of length 0): every UAV flies as many legs
+        flyer.go([*home[:2], min(target, home[2] + fw.rtl_descend_alt)], f"{label}: descent to RTL_DESCEND_ALT", "end")
     flyer.hold(fw.rtl_loiter_s, f"{label}: loiter")
     flyer.descend(home[2], label)
 

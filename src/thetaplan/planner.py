@@ -11,7 +11,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Callable, Literal
+from typing import Annotated, Any, Callable
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -21,7 +21,7 @@ from thetaplan.certificate import Certificate, certify
 from thetaplan.cost import PathCost, Weights
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
-from thetaplan.mission import ENDS, FIRMWARES, MissionCertificate, MissionSpec, certify_plan
+from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
 from thetaplan.problem import Constraint, Initialisation, PathProblem
 from thetaplan.scenario import (
@@ -238,8 +238,8 @@ class _MissionEntry(BaseModel):
     """The mission settings a plan file records (its certificate is always recomputed)."""
 
     model_config = _PLAN_CONFIG
-    end: Literal[ENDS]  # type: ignore[valid-type]
-    firmware: Literal[tuple(FIRMWARES)]  # type: ignore[valid-type]
+    end: End
+    firmware: FirmwareName
     rtl_alt: Annotated[float, Field(ge=0, le=10_000)]
     speed: Annotated[float, Field(gt=0, le=100)]
     margin: Annotated[float, Field(ge=0, le=1000)] = 0.0

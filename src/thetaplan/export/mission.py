@@ -14,8 +14,10 @@ import numpy as np
 
 from thetaplan.export.base import ExportOptions
 from thetaplan.geodesy import LocalFrame
-from thetaplan.mission import CMD_DO_CHANGE_SPEED, Item, UavMission, plan_missions as model_missions
+from thetaplan.mission import CMD_DO_CHANGE_SPEED, Item, UavMission, plan_missions as model_missions, uav_speeds
 from thetaplan.planner import Plan
+
+__all__ = ["Mission", "MissionItem", "mavlink_item", "plan_missions", "uav_speeds"]  # uav_speeds: the model's
 
 # MAV_FRAME
 FRAME_GLOBAL = 0  # altitude above mean sea level

@@ -85,9 +85,8 @@ def mission_tail(plan: Plan) -> np.ndarray | None:
         moving = [leg for leg in mission.legs if leg.kind != "hold"]
         reached = [i for i, leg in enumerate(moving) if leg.kind == "path"][len(path) - 2]  # the leg to the target
         tails.append([leg.end for leg in moving[reached + 1:]])
-    if len({len(t) for t in tails}) != 1:
-        raise ValueError("the UAVs' end legs differ in number: the shared progress law cannot fly them")
-    return np.array(tails, dtype=float)
+    most = max(len(t) for t in tails)  # the shared progress law needs as many nodes for all: repeat the last
+    return np.array([t + [t[-1]] * (most - len(t)) for t in tails], dtype=float)
 
 
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:
