@@ -1,12 +1,17 @@
-"""The exact collision certificate of a plan: every UAV segment against every cylinder, no sampling."""
+"""The exact collision certificate of a plan: every UAV segment against every obstacle and over the terrain's every
+cell, no sampling; and where each UAV leaves the altitude band (reported, not a collision).
+
+Cylinders in closed form (:mod:`thetaplan.geometry`); polygon prisms by shapely's segment-to-polygon distance, so the
+certificate shares no code with the cost kernels' prism geometry (:mod:`thetaplan.polygons`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 
-from thetaplan.geometry import axis_distance
+from thetaplan.geometry import FLAT_DZ, axis_distance
 from thetaplan.scenario import Scenario
 
 
@@ -17,61 +22,115 @@ class Conflict:
     uav: int
     segment: int  # from node `segment` to node `segment + 1`
     obstacle: int
-    clearance: float  # horizontal distance to the cylinder's surface, m (negative: inside)
+    clearance: float  # horizontal distance to the obstacle's surface, m (negative: inside a cylinder; 0: enters)
+
+
+@dataclass(frozen=True)
+class GroundConflict:
+    """One UAV segment that comes closer to the terrain than ``terrain.clearance`` somewhere along it."""
+
+    uav: int
+    segment: int
+    height: float  # a lower bound of the segment's least height above the ground, m (negative: below it)
+
+
+@dataclass(frozen=True)
+class BandExcursion:
+    """A UAV node outside the altitude band, or (over terrain) a segment that may dip below its floor."""
+
+    uav: int
+    where: str  # "node i" or "segment i->i+1"
+    excess: float  # metres outside the band (a bound for a segment)
 
 
 @dataclass(frozen=True)
 class Certificate:
-    """Result of :func:`certify`. ``clearance`` is the smallest surface clearance over all pairs (``inf`` if none)."""
+    """Result of :func:`certify`. ``clearance`` is the smallest surface clearance over all pairs (``inf`` if none).
+    ``band`` lists where UAVs leave the altitude band: a fact about the plan, not a collision."""
 
     feasible: bool
     clearance: float
     conflicts: list[Conflict] = field(default_factory=list)
     out_of_bounds: list[tuple[int, int]] = field(default_factory=list)  # (uav, node)
+    ground: list[GroundConflict] = field(default_factory=list)
+    band: list[BandExcursion] = field(default_factory=list)
 
     def describe(self, names: list[str]) -> str:
         """A plain sentence naming the obstacles and segments that make the plan unsafe."""
         parts = [f"{names[c.uav]} segment {c.segment}->{c.segment + 1} {_how_close(c.clearance)} obstacles[{c.obstacle}]"
                  for c in self.conflicts[:5]]
+        parts += [f"{names[g.uav]} segment {g.segment}->{g.segment + 1} comes within {g.height:.2f} m of the terrain"
+                  for g in self.ground[:5]]
         parts += [f"{names[u]} node {i} lies outside the bounds or at/below ground" for u, i in self.out_of_bounds[:5]]
-        more = len(self.conflicts) + len(self.out_of_bounds) - len(parts)
+        more = len(self.conflicts) + len(self.ground) + len(self.out_of_bounds) - len(parts)
         return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
 
 
 def _how_close(clearance: float) -> str:
     if clearance < 0:
         return f"cuts {-clearance:.2f} m into"
+    if clearance == 0:
+        return "enters"
     return f"passes only {clearance:.2f} m from the surface of"
 
 
-def segment_clearances(p0: np.ndarray, p1: np.ndarray, scenario: Scenario, inflate: float | None = None) -> np.ndarray:
-    """Certify segments against the site's obstacles: surface clearance of each segment ``p0 → p1`` (``(..., 3)``
-    each) to each cylinder, ``(..., K)``.
+def segment_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, inflate: float | None = None) -> np.ndarray:
+    """Certify segments against the site's obstacles: surface clearance of each segment ``a → b`` (``(..., 3)``
+    each) to each obstacle, ``(..., K)``, obstacles in the order of ``scenario.obstacles``. Every check of a path or
+    of a mission leg against the obstacles goes through here.
 
-    The horizontal distance from the cylinder's axis to the part of the segment between ``base − inflate`` and
-    ``height + inflate`` (``inflate`` defaults to uav_radius), minus the radius; ``inf`` where the segment passes
-    wholly above or below. Every check of a path or a mission leg against the obstacles goes through here.
+    With ``r`` = ``inflate`` (default uav_radius): cylinders, the horizontal distance from the axis to the part of
+    the segment between ``base − r`` and ``height + r``, minus the radius; prisms, the horizontal distance from the
+    footprint to the part of the segment between ``base − r`` and ``top + r`` (0 if it enters). ``inf`` where the
+    segment passes wholly above or below.
     """
     r = scenario.formation.uav_radius if inflate is None else inflate
-    rho = axis_distance(p0, p1, scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r)
-    return rho - scenario.radii
+    out = np.empty((*a.shape[:-1], len(scenario.obstacles)))
+    out[..., scenario.cylinder_ids] = axis_distance(
+        a, b, scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
+    ) - scenario.radii
+    if len(scenario.prism_ids):
+        out[..., scenario.prism_ids] = prism_clearances(a, b, scenario, r)
+    return out
+
+
+def prism_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, r: float) -> np.ndarray:
+    """Horizontal distance from each prism's footprint to the part of each segment ``a → b`` ``(..., 3)`` with
+    z in [base − r, top + r], by shapely: ``(..., K_p)``; 0 where it enters, ``inf`` where it passes above/below."""
+    base = np.array([p.base for p in scenario.prisms]) - r
+    top = np.array([p.top for p in scenario.prisms]) + r
+    a, b = a[..., None, :], b[..., None, :]
+    z0, dz = a[..., 2], b[..., 2] - a[..., 2]
+    flat = np.abs(dz) < FLAT_DZ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(flat, -np.inf, (base - z0) / dz)
+        tb = np.where(flat, np.inf, (top - z0) / dz)
+    t0 = np.maximum(np.minimum(ta, tb), 0.0)
+    t1 = np.minimum(np.maximum(ta, tb), 1.0)
+    hit = np.where(flat, (z0 >= base) & (z0 <= top), t0 <= t1)
+    lo = a[..., :2] + t0[..., None] * (b - a)[..., :2]
+    hi = a[..., :2] + np.maximum(t0, t1)[..., None] * (b - a)[..., :2]
+    lines = shapely.linestrings(np.stack([lo, hi], axis=-2).reshape(-1, 2, 2))
+    polygons = np.broadcast_to(np.array(scenario.prism_polygons, dtype=object), hit.shape).reshape(-1)
+    distance = shapely.distance(lines, polygons).reshape(hit.shape)
+    return np.where(hit, distance, np.inf)
 
 
 def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
-    """Surface clearance of each UAV segment to each cylinder: ``(N, L, 3)`` → ``(N, L − 1, K)``
+    """Surface clearance of each UAV segment to each obstacle: ``(N, L, 3)`` → ``(N, L − 1, K)``
     (:func:`segment_clearances` of consecutive nodes)."""
     return segment_clearances(paths[:, :-1, :], paths[:, 1:, :], scenario)
 
 
 def outside_site(points: np.ndarray, scenario: Scenario, on_ground: bool = False) -> np.ndarray:
-    """Points ``(..., 3)`` outside the bounds, or at/below the ground (below it only, with ``on_ground``): ``(...)``.
-
-    The bounds are a box, so a segment is inside them exactly when both its ends are.
+    """Points ``(..., 3)`` outside the bounds, or at/below z = 0 (with ``on_ground``: below the ground's surface,
+    where take-offs and landings touch it): ``(...)``. The bounds are a box, so a segment is inside them exactly when
+    both its ends are (over terrain, :func:`ground_conflicts` checks what lies between).
     """
     tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
     lower, upper = scenario.bounds.lower, scenario.bounds.upper
     z = points[..., 2]
-    below = z < -tol if on_ground else z <= 0
+    below = z < scenario.ground_height(points[..., :2]) - 1e-6 if on_ground else z <= 0
     return np.any((points < lower - tol) | (points > upper + tol), axis=-1) | below
 
 
@@ -83,4 +142,41 @@ def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
     conflicts = [Conflict(int(n), int(s), int(k), float(c[n, s, k])) for n, s, k in bad]
     out = [(int(n), int(i)) for n, i in np.argwhere(outside_site(paths, scenario))]
     conflicts.sort(key=lambda x: x.clearance)
-    return Certificate(feasible=not conflicts and not out, clearance=float(c.min()), conflicts=conflicts, out_of_bounds=out)
+    ground = ground_conflicts(paths, scenario)
+    return Certificate(feasible=not conflicts and not out and not ground, clearance=float(c.min()),
+                       conflicts=conflicts, out_of_bounds=out, ground=ground, band=band_excursions(paths, scenario))
+
+
+def ground_conflicts(paths: np.ndarray, scenario: Scenario) -> list[GroundConflict]:
+    """UAV segments of paths ``(N, L, 3)`` that come within ``terrain.clearance`` of the DEM's surface anywhere
+    (:meth:`thetaplan.terrain.TerrainGrid.segment_clearance`: every cell crossed); none on flat ground, where the
+    nodes' z > 0 suffices (segments are straight)."""
+    grid = scenario.terrain_grid
+    if grid is None:
+        return []
+    floor = scenario.terrain.clearance
+    heights = [(n, s, grid.segment_clearance(paths[n, s], paths[n, s + 1]))
+               for n in range(paths.shape[0]) for s in range(paths.shape[1] - 1)]
+    return sorted((GroundConflict(n, s, h) for n, s, h in heights if h <= floor), key=lambda g: g.height)
+
+
+BAND_TOLERANCE = 1e-9  # metres: rounding of centroid + offset at the band's edge is not an excursion
+
+
+def band_excursions(paths: np.ndarray, scenario: Scenario) -> list[BandExcursion]:
+    """Where each UAV's path ``(N, L, 3)`` leaves the altitude band: nodes (straight segments on flat ground stay
+    between their ends), and over terrain with a band above the ground the segments whose lowest height above the
+    cells they cross may fall below its floor."""
+    band = scenario.altitude
+    z = paths[..., 2]
+    h = z - scenario.ground_height(paths[..., :2]) if band.reference == "ground" else z
+    excess = np.maximum(h - band.max, 0.0) + np.maximum(band.min - h, 0.0)
+    out = [BandExcursion(int(n), f"node {i}", float(excess[n, i])) for n, i in np.argwhere(excess > BAND_TOLERANCE)]
+    grid = scenario.terrain_grid
+    if grid is not None and band.reference == "ground":
+        for n in range(paths.shape[0]):
+            for s in range(paths.shape[1] - 1):
+                low = band.min - grid.segment_clearance(paths[n, s], paths[n, s + 1])
+                if low > BAND_TOLERANCE and max(excess[n, s], excess[n, s + 1]) <= BAND_TOLERANCE:
+                    out.append(BandExcursion(n, f"segment {s}->{s + 1}", float(low)))
+    return out

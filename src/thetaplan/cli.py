@@ -173,6 +173,8 @@ def plan(
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
+    cost: Annotated[Optional[str], typer.Option(
+        help="Cost model: paper (eq. (9)) or spso (the SPSO benchmark's J, docs/sites.md) (default paper).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
     end: EndOption = None,
     rtl_alt: RtlAltOption = None,
@@ -186,7 +188,7 @@ def plan(
 
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
-        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
+        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts, cost=cost,
     )
     spec = mission_spec(end, rtl_alt, firmware)
     check_writable(out, inputs=(scenario,))
@@ -226,8 +228,13 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
         table.add_row("restarts", f"best of {len(runs)} runs (costs {costs}): run seed {kept['seed']}")
     table.add_row("cost J", f"{c['total']:.3f}")
     table.add_row("  length J1", f"{c['length']:.3f} m")
-    table.add_row("  violation J2", f"{c['violation']:.3g}  ({s.violation} model)")
+    table.add_row("  violation J2", f"{c['violation']:.3g}  ({'spso threats' if s.cost == 'spso' else s.violation + ' model'})")
     table.add_row("  altitude J3", f"{c['altitude']:.3f}")
+    if "smoothness" in c:
+        table.add_row("  smoothness J4", f"{c['smoothness']:.3f}  (spso cost)")
+    band = result.certificate.band
+    table.add_row("altitude band", "every UAV inside it" if not band else f"[yellow]{len(band)} excursions[/], the "
+                  f"largest {max(b.excess for b in band):.2f} m ({result.uavs[band[0].uav].name} {band[0].where})")
     clearance = result.certificate.clearance
     table.add_row("clearance", f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {result.scenario.formation.uav_radius} m)")
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
@@ -281,12 +288,18 @@ def export(
                                                         "ardupilot).", show_default=False)] = None,
     margin: MarginOption = None,
     force: Annotated[bool, typer.Option("--force", help="Export even a plan or an end that is not collision-free.")] = False,
+    alt_frame: Annotated[str, typer.Option(
+        help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
 ) -> None:
     """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV; the missions are certified
     end to end first (--end: the plan's end unless given)."""
-    from thetaplan.export import export as write_exports, parse_formats
+    import dataclasses
+
+    from thetaplan.export import ExportOptions, export as write_exports, parse_formats
     from thetaplan.planner import read_plan
 
+    if alt_frame not in ("relative", "terrain", "amsl"):
+        raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
     names = parse_formats(formats)
     _folder_option(out, "--out")
     result = read_plan(plan_file)
@@ -298,7 +311,8 @@ def export(
     _refuse_infeasible(result, plan_file, force)
     result = certified_mission(result, spec, end is not None or recorded is not None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
-    written = write_exports(result, names, out, result.mission.spec, source=f"{plan_file}: site")
+    options = ExportOptions(**dataclasses.asdict(result.mission.spec), alt_frame=alt_frame)
+    written = write_exports(result, names, out, options, source=f"{plan_file}: site")
     _print_paths(written)
     m = result.mission
     status = "certified" if m.feasible else "NOT certified"
@@ -583,7 +597,7 @@ def _validate_missions(scenario: Optional[Path], files: list[Path], firmware: Op
     if firmware is not None and firmware not in FIRMWARES:
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
     frame = LocalFrame.of(site, source)
-    read = [read_mission(f, frame) for f in files]
+    read = [read_mission(f, frame, site.ground_height) for f in files]
     chosen = {firmware or m.firmware or "ardupilot" for m in read}
     if len(chosen) > 1:
         raise InputError(None, "--firmware", f"the missions name different firmware ({', '.join(sorted(chosen))}): "
@@ -592,7 +606,7 @@ def _validate_missions(scenario: Optional[Path], files: list[Path], firmware: Op
     flown = []
     for path, m in zip(files, read):
         try:
-            flown.append(fly(m.name, m.home, m.items, spec.autopilot, spec.return_alt))
+            flown.append(fly(m.name, m.home, m.items, spec.autopilot, spec.return_alt, site.ground_height))
         except InputError as exc:
             raise exc.with_source(path) from None
     cert = certify_missions(flown, site, spec)

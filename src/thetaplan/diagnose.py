@@ -12,13 +12,13 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+import shapely
 from scipy import ndimage
 
 from thetaplan.errors import InputError
-from thetaplan.formation import formation_radius
-from thetaplan.planner import PlannerSettings
-from thetaplan.problem import centroid_box
-from thetaplan.scenario import Scenario, inside_cylinders, load_scenario, parse_planner_options
+from thetaplan.kernels.table import paper_safe_distance, safe_margin
+from thetaplan.planner import PlannerSettings, parse_planner_options
+from thetaplan.scenario import Scenario, centroid_box, inside_cylinders, load_scenario
 
 Severity = Literal["certain", "doubtful"]
 GRID_CELLS = 600  # cells along the longer horizontal side of the space in the wall check
@@ -51,13 +51,22 @@ def certain(findings: list[Finding]) -> list[Finding]:
 
 def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.ndarray:
     """Obstacles whose safe radius (violation model, margin r_Q + r_F) contains the centroid position ``p``."""
-    margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)
+    margin = safe_margin(scenario)
     if violation == "exact":  # r + r_Q + r_F horizontally, from base − margin to top + margin
         return inside_cylinders(scenario, p, margin)
-    base = scenario.centers[:, 2]
-    zc = np.minimum(p[2], scenario.tops) - base
-    r_safe = margin + np.sqrt(scenario.radii**2 + zc**2)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
-    return np.flatnonzero(np.linalg.norm(p - scenario.centers, axis=1) < r_safe)  # d_l,k (eq. 14)
+    r_safe = paper_safe_distance(scenario, p[2])
+    hits = scenario.cylinder_ids[np.linalg.norm(p - scenario.centers, axis=1) < r_safe]  # d_l,k (eq. (15))
+    return np.sort(np.concatenate([hits, scenario.prism_ids[_paper_prism_hits(scenario, p, margin)]]))
+
+
+def _paper_prism_hits(scenario: Scenario, p: np.ndarray, margin: float) -> np.ndarray:
+    """Mask ``(K_p,)``: ``p`` inside the paper model's zone of each prism (docs/model.md: d < m + |z_c|)."""
+    if not scenario.prisms:
+        return np.zeros(0, dtype=bool)
+    base = np.array([o.base for o in scenario.prisms])
+    top = np.array([o.top for o in scenario.prisms])
+    delta = shapely.distance(shapely.Point(p[:2]), scenario.prism_polygons)
+    return np.hypot(delta, p[2] - base) < margin + np.abs(np.minimum(p[2], top) - base)
 
 
 def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
@@ -148,7 +157,7 @@ def _full_height_radii(scenario: Scenario, z_lo: float, z_hi: float) -> np.ndarr
 
 def _band_radii(scenario: Scenario) -> np.ndarray:
     """Per obstacle, its safe radius r_k + r_Q + r_F if it spans the whole band (with that margin), else 0."""
-    margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)
+    margin = safe_margin(scenario)
     base, top = scenario.centers[:, 2], scenario.tops
     spans = (base - margin <= scenario.altitude.min) & (top + margin >= scenario.altitude.max)
     return np.where(spans, scenario.radii + margin, 0.0)
@@ -185,7 +194,7 @@ def _barrier(
     if labels[a] == 0 or labels[b] == 0 or labels[a] == labels[b]:
         return []  # an endpoint inside a disc is the endpoint check's finding
     edge = ndimage.binary_dilation(labels == labels[a], structure=np.ones((3, 3))) & blocked
-    return [k for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside)]
+    return [int(scenario.cylinder_ids[k]) for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside)]
 
 
 def _cell(p: np.ndarray, box_lo: np.ndarray, cell: float, shape: np.ndarray) -> tuple[int, int]:

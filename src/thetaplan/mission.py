@@ -12,7 +12,7 @@ legs, so what is certified is what is written and flown.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal, get_args
+from typing import Callable, Literal, get_args
 
 import numpy as np
 
@@ -143,11 +143,15 @@ def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Fir
     return max(horizontal / speed, max(dz, 0.0) / firmware.climb_speed, max(-dz, 0.0) / firmware.descent_speed)
 
 
+Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
+
+
 class _Flyer:
     """The state of a vehicle while :func:`fly` steps through its items."""
 
-    def __init__(self, home: np.ndarray, firmware: Firmware):
+    def __init__(self, home: np.ndarray, firmware: Firmware, ground: Ground):
         self.fw = firmware
+        self.ground = ground
         self.home = home
         self.pos = home.copy()
         self.speed = firmware.cruise_speed
@@ -162,9 +166,10 @@ class _Flyer:
         if seconds > 0:
             self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds)))
 
-    def descend(self, to_z: float, label: str) -> None:
-        """Vertical descent to ``to_z``: fast down to the slow-landing altitude, then at the landing speed."""
-        slow = min(max(self.fw.land_slow_alt, to_z), self.pos[2])
+    def land(self, label: str) -> None:
+        """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed."""
+        to_z = float(self.ground(self.pos[:2]))
+        slow = min(to_z + self.fw.land_slow_alt, self.pos[2])
         self.go([*self.pos[:2], slow], f"{label}: descent", "end")
         below = Leg(f"{label}: final descent", "end", self.pos.copy(), np.array([*self.pos[:2], to_z]),
                     float(max(self.pos[2] - to_z, 0.0) / self.fw.land_speed))
@@ -177,7 +182,7 @@ def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
     fw, pos, home = flyer.fw, flyer.pos, flyer.home
     dist = float(np.hypot(*(pos[:2] - home[:2])))
     if dist < fw.rtl_min_dist:  # PX4: close to home it lands where it is
-        flyer.descend(home[2], label)
+        flyer.land(label)
         return
     z = pos[2] - home[2]
     target = max(rtl_alt, z + fw.rtl_climb_min) if rtl_alt > 0 else z
@@ -189,13 +194,16 @@ def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
     if fw.rtl_descend_alt > 0:  # a leg even when already lower (of length 0): every UAV flies as many legs
         flyer.go([*home[:2], min(target, home[2] + fw.rtl_descend_alt)], f"{label}: descent to RTL_DESCEND_ALT", "end")
     flyer.hold(fw.rtl_loiter_s, f"{label}: loiter")
-    flyer.descend(home[2], label)
+    flyer.land(label)
 
 
-def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None) -> UavMission:
-    """The legs a vehicle armed at ``home`` flies for ``items``; :class:`InputError` (field ``item N``) for an item
-    the model does not know, so that nothing unmodelled is certified."""
-    flyer = _Flyer(np.asarray(home, dtype=float), firmware)
+def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None,
+        ground: Ground | None = None) -> UavMission:
+    """The legs a vehicle armed at ``home`` flies for ``items`` (landings end on ``ground``, by default flat at
+    home's height); :class:`InputError` (field ``item N``) for an item the model does not know, so that nothing
+    unmodelled is certified."""
+    home = np.asarray(home, dtype=float)
+    flyer = _Flyer(home, firmware, ground or (lambda xy: home[2]))
     rtl_alt = firmware.rtl_alt if rtl_alt is None else rtl_alt
     airborne, waypoints = False, 0
     for item in items:
@@ -230,7 +238,7 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
         elif c == CMD_NAV_LAND:
             if item.position is not None:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"land ({where}): approach", "end")
-            flyer.descend(flyer.home[2], f"land ({where})")
+            flyer.land(f"land ({where})")
             break
         else:
             _rtl(flyer, rtl_alt, f"RTL ({where})")
@@ -256,28 +264,33 @@ def start_holds(paths: np.ndarray, firmware: Firmware) -> np.ndarray:
     return np.round(climb.max() - climb, 1)
 
 
-def mission_items(path: np.ndarray, speed: float, hold: float, end: End) -> list[Item]:
-    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path (a hold at its first node), the end."""
+def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
+                  ground: tuple[float, float] = (0.0, 0.0)) -> list[Item]:
+    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path (a hold at its first node), the end;
+    ``ground``: the ground's height under the start and the target (where LAND items are)."""
     nodes = [tuple(map(float, p)) for p in path]
     items = [Item(CMD_NAV_TAKEOFF, position=nodes[0]), Item(CMD_DO_CHANGE_SPEED, (1.0, float(speed), -1.0, 0.0)),
              Item(CMD_NAV_WAYPOINT, (float(hold), 0.0, 0.0, 0.0), nodes[0])]
     items += [Item(CMD_NAV_WAYPOINT, position=p) for p in nodes[1:]]
     if end == "land":
-        items.append(Item(CMD_NAV_LAND, position=(*nodes[-1][:2], 0.0)))
+        items.append(Item(CMD_NAV_LAND, position=(*nodes[-1][:2], ground[1])))
     elif end == "reverse":
         items += [Item(CMD_NAV_WAYPOINT, position=p) for p in nodes[-2::-1]]
-        items.append(Item(CMD_NAV_LAND, position=(*nodes[0][:2], 0.0)))
+        items.append(Item(CMD_NAV_LAND, position=(*nodes[0][:2], ground[0])))
     else:
         items.append(Item(CMD_NAV_RETURN_TO_LAUNCH))
     return [Item(it.command, it.params, it.position, seq) for seq, it in enumerate(items, start=1)]
 
 
-def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec) -> list[UavMission]:
-    """The mission of every UAV path ``(N, L, 3)``, home on the ground below each path's start."""
-    fw = spec.autopilot
-    speeds, holds = uav_speeds(paths, spec.speed), start_holds(paths, fw)
-    return [fly(name, [*path[0, :2], 0.0], mission_items(path, v, h, spec.end), fw, spec.return_alt)
-            for name, path, v, h in zip(names, paths, speeds, holds)]
+def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
+                  ) -> list[UavMission]:
+    """The mission of every UAV path ``(N, L, 3)``, home on the ``ground`` (default flat, z = 0) below each path's
+    start."""
+    fw, ground = spec.autopilot, ground or (lambda xy: 0.0)
+    heights = np.array([[float(ground(p[0, :2])), float(ground(p[-1, :2]))] for p in paths])  # (N, 2)
+    speeds, holds = uav_speeds(paths, spec.speed), start_holds(paths - heights[:, None, :1] * [0, 0, 1], fw)
+    return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g)), fw, spec.return_alt, ground)
+            for name, path, v, h, g in zip(names, paths, speeds, holds, heights)]
 
 
 # --- the certificate of the missions ---------------------------------------------------------------------------------
@@ -306,16 +319,19 @@ class MissionCertificate:
     required_separation: float  # 2·uav_radius + separation margin
     band: list[tuple[int, float, float]]  # UAVs whose path legs leave the altitude band: (uav, lowest, highest) m
     durations: list[float]  # s, each UAV's mission from take-off to landing
+    ground: list[tuple[int, str, float]] = field(default_factory=list)  # (uav, leg, height) too close to the terrain
 
     @property
     def feasible(self) -> bool:
-        return not self.conflicts and not self.out_of_bounds and self.separation.distance >= self.required_separation
+        return (not self.conflicts and not self.out_of_bounds and not self.ground
+                and self.separation.distance >= self.required_separation)
 
     def problems(self, names: list[str]) -> list[str]:
         """A phrase per reason the missions are unsafe, naming the UAV, the leg and the obstacle."""
         out = [f"{names[c.uav]} leg '{c.label}' {_how_close(c.clearance, self.required_clearance)} obstacles"
                f"[{c.obstacle}]" for c in self.conflicts]
         out += [f"{names[u]} leg '{label}' leaves the bounds" for u, label in self.out_of_bounds]
+        out += [f"{names[u]} leg '{label}' comes within {h:.2f} m of the terrain" for u, label, h in self.ground]
         s = self.separation
         if s.distance < self.required_separation:
             out.append(f"{names[s.pair[0]]} and {names[s.pair[1]]} come {s.distance:.2f} m apart at t = {s.time:.1f} s "
@@ -358,8 +374,9 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
     on path legs only, reported) and the separation of every pair over time."""
     r = scenario.formation.uav_radius
     need = r + spec.margin
-    conflicts, out, band, lowest = [], [], [], np.inf
+    conflicts, out, band, ground, lowest = [], [], [], [], np.inf
     z_lo, z_hi = scenario.altitude.min, scenario.altitude.max
+    above_ground = scenario.altitude.reference == "ground"
     for n, mission in enumerate(missions):
         if not mission.legs:
             continue
@@ -370,18 +387,33 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
         conflicts += [LegConflict(n, mission.legs[m].label, int(k), float(c[m, k])) for m, k in np.argwhere(c < need)]
         outside = outside_site(p0, scenario, on_ground=True) | outside_site(p1, scenario, on_ground=True)
         out += [(n, mission.legs[m].label) for m in np.flatnonzero(outside)[:1]]  # the first leg that leaves
-        z = [p[2] for leg in mission.legs if leg.kind == "path" for p in (leg.start, leg.end)]
+        z = [p[2] - (scenario.ground_height(p[:2]) if above_ground else 0.0)
+             for leg in mission.legs if leg.kind == "path" for p in (leg.start, leg.end)]
         if z and not z_lo <= min(z) <= max(z) <= z_hi:
             band.append((n, float(min(z)), float(max(z))))
+        ground += _ground_conflicts(n, mission, scenario)
     conflicts.sort(key=lambda x: x.clearance)
     separation = min_separation([m.trajectory() for m in missions])
     return MissionCertificate(spec, lowest, need, conflicts, out, separation, 2 * r + spec.separation_margin, band,
-                              [m.duration for m in missions])
+                              [m.duration for m in missions], ground)
+
+
+def _ground_conflicts(n: int, mission: UavMission, scenario: Scenario) -> list[tuple[int, str, float]]:
+    """Over a DEM, the legs of UAV ``n`` that come within ``terrain.clearance`` of the ground between their ends
+    (every cell crossed, :meth:`thetaplan.terrain.TerrainGrid.segment_clearance`). Vertical legs are left out: the
+    take-off and the landing touch the ground by design, and stand on one point (checked as the leg's end)."""
+    grid = scenario.terrain_grid
+    if grid is None:
+        return []
+    floor = scenario.terrain.clearance
+    moving = [leg for leg in mission.legs if np.hypot(*(leg.end[:2] - leg.start[:2])) > 0]
+    heights = [(leg.label, grid.segment_clearance(leg.start, leg.end)) for leg in moving]
+    return [(n, label, float(h)) for label, h in heights if h <= floor]
 
 
 def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
     """The certificate of the missions thetaplan writes for UAV paths ``(N, L, 3)`` under ``spec``."""
-    return certify_missions(plan_missions(names, paths, spec), scenario, spec)
+    return certify_missions(plan_missions(names, paths, spec, scenario.ground_height), scenario, spec)
 
 
 def safe_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> list[End]:

@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Literal
 
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import MissionSpec
 from thetaplan.planner import Plan
 
-# How missions are written and flown (end, firmware, RTL altitude, speed, margins): the mission model's settings.
-ExportOptions = MissionSpec
+AltitudeFrame = Literal["relative", "terrain", "amsl"]
+
+
+@dataclass(frozen=True)
+class ExportOptions(MissionSpec):
+    """How missions are written and flown: the mission model's settings (end, firmware, RTL altitude, speed on the
+    longest UAV path, margins) and the altitude frame the files use."""
+
+    alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
 
 Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]

@@ -1,10 +1,10 @@
 """QGroundControl ``.plan`` JSON missions, one file per UAV (docs.qgroundcontrol.com, "Plan File Format").
 
-The firmware chosen (ArduPilot or PX4), multirotor vehicle, relative altitudes. The geofence holds the operation
-space as an inclusion polygon and every obstacle the UAV does not fly over as an exclusion circle, inflated by
-uav_radius + margin (docs/export.md, "Geofence"). No NaN anywhere (QGC writes NaN for "unchanged" params; JSON has
-no NaN, so 0 is used). The key ``thetaplan`` (ignored by QGC) notes the end chosen and the firmware parameters the
-certificate assumed.
+The firmware chosen (ArduPilot or PX4), multirotor vehicle, relative altitudes (or those of ``--alt-frame``). The
+geofence holds the operation space as an inclusion polygon and every obstacle the UAV does not fly over, inflated by
+uav_radius + margin, as an exclusion circle (cylinders) or polygon (prisms) (docs/export.md, "Geofence"). No NaN
+anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used). The key ``thetaplan`` (ignored by
+QGC) notes the end chosen and the firmware parameters the certificate assumed.
 """
 
 from __future__ import annotations
@@ -12,17 +12,24 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import shapely
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.mission import Mission, plan_missions
+from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_TERRAIN_ALT, Mission, plan_missions
 from thetaplan.export.site import bounds_ring
 from thetaplan.geodesy import LocalFrame
-from thetaplan.geometry import axis_distance
 from thetaplan.mission import UavMission
 from thetaplan.planner import Plan
+from thetaplan.scenario import Obstacle
 
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
 ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home
+ALTITUDE_MODES = {FRAME_GLOBAL: 2, FRAME_GLOBAL_TERRAIN_ALT: 4}  # QGC's Absolute, TerrainFrame; else Relative
+
+
+def _mode(mission: Mission) -> int:
+    """QGC's AltitudeMode of the mission's positions (the first item is the take-off)."""
+    return ALTITUDE_MODES.get(mission.items[0].frame, ALTITUDE_MODE_RELATIVE)
 
 
 def _items(mission: Mission) -> list[dict]:
@@ -36,33 +43,47 @@ def _items(mission: Mission) -> list[dict]:
             "doJumpId": jump_id,
             "AMSLAltAboveTerrain": None,
             "Altitude": item.params[6],
-            "AltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "AltitudeMode": _mode(mission),
         }
         for jump_id, item in enumerate(mission.items, start=1)
     ]
 
 
 def fenced_obstacles(plan: Plan, flown: UavMission, inflate: float) -> list[int]:
-    """The obstacles whose circle, inflated by ``inflate``, no leg of ``flown`` enters horizontally: a QGC/ArduPilot/PX4
-    exclusion circle has no height, so an obstacle the UAV flies over (or takes off beside) cannot be fenced."""
+    """The obstacles whose footprint, grown by ``inflate``, the route of ``flown`` never enters horizontally (shapely
+    distances, exact for circles): a fence has no height in QGC, ArduPilot or PX4, so an obstacle the UAV flies over
+    cannot be fenced for it."""
     s = plan.scenario
-    if not flown.legs:
-        return list(range(len(s.obstacles)))
-    p0 = np.array([leg.start for leg in flown.legs])
-    p1 = np.array([leg.end for leg in flown.legs])
-    everywhere = np.full(len(s.obstacles), np.inf)
-    rho = axis_distance(p0, p1, s.centers, -everywhere, everywhere).min(axis=0)  # (K,)
-    return [int(k) for k in np.flatnonzero(rho - s.radii >= inflate)]
+    route = shapely.LineString([flown.home[:2], *(leg.end[:2] for leg in flown.legs)]) if flown.legs \
+        else shapely.Point(flown.home[:2])
+    prisms = iter(s.prism_polygons)
+    shapes = [shapely.Point(ob.center[:2]) if isinstance(ob, Obstacle) else next(prisms) for ob in s.obstacles]
+    reach = [ob.radius + inflate if isinstance(ob, Obstacle) else inflate for ob in s.obstacles]
+    return [k for k, (shape, r) in enumerate(zip(shapes, reach)) if route.distance(shape) >= r]
 
 
 def geofence(plan: Plan, frame: LocalFrame, flown: UavMission, inflate: float) -> dict:
-    """The ``geoFence`` object: the bounds as an inclusion polygon, obstacles as exclusion circles."""
+    """The ``geoFence`` object: the operation space (inclusion polygon), then the obstacles ``flown`` keeps clear of,
+    grown by ``inflate``: cylinders as exclusion circles, prisms as exclusion polygons (their footprint buffered by
+    shapely, vertices not repeated, as QGC writes them)."""
     s = plan.scenario
-    circles = [{"circle": {"center": [float(v) for v in frame.to_geodetic(s.centers[k])[:2]],
-                           "radius": float(s.radii[k] + inflate)}, "inclusion": False, "version": 1}
-               for k in fenced_obstacles(plan, flown, inflate)]
-    ring = frame.to_geodetic(bounds_ring(s)[:-1])[:, :2].tolist()
-    return {"version": 2, "circles": circles, "polygons": [{"inclusion": True, "polygon": ring, "version": 1}]}
+
+    def latlon(ring):
+        return frame.to_geodetic(ring[:-1])[:, :2].tolist()
+
+    polygons = [{"inclusion": True, "polygon": latlon(bounds_ring(s)), "version": 1}]
+    circles = []
+    grown = s.footprints(inflate)
+    for k in fenced_obstacles(plan, flown, inflate):
+        ob = s.obstacles[k]
+        if isinstance(ob, Obstacle):
+            center = frame.to_geodetic(np.array(ob.center))[:2].tolist()
+            circles.append({"circle": {"center": center, "radius": ob.radius + inflate}, "inclusion": False,
+                            "version": 1})
+        else:
+            ring = np.array([[x, y, 0.0] for x, y in grown[k].exterior.coords])
+            polygons.append({"inclusion": False, "polygon": latlon(ring), "version": 1})
+    return {"version": 2, "circles": circles, "polygons": polygons}
 
 
 def firmware_note(options: ExportOptions) -> dict:
@@ -93,7 +114,7 @@ def plan_document(plan: Plan, frame: LocalFrame, mission: Mission, options: Expo
             "vehicleType": VEHICLE_MULTIROTOR,
             "cruiseSpeed": mission.speed,
             "hoverSpeed": mission.speed,
-            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "globalPlanAltitudeMode": _mode(mission),
             "items": _items(mission),
             "plannedHomePosition": list(mission.home),
         },

@@ -5,7 +5,7 @@ items (``thetaplan validate SCENARIO --mission FILE...``; docs/export.md, "Check
 fields) and then loaded with pymavlink's ``mavwp`` loader, which alone is laxer (it splits on any whitespace).
 ``.plan`` files are QGroundControl JSON (SimpleItems only; a survey or other ComplexItem is refused, not guessed).
 Altitudes are turned into local z by their MAV_FRAME: absolute (AMSL) minus the origin's altitude, relative to home
-plus home's z, above terrain as above the flat ground of the site.
+plus home's z, above terrain plus the site's ground there (flat, or its DEM).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 
 from thetaplan.errors import InputError
 from thetaplan.geodesy import LocalFrame
-from thetaplan.mission import FIRMWARES, Item
+from thetaplan.mission import FIRMWARES, Ground, Item
 from thetaplan.scenario import _read_text
 
 HEADER = "QGC WPL 110"
@@ -41,8 +41,8 @@ class MissionFile:
     firmware: str | None
 
 
-def _local(frame: LocalFrame, home_z: float, where: str, path: Path, mav_frame: int, lat: float, lon: float,
-           alt: float) -> tuple[float, float, float] | None:
+def _local(frame: LocalFrame, ground: Ground, home_z: float, where: str, path: Path, mav_frame: int, lat: float,
+           lon: float, alt: float) -> tuple[float, float, float] | None:
     """An item's position in local metres; None for an item without one (frame MISSION, or lat = lon = 0)."""
     if mav_frame == NO_POSITION_FRAME or (lat == 0 and lon == 0) or math.isnan(lat) or math.isnan(lon):
         return None
@@ -52,12 +52,12 @@ def _local(frame: LocalFrame, home_z: float, where: str, path: Path, mav_frame: 
         z = alt - frame.origin.alt
     elif mav_frame in RELATIVE_FRAMES:
         z = home_z + alt
-    elif mav_frame in TERRAIN_FRAMES:
-        z = alt
-    else:
+    elif mav_frame not in TERRAIN_FRAMES:
         raise InputError(path, where, f"MAV_FRAME {mav_frame} is not supported (use 0 absolute, 3 relative to home or "
                          "10 above terrain)")
     x, y, _ = frame.to_local(np.array([lat, lon, 0.0]))
+    if mav_frame in TERRAIN_FRAMES:
+        z = alt + float(ground(np.array([x, y])))
     return float(x), float(y), float(z)
 
 
@@ -90,7 +90,7 @@ def _check_waypoint_lines(text: str, path: Path) -> None:
             raise InputError(path, f"line {n}", f"index {fields[0]} out of order (expected {index})")
 
 
-def read_waypoints(path: Path, frame: LocalFrame) -> MissionFile:
+def read_waypoints(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile:
     """A ``QGC WPL 110`` file: line 0 is home (absolute), the rest the items."""
     from pymavlink import mavwp
 
@@ -107,7 +107,7 @@ def read_waypoints(path: Path, frame: LocalFrame) -> MissionFile:
         where = f"line {wp.seq + 2} (item {wp.seq})"
         if not wp.autocontinue:
             raise InputError(path, where, "autocontinue 0: the vehicle would stop here and wait, the rest is not flown")
-        position = _local(frame, float(home[2]), where, path, wp.frame, wp.x, wp.y, wp.z)
+        position = _local(frame, ground, float(home[2]), where, path, wp.frame, wp.x, wp.y, wp.z)
         items.append(Item(wp.command, (wp.param1, wp.param2, wp.param3, wp.param4), position, wp.seq))
     return MissionFile(path.stem, home, items, None)
 
@@ -120,7 +120,7 @@ def _number(value, path: Path, where: str) -> float:
     return float(value)
 
 
-def read_qgc_plan(path: Path, frame: LocalFrame) -> MissionFile:
+def read_qgc_plan(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile:
     """A QGroundControl ``.plan``: ``mission.plannedHomePosition`` and ``mission.items`` (SimpleItems)."""
     try:
         doc = json.loads(_read_text(path))
@@ -150,18 +150,19 @@ def read_qgc_plan(path: Path, frame: LocalFrame) -> MissionFile:
         if entry.get("autoContinue") is not True:
             raise InputError(path, where, "autoContinue is not true: the vehicle would stop here and wait")
         command, mav_frame = (int(_number(entry.get(k), path, f"{where}.{k}")) for k in ("command", "frame"))
-        position = _local(frame, float(home[2]), where, path, mav_frame, p[4], p[5], p[6])
+        position = _local(frame, ground, float(home[2]), where, path, mav_frame, p[4], p[5], p[6])
         head = tuple(0.0 if math.isnan(v) else v for v in p[:4])
         items.append(Item(command, head, position, seq))
     firmware = AUTOPILOTS.get(mission.get("firmwareType"))
     return MissionFile(path.stem, home, items, firmware)
 
 
-def read_mission(path: str | Path, frame: LocalFrame) -> MissionFile:
-    """A ``.waypoints`` or ``.plan`` mission file, by its extension."""
+def read_mission(path: str | Path, frame: LocalFrame, ground: Ground = lambda xy: 0.0) -> MissionFile:
+    """A ``.waypoints`` or ``.plan`` mission file, by its extension; ``ground``: the site's ground height at a local
+    (x, y), for altitudes above terrain."""
     path = Path(path)
     readers = {".waypoints": read_waypoints, ".txt": read_waypoints, ".plan": read_qgc_plan}
     reader = readers.get(path.suffix.lower())
     if reader is None:
         raise InputError(path, None, "expected a .waypoints or .plan mission file")
-    return reader(path, frame)
+    return reader(path, frame, ground)

@@ -46,7 +46,7 @@ class Flight:
     phase: np.ndarray  # (S,) mission phase of the references
     planned_p: np.ndarray  # the time-parameterised plan T_n(t)
     planned_v: np.ndarray
-    command_p: np.ndarray  # the reference each UAV tracked: plan + formation correction (eq. 18)
+    command_p: np.ndarray  # the reference each UAV tracked: plan + formation correction (eq. (22))
     flown_p: np.ndarray  # true position
     flown_v: np.ndarray
     estimated_p: np.ndarray  # GPS-derived estimate
@@ -81,7 +81,7 @@ def mission_tail(plan: Plan) -> np.ndarray | None:
 
     paths = plan.paths
     tails = []
-    for mission, path in zip(plan_missions(plan.names, paths, plan.mission.spec), paths):
+    for mission, path in zip(plan_missions(plan.names, paths, plan.mission.spec, plan.scenario.ground_height), paths):
         moving = [leg for leg in mission.legs if leg.kind != "hold"]
         reached = [i for i, leg in enumerate(moving) if leg.kind == "path"][len(path) - 2]  # the leg to the target
         tails.append([leg.end for leg in moving[reached + 1:]])
