@@ -18,7 +18,7 @@ import pytest
 from pyproj import Transformer
 
 from thetaplan.export import render
-from thetaplan.mission import MissionSpec
+from thetaplan.export import ExportOptions
 from thetaplan.planner import PlannerSettings, make_plan
 from thetaplan.scenario import load_scenario, parse_scenario
 
@@ -176,7 +176,7 @@ def test_exported_missions_rebuilt_from_the_files_are_safe(record):
     local, r = Local(scenario), scenario.formation.uav_radius
     certified = []
     for end, rtl_alt in ends(scenario):
-        spec = MissionSpec(end=end, rtl_alt=rtl_alt)
+        spec = ExportOptions(end=end, rtl_alt=rtl_alt)
         verdict = plan.with_mission(spec).mission.feasible
         files = render(plan, ["waypoints", "plan"], spec)
         waypoints = [rows_of_waypoints(t) for name, t in sorted(files.items()) if name.endswith(".waypoints")]

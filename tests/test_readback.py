@@ -118,3 +118,26 @@ def test_plan_survey_items_and_an_unmodelled_command_are_refused(exported, tmp_p
     (tmp_path / "spline.plan").write_text(json.dumps(doc))
     result = validate("--mission", tmp_path / "spline.plan")
     assert result.exit_code == 2 and "spline.plan: item 5: command 82 is not modelled" in result.output
+
+
+@pytest.mark.parametrize("alt_frame", ["relative", "terrain", "amsl"])
+def test_missions_over_terrain_read_back_as_they_were_written(alt_frame, tmp_path):
+    """Christmas Island's DEM: every altitude frame, read back, gives the legs the model flies (homes and landing
+    on the ground, take-off climbs from it)."""
+    from thetaplan.export import ExportOptions
+    from thetaplan.export.readback import read_mission
+    from thetaplan.mission import ARDUPILOT, fly, plan_missions
+    from thetaplan.scenario import embedded_scenario_path, load_scenario
+
+    site = load_scenario(embedded_scenario_path("christmas-island"))
+    centroid = np.linspace(site.start_point, site.target_point, 5)
+    centroid[1:-1, 2] = site.ground_height(centroid[1:-1, :2]) + 150
+    plan = make_plan(site, PlannerSettings(cost="spso"), centroid, np.zeros(0), 0, 0.0, "test")
+    options = ExportOptions(end="land", alt_frame=alt_frame)
+    (path,) = export(plan, ["waypoints"], tmp_path, options)
+    back = read_mission(path, LocalFrame.of(site), site.ground_height)
+    rebuilt = fly(back.name, back.home, back.items, ARDUPILOT, ground=site.ground_height)
+    (model,) = plan_missions(plan.names, plan.paths, options, site.ground_height)
+    assert [leg.label for leg in rebuilt.legs] == [leg.label for leg in model.legs]
+    np.testing.assert_allclose([leg.end for leg in rebuilt.legs], [leg.end for leg in model.legs], atol=0.01)
+    assert rebuilt.legs[-1].end[2] == pytest.approx(site.ground_height(centroid[-1, :2]), abs=0.01)

@@ -122,6 +122,9 @@ def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
     return segment_clearances(paths[:, :-1, :], paths[:, 1:, :], scenario)
 
 
+GROUND_TOLERANCE = 0.01  # m: a home or landing read back from a file (1 mm lat/lon, 1 µm alt) over a sloped DEM
+
+
 def outside_site(points: np.ndarray, scenario: Scenario, on_ground: bool = False) -> np.ndarray:
     """Points ``(..., 3)`` outside the bounds, or at/below z = 0 (with ``on_ground``: below the ground's surface,
     where take-offs and landings touch it): ``(...)``. The bounds are a box, so a segment is inside them exactly when
@@ -130,7 +133,7 @@ def outside_site(points: np.ndarray, scenario: Scenario, on_ground: bool = False
     tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
     lower, upper = scenario.bounds.lower, scenario.bounds.upper
     z = points[..., 2]
-    below = z < scenario.ground_height(points[..., :2]) - 1e-6 if on_ground else z <= 0
+    below = z < scenario.ground_height(points[..., :2]) - GROUND_TOLERANCE if on_ground else z <= 0
     return np.any((points < lower - tol) | (points > upper + tol), axis=-1) | below
 
 

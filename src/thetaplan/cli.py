@@ -153,8 +153,9 @@ def mission_rows(table: Table, cert, names: list[str]) -> None:
     clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
     table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
                   f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
-    table.add_row("  separation", f"{sep.distance:.2f} m between {names[sep.pair[0]]} and {names[sep.pair[1]]} at "
-                  f"t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if len(names) > 1:
+        table.add_row("  separation", f"{sep.distance:.2f} m between {names[sep.pair[0]]} and {names[sep.pair[1]]} "
+                      f"at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
     if cert.band:
         table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
             f"{names[n]} {low:.2f}–{high:.2f} m" for n, low, high in cert.band) + "[/]")
@@ -316,8 +317,9 @@ def export(
     _print_paths(written)
     m = result.mission
     status = "certified" if m.feasible else "NOT certified"
-    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every leg, "
-                  f"UAVs ≥ {m.separation.distance:.2f} m apart over time", highlight=False, soft_wrap=True)
+    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
+                      f"leg{apart}", highlight=False, soft_wrap=True)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 

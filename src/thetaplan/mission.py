@@ -351,7 +351,7 @@ class MissionCertificate:
             "required_clearance": self.required_clearance,
             "min_separation": _finite(s.distance),
             "min_separation_time_s": s.time,
-            "min_separation_pair": [names[s.pair[0]], names[s.pair[1]]],
+            "min_separation_pair": [names[s.pair[0]], names[s.pair[1]]] if len(names) > 1 else [],
             "required_separation": self.required_separation,
             "problems": self.problems(names),
             "band_excursions": [{"uav": names[u], "lowest": lo, "highest": hi} for u, lo, hi in self.band],
