@@ -88,7 +88,8 @@ AlgorithmOption = Annotated[
 ]
 EndOption = Annotated[Optional[str], typer.Option(
     help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
-         "(return to launch at --rtl-alt). Default: the first of these that is certified on the site.",
+         "(return to launch at --rtl-alt). Default: the plan's (on export), else the first of these certified on the "
+         "site.",
     show_default=False)]
 RtlAltOption = Annotated[Optional[float], typer.Option(
     "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
@@ -96,7 +97,7 @@ RtlAltOption = Annotated[Optional[float], typer.Option(
 FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
 MarginOption = Annotated[Optional[float], typer.Option(
     min=0.0, max=1000.0, help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
-    "model leaves out (wind drift, corner cutting; docs/model.md). Default 0 (the plan's, on export).",
+    "mission model leaves out (wind drift, corner cutting). Default: the plan's (on export), else 0.",
     show_default=False)]
 
 
@@ -320,6 +321,11 @@ def export(
     apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
     err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
                       f"leg{apart}", highlight=False, soft_wrap=True)
+    if m.spec.end == "rtl":
+        param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
+            f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
+        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
+                          highlight=False, soft_wrap=True)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 
