@@ -141,3 +141,16 @@ def test_missions_over_terrain_read_back_as_they_were_written(alt_frame, tmp_pat
     assert [leg.label for leg in rebuilt.legs] == [leg.label for leg in model.legs]
     np.testing.assert_allclose([leg.end for leg in rebuilt.legs], [leg.end for leg in model.legs], atol=0.01)
     assert rebuilt.legs[-1].end[2] == pytest.approx(site.ground_height(centroid[-1, :2]), abs=0.01)
+
+
+def test_a_px4_plan_is_read_back_with_the_px4_model(bridge, tmp_path):
+    from thetaplan.export import ExportOptions
+    from thetaplan.export.readback import read_mission
+
+    plan = make_plan(bridge, PlannerSettings.resolve(bridge), DETOUR, np.array([1.0]), 1, 0.0, "max_iterations")
+    paths = export(plan, ["plan"], tmp_path, ExportOptions(end="rtl", firmware="px4", rtl_alt=38))
+    assert json.loads(paths[0].read_text())["mission"]["firmwareType"] == 12
+    assert read_mission(paths[0], LocalFrame.of(bridge)).firmware == "px4"
+    result = validate(*[a for p in paths for a in ("--mission", p)], "--rtl-alt", 38)
+    assert result.exit_code == 3 and ", px4" in result.output  # RTL_RETURN_ALT 38 m: through the 40 m tower
+    assert "RTL (item 8): return' cuts" in " ".join(result.output.split())
