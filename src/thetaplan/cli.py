@@ -198,6 +198,80 @@ def _check_speed(speed: float) -> None:
 AlgorithmOption = Annotated[
     Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
 ]
+EndOption = Annotated[Optional[str], typer.Option(
+    help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
+         "(return to launch at --rtl-alt). Default: the plan's (on export), else the first of these certified on the "
+         "site.",
+    show_default=False)]
+RtlAltOption = Annotated[Optional[float], typer.Option(
+    "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
+    "60 m PX4).", show_default=False)]
+FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
+MarginOption = Annotated[Optional[float], typer.Option(
+    min=0.0, max=1000.0, help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
+    "mission model leaves out (wind drift, corner cutting). Default: the plan's (on export), else 0.",
+    show_default=False)]
+
+
+def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
+                 margin: Optional[float] = None):
+    """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
+    from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
+
+    if end is not None and end not in ENDS:
+        raise InputError(None, "--end", f"must be one of {', '.join(ENDS)} (got {end!r})")
+    if firmware not in FIRMWARES:
+        raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
+
+
+def certified_mission(result, spec, chosen: bool):
+    """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
+    end certified on the site (reverse, land, rtl) is taken."""
+    import dataclasses
+
+    from thetaplan.mission import safe_ends
+
+    if not chosen and result.feasible:
+        safe = safe_ends(result.names, result.paths, result.scenario, spec)
+        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
+    return result.with_mission(spec)
+
+
+def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
+    """Exit 3 if the plan's path is collision-free but its missions are not, naming the leg, the obstacle and the
+    certified ends; with ``force`` only a warning. (A colliding path is refused by the caller first.)"""
+    from thetaplan.mission import safe_ends
+
+    cert = made.mission
+    if cert.feasible or not made.feasible:
+        return
+    safe = safe_ends(made.names, made.paths, made.scenario, cert.spec)
+    others = ", ".join(f"--end {e}" for e in safe) or "none of --end reverse, land, rtl at these settings"
+    rtl = f" --rtl-alt {cert.spec.return_alt:g}" if cert.spec.end == "rtl" else ""
+    message = (f"--end {cert.spec.end}{rtl}: the mission is NOT collision-free{where}: "
+               f"{cert.describe(made.names)}; certified alternatives: {others}")
+    if not force:
+        raise fail(message + " (pass --force to accept it anyway)", EXIT_INFEASIBLE)
+    err_console.print(f"[bold red]warning:[/] {literal(message)} (--force)", highlight=False, soft_wrap=True)
+
+
+def mission_rows(table: Table, cert, names: list[str]) -> None:
+    """The mission certificate's lines of a summary table."""
+    spec, sep = cert.spec, cert.separation
+    rtl = f" at {spec.return_alt:g} m" if spec.end == "rtl" else ""
+    verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
+    table.add_row("mission", f"end {spec.end}{rtl} ({spec.firmware}), {spec.speed:g} m/s: {verdict}; "
+                  f"{max(cert.durations):.1f} s take-off to landing")
+    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
+    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
+                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    if len(names) > 1:
+        table.add_row("  separation", f"{sep.distance:.2f} m between {names[sep.pair[0]]} and {names[sep.pair[1]]} "
+                      f"at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if cert.band:
+        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
+            f"{names[n]} {low:.2f}–{high:.2f} m" for n, low, high in cert.band) + "[/]")
 
 
 @app.command()
@@ -219,10 +293,14 @@ def plan(
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
     quiet: QuietOption = False,
     as_json: JsonOption = False,
-    force: Annotated[bool, typer.Option("--force", help="Replace a collision-free --out even by a plan that is not.")] = False,
+    end: EndOption = None,
+    rtl_alt: RtlAltOption = None,
+    firmware: FirmwareOption = "ardupilot",
+    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+        "Keep a plan or an --end that is not certified: write it even over a collision-free --out."))] = False,
     max_memory: MaxMemoryOption = None,
 ) -> None:
-    """Plan a collision-free formation path and write the plan JSON."""
+    """Plan a collision-free formation path, certify the missions flown, and write the plan JSON."""
     from thetaplan.atomic import check_target
     from thetaplan.diagnose import prepare
     from thetaplan.planner import plan as run_plan
@@ -232,6 +310,7 @@ def plan(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
         iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts, cost=cost,
     )
+    spec = mission_spec(end, rtl_alt, firmware)
     check_target(out, inputs=(scenario,))
     keep = None if force else _feasible_plan_at(out)
     if keep is not None:
@@ -243,6 +322,7 @@ def plan(
     with progress_bar(total, "planning", output) as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
+    result = certified_mission(result, spec, end is not None)
     target = keep if keep is not None and not result.feasible else out
     try:
         written = result.write(target)
@@ -259,6 +339,7 @@ def plan(
             f"--restarts {max(3, 2 * settings.restarts)}",
             EXIT_INFEASIBLE,
         )
+    refuse_unsafe_mission(result, force, f" (written to {written})")
 
 
 def _feasible_plan_at(out: Path) -> Path | None:
@@ -297,6 +378,8 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
     table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
+    if result.mission is not None:
+        mission_rows(table, result.mission, result.names)
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
@@ -402,29 +485,52 @@ def export(
     formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, kmz, csv (comma-separated) or all.")] = "all",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
     speed: SpeedOption = CRUISE_SPEED,
-    end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
-    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan that is not collision-free.")] = False,
+    end: EndOption = None,
+    rtl_alt: RtlAltOption = None,
+    firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
+                                                        "ardupilot).", show_default=False)] = None,
+    margin: MarginOption = None,
+    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan or an end that is not collision-free.")] = False,
     alt_frame: Annotated[str, typer.Option(
         help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
     scenario: ScenarioOption = None,
 ) -> None:
-    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML, KMZ and CSV."""
+    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML, KMZ and CSV; the missions are
+    certified end to end first (--end: the plan's end unless given)."""
+    import dataclasses
+
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.export import ExportOptions, parse_formats, render, write_files
 
-    if end not in ("rtl", "land"):
-        raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
     if alt_frame not in ("relative", "terrain", "amsl"):
         raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
     _check_speed(speed)
     names = parse_formats(formats)
     check_folder(out, "--out")
     result = _read_plan_for(plan_file, scenario)
+    recorded = result.mission.spec if result.mission is not None else None
+    spec = mission_spec(end or (recorded.end if recorded else None),
+                        rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
+                        firmware or (recorded.firmware if recorded else "ardupilot"), speed,
+                        margin if margin is not None or recorded is None else recorded.margin)
     _refuse_infeasible(result, plan_file, force)
-    files = render(result, names, ExportOptions(speed=speed, end=end, alt_frame=alt_frame), source=f"{plan_file}: site")
+    result = certified_mission(result, spec, end is not None or recorded is not None)
+    refuse_unsafe_mission(result, force, f" ({plan_file})")
+    options = ExportOptions(**dataclasses.asdict(result.mission.spec), alt_frame=alt_frame)
+    files = render(result, names, options, source=f"{plan_file}: site")
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
     _note_own_site(plan_file, scenario)
+    m = result.mission
+    status = "certified" if m.feasible else "NOT certified"
+    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
+                      f"leg{apart}", highlight=False, soft_wrap=True)
+    if m.spec.end == "rtl":
+        param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
+            f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
+        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
+                          highlight=False, soft_wrap=True)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 
@@ -499,6 +605,8 @@ def simulate(
     check_folder(out, "--out")
     check_targets(output_paths(out), "--out", inputs=(plan_file,))
     flight_plan = read_plan(plan_file)
+    if flight_plan.mission is None and flight_plan.feasible:  # a plan file without one: the default certified end
+        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
     _check_budget(flight_budget(flight_plan, params), max_memory)
     if not flight_plan.feasible:
         warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
@@ -506,7 +614,7 @@ def simulate(
     with progress_bar(100, "simulating") as bar:
         task = bar.add_task(params.engine, total=100, status="")
         flight = run_simulation(flight_plan, params, progress=lambda f: bar.update(task, completed=round(100 * f)))
-    metrics = flight_metrics(flight, flight_plan.scenario, names)
+    metrics = flight_metrics(flight, flight_plan.scenario, names, flight_plan.mission)
     written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
     _print_simulation_summary(metrics, out, written)
     if not metrics["collision_free"]:
@@ -539,6 +647,12 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
     table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
                   + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    planned = m.get("planned_mission")
+    if planned is not None:
+        table.add_row("mission", f"take-off to landing, end {planned['end']}: "
+                      f"{'landed' if m['landed'] else '[bold red]not landed[/]'}; closest UAVs certified "
+                      f"{fmt(planned['min_separation'])} m, flown {m['min_inter_uav_distance']:.2f} m; clearance certified "
+                      f"{fmt(planned['min_obstacle_clearance'])} m, flown {fmt(m['min_obstacle_clearance'])} m")
     link = m["link"]
     table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
                   f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
@@ -687,11 +801,20 @@ def validate(
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
     quiet: QuietOption = False,
     as_json: JsonOption = False,
+    missions: Annotated[Optional[list[Path]], typer.Option("--mission", help="Certify these .waypoints/.plan missions "
+                        "(edited ones too) against SCENARIO and each other; repeat for each UAV.", show_default=False)] = None,
+    firmware: Annotated[Optional[str], typer.Option(help="Autopilot of the missions: ardupilot or px4 (default: the "
+                        ".plan's firmwareType, else ardupilot).", show_default=False)] = None,
+    rtl_alt: RtlAltOption = None,
+    margin: MarginOption = None,
 ) -> None:
-    """Check a scenario (and a plan) without planning; exit 2 if planning cannot succeed, 3 if the plan collides."""
+    """Check a scenario (and a plan, or missions) without planning; exit 2 if planning cannot succeed, 3 if the plan or
+    a mission collides."""
     from thetaplan.diagnose import certain, prepare
     from thetaplan.planner import check_plan_matches, read_plan
 
+    if missions:
+        return _validate_missions(Output(as_json, quiet), scenario, missions, firmware, rtl_alt, margin or 0.0)
     output = Output(as_json, quiet)
     summary: dict = {"command": "validate"}
     made = read_plan(plan_file) if plan_file is not None else None
@@ -732,18 +855,79 @@ def _findings_table(findings, source: str, violation: str):
 
 
 def _validate_plan(output: Output, made, source: Path, against: str) -> None:
-    """Print a plan's verdict, saying what it was certified ``against``; exit 3 if its certificate fails."""
+    """Print a plan's verdict and its missions', saying what they were certified ``against``; exit 3 if
+    either certificate fails."""
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
     clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius)
     output.print(literal(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free ({clearance}), "
                          f"certified {against}"), highlight=False, soft_wrap=True)
+    if made.mission is not None:
+        table = key_value_table()
+        mission_rows(table, made.mission, made.names)
+        output.print(table)
+        refuse_unsafe_mission(made, False, f" ({source})")
 
 
 def _terminate(signum, frame) -> None:
     """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
     raise KeyboardInterrupt
+
+
+def _validate_missions(output: Output, scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt,
+                       margin: float) -> None:
+    """``validate --mission``: rebuild what each vehicle flies from its file and certify all of them together."""
+    from thetaplan.export.readback import read_mission
+    from thetaplan.geodesy import LocalFrame
+    from thetaplan.mission import FIRMWARES, MissionSpec, certify_missions, fly
+    from thetaplan.scenario import load_scenario
+
+    site = load_scenario(scenario)
+    source = _scenario_source(scenario)
+    if firmware is not None and firmware not in FIRMWARES:
+        raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    frame = LocalFrame.of(site, source)
+    read = [read_mission(f, frame, site.ground_height) for f in files]
+    chosen = {firmware or m.firmware or "ardupilot" for m in read}
+    if len(chosen) > 1:
+        raise InputError(None, "--firmware", f"the missions name different firmware ({', '.join(sorted(chosen))}): "
+                         "give --firmware")
+    spec = MissionSpec(firmware=chosen.pop(), rtl_alt=rtl_alt, margin=margin)
+    flown = []
+    for path, m in zip(files, read):
+        try:
+            flown.append(fly(m.name, m.home, m.items, spec.autopilot, spec.return_alt, site.ground_height))
+        except InputError as exc:
+            raise exc.with_source(path) from None
+    cert = certify_missions(flown, site, spec)
+    names = [m.name for m in flown]
+    output.emit({"command": "validate", "source": source, "missions": [str(f) for f in files], "firmware": spec.firmware,
+                 "feasible": cert.feasible, "clearance": cert.clearance,
+                 "separation": cert.separation.distance if len(flown) > 1 else None})
+    table = Table(title=literal(f"thetaplan validate — {len(files)} mission(s) on {site.name} ({source}), {spec.firmware}"),
+                  show_header=False, box=None)
+    table.add_column(style="bold")
+    table.add_column()
+    for m in flown:
+        ends = {20: "RTL", 21: "LAND"}
+        last = next((ends[it.command] for it in reversed(m.items) if it.command in ends), "hovers at its last waypoint")
+        table.add_row(literal(m.name), f"{len(m.items)} items, {len(m.legs)} legs, {m.duration:.1f} s, ends: {last}")
+    verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
+    table.add_row("missions", verdict)
+    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
+    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
+                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    sep = cert.separation
+    if len(flown) > 1:
+        table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
+                      f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if cert.band:
+        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
+            f"{literal(names[n])} {lo:.2f}–{hi:.2f} m" for n, lo, hi in cert.band) + "[/]")
+    output.print(table)
+    if not cert.feasible:
+        raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
 
 
 def main() -> None:
