@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import rasterio
 
+from thetaplan.cost import numba_available
 from thetaplan.cost_spso import SpsoCost
 from thetaplan.planner import plan
 from thetaplan.scenario import embedded_scenario_path, load_scenario
@@ -119,3 +120,24 @@ def test_the_infinities_are_kept(site):
     underground[0, 5, 2] = 0.0
     t = cost.terms(np.concatenate([into_threat, underground]))
     assert t.violation[0] == math.inf and t.altitude[1] == math.inf and np.all(np.isinf(t.total))
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_numba_equals_numpy_and_a_per_path_loop(site, planned):
+    rng = np.random.default_rng(4)
+    nodes = rng.uniform([1, 1, 0], [1045, 879, 600], size=(80, 12, 3))
+    nodes[:, 0], nodes[:, -1] = site.start_point, site.target_point
+    nodes[:10] = planned[1].centroid  # clear of the threats; other heights above the ground: finite costs
+    nodes[:10, 1:-1, 2] = site.ground_height(nodes[:10, 1:-1, :2]) + rng.uniform(20, 280, size=(10, 10))
+    nodes[10:40] = nodes[10:40, [0, 0, 1, 2, 3, 3, 3, 4, 5, 6, 11, 11]]  # zero-length legs (also at the ends)
+    nodes[40:45, 5:7, :2] = nodes[40:45, 4:5, :2]  # vertical legs: projections of length zero
+    a = SpsoCost(site, kernel="numpy").terms(nodes)
+    b = SpsoCost(site, kernel="numba").terms(nodes)
+    for name in ("length", "violation", "altitude", "smoothness", "total"):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=1e-12, err_msg=name)
+    assert np.isfinite(a.total).any() and np.isinf(a.total).any() and (a.smoothness > 0).any()
+    H = read_terrain()
+    for n in nodes[:10]:
+        ground = [H[matlab_round(y) - 1, matlab_round(x) - 1] for x, y, _ in n[1:-1]]
+        want = spso_cost_by_loops(n[1:-1, 0], n[1:-1, 1], n[1:-1, 2] - ground, H)
+        assert SpsoCost(site, kernel="numba")(n[None])[0] == pytest.approx(want, rel=1e-9)

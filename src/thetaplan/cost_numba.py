@@ -247,3 +247,57 @@ def band_sum(nodes, subdivisions, offsets, rotate, z_min, z_max, above_ground, c
                                  terrain, nearest, heights, padded, to_index)
             out[i] += total
     return out
+
+
+# --- the SPSO benchmark's cost (thetaplan.cost_spso) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _turn_climb(ax, ay, bx, by, dz1, dz2, turning_max, climb_max):
+    """J4's term of one pair of horizontal projections a, b with rises dz1, dz2 (``SpsoCost.smoothness_cost``)."""
+    turning = math.degrees(math.atan2(abs(ax * by - ay * bx), ax * bx + ay * by))
+    change = abs(math.degrees(math.atan2(dz2, math.hypot(bx, by))) - math.degrees(math.atan2(dz1, math.hypot(ax, ay))))
+    return (turning if turning > turning_max else 0.0) + (change if change > climb_max else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def spso_terms(nodes, threats, size, danger, z_mid, above_ground, turning_max, climb_max, terrain, nearest,
+               heights, padded, to_index):
+    """J1, J2, J3, J4 of the SPSO cost of paths ``nodes`` ``(n, L, 3)``, each ``(n,)``; ``threats`` ``(K, 3)`` rows
+    x, y, radius."""
+    n, L, _ = nodes.shape
+    j1, j2, j3, j4 = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n):
+        for leg in range(L - 1):
+            x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
+            bx, by, bz = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0, nodes[i, leg + 1, 2] - z0
+            j1[i] += math.sqrt(bx * bx + by * by + bz * bz)
+            bb = bx * bx + by * by
+            for k in range(threats.shape[0]):
+                ax, ay = threats[k, 0] - x0, threats[k, 1] - y0
+                t = min(max((ax * bx + ay * by) / bb, 0.0), 1.0) if bb > 0.0 else 0.0
+                d = math.hypot(ax - t * bx, ay - t * by)
+                edge = threats[k, 2] + size + danger
+                if d < threats[k, 2] + size:
+                    j2[i] += math.inf
+                elif d <= edge:
+                    j2[i] += edge - d
+        for node in range(1, L - 1):
+            x, y, z = nodes[i, node, 0], nodes[i, node, 1], nodes[i, node, 2]
+            above = z - (_ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0)
+            j3[i] += math.inf if above < 0.0 else abs((above if above_ground else z) - z_mid)
+        before = 0  # the nearest segment at or before k with a non-zero horizontal projection (else segment 0)
+        for k in range(L - 2):
+            if nodes[i, k + 1, 0] != nodes[i, k, 0] or nodes[i, k + 1, 1] != nodes[i, k, 1]:
+                before = k
+            after = L - 2  # the nearest at or after k + 1 (else the last)
+            for m in range(k + 1, L - 1):
+                if nodes[i, m + 1, 0] != nodes[i, m, 0] or nodes[i, m + 1, 1] != nodes[i, m, 1]:
+                    after = m
+                    break
+            j4[i] += _turn_climb(
+                nodes[i, before + 1, 0] - nodes[i, before, 0], nodes[i, before + 1, 1] - nodes[i, before, 1],
+                nodes[i, after + 1, 0] - nodes[i, after, 0], nodes[i, after + 1, 1] - nodes[i, after, 1],
+                nodes[i, k + 1, 2] - nodes[i, k, 2], nodes[i, k + 2, 2] - nodes[i, k + 1, 2], turning_max, climb_max,
+            )
+    return j1, j2, j3, j4

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.cost import CostTerms, leg_axis_distance2, obstacle_table, path_length
+from thetaplan.cost import _FLAT, CostTerms, Kernel, leg_axis_distance2, obstacle_table, path_length, resolve_kernel
 from thetaplan.scenario import Scenario
 
 
@@ -39,15 +39,19 @@ class SpsoWeights:
 
 
 class SpsoCost:
-    """The SPSO cost of centroid paths in one scenario: ``(n, L, 3)`` nodes (absolute z) → ``(n,)``."""
+    """The SPSO cost of centroid paths in one scenario: ``(n, L, 3)`` nodes (absolute z) → ``(n,)``.
 
-    def __init__(self, scenario: Scenario, weights: SpsoWeights = SpsoWeights()):
+    ``kernel``: ``"numpy"`` (the methods below) or ``"numba"`` (``thetaplan.cost_numba.spso_terms``, one loop);
+    None picks one by :func:`thetaplan.cost.resolve_kernel`. Both give the same costs.
+    """
+
+    def __init__(self, scenario: Scenario, weights: SpsoWeights = SpsoWeights(), kernel: Kernel | None = None):
         self.scenario = scenario
         self.weights = weights
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
         self.size = scenario.formation.uav_radius  # drone_size
         self.table = obstacle_table(scenario, 0.0)
-        self.kernel = "numpy"
+        self.kernel = resolve_kernel(kernel)
 
     def threat_cost(self, nodes: np.ndarray) -> np.ndarray:
         """J2: ``(n, L, 3)`` → ``(n,)``."""
@@ -87,10 +91,25 @@ class SpsoCost:
         w = self.weights
         return (np.where(turning > w.turning_max, turning, 0.0) + np.where(change > w.climb_max, change, 0.0)).sum(1)
 
+    def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
+        from thetaplan.cost_numba import spso_terms
+
+        w, grid = self.weights, self.scenario.terrain_grid or _FLAT
+        threats = np.ascontiguousarray(np.column_stack([self.table[:, 0], self.table[:, 1], np.sqrt(self.table[:, 4])]))
+        return spso_terms(
+            np.ascontiguousarray(nodes, dtype=np.float64), threats, self.size, w.danger * self.size,
+            0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max, w.climb_max,
+            self.scenario.terrain_grid is not None, grid.sampling == "nearest",
+            np.ascontiguousarray(grid.heights, dtype=np.float64), grid.padded, grid.table,
+        )
+
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All terms of paths ``(n, L, 3)``; ``smoothness`` is J4."""
-        j1, j2 = path_length(nodes), self.threat_cost(nodes)
-        j3, j4 = self.altitude_cost(nodes), self.smoothness_cost(nodes)
+        if self.kernel == "numba":
+            j1, j2, j3, j4 = self._numba_terms(nodes)
+        else:
+            j1, j2 = path_length(nodes), self.threat_cost(nodes)
+            j3, j4 = self.altitude_cost(nodes), self.smoothness_cost(nodes)
         w = self.weights
         total = w.length * j1 + w.threat * j2 + w.altitude * j3 + w.smoothness * j4
         return CostTerms(length=j1, violation=j2, altitude=j3, total=total, smoothness=j4)
