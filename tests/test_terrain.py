@@ -189,3 +189,17 @@ def test_certificate_reports_each_uavs_band_excursions(bridge):
     cert = certify(uav_paths(c, bridge.offsets), bridge)
     where = {(b.uav, b.where): b.excess for b in cert.band}
     assert where == pytest.approx({(0, "node 2"): 4.0, (1, "node 2"): 1.0, (2, "node 2"): 1.0})
+
+
+def test_figures_and_viewer_draw_the_terrain(slope):
+    from thetaplan import plots, viewer
+    from thetaplan.planner import PlannerSettings, make_plan
+
+    centroid = np.linspace(slope.start_point, slope.target_point, 4)
+    p = make_plan(slope, PlannerSettings(), centroid, np.zeros(0), 0, 0.0, "test")
+    e, n, h = plots.terrain_mesh(slope, samples=5)
+    assert h.shape == (5, 5) and h.min() == pytest.approx(0.0) and h.max() == pytest.approx(3 * 9 + 2 * 9)
+    for draw in plots.FIGURES.values():
+        draw(p)
+    (surface,) = [t for t in viewer.figure(p).data if t.name == "terrain"]
+    assert np.asarray(surface.z).shape == (120, 120)

@@ -63,6 +63,23 @@ def paper_safe_radius(scenario: Scenario, z: float) -> np.ndarray:
     return np.where(reach > 0, np.sqrt(np.maximum(reach, 0.0)), np.nan)
 
 
+def terrain_mesh(scenario: Scenario, samples: int = 90) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The ground over the bounds on a ``samples`` × ``samples`` grid (the DEM downsampled for drawing): map
+    coordinates east, north and heights, each ``(samples, samples)``; None on flat ground."""
+    if scenario.terrain_grid is None:
+        return None
+    lo, hi = scenario.bounds.lower, scenario.bounds.upper
+    x, y = np.meshgrid(np.linspace(lo[0], hi[0], samples), np.linspace(lo[1], hi[1], samples), indexing="ij")
+    xy = np.stack([x, y], axis=-1)
+    e, n = east_north(xy, scenario.axes)
+    return e, n, scenario.ground_height(xy)
+
+
+def drawn_top(scenario: Scenario, k: int) -> float:
+    """Obstacle k's top as drawn: cut at the bounds' ceiling (threats of unlimited height)."""
+    return float(min(scenario.tops[k], scenario.bounds.z[1]))
+
+
 def distance_along(path: np.ndarray) -> np.ndarray:
     """Cumulative 3D distance at each node of ``path`` ``(L, 3)`` → ``(L,)``, metres."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
@@ -84,9 +101,12 @@ def scene_3d(plan: Plan) -> Figure:
     fig = Figure(figsize=(10, 7.5), dpi=DPI, layout="constrained")
     ax = fig.add_subplot(projection="3d")
     theta = np.linspace(0, 2 * np.pi, 40)
+    ground = terrain_mesh(s)
+    if ground is not None:
+        ax.plot_surface(*ground, cmap="terrain", alpha=0.55, linewidth=0, rstride=2, cstride=2, shade=True)
     for k in range(len(s.obstacles)):
         c, r = s.centers[k], s.radii[k]
-        z = np.array([c[2], s.tops[k]])
+        z = np.array([c[2], drawn_top(s, k)])
         t, zz = np.meshgrid(theta, z)
         e, n = east_north(np.stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)], axis=-1), s.axes)
         low = s.tops[k] < s.altitude.min
@@ -127,7 +147,7 @@ def top_view(plan: Plan) -> Figure:
     """Top view: obstacles, their exact safe radius r_k + r_Q + r_F and the paper's safe zone at flight altitude."""
     s = plan.scenario
     z_fly = float(plan.centroid[1:-1, 2].mean()) if len(plan.centroid) > 2 else float(plan.centroid[:, 2].mean())
-    paper = paper_safe_radius(s, z_fly)
+    paper = paper_safe_radius(s, z_fly) if plan.settings.cost == "paper" else np.full(len(s.obstacles), np.nan)
     lowest = min(float(u.path[:, 2].min()) for u in plan.uavs)
     flown_over = s.tops + s.formation.uav_radius < lowest  # no UAV comes down to these tops: no horizontal limit
     fig = Figure(figsize=(11, 6.6), dpi=DPI, layout="constrained")
@@ -135,6 +155,10 @@ def top_view(plan: Plan) -> Figure:
     lo_e, lo_n = east_north(s.bounds.lower, s.axes)
     hi_e, hi_n = east_north(s.bounds.upper, s.axes)
     ax.add_patch(Rectangle((lo_e, lo_n), hi_e - lo_e, hi_n - lo_n, fill=False, color="0.5", label="bounds"))
+    ground = terrain_mesh(s, samples=300)
+    if ground is not None:
+        shaded = ax.contourf(*ground, levels=20, cmap="terrain", alpha=0.6)
+        fig.colorbar(shaded, ax=ax, shrink=0.7, label="ground height (m)")
     for k, ob in enumerate(s.obstacles):
         ce, cn = east_north(s.centers[k], s.axes)
         low = ob.height < s.altitude.min
@@ -146,7 +170,8 @@ def top_view(plan: Plan) -> Figure:
         if np.isfinite(paper[k]):
             ax.add_patch(Circle((ce, cn), paper[k], fill=False, linestyle=":", color="tab:purple", linewidth=1.1,
                                 label=f"paper's safe zone (r_s) at z = {z_fly:.1f} m" if k == _first_finite(paper) else None))
-        ax.annotate(f"{k}\n{ob.height:g} m", (ce, cn), ha="center", va="center", fontsize=7,
+        top = f"{ob.height:g} m" if ob.height <= s.bounds.z[1] else "∞"
+        ax.annotate(f"{k}\n{top}", (ce, cn), ha="center", va="center", fontsize=7,
                     color="k" if low else "white")
     for i, u in enumerate(plan.uavs):
         e, n = east_north(u.path, s.axes)
@@ -179,12 +204,22 @@ def altitude_profile(plan: Plan) -> Figure:
     fig = Figure(figsize=(10, 5), dpi=DPI, layout="constrained")
     ax = fig.add_subplot()
     d_max = max(distance_along(u.path)[-1] for u in plan.uavs)
-    ax.axhspan(s.altitude.min, s.altitude.max, color="tab:green", alpha=0.12,
-               label=f"altitude band {s.altitude.min:g}–{s.altitude.max:g} m")
+    if s.altitude.reference == "ground":  # the band follows the ground under the centroid's path, drawn densely
+        dense = np.concatenate([np.linspace(a, b, 60, endpoint=False) for a, b in zip(plan.centroid[:-1],
+                                                                                   plan.centroid[1:])])
+        d = np.interp(np.arange(len(dense)) / 60, np.arange(len(plan.centroid)), distance_along(plan.centroid))
+        g = s.ground_height(dense[:, :2])
+        ax.fill_between(d, g, color="0.55", alpha=0.6, label="ground under the centroid")
+        ax.fill_between(d, g + s.altitude.min, g + s.altitude.max, color="tab:green", alpha=0.12,
+                        label=f"altitude band {s.altitude.min:g}–{s.altitude.max:g} m above the ground")
+    else:
+        ax.axhspan(s.altitude.min, s.altitude.max, color="tab:green", alpha=0.12,
+                   label=f"altitude band {s.altitude.min:g}–{s.altitude.max:g} m")
     for i, u in enumerate(plan.uavs):
         ax.plot(distance_along(u.path), u.path[:, 2], label=u.name, **uav_style(i, len(plan.uavs)))
     ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="k", label="centroid")
-    ax.set(xlabel="distance along path (m)", ylabel="z — altitude above the origin (m)", xlim=(0, d_max))
+    datum = "the DEM's datum" if s.terrain is not None else "the origin"
+    ax.set(xlabel="distance along path (m)", ylabel=f"z — altitude above {datum} (m)", xlim=(0, d_max))
     ax.set_title(_title(plan, "altitude profile"))
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)

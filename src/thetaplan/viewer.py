@@ -15,7 +15,7 @@ import plotly.graph_objects as go
 from thetaplan.atomic import write_text_atomic
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
-from thetaplan.plots import axis_labels, distance_along, east_north
+from thetaplan.plots import axis_labels, distance_along, drawn_top, east_north, terrain_mesh
 from thetaplan.scenario import Scenario
 
 FRAMES = 80
@@ -48,7 +48,7 @@ def _hover(points: np.ndarray, frame: LocalFrame | None, name: str) -> list[str]
 
 def cylinder_mesh(scenario: Scenario, k: int) -> go.Mesh3d:
     """Obstacle ``k`` as a closed mesh: side wall and top cap."""
-    c, r, top = scenario.centers[k], scenario.radii[k], scenario.tops[k]
+    c, r, top = scenario.centers[k], scenario.radii[k], drawn_top(scenario, k)
     t = np.linspace(0, 2 * np.pi, CYLINDER_SIDES, endpoint=False)
     ring = np.stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)], axis=1)
     points = np.concatenate([np.c_[ring, np.full(len(t), c[2])], np.c_[ring, np.full(len(t), top)], [[c[0], c[1], top]]])
@@ -85,11 +85,28 @@ def _formation_traces(points: np.ndarray, axes: str) -> tuple[go.Scatter3d, go.S
     return markers, shape
 
 
+def terrain_surface(scenario: Scenario) -> list[go.Surface]:
+    """The ground (the DEM downsampled to 120 × 120 over the bounds) as a surface; none on flat ground."""
+    ground = terrain_mesh(scenario, samples=120)
+    if ground is None:
+        return []
+    e, n, h = ground
+    return [go.Surface(x=e, y=n, z=h, colorscale="Earth", opacity=0.85, showscale=False, name="terrain",
+                       hovertemplate="ground %{z:.1f} m<extra></extra>")]
+
+
+def _frame(scenario: Scenario) -> LocalFrame | None:
+    """The geographic frame for the hover labels, None where the site has no place on Earth."""
+    if scenario.origin is None or (scenario.terrain is not None and scenario.terrain.frame == "pixels"):
+        return None
+    return LocalFrame.of(scenario)
+
+
 def figure(plan: Plan) -> go.Figure:
     """The plotly figure of the viewer."""
     s = plan.scenario
-    frame = LocalFrame(s.origin, s.axes) if s.origin is not None else None
-    traces: list = [cylinder_mesh(s, k) for k in range(len(s.obstacles))] + [_bounds_lines(s)]
+    frame = _frame(s)
+    traces: list = [cylinder_mesh(s, k) for k in range(len(s.obstacles))] + [_bounds_lines(s), *terrain_surface(s)]
     for n, u in enumerate(plan.uavs):
         traces.append(go.Scatter3d(**_xyz(u.path, s.axes), mode="lines+markers", name=u.name,
                                    line={"color": UAV_COLOURS[n % len(UAV_COLOURS)], "width": 5},

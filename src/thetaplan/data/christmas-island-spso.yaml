@@ -4,7 +4,8 @@
 # cylinders of unlimited height; the ground is the DEM cell (round(y), round(x)), negative cells set to 0.
 # Plan it with its own cost: thetaplan plan christmas-island-spso.yaml --cost spso (set below).
 name: christmas-island-spso
-bounds: {x: [1, 1045], y: [1, 879], z: [0, 1000]}
+axes: ENU  # x = column to the right; y = row, which runs south: maps drawn with y up are mirrored N–S, as SPSO's own
+bounds: {x: [1, 1045], y: [1, 879], z: [0, 600]}
 start: [200, 100, 150]
 target: [800, 800, 150]
 altitude: {min: 100, max: 200, reference: ground, applies_to: centroid}

@@ -6,7 +6,7 @@
 name: christmas-island
 origin: {lat: -10.509000623527651, lon: 105.60965472577054, alt: 0}
 axes: ENU
-bounds: {x: [5, 5220], y: [5, 4390], z: [0, 1000]}
+bounds: {x: [5, 5220], y: [5, 4390], z: [0, 600]}
 start: [997.5, 3897.5, 150]
 target: [3997.5, 397.5, 150]
 altitude: {min: 100, max: 200, reference: ground}
