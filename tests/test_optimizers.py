@@ -177,24 +177,31 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
         get_algorithm("cma-es").optimizer(LOWER, UPPER, population, np.random.default_rng(0))
 
 
-# Recorded with the pinned settings below (seed 1, paper budget). If θ-PSO's update or the cost model changes on
-# purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
+# Recorded with the pinned settings below (seed 1, paper budget), the band applied to every UAV (altitude.applies_to:
+# each, the default since issue 12). If θ-PSO's update or the cost model changes on purpose, refresh by running this
+# test with -s and setting each bound to ~1 % above the printed value.
 PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.99, inertia_min=0.0, cognitive=2.5, social=1.5,
                         social_mean=True, increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7,
                         polish_step=0.05, polish_mirrored=True)
-REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.319 m
+REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.319 m; 110.291 m with the band on every UAV
+REGRESSION_ALTITUDE_BOUND = 17.8  # J3, recorded 17.616 (every UAV; the target node alone costs 4 + 1 + 1)
 
 
 def test_theta_pso_regression_on_bridge(bridge):
     from thetaplan import plan
 
     p = plan(bridge, algorithm="theta-pso", seed=1, params=PINNED)
-    print(f"bridge, theta-pso, seed 1: length {p.cost['length']:.3f} m, feasible {p.feasible}")
+    print(f"bridge, theta-pso, seed 1: length {p.cost['length']:.3f} m, J3 {p.cost['altitude']:.3f}, "
+          f"feasible {p.feasible}")
     assert p.evaluations == 30_000
     assert p.feasible
     assert p.cost["length"] < REGRESSION_LENGTH_BOUND, (
         f"length {p.cost['length']:.3f} m ≥ recorded bound {REGRESSION_LENGTH_BOUND} m; if intended, refresh "
         "REGRESSION_LENGTH_BOUND in tests/test_optimizers.py (run with -s, bound = printed length + 1 %)"
+    )
+    assert 6.0 < p.cost["altitude"] < REGRESSION_ALTITUDE_BOUND, (
+        f"J3 {p.cost['altitude']:.3f} outside (6, {REGRESSION_ALTITUDE_BOUND}); if intended, refresh "
+        "REGRESSION_ALTITUDE_BOUND in tests/test_optimizers.py (run with -s, bound = printed J3 + 1 %)"
     )
 
 

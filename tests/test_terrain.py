@@ -203,3 +203,29 @@ def test_figures_and_viewer_draw_the_terrain(slope):
         draw(p)
     (surface,) = [t for t in viewer.figure(p).data if t.name == "terrain"]
     assert np.asarray(surface.z).shape == (120, 120)
+
+
+@pytest.mark.parametrize("kind", ["text", "geographic"])
+def test_a_bad_dem_exits_2_with_one_line(tmp_path, kind):
+    import yaml
+    from typer.testing import CliRunner
+
+    from thetaplan.cli import app
+
+    dem = tmp_path / "dem.tif"
+    if kind == "text":
+        dem.write_text("not a raster\n")
+    else:
+        write_dem(dem, slope_heights(), crs="EPSG:4326")
+    site = tmp_path / "site.yaml"
+    site.write_text(yaml.safe_dump({
+        "name": "bad-dem", "axes": "ENU", "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 200]},
+        "start": [5, 5, 20], "target": [95, 95, 20], "altitude": {"min": 10, "max": 30, "reference": "ground"},
+        "obstacles": [{"center": [50, 20, 0], "radius": 3, "height": 150}],
+        "formation": {"offsets": [[0, 0, 0]]}, "terrain": {"dem": "dem.tif"}}))
+    r = CliRunner().invoke(app, ["plan", str(site), "--out", str(tmp_path / "plan.json")])
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(site) in lines[0] and "terrain.dem" in lines[0], r.stderr
+    assert "Traceback" not in r.output + r.stderr
+    assert not (tmp_path / "plan.json").exists()

@@ -82,7 +82,9 @@ def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
 
 
 def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
-    """Certify UAV paths ``(N, L, 3)``: clearance ≥ uav_radius everywhere, nodes inside the bounds, above ground."""
+    """Certify UAV paths ``(N, L, 3)``: clearance ≥ uav_radius everywhere, nodes inside the bounds, above ground;
+    over terrain every segment more than ``terrain.clearance`` above every DEM cell it crosses. Band excursions are
+    listed, not counted as collisions."""
     r = scenario.formation.uav_radius
     c = clearances(paths, scenario)
     bad = np.argwhere(c < r)
@@ -92,41 +94,46 @@ def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
     outside = np.any((paths < lower - tol) | (paths > upper + tol), axis=2) | (paths[..., 2] <= 0)
     out = [(int(n), int(i)) for n, i in np.argwhere(outside)]
     conflicts.sort(key=lambda x: x.clearance)
-    ground = ground_conflicts(paths, scenario)
+    heights = segment_heights(paths, scenario)
+    ground = ground_conflicts(heights, scenario)
     return Certificate(feasible=not conflicts and not out and not ground, clearance=float(c.min()),
-                       conflicts=conflicts, out_of_bounds=out, ground=ground, band=band_excursions(paths, scenario))
+                       conflicts=conflicts, out_of_bounds=out, ground=ground,
+                       band=band_excursions(paths, heights, scenario))
 
 
-def ground_conflicts(paths: np.ndarray, scenario: Scenario) -> list[GroundConflict]:
-    """UAV segments of paths ``(N, L, 3)`` that come within ``terrain.clearance`` of the DEM's surface anywhere
-    (:meth:`thetaplan.terrain.TerrainGrid.segment_clearance`: every cell crossed); none on flat ground, where the
-    nodes' z > 0 suffices (segments are straight)."""
+def segment_heights(paths: np.ndarray, scenario: Scenario) -> np.ndarray | None:
+    """A lower bound of each UAV segment's height above the DEM's surface, exact to its cells
+    (:meth:`thetaplan.terrain.TerrainGrid.segment_clearance`: every cell crossed): ``(N, L, 3)`` → ``(N, L − 1)``;
+    None on flat ground, where the nodes' z > 0 suffices (segments are straight)."""
     grid = scenario.terrain_grid
     if grid is None:
+        return None
+    return np.array([[grid.segment_clearance(p[s], p[s + 1]) for s in range(len(p) - 1)] for p in paths])
+
+
+def ground_conflicts(heights: np.ndarray | None, scenario: Scenario) -> list[GroundConflict]:
+    """The segments whose height bound ``(N, L − 1)`` is within ``terrain.clearance`` of the ground, lowest first."""
+    if heights is None:
         return []
-    floor = scenario.terrain.clearance
-    heights = [(n, s, grid.segment_clearance(paths[n, s], paths[n, s + 1]))
-               for n in range(paths.shape[0]) for s in range(paths.shape[1] - 1)]
-    return sorted((GroundConflict(n, s, h) for n, s, h in heights if h <= floor), key=lambda g: g.height)
+    low = np.argwhere(heights <= scenario.terrain.clearance)
+    return sorted((GroundConflict(int(n), int(s), float(heights[n, s])) for n, s in low), key=lambda g: g.height)
 
 
 BAND_TOLERANCE = 1e-9  # metres: rounding of centroid + offset at the band's edge is not an excursion
 
 
-def band_excursions(paths: np.ndarray, scenario: Scenario) -> list[BandExcursion]:
+def band_excursions(paths: np.ndarray, heights: np.ndarray | None, scenario: Scenario) -> list[BandExcursion]:
     """Where each UAV's path ``(N, L, 3)`` leaves the altitude band: nodes (straight segments on flat ground stay
-    between their ends), and over terrain with a band above the ground the segments whose lowest height above the
-    cells they cross may fall below its floor."""
+    between their ends), and over terrain with a band above the ground the segments whose height bound ``heights``
+    (:func:`segment_heights`) may fall below its floor."""
     band = scenario.altitude
     z = paths[..., 2]
     h = z - scenario.ground_height(paths[..., :2]) if band.reference == "ground" else z
     excess = np.maximum(h - band.max, 0.0) + np.maximum(band.min - h, 0.0)
     out = [BandExcursion(int(n), f"node {i}", float(excess[n, i])) for n, i in np.argwhere(excess > BAND_TOLERANCE)]
-    grid = scenario.terrain_grid
-    if grid is not None and band.reference == "ground":
-        for n in range(paths.shape[0]):
-            for s in range(paths.shape[1] - 1):
-                low = band.min - grid.segment_clearance(paths[n, s], paths[n, s + 1])
-                if low > BAND_TOLERANCE and max(excess[n, s], excess[n, s + 1]) <= BAND_TOLERANCE:
-                    out.append(BandExcursion(n, f"segment {s}->{s + 1}", float(low)))
+    if heights is not None and band.reference == "ground":
+        below = band.min - heights  # (N, L − 1)
+        ends_inside = np.maximum(excess[:, :-1], excess[:, 1:]) <= BAND_TOLERANCE
+        out += [BandExcursion(int(n), f"segment {s}->{s + 1}", float(below[n, s]))
+                for n, s in np.argwhere((below > BAND_TOLERANCE) & ends_inside)]
     return out

@@ -214,7 +214,7 @@ def _exact_pairs(a, b, obstacle, margin):
     return np.maximum(1.0 - rho / obstacle[..., SAFE], 0.0)
 
 
-_FLAT = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
+FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
 
 
 class PathCost:
@@ -269,7 +269,7 @@ class PathCost:
         b = self.band
         if self.kernel == "numpy":
             return band_excess(nodes, b, self.subdivisions)
-        grid = b.grid or _FLAT
+        grid = b.grid or FLAT_GROUND
         return self._numba_band(
             np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, np.ascontiguousarray(b.offsets),
             b.rotate, b.z_min, b.z_max, b.above_ground, b.clearance, b.grid is not None,

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.cost import _FLAT, CostTerms, Kernel, leg_axis_distance2, obstacle_table, path_length, resolve_kernel
+from thetaplan.cost import FLAT_GROUND, CostTerms, Kernel, leg_axis_distance2, obstacle_table, path_length, resolve_kernel
 from thetaplan.scenario import Scenario
 
 
@@ -94,7 +94,7 @@ class SpsoCost:
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
         from thetaplan.cost_numba import spso_terms
 
-        w, grid = self.weights, self.scenario.terrain_grid or _FLAT
+        w, grid = self.weights, self.scenario.terrain_grid or FLAT_GROUND
         threats = np.ascontiguousarray(np.column_stack([self.table[:, 0], self.table[:, 1], np.sqrt(self.table[:, 4])]))
         return spso_terms(
             np.ascontiguousarray(nodes, dtype=np.float64), threats, self.size, w.danger * self.size,

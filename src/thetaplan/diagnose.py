@@ -71,7 +71,7 @@ def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
         for n, uav in enumerate(_endpoint_uavs(scenario, p, key)):
             if uav is None:
                 continue
-            if np.any(uav < lower) or np.any(uav > upper) or uav[2] <= 0:
+            if np.any(uav < lower) or np.any(uav > upper) or uav[2] <= scenario.ground_height(uav[:2]):
                 out.append(Finding("certain", f"formation.offsets[{n}]", f"UAV {n + 1} would be at {_xyz(uav)} at "
                                    f"the {key}, outside the bounds or at/below ground"))
             for k in inside_cylinders(scenario, uav, r_q):
@@ -95,11 +95,12 @@ def _xyz(p: np.ndarray) -> str:
 
 
 def _band_findings(scenario: Scenario) -> list[Finding]:
-    """The band against the formation's vertical offsets and the bounds."""
+    """The band against the formation's vertical offsets and the bounds (the bounds for a band above the datum)."""
     band_lo, band_hi = scenario.altitude.min, scenario.altitude.max
     box_lo, box_hi = centroid_box(scenario)
     dz = scenario.offsets[:, 2]
-    if band_hi < box_lo[2] or band_lo > box_hi[2]:
+    above_datum = scenario.altitude.reference == "datum"  # a band above the ground moves with it: not checked here
+    if above_datum and (band_hi < box_lo[2] or band_lo > box_hi[2]):
         return [Finding("certain", "altitude", f"no centroid altitude in the band [{band_lo:g}, {band_hi:g}] keeps "
                         f"every UAV inside bounds.z (the centroid can fly from {box_lo[2]:g} to {box_hi[2]:g} m)")]
     if np.ptp(dz) > band_hi - band_lo:

@@ -121,6 +121,8 @@ class Plan:
             "feasible": self.feasible,
             "clearance": _finite_or_none(clearance),
             "conflicts": [dataclasses.asdict(c) for c in self.certificate.conflicts],
+            "ground_conflicts": [dataclasses.asdict(g) for g in self.certificate.ground],
+            "band_excursions": [dataclasses.asdict(b) for b in self.certificate.band],
             "history": [_finite_or_none(h) for h in self.history.tolist()],
             "iterations": len(self.history),
             "iterations_to_converge": self.iterations_to_converge,
