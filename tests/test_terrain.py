@@ -191,3 +191,43 @@ def test_certificate_reports_each_uavs_band_excursions(bridge):
     cert = certify(uav_paths(c, bridge.offsets), bridge)
     where = {(b.uav, b.where): b.excess for b in cert.band}
     assert where == pytest.approx({(0, "node 2"): 4.0, (1, "node 2"): 1.0, (2, "node 2"): 1.0})
+
+
+def test_figures_and_viewer_draw_the_terrain(slope):
+    from thetaplan import plots, viewer
+    from thetaplan.planner import PlannerSettings, make_plan
+
+    centroid = np.linspace(slope.start_point, slope.target_point, 4)
+    p = make_plan(slope, PlannerSettings(), centroid, np.zeros(0), 0, 0.0, "test")
+    e, n, h = plots.terrain_mesh(slope, samples=5)
+    assert h.shape == (5, 5) and h.min() == pytest.approx(0.0) and h.max() == pytest.approx(3 * 9 + 2 * 9)
+    for draw in plots.FIGURES.values():
+        draw(p)
+    (surface,) = [t for t in viewer.figure(p).data if t.name == "terrain"]
+    assert np.asarray(surface.z).shape == (120, 120)
+
+
+@pytest.mark.parametrize("kind", ["text", "geographic"])
+def test_a_bad_dem_exits_2_with_one_line(tmp_path, kind):
+    import yaml
+    from typer.testing import CliRunner
+
+    from thetaplan.cli import app
+
+    dem = tmp_path / "dem.tif"
+    if kind == "text":
+        dem.write_text("not a raster\n")
+    else:
+        write_dem(dem, slope_heights(), crs="EPSG:4326")
+    site = tmp_path / "site.yaml"
+    site.write_text(yaml.safe_dump({
+        "name": "bad-dem", "axes": "ENU", "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 200]},
+        "start": [5, 5, 20], "target": [95, 95, 20], "altitude": {"min": 10, "max": 30, "reference": "ground"},
+        "obstacles": [{"center": [50, 20, 0], "radius": 3, "height": 150}],
+        "formation": {"offsets": [[0, 0, 0]]}, "terrain": {"dem": "dem.tif"}}))
+    r = CliRunner().invoke(app, ["plan", str(site), "--out", str(tmp_path / "plan.json")])
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(site) in lines[0] and "terrain.dem" in lines[0], r.stderr
+    assert "Traceback" not in r.output + r.stderr
+    assert not (tmp_path / "plan.json").exists()

@@ -251,7 +251,7 @@ def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
     return total
 
 
-_FLAT = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
+FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
 
 
 class PathCost:
@@ -309,7 +309,7 @@ class PathCost:
         b = self.band
         if self.kernel == "numpy":
             return band_excess(nodes, b, self._altitude_subdivisions)
-        grid = b.grid or _FLAT
+        grid = b.grid or FLAT_GROUND
         return self._numba_band(
             np.ascontiguousarray(nodes, dtype=np.float64), self._altitude_subdivisions, np.ascontiguousarray(b.offsets),
             b.rotate, b.z_min, b.z_max, b.above_ground, b.clearance, b.grid is not None,
