@@ -1,3 +1,4 @@
+import pytest
 import numpy as np
 
 from thetaplan.certificate import certify, clearances
@@ -35,3 +36,31 @@ def test_certify_reports_conflicts_and_bounds(tiny):
     assert not out.feasible and out.out_of_bounds == [(0, 1)]
     ground = certify(one_uav([10, 10, 0], [10, 20, 10]), tiny)
     assert not ground.feasible and ground.out_of_bounds == [(0, 0)]
+
+
+# --- polygon prisms: shapely's distance to the footprint, below top + uav_radius ---
+
+from test_polygons import COURTYARD, prism_site  # noqa: E402
+
+
+def test_prism_clearance_is_the_horizontal_distance_to_the_footprint():
+    s = prism_site([COURTYARD], cylinders=[((20, 80, 0), 3, 25)])  # obstacles[0] the cylinder, [1] the prism
+    c = clearances(one_uav([30, 61, 10], [70, 61, 10]), s)
+    assert c.shape == (1, 1, 2) and c[0, 0, 1] == pytest.approx(1.0)
+    assert clearances(one_uav([50, 30, 10], [50, 45, 10]), s)[0, 0, 1] == 0.0  # enters
+    assert clearances(one_uav([50, 48, 10], [52, 50, 10]), s)[0, 0, 1] == pytest.approx(3.0)  # in the courtyard
+    assert clearances(one_uav([50, 30, 20.4], [50, 70, 20.4]), s)[0, 0, 1] == 0.0  # over the roof, within r_Q
+    assert np.isinf(clearances(one_uav([50, 30, 20.6], [50, 70, 20.6]), s)[0, 0, 1])
+    # climbing over the south face: 10 → 30 m over y 30 → 50 reaches 20.5 m at y = 40.5, inside: clearance 0;
+    # steeper, 10 → 30 m over y 30 → 38, it is above 20.5 m from y = 34.2, 5.8 m before the face
+    assert clearances(one_uav([50, 30, 10], [50, 50, 30]), s)[0, 0, 1] == 0.0
+    assert clearances(one_uav([50, 30, 10], [50, 38, 30]), s)[0, 0, 1] == pytest.approx(40 - 34.2)
+
+
+def test_certify_names_the_prism_in_obstacle_order():
+    s = prism_site([COURTYARD], cylinders=[((20, 80, 0), 3, 25)])
+    bad = certify(one_uav([50, 30, 10], [50, 45, 10]), s)
+    assert not bad.feasible and [(c.obstacle, c.clearance) for c in bad.conflicts] == [(1, 0.0)]
+    assert "enters obstacles[1]" in bad.describe(["uav1"])
+    assert certify(one_uav([30, 60.6, 10], [70, 60.6, 10]), s).feasible  # 0.6 m ≥ r_Q = 0.5
+    assert not certify(one_uav([30, 60.4, 10], [70, 60.4, 10]), s).feasible

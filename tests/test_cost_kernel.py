@@ -191,3 +191,110 @@ def test_empty_swarm_and_integer_nodes(kernel):
     assert cost(np.empty((0, 4, 3))).shape == (0,)
     nodes = np.array([[[10, 10, 20], [50, 45, 20], [90, 90, 20]]])
     assert cost(nodes)[0] == cost(nodes.astype(float))[0]
+
+
+# --- polygon prisms (docs/model.md, "Polygon prisms") ---
+
+from test_polygons import CONCAVE, COURTYARD, SQUARE, prism_site, star  # noqa: E402
+
+from thetaplan.cost import _prism_pairs, subdivide  # noqa: E402
+from thetaplan.polygons import prism_table  # noqa: E402
+
+BLOCK = prism_site([{"polygon": SQUARE, "top": 20}])  # m = r_Q + r_F = 1.5
+
+
+def city(seed):
+    """Prisms (star-shaped, one with a courtyard, one raised) among cylinders, and an edge-case swarm."""
+    rng = np.random.default_rng(seed)
+    prisms = [COURTYARD, CONCAVE] + [
+        {"polygon": star(rng, c, 2, 7, int(rng.integers(3, 12))), "base": float(rng.choice([0.0, 4.0])),
+         "top": float(rng.uniform(12, 45))} for c in ([28, 72], [72, 70], [30, 30])]
+    s = prism_site(prisms, cylinders=[((50, 85, 0), 4, 30), ((85, 55, 0), 3, 15)])
+    return s, edge_swarm(s, rng, legs=int(rng.integers(1, 9)))
+
+
+def unpruned(scenario, nodes, model, subdivisions):
+    """Σ of V over every segment and prism, no pruning (the kernels' pair function on all pairs)."""
+    pts = subdivide(nodes, subdivisions)
+    t = prism_table(scenario)
+    margin = 1.5
+    a, b = pts[:, :-1][:, :, None, :], pts[:, 1:][:, :, None, :]
+    v = _prism_pairs(np.broadcast_to(a, (*a.shape[:2], len(t), 3)), np.broadcast_to(b, (*b.shape[:2], len(t), 3)),
+                     t.table[None, None], t.padded[None, None], margin, model == "exact")
+    return v.sum(axis=(1, 2))
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("kernel", KERNELS)
+@pytest.mark.parametrize("seed", range(3))
+def test_prism_kernels_equal_the_unpruned_sum(seed, kernel, model):
+    scenario, nodes = city(seed)
+    only_prisms = prism_site([scenario.obstacles[k].model_dump() for k in scenario.prism_ids])
+    for subdivisions in (1, 4):
+        got = PathCost(only_prisms, Weights(), model, subdivisions, kernel=kernel).terms(nodes)
+        ref = unpruned(only_prisms, nodes, model, subdivisions) / ((nodes.shape[1] - 1) * subdivisions * 5)
+        np.testing.assert_allclose(got.violation, ref, rtol=1e-12, atol=0)
+        assert np.array_equal(got.violation == 0, ref == 0) and (ref > 0).any() and (ref == 0).any()
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("seed", range(3, 6))
+def test_numba_equals_numpy_with_prisms(seed, model):
+    scenario, nodes = city(seed)
+    a = PathCost(scenario, Weights(), model, 8, kernel="numpy").terms(nodes)
+    b = PathCost(scenario, Weights(), model, 8, kernel="numba").terms(nodes)
+    assert_terms_close(b, a, rtol=1e-12)
+    assert (a.violation > 0).any() and (a.violation == 0).any()
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_vectorised_cost_equals_a_per_path_loop_with_prisms(kernel, model):
+    scenario, nodes = city(6)
+    cost = PathCost(scenario, Weights(), model, 8, kernel=kernel)
+    batch = cost.terms(nodes)
+    for i in range(len(nodes)):
+        one = cost.terms(nodes[i : i + 1])
+        for name in TERMS:
+            np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i], rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_prism_exact_model_by_hand(kernel):
+    # Square footprint [40, 60]², base 0, top 20; m = 1.5; V = max(1 − σ/m, 0) within z ∈ [−1.5, 21.5].
+    cost = PathCost(BLOCK, Weights(), "exact", 1, kernel=kernel)
+    j2 = lambda p, q: cost.terms(np.array([[p, q]], dtype=float)).violation[0]  # noqa: E731
+    assert j2([30, 61, 10], [70, 61, 10]) == pytest.approx(1 - 1 / 1.5, rel=1e-12)  # 1 m beside the north face
+    assert j2([30, 61.6, 10], [70, 61.6, 10]) == 0.0  # 1.6 m: outside the zone
+    assert j2([50, 30, 10], [50, 45, 10]) == pytest.approx(1 + 5 / 1.5, rel=1e-12)  # ends 5 m deep inside
+    assert j2([50, 30, 21.4], [50, 70, 21.4]) == pytest.approx(1.0, rel=1e-12)  # skims the roof: σ = 0
+    assert j2([50, 30, 21.6], [50, 70, 21.6]) == 0.0  # above top + m
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_prism_paper_model_by_hand(kernel):
+    # The paper's zone about the footprint (r = 0): d = √(δ² + (z − base)²) < m + |z_c|; at z = 10 below the top,
+    # δ² < m² + 2m·10 = 32.25 (δ < 5.679).
+    cost = PathCost(BLOCK, Weights(), "paper", 1, kernel=kernel)
+    j2 = lambda p, q: cost.terms(np.array([[p, q]], dtype=float)).violation[0]  # noqa: E731
+    assert j2([30, 61, 10], [70, 61, 10]) == pytest.approx(1 - math.sqrt(101) / 11.5, rel=1e-12)
+    assert j2([30, 65.6, 10], [70, 65.6, 10]) > 0 and j2([30, 65.7, 10], [70, 65.7, 10]) == 0.0
+    assert j2([50, 30, 21], [50, 70, 21]) == pytest.approx(1 - 21 / 21.5, rel=1e-12)  # 1 m over the roof
+    assert j2([50, 30, 21.6], [50, 70, 21.6]) == 0.0
+
+
+@pytest.mark.parametrize("model, y_edge, z", [("paper", 60 + math.sqrt(32.25), 10.0), ("exact", 61.5, 10.0),
+                                              ("exact", 50.0, 21.5)])
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_prism_sweep_across_the_zone_edge(kernel, model, y_edge, z):
+    # Legs a hair inside and outside the zone's edge: the pruning bound never drops a pair that counts.
+    dy = np.linspace(-1e-3, 1e-3, 201)
+    ys = y_edge + dy if z == 10.0 else np.full_like(dy, y_edge)
+    zs = z + dy if z != 10.0 else np.full_like(dy, z)
+    nodes = np.stack([np.column_stack([np.full_like(dy, 30.0), ys, zs]),
+                      np.column_stack([np.full_like(dy, 70.0), ys, zs])], axis=1)
+    got = PathCost(BLOCK, Weights(), model, 3, kernel=kernel).terms(nodes).violation
+    ref = unpruned(BLOCK, nodes, model, 3) / 3
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0)
+    assert 0 < np.count_nonzero(ref) < len(dy)
