@@ -226,12 +226,13 @@ def _depth(qx, qy, edges, e0, e1):
 
 @njit(cache=True, error_model="numpy")
 def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
-    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order."""
-    if _inside(ax, ay, edges, e0, e1):
-        return 0.0, 0.0
-    best, t_best = math.inf, 0.0
+    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order; the inside test of
+    ``a`` is made in the same pass over the edges."""
+    best, t_best, crossings = math.inf, 0.0, 0
     for e in range(e0, e1):
         x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (y0 > ay) != (y1 > ay) and ax < x0 + (ay - y0) * (x1 - x0) / (y1 - y0):
+            crossings += 1
         oa = (x1 - x0) * (ay - y0) - (y1 - y0) * (ax - x0)
         ob = (x1 - x0) * (by - y0) - (y1 - y0) * (bx - x0)
         oc = (bx - ax) * (y0 - ay) - (by - ay) * (x0 - ax)
@@ -250,6 +251,8 @@ def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
         d2, t = _point_segment2(x1, y1, ax, ay, bx, by)
         if d2 < best:
             best, t_best = d2, t
+    if crossings % 2 == 1:
+        return 0.0, 0.0
     return math.sqrt(best), t_best
 
 
@@ -298,22 +301,50 @@ def _prism_pruned(x0, y0, z0, bx, by, z1, table, j, exact, margin, slack):
 
 
 @njit(cache=True, error_model="numpy")
+def _prism_limits(table, exact, margin, slack):
+    """Per prism, a squared distance from the disc's centre beyond which a leg is pruned without more ado, and
+    the lowest leg altitude for which that holds: the bound of ``_prism_pruned`` at its largest reach (paper model:
+    |z_c| ≤ top − base for z ≥ base − (top − base))."""
+    far2, floor = np.empty(table.shape[0]), np.empty(table.shape[0])
+    for j in range(table.shape[0]):
+        height = table[j, PTOP] - table[j, PBASE]
+        if exact:
+            reach, floor[j] = (1.0 + slack) * margin, -math.inf
+        else:
+            reach = math.sqrt((1.0 + slack) * (margin * margin + 2.0 * margin * height))
+            floor[j] = table[j, PBASE] - height
+        far2[j] = (table[j, PR] + reach) * (table[j, PR] + reach)
+    return far2, floor
+
+
+@njit(cache=True, error_model="numpy")
 def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margin, slack):
     """Σ over segments and prisms of V of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64) → ``(n,)``.
 
     ``table``, ``edges``, ``offsets``: ``thetaplan.polygons.PrismTable``; ``exact``: the exact model, else the paper's.
+    Each leg is tested against every prism (a quick bound first, then ``_prism_pruned``), each segment of a kept
+    leg again, and only the segments that may interact are evaluated: pruned ones have V = 0 exactly.
     """
     n, L, _ = nodes.shape
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
     pts = np.empty((3, subdivisions + 1))
     out = np.zeros(n)
+    far2, floor = _prism_limits(table, exact, margin, slack)
     for i in range(n):
         for leg in range(L - 1):
             x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
-            bx, by = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0
+            bx, by, z1 = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0, nodes[i, leg + 1, 2]
+            bb = bx * bx + by * by
+            inv_bb = 1.0 / bb if bb > 0.0 else 0.0
+            z_low = min(z0, z1)
             filled = False
             for j in range(table.shape[0]):
-                if _prism_pruned(x0, y0, z0, bx, by, nodes[i, leg + 1, 2], table, j, exact, margin, slack):
+                ax, ay = table[j, PX] - x0, table[j, PY] - y0
+                t = min(max((ax * bx + ay * by) * inv_bb, 0.0), 1.0)
+                hx, hy = ax - t * bx, ay - t * by
+                if hx * hx + hy * hy > far2[j] and z_low >= floor[j]:
+                    continue
+                if _prism_pruned(x0, y0, z0, bx, by, z1, table, j, exact, margin, slack):
                     continue
                 if not filled:
                     for c in range(3):
@@ -322,7 +353,11 @@ def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margi
                             pts[c, s] = a + frac[s] * (b - a)
                         pts[c, subdivisions] = b
                     filled = True
+                e0, e1 = offsets[j], offsets[j + 1]
                 for s in range(subdivisions):
-                    out[i] += _prism_segment(pts[0, s], pts[1, s], pts[2, s], pts[0, s + 1], pts[1, s + 1],
-                                             pts[2, s + 1], table, j, edges, offsets[j], offsets[j + 1], exact, margin)
+                    sx, sy, sz = pts[0, s], pts[1, s], pts[2, s]
+                    ex, ey, ez = pts[0, s + 1], pts[1, s + 1], pts[2, s + 1]
+                    if _prism_pruned(sx, sy, sz, ex - sx, ey - sy, ez, table, j, exact, margin, slack):
+                        continue
+                    out[i] += _prism_segment(sx, sy, sz, ex, ey, ez, table, j, edges, e0, e1, exact, margin)
     return out

@@ -9,6 +9,7 @@ so ``z`` maps one-to-one to the altitude above the origin that a relative-altitu
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -20,6 +21,12 @@ from thetaplan.errors import InputError
 
 if TYPE_CHECKING:  # the scenario module imports this one (map files in lat/lon are projected when loaded)
     from thetaplan.scenario import Origin, Scenario
+
+
+@functools.lru_cache(maxsize=32)
+def _transformer(source: CRS, target: CRS) -> Transformer:
+    """pyproj's transformer between two CRSs, made once (making one takes milliseconds; a map file needs many)."""
+    return Transformer.from_crs(source, target, always_xy=True)
 
 
 @dataclass(frozen=True)
@@ -68,8 +75,7 @@ class LocalFrame:
         """Horizontal positions ``(..., 2)`` in ``crs`` (x, y in pyproj's ``always_xy`` order: lon, lat for
         geographic CRSs) → local ``(..., 2)`` x, y metres; non-finite where pyproj cannot project a position."""
         xy = np.asarray(xy, dtype=float)
-        east, north = Transformer.from_crs(crs, self.crs, always_xy=True).transform(xy[..., 0], xy[..., 1],
-                                                                                    errcheck=False)
+        east, north = _transformer(crs, self.crs).transform(xy[..., 0], xy[..., 1], errcheck=False)
         east, north = np.asarray(east, dtype=float), np.asarray(north, dtype=float)
         return np.stack((north, east) if self.axes == "NEU" else (east, north), axis=-1)
 

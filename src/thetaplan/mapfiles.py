@@ -70,9 +70,12 @@ def file_format(path: Path, given: str | None) -> str:
 
 def polygon_problem(rings: list[np.ndarray]) -> str | None:
     """What is wrong with the polygon of ``rings`` (shell, holes; closed or not) as shapely sees it, or None."""
-    if any(len(np.unique(r, axis=0)) < 3 for r in rings):
-        return "a ring needs at least 3 distinct vertices"
-    polygon = Polygon(rings[0], rings[1:])
+    if any(len(r) < 3 for r in rings):
+        return "a ring needs at least 3 vertices"
+    try:
+        polygon = Polygon(rings[0], rings[1:])
+    except (ValueError, shapely.errors.GEOSException) as exc:  # e.g. a ring of 3 positions, closed: 2 vertices
+        return f"the polygon is invalid: {exc}"
     if polygon.is_valid:
         return None
     return f"the polygon is invalid: {shapely.is_valid_reason(polygon)}"
