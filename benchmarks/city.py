@@ -36,6 +36,11 @@ from thetaplan.scenario import Origin, load_scenario
 ORIGIN = {"lat": -33.87, "lon": 151.2, "alt": 0.0}
 SIDE = 1000.0  # metres
 CELL = 50.0  # one building per cell of a 20 × 20 grid, streets between
+# A dense city needs these (docs/sites.md): J2 is a mean over K obstacles, so with 300 buildings one building entered
+# weighs 1/300 of what it does on a one-obstacle site and the default penalty lets paths through; and the paper's
+# zones about towers (r_F = 6.3 m for 10 UAVs) nearly close 25 m streets at the band's altitude.
+PLANNER = {"violation": "exact", "constraint": "feasibility-first"}
+TALL = 0.3  # share of towers (30-80 m, above the 25-35 m band); the rest are 6-18 m, flown over
 
 
 def footprint(rng: np.random.Generator, centre: np.ndarray) -> np.ndarray:
@@ -61,8 +66,11 @@ def city(buildings: int, uavs: int, folder: Path, extra: dict, seed: int = 0) ->
     for n in chosen:
         ring = footprint(rng, (np.array(cells[n]) + 0.5) * CELL)
         geo = frame.to_geodetic(np.c_[ring, np.zeros(len(ring))])[:, [1, 0]]
-        props = {"height": round(float(rng.uniform(10, 80)), 1)} if rng.random() < 0.8 else {
-            "building:levels": int(rng.integers(2, 25))}
+        tall = rng.random() < TALL
+        if tall or rng.random() < 0.5:
+            props = {"height": round(float(rng.uniform(30, 80) if tall else rng.uniform(6, 18)), 1)}
+        else:
+            props = {"building:levels": int(rng.integers(2, 7))}  # 6-18 m at 3 m a storey
         features.append({"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [geo.tolist()]},
                          "properties": props})
     (folder / "buildings.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": features}))
@@ -74,6 +82,7 @@ def city(buildings: int, uavs: int, folder: Path, extra: dict, seed: int = 0) ->
         "formation": {"offsets": offsets, "uav_radius": 0.5},
         "obstacles_from": [{"file": "buildings.geojson", "height": "height", "levels_property": "building:levels",
                             "storey_height": 3.0}],
+        "planner": PLANNER,
         **extra,
     }
     path = folder / "city.yaml"
@@ -119,7 +128,7 @@ def main() -> None:
 
         run(a.buildings // 4, 3)  # warm-up: compiles the kernels
         load, opt, ok = run(a.buildings, a.uavs)
-        print(f"city: {a.buildings} buildings, {a.uavs} UAVs, default budget (100 × 300), warm, one process, CPU "
+        print(f"city: {a.buildings} buildings, {a.uavs} UAVs, default budget (100 × 300), {PLANNER}, warm, CPU "
               f"seconds (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
         print(f"  load (GeoJSON import + projection) {load:.3f} s, plan (optimiser + certificate) {opt:.3f} s "
               f"(goal < 2 s), {'collision-free' if ok else 'NOT collision-free'}")
