@@ -13,6 +13,7 @@ from pyproj import Geod
 from typer.testing import CliRunner
 
 from thetaplan.cli import app
+from thetaplan.diagnose import diagnose
 from thetaplan.geodesy import LocalFrame
 from thetaplan.scenario import Obstacle, Origin, Prism, load_scenario
 
@@ -195,3 +196,14 @@ def test_inline_prism_validity_is_checked(tmp_path):
     unknown = site(tmp_path, [], obstacles=[{"corner": [1, 2], "top": 20}])
     result = runner.invoke(app, ["validate", str(unknown)])
     assert result.exit_code == 2 and "obstacles[0]: expected a cylinder" in result.stderr
+
+
+def test_endpoints_in_or_beside_a_prism(tmp_path):
+    inside = site(tmp_path, [], obstacles=[{"polygon": block(10, 10, 30, 30), "top": 40}])
+    result = runner.invoke(app, ["validate", str(inside)])
+    assert result.exit_code == 2 and "start" in result.stderr and "inside obstacles[0]" in result.stderr
+    # UAV 2 starts at (22, 20, 29.5): 0.3 m from the footprint's face x = 22.3, within uav_radius 0.5
+    beside = site(tmp_path, [], obstacles=[{"polygon": block(22.3, 15, 40, 25), "top": 40}])
+    findings = diagnose(load_scenario(beside))
+    assert [(f.severity, f.field) for f in findings] == [("certain", "start"), ("doubtful", "start")]
+    assert "UAV 2" in findings[0].problem and "within uav_radius 0.5 m of obstacles[0]" in findings[0].problem

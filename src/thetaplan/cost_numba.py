@@ -15,11 +15,14 @@ from numba import njit
 
 from thetaplan.cost import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
 from thetaplan.geometry import FLAT_DZ
+from thetaplan.polygons import PBASE, PR, PTOP, PX, PY
 
 # numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
 # machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
 if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10)) or FLAT_DZ != 1e-12:
     raise ImportError("thetaplan.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
+if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
+    raise ImportError("thetaplan.cost_numba: the prism table changed; update the check and this file")
 
 _BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
 
@@ -183,12 +186,6 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
 
 
 # ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)
-# The prism table's columns (thetaplan.polygons.PX ... PTOP) are 0 ... 4: checked below like the cylinders'.
-
-from thetaplan.polygons import PBASE, PR, PTOP, PX, PY  # noqa: E402
-
-if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
-    raise ImportError("thetaplan.cost_numba: the prism table changed; update the check and this file")
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from thetaplan.atomic import write_atomic  # noqa: E402
 from thetaplan.scenario import Scenario  # noqa: E402
@@ -30,12 +31,19 @@ def _cylinder(ax, center, radius, top, color="0.6"):
                     linewidth=0)
 
 
+def _prism(ax, ring, base, top, color="0.6"):
+    walls = [[(*ring[i], base), (*ring[i - 1], base), (*ring[i - 1], top), (*ring[i], top)] for i in range(len(ring))]
+    ax.add_collection3d(Poly3DCollection(walls, facecolor=color, alpha=0.25, linewidth=0))
+
+
 def trajectories_3d(flight: Flight, scenario: Scenario, names: list[str], path: Path) -> Path:
     """Planned (dashed) and flown (solid) path of every UAV among the obstacles."""
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
     for c, r, top in zip(scenario.centers, scenario.radii, scenario.tops):
         _cylinder(ax, c, r, top)
+    for prism in scenario.prisms:
+        _prism(ax, np.array(prism.polygon, dtype=float), prism.base, prism.top)
     flown = logged(flight, flight.flown_p)
     for n, name in enumerate(names):
         nodes = flight.trajectory.nodes[n]
