@@ -106,9 +106,10 @@ def obstacle_table(scenario: Scenario, margin: float) -> np.ndarray:
 
 
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``."""
-    ax = table[:, CX] - p0[..., 0:1]
-    ay = table[:, CY] - p0[..., 1:2]
+    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``.
+    (``table`` may carry leading axes that broadcast with the legs'.)"""
+    ax = table[..., CX] - p0[..., 0:1]
+    ay = table[..., CY] - p0[..., 1:2]
     bx, by = legs[..., 0:1], legs[..., 1:2]
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -177,14 +178,14 @@ def _prune_prisms(h2, z_a, z_b, table, margin, exact):
     holds the footprint) bounds the horizontal distance δ of every point of the leg to the footprint from below.
     Exact model: V > 0 needs δ < m and z within [base − m, top + m]. Paper model: V > 0 needs
     δ² < m² + 2m·|z_c| (as for a cylinder of radius 0; |z_c| is largest at one of the leg's ends)."""
-    g = np.sqrt(h2) - table[:, PR]
+    g = np.sqrt(h2) - table[..., PR]
     if exact:
-        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, PBASE] - margin) + np.abs(table[:, PTOP] + margin))
-        below = np.maximum(z_a, z_b) < table[:, PBASE] - margin - z_slack
-        above = np.minimum(z_a, z_b) > table[:, PTOP] + margin + z_slack
+        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[..., PBASE] - margin) + np.abs(table[..., PTOP] + margin))
+        below = np.maximum(z_a, z_b) < table[..., PBASE] - margin - z_slack
+        above = np.minimum(z_a, z_b) > table[..., PTOP] + margin + z_slack
         return (g > (1.0 + PRUNE_SLACK) * margin) | below | above
-    zc_a = np.abs(np.minimum(z_a, table[:, PTOP]) - table[:, PBASE])
-    zc_b = np.abs(np.minimum(z_b, table[:, PTOP]) - table[:, PBASE])
+    zc_a = np.abs(np.minimum(z_a, table[..., PTOP]) - table[..., PBASE])
+    zc_b = np.abs(np.minimum(z_b, table[..., PTOP]) - table[..., PBASE])
     reach2 = margin * margin + 2.0 * margin * np.maximum(zc_a, zc_b)
     return (g > 0.0) & (g * g > (1.0 + PRUNE_SLACK) * reach2)
 
@@ -225,7 +226,8 @@ def _prism_pairs(a, b, prism, edges, margin, exact):
 
 
 def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
-    """Σ over segments and prisms of V (numpy kernel): ``(n, L, 3)`` → ``(n,)``, in chunks of leg–prism pairs."""
+    """Σ over segments and prisms of V (numpy kernel): ``(n, L, 3)`` → ``(n,)``, in chunks of leg–prism pairs; the
+    segments of a kept leg are pruned again by the same bound (as the numba kernel does)."""
     p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
     legs = p1 - p0
     h2 = leg_axis_distance2(p0, legs, prisms.table)  # PX, PY are the columns CX, CY: (n, L − 1, K_p)
@@ -237,8 +239,12 @@ def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
         ic, lc, jc = i[c : c + step], leg[c : c + step], j[c : c + step]
         points = p0[ic, lc][:, None, :] + frac[None, :, None] * legs[ic, lc][:, None, :]  # as subdivide()
         ends = np.concatenate([points[:, 1:], p1[ic, lc][:, None, :]], axis=1)
-        v = _prism_pairs(points, ends, prisms.table[jc][:, None, :], prisms.padded[jc][:, None], margin, exact)
-        total += np.bincount(ic, weights=v.sum(axis=1), minlength=len(nodes))
+        rows = prisms.table[jc][:, None, None, :]  # (S, 1, 1, 5): the same bound for each segment of a kept leg
+        h2 = leg_axis_distance2(points, ends - points, rows)[..., 0]  # (S, s)
+        pair, seg = np.nonzero(~_prune_prisms(h2, points[..., 2], ends[..., 2], rows[..., 0, :], margin, exact))
+        v = _prism_pairs(points[pair, seg][:, None], ends[pair, seg][:, None], rows[pair, 0],
+                         prisms.padded[jc[pair]][:, None], margin, exact)  # (M, 1)
+        total += np.bincount(ic[pair], weights=v[:, 0], minlength=len(nodes))
     return total
 
 

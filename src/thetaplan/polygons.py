@@ -109,7 +109,8 @@ def segment_footprint(a: np.ndarray, b: np.ndarray, edges: np.ndarray) -> tuple[
     d_1, t_1 = point_segment2(x1, y1, ax, ay, bx, by)
     d2 = np.stack(np.broadcast_arrays(np.where(cross, 0.0, np.inf), d_a, d_b, d_0, d_1), axis=-1)
     t = np.stack(np.broadcast_arrays(t_cross, np.zeros_like(d_a), np.ones_like(d_a), t_0, t_1), axis=-1)
-    d2, t = d2.reshape(*d2.shape[:-2], -1), t.reshape(*t.shape[:-2], -1)  # (..., E·5) in (edge, candidate) order
+    flat = (*d2.shape[:-2], d2.shape[-2] * d2.shape[-1])  # (..., E·5) in (edge, candidate) order
+    d2, t = d2.reshape(flat), t.reshape(flat)
     best = np.argmin(d2, axis=-1)[..., None]
     delta = np.sqrt(np.take_along_axis(d2, best, axis=-1)[..., 0])
     t_best = np.take_along_axis(t, best, axis=-1)[..., 0]
