@@ -58,9 +58,9 @@ def test_prism_clearance_is_the_horizontal_distance_to_the_footprint():
 
 
 def test_certify_names_the_prism_in_obstacle_order():
-    s = prism_site([COURTYARD], cylinders=[((20, 80, 0), 3, 25)])
+    s = prism_site([{**COURTYARD, "name": "hall"}], cylinders=[((20, 80, 0), 3, 25)])
     bad = certify(one_uav([50, 30, 10], [50, 45, 10]), s)
     assert not bad.feasible and [(c.obstacle, c.clearance) for c in bad.conflicts] == [(1, 0.0)]
-    assert "enters obstacles[1]" in bad.describe(["uav1"])
+    assert "uav1 segment 0->1 enters obstacles[1] (hall)" == bad.describe(["uav1"])
     assert certify(one_uav([30, 60.6, 10], [70, 60.6, 10]), s).feasible  # 0.6 m ≥ r_Q = 0.5
     assert not certify(one_uav([30, 60.4, 10], [70, 60.4, 10]), s).feasible

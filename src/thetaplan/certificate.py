@@ -32,10 +32,12 @@ class Certificate:
     clearance: float
     conflicts: list[Conflict] = field(default_factory=list)
     out_of_bounds: list[tuple[int, int]] = field(default_factory=list)  # (uav, node)
+    obstacle_names: dict[int, str] = field(default_factory=dict)  # of the conflicts' obstacles that have a name
 
     def describe(self, names: list[str]) -> str:
         """A plain sentence naming the obstacles and segments that make the plan unsafe."""
         parts = [f"{names[c.uav]} segment {c.segment}->{c.segment + 1} {_how_close(c.clearance)} obstacles[{c.obstacle}]"
+                 + (f" ({self.obstacle_names[c.obstacle]})" if c.obstacle in self.obstacle_names else "")
                  for c in self.conflicts[:5]]
         parts += [f"{names[u]} node {i} lies outside the bounds or at/below ground" for u, i in self.out_of_bounds[:5]]
         more = len(self.conflicts) + len(self.out_of_bounds) - len(parts)
@@ -103,4 +105,6 @@ def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
     outside = np.any((paths < lower - tol) | (paths > upper + tol), axis=2) | (paths[..., 2] <= 0)
     out = [(int(n), int(i)) for n, i in np.argwhere(outside)]
     conflicts.sort(key=lambda x: x.clearance)
-    return Certificate(feasible=not conflicts and not out, clearance=float(c.min()), conflicts=conflicts, out_of_bounds=out)
+    named = {c.obstacle: scenario.obstacles[c.obstacle].name for c in conflicts if scenario.obstacles[c.obstacle].name}
+    return Certificate(feasible=not conflicts and not out, clearance=float(c.min()), conflicts=conflicts, out_of_bounds=out,
+                       obstacle_names=named)
