@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from conftest import segment
-from thetaplan.cost import PathCost, Weights, subdivide
+from conftest import segment, tiny_site
+from thetaplan.cost import PathCost, subdivide
+from thetaplan.kernels.policy import numba_available
+from thetaplan.scenario import Weights
 
 
 def cost(site, model="paper", subdivisions=1):
@@ -57,12 +59,26 @@ def test_a_long_leg_cannot_slip_past_between_sample_points(tiny):
 
 
 def test_below_the_band(tiny):
-    # band 10..30; both nodes at z = 5 → 5 + 5; with 4 subdivisions the 5 nodes each count 5.
+    # band 10..30; both nodes at z = 5 → 5 + 5 for each of the 2 UAVs (offsets with Δz = 0); with 4 subdivisions
+    # the 5 nodes each count 5, per UAV.
     s = segment([10, 10, 5], [10, 30, 5])
-    assert cost(tiny).terms(s).altitude[0] == pytest.approx(10.0)
-    assert cost(tiny, subdivisions=4).terms(s).altitude[0] == pytest.approx(25.0)
+    assert cost(tiny).terms(s).altitude[0] == pytest.approx(2 * 10.0)
+    assert cost(tiny, subdivisions=4).terms(s).altitude[0] == pytest.approx(2 * 25.0)
     # above the band: 35 → 5 over the max at both ends
-    assert cost(tiny).terms(segment([10, 10, 35], [10, 30, 35])).altitude[0] == pytest.approx(10.0)
+    assert cost(tiny).terms(segment([10, 10, 35], [10, 30, 35])).altitude[0] == pytest.approx(2 * 10.0)
+
+
+def test_the_band_applies_to_each_uav_or_to_the_centroid():
+    # UAVs 2 m above and 3 m below the centroid, band 10..30, centroid at z = 11 on a one-leg path (2 nodes):
+    # each UAV: the lower one at 8 is 2 m below at both nodes → 4; the centroid alone (paper's code) is inside → 0.
+    offsets = [[0, 1, 2], [0, -1, -3]]
+    each = tiny_site(formation={"offsets": offsets, "uav_radius": 0.5})
+    centroid = tiny_site(formation={"offsets": offsets, "uav_radius": 0.5},
+                         altitude={"min": 10, "max": 30, "applies_to": "centroid"})
+    s = segment([10, 10, 11], [10, 30, 11])
+    assert cost(each).terms(s).altitude[0] == pytest.approx(4.0)
+    assert cost(centroid).terms(s).altitude[0] == 0.0
+    assert cost(each).terms(segment([10, 10, 2.5], [10, 30, 11])).altitude[0] == math.inf  # lower UAV at −0.5
 
 
 def test_at_or_below_ground_is_infinite(tiny):
@@ -76,3 +92,25 @@ def test_subdivide_keeps_the_nodes_and_splits_legs_evenly():
     assert pts.shape == (1, 9, 3)
     assert np.allclose(pts[0, ::4], nodes[0])
     assert np.allclose(np.linalg.norm(np.diff(pts[0], axis=0), axis=1), [1, 1, 1, 1, 2, 2, 2, 2])
+
+
+@pytest.mark.parametrize("kernel", ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    not numba_available(), reason="no numba"))])
+def test_altitude_nodes_choose_the_nodes_j3_sums_over(tiny, kernel):
+    # band 10..30 for each of the two UAVs (level offsets); one leg from z = 20 to z = 40 split in 8: z = 20, 22.5,
+    # ..., 40 → excess 2.5 + 5 + 7.5 + 10 = 25 per UAV
+    nodes = segment([10, 10, 20], [30, 10, 40])
+    split = PathCost(tiny, subdivisions=8, kernel=kernel).terms(nodes).altitude
+    own = PathCost(tiny, subdivisions=8, kernel=kernel, altitude_nodes="waypoints").terms(nodes).altitude
+    np.testing.assert_allclose(split, [2 * 25.0])
+    np.testing.assert_allclose(own, [2 * 10.0])  # only the target node is above the band
+
+
+def test_split_nodes_weigh_the_band_about_seven_times_the_waypoints(bridge):
+    # a centroid 1 m above the band everywhere: UAV 1 (offset z + 2) is 3 m above it, UAVs 2 and 3 (z − 1) on its
+    # top; J3 counts 8 (v + 1) + 1 = 89 nodes against v + 2 = 12
+    nodes = np.zeros((1, 12, 3))
+    nodes[..., 2] = bridge.altitude.max + 1.0
+    split = PathCost(bridge).terms(nodes).altitude[0]
+    own = PathCost(bridge, altitude_nodes="waypoints").terms(nodes).altitude[0]
+    assert (split, own) == (3 * 89.0, 3 * 12.0) and 7 < split / own < 7.5

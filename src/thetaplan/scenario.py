@@ -16,7 +16,7 @@ from dataclasses import replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import shapely
@@ -26,6 +26,15 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field
 from thetaplan.errors import InputError
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
+
+AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
+ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
+Constraint = Literal["penalty", "feasibility-first"]
+Initialisation = Literal["line", "uniform"]
+Orientation = Literal["fixed", "heading"]
+
+if TYPE_CHECKING:
+    from thetaplan.terrain import TerrainGrid
 
 _STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
 
@@ -83,11 +92,35 @@ class Bounds(BaseModel):
 
 
 class AltitudeBand(BaseModel):
-    """The safe altitude band z_min..z_max of the paper's J3."""
+    """The safe altitude band z_min..z_max of the paper's J3.
+
+    ``reference``: ``datum`` (z itself) or ``ground`` (z above the terrain under the UAV; then the z of ``start`` and
+    ``target`` is above the ground too). ``applies_to``: ``each`` UAV's path (the paper's words) or the ``centroid``'s
+    alone (the paper's code and its published numbers; docs/model.md).
+    """
 
     model_config = _STRICT
     min: Metres
     max: Metres
+    reference: Literal["datum", "ground"] = "datum"
+    applies_to: Literal["each", "centroid"] = "each"
+
+
+class TerrainSection(BaseModel):
+    """A DEM under the site (docs/sites.md): ``dem`` a GeoTIFF, its path relative to the scenario file.
+
+    ``frame``: ``crs`` (local metres are the DEM's projected CRS, from ``origin``) or ``pixels`` (x = column,
+    y = row, 1-based: the SPSO code's units). ``sampling``: the ground surface between samples. ``floor``: heights
+    below it are raised to it (SPSO sets negative cells to 0). ``clearance``: the least height above ground that the
+    certificate accepts.
+    """
+
+    model_config = _STRICT
+    dem: Annotated[str, Field(min_length=1)]
+    frame: Literal["crs", "pixels"] = "crs"
+    sampling: Literal["bilinear", "nearest"] = "bilinear"
+    floor: Metres | None = None
+    clearance: Annotated[float, Field(ge=0, le=MAX_METRES)] = 0.0
 
 
 class Obstacle(BaseModel):
@@ -193,18 +226,18 @@ class Formation(BaseModel):
     """The formation as a rigid body: offsets ΔT_n of each UAV from the centroid, in metres."""
 
     model_config = _STRICT
-    offsets: Annotated[list[Vec3], Field(min_length=2)]
+    offsets: Annotated[list[Vec3], Field(min_length=1)]
     uav_radius: PositiveFloat = 0.5  # r_Q
-    orientation: Literal["fixed", "heading"] = "fixed"
+    orientation: Orientation = "fixed"
 
 
 class Weights(BaseModel):
-    """Weights β1, β2, β3 of the cost terms (paper eq. 8)."""
+    """Weights of the cost terms (eq. (9)). β2 = 1e6 makes the bridge optimum collision-free (see docs/model.md)."""
 
     model_config = _STRICT
-    length: NonNegativeFloat = 1.0
-    violation: NonNegativeFloat = 1.0e6
-    altitude: NonNegativeFloat = 1.0
+    length: NonNegativeFloat = 1.0  # β1
+    violation: NonNegativeFloat = 1.0e6  # β2
+    altitude: NonNegativeFloat = 1.0  # β3
 
 
 class PlannerSection(BaseModel):
@@ -217,9 +250,11 @@ class PlannerSection(BaseModel):
     iterations: Annotated[int, Field(ge=1, le=MAX_ITERATIONS)] | None = None
     subdivisions: Annotated[int, Field(ge=1, le=MAX_SUBDIVISIONS)] | None = None
     weights: Weights | None = None
-    violation: Literal["paper", "exact"] | None = None
-    constraint: Literal["penalty", "feasibility-first"] | None = None
-    init: Literal["line", "uniform"] | None = None
+    violation: ViolationModel | None = None
+    cost: Literal["paper", "spso"] | None = None
+    altitude_nodes: AltitudeNodes | None = None
+    constraint: Constraint | None = None
+    init: Initialisation | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
     restarts: Annotated[int, Field(ge=1, le=MAX_RESTARTS)] | None = None
     params: dict[str, ParamValue] | None = None
@@ -239,6 +274,7 @@ class Scenario(BaseModel):
     obstacles: list[ObstacleEntry] = []  # once loaded: cylinders (Obstacle) and prisms (Prism) in local metres
     obstacles_from: list[ObstacleImport] = []  # once loaded: empty, its obstacles appended to ``obstacles``
     formation: Formation
+    terrain: TerrainSection | None = None
     planner: PlannerSection = PlannerSection()
 
     # Arrays used by the numerics, computed once (the model is frozen). ``centers``, ``radii`` and ``tops`` are
@@ -297,13 +333,40 @@ class Scenario(BaseModel):
         """Formation offsets ΔT_n, shape ``(N, 3)``."""
         return np.array(self.formation.offsets, dtype=float)
 
+    @cached_property
+    def terrain_grid(self) -> "TerrainGrid | None":
+        """The DEM read once (:mod:`thetaplan.terrain`); None on the paper's flat ground."""
+        if self.terrain is None:
+            return None
+        from thetaplan.terrain import read_dem
+
+        t, origin = self.terrain, self.origin
+        return read_dem(Path(t.dem), t.frame, None if origin is None else (origin.lat, origin.lon), self.axes,
+                        t.sampling, t.floor)
+
+    def ground_height(self, xy: np.ndarray) -> np.ndarray:
+        """Height of the ground under local points ``xy`` ``(..., 2)`` → ``(...)``: 0 on flat ground, else the
+        DEM's surface (``terrain.sampling``). The one place terrain is queried; unknown ground (nodata, off the
+        raster) is :data:`thetaplan.terrain.UNKNOWN_HEIGHT`."""
+        xy = np.asarray(xy, dtype=float)
+        grid = self.terrain_grid
+        return np.zeros(xy.shape[:-1]) if grid is None else grid.ground(xy)
+
+    def _point(self, p: list[float]) -> np.ndarray:
+        point = np.array(p, dtype=float)
+        if self.altitude.reference == "ground":
+            point[2] += self.ground_height(point[:2])
+        return point
+
     @property
     def start_point(self) -> np.ndarray:
-        return np.array(self.start, dtype=float)
+        """The start (z above the datum; ``start``'s z is above the ground with ``altitude.reference: ground``)."""
+        return self._point(self.start)
 
     @property
     def target_point(self) -> np.ndarray:
-        return np.array(self.target, dtype=float)
+        """The target, as :attr:`start_point`."""
+        return self._point(self.target)
 
 
 def _rings(prism: Prism) -> list[np.ndarray]:
@@ -324,7 +387,7 @@ def _format_loc(loc: tuple[Any, ...]) -> str:
 
 
 _HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic error type)
-    ("formation.offsets", "too_short"): "a formation needs at least 2 UAVs",
+    ("formation.offsets", "too_short"): "a formation needs at least 1 UAV (offset [0, 0, 0] flies one alone)",
     ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
 }
 _OBSTACLE_FORMS = ("expected a cylinder {center, radius, height}, a circle {lat, lon, radius, top}, a prism "
@@ -410,12 +473,13 @@ def _point_problems(s: Scenario) -> list[tuple[str, str]]:
     problems: list[tuple[str, str]] = []
     lower, upper = s.bounds.lower, s.bounds.upper
     for key in ("start", "target"):
-        p = np.array(getattr(s, key))
+        p = getattr(s, f"{key}_point")
         hit = inside_cylinders(s, p)
+        ground = float(s.ground_height(p[:2]))
         if np.any(p < lower) or np.any(p > upper):
             problems.append((key, f"{p.tolist()} lies outside the bounds"))
-        elif p[2] <= 0:
-            problems.append((key, f"altitude {p[2]} is at or below the ground"))
+        elif p[2] <= ground:
+            problems.append((key, f"altitude {p[2]:g} is at or below the ground ({ground:g})"))
         elif len(hit):
             problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}]{_named(s, hit[0])} (the obstacle "
                              "itself)"))
@@ -426,6 +490,8 @@ def _band_problems(s: Scenario) -> list[tuple[str, str]]:
     a, (z_lo, z_hi) = s.altitude, s.bounds.z
     if not a.min < a.max:
         return [("altitude", f"min must be less than max (got {a.min}, {a.max}): the band is inverted or empty")]
+    if a.reference == "ground":
+        return [] if a.min >= 0 else [("altitude.min", f"a band above the ground starts at 0 or higher (got {a.min})")]
     if a.min < z_lo or a.max > z_hi:
         return [("altitude", f"the band [{a.min}, {a.max}] must lie within bounds.z [{z_lo}, {z_hi}]")]
     return []
@@ -461,12 +527,32 @@ def _obstacle_problems(s: Scenario) -> list[tuple[str, str]]:
     return problems
 
 
+def centroid_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corner ``(3,)`` of the region where the centroid keeps every UAV inside the bounds."""
+    offsets = scenario.offsets
+    if scenario.formation.orientation == "heading":
+        horizontal = float(np.max(np.linalg.norm(offsets[:, :2], axis=1)))
+        low_off = np.array([-horizontal, -horizontal, offsets[:, 2].min()])
+        high_off = np.array([horizontal, horizontal, offsets[:, 2].max()])
+    else:
+        low_off, high_off = offsets.min(axis=0), offsets.max(axis=0)
+    lower = scenario.bounds.lower - low_off
+    upper = scenario.bounds.upper - high_off
+    for axis, name in enumerate("xyz"):
+        if not lower[axis] < upper[axis]:
+            raise InputError(
+                None, "formation.offsets", f"the formation ({high_off[axis] - low_off[axis]:g} m along {name}) "
+                f"does not fit inside bounds.{name}",
+            )
+    return lower, upper
+
+
 def _resolved(s: Scenario, source: str | Path | None, folder: Path) -> Scenario:
     """``s`` with every obstacle in local metres: lat/lon circles and rings projected, ``obstacles_from`` read
     (paths relative to ``folder``, the scenario file's) and appended in order."""
     if not s.obstacles_from and all(isinstance(o, (Obstacle, Prism)) for o in s.obstacles):
         return s
-    frame = LocalFrame(s.origin, s.axes) if s.origin is not None else None
+    frame = LocalFrame.of(s, source) if s.origin is not None else None  # a DEM's grid metres, else aeqd
     out: list[Obstacle | Prism] = []
     for k, o in enumerate(s.obstacles):
         if isinstance(o, (Obstacle, Prism)):
@@ -508,8 +594,6 @@ def _built(source: str | Path | None, field: str, ob: MapObstacle) -> Obstacle |
 
 def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
     """UAVs at least 2·r_Q apart (a rigid formation keeps these distances), and the formation fits the bounds."""
-    from thetaplan.problem import centroid_box  # local: the problem module imports this one
-
     offsets, gap = s.offsets, 2 * s.formation.uav_radius
     distance = np.linalg.norm(offsets[:, None, :] - offsets[None, :, :], axis=2)
     close = np.argwhere(np.tril(distance < gap, k=-1))  # pairs (n, m) with m < n, in order
@@ -525,34 +609,50 @@ def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
     return []
 
 
-def _planner_problems(s: Scenario) -> list[tuple[str, str]]:
-    """The ``planner`` section names a registered algorithm and only parameters it has."""
-    from thetaplan.optimizers import get_algorithm
-    from thetaplan.planner import PlannerSettings  # local: the planner imports this module
-
+def _terrain_problems(s: Scenario) -> list[tuple[str, str]]:
+    """The DEM reads, covers the bounds, and its heights share the datum of z (``origin.alt`` 0)."""
+    if s.terrain is None:
+        return []
     try:
-        get_algorithm(s.planner.algorithm or PlannerSettings.algorithm).make_params(s.planner.params)
+        grid = s.terrain_grid
     except InputError as exc:
-        return [(f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner", exc.problem)]
+        return [(exc.field or "terrain.dem", exc.problem)]
+    rows, cols = grid.heights.shape
+    corners = np.array([[x, y] for x in s.bounds.x for y in s.bounds.y])
+    u, v = grid.index(corners)
+    if np.any((u < -0.5) | (u > cols - 0.5) | (v < -0.5) | (v > rows - 0.5)):
+        return [("bounds", f"the bounds reach beyond the DEM {Path(s.terrain.dem).name} ({cols} × {rows} cells): "
+                 "the ground there is unknown")]
+    if s.terrain.frame == "crs" and s.origin is not None and s.origin.alt != 0:
+        return [("origin.alt", f"must be 0 with a DEM: z is measured from the DEM's datum (got {s.origin.alt})")]
     return []
 
 
 def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
     """Cross-field rules that a single field cannot check, in the order they are reported (docs/errors.md)."""
-    problems = _bounds_problems(s)
+    problems = _bounds_problems(s) or _terrain_problems(s)
     if problems:
         return problems
-    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s),
-            *_planner_problems(s)]
+    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s)]
 
 
-def parse_scenario(data: Any, source: str | Path | None = None, folder: str | Path = ".") -> Scenario:
+def _resolve_dem(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``terrain.dem`` made absolute, relative to ``folder`` (the scenario file's; a plan file then stores it so)."""
+    terrain = data.get("terrain")
+    if not (isinstance(terrain, dict) and isinstance(terrain.get("dem"), str) and terrain["dem"]):
+        return data
+    return {**data, "terrain": {**terrain, "dem": str((folder / terrain["dem"]).resolve())}}
+
+
+def parse_scenario(data: Any, source: str | Path | None = None, folder: str | Path | None = None) -> Scenario:
     """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field.
 
-    Map files named in ``obstacles_from`` are read relative to ``folder`` (the scenario file's).
+    Map files named in ``obstacles_from`` and the DEM are read relative to ``folder`` (default: ``source``'s folder).
     """
+    folder = Path(folder) if folder is not None else (Path(source).parent if source is not None else Path())
     if not isinstance(data, dict):
         raise InputError(source, "(top level)", "expected a mapping of scenario keys at the top level")
+    data = _resolve_dem(data, folder)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
@@ -561,31 +661,11 @@ def parse_scenario(data: Any, source: str | Path | None = None, folder: str | Pa
     problems = _bounds_problems(scenario)
     if problems:
         raise InputError(source, *problems[0])
-    scenario = _resolved(scenario, source, Path(folder))
+    scenario = _resolved(scenario, source, folder)
     problems = _geometry_problems(scenario)
     if problems:
         raise InputError(source, *problems[0])
     return scenario
-
-
-def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
-    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
-
-    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
-    """
-    from thetaplan.optimizers import get_algorithm
-
-    try:
-        section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
-    except ValidationError as exc:
-        field, problem = validation_problem(exc)
-        raise InputError(None, prefix + field, problem) from None
-    if section.algorithm is not None:
-        try:
-            get_algorithm(section.algorithm)
-        except InputError as exc:
-            raise InputError(None, prefix + "algorithm", exc.problem) from None
-    return section
 
 
 def _read_text(path: Path) -> str:

@@ -5,26 +5,29 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Literal
 
+from thetaplan.formation import CRUISE_SPEED
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
 MissionEnd = Literal["rtl", "land"]
+AltitudeFrame = Literal["relative", "terrain", "amsl"]
 
 
 @dataclass(frozen=True)
 class ExportOptions:
     """How missions are flown. ``speed`` is the cruise speed on the longest UAV path; see :func:`uav_speeds`."""
 
-    speed: float = 5.0  # m/s, reference cruise speed
+    speed: float = CRUISE_SPEED  # m/s, reference cruise speed
     end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
+    alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
 
-Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]
+Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], "dict[str, str] | dict[str, bytes]"]
 
 
 @dataclass(frozen=True)
 class Format:
-    """One export format: ``render(plan, frame, options) -> {file name: text}``."""
+    """One export format: ``render(plan, frame, options) -> {file name: text (or bytes, for a binary file)}``."""
 
     name: str
     description: str

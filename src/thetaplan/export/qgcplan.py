@@ -1,7 +1,8 @@
 """QGroundControl ``.plan`` JSON missions, one file per UAV (docs.qgroundcontrol.com, "Plan File Format").
 
-ArduPilot firmware, multirotor vehicle, relative altitudes; the operation space is an inclusion geofence polygon,
-and the obstacles that reach the space's top (``export.site.no_fly``) are exclusion circles and polygons.
+ArduPilot firmware, multirotor vehicle, relative altitudes (or those of ``--alt-frame``); the operation space is an
+inclusion geofence polygon, and the obstacles that reach the space's top (``export.site.no_fly``) are exclusion
+circles and polygons.
 No NaN anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used).
 """
 
@@ -12,7 +13,7 @@ import json
 import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.mission import Mission, plan_missions
+from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_TERRAIN_ALT, Mission, plan_missions
 from thetaplan.export.site import bounds_ring, no_fly, obstacle_rings
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
@@ -21,6 +22,12 @@ from thetaplan.scenario import Obstacle
 FIRMWARE_ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
 ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home
+ALTITUDE_MODES = {FRAME_GLOBAL: 2, FRAME_GLOBAL_TERRAIN_ALT: 4}  # QGC's Absolute, TerrainFrame; else Relative
+
+
+def _mode(mission: Mission) -> int:
+    """QGC's AltitudeMode of the mission's positions (the first item is the take-off)."""
+    return ALTITUDE_MODES.get(mission.items[0].frame, ALTITUDE_MODE_RELATIVE)
 
 
 def _items(mission: Mission) -> list[dict]:
@@ -34,7 +41,7 @@ def _items(mission: Mission) -> list[dict]:
             "doJumpId": jump_id,
             "AMSLAltAboveTerrain": None,
             "Altitude": item.params[6],
-            "AltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "AltitudeMode": _mode(mission),
         }
         for jump_id, item in enumerate(mission.items, start=1)
     ]
@@ -52,7 +59,7 @@ def plan_document(plan: Plan, frame: LocalFrame, mission: Mission) -> dict:
             "vehicleType": VEHICLE_MULTIROTOR,
             "cruiseSpeed": mission.speed,
             "hoverSpeed": mission.speed,
-            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "globalPlanAltitudeMode": _mode(mission),
             "items": _items(mission),
             "plannedHomePosition": list(mission.home),
         },

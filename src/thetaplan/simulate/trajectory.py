@@ -1,6 +1,6 @@
 """Time-parameterised references: take-off, the centroid path at cruise speed with corner slow-downs, settle.
 
-Every UAV flies its own polyline (its ground point, then its planned path T_n = T*_F + ΔT_n, eq. 18). All UAVs
+Every UAV flies its own polyline (its ground point, then its planned path T_n = T*_F + ΔT_n, eq. (22)). All UAVs
 share one progress law: on leg j each is the same fraction of the way along its own leg at the same time, so they
 leave, pass every node and arrive together. The progress law is a trapezoidal speed profile per leg (entry and exit
 speed, cruise, acceleration limit), with the speed at every node capped so that no UAV's velocity jumps by more than
@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from thetaplan.formation import CRUISE_SPEED
+
 # Mission phases, broadcast as the "status" of every UAV.
 ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED = 0, 1, 2, 3
 
@@ -21,7 +23,7 @@ ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED = 0, 1, 2, 3
 class TrajectoryParams:
     """Speed limits of the references. Every UAV (not just the centroid) respects them."""
 
-    cruise_speed: float = 3.0  # m/s along the path
+    cruise_speed: float = CRUISE_SPEED  # m/s along the path, of the fastest UAV (the export's --speed)
     climb_speed: float = 1.5  # m/s during the take-off
     max_acceleration: float = 1.0  # m/s² along the path
     corner_jump: float = 0.25  # m/s, the largest velocity change of any UAV's reference at a node

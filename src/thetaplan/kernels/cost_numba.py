@@ -13,23 +13,23 @@ import math
 import numpy as np
 from numba import njit
 
-from thetaplan.cost import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
+from thetaplan.kernels.table import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
 from thetaplan.geometry import FLAT_DZ
 from thetaplan.polygons import PBASE, PR, PTOP, PX, PY
 
 # numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
 # machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
 if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10)) or FLAT_DZ != 1e-12:
-    raise ImportError("thetaplan.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
+    raise ImportError("thetaplan.kernels.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
 if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
-    raise ImportError("thetaplan.cost_numba: the prism table changed; update the check and this file")
+    raise ImportError("thetaplan.kernels.cost_numba: the prism table changed; update the check and this file")
 
 _BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _paper_leg(pts, e, table, k, margin, v):
-    """Σ over leg e's segments of V (eqs. 11-14) at each segment's point nearest the axis (as
+    """Σ over leg e's segments of V (eqs. (12)-(16)) at each segment's point nearest the axis (as
     ``thetaplan.cost.nearest_on_segment``); ``pts`` ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)`` scratch.
     Branch-free, so that the compiler vectorises it."""
     cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
@@ -39,9 +39,9 @@ def _paper_leg(pts, e, table, k, margin, v):
         dd = dx * dx + dy * dy
         t = min(max(((cx - x0) * dx + (cy - y0) * dy) / dd, 0.0), 1.0) if dd > 0.0 else 0.5
         px, py, pz = x0 + t * dx, y0 + t * dy, z0 + t * dz
-        d = math.sqrt((px - cx) * (px - cx) + (py - cy) * (py - cy) + (pz - cz) * (pz - cz))  # d_l,k (eq. 14)
+        d = math.sqrt((px - cx) * (px - cx) + (py - cy) * (py - cy) + (pz - cz) * (pz - cz))  # d_l,k (eq. (15))
         zc = min(pz, top) - cz
-        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. 11-12)
+        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. (12)-(13))
     total = 0.0
     for j in range(v.shape[0]):
         total += v[j]
@@ -87,7 +87,7 @@ def _exact_leg(pts, e, table, k):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _excess(z, z_min, z_max):
-    """One node's term of J3 (eq. 16)."""
+    """One node's term of J3 (eq. (19))."""
     if z <= 0.0:
         return math.inf
     return max(z - z_max, 0.0) + max(z_min - z, 0.0)
@@ -357,4 +357,71 @@ def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margi
                     if _prism_pruned(sx, sy, sz, ex - sx, ey - sy, ez, table, j, exact, margin, slack):
                         continue
                     out[i] += _prism_segment(sx, sy, sz, ex, ey, ez, table, j, edges, e0, e1, exact, margin)
+    return out
+
+
+# --- J3 over every UAV's path and over terrain (thetaplan.cost.band_excess) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ground(x, y, to_index, heights, padded, nearest):
+    """``thetaplan.terrain.TerrainGrid.ground`` at one point; ``to_index`` ``(6,)``, ``padded`` the edge-ringed
+    heights."""
+    u = to_index[0] * x + to_index[1] * y + to_index[2]
+    v = to_index[3] * x + to_index[4] * y + to_index[5]
+    rows, cols = heights.shape
+    if nearest:
+        c = int(min(max(math.floor(u + 0.5), 0.0), cols - 1.0))
+        r = int(min(max(math.floor(v + 0.5), 0.0), rows - 1.0))
+        return heights[r, c]
+    uu, vv = min(max(u + 1.0, 0.0), cols + 1.0), min(max(v + 1.0, 0.0), rows + 1.0)
+    c0, r0 = int(min(math.floor(uu), cols)), int(min(math.floor(vv), rows))
+    fu, fv = uu - c0, vv - r0
+    top = padded[r0, c0] + fu * (padded[r0, c0 + 1] - padded[r0, c0])
+    bottom = padded[r0 + 1, c0] + fu * (padded[r0 + 1, c0 + 1] - padded[r0 + 1, c0])
+    return top + fv * (bottom - top)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest, heights, padded, to_index):
+    """One point's term of J3 (eq. (19)) over the ground."""
+    g = _ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0
+    if z - g <= clearance:
+        return math.inf
+    h = z - g if above_ground else z
+    return max(h - z_max, 0.0) + max(z_min - h, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def band_sum(nodes, subdivisions, offsets, rotate, z_min, z_max, above_ground, clearance, terrain, nearest,
+             heights, padded, to_index):
+    """J3 of centroid paths ``nodes`` ``(n, L, 3)`` over each UAV's path centroid + ΔT_n (turned with the heading
+    when ``rotate``, as ``thetaplan.formation.uav_paths``), every leg split into ``subdivisions``: ``(n,)``."""
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    out = np.zeros(n)
+    uav = np.empty((L, 3))
+    for i in range(n):
+        psi0 = math.atan2(nodes[i, 1, 1] - nodes[i, 0, 1], nodes[i, 1, 0] - nodes[i, 0, 0])
+        for k in range(offsets.shape[0]):
+            for node in range(L):
+                ox, oy = offsets[k, 0], offsets[k, 1]
+                if rotate:
+                    a = min(node, L - 2)  # the outgoing leg's heading; the last node the incoming
+                    psi = math.atan2(nodes[i, a + 1, 1] - nodes[i, a, 1], nodes[i, a + 1, 0] - nodes[i, a, 0]) - psi0
+                    c, s = math.cos(psi), math.sin(psi)
+                    ox, oy = c * offsets[k, 0] - s * offsets[k, 1], s * offsets[k, 0] + c * offsets[k, 1]
+                uav[node, 0], uav[node, 1] = nodes[i, node, 0] + ox, nodes[i, node, 1] + oy
+                uav[node, 2] = nodes[i, node, 2] + offsets[k, 2]
+            total = 0.0
+            for leg in range(L - 1):
+                for j in range(subdivisions):
+                    x = uav[leg, 0] + frac[j] * (uav[leg + 1, 0] - uav[leg, 0])
+                    y = uav[leg, 1] + frac[j] * (uav[leg + 1, 1] - uav[leg, 1])
+                    z = uav[leg, 2] + frac[j] * (uav[leg + 1, 2] - uav[leg, 2])
+                    total += _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest,
+                                         heights, padded, to_index)
+            total += _band_point(uav[L - 1, 0], uav[L - 1, 1], uav[L - 1, 2], z_min, z_max, above_ground, clearance,
+                                 terrain, nearest, heights, padded, to_index)
+            out[i] += total
     return out
