@@ -207,3 +207,57 @@ def test_endpoints_in_or_beside_a_prism(tmp_path):
     findings = diagnose(load_scenario(beside))
     assert [(f.severity, f.field) for f in findings] == [("certain", "start"), ("doubtful", "start")]
     assert "UAV 2" in findings[0].problem and "within uav_radius 0.5 m of obstacles[0]" in findings[0].problem
+
+
+# --- buildings over a DEM: each footprint stands on the ground (base: ground) ---
+
+def dem_site(folder: Path, heights, nodata=None) -> Path:
+    """A 100 m square over a 10 × 10 DEM of 10 m pixels (local (0, 0) its lower-left corner, ENU), band 10..30 m
+    above the ground, and one building of 60 m standing on the ground over x 40..60, y 35..65."""
+    from pyproj import Transformer
+    from test_terrain import NORTH, WEST, write_dem
+
+    write_dem(folder / "slope.tif", heights, nodata=nodata)
+    to_lonlat = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True)
+    south = NORTH - 100.0
+    lon0, lat0 = to_lonlat.transform(WEST, south)
+    ring = [list(to_lonlat.transform(WEST + x, south + y)) for x, y in block(40, 35, 60, 65)]
+    geojson(folder, [{"type": "Feature", "geometry": {"type": "Polygon", "coordinates": [ring]},
+                      "properties": {"height": 60}}])
+    data = {
+        "name": "hill", "origin": {"lat": lat0, "lon": lon0, "alt": 0.0}, "axes": "ENU",
+        "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 200]}, "start": [10, 10, 20], "target": [88, 88, 20],
+        "altitude": {"min": 10, "max": 30, "reference": "ground"}, "terrain": {"dem": "slope.tif"},
+        "formation": {"offsets": [[2, 0, 1], [-2, 0, -1]], "uav_radius": 0.5},
+        "obstacles_from": [{"file": "buildings.geojson", "height": "height", "base": "ground"}],
+    }
+    path = folder / "hill.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_geojson_buildings_on_a_dem_plan_certify_export_and_show(tmp_path):
+    from test_terrain import slope_heights
+
+    scenario = dem_site(tmp_path, slope_heights())  # h = 3·column + 2·row
+    (hall,) = load_scenario(scenario).obstacles
+    # sample (column c, row r from the top) stands at x = 10c + 5, y = 95 − 10r: x 40..60 m, y 35..65 m lie within
+    # columns 3..6 and rows 3..6, ground 3·3 + 2·3 = 15 to 3·6 + 2·6 = 30 (the surface itself: 16.5 to 28.5);
+    # the prism runs from the lowest to 60 m above the highest
+    assert (hall.base, hall.top) == pytest.approx((15.0, 90.0))
+    out = tmp_path / "plan.json"
+    result = runner.invoke(app, ["plan", str(scenario), "-o", str(out), "--particles", "30", "--iterations", "40"])
+    assert result.exit_code == 0, result.stderr
+    assert json.loads(out.read_text())["feasible"] is True
+    assert runner.invoke(app, ["export", str(out), "--format", "geojson", "--out", str(tmp_path / "e")]).exit_code == 0
+    assert runner.invoke(app, ["show", str(out), "--html", str(tmp_path / "v.html")]).exit_code == 0
+
+
+def test_a_building_on_unknown_ground_is_refused(tmp_path):
+    from test_terrain import slope_heights
+
+    heights = slope_heights()
+    heights[5, 4] = -9999.0  # under the building
+    scenario = dem_site(tmp_path, heights, nodata=-9999.0)
+    result = runner.invoke(app, ["validate", str(scenario)])
+    assert result.exit_code == 2 and "buildings.geojson" in result.stderr and "unknown ground" in result.stderr

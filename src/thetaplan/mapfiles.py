@@ -54,6 +54,7 @@ class MapObstacle:
     rings: list[np.ndarray] = field(default_factory=list)
     center: tuple[float, float] | None = None
     radius: float | None = None
+    on_ground: bool = False  # base and top are above the ground under the footprint (``base: ground``)
 
 
 def file_format(path: Path, given: str | None) -> str:
@@ -128,20 +129,24 @@ def _crs(name: Any, path: Path) -> CRS:
 
 def _local(f: Feature, path: Path, spec: ObstacleImport, frame: LocalFrame, crs: CRS,
            default_top: float | None) -> MapObstacle:
-    top = spec.base + _height(f, path, spec) if default_top is None or _has_height(f, spec) else default_top
-    if not top > spec.base:
-        raise InputError(path, f.label, f"top {top:g} must be above the base {spec.base:g}")
+    base = 0.0 if spec.base == "ground" else spec.base  # on the ground: from 0 here, raised onto the DEM when loaded
+    fixed = default_top is not None and not _has_height(f, spec)
+    top = default_top if fixed else base + _height(f, path, spec, base)
+    if not top > base:
+        raise InputError(path, f.label, f"top {top:g} must be above the base {base:g}")
+    on_ground = spec.base == "ground" and not fixed
     if f.point is not None:
         radius = f.radius if f.radius is not None else spec.radius
         if radius is None:
             raise InputError(path, f.label, "a point needs a radius: give radius: in the obstacles_from entry")
         xy = _projected(np.array([f.point]), f, path, frame, crs)[0]
-        return MapObstacle(f.label, spec.base, top, center=(float(xy[0]), float(xy[1])), radius=float(radius))
+        return MapObstacle(f.label, base, top, center=(float(xy[0]), float(xy[1])), radius=float(radius),
+                           on_ground=on_ground)
     rings = [_projected(r, f, path, frame, crs) for r in f.rings]
     problem = polygon_problem(rings)
     if problem:
         raise InputError(path, f.label, problem)
-    return MapObstacle(f.label, spec.base, top, rings=rings)
+    return MapObstacle(f.label, base, top, rings=rings, on_ground=on_ground)
 
 
 def _projected(xy: np.ndarray, f: Feature, path: Path, frame: LocalFrame, crs: CRS) -> np.ndarray:
@@ -157,7 +162,7 @@ def _has_height(f: Feature, spec: ObstacleImport) -> bool:
         spec.top is not None)
 
 
-def _height(f: Feature, path: Path, spec: ObstacleImport) -> float:
+def _height(f: Feature, path: Path, spec: ObstacleImport, base: float) -> float:
     """The feature's height above the base: property ``height``, else storeys × ``storey_height``, else fixed."""
     for name, scale in ((spec.height, 1.0), (spec.levels_property, spec.storey_height)):
         if name and f.properties.get(name) is not None:
@@ -167,7 +172,7 @@ def _height(f: Feature, path: Path, spec: ObstacleImport) -> float:
                                  f"{str(f.properties[name])[:40]!r})")
             return value * scale
     if spec.top is not None:
-        return spec.top - spec.base
+        return spec.top - base
     names = " or ".join(repr(n) for n in (spec.height, spec.levels_property) if n)
     raise InputError(path, f.label, f"has no property {names} to take its height from (give top: for a default)")
 

@@ -26,6 +26,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field
 from thetaplan.errors import InputError
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
+from thetaplan.terrain import UNKNOWN_HEIGHT, ground_span
 
 AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
 ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
@@ -197,7 +198,7 @@ class ObstacleImport(BaseModel):
     levels_property: str | None = None  # the property holding the number of storeys
     storey_height: PositiveFloat = 3.0
     top: Metres | None = None
-    base: Metres = 0.0
+    base: Metres | Literal["ground"] = 0.0  # ground: each footprint stands on the DEM (heights above the ground)
     radius: PositiveFloat | None = None  # of point features (KML/GeoJSON Point), metres
     crs: str | None = None  # overrides the file's CRS (GeoJSON: its "crs" member, else WGS84 lon/lat)
     outside: Literal["error", "drop"] = "error"  # a feature wholly outside the bounds
@@ -574,8 +575,26 @@ def _resolved(s: Scenario, source: str | Path | None, folder: Path) -> Scenario:
         path = folder / spec.file
         default_top = s.bounds.z[1]
         for ob in map_obstacles(_read_text(path), path, spec, frame, (s.bounds.lower, s.bounds.upper), default_top):
+            if ob.on_ground:
+                ob = _on_ground(s, ob, path)
             out.append(_built(path, ob.label, replace(ob, label=f"{path.name} {ob.label}")))
     return s.model_copy(update={"obstacles": out, "obstacles_from": []})
+
+
+def _on_ground(s: Scenario, ob: MapObstacle, path: Path) -> MapObstacle:
+    """``ob`` (base 0, top its height) stood on the ground: from the lowest ground under its footprint's bounding
+    box to its height above the highest (conservative on a slope; flat ground: unchanged)."""
+    grid = s.terrain_grid
+    if grid is None:
+        return ob
+    if ob.center is not None:
+        lower, upper = np.subtract(ob.center, ob.radius), np.add(ob.center, ob.radius)
+    else:
+        lower, upper = ob.rings[0].min(axis=0), ob.rings[0].max(axis=0)
+    low, high = ground_span(grid, lower, upper)
+    if high >= UNKNOWN_HEIGHT:
+        raise InputError(path, ob.label, "stands on unknown ground (the DEM's nodata, or beyond the DEM)")
+    return replace(ob, base=low, top=high + ob.top)
 
 
 def _built(source: str | Path | None, field: str, ob: MapObstacle) -> Obstacle | Prism:
@@ -658,7 +677,7 @@ def parse_scenario(data: Any, source: str | Path | None = None, folder: str | Pa
     except ValidationError as exc:
         field, problem = validation_problem(exc)
         raise InputError(source, field, problem) from None
-    problems = _bounds_problems(scenario)
+    problems = _bounds_problems(scenario) or _terrain_problems(scenario)  # map files may stand on the DEM
     if problems:
         raise InputError(source, *problems[0])
     scenario = _resolved(scenario, source, folder)

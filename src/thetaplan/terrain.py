@@ -112,6 +112,18 @@ class TerrainGrid:
         return float(min(np.min(lowest - m[i, j]), np.min(z - self.ground(xy))))
 
 
+def ground_span(grid: TerrainGrid, lower: np.ndarray, upper: np.ndarray) -> tuple[float, float]:
+    """Bounds (lowest, highest) of the ground over the local rectangle ``lower`` .. ``upper`` (x, y): the extremes
+    of every sample whose cell or pixel meets it (either surface lies between its cell's corner samples)."""
+    corners = np.array([[x, y] for x in (lower[0], upper[0]) for y in (lower[1], upper[1])], dtype=float)
+    u, v = grid.index(corners)
+    rows, cols = grid.heights.shape
+    c0, c1 = (int(np.clip(f(u), 0, cols - 1)) for f in (lambda a: np.floor(a.min()), lambda a: np.ceil(a.max())))
+    r0, r1 = (int(np.clip(f(v), 0, rows - 1)) for f in (lambda a: np.floor(a.min()), lambda a: np.ceil(a.max())))
+    patch = grid.heights[r0 : r1 + 1, c0 : c1 + 1]
+    return float(patch.min()), float(patch.max())
+
+
 def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: str, sampling: Sampling,
              floor: float | None, source: str | Path | None = None) -> TerrainGrid:
     """Read band 1 of a GeoTIFF into a :class:`TerrainGrid`.
