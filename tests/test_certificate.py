@@ -64,3 +64,25 @@ def test_certify_names_the_prism_in_obstacle_order():
     assert "uav1 segment 0->1 enters obstacles[1] (hall)" == bad.describe(["uav1"])
     assert certify(one_uav([30, 60.6, 10], [70, 60.6, 10]), s).feasible  # 0.6 m ≥ r_Q = 0.5
     assert not certify(one_uav([30, 60.4, 10], [70, 60.4, 10]), s).feasible
+
+
+def test_exact_model_zero_implies_the_certificate_passes_for_prisms():
+    """J2 = 0 under the exact model (zone: footprint + r_Q + r_F, z ± r_Q + r_F) means every UAV of a fixed
+    formation keeps r_Q from every prism: the kernels and shapely's certificate, written apart, must agree."""
+    from test_cost_kernel import city
+
+    from thetaplan.cost import PathCost
+    from thetaplan.formation import uav_paths
+
+    checked = 0
+    for seed in range(4):
+        scenario, nodes = city(seed)
+        only_prisms = prism_site([scenario.obstacles[k].model_dump() for k in scenario.prism_ids])
+        rng = np.random.default_rng(seed)
+        nodes = np.concatenate([nodes, rng.uniform([0, 0, 5], [100, 100, 45], size=(200, nodes.shape[1], 3))])
+        violation = PathCost(only_prisms, violation="exact", subdivisions=1, kernel="numpy").terms(nodes).violation
+        for path in nodes[violation == 0]:
+            cert = certify(uav_paths(path, only_prisms.offsets), only_prisms)
+            assert not cert.conflicts, cert.describe(["uav1", "uav2"])
+            checked += 1
+    assert checked > 20

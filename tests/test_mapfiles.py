@@ -261,3 +261,12 @@ def test_a_building_on_unknown_ground_is_refused(tmp_path):
     scenario = dem_site(tmp_path, heights, nodata=-9999.0)
     result = runner.invoke(app, ["validate", str(scenario)])
     assert result.exit_code == 2 and "buildings.geojson" in result.stderr and "unknown ground" in result.stderr
+
+
+def test_a_map_file_with_too_many_features_is_refused(tmp_path, monkeypatch):
+    import thetaplan.mapfiles as mapfiles
+
+    monkeypatch.setattr(mapfiles, "MAX_FEATURES", 2)
+    geojson(tmp_path, BUILDINGS)
+    result = runner.invoke(app, ["validate", str(site(tmp_path, [HEIGHTS]))])
+    assert result.exit_code == 2 and "buildings.geojson: holds 3 obstacles, more than 2" in result.stderr

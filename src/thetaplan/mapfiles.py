@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from thetaplan.scenario import ObstacleImport
 
 WGS84 = CRS.from_epsg(4326)
+MAX_FEATURES = 100_000  # obstacles in one map file (docs/errors.md, "Large inputs"): beyond, refused as absurd
 FORMATS = {".geojson": "geojson", ".json": "geojson", ".kml": "kml", ".plan": "qgc"}
 
 
@@ -94,6 +95,9 @@ def map_obstacles(text: str, path: Path, spec: ObstacleImport, frame: LocalFrame
     geofence's top when the spec gives no height (a no-fly zone covers every altitude of the site)."""
     kind = file_format(path, spec.format)
     features, crs = _READERS[kind](text, path)
+    if len(features) > MAX_FEATURES:
+        raise InputError(path, None, f"holds {len(features):,} obstacles, more than {MAX_FEATURES:,}: give the part "
+                         "of the map that covers the site")
     crs = _crs(spec.crs, path) if spec.crs is not None else crs
     if frame is None:
         raise InputError(path, None, "a map file needs the scenario's origin {lat, lon, alt} to place it in the "
