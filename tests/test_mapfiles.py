@@ -270,3 +270,18 @@ def test_a_map_file_with_too_many_features_is_refused(tmp_path, monkeypatch):
     geojson(tmp_path, BUILDINGS)
     result = runner.invoke(app, ["validate", str(site(tmp_path, [HEIGHTS]))])
     assert result.exit_code == 2 and "buildings.geojson: holds 3 obstacles, more than 2" in result.stderr
+
+
+def test_multipolygons_points_and_holes(tmp_path):
+    courtyard = {"type": "Feature", "properties": {"height": 12}, "geometry": {"type": "Polygon", "coordinates": [
+        lonlat(block(60, 40, 90, 75)), lonlat(block(70, 50, 80, 60))[::-1]]}}
+    pair = {"type": "Feature", "properties": {"height": 20}, "geometry": {"type": "MultiPolygon", "coordinates": [
+        [lonlat(block(110, 100, 120, 110))], [lonlat(block(130, 100, 140, 110))]]}}
+    mast = {"type": "Feature", "properties": {"height": 35}, "geometry": {"type": "Point",
+                                                                          "coordinates": lonlat([[150, 50]])[0]}}
+    geojson(tmp_path, [courtyard, pair, mast])
+    s = load_scenario(site(tmp_path, [{"file": "buildings.geojson", "height": "height", "radius": 2.5}]))
+    assert [type(o).__name__ for o in s.obstacles] == ["Prism", "Prism", "Prism", "Obstacle"]
+    assert s.footprints()[0].area == pytest.approx(30 * 35 - 10 * 10, rel=1e-6)  # the courtyard is open
+    assert s.obstacles[2].name == "buildings.geojson features[1].geometry.coordinates[1]"
+    assert s.obstacles[3].radius == 2.5 and s.obstacles[3].height == 35
