@@ -20,6 +20,7 @@ import numpy as np
 
 from thetaplan.formation import uav_paths
 from thetaplan.geometry import FLAT_DZ, segment_axis_distance
+from thetaplan.interrupts import deferred
 from thetaplan.kernels.policy import Kernel, resolve_kernel
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
@@ -337,10 +338,11 @@ class PathCost:
         n, L, _ = nodes.shape
         if self.kernel == "numba":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
-            j1, v_sum, j3 = self._numba_terms(
-                nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
-                self.z_min, self.z_max, PRUNE_SLACK,
-            )
+            with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
+                j1, v_sum, j3 = self._numba_terms(
+                    nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
+                    self.z_min, self.z_max, PRUNE_SLACK,
+                )
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)

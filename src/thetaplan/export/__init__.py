@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from thetaplan.atomic import write_atomic, write_text_atomic
+from thetaplan.atomic import all_or_nothing, check_targets, write_atomic, write_text_atomic
 from thetaplan.errors import InputError
 from thetaplan.export.base import FORMATS, ExportOptions, Format, register
 # The modules register themselves, in this order (the order of `--format all`).
@@ -16,7 +16,7 @@ from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table  # noqa
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
-__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats"]
+__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats", "write_files"]
 
 
 def parse_formats(text: str) -> list[str]:
@@ -41,11 +41,19 @@ def render(plan: Plan, names: list[str], options: ExportOptions = ExportOptions(
     return files
 
 
+def write_files(files: dict[str, str | bytes], out_dir: str | Path) -> list[Path]:
+    """Write rendered ``files`` (text or bytes) into ``out_dir``: every target checked first, then all written or
+    none."""
+    paths = {Path(out_dir) / name: content for name, content in files.items()}
+    check_targets(paths, None)
+    with all_or_nothing():
+        return [_write(path, content) for path, content in paths.items()]
+
+
 def export(plan: Plan, names: list[str], out_dir: str | Path, options: ExportOptions = ExportOptions(),
            source: str | None = None) -> list[Path]:
-    """Render formats ``names`` and write them into ``out_dir`` atomically; returns the paths written."""
-    files = render(plan, names, options, source)
-    return [_write(Path(out_dir) / name, content) for name, content in files.items()]
+    """Render formats ``names`` and write them into ``out_dir`` (all or nothing); returns the paths written."""
+    return write_files(render(plan, names, options, source), out_dir)
 
 
 def _write(path: Path, content: str | bytes) -> Path:
