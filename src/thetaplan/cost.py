@@ -365,8 +365,9 @@ class PathCost:
         exact = self.violation_model == "exact"
         if self.kernel == "numba":
             p = self.prisms
-            return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
-                                      p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
+            with deferred():  # as for the cylinders' kernel
+                return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
+                                          p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
         return prism_violation_sum(nodes, self.subdivisions, self.prisms, self.margin, exact)
 
     def __call__(self, nodes: np.ndarray) -> np.ndarray:
