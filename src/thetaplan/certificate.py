@@ -54,10 +54,12 @@ class Certificate:
     out_of_bounds: list[tuple[int, int]] = field(default_factory=list)  # (uav, node)
     ground: list[GroundConflict] = field(default_factory=list)
     band: list[BandExcursion] = field(default_factory=list)
+    obstacle_names: dict[int, str] = field(default_factory=dict)  # of the conflicts' obstacles that have a name
 
     def describe(self, names: list[str]) -> str:
         """A plain sentence naming the obstacles and segments that make the plan unsafe."""
         parts = [f"{names[c.uav]} segment {c.segment}->{c.segment + 1} {_how_close(c.clearance)} obstacles[{c.obstacle}]"
+                 + (f" ({self.obstacle_names[c.obstacle]})" if c.obstacle in self.obstacle_names else "")
                  for c in self.conflicts[:5]]
         parts += [f"{names[g.uav]} segment {g.segment}->{g.segment + 1} comes within {g.height:.2f} m of the terrain"
                   for g in self.ground[:5]]
@@ -149,9 +151,10 @@ def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
     conflicts.sort(key=lambda x: x.clearance)
     heights = segment_heights(paths, scenario)
     ground = ground_conflicts(heights, scenario)
+    named = {c.obstacle: scenario.obstacles[c.obstacle].name for c in conflicts if scenario.obstacles[c.obstacle].name}
     return Certificate(feasible=not conflicts and not out and not ground, clearance=float(c.min()),
                        conflicts=conflicts, out_of_bounds=out, ground=ground,
-                       band=band_excursions(paths, heights, scenario))
+                       band=band_excursions(paths, heights, scenario), obstacle_names=named)
 
 
 def segment_heights(paths: np.ndarray, scenario: Scenario) -> np.ndarray | None:
