@@ -20,7 +20,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def experiment(bridge):
-    return Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, **BUDGET)
+    return Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS, seed=7, **BUDGET)
 
 
 @pytest.fixture(scope="module")
@@ -34,14 +34,14 @@ def baseline(experiment, tmp_path_factory):
 
 def test_run_seeds_are_spawned_from_one_seed_sequence(experiment, bridge):
     specs = experiment.specs()
-    assert [s.key for s in specs] == [(a, i) for a in ("theta-pso", "pso") for i in range(RUNS)]
+    assert [s.key for s in specs] == [(a, i) for a in ("theta-pso+cma-polish", "pso") for i in range(RUNS)]
     for j, name in enumerate(experiment.algorithms):
         for s in (s for s in specs if s.algorithm == name):
             documented = np.random.SeedSequence(7, spawn_key=(j, s.index)).generate_state(1, dtype=np.uint32)[0]
             assert s.settings.seed == int(documented)
     assert len({s.settings.seed for s in specs}) == len(specs)
     assert [s.settings.seed for s in experiment.specs()] == [s.settings.seed for s in specs]
-    more = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS + 3, seed=7, **BUDGET).specs()
+    more = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS + 3, seed=7, **BUDGET).specs()
     assert {s.key: s.settings.seed for s in more if s.index < RUNS} == {s.key: s.settings.seed for s in specs}
 
 
@@ -58,7 +58,7 @@ def test_a_run_is_replayed_by_plan_with_its_recorded_seed(baseline, bridge):
 def test_process_pool_gives_the_same_summary_as_one_process(experiment, baseline, tmp_path):
     pooled = run_compare(experiment, tmp_path, ProcessPool(2))
     assert without_timings(pooled.summary) == without_timings(baseline.summary)
-    assert json.loads((tmp_path / "summary.json").read_text())["algorithms"].keys() == {"theta-pso", "pso"}
+    assert json.loads((tmp_path / "summary.json").read_text())["algorithms"].keys() == {"theta-pso+cma-polish", "pso"}
 
 
 def test_dask_local_gives_the_same_summary(baseline, tmp_path):
@@ -109,14 +109,14 @@ def test_resume_after_an_interruption_gives_the_uninterrupted_summary(experiment
 
 def test_resume_refuses_other_settings(experiment, bridge, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
-    other = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, particles=20, iterations=31)
-    with pytest.raises(InputError, match=r"compare.json: settings.theta-pso.iterations: the stored compare has 30, this command 31"):
+    other = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS, seed=7, particles=20, iterations=31)
+    with pytest.raises(InputError, match=r"compare.json: settings.theta-pso\+cma-polish.iterations: the stored compare has 30, this command 31"):
         run_compare(other, tmp_path, InProcess(), resume=True)
 
 
 def test_resume_may_add_runs(experiment, bridge, baseline, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
-    more = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS + 1, seed=7, **BUDGET)
+    more = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS + 1, seed=7, **BUDGET)
     grown = run_compare(more, tmp_path, InProcess(), resume=True)
     kept = [(r.key, r.seed, r.cost) for r in grown.records if r.index < RUNS]
     assert kept == [(r.key, r.seed, r.cost) for r in baseline.records]
@@ -124,8 +124,8 @@ def test_resume_may_add_runs(experiment, bridge, baseline, tmp_path):
 
 
 def test_bad_experiments_are_input_errors(bridge):
-    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso, "):
-        Experiment.resolve(bridge, ["theta-pso", "cma"], 2)
+    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso\+cma-polish, "):
+        Experiment.resolve(bridge, ["theta-pso+cma-polish", "cma"], 2)
     with pytest.raises(InputError, match="more than once"):
         Experiment.resolve(bridge, ["pso", "pso"], 2)
     with pytest.raises(InputError, match="--dask"):
@@ -155,7 +155,7 @@ def test_cli_writes_all_outputs_and_refuses_to_overwrite(tmp_path):
     assert (out / "convergence.png").read_bytes().startswith(b"\x89PNG")
     assert "| Algorithm | Min cost | Max cost | Iterations |" in (out / "table2.md").read_text()
     with np.load(out / "histories.npz") as h:
-        assert h["pso"].shape == (2, 15) and h["theta-pso.seed"].shape == (2,)
+        assert h["pso"].shape == (2, 15) and h["theta-pso+cma-polish.seed"].shape == (2,)
     before = (out / "summary.json").read_bytes()
     again = runner.invoke(app, ["compare", "--out", str(out), *SMALL])
     assert again.exit_code == 2
@@ -169,5 +169,5 @@ def test_cli_writes_all_outputs_and_refuses_to_overwrite(tmp_path):
 def test_cli_unknown_algorithm_lists_the_known_ones(tmp_path):
     result = runner.invoke(app, ["compare", "--algorithms", "theta-pso,nope", "--out", str(tmp_path / "x"), *SMALL])
     assert result.exit_code == 2
-    assert "unknown algorithm 'nope' (known: theta-pso, " in result.stderr and " pso" in result.stderr
+    assert "unknown algorithm 'nope' (known: theta-pso+cma-polish, " in result.stderr and " pso" in result.stderr
     assert not (tmp_path / "x").exists()

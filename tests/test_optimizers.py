@@ -37,7 +37,7 @@ def test_ask_tell_contract(name):
     seen = []
     for _ in range(15):
         x = opt.ask()
-        assert x.shape == (12, 4)
+        assert x.shape[1] == 4 and 1 <= len(x) <= 12, "at most the population (asynchronous: fewer)"
         assert np.all(x >= LOWER) and np.all(x <= UPPER), "a point left the box"
         f = shifted_sphere(x)
         opt.tell(x, f)

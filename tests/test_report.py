@@ -10,7 +10,7 @@ from thetaplan.report import algorithm_stats, iterations_to_reach, mann_whitney,
 
 @pytest.fixture(scope="module")
 def experiment(bridge):
-    return Experiment.resolve(bridge, ["theta-pso", "pso"], 2, seed=7, particles=20, iterations=30)
+    return Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], 2, seed=7, particles=20, iterations=30)
 
 
 def record(algorithm, index, history, feasible=True, length=100.0):
@@ -49,15 +49,15 @@ def test_nobody_reaching_the_yardstick_is_reported_as_such():
 
 
 def test_summary_uses_the_best_run_of_any_algorithm_as_yardstick(experiment):
-    runs = [record("theta-pso", 0, [200, 100]), record("theta-pso", 1, [130, 120]),
+    runs = [record("theta-pso+cma-polish", 0, [200, 100]), record("theta-pso+cma-polish", 1, [130, 120]),
             record("pso", 0, [105, 101]), record("pso", 1, [400, 400])]
     s = summarize(experiment, runs)
     assert s["best_cost_any_run"] == 100 and s["yardstick_cost"] == pytest.approx(101)
-    assert s["algorithms"]["theta-pso"]["iterations_to_best"]["median"] == 2
+    assert s["algorithms"]["theta-pso+cma-polish"]["iterations_to_best"]["median"] == 2
     assert s["algorithms"]["pso"]["iterations_to_best"] == {"reached": 1, "not_reached": 1, "median": 2, "q1": 2,
                                                            "q3": 2, "iqr": 0}
     (test,) = s["tests"]
-    assert (test["a"], test["b"]) == ("theta-pso", "pso")
+    assert (test["a"], test["b"]) == ("theta-pso+cma-polish", "pso")
     assert test["cost"]["p"] == mannwhitneyu([100, 120], [101, 400], alternative="two-sided").pvalue
 
 

@@ -323,7 +323,7 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
 @reports_input_errors
 def compare(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
-    algorithms: Annotated[str, typer.Option("--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}).")] = "theta-pso,pso",
+    algorithms: Annotated[str, typer.Option("--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}).")] = "theta-pso+cma-polish,pso",
     runs: Annotated[int, typer.Option(min=1, help="Seeded runs per algorithm.")] = 30,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
     seed: Annotated[int, typer.Option(min=0, help="Root seed; every run's seed is spawned from it (see docs/compare.md).")] = 0,

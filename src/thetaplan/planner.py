@@ -21,8 +21,8 @@ from thetaplan.certificate import Certificate, certify
 from thetaplan.cost import PathCost, Weights
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
-from thetaplan.optimizers import get_algorithm, iterations_to_converge
-from thetaplan.problem import Constraint, Initialisation, PathProblem
+from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm, iterations_to_converge
+from thetaplan.problem import Constraint, Initialisation, PathProblem, SphericalProblem
 from thetaplan.scenario import (
     PlannerSection, Scenario, Vec3, parse_planner_options, parse_scenario, read_mapping, validation_problem,
 )
@@ -34,7 +34,7 @@ PLAN_FORMAT = "thetaplan-plan/1"
 class PlannerSettings:
     """How to plan. Defaults are the paper's budget (100 particles, 10 waypoints, 300 iterations)."""
 
-    algorithm: str = "theta-pso"
+    algorithm: str = DEFAULT_PIPELINE  # a θ-PSO swarm, then a CMA-ES polish
     particles: int = 100  # N
     waypoints: int = 10  # v
     iterations: int = 300
@@ -142,9 +142,13 @@ def _finite_or_none(value: float) -> float | None:
 
 
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
-    """The optimiser's view of ``scenario`` under ``settings``."""
+    """The optimiser's view of ``scenario`` under ``settings``, in the encoding its algorithm needs."""
     cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)  # type: ignore[arg-type]
-    return PathProblem(scenario, cost, settings.waypoints, settings.init, settings.constraint)
+    encoding = get_algorithm(settings.algorithm).encoding
+    common = dict(init=settings.init, constraint=settings.constraint)
+    if encoding == "box":
+        return PathProblem(scenario, cost, settings.waypoints, **common)
+    return SphericalProblem(scenario, cost, settings.waypoints, paper_angles=encoding == "spherical-paper", **common)
 
 
 def make_plan(

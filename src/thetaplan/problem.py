@@ -14,6 +14,7 @@ from thetaplan.cost import CostTerms, PathCost
 from thetaplan.encoding import particles_to_nodes
 from thetaplan.errors import InputError
 from thetaplan.scenario import Scenario
+from thetaplan.spherical import SphericalFrame, flat_ground
 
 Initialisation = Literal["line", "uniform"]
 Constraint = Literal["penalty", "feasibility-first"]
@@ -64,8 +65,9 @@ class PathProblem:
         self.init_modes = init_modes
         self.start, self.target = scenario.start_point, scenario.target_point
         box_low, box_high = centroid_box(scenario)
-        self.lower = np.repeat(box_low, waypoints)
-        self.upper = np.repeat(box_high, waypoints)
+        self.box_lower = np.repeat(box_low, waypoints)  # (3v,), the waypoints' box
+        self.box_upper = np.repeat(box_high, waypoints)
+        self.lower, self.upper = self.box_lower, self.box_upper  # the particles' box (a subclass may differ)
 
     @property
     def dims(self) -> int:
@@ -97,11 +99,11 @@ class PathProblem:
         each obstacle; the jitter alone (``init_modes=0``) is the plain "line with random offsets".
         """
         if self.init == "uniform":
-            return rng.uniform(self.lower, self.upper, size=(n, self.dims))
+            return rng.uniform(self.box_lower, self.box_upper, size=(n, self.dims))
         v = self.waypoints
         t = np.arange(1, v + 1) / (v + 1)
         line = self.start[:, None] + (self.target - self.start)[:, None] * t[None, :]  # (3, v)
-        span = (self.upper - self.lower).reshape(3, v)  # (3, v)
+        span = (self.box_upper - self.box_lower).reshape(3, v)  # (3, v)
         span[2] = self.cost.z_max - self.cost.z_min  # vertical detours scale with the safe band, not the box
         modes = np.arange(1, self.init_modes + 1)
         shapes = np.sin(np.pi * modes[:, None] * t[None, :]) / modes[:, None]  # (M, v)
@@ -109,4 +111,33 @@ class PathProblem:
         detour = self.init_spread * span * (amplitude @ shapes)  # (n, 3, v)
         jitter = self.init_jitter * span * rng.normal(size=(n, 3, v))
         x = (line + detour + jitter).reshape(n, self.dims)
-        return np.clip(x, self.lower, self.upper)
+        return np.clip(x, self.box_lower, self.box_upper)
+
+
+class SphericalProblem(PathProblem):
+    """The same fitness over SPSO's spherical vectors (:mod:`thetaplan.spherical`): particles ``(n, 3v)`` are
+    ``[r..., ψ..., φ...]``, decoded relative to the previous node and clipped to the centroid box's x, y and to the
+    altitude band (above the ground, ``Scenario.ground_height`` where the scenario has one, else flat) ∩ the box's z.
+
+    ``init="uniform"`` draws particles uniformly over the spherical box (SPSO's published initialisation);
+    ``"line"`` converts the box problem's line paths (:meth:`PathProblem.initial_population`) and clips them to it.
+    """
+
+    def __init__(self, scenario: Scenario, cost: PathCost, waypoints: int, paper_angles: bool = True, **kwargs):
+        super().__init__(scenario, cost, waypoints, **kwargs)
+        box_low, box_high = centroid_box(scenario)
+        band = (max(cost.z_min, box_low[2]), min(cost.z_max, box_high[2]))
+        ground = getattr(scenario, "ground_height", flat_ground)
+        self.frame = SphericalFrame(self.start, self.target, box_low[:2], box_high[:2], band, waypoints, ground,
+                                    paper_angles)
+        self.lower, self.upper = self.frame.bounds()
+
+    def nodes(self, x: np.ndarray) -> np.ndarray:
+        """Spherical particles ``(n, 3v)`` → centroid paths ``(n, v + 2, 3)``."""
+        return self.frame.to_nodes(x)
+
+    def initial_population(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        if self.init == "uniform":
+            return rng.uniform(self.lower, self.upper, size=(n, self.dims))
+        paths = particles_to_nodes(super().initial_population(rng, n), self.start, self.target)
+        return np.clip(self.frame.to_particles(paths), self.lower, self.upper)

@@ -160,7 +160,7 @@ def _csv_text(rows: list[dict[str, Any]]) -> str:
     return buffer.getvalue()
 
 
-PAPER_TABLE2 = {"pso": (112.43, 143.0, 102), "theta-pso": (111.02, 142.84, 68)}  # min cost, max cost, iterations
+PAPER_TABLE2 = {"pso": (112.43, 143.0, 102), "theta-pso-paper": (111.02, 142.84, 68)}  # min cost, max cost, iterations
 
 
 def _fmt(value: float | None, spec: str = ".2f") -> str:

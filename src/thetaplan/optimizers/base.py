@@ -88,7 +88,7 @@ class Optimizer(ABC):
 
     @abstractmethod
     def ask(self) -> np.ndarray:
-        """The next points to evaluate, ``(n, dims)``."""
+        """The next points to evaluate, ``(m, dims)``: the whole population (m = n) or, asynchronous, fewer."""
 
     @abstractmethod
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
@@ -107,7 +107,11 @@ class Optimizer(ABC):
         max_evaluations: int | None = None,
         callback: Callable[[int, float], None] | None = None,
     ) -> OptimizeResult:
-        """Ask, evaluate, tell for ``iterations`` swarm evaluations (or until ``max_evaluations``)."""
+        """Ask, evaluate, tell for ``iterations`` swarm evaluations (or until ``max_evaluations``).
+
+        An iteration is ``len(population)`` evaluations: most optimisers ask for that many points at once, an
+        asynchronous one (SPSO) may ask for fewer at a time; ``history`` and ``callback`` follow whole iterations.
+        """
         t0 = time.perf_counter()
         history: list[float] = []
         evaluations = 0
@@ -117,7 +121,7 @@ class Optimizer(ABC):
         with _blas_threads().limit(limits=1, user_api="blas"):
             n = len(self.population)
             self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
-            for k in range(iterations):
+            while evaluations < iterations * n:
                 x = self.ask()
                 if max_evaluations is not None and evaluations + len(x) > max_evaluations:
                     status = Status.MAX_EVALUATIONS
@@ -125,9 +129,10 @@ class Optimizer(ABC):
                 fitness = sanitize(objective(x))
                 evaluations += len(x)
                 self.tell(x, fitness)
-                history.append(self.best_f)
-                if callback is not None:
-                    callback(k + 1, self.best_f)
+                while evaluations >= (len(history) + 1) * n:
+                    history.append(self.best_f)
+                    if callback is not None:
+                        callback(len(history), self.best_f)
         return OptimizeResult(
             x=self.best_x.copy(),
             fun=self.best_f,

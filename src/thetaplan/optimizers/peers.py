@@ -232,3 +232,52 @@ class CMAES(Optimizer):
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         self._record_best(x, fitness)
         self.es.tell(self._asked, list(np.minimum(fitness, np.finfo(float).max)))
+
+
+@dataclass(frozen=True)
+class GAParams:
+    """pymoo GA settings (pymoo's defaults): tournament selection, SBX crossover, polynomial mutation, elitist
+    (μ + λ) survival with λ = μ = the population size."""
+
+    crossover_prob: float = 0.9  # p_c, SBX per pair
+    crossover_eta: float = 15.0  # η_c, SBX distribution index
+    mutation_eta: float = 20.0  # η_m, polynomial mutation distribution index (per-variable rate 1/D)
+
+
+class GeneticAlgorithm(Optimizer):
+    """pymoo's real-coded GA through its native ask/tell, from the given population, drawing from the run's
+    Generator (pymoo's ``seed`` accepts it: ``default_rng(generator)`` is the generator itself).
+
+    Duplicates are not eliminated (pymoo's default does): every generation is exactly λ evaluations.
+    """
+
+    Params = GAParams
+
+    def __init__(self, lower, upper, population, rng, params=None):
+        require("pymoo", "ga")
+        from pymoo.algorithms.soo.nonconvex.ga import GA
+        from pymoo.core.problem import Problem
+        from pymoo.operators.crossover.sbx import SBX
+        from pymoo.operators.mutation.pm import PM
+
+        super().__init__(lower, upper, population, rng, params)
+        p = self.params
+        self.problem = Problem(n_var=len(self.lower), n_obj=1, xl=self.lower, xu=self.upper)
+        self.ga = GA(pop_size=len(self.population), sampling=self.population.copy(), eliminate_duplicates=False,
+                     crossover=SBX(prob=p.crossover_prob, eta=p.crossover_eta), mutation=PM(eta=p.mutation_eta),
+                     seed=rng)
+        self.ga.setup(self.problem, termination=("n_gen", 10**9))
+        self._asked: Any = None
+
+    def ask(self) -> np.ndarray:
+        self._asked = self.ga.ask()
+        return np.clip(self._asked.get("X"), self.lower, self.upper)
+
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+        from pymoo.core.evaluator import Evaluator
+        from pymoo.problems.static import StaticProblem
+
+        self._record_best(x, fitness)
+        finite = np.minimum(fitness, np.finfo(float).max)[:, None]
+        Evaluator().eval(StaticProblem(self.problem, F=finite), self._asked)  # pymoo's documented ask/tell
+        self.ga.tell(infills=self._asked)
