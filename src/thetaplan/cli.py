@@ -393,6 +393,56 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
         console.print(f"  {path}", highlight=False, soft_wrap=True)
 
 
+# --- benchmark ---
+
+
+@app.command()
+@reports_input_errors
+def benchmark(
+    scenarios: Annotated[Optional[list[str]], typer.Argument(help="Scenario files; 'bridge' is the embedded bridge (the default).", show_default=False)] = None,
+    algorithms: Annotated[Optional[str], typer.Option("--algorithms", help="Comma-separated algorithms; the first is tested against the others (default: all of docs/benchmark.md).", show_default=False)] = None,
+    particles: Annotated[int, typer.Option(min=4, help="Population of every algorithm.")] = 30,
+    iterations: Annotated[int, typer.Option(min=2, help="Iterations: the budget is particles × iterations evaluations.")] = 100,
+    runs: Annotated[int, typer.Option(min=5, help="Held-out seeds per algorithm and scenario.")] = 30,
+    trials: Annotated[int, typer.Option(min=1, help="Tuning trials per algorithm and scenario (optuna).")] = 8,
+    tuning_seeds: Annotated[int, typer.Option(min=1, help="Runs per tuning trial (seeds apart from the held-out ones).")] = 3,
+    like_for_like: Annotated[bool, typer.Option("--like-for-like/--no-like-for-like", help="Also θ-PSO vs PSO at equal hyper-parameters on the bridge, 100 × 300.")] = True,
+    set_: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE planner setting for every run, e.g. violation=exact.", show_default=False)] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the report, figures and each scenario's compare.")] = Path("benchmark"),
+    seed: Annotated[int, typer.Option(min=0, help="Root seed of tuning and held-out seeds.")] = 0,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
+    dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Keep the tuning and finished runs in --out and do the rest.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite a benchmark already in --out.")] = False,
+) -> None:
+    """Tune every algorithm alike, run held-out seeds at one budget, and test the differences (docs/benchmark.md)."""
+    from thetaplan import benchmark as bench
+    from thetaplan.experiments import make_backend
+
+    sites = bench.load_scenarios(scenarios or [])
+    names = tuple(a.strip() for a in algorithms.split(",") if a.strip()) if algorithms else bench.DEFAULT_ALGORITHMS
+    protocol = bench.Protocol(names, particles, iterations, runs, trials, tuning_seeds, seed,
+                              bench.parse_overrides(set_ or []))
+    t0 = time.perf_counter()
+    with progress_bar(1, "benchmark") as bar:
+        task = bar.add_task("benchmark", total=1, status="")
+
+        def show(phase: str, finished: int, total: int) -> None:
+            bar.update(task, completed=finished, total=total, status=phase)
+
+        result = bench.run_benchmark(sites, protocol, out, lambda: make_backend(workers, dask), resume=resume,
+                                     force=force, progress=show)
+        if like_for_like:
+            bar.update(task, status="like-for-like")
+            bench.like_for_like(bench.load_scenarios([])[0], out / "like-for-like", lambda: make_backend(workers, dask),
+                                runs=runs, seed=seed)
+    overall = result.stats["all scenarios"]["friedman"]
+    ranks = ", ".join(f"{k} {v:.2f}" for k, v in sorted(overall["mean_ranks"].items(), key=lambda kv: kv[1]))
+    console.print(f"Friedman p = {overall['p']:.3g}; mean ranks (1 = lowest cost): {ranks}", highlight=False)
+    console.print(f"wall time {time.perf_counter() - t0:.1f} s; written:", highlight=False)
+    _print_paths(result.written)
+
+
 # --- validate ---
 
 
