@@ -231,7 +231,8 @@ def cost_frame(comparisons: Iterable[Comparison]) -> Any:
 
 
 def friedman(frame: Any) -> dict[str, Any]:
-    """autorank's non-parametric path: Friedman test, Nemenyi critical difference, mean ranks (best: lowest cost)."""
+    """autorank's non-parametric path: Friedman test, Nemenyi critical difference, mean ranks (best: lowest cost);
+    with two algorithms autorank's paired Wilcoxon signed-rank test instead."""
     autorank = require("autorank", "benchmark")
     with contextlib.redirect_stdout(io.StringIO()):  # autorank prints its choice of test
         result = autorank.autorank(frame.clip(upper=1e300), alpha=0.05, verbose=False, order="ascending",
@@ -437,8 +438,10 @@ def _analyse(protocol: Protocol, tuning: dict[str, Any], comparisons: dict[str, 
     written = [
         write_atomic(out / "curves.png", lambda tmp: curves_figure(comparisons, protocol, tmp)),
         write_atomic(out / "ecdf.png", lambda tmp: ecdf_figure(comparisons, protocol, tmp)),
-        write_atomic(out / "cd.png", lambda tmp: cd_figure(stats["all scenarios"]["friedman"]["result"], tmp)),
     ]
+    overall = stats["all scenarios"]["friedman"]
+    if overall["test"] == "friedman":  # with two algorithms autorank runs a Wilcoxon test and draws no diagram
+        written.append(write_atomic(out / "cd.png", lambda tmp: cd_figure(overall["result"], tmp)))
     plain = {scope: {"friedman": {k: v for k, v in s["friedman"].items() if k != "result"}, "holm": s["holm"]}
              for scope, s in stats.items()}
     written += [
