@@ -25,7 +25,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=30)
     ap.add_argument("--scenarios", default="bridge,forest,wall,urban")
-    ap.add_argument("--algorithms", default="theta-pso,pso,cma-es,de,pyswarms")
+    ap.add_argument("--algorithms", default="theta-pso+cma-polish,pso,cma-es,de,pyswarms")
     ap.add_argument("--seed", type=int, default=0, help="root of the SeedSequence")
     ap.add_argument("--out", type=Path, default=RESULTS / "peers")
     args = ap.parse_args()

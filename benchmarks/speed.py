@@ -82,7 +82,7 @@ def interleaved_min(calls: dict[str, Callable[[], object]], repeats: int) -> dic
 
 def theta_pso(problem: PathProblem, seed: int, particles: int):
     rng = np.random.default_rng(seed)
-    algorithm = get_algorithm("theta-pso")
+    algorithm = get_algorithm("theta-pso+cma-polish")
     return algorithm.create(problem.lower, problem.upper, problem.initial_population(rng, particles), rng)
 
 
@@ -173,7 +173,7 @@ def same_until(scenario, model, backend, iterations, particles, seed) -> int:
     return iterations
 
 
-ALGORITHMS = ("theta-pso-paper", "theta-pso", "pso")
+ALGORITHMS = ("theta-pso-paper", "theta-pso+cma-polish", "pso")
 UPDATES = ["numpy"] + (["numba"] if numba_available() else [])  # the optimisers' element-wise updates
 
 
