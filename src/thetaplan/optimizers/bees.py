@@ -10,9 +10,10 @@ The search is sequential — a bee sees the sources as the previous bees left th
 candidate at a time, like :mod:`.spso`.
 
 Why not a library: niapy's ``ArtificialBeeColonyAlgorithm`` (2.7.1) checks the abandonment limit of the onlooker
-phase on the wrong index (``trials[i]``, the last employed bee, instead of ``trials[s]``), evaluates one deep-copied
-object per point, cannot start from a given population and calls ``logging.basicConfig()`` on import; pymoo and
-nevergrad have no ABC (docs/benchmark.md).
+phase on the wrong index (``trials[i]``, the last employed bee, instead of ``trials[s]``), so onlooker failures
+abandon the wrong source; it also deep-copies an object per evaluated point, runs its own loop (an ask/tell bridge
+would need a thread hand-over per point) and calls ``logging.basicConfig()`` on import. pymoo and nevergrad have no
+ABC (docs/benchmark.md).
 """
 
 from __future__ import annotations
