@@ -117,7 +117,8 @@ class PathProblem:
 class SphericalProblem(PathProblem):
     """The same fitness over SPSO's spherical vectors (:mod:`thetaplan.spherical`): particles ``(n, 3v)`` are
     ``[r..., ψ..., φ...]``, decoded relative to the previous node and clipped to the centroid box's x, y and to the
-    altitude band (above the ground, ``Scenario.ground_height`` where the scenario has one, else flat) ∩ the box's z.
+    altitude band ∩ the box's z, heights measured from the band's reference: above the ground
+    (``Scenario.ground_height``) for a band given above the ground, else above the datum (flat ground).
 
     ``init="uniform"`` draws particles uniformly over the spherical box (SPSO's published initialisation);
     ``"line"`` converts the box problem's line paths (:meth:`PathProblem.initial_population`) and clips them to it.
@@ -127,7 +128,8 @@ class SphericalProblem(PathProblem):
         super().__init__(scenario, cost, waypoints, **kwargs)
         box_low, box_high = centroid_box(scenario)
         band = (max(cost.z_min, box_low[2]), min(cost.z_max, box_high[2]))
-        ground = getattr(scenario, "ground_height", flat_ground)
+        above_ground = getattr(scenario.altitude, "reference", "datum") == "ground"  # (the real-sites work)
+        ground = scenario.ground_height if above_ground else flat_ground
         self.frame = SphericalFrame(self.start, self.target, box_low[:2], box_high[:2], band, waypoints, ground,
                                     paper_angles)
         self.lower, self.upper = self.frame.bounds()
