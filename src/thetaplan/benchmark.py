@@ -35,7 +35,8 @@ from thetaplan.errors import InputError
 from thetaplan.experiments import Backend, Comparison, Experiment, RunRecord, RunSpec, run_compare, run_one, run_seed
 from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm
 from thetaplan.optimizers.peers import require
-from thetaplan.optimizers.swarm import HALF_PI, PAPER_THETA_PSO, PSOParams
+from thetaplan.encoding import HALF_PI
+from thetaplan.optimizers.swarm import PAPER_THETA_PSO, PSOParams
 from thetaplan.planner import PlannerSettings
 from thetaplan.scenario import Scenario
 
