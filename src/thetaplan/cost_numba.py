@@ -180,3 +180,124 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
                     else:
                         v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
     return j1, v_sum, j3
+
+
+# --- J3 over every UAV's path and over terrain (thetaplan.cost.band_excess) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ground(x, y, to_index, heights, padded, nearest):
+    """``thetaplan.terrain.TerrainGrid.ground`` at one point; ``to_index`` ``(6,)``, ``padded`` the edge-ringed
+    heights."""
+    u = to_index[0] * x + to_index[1] * y + to_index[2]
+    v = to_index[3] * x + to_index[4] * y + to_index[5]
+    rows, cols = heights.shape
+    if nearest:
+        c = int(min(max(math.floor(u + 0.5), 0.0), cols - 1.0))
+        r = int(min(max(math.floor(v + 0.5), 0.0), rows - 1.0))
+        return heights[r, c]
+    uu, vv = min(max(u + 1.0, 0.0), cols + 1.0), min(max(v + 1.0, 0.0), rows + 1.0)
+    c0, r0 = int(min(math.floor(uu), cols)), int(min(math.floor(vv), rows))
+    fu, fv = uu - c0, vv - r0
+    top = padded[r0, c0] + fu * (padded[r0, c0 + 1] - padded[r0, c0])
+    bottom = padded[r0 + 1, c0] + fu * (padded[r0 + 1, c0 + 1] - padded[r0 + 1, c0])
+    return top + fv * (bottom - top)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest, heights, padded, to_index):
+    """One point's term of J3 (eq. 16) over the ground."""
+    g = _ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0
+    if z - g <= clearance:
+        return math.inf
+    h = z - g if above_ground else z
+    return max(h - z_max, 0.0) + max(z_min - h, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def band_sum(nodes, subdivisions, offsets, rotate, z_min, z_max, above_ground, clearance, terrain, nearest,
+             heights, padded, to_index):
+    """J3 of centroid paths ``nodes`` ``(n, L, 3)`` over each UAV's path centroid + ΔT_n (turned with the heading
+    when ``rotate``, as ``thetaplan.formation.uav_paths``), every leg split into ``subdivisions``: ``(n,)``."""
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    out = np.zeros(n)
+    uav = np.empty((L, 3))
+    for i in range(n):
+        psi0 = math.atan2(nodes[i, 1, 1] - nodes[i, 0, 1], nodes[i, 1, 0] - nodes[i, 0, 0])
+        for k in range(offsets.shape[0]):
+            for node in range(L):
+                ox, oy = offsets[k, 0], offsets[k, 1]
+                if rotate:
+                    a = min(node, L - 2)  # the outgoing leg's heading; the last node the incoming
+                    psi = math.atan2(nodes[i, a + 1, 1] - nodes[i, a, 1], nodes[i, a + 1, 0] - nodes[i, a, 0]) - psi0
+                    c, s = math.cos(psi), math.sin(psi)
+                    ox, oy = c * offsets[k, 0] - s * offsets[k, 1], s * offsets[k, 0] + c * offsets[k, 1]
+                uav[node, 0], uav[node, 1] = nodes[i, node, 0] + ox, nodes[i, node, 1] + oy
+                uav[node, 2] = nodes[i, node, 2] + offsets[k, 2]
+            total = 0.0
+            for leg in range(L - 1):
+                for j in range(subdivisions):
+                    x = uav[leg, 0] + frac[j] * (uav[leg + 1, 0] - uav[leg, 0])
+                    y = uav[leg, 1] + frac[j] * (uav[leg + 1, 1] - uav[leg, 1])
+                    z = uav[leg, 2] + frac[j] * (uav[leg + 1, 2] - uav[leg, 2])
+                    total += _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest,
+                                         heights, padded, to_index)
+            total += _band_point(uav[L - 1, 0], uav[L - 1, 1], uav[L - 1, 2], z_min, z_max, above_ground, clearance,
+                                 terrain, nearest, heights, padded, to_index)
+            out[i] += total
+    return out
+
+
+# --- the SPSO benchmark's cost (thetaplan.cost_spso) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _turn_climb(ax, ay, bx, by, dz1, dz2, turning_max, climb_max):
+    """J4's term of one pair of horizontal projections a, b with rises dz1, dz2 (``SpsoCost.smoothness_cost``)."""
+    turning = math.degrees(math.atan2(abs(ax * by - ay * bx), ax * bx + ay * by))
+    change = abs(math.degrees(math.atan2(dz2, math.hypot(bx, by))) - math.degrees(math.atan2(dz1, math.hypot(ax, ay))))
+    return (turning if turning > turning_max else 0.0) + (change if change > climb_max else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def spso_terms(nodes, threats, size, danger, z_mid, above_ground, turning_max, climb_max, terrain, nearest,
+               heights, padded, to_index):
+    """J1, J2, J3, J4 of the SPSO cost of paths ``nodes`` ``(n, L, 3)``, each ``(n,)``; ``threats`` ``(K, 3)`` rows
+    x, y, radius."""
+    n, L, _ = nodes.shape
+    j1, j2, j3, j4 = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n):
+        for leg in range(L - 1):
+            x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
+            bx, by, bz = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0, nodes[i, leg + 1, 2] - z0
+            j1[i] += math.sqrt(bx * bx + by * by + bz * bz)
+            bb = bx * bx + by * by
+            for k in range(threats.shape[0]):
+                ax, ay = threats[k, 0] - x0, threats[k, 1] - y0
+                t = min(max((ax * bx + ay * by) / bb, 0.0), 1.0) if bb > 0.0 else 0.0
+                d = math.hypot(ax - t * bx, ay - t * by)
+                edge = threats[k, 2] + size + danger
+                if d < threats[k, 2] + size:
+                    j2[i] += math.inf
+                elif d <= edge:
+                    j2[i] += edge - d
+        for node in range(1, L - 1):
+            x, y, z = nodes[i, node, 0], nodes[i, node, 1], nodes[i, node, 2]
+            above = z - (_ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0)
+            j3[i] += math.inf if above < 0.0 else abs((above if above_ground else z) - z_mid)
+        before = 0  # the nearest segment at or before k with a non-zero horizontal projection (else segment 0)
+        for k in range(L - 2):
+            if nodes[i, k + 1, 0] != nodes[i, k, 0] or nodes[i, k + 1, 1] != nodes[i, k, 1]:
+                before = k
+            after = L - 2  # the nearest at or after k + 1 (else the last)
+            for m in range(k + 1, L - 1):
+                if nodes[i, m + 1, 0] != nodes[i, m, 0] or nodes[i, m + 1, 1] != nodes[i, m, 1]:
+                    after = m
+                    break
+            j4[i] += _turn_climb(
+                nodes[i, before + 1, 0] - nodes[i, before, 0], nodes[i, before + 1, 1] - nodes[i, before, 1],
+                nodes[i, after + 1, 0] - nodes[i, after, 0], nodes[i, after + 1, 1] - nodes[i, after, 1],
+                nodes[i, k + 1, 2] - nodes[i, k, 2], nodes[i, k + 2, 2] - nodes[i, k + 1, 2], turning_max, climb_max,
+            )
+    return j1, j2, j3, j4
