@@ -91,3 +91,18 @@ def test_spherical_problem_on_the_bridge(bridge):
     result = plan(bridge, settings)
     assert result.evaluations == 32 and len(result.history) == 4
     np.testing.assert_allclose(result.centroid[[0, -1]], [bridge.start_point, bridge.target_point])
+
+
+def test_spherical_problem_over_terrain_keeps_nodes_in_the_band_above_the_ground():
+    """SPSO's own site: heights above the DEM, band 100..200 above the ground, map = the DEM's pixels."""
+    from thetaplan.scenario import embedded_scenario_path, load_scenario
+
+    site = load_scenario(embedded_scenario_path("christmas-island-spso"))
+    problem = build_problem(site, PlannerSettings.resolve(site, algorithm="spso-paper", init="uniform"))
+    nodes = problem.nodes(problem.initial_population(np.random.default_rng(0), 40))[:, 1:-1]
+    above = nodes[..., 2] - site.ground_height(nodes[..., :2])
+    assert np.all((above >= 100 - 1e-9) & (above <= 200 + 1e-9))
+    assert np.all((nodes[..., :2] >= [1, 1]) & (nodes[..., :2] <= [1045, 879]))
+    paths = problem.nodes(problem.initial_population(np.random.default_rng(1), 5))
+    np.testing.assert_allclose(problem.nodes(problem.frame.to_particles(paths)), paths, atol=1e-9,
+                               err_msg="decoded (clipped) paths are a fixed point of encode → decode")
