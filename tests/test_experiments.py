@@ -1,6 +1,7 @@
 """thetaplan.experiments: seeds, backends, resume and the ``compare`` command (statistics: test_report.py)."""
 
 import json
+import math
 import sys
 
 import numpy as np
@@ -171,3 +172,16 @@ def test_cli_unknown_algorithm_lists_the_known_ones(tmp_path):
     assert result.exit_code == 2
     assert "unknown algorithm 'nope' (known: theta-pso+cma-polish, " in result.stderr and " pso" in result.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_a_record_with_infinite_costs_round_trips_through_json():
+    """A cost model that keeps infinities (``cost: spso``): stored as null, read back as inf."""
+    from thetaplan.experiments import RunRecord
+
+    record = RunRecord("pso", 0, 1, math.inf, 10.0, math.inf, 0.0, False, None, 1, 4, "max_iterations", 0.1,
+                       np.array([math.inf, 5.0]))
+    data = json.loads(json.dumps(record.to_dict(), allow_nan=False))
+    assert data["cost"] is None and data["history"] == [None, 5.0]
+    back = RunRecord.from_dict(data)
+    assert back.cost == math.inf and back.violation == math.inf and back.length == 10.0
+    np.testing.assert_array_equal(back.history, [math.inf, 5.0])

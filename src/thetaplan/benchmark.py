@@ -32,7 +32,9 @@ import numpy as np
 
 from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError
-from thetaplan.experiments import Backend, Comparison, Experiment, RunRecord, RunSpec, run_compare, run_one, run_seed
+from thetaplan.experiments import (
+    Backend, Comparison, Experiment, RunRecord, RunSpec, finite_json, run_compare, run_one, run_seed,
+)
 from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm
 from thetaplan.optimizers.peers import require
 from thetaplan.encoding import HALF_PI
@@ -447,9 +449,9 @@ def _analyse(protocol: Protocol, tuning: dict[str, Any], comparisons: dict[str, 
              for scope, s in stats.items()}
     written += [
         write_text_atomic(out / "benchmark.md", report_markdown(protocol, tuning, rows, plain)),
-        write_text_atomic(out / "benchmark.json", json.dumps({
+        write_text_atomic(out / "benchmark.json", json.dumps(finite_json({
             "format": BENCHMARK_FORMAT, "protocol": _protocol_dict(protocol), "tuning": tuning, "final": rows,
-            "statistics": plain, "ecdf_targets": list(ECDF_TARGETS)}, indent=1, allow_nan=False) + "\n"),
+            "statistics": plain, "ecdf_targets": list(ECDF_TARGETS)}), indent=1, allow_nan=False) + "\n"),
     ]
     return BenchmarkResult(tuning, comparisons, plain, written)
 

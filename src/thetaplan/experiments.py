@@ -145,14 +145,17 @@ class RunRecord:
         return self.algorithm, self.index
 
     def to_dict(self) -> dict[str, Any]:
+        """JSON data; an infinite cost (a cost model that keeps infinities, e.g. ``cost: spso``) is stored as null."""
         d = dataclasses.asdict(self)
         d["history"] = self.history.tolist()
-        return d
+        return finite_json(d)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "RunRecord":
         fields = {f.name for f in dataclasses.fields(cls)}
-        return cls(**{**{k: v for k, v in d.items() if k in fields}, "history": np.array(d["history"], dtype=float)})
+        history = np.array([np.inf if h is None else h for h in d["history"]], dtype=float)
+        costs = {k: np.inf for k in ("cost", "length", "violation", "altitude") if d.get(k, 0.0) is None}
+        return cls(**{**{k: v for k, v in d.items() if k in fields}, **costs, "history": history})
 
 
 def run_one(scenario: Scenario, spec: RunSpec) -> RunRecord:
@@ -348,12 +351,23 @@ class CompareStore:
         """Write summary.json, runs.csv, table2.md, convergence.png and histories.npz (each atomically)."""
         f = self.folder
         return [
-            write_text_atomic(f / "summary.json", json.dumps(summary, indent=1, allow_nan=False) + "\n"),
+            write_text_atomic(f / "summary.json", json.dumps(finite_json(summary), indent=1, allow_nan=False) + "\n"),
             write_text_atomic(f / "runs.csv", runs_csv(records, summary["best_cost_any_run"])),
             write_text_atomic(f / "table2.md", table2_markdown(summary)),
             write_atomic(f / "convergence.png", lambda tmp: convergence_figure(summary, records, tmp)),
             write_atomic(f / "histories.npz", lambda tmp: write_histories(records, tmp)),
         ]
+
+
+def finite_json(data: Any) -> Any:
+    """``data`` with every non-finite float replaced by None (JSON has no infinity), recursively."""
+    if isinstance(data, dict):
+        return {k: finite_json(v) for k, v in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [finite_json(v) for v in data]
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
 
 
 def _read_json(path: Path) -> dict[str, Any]:
