@@ -1,6 +1,7 @@
 """thetaplan.experiments: seeds, backends, resume and the ``compare`` command (statistics: test_report.py)."""
 
 import json
+import math
 import sys
 
 import numpy as np
@@ -21,7 +22,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def experiment(bridge):
-    return Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, **BUDGET)
+    return Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS, seed=7, **BUDGET)
 
 
 @pytest.fixture(scope="module")
@@ -35,14 +36,14 @@ def baseline(experiment, tmp_path_factory):
 
 def test_run_seeds_are_spawned_from_one_seed_sequence(experiment, bridge):
     specs = experiment.specs()
-    assert [s.key for s in specs] == [(a, i) for a in ("theta-pso", "pso") for i in range(RUNS)]
+    assert [s.key for s in specs] == [(a, i) for a in ("theta-pso+cma-polish", "pso") for i in range(RUNS)]
     for j, name in enumerate(experiment.algorithms):
         for s in (s for s in specs if s.algorithm == name):
             documented = np.random.SeedSequence(7, spawn_key=(j, s.index)).generate_state(1, dtype=np.uint32)[0]
             assert s.settings.seed == int(documented)
     assert len({s.settings.seed for s in specs}) == len(specs)
     assert [s.settings.seed for s in experiment.specs()] == [s.settings.seed for s in specs]
-    more = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS + 3, seed=7, **BUDGET).specs()
+    more = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS + 3, seed=7, **BUDGET).specs()
     assert {s.key: s.settings.seed for s in more if s.index < RUNS} == {s.key: s.settings.seed for s in specs}
 
 
@@ -59,7 +60,7 @@ def test_a_run_is_replayed_by_plan_with_its_recorded_seed(baseline, bridge):
 def test_process_pool_gives_the_same_summary_as_one_process(experiment, baseline, tmp_path):
     pooled = run_compare(experiment, tmp_path, ProcessPool(2))
     assert without_timings(pooled.summary) == without_timings(baseline.summary)
-    assert json.loads((tmp_path / "summary.json").read_text())["algorithms"].keys() == {"theta-pso", "pso"}
+    assert json.loads((tmp_path / "summary.json").read_text())["algorithms"].keys() == {"theta-pso+cma-polish", "pso"}
 
 
 def test_dask_local_gives_the_same_summary(baseline, tmp_path):
@@ -110,14 +111,14 @@ def test_resume_after_an_interruption_gives_the_uninterrupted_summary(experiment
 
 def test_resume_refuses_other_settings(experiment, bridge, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
-    other = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, particles=20, iterations=31)
-    with pytest.raises(InputError, match=r"compare.json: settings.theta-pso.iterations: the stored compare has 30, this command 31"):
+    other = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS, seed=7, particles=20, iterations=31)
+    with pytest.raises(InputError, match=r"compare.json: settings.theta-pso\+cma-polish.iterations: the stored compare has 30, this command 31"):
         run_compare(other, tmp_path, InProcess(), resume=True)
 
 
 def test_resume_may_add_runs_when_forced(experiment, bridge, baseline, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
-    more = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS + 1, seed=7, **BUDGET)
+    more = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS + 1, seed=7, **BUDGET)
     with pytest.raises(InputError, match=r"compare.json: runs: the stored compare has 4, this command 5; .*--force"):
         run_compare(more, tmp_path, InProcess(), resume=True)
     done = []
@@ -138,8 +139,8 @@ def test_resume_with_force_redoes_the_runs_a_changed_setting_changes(experiment,
 
 
 def test_bad_experiments_are_input_errors(bridge):
-    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso, "):
-        Experiment.resolve(bridge, ["theta-pso", "cma"], 2)
+    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso\+cma-polish, "):
+        Experiment.resolve(bridge, ["theta-pso+cma-polish", "cma"], 2)
     with pytest.raises(InputError, match="more than once"):
         Experiment.resolve(bridge, ["pso", "pso"], 2)
     with pytest.raises(InputError, match="--dask"):
@@ -169,7 +170,7 @@ def test_cli_writes_all_outputs_and_refuses_to_overwrite(tmp_path):
     assert (out / "convergence.png").read_bytes().startswith(b"\x89PNG")
     assert "| Algorithm | Min cost | Max cost | Iterations |" in (out / "table2.md").read_text()
     with np.load(out / "histories.npz") as h:
-        assert h["pso"].shape == (2, 15) and h["theta-pso.seed"].shape == (2,)
+        assert h["pso"].shape == (2, 15) and h["theta-pso+cma-polish.seed"].shape == (2,)
     before = (out / "summary.json").read_bytes()
     again = runner.invoke(app, ["compare", "--out", str(out), *SMALL])
     assert again.exit_code == 2
@@ -204,5 +205,18 @@ def test_cli_resume_remembers_the_settings_and_refuses_a_change_unless_forced(tm
 def test_cli_unknown_algorithm_lists_the_known_ones(tmp_path):
     result = runner.invoke(app, ["compare", "--algorithms", "theta-pso,nope", "--out", str(tmp_path / "x"), *SMALL])
     assert result.exit_code == 2
-    assert "unknown algorithm 'nope' (known: theta-pso, " in result.stderr and " pso" in result.stderr
+    assert "unknown algorithm 'nope' (known: theta-pso+cma-polish, " in result.stderr and " pso" in result.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_a_record_with_infinite_costs_round_trips_through_json():
+    """A cost model that keeps infinities (``cost: spso``): stored as null, read back as inf."""
+    from thetaplan.experiments import RunRecord
+
+    record = RunRecord("pso", 0, 1, math.inf, 10.0, math.inf, 0.0, False, None, 1, 4, "max_iterations", 0.1,
+                       np.array([math.inf, 5.0]))
+    data = json.loads(json.dumps(record.to_dict(), allow_nan=False))
+    assert data["cost"] is None and data["history"] == [None, 5.0]
+    back = RunRecord.from_dict(data)
+    assert back.cost == math.inf and back.violation == math.inf and back.length == 10.0
+    np.testing.assert_array_equal(back.history, [math.inf, 5.0])

@@ -225,7 +225,7 @@ def test_progress_lines_without_a_terminal(tmp_path, monkeypatch):
     monkeypatch.setattr("thetaplan.cli.PROGRESS_LINE_S", 0.0)
     r = invoke("plan", "--out", tmp_path / "p.json", *FAST)
     assert r.exit_code in (0, 3)
-    assert "planning: theta-pso 1/2 J=" in r.stderr and "planning: theta-pso 2/2 J=" in r.stderr
+    assert "planning: theta-pso+cma-polish 1/2 J=" in r.stderr and "planning: theta-pso+cma-polish 2/2 J=" in r.stderr
 
 
 # --- 12, 17. parsers: bounded YAML, duplicate keys ----------------------------------------------------------------
@@ -320,7 +320,7 @@ def test_a_second_compare_into_the_same_folder_is_refused_while_the_first_runs(t
 
 
 @pytest.mark.parametrize(("args", "word"), [
-    (["--particles", "3"], "theta-pso needs at least 4 particles (got 3)"),
+    (["--particles", "3"], "theta-pso+cma-polish needs at least 4 particles (got 3)"),
     (["--algorithm", "cma-es", "--particles", "1"], "cma-es needs at least 2 particles (got 1)"),
     (["--algorithm", "de", "--particles", "4"], "de needs at least 5 particles (got 4)"),
 ])
@@ -335,7 +335,7 @@ def test_a_scenario_with_too_few_particles_fails_validate_and_plan(tmp_path):
     site = write(tmp_path / "site.yaml", data)
     for command in ("validate", "plan"):
         assert one_error(invoke(command, site)) == (
-            f"error: {site}: planner.particles: theta-pso needs at least 4 particles (got 3)")
+            f"error: {site}: planner.particles: theta-pso+cma-polish needs at least 4 particles (got 3)")
     data["planner"] = {"algorithm": ""}
     assert "planner.algorithm: unknown algorithm ''" in one_error(invoke("validate", write(site, data)))
 

@@ -23,8 +23,8 @@ from thetaplan.cost import DEFAULT_SUBDIVISIONS, PathCost
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
 from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan
-from thetaplan.optimizers import get_algorithm, iterations_to_converge
-from thetaplan.problem import PathProblem
+from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm, iterations_to_converge
+from thetaplan.problem import PathProblem, SphericalProblem
 from thetaplan.scenario import (
     AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario,
     read_mapping, validation_problem,
@@ -37,7 +37,7 @@ PLAN_FORMAT = "thetaplan-plan/1"
 class PlannerSettings:
     """How to plan. Defaults are the paper's budget (100 particles, 10 waypoints, 300 iterations)."""
 
-    algorithm: str = "theta-pso"
+    algorithm: str = DEFAULT_PIPELINE  # a θ-PSO swarm, then a CMA-ES polish
     particles: int = 100  # N
     waypoints: int = 10  # v
     iterations: int = 300
@@ -205,7 +205,7 @@ def _finite_or_none(value: float) -> float | None:
 
 
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
-    """The optimiser's view of ``scenario`` under ``settings``."""
+    """The optimiser's view of ``scenario`` under ``settings``, in the encoding its algorithm needs."""
     if settings.cost == "spso":
         from thetaplan.cost_spso import SpsoCost
 
@@ -213,7 +213,11 @@ def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
     else:
         cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions,
                         altitude_nodes=settings.altitude_nodes)
-    return PathProblem(scenario, cost, settings.waypoints, settings.init, settings.constraint)
+    encoding = get_algorithm(settings.algorithm).encoding
+    common = dict(init=settings.init, constraint=settings.constraint)
+    if encoding == "box":
+        return PathProblem(scenario, cost, settings.waypoints, **common)
+    return SphericalProblem(scenario, cost, settings.waypoints, paper_angles=encoding == "spherical-paper", **common)
 
 
 def make_plan(
