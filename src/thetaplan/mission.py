@@ -18,6 +18,7 @@ import numpy as np
 
 from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.errors import InputError
+from thetaplan.formation import CRUISE_SPEED
 from thetaplan.scenario import Scenario
 from thetaplan.separation import Approach, min_separation
 
@@ -77,7 +78,7 @@ class MissionSpec:
     end: End = "reverse"
     firmware: FirmwareName = "ardupilot"
     rtl_alt: float | None = None  # m above home for --end rtl; None: the firmware's default
-    speed: float = 5.0  # m/s, cruise speed on the longest UAV path
+    speed: float = CRUISE_SPEED  # m/s, cruise speed on the longest UAV path
     margin: float = 0.0  # m beyond uav_radius to every obstacle, on every leg
     separation_margin: float = SEPARATION_MARGIN  # m beyond 2·uav_radius between UAVs
 

@@ -13,16 +13,16 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
+from matplotlib.ticker import FuncFormatter, LogLocator
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from thetaplan.atomic import write_atomic
+from thetaplan.atomic import safe_name, write_atomic
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.planner import Plan
 from thetaplan.scenario import Obstacle, Prism, Scenario
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
-UAV_MARKERS = ["o", "s", "^", "D", "v", "P"]
 OBSTACLE_COLOUR = "#8c564b"
 LOW_OBSTACLE_COLOUR = "#c7b299"  # obstacles whose top is below the altitude band
 LABELLED_OBSTACLES = 60  # the top view writes index and top on each obstacle up to this many
@@ -32,10 +32,14 @@ def colour(n: int) -> str:
     return UAV_COLOURS[n % len(UAV_COLOURS)]
 
 
-def uav_style(n: int, count: int) -> dict:
-    """Line style of UAV ``n`` of ``count``: colour, marker, and widths that shrink so overlapping lines all show."""
-    return {"color": colour(n), "marker": UAV_MARKERS[n % len(UAV_MARKERS)], "markersize": 3 + 1.5 * (count - 1 - n),
-            "linewidth": 1.2 + 0.9 * (count - 1 - n)}
+def uav_bands(scenario: Scenario) -> np.ndarray:
+    """The altitude band ``[z_min, z_max]`` each UAV is held to, ``(N, 2)``: the site's band for every UAV
+    (``applies_to: each``, the paper's words), or the centroid's band shifted by the UAV's z offset (``centroid``).
+    In z (above the datum) as the figures plot it; a band above ground (``reference: ground``) is drawn as given."""
+    band = np.array([[scenario.altitude.min, scenario.altitude.max]])
+    if scenario.altitude.applies_to == "centroid":
+        return band + scenario.offsets[:, 2:3]
+    return np.repeat(band, len(scenario.offsets), axis=0)
 
 
 def east_north(points: np.ndarray, axes: str) -> tuple[np.ndarray, np.ndarray]:
@@ -218,33 +222,37 @@ def _first_finite(values: np.ndarray) -> int:
 
 
 def altitude_profile(plan: Plan) -> Figure:
-    """Altitude of every UAV and the centroid against distance along its path, with the band z_min..z_max."""
+    """Altitude of every UAV against distance along its path, one panel per UAV (so that UAVs at the same height
+    do not hide each other) with its altitude band and the centroid for reference."""
     s = plan.scenario
-    fig = Figure(figsize=(10, 5), dpi=DPI, layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(10, 1.5 + 1.9 * len(plan.uavs)), dpi=DPI, layout="constrained")
+    panels = fig.subplots(len(plan.uavs), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     d_max = max(distance_along(u.path)[-1] for u in plan.uavs)
-    ax.axhspan(s.altitude.min, s.altitude.max, color="tab:green", alpha=0.12,
-               label=f"altitude band {s.altitude.min:g}–{s.altitude.max:g} m")
-    for i, u in enumerate(plan.uavs):
-        ax.plot(distance_along(u.path), u.path[:, 2], label=u.name, **uav_style(i, len(plan.uavs)))
-    ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="k", label="centroid")
-    ax.set(xlabel="distance along path (m)", ylabel="z — altitude above the origin (m)", xlim=(0, d_max))
-    ax.set_title(_title(plan, "altitude profile"))
-    ax.legend(loc="best", fontsize=8)
-    ax.grid(alpha=0.3)
+    for i, (u, ax, (low, high)) in enumerate(zip(plan.uavs, panels, uav_bands(s))):
+        ax.axhspan(low, high, color="tab:green", alpha=0.12, label=f"altitude band {low:g}–{high:g} m")
+        ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="0.5", linewidth=1, label="centroid")
+        ax.plot(distance_along(u.path), u.path[:, 2], "-o", color=colour(i), markersize=3, linewidth=1.6, label=u.name)
+        ax.set(ylabel=f"{u.name} z (m)", xlim=(0, d_max))
+        ax.legend(loc="best", fontsize=7, ncol=3)
+        ax.grid(alpha=0.3)
+    panels[-1].set_xlabel("distance along path (m); z = altitude above the origin")
+    panels[0].set_title(_title(plan, "altitude profile"))
     return fig
 
 
 def convergence(plan: Plan) -> Figure:
-    """Best cost J per iteration, log scale when it spans more than two decades."""
+    """Best cost J per iteration on a logarithmic axis (collision penalties early on, metres at the end)."""
     fig = Figure(figsize=(8, 4.5), dpi=DPI, layout="constrained")
     ax = fig.add_subplot()
     history = plan.history
     iterations = np.arange(1, len(history) + 1)
     ax.plot(iterations, history, color="tab:blue", linewidth=1.6, label="best cost J")
-    finite = history[np.isfinite(history) & (history > 0)]
-    if len(finite) and finite.max() / finite.min() > 100:
+    if np.any(np.isfinite(history) & (history > 0)):
         ax.set_yscale("log")
+        plain = FuncFormatter(lambda value, _: f"{value:g}")
+        ax.yaxis.set_major_formatter(plain)
+        ax.yaxis.set_minor_locator(LogLocator(subs=(2, 3, 5)))
+        ax.yaxis.set_minor_formatter(plain)
     if len(history):
         k = plan.iterations_to_converge
         ax.axvline(k, color="0.4", linestyle=":", label=f"within 0.1 % of the final best (iteration {k})")
@@ -263,11 +271,15 @@ FIGURES: dict[str, Callable[[Plan], Figure]] = {
 }
 
 
+def figure_paths(plan: Plan, out_dir: str | Path) -> dict[str, Path]:
+    """Where :func:`write_figures` puts each figure: ``<scenario>-<name>.png`` (the name made file-safe)."""
+    return {name: Path(out_dir) / f"{safe_name(plan.scenario.name)}-{name}.png" for name in FIGURES}
+
+
 def write_figures(plan: Plan, out_dir: str | Path) -> list[Path]:
-    """Write every figure of :data:`FIGURES` as ``<scenario>-<name>.png`` into ``out_dir``, atomically."""
+    """Write every figure of :data:`FIGURES` into ``out_dir`` (see :func:`figure_paths`), atomically."""
     written = []
-    for name, draw in FIGURES.items():
+    for (name, draw), path in zip(FIGURES.items(), figure_paths(plan, out_dir).values()):
         fig = draw(plan)
-        path = Path(out_dir) / f"{plan.scenario.name}-{name}.png"
         written.append(write_atomic(path, lambda tmp, fig=fig: fig.savefig(tmp, format="png", bbox_inches="tight", pad_inches=0.2)))
     return written

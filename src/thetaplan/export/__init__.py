@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from thetaplan.atomic import write_text_atomic
+from thetaplan.atomic import all_or_nothing, check_targets, write_atomic, write_text_atomic
 from thetaplan.errors import InputError
 from thetaplan.export.base import FORMATS, ExportOptions, Format, register
 # The modules register themselves, in this order (the order of `--format all`).
@@ -16,7 +16,7 @@ from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table  # noqa
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 
-__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats"]
+__all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats", "write_files"]
 
 
 def parse_formats(text: str) -> list[str]:
@@ -30,19 +30,33 @@ def parse_formats(text: str) -> list[str]:
 
 
 def render(plan: Plan, names: list[str], options: ExportOptions = ExportOptions(),
-           source: str | None = None) -> dict[str, str]:
-    """The files of formats ``names`` as ``{file name: text}``, nothing written yet."""
+           source: str | None = None) -> dict[str, str | bytes]:
+    """The files of formats ``names`` as ``{file name: text or bytes}``, nothing written yet."""
     formats = [FORMATS[n] for n in names]
     needs_origin = any(f.geographic for f in formats)
     frame = LocalFrame.of(plan.scenario, source) if needs_origin or plan.scenario.origin is not None else None
-    files: dict[str, str] = {}
+    files: dict[str, str | bytes] = {}
     for fmt in formats:
         files.update(fmt.render(plan, frame, options))
     return files
 
 
+def write_files(files: dict[str, str | bytes], out_dir: str | Path) -> list[Path]:
+    """Write rendered ``files`` (text or bytes) into ``out_dir``: every target checked first, then all written or
+    none."""
+    paths = {Path(out_dir) / name: content for name, content in files.items()}
+    check_targets(paths, None)
+    with all_or_nothing():
+        return [_write(path, content) for path, content in paths.items()]
+
+
 def export(plan: Plan, names: list[str], out_dir: str | Path, options: ExportOptions = ExportOptions(),
            source: str | None = None) -> list[Path]:
-    """Render formats ``names`` and write them into ``out_dir`` atomically; returns the paths written."""
-    files = render(plan, names, options, source)
-    return [write_text_atomic(Path(out_dir) / name, text) for name, text in files.items()]
+    """Render formats ``names`` and write them into ``out_dir`` (all or nothing); returns the paths written."""
+    return write_files(render(plan, names, options, source), out_dir)
+
+
+def _write(path: Path, content: str | bytes) -> Path:
+    if isinstance(content, bytes):
+        return write_atomic(path, lambda tmp: tmp.write_bytes(content))
+    return write_text_atomic(path, content)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Literal
 
+from thetaplan.atomic import safe_name
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import MissionSpec
 from thetaplan.planner import Plan
@@ -20,12 +21,12 @@ class ExportOptions(MissionSpec):
     alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
 
-Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]
+Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], "dict[str, str] | dict[str, bytes]"]
 
 
 @dataclass(frozen=True)
 class Format:
-    """One export format: ``render(plan, frame, options) -> {file name: text}``."""
+    """One export format: ``render(plan, frame, options) -> {file name: text (or bytes, for a binary file)}``."""
 
     name: str
     description: str
@@ -48,4 +49,4 @@ def register(name: str, description: str, geographic: bool = True) -> Callable[[
 
 def file_stem(plan: Plan) -> str:
     """Prefix of every exported file: the scenario name, safe for file systems."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in plan.scenario.name)
+    return safe_name(plan.scenario.name)

@@ -1,6 +1,10 @@
-"""CSV per UAV: ``seq, x, y, z, lat, lon, alt`` (local metres; WGS84 degrees; alt = origin.alt + z, AMSL).
+"""CSV per UAV: ``seq, time_s, x_m, y_m, z_m, lat_deg, lon_deg, alt_amsl_m``.
 
-Without an ``origin`` in the scenario only ``seq, x, y, z`` are written.
+``time_s`` is when the UAV passes the node flying its mission at the exported speed (``--speed`` on the longest path,
+the others scaled to arrive together), counted from the path's first node, as the mission model times it
+(:mod:`thetaplan.mission`: horizontal speed, climbs within the firmware's limits); x, y, z are local metres, lat and lon
+WGS84 degrees, alt = origin.alt + z (above mean sea level). Without an ``origin`` the three geographic columns are
+left out.
 """
 
 from __future__ import annotations
@@ -8,25 +12,39 @@ from __future__ import annotations
 import csv
 import io
 
+import numpy as np
+
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import UavMission, plan_missions
 from thetaplan.planner import Plan
 
+LOCAL_HEADER = ["seq", "time_s", "x_m", "y_m", "z_m"]
+GEO_HEADER = ["lat_deg", "lon_deg", "alt_amsl_m"]
 
-def table(path, frame: LocalFrame | None) -> str:
-    """The CSV text of one path ``(L, 3)``."""
+
+def node_times(mission: UavMission, nodes: int) -> np.ndarray:
+    """Time at each of the path's ``nodes`` nodes as ``mission`` flies them, from its first node, ``(nodes,)`` s."""
+    legs = [leg for leg in mission.legs if leg.kind == "path"][: nodes - 1]
+    return np.concatenate([[0.0], np.cumsum([leg.duration for leg in legs])])
+
+
+def table(path: np.ndarray, frame: LocalFrame | None, times: np.ndarray) -> str:
+    """The CSV text of one path ``(L, 3)`` passed at ``times`` ``(L,)``."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     geo = frame.to_geodetic(path, amsl=True) if frame is not None else None
-    writer.writerow(["seq", "x", "y", "z"] + (["lat", "lon", "alt"] if geo is not None else []))
-    for i, p in enumerate(path):
-        row = [str(i)] + [f"{v:.4f}" for v in p]
+    writer.writerow(LOCAL_HEADER + (GEO_HEADER if geo is not None else []))
+    for i, (t, p) in enumerate(zip(times, path)):
+        row = [str(i), f"{t:.3f}"] + [f"{v:.4f}" for v in p]
         if geo is not None:
             row += [f"{geo[i, 0]:.8f}", f"{geo[i, 1]:.8f}", f"{geo[i, 2]:.4f}"]
         writer.writerow(row)
     return buf.getvalue()
 
 
-@register("csv", "CSV table per UAV: seq, x, y, z, lat, lon, alt", geographic=False)
+@register("csv", "CSV table per UAV: seq, time, x, y, z, lat, lon, alt (with units)", geographic=False)
 def render(plan: Plan, frame: LocalFrame | None, options: ExportOptions) -> dict[str, str]:
-    return {f"{file_stem(plan)}-{u.name}.csv": table(u.path, frame) for u in plan.uavs}
+    missions = plan_missions(plan.names, plan.paths, options, plan.scenario.ground_height)
+    return {f"{file_stem(plan)}-{u.name}.csv": table(u.path, frame, node_times(m, len(u.path)))
+            for u, m in zip(plan.uavs, missions)}

@@ -8,6 +8,7 @@ from typing import Callable
 
 import numpy as np
 
+from thetaplan.budget import Budget, simulation_budget
 from thetaplan.planner import Plan
 from thetaplan.simulate.control import FormationControlParams, fit_formation, formation_correction
 from thetaplan.simulate.dynamics import PositionGains, VehicleParams
@@ -87,6 +88,12 @@ def mission_tail(plan: Plan) -> np.ndarray | None:
         tails.append([leg.end for leg in moving[reached + 1:]])
     most = max(len(t) for t in tails)  # the shared progress law needs as many nodes for all: repeat the last
     return np.array([t + [t[-1]] * (most - len(t)) for t in tails], dtype=float)
+
+
+def flight_budget(plan: Plan, params: SimParams = SimParams()) -> Budget:
+    """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.budget`), known before it runs."""
+    traj = build_trajectory(plan.paths, params.trajectory, mission_tail(plan))
+    return simulation_budget(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
 
 
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:

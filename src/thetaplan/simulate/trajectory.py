@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from thetaplan.formation import CRUISE_SPEED
+
 # Mission phases, broadcast as the "status" of every UAV; RETURNING and LANDED only in a whole mission (a tail).
 ON_GROUND, CLIMBING, IN_FORMATION, ARRIVED, RETURNING, LANDED = 0, 1, 2, 3, 4, 5
 FORMATION_PHASES = (IN_FORMATION, ARRIVED)  # the formation controller acts on the path and at the target
@@ -26,7 +28,7 @@ FORMATION_PHASES = (IN_FORMATION, ARRIVED)  # the formation controller acts on t
 class TrajectoryParams:
     """Speed limits of the references. Every UAV (not just the centroid) respects them."""
 
-    cruise_speed: float = 3.0  # m/s along the path
+    cruise_speed: float = CRUISE_SPEED  # m/s along the path, of the fastest UAV (the export's --speed)
     climb_speed: float = 1.5  # m/s on vertical legs (the take-off, the landing)
     max_acceleration: float = 1.0  # m/s² along the path
     corner_jump: float = 0.25  # m/s, the largest velocity change of any UAV's reference at a node
