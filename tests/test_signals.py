@@ -88,21 +88,21 @@ def test_a_signal_inside_a_long_plan_is_one_line_and_exit_130(tmp_path, sig):
     assert os.listdir(tmp_path) == []
 
 
-def _catches_sigint(pid: int) -> bool:
-    """Whether the process has installed its SIGINT handler (Python does so before it runs ``-m thetaplan``): a
-    signal that comes earlier kills the interpreter before any code of ours exists, as it would any program."""
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("SigCgt:"):
-            return bool(int(line.split()[1], 16) & (1 << (signal.SIGINT - 1)))
-    return False
+def _loading_numpy(pid: int) -> bool:
+    """Whether the process has begun to load numpy's compiled core, which only ``thetaplan.cli`` imports: it is then
+    inside the import that ``python -m thetaplan`` guards (a signal during the interpreter's own start-up, before any
+    code of ours runs, ends it as it would any program)."""
+    try:
+        return "_multiarray_umath" in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
 
 
 def test_a_signal_while_the_libraries_load_is_one_line_too(tmp_path):
     proc = start(["plan", "--out", "plan.json"], tmp_path)
     deadline = time.monotonic() + 30
-    while not _catches_sigint(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.005)
-    time.sleep(0.05)  # inside the imports of numpy, scipy, rich, ...
+    while not _loading_numpy(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.002)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and len(err.strip().splitlines()) == 1 and "interrupted" in err, err

@@ -213,7 +213,7 @@ MarginOption = Annotated[Optional[float], typer.Option(
     show_default=False)]
 
 
-def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = 5.0,
+def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
                  margin: Optional[float] = None):
     """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
     from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
@@ -228,6 +228,8 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
 def certified_mission(result, spec, chosen: bool):
     """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
     end certified on the site (reverse, land, rtl) is taken."""
+    import dataclasses
+
     from thetaplan.mission import safe_ends
 
     if not chosen and result.feasible:
@@ -251,7 +253,7 @@ def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
                f"{cert.describe(made.names)}; certified alternatives: {others}")
     if not force:
         raise fail(message + " (pass --force to accept it anyway)", EXIT_INFEASIBLE)
-    warn(f"{message} (--force)")
+    err_console.print(f"[bold red]warning:[/] {literal(message)} (--force)", highlight=False, soft_wrap=True)
 
 
 def mission_rows(table: Table, cert, names: list[str]) -> None:
@@ -289,13 +291,13 @@ def plan(
     cost: Annotated[Optional[str], typer.Option(
         help="Cost model: paper (length + weighted violation + altitude) or spso (the SPSO benchmark's cost) (default paper).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
     end: EndOption = None,
     rtl_alt: RtlAltOption = None,
     firmware: FirmwareOption = "ardupilot",
-    quiet: QuietOption = False,
-    as_json: JsonOption = False,
-    force: Annotated[bool, typer.Option("--force", help="Replace a collision-free --out even by a plan that is not, "
-                                                        "and keep an --end whose mission is not certified.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+        "Keep a plan or an --end that is not certified: write it even over a collision-free --out."))] = False,
     max_memory: MaxMemoryOption = None,
 ) -> None:
     """Plan a collision-free formation path, certify the missions flown, and write the plan JSON."""
@@ -442,20 +444,6 @@ def _print_paths(paths: list[Path]) -> None:
         say(str(path))
 
 
-def _note_mission(result) -> None:
-    """What export certified, on stderr: the end, clearance and separation, and the RTL parameter to set."""
-    m = result.mission
-    status = "certified" if m.feasible else "NOT certified"
-    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
-    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
-                      f"leg{apart}", highlight=False, soft_wrap=True)
-    if m.spec.end == "rtl":
-        param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
-            f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
-        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
-                          highlight=False, soft_wrap=True)
-
-
 def _refuse_infeasible(result, path: Path, force: bool) -> None:
     """Exit 3 unless the plan is collision-free or ``--force`` is given: an exported mission would be flown."""
     if not result.feasible and not force:
@@ -503,14 +491,15 @@ def export(
     firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
                                                         "ardupilot).", show_default=False)] = None,
     margin: MarginOption = None,
-    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan or an end that is not "
-                                                                  "collision-free.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan or an end that is not collision-free.")] = False,
     alt_frame: Annotated[str, typer.Option(
         help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
     scenario: ScenarioOption = None,
 ) -> None:
     """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML, KMZ and CSV; the missions are
     certified end to end first (--end: the plan's end unless given)."""
+    import dataclasses
+
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.export import ExportOptions, parse_formats, render, write_files
 
@@ -533,7 +522,16 @@ def export(
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
     _note_own_site(plan_file, scenario)
-    _note_mission(result)
+    m = result.mission
+    status = "certified" if m.feasible else "NOT certified"
+    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
+                      f"leg{apart}", highlight=False, soft_wrap=True)
+    if m.spec.end == "rtl":
+        param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
+            f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
+        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
+                          highlight=False, soft_wrap=True)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 
@@ -802,23 +800,23 @@ def validate(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
     missions: Annotated[Optional[list[Path]], typer.Option("--mission", help="Certify these .waypoints/.plan missions "
                         "(edited ones too) against SCENARIO and each other; repeat for each UAV.", show_default=False)] = None,
     firmware: Annotated[Optional[str], typer.Option(help="Autopilot of the missions: ardupilot or px4 (default: the "
                         ".plan's firmwareType, else ardupilot).", show_default=False)] = None,
     rtl_alt: RtlAltOption = None,
     margin: MarginOption = None,
-    quiet: QuietOption = False,
-    as_json: JsonOption = False,
 ) -> None:
     """Check a scenario (and a plan, or missions) without planning; exit 2 if planning cannot succeed, 3 if the plan or
     a mission collides."""
     from thetaplan.diagnose import certain, prepare
     from thetaplan.planner import check_plan_matches, read_plan
 
-    output = Output(as_json, quiet)
     if missions:
-        return _validate_missions(output, scenario, missions, firmware, rtl_alt, margin or 0.0)
+        return _validate_missions(Output(as_json, quiet), scenario, missions, firmware, rtl_alt, margin or 0.0)
+    output = Output(as_json, quiet)
     summary: dict = {"command": "validate"}
     made = read_plan(plan_file) if plan_file is not None else None
     findings = []
@@ -859,8 +857,8 @@ def _findings_table(findings, source: str, violation: str):
 
 
 def _validate_plan(output: Output, made, source: Path, against: str) -> None:
-    """Print a plan's verdict, saying what it was certified ``against``, and its missions'; exit 3 if either
-    certificate fails."""
+    """Print a plan's verdict and its missions', saying what they were certified ``against``; exit 3 if
+    either certificate fails."""
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
@@ -872,6 +870,11 @@ def _validate_plan(output: Output, made, source: Path, against: str) -> None:
         mission_rows(table, made.mission, made.names)
         output.print(table)
         refuse_unsafe_mission(made, False, f" ({source})")
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
+    raise KeyboardInterrupt
 
 
 def _validate_missions(output: Output, scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt,
@@ -901,8 +904,13 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
             raise exc.with_source(path) from None
     cert = certify_missions(flown, site, spec)
     names = [m.name for m in flown]
-    table = key_value_table(literal(f"thetaplan validate — {len(files)} mission(s) on {site.name} ({source}), "
-                                    f"{spec.firmware}"))
+    output.emit({"command": "validate", "source": source, "missions": [str(f) for f in files], "firmware": spec.firmware,
+                 "feasible": cert.feasible, "clearance": cert.clearance,
+                 "separation": cert.separation.distance if len(flown) > 1 else None})
+    table = Table(title=literal(f"thetaplan validate — {len(files)} mission(s) on {site.name} ({source}), {spec.firmware}"),
+                  show_header=False, box=None)
+    table.add_column(style="bold")
+    table.add_column()
     for m in flown:
         ends = {20: "RTL", 21: "LAND"}
         last = next((ends[it.command] for it in reversed(m.items) if it.command in ends), "hovers at its last waypoint")
@@ -920,15 +928,8 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
         table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
             f"{literal(names[n])} {lo:.2f}–{hi:.2f} m" for n, lo, hi in cert.band) + "[/]")
     output.print(table)
-    output.emit({"command": "validate", "source": source, "scenario": site.name,
-                 "missions": [str(f) for f in files], **cert.to_dict(names)})
     if not cert.feasible:
         raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
-
-
-def _terminate(signum, frame) -> None:
-    """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
-    raise KeyboardInterrupt
 
 
 def main() -> None:
