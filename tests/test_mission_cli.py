@@ -90,3 +90,12 @@ def test_qgc_geofence_holds_the_bounds_and_the_obstacles_not_flown_over(plan_fil
         for k in missing:  # only the obstacles whose inflated circle the route enters (flown over) are left out
             assert line.distance(Point(*bridge.centers[k, :2])) < bridge.radii[k] + bridge.formation.uav_radius
         assert doc["thetaplan"]["parameters"]["RTL_ALT"] == 1500 and doc["thetaplan"]["end"] == "reverse"
+
+
+def test_json_summaries_carry_the_mission_certificate(tmp_path):
+    planned = run("plan", "--particles", "40", "--iterations", "60", "--out", tmp_path / "p.json", "--json")
+    assert planned.exit_code == 0, planned.output
+    mission = json.loads(planned.stdout)["mission"]
+    assert mission["end"] == "reverse" and mission["certified"] and mission["min_separation_pair"] == ["uav1", "uav2"]
+    checked = run("validate", "--plan", tmp_path / "p.json", "--json")
+    assert checked.exit_code == 0 and json.loads(checked.stdout)["mission"]["certified"]
