@@ -46,7 +46,8 @@ class Firmware:
     name: str
     autopilot: int  # MAV_AUTOPILOT of a .plan file
     cruise_speed: float  # m/s horizontally before any DO_CHANGE_SPEED (WPNAV_SPEED; MPC_XY_CRUISE)
-    climb_speed: float  # m/s up (WPNAV_SPEED_UP; MPC_TKO_SPEED for the take-off, MPC_Z_V_AUTO_UP)
+    climb_speed: float  # m/s up (WPNAV_SPEED_UP; MPC_Z_V_AUTO_UP)
+    takeoff_speed: float  # m/s up during NAV_TAKEOFF (WPNAV_SPEED_UP; MPC_TKO_SPEED)
     descent_speed: float  # m/s down (WPNAV_SPEED_DN = LAND_SPEED_HIGH 0; MPC_Z_V_AUTO_DN)
     land_speed: float  # m/s for the last metres of a landing (LAND_SPEED; MPC_LAND_SPEED)
     land_slow_alt: float  # m: below this a landing descends at land_speed (LAND_ALT_LOW; MPC_LAND_ALT2)
@@ -60,10 +61,12 @@ class Firmware:
     takeoff_to_position: bool  # does NAV_TAKEOFF fly to its lat/lon after the climb (ArduPilot Copter ignores them)
 
 
-ARDUPILOT = Firmware("ardupilot", 3, cruise_speed=10.0, climb_speed=2.5, descent_speed=1.5, land_speed=0.5,
+ARDUPILOT = Firmware("ardupilot", 3, cruise_speed=10.0, climb_speed=2.5, takeoff_speed=2.5, descent_speed=1.5,
+                     land_speed=0.5,
                      land_slow_alt=10.0, rtl_alt=15.0, rtl_climb_min=0.0, rtl_cone_slope=3.0, rtl_speed=10.0,
                      rtl_loiter_s=5.0, rtl_descend_alt=0.0, rtl_min_dist=0.0, takeoff_to_position=False)
-PX4 = Firmware("px4", 12, cruise_speed=5.0, climb_speed=1.5, descent_speed=1.5, land_speed=0.7, land_slow_alt=5.0,
+PX4 = Firmware("px4", 12, cruise_speed=5.0, climb_speed=3.0, takeoff_speed=1.5, descent_speed=1.5, land_speed=0.7,
+               land_slow_alt=5.0,
                rtl_alt=60.0, rtl_climb_min=0.0, rtl_cone_slope=0.0, rtl_speed=5.0, rtl_loiter_s=0.0,
                rtl_descend_alt=30.0, rtl_min_dist=5.0, takeoff_to_position=True)
 FIRMWARES = {f.name: f for f in (ARDUPILOT, PX4)}
@@ -158,9 +161,10 @@ class _Flyer:
         self.speed = firmware.cruise_speed
         self.legs: list[Leg] = []
 
-    def go(self, to, label: str, kind: str, speed: float | None = None) -> None:
+    def go(self, to, label: str, kind: str, speed: float | None = None, firmware: Firmware | None = None) -> None:
         to = np.asarray(to, dtype=float)
-        self.legs.append(Leg(label, kind, self.pos.copy(), to, leg_duration(self.pos, to, speed or self.speed, self.fw)))
+        duration = leg_duration(self.pos, to, speed or self.speed, firmware or self.fw)
+        self.legs.append(Leg(label, kind, self.pos.copy(), to, duration))
         self.pos = to
 
     def hold(self, seconds: float, label: str) -> None:
@@ -221,7 +225,8 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
         if c == CMD_NAV_TAKEOFF:
             if item.position is None:
                 raise InputError(None, where, "NAV_TAKEOFF has no altitude")
-            flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb")
+            flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb",
+                     firmware=replace(firmware, climb_speed=firmware.takeoff_speed))
             if firmware.takeoff_to_position and np.hypot(*(np.array(item.position[:2]) - flyer.pos[:2])) > 0:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"take-off to its position ({where})", "transit")
             airborne = True
@@ -261,7 +266,7 @@ def uav_speeds(paths: np.ndarray, speed: float) -> np.ndarray:
 def start_holds(paths: np.ndarray, firmware: Firmware) -> np.ndarray:
     """Hold at the first waypoint per UAV, s (0.1 s steps), so that all leave it together after climbs of different
     heights from the ground: ``(N,)``."""
-    climb = paths[:, 0, 2] / firmware.climb_speed
+    climb = paths[:, 0, 2] / firmware.takeoff_speed
     return np.round(climb.max() - climb, 1)
 
 

@@ -95,7 +95,7 @@ def firmware_note(options: ExportOptions) -> dict:
                   "WPNAV_SPEED_DN": round(fw.descent_speed * 100), "LAND_SPEED": round(fw.land_speed * 100)}
     else:
         params = {"RTL_RETURN_ALT": options.return_alt, "RTL_DESCEND_ALT": fw.rtl_descend_alt, "RTL_CONE_ANG": 0,
-                  "RTL_TYPE": 0, "MPC_TKO_SPEED": fw.climb_speed, "MPC_Z_V_AUTO_DN": fw.descent_speed,
+                  "RTL_TYPE": 0, "MPC_TKO_SPEED": fw.takeoff_speed, "MPC_Z_V_AUTO_UP": fw.climb_speed, "MPC_Z_V_AUTO_DN": fw.descent_speed,
                   "MPC_LAND_SPEED": fw.land_speed}
     return {"end": options.end, "firmware": fw.name, "parameters": params,
             "note": "the mission certificate assumed these vehicle parameters (units as the firmware's); check them "
