@@ -186,7 +186,8 @@ def test_csv_rows(written, detour):
     # the times are those of the missions: each UAV at its exported speed, all arriving together
     speeds = uav_speeds(np.stack([u.path for u in detour.uavs]), ExportOptions().speed)
     ends = [float(p.read_text().splitlines()[-1].split(",")[1]) for p in _files(written, ".csv")]
-    np.testing.assert_allclose(ends, path_length(np.stack([u.path for u in detour.uavs])) / speeds, atol=1e-3)
+    horizontal = path_length(np.stack([u.path for u in detour.uavs])[..., :2])  # the autopilots' speed is horizontal
+    np.testing.assert_allclose(ends, horizontal / speeds, atol=1e-3)
     assert max(speeds) == ExportOptions().speed and ends == pytest.approx([ends[0]] * len(ends), abs=1e-3)
 
 

@@ -402,7 +402,8 @@ def _plan_json(result, source: str, written: Path, wall_s: float) -> dict:
         "clearance": result.certificate.clearance, "uav_radius": result.scenario.formation.uav_radius,
         "conflicts": [dataclasses.asdict(c) for c in result.certificate.conflicts],
         "iterations_to_converge": result.iterations_to_converge, "evaluations": result.evaluations,
-        "elapsed_s": result.elapsed_s, "wall_s": wall_s, **result.extra,
+        "elapsed_s": result.elapsed_s, "wall_s": wall_s,
+        "mission": result.mission.to_dict(result.names) if result.mission is not None else None, **result.extra,
     }
 
 
@@ -887,7 +888,8 @@ def validate(
     if made is not None:
         summary.update(plan=str(plan_file), plan_scenario=made.scenario.name, feasible=made.feasible,
                        clearance=made.certificate.clearance, certified=against,
-                       conflicts=[dataclasses.asdict(c) for c in made.certificate.conflicts])
+                       conflicts=[dataclasses.asdict(c) for c in made.certificate.conflicts],
+                       mission=made.mission.to_dict(made.names) if made.mission is not None else None)
     output.emit(summary)
     if made is not None:
         _validate_plan(output, made, plan_file, against)

@@ -328,7 +328,6 @@ class _PlanFile(BaseModel):
     mission: _MissionEntry | None = None
 
 
-
 PLAN_TOLERANCE = 1e-6  # metres: a plan's nodes may differ this much from the site's start, target and offsets
 
 

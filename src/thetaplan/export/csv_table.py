@@ -1,7 +1,8 @@
 """CSV per UAV: ``seq, time_s, x_m, y_m, z_m, lat_deg, lon_deg, alt_amsl_m``.
 
 ``time_s`` is when the UAV passes the node flying its mission at the exported speed (``--speed`` on the longest path,
-the others scaled to arrive together), counted from the path's first node; x, y, z are local metres, lat and lon
+the others scaled to arrive together), counted from the path's first node, as the mission model times it
+(:mod:`thetaplan.mission`: horizontal speed, climbs within the firmware's limits); x, y, z are local metres, lat and lon
 WGS84 degrees, alt = origin.alt + z (above mean sea level). Without an ``origin`` the three geographic columns are
 left out.
 """
@@ -14,26 +15,27 @@ import io
 import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.mission import uav_speeds
 from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import UavMission, plan_missions
 from thetaplan.planner import Plan
 
 LOCAL_HEADER = ["seq", "time_s", "x_m", "y_m", "z_m"]
 GEO_HEADER = ["lat_deg", "lon_deg", "alt_amsl_m"]
 
 
-def node_times(path: np.ndarray, speed: float) -> np.ndarray:
-    """Time at each node of ``path`` ``(L, 3)`` flown at ``speed`` m/s from its first node, ``(L,)`` s."""
-    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]) / speed
+def node_times(mission: UavMission, nodes: int) -> np.ndarray:
+    """Time at each of the path's ``nodes`` nodes as ``mission`` flies them, from its first node, ``(nodes,)`` s."""
+    legs = [leg for leg in mission.legs if leg.kind == "path"][: nodes - 1]
+    return np.concatenate([[0.0], np.cumsum([leg.duration for leg in legs])])
 
 
-def table(path: np.ndarray, frame: LocalFrame | None, speed: float) -> str:
-    """The CSV text of one path ``(L, 3)`` flown at ``speed`` m/s."""
+def table(path: np.ndarray, frame: LocalFrame | None, times: np.ndarray) -> str:
+    """The CSV text of one path ``(L, 3)`` passed at ``times`` ``(L,)``."""
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     geo = frame.to_geodetic(path, amsl=True) if frame is not None else None
     writer.writerow(LOCAL_HEADER + (GEO_HEADER if geo is not None else []))
-    for i, (t, p) in enumerate(zip(node_times(path, speed), path)):
+    for i, (t, p) in enumerate(zip(times, path)):
         row = [str(i), f"{t:.3f}"] + [f"{v:.4f}" for v in p]
         if geo is not None:
             row += [f"{geo[i, 0]:.8f}", f"{geo[i, 1]:.8f}", f"{geo[i, 2]:.4f}"]
@@ -43,5 +45,6 @@ def table(path: np.ndarray, frame: LocalFrame | None, speed: float) -> str:
 
 @register("csv", "CSV table per UAV: seq, time, x, y, z, lat, lon, alt (with units)", geographic=False)
 def render(plan: Plan, frame: LocalFrame | None, options: ExportOptions) -> dict[str, str]:
-    speeds = uav_speeds(np.stack([u.path for u in plan.uavs]), options.speed)
-    return {f"{file_stem(plan)}-{u.name}.csv": table(u.path, frame, v) for u, v in zip(plan.uavs, speeds)}
+    missions = plan_missions(plan.names, plan.paths, options, plan.scenario.ground_height)
+    return {f"{file_stem(plan)}-{u.name}.csv": table(u.path, frame, node_times(m, len(u.path)))
+            for u, m in zip(plan.uavs, missions)}

@@ -73,12 +73,6 @@ def neighbour_view(hist_p, hist_v, latest, k, dt, max_age, valid_phase):
     return points, weights, age
 
 
-def flight_budget(plan: Plan, params: SimParams = SimParams()) -> Budget:
-    """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.budget`), known before it runs."""
-    traj = build_trajectory(np.stack([u.path for u in plan.uavs]), params.trajectory, mission_tail(plan))
-    return simulation_budget(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
-
-
 def mission_tail(plan: Plan) -> np.ndarray | None:
     """The nodes every UAV flies after its target in the plan's certified missions ``(N, E, 3)`` (thetaplan.mission's
     end legs, holds left out); None for a plan without a mission."""
@@ -94,6 +88,12 @@ def mission_tail(plan: Plan) -> np.ndarray | None:
         tails.append([leg.end for leg in moving[reached + 1:]])
     most = max(len(t) for t in tails)  # the shared progress law needs as many nodes for all: repeat the last
     return np.array([t + [t[-1]] * (most - len(t)) for t in tails], dtype=float)
+
+
+def flight_budget(plan: Plan, params: SimParams = SimParams()) -> Budget:
+    """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.budget`), known before it runs."""
+    traj = build_trajectory(plan.paths, params.trajectory, mission_tail(plan))
+    return simulation_budget(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
 
 
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:
