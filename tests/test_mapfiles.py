@@ -285,3 +285,14 @@ def test_multipolygons_points_and_holes(tmp_path):
     assert s.footprints()[0].area == pytest.approx(30 * 35 - 10 * 10, rel=1e-6)  # the courtyard is open
     assert s.obstacles[2].name == "buildings.geojson features[1].geometry.coordinates[1]"
     assert s.obstacles[3].radius == 2.5 and s.obstacles[3].height == 35
+
+
+def test_a_wall_of_buildings_is_found_before_planning(tmp_path):
+    wall = [{"polygon": block(90, 0, 110, 100)[:-1], "top": 60}, {"polygon": block(90, 100, 110, 200)[:-1], "top": 60}]
+    findings = diagnose(load_scenario(site(tmp_path, [], obstacles=wall)))
+    assert [(f.severity, f.field) for f in findings] == [("certain", "obstacles")]
+    assert "obstacles [0, 1] form a wall" in findings[0].problem
+    gap = [{"polygon": block(90, 0, 110, 95)[:-1], "top": 60}, {"polygon": block(90, 105, 110, 200)[:-1], "top": 60}]
+    assert diagnose(load_scenario(site(tmp_path, [], obstacles=gap))) == []  # 10 m open, the formation is 4 m wide
+    narrow = [{"polygon": block(90, 0, 110, 99)[:-1], "top": 60}, {"polygon": block(90, 101, 110, 200)[:-1], "top": 60}]
+    assert [f.severity for f in diagnose(load_scenario(site(tmp_path, [], obstacles=narrow)))] == ["doubtful"]

@@ -125,16 +125,17 @@ def _weight_findings(settings: PlannerSettings) -> list[Finding]:
 
 
 def _wall_findings(scenario: Scenario) -> list[Finding]:
-    """Obstacles that join into a wall across the space between start and target (horizontal union-of-discs
-    connectivity): at every altitude the centroid can fly (certain), or across the band (doubtful)."""
+    """Obstacles that join into a wall across the space between start and target (horizontal connectivity of the
+    union of discs and prism footprints): at every altitude the centroid can fly (certain), or across the band
+    (doubtful)."""
     box_lo, box_hi = centroid_box(scenario)
     full = _full_height_radii(scenario, box_lo[2], box_hi[2])
-    wall = _barrier(scenario, full, box_lo, box_hi, conservative=True)
+    wall = _barrier(scenario, full, box_lo, box_hi, True, _full_height_prisms(scenario, box_lo[2], box_hi[2]))
     if wall:
         return [Finding("certain", "obstacles", f"obstacles {wall} form a wall from one side of the space to the "
                         "other, too tall to fly over at any altitude the bounds allow: start and target are cut off")]
     band = _band_radii(scenario)
-    wall = _barrier(scenario, band, box_lo, box_hi, conservative=False)
+    wall = _barrier(scenario, band, box_lo, box_hi, False, _band_prisms(scenario))
     if wall:
         return [Finding("doubtful", "obstacles", f"obstacles {wall} block the altitude band "
                         f"[{scenario.altitude.min:g}, {scenario.altitude.max:g}] from one side of the space to the "
@@ -155,6 +156,30 @@ def _full_height_radii(scenario: Scenario, z_lo: float, z_hi: float) -> np.ndarr
     return np.maximum(radius.max(axis=1), 0.0)
 
 
+def _full_height_prisms(scenario: Scenario, z_lo: float, z_hi: float) -> dict[int, shapely.Geometry]:
+    """Per prism that some UAV cannot fly over or under in [z_lo, z_hi], by obstacle index: the region the centroid
+    can never enter, its footprint grown by r_Q − |h_n| (shrunk where |h_n| > r_Q; for every direction of the
+    offset h_n, so that a turning formation is covered too), the largest over such UAVs."""
+    r_q = scenario.formation.uav_radius
+    h = np.linalg.norm(scenario.offsets[:, :2], axis=1)
+    dz = scenario.offsets[:, 2]
+    out = {}
+    for k, prism, polygon in zip(scenario.prism_ids, scenario.prisms, scenario.prism_polygons):
+        covers = (prism.base - r_q <= z_lo + dz) & (prism.top + r_q >= z_hi + dz)
+        if covers.any():
+            out[int(k)] = polygon.buffer(float(np.max(r_q - h[covers])))
+    return out
+
+
+def _band_prisms(scenario: Scenario) -> dict[int, shapely.Geometry]:
+    """Per prism that spans the whole band (with the margin r_Q + r_F), its exact safe zone."""
+    margin = safe_margin(scenario)
+    a = scenario.altitude
+    return {int(k): polygon.buffer(margin) for k, prism, polygon in
+            zip(scenario.prism_ids, scenario.prisms, scenario.prism_polygons)
+            if prism.base - margin <= a.min and prism.top + margin >= a.max}
+
+
 def _band_radii(scenario: Scenario) -> np.ndarray:
     """Per obstacle, its safe radius r_k + r_Q + r_F if it spans the whole band (with that margin), else 0."""
     margin = safe_margin(scenario)
@@ -164,12 +189,14 @@ def _band_radii(scenario: Scenario) -> np.ndarray:
 
 
 def _barrier(
-    scenario: Scenario, radii: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, conservative: bool
+    scenario: Scenario, radii: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray, conservative: bool,
+    shapes: dict[int, shapely.Geometry],
 ) -> list[int]:
-    """Obstacles whose discs (``radii`` (K,), 0: absent) cut the start off from the target within the centroid's
-    horizontal box, or ``[]``. ``conservative`` marks a grid cell blocked only if one disc covers all of it (so a
-    wall found is certainly there); otherwise if its centre lies in a disc."""
-    if not np.any(radii > 0):
+    """Obstacles whose discs (``radii`` (K_c,) of the cylinders, 0: absent) and prism ``shapes`` (by obstacle index)
+    cut the start off from the target within the centroid's horizontal box, or ``[]``. ``conservative`` marks a grid
+    cell blocked only if one disc or shape covers all of it (so a wall found is certainly there); otherwise if its
+    centre lies in one."""
+    if not np.any(radii > 0) and not shapes:
         return []
     cell = float(np.max(box_hi[:2] - box_lo[:2])) / GRID_CELLS
     shape = np.maximum(np.ceil((box_hi[:2] - box_lo[:2]) / cell).astype(int), 1)
@@ -185,7 +212,16 @@ def _barrier(
         iy = slice(*np.searchsorted(ys, [c[1] - r, c[1] + r]))
         inside = np.hypot(xs[ix, None] - c[0], ys[None, iy] - c[1]) <= r
         if inside.any():
-            discs[int(k)] = (ix, iy, inside)
+            discs[int(scenario.cylinder_ids[k])] = (ix, iy, inside)
+    for k, region in shapes.items():
+        region = region.buffer(-slack) if slack else region
+        if region.is_empty:
+            continue
+        x0, y0, x1, y1 = region.bounds
+        ix, iy = slice(*np.searchsorted(xs, [x0, x1])), slice(*np.searchsorted(ys, [y0, y1]))
+        inside = shapely.contains_xy(region, *np.meshgrid(xs[ix], ys[iy], indexing="ij"))
+        if inside.any():
+            discs[k] = (ix, iy, inside)
     blocked = np.zeros(shape, dtype=bool)
     for ix, iy, inside in discs.values():
         blocked[ix, iy] |= inside
@@ -194,7 +230,7 @@ def _barrier(
     if labels[a] == 0 or labels[b] == 0 or labels[a] == labels[b]:
         return []  # an endpoint inside a disc is the endpoint check's finding
     edge = ndimage.binary_dilation(labels == labels[a], structure=np.ones((3, 3))) & blocked
-    return [int(scenario.cylinder_ids[k]) for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside)]
+    return sorted(k for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside))
 
 
 def _cell(p: np.ndarray, box_lo: np.ndarray, cell: float, shape: np.ndarray) -> tuple[int, int]:
