@@ -97,7 +97,7 @@ def test_geojson_buildings_plan_certify_export_and_show(tmp_path):
     np.testing.assert_allclose(prisms[0]["geometry"]["coordinates"][0][0], BUILDINGS[0]["geometry"]["coordinates"][0][0],
                                atol=1e-8)
     fence = json.loads(next((tmp_path / "e").glob("*.plan")).read_text())["geoFence"]
-    assert [p["inclusion"] for p in fence["polygons"]] == [True, False]  # the 60 m block is a no-fly zone
+    assert [p["inclusion"] for p in fence["polygons"]] == [True, False, False, False]  # the site, each building
     assert (tmp_path / "e" / "city.kml").read_text().count("<Polygon>") == 4  # bounds and three buildings
     shown = runner.invoke(app, ["show", str(out), "--out", str(tmp_path / "f"), "--html", str(tmp_path / "v.html")])
     assert shown.exit_code == 0, shown.stderr

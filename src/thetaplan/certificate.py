@@ -76,17 +76,17 @@ def _how_close(clearance: float) -> str:
     return f"passes only {clearance:.2f} m from the surface of"
 
 
-def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
-    """Surface clearance of each UAV segment to each obstacle: ``(N, L, 3)`` → ``(N, L − 1, K)``, obstacles in
-    the order of ``scenario.obstacles``.
+def segment_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, inflate: float | None = None) -> np.ndarray:
+    """Certify segments against the site's obstacles: surface clearance of each segment ``a → b`` (``(..., 3)``
+    each) to each obstacle, ``(..., K)``, obstacles in the order of ``scenario.obstacles``. Every check of a path or
+    of a mission leg against the obstacles goes through here.
 
-    Cylinders: the horizontal distance from the axis to the part of the segment between ``base − uav_radius`` and
-    ``height + uav_radius``, minus the radius. Prisms: the horizontal distance from the footprint to the part of
-    the segment between ``base − uav_radius`` and ``top + uav_radius`` (0 if it enters). ``inf`` where the segment
-    passes wholly above or below.
+    With ``r`` = ``inflate`` (default uav_radius): cylinders, the horizontal distance from the axis to the part of
+    the segment between ``base − r`` and ``height + r``, minus the radius; prisms, the horizontal distance from the
+    footprint to the part of the segment between ``base − r`` and ``top + r`` (0 if it enters). ``inf`` where the
+    segment passes wholly above or below.
     """
-    r = scenario.formation.uav_radius
-    a, b = paths[:, :-1, :], paths[:, 1:, :]
+    r = scenario.formation.uav_radius if inflate is None else inflate
     out = np.empty((*a.shape[:-1], len(scenario.obstacles)))
     out[..., scenario.cylinder_ids] = axis_distance(
         a, b, scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
@@ -118,16 +118,34 @@ def prism_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, r: float)
     return np.where(hit, distance, np.inf)
 
 
+def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Surface clearance of each UAV segment to each obstacle: ``(N, L, 3)`` → ``(N, L − 1, K)``
+    (:func:`segment_clearances` of consecutive nodes)."""
+    return segment_clearances(paths[:, :-1, :], paths[:, 1:, :], scenario)
+
+
+GROUND_TOLERANCE = 0.01  # m: a home or landing read back from a file (1 mm lat/lon, 1 µm alt) over a sloped DEM
+
+
+def outside_site(points: np.ndarray, scenario: Scenario, on_ground: bool = False) -> np.ndarray:
+    """Points ``(..., 3)`` outside the bounds, or at/below z = 0 (with ``on_ground``: below the ground's surface,
+    where take-offs and landings touch it): ``(...)``. The bounds are a box, so a segment is inside them exactly when
+    both its ends are (over terrain, :func:`ground_conflicts` checks what lies between).
+    """
+    tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
+    lower, upper = scenario.bounds.lower, scenario.bounds.upper
+    z = points[..., 2]
+    below = z < scenario.ground_height(points[..., :2]) - GROUND_TOLERANCE if on_ground else z <= 0
+    return np.any((points < lower - tol) | (points > upper + tol), axis=-1) | below
+
+
 def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
     """Certify UAV paths ``(N, L, 3)``: clearance ≥ uav_radius everywhere, nodes inside the bounds, above ground."""
     r = scenario.formation.uav_radius
     c = clearances(paths, scenario)
     bad = np.argwhere(c < r)
     conflicts = [Conflict(int(n), int(s), int(k), float(c[n, s, k])) for n, s, k in bad]
-    lower, upper = scenario.bounds.lower, scenario.bounds.upper
-    tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
-    outside = np.any((paths < lower - tol) | (paths > upper + tol), axis=2) | (paths[..., 2] <= 0)
-    out = [(int(n), int(i)) for n, i in np.argwhere(outside)]
+    out = [(int(n), int(i)) for n, i in np.argwhere(outside_site(paths, scenario))]
     conflicts.sort(key=lambda x: x.clearance)
     ground = ground_conflicts(paths, scenario)
     named = {c.obstacle: scenario.obstacles[c.obstacle].name for c in conflicts if scenario.obstacles[c.obstacle].name}

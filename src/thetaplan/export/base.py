@@ -6,20 +6,18 @@ from dataclasses import dataclass
 from typing import Callable, Literal
 
 from thetaplan.atomic import safe_name
-from thetaplan.formation import CRUISE_SPEED
 from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import MissionSpec
 from thetaplan.planner import Plan
 
-MissionEnd = Literal["rtl", "land"]
 AltitudeFrame = Literal["relative", "terrain", "amsl"]
 
 
 @dataclass(frozen=True)
-class ExportOptions:
-    """How missions are flown. ``speed`` is the cruise speed on the longest UAV path; see :func:`uav_speeds`."""
+class ExportOptions(MissionSpec):
+    """How missions are written and flown: the mission model's settings (end, firmware, RTL altitude, speed on the
+    longest UAV path, margins) and the altitude frame the files use."""
 
-    speed: float = CRUISE_SPEED  # m/s, reference cruise speed
-    end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
     alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
 

@@ -41,9 +41,3 @@ def obstacle_rings(scenario: Scenario, k: int, z: float) -> list[np.ndarray]:
     rings = [np.c_[np.asarray(r.coords), np.full(len(r.coords), z)] for r in (polygon.exterior, *polygon.interiors)]
     outer = _counter_clockwise(rings[0], scenario.axes)
     return [outer] + [_counter_clockwise(r, scenario.axes)[::-1] for r in rings[1:]]
-
-
-def no_fly(scenario: Scenario) -> list[int]:
-    """The obstacles that reach the top of the operation space (bounds.z max): no path can pass over them, so a
-    vertical exclusion geofence describes them exactly."""
-    return [k for k, ob in enumerate(scenario.obstacles) if ob.top >= scenario.bounds.z[1]]
