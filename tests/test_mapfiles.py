@@ -97,8 +97,7 @@ def test_geojson_buildings_plan_certify_export_and_show(tmp_path):
     np.testing.assert_allclose(prisms[0]["geometry"]["coordinates"][0][0], BUILDINGS[0]["geometry"]["coordinates"][0][0],
                                atol=1e-8)
     fence = json.loads(next((tmp_path / "e").glob("*.plan")).read_text())["geoFence"]
-    # the bounds, then every building whose grown footprint no leg of this UAV crosses is a no-fly zone
-    assert [p["inclusion"] for p in fence["polygons"]] == [True, False, False, False]
+    assert [p["inclusion"] for p in fence["polygons"]] == [True, False, False, False]  # the site, each building
     assert (tmp_path / "e" / "city.kml").read_text().count("<Polygon>") == 4  # bounds and three buildings
     shown = runner.invoke(app, ["show", str(out), "--out", str(tmp_path / "f"), "--html", str(tmp_path / "v.html")])
     assert shown.exit_code == 0, shown.stderr
@@ -286,3 +285,14 @@ def test_multipolygons_points_and_holes(tmp_path):
     assert s.footprints()[0].area == pytest.approx(30 * 35 - 10 * 10, rel=1e-6)  # the courtyard is open
     assert s.obstacles[2].name == "buildings.geojson features[1].geometry.coordinates[1]"
     assert s.obstacles[3].radius == 2.5 and s.obstacles[3].height == 35
+
+
+def test_a_wall_of_buildings_is_found_before_planning(tmp_path):
+    wall = [{"polygon": block(90, 0, 110, 100)[:-1], "top": 60}, {"polygon": block(90, 100, 110, 200)[:-1], "top": 60}]
+    findings = diagnose(load_scenario(site(tmp_path, [], obstacles=wall)))
+    assert [(f.severity, f.field) for f in findings] == [("certain", "obstacles")]
+    assert "obstacles [0, 1] form a wall" in findings[0].problem
+    gap = [{"polygon": block(90, 0, 110, 95)[:-1], "top": 60}, {"polygon": block(90, 105, 110, 200)[:-1], "top": 60}]
+    assert diagnose(load_scenario(site(tmp_path, [], obstacles=gap))) == []  # 10 m open, the formation is 4 m wide
+    narrow = [{"polygon": block(90, 0, 110, 99)[:-1], "top": 60}, {"polygon": block(90, 101, 110, 200)[:-1], "top": 60}]
+    assert [f.severity for f in diagnose(load_scenario(site(tmp_path, [], obstacles=narrow)))] == ["doubtful"]
