@@ -23,13 +23,15 @@ def test_plan_writes_the_plan_file(tmp_path):
 
 
 def test_a_colliding_plan_is_written_but_exits_3(tmp_path, bridge):
-    # with no weight on violations the optimum is the straight line through the tower
+    # with no weight on violations the optimum is the straight line through the tower; theta-pso, unseeded, has no
+    # corridor to fall back to (the default's fallback: tests/test_planner.py)
     data = bridge.model_dump(mode="json")
     data["planner"] = {"weights": {"violation": 0.0}}
     site = tmp_path / "site.yaml"
     site.write_text(yaml.safe_dump(data))
     out = tmp_path / "plan.json"
-    r = runner.invoke(app, ["plan", str(site), "--particles", "30", "--iterations", "60", "--out", str(out)])
+    r = runner.invoke(app, ["plan", str(site), "-a", "theta-pso", "--particles", "30", "--iterations", "60",
+                            "--out", str(out)])
     assert r.exit_code == 3
     assert json.loads(out.read_text())["feasible"] is False
     assert "NOT collision-free" in r.output and "obstacle" in r.output and "--restarts 3" in r.output

@@ -18,7 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
+from thetaplan.corridors import Corridors, find_corridors
 from thetaplan.cost import PathCost, Weights
+from thetaplan.encoding import nodes_to_particles
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm, iterations_to_converge
@@ -28,13 +30,16 @@ from thetaplan.scenario import (
 )
 
 PLAN_FORMAT = "thetaplan-plan/1"
+GRAPH_STAGE = "graph+"  # an algorithm named graph+<optimiser> starts from a swarm seeded with corridors
+SEED_SHARE = 0.2  # share of the swarm seeded with corridor paths by the graph stage
+SEED_JITTER = 0.002  # σ of the Gaussian jitter of a seeded particle, share of the box's range per coordinate
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
     """How to plan. Defaults are the paper's budget (100 particles, 10 waypoints, 300 iterations)."""
 
-    algorithm: str = "theta-pso"
+    algorithm: str = "graph+theta-pso"
     particles: int = 100  # N
     waypoints: int = 10  # v
     iterations: int = 300
@@ -186,26 +191,69 @@ def plan(
     settings = settings or PlannerSettings.resolve(scenario, **overrides)
     problem = build_problem(scenario, settings)
     algorithm = get_algorithm(settings.algorithm)
+    corridors = find_corridors(problem)
+    seeded = settings.algorithm.startswith(GRAPH_STAGE)
     runs = []
     for r, seed in enumerate(run_seeds(settings)):
         rng = np.random.default_rng(seed)
-        optimizer = algorithm.create(
-            problem.lower, problem.upper, problem.initial_population(rng, settings.particles), rng, settings.params
-        )
+        population = problem.initial_population(rng, settings.particles)
+        if seeded:
+            seed_population(population, corridors, problem, rng)
+        optimizer = algorithm.create(problem.lower, problem.upper, population, rng, settings.params)
         done = r * settings.iterations
         result = optimizer.run(problem, settings.iterations,
                                callback=progress and (lambda k, best, done=done: progress(done + k, best)))
         runs.append((seed, result, make_plan(scenario, settings, problem.nodes(result.x[None])[0], result.history,
                                              result.evaluations, result.elapsed_s, result.status.value)))
     kept = min(range(len(runs)), key=lambda i: (not runs[i][2].feasible, runs[i][1].fun))
-    if len(runs) == 1:
-        return runs[0][2]
-    return dataclasses.replace(
-        runs[kept][2], evaluations=sum(r.evaluations for _, r, _ in runs),
-        elapsed_s=sum(r.elapsed_s for _, r, _ in runs),
-        extra={"kept_run": kept, "runs": [{"seed": seed, "cost": _finite_or_none(r.fun), "feasible": p.feasible}
-                                          for seed, r, p in runs]},
-    )
+    chosen = runs[kept][2]
+    if len(runs) > 1:
+        chosen = dataclasses.replace(
+            chosen, evaluations=sum(r.evaluations for _, r, _ in runs),
+            elapsed_s=sum(r.elapsed_s for _, r, _ in runs),
+            extra={"kept_run": kept, "runs": [{"seed": seed, "cost": _finite_or_none(r.fun), "feasible": p.feasible}
+                                              for seed, r, p in runs]},
+        )
+    if seeded and not chosen.feasible:
+        chosen = fallback_to_corridor(chosen, corridors)
+    return with_bound(chosen, corridors)
+
+
+def seed_population(population: np.ndarray, corridors: Corridors, problem: PathProblem,
+                    rng: np.random.Generator) -> None:
+    """The graph stage: overwrite the first ``SEED_SHARE`` of ``population`` ``(n, 3v)`` (in place) with the corridors'
+    seed paths, cycled; every copy but the first of each path gets Gaussian jitter of σ = ``SEED_JITTER`` × the
+    box's range (docs/bound.md)."""
+    count = min(len(population), round(SEED_SHARE * len(population))) if corridors.seeds else 0
+    if count == 0:
+        return
+    seeds = nodes_to_particles(np.array(corridors.seeds))
+    chosen = seeds[np.arange(count) % len(seeds)]
+    jitter = SEED_JITTER * (problem.upper - problem.lower) * rng.normal(size=chosen.shape)
+    jitter[: len(seeds)] = 0.0
+    population[:count] = np.clip(chosen + jitter, problem.lower, problem.upper)
+
+
+def fallback_to_corridor(chosen: Plan, corridors: Corridors) -> Plan:
+    """The optimised plan failed the certificate: the lowest-cost corridor seed path that passes it, if one does
+    (``status`` "corridor-fallback"), else ``chosen`` unchanged."""
+    candidates = [make_plan(chosen.scenario, chosen.settings, nodes, chosen.history, chosen.evaluations,
+                            chosen.elapsed_s, "corridor-fallback") for nodes in corridors.seeds]
+    feasible = [c for c in candidates if c.feasible]
+    if not feasible:
+        return chosen
+    best = min(feasible, key=lambda c: c.cost["total"])
+    return dataclasses.replace(best, extra={**chosen.extra, "fallback": "the optimised plan failed the certificate; "
+                                            f"this is the graph's corridor path (optimised cost was "
+                                            f"{chosen.cost['total']:.3f})"})
+
+
+def with_bound(chosen: Plan, corridors: Corridors) -> Plan:
+    """``chosen`` with ``extra["bound"]``: the lower bound and the plan's optimality gap (docs/bound.md)."""
+    bound = corridors.bound
+    args = (chosen.cost["length"], chosen.centroid, chosen.cost["violation"])
+    entry = {**bound.to_dict(*args), "summary": bound.describe(*args)}
+    return dataclasses.replace(chosen, extra={**chosen.extra, "bound": entry})
 
 
 _PLAN_CONFIG = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False, strict=True)  # commands add keys

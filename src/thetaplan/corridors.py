@@ -1,0 +1,360 @@
+"""Corridors through a flat site: a proven lower bound on the centroid path length, and candidate routes.
+
+An obstacle's *footprint* is the horizontal region in which the planner's violation model counts the centroid as
+colliding (J2 > 0). Over an altitude range Z, the footprint that every altitude in Z shares is the one of smallest
+radius; any centroid path that stays in Z and has J2 = 0 keeps its horizontal projection out of those footprints, so
+its length is at least the shortest 2-D route around them combined with the climb, √(L² + Δz²) (docs/bound.md has
+the proof). The shortest route is found on the visibility graph of the footprints (:func:`visibility_graph`):
+footprints are any shapely polygons (a cylinder's is an inscribed polygon of its disc, which keeps the bound a lower
+bound), so prisms plug in. The same graph, with the footprints of the altitudes a seeded path flies at, gives
+topologically distinct routes (:func:`distinct_routes`) that seed part of a swarm (:func:`seed_nodes`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from thetaplan.cost import CX, CY, CZ, R2, SAFE, TOP, Z_HIGH, Z_LOW, PathCost
+
+CIRCLE_SIDES = 16  # vertices of a cylinder's footprint polygon, inscribed in its disc
+SHRINK = 1e-6  # metres: edges are tested against footprints shrunk this much, so touching is never blocking
+TURN_TOL = 1e-12  # relative cross product below which a footprint vertex counts as straight (no bend there)
+VIOLATION_ALLOWANCE = 1e-4  # the bound covers paths whose every segment has V ≤ this (J2 ≤ this / (m·K))
+ALTITUDE_ALLOWANCE = 0.5  # metres: the bound's altitudes Z reach this far beyond the safe band (and start, target)
+ROUTE_PENALTY = 1.6  # distinct_routes: weight factor on the edges of every route found
+ROUTE_ATTEMPTS = 3  # distinct_routes: shortest-path searches per route asked for, at most
+
+
+def zone_radius(cost: PathCost, z: np.ndarray) -> np.ndarray:
+    """Horizontal radius of each obstacle's zone (V > 0) at centroid altitudes ``z`` ``(..., K)`` → ``(..., K)``.
+
+    Paper model (eqs. 11-14): V > 0 iff d < r_s, d² = h² + (z − z_k)², r_s = r_Q + r_F + √(r² + z_c²), z_c =
+    min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the obstacle's
+    z range widened by r_Q + r_F, nothing outside it.
+    """
+    t = cost.table
+    if cost.violation_model == "exact":
+        return np.where((z >= t[:, Z_LOW]) & (z <= t[:, Z_HIGH]), t[:, SAFE], 0.0)
+    zc = np.minimum(z, t[:, TOP]) - t[:, CZ]
+    r_safe = cost.margin + np.sqrt(t[:, R2] + zc * zc)
+    return np.sqrt(np.maximum(r_safe**2 - (z - t[:, CZ]) ** 2, 0.0))
+
+
+def footprint_radii(cost: PathCost, z_low: float, z_high: float, reduce: Callable = np.min) -> np.ndarray:
+    """The smallest (``reduce=np.min``) or largest (``np.max``) zone radius over altitudes [z_low, z_high], ``(K,)``.
+
+    Both models' radius is monotone in z between the obstacle's base and top and beyond them, so the extremes over an
+    interval lie at its ends or at the base or top clipped into it: four altitudes per obstacle are exact.
+    """
+    t = cost.table
+    z = np.stack([np.full(len(t), z_low), np.full(len(t), z_high),
+                  np.clip(t[:, CZ], z_low, z_high), np.clip(t[:, TOP], z_low, z_high)])  # (4, K)
+    return reduce(zone_radius(cost, z), axis=0)
+
+
+def bound_radii(cost: PathCost, z_low: float, z_high: float) -> np.ndarray:
+    """Footprint radii ``(K,)`` that no path within altitudes [z_low, z_high] with every V ≤ S =
+    ``VIOLATION_ALLOWANCE`` enters (docs/bound.md): paper model √(H² − 2S·r_s²) with H the smallest zone radius and
+    r_s the largest safe distance over the altitudes, exact model (1 − S)·H."""
+    smallest = footprint_radii(cost, z_low, z_high, reduce=np.min)
+    if cost.violation_model == "exact":
+        return (1.0 - VIOLATION_ALLOWANCE) * smallest
+    t = cost.table
+    z = np.stack([np.full(len(t), z_low), np.full(len(t), z_high),
+                  np.clip(t[:, CZ], z_low, z_high), np.clip(t[:, TOP], z_low, z_high)])  # as footprint_radii
+    zc = np.minimum(z, t[:, TOP]) - t[:, CZ]
+    r_safe = np.max(cost.margin + np.sqrt(t[:, R2] + zc * zc), axis=0)
+    return np.sqrt(np.maximum(smallest**2 - 2.0 * VIOLATION_ALLOWANCE * r_safe**2, 0.0))
+
+
+def circle_footprints(centres: np.ndarray, radii: np.ndarray) -> list[shapely.Polygon]:
+    """Polygons of ``CIRCLE_SIDES`` vertices on each circle (inscribed: inside the disc); zero radii are left out."""
+    angle = 2 * np.pi * np.arange(CIRCLE_SIDES) / CIRCLE_SIDES
+    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)  # (S, 2)
+    keep = radii > 0
+    coords = centres[keep, None, :2] + radii[keep, None, None] * ring[None]  # (K', S, 2)
+    return list(shapely.polygons(coords))
+
+
+@dataclass(frozen=True)
+class VisibilityGraph:
+    """The reduced visibility graph of footprints: node 0 the start, node 1 the target, then bending vertices."""
+
+    points: np.ndarray  # (n, 2)
+    edges: np.ndarray  # (E, 2) node indices, i < j
+    lengths: np.ndarray  # (E,) metres
+    anchors: np.ndarray  # (K, 2) a point inside each footprint, for the routes' homotopy
+
+    def __post_init__(self):
+        n = len(self.points)
+        order = np.arange(1, len(self.edges) + 1, dtype=float)
+        matrix = coo_matrix((order, (self.edges[:, 0], self.edges[:, 1])), shape=(n, n)).tocsr()
+        object.__setattr__(self, "_matrix", matrix)
+        object.__setattr__(self, "_order", matrix.data.astype(int) - 1)  # csr entry → edge
+
+    def shortest(self, weights: np.ndarray | None = None) -> tuple[float, list[int]]:
+        """Length (by ``weights`` ``(E,)``, default the edge lengths) and nodes of the shortest start → target route;
+        ``(inf, [])`` if the footprints cut the target off."""
+        self._matrix.data = (self.lengths if weights is None else weights)[self._order]
+        dist, pred = dijkstra(self._matrix, directed=False, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[1]):
+            return np.inf, []
+        route = [1]
+        while route[-1] != 0:
+            route.append(int(pred[route[-1]]))
+        return float(dist[1]), route[::-1]
+
+
+def _rings(region) -> list[np.ndarray]:
+    """Every boundary ring of a (multi)polygon, oriented with the region on its left, without the closing vertex."""
+    rings = []
+    for part in shapely.get_parts(region):
+        part = shapely.geometry.polygon.orient(part, 1.0)
+        for ring in [part.exterior, *part.interiors]:
+            rings.append(np.asarray(ring.coords)[:-1, :2])
+    return rings
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _tangent(points: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+    """``(n, n)``: whether the line from node i towards node j leaves i's footprint locally on one side (the
+    shortest path's edges do, at both ends); start and target (NaN neighbours) always pass."""
+    dx = points[None, :, 0] - points[:, None, 0]
+    dy = points[None, :, 1] - points[:, None, 1]
+    a, b = prev - points, nxt - points  # (n, 2)
+    c1 = dx * a[:, None, 1] - dy * a[:, None, 0]
+    c2 = dx * b[:, None, 1] - dy * b[:, None, 0]
+    return ~(c1 * c2 < 0)  # NaN compares False: passes
+
+
+def visibility_graph(
+    start: np.ndarray, target: np.ndarray, footprints: Sequence[shapely.Polygon], box: tuple[np.ndarray, np.ndarray],
+) -> VisibilityGraph:
+    """The reduced visibility graph from ``start`` to ``target`` (x, y used) around ``footprints`` inside ``box``.
+
+    Footprints that contain the start or the target are left out (so the bound stays a lower bound: see
+    docs/bound.md); the box (lower, upper corners, x and y used), widened to hold start and target, bounds the routes.
+    Nodes are the footprints' convex vertices; an edge joins two nodes if the segment between them is tangent to the
+    footprint at each end and misses every footprint's interior (shortest paths among polygons use only such edges).
+    """
+    s, t = np.asarray(start, float)[:2], np.asarray(target, float)[:2]
+    anchors = np.array([p.centroid.coords[0] for p in footprints]).reshape(-1, 2)
+    kept = [p for p in footprints if not (p.contains(shapely.Point(s)) or p.contains(shapely.Point(t)))]
+    low = np.minimum(np.minimum(box[0][:2], s), t)
+    high = np.maximum(np.maximum(box[1][:2], s), t)
+    pad = 1.0 + float(np.max(high - low))
+    frame = shapely.box(*(low - pad), *(high + pad)).difference(shapely.box(*low, *high))
+    region = shapely.unary_union([frame, *kept])
+    rings = _rings(region)
+    points, prev, nxt = [np.array([s, t])], [np.full((2, 2), np.nan)], [np.full((2, 2), np.nan)]
+    for ring in rings:
+        before, after = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+        turn = _cross(ring - before, after - ring)
+        scale = np.linalg.norm(ring - before, axis=1) * np.linalg.norm(after - ring, axis=1)
+        convex = turn > TURN_TOL * scale
+        points.append(ring[convex]), prev.append(before[convex]), nxt.append(after[convex])
+    points, prev, nxt = np.concatenate(points), np.concatenate(prev), np.concatenate(nxt)
+    tangent = _tangent(points, prev, nxt)
+    i, j = np.nonzero(np.triu(tangent & tangent.T, 1))
+    blocker = region.buffer(-SHRINK)
+    shapely.prepare(blocker)
+    lines = shapely.linestrings(np.stack([points[i], points[j]], axis=1))
+    free = ~shapely.intersects(blocker, lines)
+    i, j = i[free], j[free]
+    return VisibilityGraph(points, np.stack([i, j], axis=1), np.linalg.norm(points[j] - points[i], axis=1), anchors)
+
+
+def winding(route: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """Angle swept by a 2-D polyline ``(m, 2)`` around each anchor ``(K, 2)`` → ``(K,)`` radians."""
+    angle = np.arctan2(route[:, None, 1] - anchors[:, 1], route[:, None, 0] - anchors[:, 0])  # (m, K)
+    step = np.diff(angle, axis=0)
+    return (np.mod(step + np.pi, 2 * np.pi) - np.pi).sum(axis=0)
+
+
+def homotopy_key(route: np.ndarray, anchors: np.ndarray) -> tuple[int, ...]:
+    """Turns of the route around each anchor relative to the straight start–target line: equal keys ⇔ the two routes
+    pass every footprint on the same side (the homology class, which separates the corridors)."""
+    line = route[[0, -1]]
+    return tuple(np.rint((winding(route, anchors) - winding(line, anchors)) / (2 * np.pi)).astype(int).tolist())
+
+
+def distinct_routes(graph: VisibilityGraph, count: int) -> list[list[int]]:
+    """Node lists of up to ``count`` routes of distinct homotopy, shortest first: repeated shortest paths, each search
+    with the edges of the routes found so far made ``ROUTE_PENALTY`` times longer (a penalty method for k
+    alternative routes); a route is kept if it passes the footprints differently from all kept ones. The search
+    stops early after ``count`` searches in a row found nothing new (a site with fewer corridors)."""
+    weights = graph.lengths.copy()
+    repeats = 0
+    found: dict[tuple[int, ...], tuple[float, list[int]]] = {}
+    edge_index = {(int(a), int(b)): e for e, (a, b) in enumerate(graph.edges)}
+    for _ in range(ROUTE_ATTEMPTS * count):
+        _, nodes = graph.shortest(weights)
+        if not nodes:
+            break
+        key = homotopy_key(graph.points[nodes], graph.anchors)
+        used = [edge_index[(min(a, b), max(a, b))] for a, b in zip(nodes[:-1], nodes[1:])]
+        repeats = 0 if key not in found else repeats + 1
+        if key not in found:
+            found[key] = (float(graph.lengths[used].sum()), nodes)
+        if len(found) == count or repeats == count:
+            break
+        weights[used] *= ROUTE_PENALTY
+    return [nodes for _, nodes in sorted(found.values(), key=lambda x: x[0])]
+
+
+def _line_meet(p0, d0, p1, d1) -> np.ndarray:
+    """Where the line p0 + s·d0 meets the line p1 + t·d1 (they are not parallel)."""
+    s = _cross(p1 - p0, d1) / _cross(d0, d1)
+    return p0 + s * d0
+
+
+def apex_polyline(route: np.ndarray, owner: np.ndarray, max_turn: float = np.pi / 2) -> np.ndarray:
+    """A route ``(m, 2)`` that wraps footprints as runs of vertices (``owner``: the footprint of each node, -1 for
+    start and target) with each run replaced by the meeting points of its supporting lines, at most ``max_turn``
+    between two kept lines: fewer vertices, and still outside every convex footprint it wraps."""
+    out = [route[0]]
+    i = 1
+    while i < len(route) - 1:
+        j = i
+        while j + 1 < len(route) - 1 and owner[j + 1] == owner[i]:
+            j += 1
+        lines = [(route[k], route[k + 1] - route[k]) for k in range(i - 1, j + 1)]  # in, the run's edges, out
+        kept = [lines[0]]
+        for k in range(1, len(lines)):
+            if k == len(lines) - 1 or _turn(kept[-1][1], lines[k + 1][1]) > max_turn:
+                if abs(_cross(kept[-1][1], lines[k][1])) > TURN_TOL * np.dot(kept[-1][1], kept[-1][1]):
+                    kept.append(lines[k])
+        out += [_line_meet(*a, *b) for a, b in zip(kept[:-1], kept[1:])] or [route[i]]
+        i = j + 1
+    out.append(route[-1])
+    return np.array(out)
+
+
+def _turn(d0: np.ndarray, d1: np.ndarray) -> float:
+    return float(abs(np.arctan2(_cross(d0, d1), np.dot(d0, d1))))
+
+
+def to_waypoints(route: np.ndarray, waypoints: int) -> np.ndarray:
+    """A 2-D polyline ``(m, 2)`` as ``waypoints + 2`` points ``(waypoints + 2, 2)``: its vertices kept and the longest
+    legs split evenly if it has at most ``waypoints`` inner vertices, else equal arc-length steps."""
+    legs = np.linalg.norm(np.diff(route, axis=0), axis=1)
+    if len(route) - 2 <= waypoints:
+        pieces = np.ones(len(legs), dtype=int)
+        for _ in range(waypoints + 1 - len(legs)):
+            pieces[np.argmax(legs / pieces)] += 1
+        return np.concatenate([route[k] + np.arange(n)[:, None] / n * (route[k + 1] - route[k])
+                               for k, n in enumerate(pieces)] + [route[-1:]])
+    along = np.concatenate([[0.0], np.cumsum(legs)])
+    s = np.linspace(0.0, along[-1], waypoints + 2)
+    return np.stack([np.interp(s, along, route[:, 0]), np.interp(s, along, route[:, 1])], axis=1)
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """A lower bound on the length of every centroid path that stays in altitudes ``z_range`` with J2 at most
+    ``violation_limit`` (which keeps every segment's V ≤ ``VIOLATION_ALLOWANCE``)."""
+
+    length: float  # metres: √(horizontal² + Δz²)
+    horizontal: float  # metres: the shortest 2-D route around the footprints
+    z_range: tuple[float, float]
+    violation_limit: float  # J2
+    route: np.ndarray  # (m, 2) the shortest route's nodes
+
+    def covers(self, nodes: np.ndarray, violation: float) -> bool:
+        """Whether the bound applies to a path ``(L, 3)`` with model violation J2 ``violation``."""
+        z = nodes[:, 2]
+        inside = np.all((z >= self.z_range[0]) & (z <= self.z_range[1]))
+        return violation <= self.violation_limit and bool(inside)
+
+    def describe(self, length: float, nodes: np.ndarray, violation: float) -> str:
+        """The optimality gap of a path in words: "within 0.6 % of the lower bound 109.6 m", or why not."""
+        if not np.isfinite(self.length):
+            return "no route around the footprints: no finite bound"
+        if not self.covers(nodes, violation):
+            why = "has more violation" if violation > self.violation_limit else "leaves the altitudes"
+            return (f"lower bound {self.length:.2f} m for paths within z {self.z_range[0]:g}-{self.z_range[1]:g} m "
+                    f"with J2 ≤ {self.violation_limit:.1e}; this path {why}, so no gap is claimed")
+        return f"within {100 * (length / self.length - 1):.2f} % of the lower bound {self.length:.2f} m"
+
+    def to_dict(self, length: float, nodes: np.ndarray, violation: float) -> dict:
+        """The plan file's ``bound`` entry (docs/plan-format.md)."""
+        covered = bool(self.covers(nodes, violation) and np.isfinite(self.length))
+        return {"length": float(self.length) if np.isfinite(self.length) else None, "horizontal": float(self.horizontal) if np.isfinite(self.horizontal) else None,
+                "z_range": list(self.z_range), "covers_plan": covered,
+                "gap": float(length / self.length - 1) if covered else None}
+
+
+def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z: tuple[float, float]) -> tuple:
+    """Z: the safe band widened to hold start and target and by ``ALTITUDE_ALLOWANCE``, within the centroid box's
+    altitudes."""
+    low = max(min(cost.z_min, start[2], target[2]) - ALTITUDE_ALLOWANCE, box_z[0])
+    high = min(max(cost.z_max, start[2], target[2]) + ALTITUDE_ALLOWANCE, box_z[1])
+    return float(low), float(high)
+
+
+@dataclass(frozen=True)
+class Corridors:
+    """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
+
+    bound: LowerBound
+    seeds: list[np.ndarray]  # (v + 2, 3) each, shortest route first
+
+
+def find_corridors(problem, routes: int = 4) -> Corridors:
+    """The lower bound and up to ``routes`` seed paths for a :class:`~thetaplan.problem.PathProblem` on flat ground.
+
+    One visibility graph serves both. The bound's footprints are the smallest zones over the altitudes Z
+    (:func:`bound_altitudes`, :func:`bound_radii`), shrunk by 1e-9 relative; the seeds follow :func:`distinct_routes` (:func:`seed_paths`).
+    """
+    cost, start, target = problem.cost, problem.start, problem.target
+    box = (problem.lower[:: problem.waypoints], problem.upper[:: problem.waypoints])
+    z_range = bound_altitudes(cost, start, target, (box[0][2], box[1][2]))
+    radii = bound_radii(cost, *z_range) * (1.0 - 1e-9)
+    centres = cost.table[:, [CX, CY]]
+    graph = visibility_graph(start, target, circle_footprints(centres, radii), box)
+    horizontal, nodes = graph.shortest()
+    length = float(np.hypot(horizontal, target[2] - start[2])) if nodes else np.inf
+    segments = (problem.waypoints + 1) * cost.subdivisions * len(cost.table)
+    bound = LowerBound(length, horizontal, z_range, VIOLATION_ALLOWANCE / segments,
+                       graph.points[nodes] if nodes else np.zeros((0, 2)))
+    if not nodes:
+        return Corridors(bound, [])
+    return Corridors(bound, seed_paths(problem, graph, radii, distinct_routes(graph, routes)))
+
+
+def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[list[int]]) -> list[np.ndarray]:
+    """One path ``(v + 2, 3)`` per route (node lists of ``graph``, whose footprints are circles of ``radii``), in the
+    order given: the route at the cruise altitude, of those tried, where its cost J is lowest.
+
+    A cruise altitude z_c holds every waypoint between start and target at z_c; tried are both ends of the bound's
+    altitudes and the middle of the safe band. For each, the route's footprint vertices move out radially onto the
+    polygon circumscribing the zone at z_c, and :func:`apex_polyline` and :func:`to_waypoints` make it a path.
+    """
+    cost, start, target, v = problem.cost, problem.start, problem.target, problem.waypoints
+    centres = cost.table[:, [CX, CY]]
+    offset = graph.points[:, None, :] - centres[None, :, :]  # (n, K, 2)
+    owner = np.argmin(np.abs(np.linalg.norm(offset, axis=2) - radii), axis=1)
+    owner[:2] = -1
+    k = owner[2:]
+    low, high = bound_altitudes(cost, start, target, (problem.lower[2 * v], problem.upper[2 * v]))
+    paths = []
+    for z in (low, high, 0.5 * (cost.z_min + cost.z_max)):
+        scale = zone_radius(cost, np.full(len(radii), z)) / np.cos(np.pi / CIRCLE_SIDES) / np.maximum(radii, 1e-300)
+        moved = graph.points.copy()
+        moved[2:] = centres[k] + offset[np.arange(2, len(moved)), k] * np.maximum(scale[k], 1.0)[:, None]
+        profile = np.r_[start[2], np.full(v, z), target[2]]
+        paths.append([np.column_stack([to_waypoints(apex_polyline(moved[r], owner[r]), v), profile]) for r in routes])
+    paths = np.array(paths)  # (3, routes, v + 2, 3)
+    if paths.size == 0:
+        return []
+    fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
+    return list(paths[np.argmin(fitness, axis=0), np.arange(paths.shape[1])])
