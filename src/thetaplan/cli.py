@@ -153,6 +153,10 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
     table.add_row("clearance", f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {result.scenario.formation.uav_radius} m)")
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
+    if "bound" in result.extra:
+        table.add_row("optimality", f"length {c['length']:.2f} m, {result.extra['bound']['summary']}")
+    if "fallback" in result.extra:
+        table.add_row("fallback", result.extra["fallback"])
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")

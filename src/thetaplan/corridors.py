@@ -305,7 +305,7 @@ def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z
 class Corridors:
     """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
 
-    bound: LowerBound
+    bound: LowerBound | None  # None: no bound computed (a site with terrain)
     seeds: list[np.ndarray]  # (v + 2, 3) each, shortest route first
 
 
@@ -315,6 +315,8 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
     One visibility graph serves both. The bound's footprints are the smallest zones over the altitudes Z
     (:func:`bound_altitudes`, :func:`bound_radii`), shrunk by 1e-9 relative; the seeds follow :func:`distinct_routes` (:func:`seed_paths`).
     """
+    if getattr(problem.scenario, "terrain", None) is not None:
+        return Corridors(None, [])  # the footprints and the proof assume flat ground (docs/bound.md)
     cost, start, target = problem.cost, problem.start, problem.target
     box = (problem.lower[:: problem.waypoints], problem.upper[:: problem.waypoints])
     z_range = bound_altitudes(cost, start, target, (box[0][2], box[1][2]))

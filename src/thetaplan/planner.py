@@ -251,6 +251,10 @@ def fallback_to_corridor(chosen: Plan, corridors: Corridors) -> Plan:
 def with_bound(chosen: Plan, corridors: Corridors) -> Plan:
     """``chosen`` with ``extra["bound"]``: the lower bound and the plan's optimality gap (docs/bound.md)."""
     bound = corridors.bound
+    if bound is None:
+        entry = {"length": None, "covers_plan": False, "gap": None,
+                 "summary": "no lower bound computed: the bound is for flat ground and this site has terrain"}
+        return dataclasses.replace(chosen, extra={**chosen.extra, "bound": entry})
     args = (chosen.cost["length"], chosen.centroid, chosen.cost["violation"])
     entry = {**bound.to_dict(*args), "summary": bound.describe(*args)}
     return dataclasses.replace(chosen, extra={**chosen.extra, "bound": entry})

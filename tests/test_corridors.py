@@ -1,0 +1,117 @@
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from conftest import tiny_site
+from thetaplan.certificate import certify
+from thetaplan.corridors import (
+    CIRCLE_SIDES, VIOLATION_ALLOWANCE, find_corridors, footprint_radii, homotopy_key, visibility_graph, zone_radius,
+)
+from thetaplan.cost import PathCost
+from thetaplan.formation import uav_paths
+from thetaplan.planner import PlannerSettings, build_problem, plan
+from thetaplan.scenario import parse_scenario
+
+TALL = [{"center": [50, 50, 0], "radius": 4, "height": 50}]  # through the whole band: never flown over
+
+
+def problem_of(scenario, **settings):
+    return build_problem(scenario, PlannerSettings.resolve(scenario, **settings))
+
+
+def around_circle(a: float, radius: float) -> float:
+    """Shortest route between two points at distance ``a`` on opposite sides of a circle's centre: two tangents and
+    the arc between their touching points."""
+    return 2 * math.sqrt(a * a - radius * radius) + radius * (math.pi - 2 * math.acos(radius / a))
+
+
+def test_nothing_in_the_way_gives_the_straight_line():
+    # the cylinder at (50, 80) is 21 m from the diagonal; its exact-model footprint is 4 + 1.5 = 5.5 m
+    site = tiny_site(target=[90, 90, 25], obstacles=[{"center": [50, 80, 0], "radius": 4, "height": 50}])
+    bound = find_corridors(problem_of(site, violation="exact")).bound
+    assert bound.horizontal == pytest.approx(80 * math.sqrt(2), rel=1e-12)
+    assert bound.length == pytest.approx(math.sqrt(2 * 80**2 + 5**2), rel=1e-12)
+
+
+def test_a_single_cylinder_gives_the_tangent_route():
+    # the diagonal from (10, 10) to (90, 90) passes the axis; footprint radius r + r_Q + r_F = 5.5 (less the
+    # violation allowance); the inscribed 16-gon holds the disc of radius 5.5·cos(π/16), so the bound lies between
+    bound = find_corridors(problem_of(tiny_site(obstacles=TALL), violation="exact")).bound
+    a = 40 * math.sqrt(2)
+    inner = 5.5 * (1 - VIOLATION_ALLOWANCE) * math.cos(math.pi / CIRCLE_SIDES)
+    assert around_circle(a, inner) <= bound.length <= around_circle(a, 5.5)
+    assert bound.length == pytest.approx(around_circle(a, 5.5), rel=2e-3)
+
+
+def test_a_polygon_footprint_square():
+    # square [4, 6] × [-1, 1] across the line (0, 0) → (10, 0): over its corners (4, ±1), (6, ±1)
+    graph = visibility_graph(np.array([0.0, 0.0]), np.array([10.0, 0.0]), [shapely.box(4, -1, 6, 1)],
+                             (np.array([-20.0, -20.0]), np.array([30.0, 20.0])))
+    length, nodes = graph.shortest()
+    assert length == pytest.approx(2 * math.sqrt(17) + 2, rel=1e-12)
+    assert len(nodes) == 4
+
+
+@pytest.mark.parametrize("z", [15.0, 25.0, 35.0])
+def test_zone_radius_is_where_the_paper_model_starts_counting(z):
+    # a horizontal leg at altitude z, passing at h from the axis of tiny's cylinder (top 20): V = 0 just outside
+    # the zone radius, V > 0 just inside (z = 35 is above the paper zone: no zone, V = 0 at the axis)
+    site = tiny_site()
+    cost = PathCost(site, violation="paper", subdivisions=4)
+    h = float(zone_radius(cost, np.array([z]))[0])
+
+    def violation(distance):
+        leg = np.array([[[0.0, 50 + distance, z], [100.0, 50 + distance, z]]])
+        return cost.terms(leg).violation[0]
+
+    if h == 0:
+        assert z > 20 and violation(0.0) == 0
+        return
+    assert violation(h * (1 + 1e-9)) == 0 and violation(h * (1 - 1e-6)) > 0
+
+
+def test_footprint_radii_are_the_extremes_over_the_altitudes():
+    site = tiny_site(obstacles=[{"center": [50, 50, 0], "radius": 4, "height": 20},
+                                {"center": [20, 70, 12], "radius": 3, "height": 40}])
+    for model in ("paper", "exact"):
+        cost = PathCost(site, violation=model)
+        dense = zone_radius(cost, np.linspace(9.0, 31.0, 20001)[:, None])
+        assert np.allclose(footprint_radii(cost, 9.0, 31.0, np.min), dense.min(axis=0), atol=1e-9)
+        assert np.allclose(footprint_radii(cost, 9.0, 31.0, np.max), dense.max(axis=0), atol=1e-3)
+
+
+def test_homotopy_keys_tell_the_sides_of_an_obstacle_apart():
+    anchors = np.array([[5.0, 0.0]])
+    left, right = np.array([[0, 0], [5, 2], [10, 0]]), np.array([[0, 0], [5, -2], [10, 0]])
+    wide_left = np.array([[0, 0], [3, 4], [7, 4], [10, 0]])
+    assert homotopy_key(left, anchors) != homotopy_key(right, anchors)
+    assert homotopy_key(left, anchors) == homotopy_key(wide_left, anchors)
+
+
+def test_bridge_seeds_are_distinct_corridors_and_the_first_is_collision_free(bridge):
+    problem = problem_of(bridge)
+    corridors = find_corridors(problem)
+    keys = {homotopy_key(seed[:, :2], bridge.centers[:, :2]) for seed in corridors.seeds}
+    assert len(corridors.seeds) >= 3 and len(keys) == len(corridors.seeds)
+    first = corridors.seeds[0]
+    assert certify(uav_paths(first, bridge.offsets), bridge).feasible
+    assert problem.cost.terms(first[None]).length[0] >= corridors.bound.length
+
+
+def test_the_default_falls_back_to_a_corridor_when_the_optimum_collides(bridge):
+    # no weight on violations: the optimum is the straight line through the tower, which the certificate refuses
+    data = bridge.model_dump(mode="json")
+    data["planner"] = {"weights": {"violation": 0.0}}
+    site = parse_scenario(data)
+    result = plan(site, particles=20, iterations=25)
+    assert result.feasible and result.status == "corridor-fallback" and "fallback" in result.extra
+    assert not plan(site, algorithm="theta-pso", particles=20, iterations=25).feasible
+
+
+def test_the_plan_reports_its_gap(bridge):
+    result = plan(bridge)  # the default: 110.29 m against the bound 109.33 m
+    entry = result.extra["bound"]
+    assert entry["covers_plan"] and entry["gap"] == pytest.approx(result.cost["length"] / entry["length"] - 1)
+    assert 0 <= entry["gap"] < 0.05 and "of the lower bound" in entry["summary"]
