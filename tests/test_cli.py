@@ -19,7 +19,7 @@ def test_plan_writes_the_plan_file(tmp_path):
     assert data["scenario"] == "bridge" and data["evaluations"] == 400
     assert [u["name"] for u in data["uavs"]] == ["uav1", "uav2", "uav3"]
     assert all(len(u["path"]) == len(data["centroid"]) for u in data["uavs"])
-    assert "cost J" in r.output and "feasible" in r.output and "of the lower bound" in r.output
+    assert "cost J" in r.output and "feasible" in r.output and "lower bound" in r.output
 
 
 def test_a_colliding_plan_is_written_but_exits_3(tmp_path, bridge):
