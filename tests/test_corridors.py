@@ -115,3 +115,9 @@ def test_the_plan_reports_its_gap(bridge):
     entry = result.extra["bound"]
     assert entry["covers_plan"] and entry["gap"] == pytest.approx(result.cost["length"] / entry["length"] - 1)
     assert 0 <= entry["gap"] < 0.05 and "of the lower bound" in entry["summary"]
+
+
+def test_recorded_bridge_bound(bridge):
+    # recorded (docs/bound.md); refresh if the footprints, CIRCLE_SIDES or the allowances change on purpose
+    bound = find_corridors(problem_of(bridge)).bound
+    assert bound.length == pytest.approx(109.3265, abs=1e-4) and bound.z_range == (27.5, 34.5)

@@ -93,8 +93,9 @@ class VisibilityGraph:
 
     def __post_init__(self):
         n = len(self.points)
-        order = np.arange(1, len(self.edges) + 1, dtype=float)
-        matrix = coo_matrix((order, (self.edges[:, 0], self.edges[:, 1])), shape=(n, n)).tocsr()
+        order = np.tile(np.arange(1, len(self.edges) + 1, dtype=float), 2)
+        rows, cols = np.r_[self.edges[:, 0], self.edges[:, 1]], np.r_[self.edges[:, 1], self.edges[:, 0]]
+        matrix = coo_matrix((order, (rows, cols)), shape=(n, n)).tocsr()  # both directions
         object.__setattr__(self, "_matrix", matrix)
         object.__setattr__(self, "_order", matrix.data.astype(int) - 1)  # csr entry → edge
 
@@ -102,7 +103,7 @@ class VisibilityGraph:
         """Length (by ``weights`` ``(E,)``, default the edge lengths) and nodes of the shortest start → target route;
         ``(inf, [])`` if the footprints cut the target off."""
         self._matrix.data = (self.lengths if weights is None else weights)[self._order]
-        dist, pred = dijkstra(self._matrix, directed=False, indices=0, return_predecessors=True)
+        dist, pred = dijkstra(self._matrix, directed=True, indices=0, return_predecessors=True)
         if not np.isfinite(dist[1]):
             return np.inf, []
         route = [1]
@@ -127,7 +128,8 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _tangent(points: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> np.ndarray:
     """``(n, n)``: whether the line from node i towards node j leaves i's footprint locally on one side (the
-    shortest path's edges do, at both ends); start and target (NaN neighbours) always pass."""
+    shortest path's edges do, at both ends); start and target (NaN neighbours) always pass. Differences first: an
+    edge along the footprint's boundary must give exactly 0, not a rounding error of either sign."""
     dx = points[None, :, 0] - points[:, None, 0]
     dy = points[None, :, 1] - points[:, None, 1]
     a, b = prev - points, nxt - points  # (n, 2)
@@ -148,7 +150,8 @@ def visibility_graph(
     """
     s, t = np.asarray(start, float)[:2], np.asarray(target, float)[:2]
     anchors = np.array([p.centroid.coords[0] for p in footprints]).reshape(-1, 2)
-    kept = [p for p in footprints if not (p.contains(shapely.Point(s)) or p.contains(shapely.Point(t)))]
+    ends = shapely.contains_xy(np.array(footprints, dtype=object)[:, None], *np.array([s, t]).T) if footprints else []
+    kept = [p for p, inside in zip(footprints, ends) if not np.any(inside)]
     low = np.minimum(np.minimum(box[0][:2], s), t)
     high = np.maximum(np.maximum(box[1][:2], s), t)
     pad = 1.0 + float(np.max(high - low))
@@ -195,13 +198,15 @@ def distinct_routes(graph: VisibilityGraph, count: int) -> list[list[int]]:
     weights = graph.lengths.copy()
     repeats = 0
     found: dict[tuple[int, ...], tuple[float, list[int]]] = {}
-    edge_index = {(int(a), int(b)): e for e, (a, b) in enumerate(graph.edges)}
+    n = len(graph.points)
+    codes = graph.edges[:, 0] * n + graph.edges[:, 1]  # sorted: the edges come row by row
     for _ in range(ROUTE_ATTEMPTS * count):
         _, nodes = graph.shortest(weights)
         if not nodes:
             break
         key = homotopy_key(graph.points[nodes], graph.anchors)
-        used = [edge_index[(min(a, b), max(a, b))] for a, b in zip(nodes[:-1], nodes[1:])]
+        a, b = np.array(nodes[:-1]), np.array(nodes[1:])
+        used = np.searchsorted(codes, np.minimum(a, b) * n + np.maximum(a, b))
         repeats = 0 if key not in found else repeats + 1
         if key not in found:
             found[key] = (float(graph.lengths[used].sum()), nodes)

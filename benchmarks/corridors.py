@@ -1,0 +1,111 @@
+"""The graph stage's goals (issue 15), measured on held-out seeds: the default against theta-pso, side by side.
+
+    python benchmarks/corridors.py [--seeds 30] [--root 1000] [--sites bridge,forest,wall,urban]
+
+Per site and seed, like ``thetaplan plan --seed S``: whether the plan is collision-free (the certificate) and whether
+the default fell back to a corridor path, its length against the best known (``BEST_KNOWN``, from
+benchmarks/best_known.py; a better run found here replaces it in the report), the gap to the lower bound it reports,
+the evaluations until its best cost is within 1 % of the best known cost, and the time of the graph stage (bound and
+seeds, :func:`thetaplan.corridors.find_corridors`) against the whole plan's, measured one after the other. Seeds
+``root .. root + seeds − 1`` are held out: the defaults were chosen on seeds 0-9. Writes
+benchmarks/results/corridors.json and .md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from common import scenario_by_name
+from thetaplan.corridors import find_corridors
+from thetaplan.planner import PlannerSettings, build_problem, plan
+from thetaplan.report import iterations_to_reach
+
+RESULTS = Path(__file__).parent / "results"
+# (length m, cost J) of the best path known, by benchmarks/best_known.py (pycma restarts; docs/bound.md)
+BEST_KNOWN = {
+    "bridge": (110.242, 113.9922),
+    "forest": (286.31, 286.32),
+    "wall": (203.84, 203.84),
+    "urban": (303.33, 303.33),
+}
+ALGORITHMS = ("graph+theta-pso", "theta-pso")
+
+
+def one_run(scenario, algorithm: str, seed: int) -> dict:
+    """One plan; its length, cost, verdict, fallback, gap, evaluations to 1 % of the best known cost and times."""
+    settings = PlannerSettings.resolve(scenario, algorithm=algorithm, seed=seed)
+    t0 = time.perf_counter()
+    find_corridors(build_problem(scenario, settings))
+    graph_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    result = plan(scenario, settings)
+    plan_s = time.perf_counter() - t0
+    reach = iterations_to_reach(result.history, BEST_KNOWN[scenario.name][1] * 1.01)
+    bound = result.extra["bound"]
+    return {
+        "seed": seed, "length": result.cost["length"], "cost": result.cost["total"], "feasible": result.feasible,
+        "fallback": result.status == "corridor-fallback", "bound": bound["length"], "gap": bound["gap"],
+        "evaluations_to_1pct": None if reach is None else reach * settings.particles,
+        "graph_s": graph_s, "plan_s": plan_s,
+    }
+
+
+def summary(site: str, algorithm: str, rows: list[dict]) -> dict:
+    best_length = BEST_KNOWN[site][0]
+    length = np.array([r["length"] for r in rows])
+    gaps = [r["gap"] for r in rows if r["gap"] is not None]
+    reach = [r["evaluations_to_1pct"] for r in rows]
+    return {
+        "site": site, "algorithm": algorithm, "runs": len(rows),
+        "collision_free": sum(r["feasible"] for r in rows), "fallbacks": sum(r["fallback"] for r in rows),
+        "median_length": float(np.median(length)), "best_length": float(length.min()),
+        "median_over_best_known": float(np.median(length) / best_length - 1),
+        "bound": rows[0]["bound"], "covered": len(gaps), "median_gap": float(np.median(gaps)) if gaps else None,
+        "max_gap": float(max(gaps)) if gaps else None,
+        "median_evaluations_to_1pct": float(np.median([np.inf if r is None else r for r in reach])),
+        "graph_share": float(np.median([r["graph_s"] for r in rows]) / np.median([r["plan_s"] for r in rows])),
+        "median_plan_s": float(np.median([r["plan_s"] for r in rows])),
+    }
+
+
+def markdown(summaries: list[dict]) -> str:
+    head = ("| site | algorithm | collision-free | fallbacks | median length m | vs best known | bound m | gap median "
+            "(max) | evals to 1 % | graph share |\n|---|---|---|---|---|---|---|---|---|---|\n")
+    rows = []
+    for s in summaries:
+        gap = "—" if s["median_gap"] is None else f"{100 * s['median_gap']:.2f} % ({100 * s['max_gap']:.2f} %)"
+        gap += "" if s["covered"] == s["runs"] else f", {s['covered']}/{s['runs']} covered"
+        rows.append(f"| {s['site']} | {s['algorithm']} | {s['collision_free']}/{s['runs']} | {s['fallbacks']} | "
+                    f"{s['median_length']:.2f} | {100 * s['median_over_best_known']:+.2f} % | {s['bound']:.2f} | "
+                    f"{gap} | {s['median_evaluations_to_1pct']:.0f} | {100 * s['graph_share']:.1f} % |")
+    return head + "\n".join(rows) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--root", type=int, default=1000)
+    ap.add_argument("--sites", default="bridge,forest,wall,urban")
+    args = ap.parse_args()
+    summaries, runs = [], {}
+    for site in args.sites.split(","):
+        scenario = scenario_by_name(site)
+        plan(scenario, iterations=2)  # warm-up: numba, imports
+        for algorithm in ALGORITHMS:
+            rows = [one_run(scenario, algorithm, args.root + i) for i in range(args.seeds)]
+            runs[f"{site}/{algorithm}"] = rows
+            summaries.append(summary(site, algorithm, rows))
+            print(markdown(summaries[-1:]).splitlines()[-1], flush=True)
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / "corridors.json").write_text(json.dumps({"summaries": summaries, "runs": runs}, indent=1) + "\n")
+    (RESULTS / "corridors.md").write_text(markdown(summaries))
+    print(markdown(summaries))
+
+
+if __name__ == "__main__":
+    main()
