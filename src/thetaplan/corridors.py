@@ -244,6 +244,30 @@ def apex_polyline(route: np.ndarray, owner: np.ndarray, max_turn: float = np.pi 
     return np.array(out)
 
 
+def merge_corners(route: np.ndarray, owner: np.ndarray, waypoints: int, max_turn: float = 2.5) -> np.ndarray | None:
+    """A route ``(m, 2)`` wrapping convex footprints (``owner`` as for :func:`apex_polyline`) cut to at most
+    ``waypoints`` inner vertices, greedily: each step replaces two neighbouring vertices on one footprint by the
+    meeting point of the lines before and after them (still outside the footprint), the pair that lengthens the route
+    least, turning at most ``max_turn`` radians; None if no pair is left to merge."""
+    pts, own = route.copy(), owner.copy()
+    while len(pts) - 2 > waypoints:
+        i = np.arange(1, len(pts) - 2)
+        d0, d1 = pts[i] - pts[i - 1], pts[i + 2] - pts[i + 1]
+        cross, dot = _cross(d0, d1), np.einsum("ij,ij->i", d0, d1)
+        ok = (own[i] == own[i + 1]) & (own[i] >= 0) & (np.abs(np.arctan2(cross, dot)) < max_turn) & (cross != 0)
+        if not ok.any():
+            return None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            meet = pts[i - 1] + (_cross(pts[i + 1] - pts[i - 1], d1) / cross)[:, None] * d0
+        norm = lambda a: np.linalg.norm(a, axis=1)  # noqa: E731
+        added = (norm(meet - pts[i - 1]) + norm(pts[i + 2] - meet)
+                 - norm(d0) - norm(pts[i + 1] - pts[i]) - norm(d1))
+        best = int(i[np.argmin(np.where(ok, added, np.inf))])
+        pts = np.concatenate([pts[:best], meet[best - 1][None], pts[best + 2:]])
+        own = np.concatenate([own[:best], own[best:best + 1], own[best + 2:]])
+    return pts
+
+
 def _turn(d0: np.ndarray, d1: np.ndarray) -> float:
     return float(abs(np.arctan2(_cross(d0, d1), np.dot(d0, d1))))
 
@@ -342,8 +366,8 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
     """One path ``(v + 2, 3)`` per route (node lists of ``graph``, whose footprints are circles of ``radii``), in the
     order given: the route at the cruise altitude, of those tried, where its cost J is lowest.
 
-    A cruise altitude z_c holds every waypoint between start and target at z_c; tried are both ends of the bound's
-    altitudes and the middle of the safe band. For each, the route's footprint vertices move out radially onto the
+    A cruise altitude z_c holds every waypoint between start and target at z_c; tried are the safe band's floor,
+    middle and ceiling (within the box). For each, the route's footprint vertices move out radially onto the
     polygon circumscribing the zone at z_c, and :func:`apex_polyline` and :func:`to_waypoints` make it a path.
     """
     cost, start, target, v = problem.cost, problem.start, problem.target, problem.waypoints
@@ -352,15 +376,18 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
     owner = np.argmin(np.abs(np.linalg.norm(offset, axis=2) - radii), axis=1)
     owner[:2] = -1
     k = owner[2:]
-    low, high = bound_altitudes(cost, start, target, (problem.lower[2 * v], problem.upper[2 * v]))
     paths = []
-    for z in (low, high, 0.5 * (cost.z_min + cost.z_max)):
+    for z in np.clip([cost.z_min, 0.5 * (cost.z_min + cost.z_max), cost.z_max], problem.lower[2 * v],
+                     problem.upper[2 * v]):
         scale = zone_radius(cost, np.full(len(radii), z)) / np.cos(np.pi / CIRCLE_SIDES) / np.maximum(radii, 1e-300)
         moved = graph.points.copy()
         moved[2:] = centres[k] + offset[np.arange(2, len(moved)), k] * np.maximum(scale[k], 1.0)[:, None]
         profile = np.r_[start[2], np.full(v, z), target[2]]
         paths.append([np.column_stack([to_waypoints(apex_polyline(moved[r], owner[r]), v), profile]) for r in routes])
-    paths = np.array(paths)  # (3, routes, v + 2, 3)
+        merged = [merge_corners(moved[r], owner[r], v) for r in routes]
+        paths.append([np.column_stack([to_waypoints(m, v), profile]) if m is not None else paths[-1][n]
+                      for n, m in enumerate(merged)])
+    paths = np.array(paths)  # (6, routes, v + 2, 3): apex and merged corners at three altitudes
     if paths.size == 0:
         return []
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
