@@ -11,7 +11,7 @@ from thetaplan.corridors import (
 )
 from thetaplan.cost import PathCost
 from thetaplan.formation import uav_paths
-from thetaplan.planner import PlannerSettings, build_problem, plan
+from thetaplan.planner import PlannerSettings, build_problem, fallback_to_corridor, plan
 from thetaplan.scenario import parse_scenario
 
 TALL = [{"center": [50, 50, 0], "radius": 4, "height": 50}]  # through the whole band: never flown over
@@ -100,14 +100,17 @@ def test_bridge_seeds_are_distinct_corridors_and_the_first_is_collision_free(bri
     assert problem.cost.terms(first[None]).length[0] >= corridors.bound.length
 
 
-def test_the_default_falls_back_to_a_corridor_when_the_optimum_collides(bridge):
-    # no weight on violations: the optimum is the straight line through the tower, which the certificate refuses
+def test_a_colliding_plan_falls_back_to_a_corridor_path(bridge):
+    # no weight on violations: theta-pso finds the straight line through the tower, which the certificate refuses;
+    # the graph stage's fallback replaces it by the cheapest corridor path that passes
     data = bridge.model_dump(mode="json")
     data["planner"] = {"weights": {"violation": 0.0}}
     site = parse_scenario(data)
-    result = plan(site, particles=20, iterations=25)
-    assert result.feasible and result.status == "corridor-fallback" and "fallback" in result.extra
-    assert not plan(site, algorithm="theta-pso", particles=20, iterations=25).feasible
+    colliding = plan(site, algorithm="theta-pso", particles=20, iterations=25)
+    assert not colliding.feasible
+    repaired = fallback_to_corridor(colliding, find_corridors(problem_of(site)))
+    assert repaired.feasible and repaired.status == "corridor-fallback" and "fallback" in repaired.extra
+    assert repaired.cost["total"] > colliding.cost["total"]  # dearer by the user's cost, but collision-free
 
 
 def test_the_plan_reports_its_gap(bridge):
