@@ -108,9 +108,10 @@ def test_a_colliding_plan_falls_back_to_a_corridor_path(bridge):
     site = parse_scenario(data)
     colliding = plan(site, algorithm="theta-pso", particles=20, iterations=25)
     assert not colliding.feasible
-    repaired = fallback_to_corridor(colliding, find_corridors(problem_of(site)))
+    corridors = find_corridors(problem_of(site))
+    repaired = fallback_to_corridor(colliding, corridors)
     assert repaired.feasible and repaired.status == "corridor-fallback" and "fallback" in repaired.extra
-    assert repaired.cost["total"] > colliding.cost["total"]  # dearer by the user's cost, but collision-free
+    assert any(np.array_equal(repaired.centroid, seed) for seed in corridors.seeds)
 
 
 def test_the_plan_reports_its_gap(bridge):
