@@ -1,9 +1,11 @@
 """Our own best-known centroid length for a scenario: many long CMA-ES runs restarted from the start–target line.
 
-    python benchmarks/best_known.py [SCENARIO] [--restarts 12] [--evaluations 120000] [--seed 0]
+    python benchmarks/best_known.py [SCENARIO] [--restarts 12] [--evaluations 120000] [--seed 0] [--from-corridors]
 
 Each restart: CMA-ES (pycma) in box-normalised coordinates, mean at the line initialisation's centre, σ0 = 0.1,
 then a second CMA-ES with σ0 = 0.005 from its best point (the polish). Prints every restart and the best.
+``--from-corridors``: the restarts start instead from the graph's corridor paths in turn (thetaplan.corridors), with
+σ0 = 0.01 — a search in each corridor rather than from the line.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import argparse
 import cma
 import numpy as np
 
+from thetaplan.corridors import find_corridors
+from thetaplan.encoding import nodes_to_particles
 from thetaplan.planner import PlannerSettings, build_problem
 from thetaplan.scenario import load_scenario
 
@@ -36,6 +40,7 @@ def main() -> None:
     ap.add_argument("--restarts", type=int, default=12)
     ap.add_argument("--evaluations", type=int, default=120_000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--from-corridors", action="store_true")
     args = ap.parse_args()
     scenario = load_scenario(args.scenario)
     problem = build_problem(scenario, PlannerSettings.resolve(scenario))
@@ -45,8 +50,12 @@ def main() -> None:
     x0 = np.clip((line - problem.lower) / span, 0.0, 1.0)
     best = (None, np.inf, np.inf)
     seeds = np.random.SeedSequence(args.seed).generate_state(args.restarts)
+    starts = [x0] * args.restarts
+    if args.from_corridors:
+        paths = nodes_to_particles(np.array(find_corridors(problem).seeds))
+        starts = [np.clip((paths[i % len(paths)] - problem.lower) / span, 0.0, 1.0) for i in range(args.restarts)]
     for i, seed in enumerate(seeds):
-        x, _ = cma_run(problem, x0, 0.1, args.evaluations, int(seed))
+        x, _ = cma_run(problem, starts[i], 0.01 if args.from_corridors else 0.1, args.evaluations, int(seed))
         x, f = cma_run(problem, (x - problem.lower) / span, 0.005, args.evaluations // 4, int(seed) + 1)
         terms = problem.terms(x[None])
         print(f"restart {i:2d}: cost {f:.4f}  length {terms.length[0]:.3f} m  violation {terms.violation[0]:.2e}",

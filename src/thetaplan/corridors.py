@@ -390,5 +390,6 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
     paths = np.array(paths)  # (6, routes, v + 2, 3): apex and merged corners at three altitudes
     if paths.size == 0:
         return []
+    paths[..., :2] = np.clip(paths[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
     return list(paths[np.argmin(fitness, axis=0), np.arange(paths.shape[1])])
