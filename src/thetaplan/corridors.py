@@ -280,8 +280,9 @@ def to_waypoints(route: np.ndarray, waypoints: int) -> np.ndarray:
         pieces = np.ones(len(legs), dtype=int)
         for _ in range(waypoints + 1 - len(legs)):
             pieces[np.argmax(legs / pieces)] += 1
-        return np.concatenate([route[k] + np.arange(n)[:, None] / n * (route[k + 1] - route[k])
-                               for k, n in enumerate(pieces)] + [route[-1:]])
+        leg = np.repeat(np.arange(len(legs)), pieces)
+        frac = (np.arange(len(leg)) - np.repeat(np.cumsum(pieces) - pieces, pieces)) / pieces[leg]
+        return np.concatenate([route[leg] + frac[:, None] * (route[leg + 1] - route[leg]), route[-1:]])
     along = np.concatenate([[0.0], np.cumsum(legs)])
     s = np.linspace(0.0, along[-1], waypoints + 2)
     return np.stack([np.interp(s, along, route[:, 0]), np.interp(s, along, route[:, 1])], axis=1)
@@ -368,7 +369,8 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
 
     A cruise altitude z_c holds every waypoint between start and target at z_c; tried are the safe band's floor,
     middle and ceiling (within the box). For each, the route's footprint vertices move out radially onto the
-    polygon circumscribing the zone at z_c, and :func:`apex_polyline` and :func:`to_waypoints` make it a path.
+    polygon circumscribing the zone at z_c, and :func:`merge_corners` (else :func:`apex_polyline`) and
+    :func:`to_waypoints` make it a path.
     """
     cost, start, target, v = problem.cost, problem.start, problem.target, problem.waypoints
     centres = cost.table[:, [CX, CY]]
@@ -383,13 +385,14 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
         moved = graph.points.copy()
         moved[2:] = centres[k] + offset[np.arange(2, len(moved)), k] * np.maximum(scale[k], 1.0)[:, None]
         profile = np.r_[start[2], np.full(v, z), target[2]]
-        paths.append([np.column_stack([to_waypoints(apex_polyline(moved[r], owner[r]), v), profile]) for r in routes])
-        merged = [merge_corners(moved[r], owner[r], v) for r in routes]
-        paths.append([np.column_stack([to_waypoints(m, v), profile]) if m is not None else paths[-1][n]
-                      for n, m in enumerate(merged)])
-    paths = np.array(paths)  # (6, routes, v + 2, 3): apex and merged corners at three altitudes
-    if paths.size == 0:
+        for r in routes:
+            merged = merge_corners(moved[r], owner[r], v)
+            if merged is None:
+                merged = apex_polyline(moved[r], owner[r])
+            paths.append(np.column_stack([to_waypoints(merged, v), profile]))
+    if not routes:
         return []
+    paths = np.array(paths).reshape(3, len(routes), v + 2, 3)  # at three altitudes
     paths[..., :2] = np.clip(paths[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
     return list(paths[np.argmin(fitness, axis=0), np.arange(paths.shape[1])])
