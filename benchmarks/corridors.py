@@ -26,12 +26,13 @@ from thetaplan.planner import PlannerSettings, build_problem, plan
 from thetaplan.report import iterations_to_reach
 
 RESULTS = Path(__file__).parent / "results"
-# (length m, cost J) of the best path known, by benchmarks/best_known.py (pycma restarts; docs/bound.md)
+# (length m, cost J) of the best path known: benchmarks/best_known.py (bridge: 10 restarts from the line, 150,000
+# evaluations each, docs/tuning.md; the others: --from-corridors --restarts 2 --evaluations 30000, 2026-12-15)
 BEST_KNOWN = {
     "bridge": (110.242, 113.9922),
-    "forest": (286.31, 286.32),
-    "wall": (203.84, 203.84),
-    "urban": (303.33, 303.33),
+    "forest": (286.215, 286.2154),
+    "wall": (203.538, 203.5384),
+    "urban": (303.309, 303.3094),
 }
 ALGORITHMS = ("graph+theta-pso", "theta-pso")
 

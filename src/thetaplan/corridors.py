@@ -6,8 +6,9 @@ radius; any centroid path that stays in Z and has J2 = 0 keeps its horizontal pr
 its length is at least the shortest 2-D route around them combined with the climb, √(L² + Δz²) (docs/bound.md has
 the proof). The shortest route is found on the visibility graph of the footprints (:func:`visibility_graph`):
 footprints are any shapely polygons (a cylinder's is an inscribed polygon of its disc, which keeps the bound a lower
-bound), so prisms plug in. The same graph, with the footprints of the altitudes a seeded path flies at, gives
-topologically distinct routes (:func:`distinct_routes`) that seed part of a swarm (:func:`seed_nodes`).
+bound), so prisms plug in. The same graph gives topologically distinct routes (:func:`distinct_routes`), which
+become paths clear of the zones at a cruise altitude (:func:`seed_paths`) that seed part of a swarm
+(:func:`find_corridors` gives both to the planner).
 """
 
 from __future__ import annotations
@@ -52,10 +53,14 @@ def footprint_radii(cost: PathCost, z_low: float, z_high: float, reduce: Callabl
     Both models' radius is monotone in z between the obstacle's base and top and beyond them, so the extremes over an
     interval lie at its ends or at the base or top clipped into it: four altitudes per obstacle are exact.
     """
-    t = cost.table
-    z = np.stack([np.full(len(t), z_low), np.full(len(t), z_high),
-                  np.clip(t[:, CZ], z_low, z_high), np.clip(t[:, TOP], z_low, z_high)])  # (4, K)
-    return reduce(zone_radius(cost, z), axis=0)
+    return reduce(zone_radius(cost, _critical_altitudes(cost.table, z_low, z_high)), axis=0)
+
+
+def _critical_altitudes(table: np.ndarray, z_low: float, z_high: float) -> np.ndarray:
+    """``(4, K)``: both ends of [z_low, z_high] and each obstacle's base and top clipped into it."""
+    k = len(table)
+    return np.stack([np.full(k, z_low), np.full(k, z_high),
+                     np.clip(table[:, CZ], z_low, z_high), np.clip(table[:, TOP], z_low, z_high)])
 
 
 def bound_radii(cost: PathCost, z_low: float, z_high: float) -> np.ndarray:
@@ -66,9 +71,7 @@ def bound_radii(cost: PathCost, z_low: float, z_high: float) -> np.ndarray:
     if cost.violation_model == "exact":
         return (1.0 - VIOLATION_ALLOWANCE) * smallest
     t = cost.table
-    z = np.stack([np.full(len(t), z_low), np.full(len(t), z_high),
-                  np.clip(t[:, CZ], z_low, z_high), np.clip(t[:, TOP], z_low, z_high)])  # as footprint_radii
-    zc = np.minimum(z, t[:, TOP]) - t[:, CZ]
+    zc = np.minimum(_critical_altitudes(t, z_low, z_high), t[:, TOP]) - t[:, CZ]  # r_s is monotone in |z_c| too
     r_safe = np.max(cost.margin + np.sqrt(t[:, R2] + zc * zc), axis=0)
     return np.sqrt(np.maximum(smallest**2 - 2.0 * VIOLATION_ALLOWANCE * r_safe**2, 0.0))
 
