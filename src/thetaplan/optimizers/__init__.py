@@ -62,8 +62,9 @@ def get_algorithm(name: str) -> Algorithm:
 register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO (eq. 4), per-dimension r1, r2, final polish")
 register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. 4)")
 register("pso", PSO, PSOParams(), "conventional PSO on positions (eq. 3)")
-register("graph+theta-pso", ThetaPSO, ThetaPSOParams(),
-         "theta-pso from a swarm seeded with visibility-graph corridors (the planner's graph stage, docs/bound.md)")
+register("graph+theta-pso", ThetaPSO, ThetaPSOParams(polish_share=0.9, polish_step=0.01),
+         "theta-pso from a swarm seeded with visibility-graph corridors (the planner's graph stage, docs/bound.md), "
+         "30 % swarm then a finer polish")
 
 __all__ = [
     "REGISTRY", "Algorithm", "Optimizer", "OptimizeResult", "Status", "get_algorithm", "iterations_to_converge",
