@@ -1,13 +1,14 @@
 """The graph stage's goals (issue 15), measured on held-out seeds: the default against theta-pso, side by side.
 
-    python benchmarks/corridors.py [--seeds 30] [--root 1000] [--sites bridge,forest,wall,urban]
+    python benchmarks/corridors.py [--seeds 30] [--root 2000] [--sites bridge,forest,wall,urban]
 
 Per site and seed, like ``thetaplan plan --seed S``: whether the plan is collision-free (the certificate) and whether
 the default fell back to a corridor path, its length against the best known (``BEST_KNOWN``, from
 benchmarks/best_known.py; a better run found here replaces it in the report), the gap to the lower bound it reports,
 the evaluations until its best cost is within 1 % of the best known cost, and the time of the graph stage (bound and
 seeds, :func:`thetaplan.corridors.find_corridors`) against the whole plan's, measured one after the other. Seeds
-``root .. root + seeds − 1`` are held out: the defaults were chosen on seeds 0-9. Writes
+``root .. root + seeds − 1`` are held out: theta-pso's defaults were chosen on seeds 0-9 and the graph stage's on
+1000-1002. Writes
 benchmarks/results/corridors.json and .md.
 """
 
@@ -90,7 +91,7 @@ def markdown(summaries: list[dict]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=30)
-    ap.add_argument("--root", type=int, default=1000)
+    ap.add_argument("--root", type=int, default=2000)
     ap.add_argument("--sites", default="bridge,forest,wall,urban")
     args = ap.parse_args()
     summaries, runs = [], {}

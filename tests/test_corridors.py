@@ -7,7 +7,7 @@ import shapely
 from conftest import tiny_site
 from thetaplan.certificate import certify
 from thetaplan.corridors import (
-    CIRCLE_SIDES, VIOLATION_ALLOWANCE, find_corridors, footprint_radii, homotopy_key, visibility_graph, zone_radius,
+    CIRCLE_SIDES, MAX_GRAPH_NODES, VIOLATION_ALLOWANCE, find_corridors, footprint_radii, homotopy_key, visibility_graph, zone_radius,
 )
 from thetaplan.cost import PathCost
 from thetaplan.formation import uav_paths
@@ -125,3 +125,11 @@ def test_recorded_bridge_bound(bridge):
     # recorded (docs/bound.md); refresh if the footprints, CIRCLE_SIDES or the allowances change on purpose
     bound = find_corridors(problem_of(bridge)).bound
     assert bound.length == pytest.approx(109.3265, abs=1e-4) and bound.z_range == (27.5, 34.5)
+
+
+def test_too_many_obstacles_for_the_graph_is_said_not_hidden():
+    obstacles = [{"center": [5.0 + 7 * (k % 13), 5.0 + 7 * (k // 13), 0], "radius": 1, "height": 50}
+                 for k in range(MAX_GRAPH_NODES // CIRCLE_SIDES + 1)]
+    site = tiny_site(obstacles=obstacles, start=[1, 1, 20], target=[99, 99, 20])
+    result = plan(site, particles=10, iterations=2)
+    assert result.extra["bound"]["length"] is None and "more than the graph takes" in result.extra["bound"]["summary"]

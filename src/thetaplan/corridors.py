@@ -28,6 +28,7 @@ SHRINK = 1e-6  # metres: edges are tested against footprints shrunk this much, s
 TURN_TOL = 1e-12  # relative cross product below which a footprint vertex counts as straight (no bend there)
 VIOLATION_ALLOWANCE = 1e-4  # the bound covers paths whose every segment has V ≤ this (J2 ≤ this / (m·K))
 ALTITUDE_ALLOWANCE = 0.5  # metres: the bound's altitudes Z reach this far beyond the safe band (and start, target)
+MAX_GRAPH_NODES = 2000  # footprint vertices above which no graph is built (its tangent test is (n, n) in memory)
 ROUTE_PENALTY = 1.6  # distinct_routes: weight factor on the edges of every route found
 ROUTE_ATTEMPTS = 3  # distinct_routes: shortest-path searches per route asked for, at most
 
@@ -338,8 +339,9 @@ def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z
 class Corridors:
     """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
 
-    bound: LowerBound | None  # None: no bound computed (a site with terrain)
+    bound: LowerBound | None  # None: no bound computed, ``note`` says why
     seeds: list[np.ndarray]  # (v + 2, 3) each, shortest route first
+    note: str = ""
 
 
 def find_corridors(problem, routes: int = 4) -> Corridors:
@@ -348,12 +350,15 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
     One visibility graph serves both. The bound's footprints are the smallest zones over the altitudes Z
     (:func:`bound_altitudes`, :func:`bound_radii`), shrunk by 1e-9 relative; the seeds follow :func:`distinct_routes` (:func:`seed_paths`).
     """
-    if getattr(problem.scenario, "terrain", None) is not None:
-        return Corridors(None, [])  # the footprints and the proof assume flat ground (docs/bound.md)
+    if getattr(problem.scenario, "terrain", None) is not None:  # the footprints and the proof assume flat ground
+        return Corridors(None, [], "no lower bound computed: the bound is for flat ground and this site has terrain")
     cost, start, target = problem.cost, problem.start, problem.target
     box = (problem.lower[:: problem.waypoints], problem.upper[:: problem.waypoints])
     z_range = bound_altitudes(cost, start, target, (box[0][2], box[1][2]))
     radii = bound_radii(cost, *z_range) * (1.0 - 1e-9)
+    if CIRCLE_SIDES * np.count_nonzero(radii) > MAX_GRAPH_NODES:
+        return Corridors(None, [], f"no lower bound computed: {np.count_nonzero(radii)} obstacles in the way are more "
+                         f"than the graph takes ({MAX_GRAPH_NODES // CIRCLE_SIDES})")
     centres = cost.table[:, [CX, CY]]
     graph = visibility_graph(start, target, circle_footprints(centres, radii), box)
     horizontal, nodes = graph.shortest()

@@ -252,8 +252,7 @@ def with_bound(chosen: Plan, corridors: Corridors) -> Plan:
     """``chosen`` with ``extra["bound"]``: the lower bound and the plan's optimality gap (docs/bound.md)."""
     bound = corridors.bound
     if bound is None:
-        entry = {"length": None, "covers_plan": False, "gap": None,
-                 "summary": "no lower bound computed: the bound is for flat ground and this site has terrain"}
+        entry = {"length": None, "covers_plan": False, "gap": None, "summary": corridors.note}
         return dataclasses.replace(chosen, extra={**chosen.extra, "bound": entry})
     args = (chosen.cost["length"], chosen.centroid, chosen.cost["violation"])
     entry = {**bound.to_dict(*args), "summary": bound.describe(*args)}
