@@ -7,11 +7,13 @@ import shapely
 from conftest import tiny_site
 from thetaplan.certificate import certify
 from thetaplan.corridors import (
-    CIRCLE_SIDES, MAX_GRAPH_NODES, VIOLATION_ALLOWANCE, find_corridors, footprint_radii, homotopy_key, visibility_graph, zone_radius,
+    CIRCLE_SIDES, MAX_GRAPH_NODES, VIOLATION_ALLOWANCE, find_corridors, footprint_radii, homotopy_key,
+    visibility_graph, zone_radius,
 )
 from thetaplan.cost import PathCost
 from thetaplan.formation import uav_paths
-from thetaplan.planner import PlannerSettings, build_problem, fallback_to_corridor, plan
+from thetaplan.encoding import nodes_to_particles
+from thetaplan.planner import PlannerSettings, build_problem, fallback_to_corridor, plan, seed_population
 from thetaplan.scenario import parse_scenario
 
 TALL = [{"center": [50, 50, 0], "radius": 4, "height": 50}]  # through the whole band: never flown over
@@ -133,3 +135,21 @@ def test_too_many_obstacles_for_the_graph_is_said_not_hidden():
     site = tiny_site(obstacles=obstacles, start=[1, 1, 20], target=[99, 99, 20])
     result = plan(site, particles=10, iterations=2)
     assert result.extra["bound"]["length"] is None and "more than the graph takes" in result.extra["bound"]["summary"]
+
+
+def test_the_graph_stage_seeds_a_fifth_of_the_swarm_and_the_paper_variant_stays_pure(bridge):
+    problem = problem_of(bridge)
+    corridors = find_corridors(problem)
+    population = problem.initial_population(np.random.default_rng(0), 100)
+    line = population.copy()
+    seed_population(population, corridors, problem, np.random.default_rng(1))
+    seeds = nodes_to_particles(np.array(corridors.seeds))
+    assert np.array_equal(population[: len(seeds)], np.clip(seeds, problem.lower, problem.upper))  # exact copies
+    assert not np.array_equal(population[len(seeds):20], line[len(seeds):20])  # jittered copies
+    assert np.array_equal(population[20:], line[20:])  # SEED_SHARE = 0.2: the rest is the line initialisation
+    for name in ("theta-pso-paper", "theta-pso", "pso"):  # unseeded: the first iteration's best is the line's
+        result = plan(bridge, algorithm=name, particles=100, iterations=1, seed=4)
+        first = problem(problem.initial_population(np.random.default_rng(4), 100)).min()
+        assert result.history[0] == pytest.approx(first, rel=1e-12)
+    seeded = plan(bridge, particles=100, iterations=1, seed=4)
+    assert seeded.history[0] <= problem(seeds).min()

@@ -322,7 +322,8 @@ class LowerBound:
     def to_dict(self, length: float, nodes: np.ndarray, violation: float) -> dict:
         """The plan file's ``bound`` entry (docs/plan-format.md)."""
         covered = bool(self.covers(nodes, violation) and np.isfinite(self.length))
-        return {"length": float(self.length) if np.isfinite(self.length) else None, "horizontal": float(self.horizontal) if np.isfinite(self.horizontal) else None,
+        finite = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731  (JSON has no infinity)
+        return {"length": finite(self.length), "horizontal": finite(self.horizontal),
                 "z_range": list(self.z_range), "covers_plan": covered,
                 "gap": float(length / self.length - 1) if covered else None}
 
@@ -348,7 +349,8 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
     """The lower bound and up to ``routes`` seed paths for a :class:`~thetaplan.problem.PathProblem` on flat ground.
 
     One visibility graph serves both. The bound's footprints are the smallest zones over the altitudes Z
-    (:func:`bound_altitudes`, :func:`bound_radii`), shrunk by 1e-9 relative; the seeds follow :func:`distinct_routes` (:func:`seed_paths`).
+    (:func:`bound_altitudes`, :func:`bound_radii`), shrunk by 1e-9 relative; the seeds follow
+    :func:`distinct_routes` (:func:`seed_paths`).
     """
     if getattr(problem.scenario, "terrain", None) is not None:  # the footprints and the proof assume flat ground
         return Corridors(None, [], "no lower bound computed: the bound is for flat ground and this site has terrain")
