@@ -9,7 +9,10 @@ import numpy as np
 import pytest
 
 from thetaplan import cost as cost_module
-from thetaplan.cost import KERNEL_ENV, PathCost, Weights, numba_available, resolve_kernel
+from thetaplan.cost import PathCost
+from thetaplan.kernels import policy
+from thetaplan.kernels.policy import KERNEL_ENV, numba_available, resolve_kernel
+from thetaplan.scenario import Weights
 from thetaplan.errors import InputError
 from thetaplan.scenario import parse_scenario
 
@@ -21,16 +24,18 @@ MODELS = ["paper", "exact"]
 TERMS = ("length", "violation", "altitude", "total")
 
 
-def site(obstacles, offsets=((1, 0, 0), (-1, 0, 0)), band=(10, 30)):
-    """A 100 × 100 × 50 box; r_F = 1 and r_Q = 0.5 (r_Q + r_F = 1.5) with the default offsets."""
+def site(obstacles, offsets=((1, 0, 0), (-1, 0, 0)), band=(10, 30), **changes):
+    """A 100 × 100 × 50 box; r_F = 1 and r_Q = 0.5 (r_Q + r_F = 1.5) with the default offsets. The band applies to
+    the centroid, as in the paper's code that the reference translates; ``changes`` replace top-level keys."""
     return parse_scenario({
         "name": "kernel-test",
         "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]},
         "start": [10, 10, 20],
         "target": [90, 90, 20],
-        "altitude": {"min": band[0], "max": band[1]},
+        "altitude": {"min": band[0], "max": band[1], "applies_to": "centroid"},
         "obstacles": [{"center": list(c), "radius": r, "height": h} for c, r, h in obstacles],
         "formation": {"offsets": [list(o) for o in offsets], "uav_radius": 0.5},
+        **changes,
     }, source="kernel-test.yaml")
 
 
@@ -158,10 +163,10 @@ def test_kernel_choice(monkeypatch):
     monkeypatch.setenv(KERNEL_ENV, "numpy")
     assert resolve_kernel() == "numpy" and PathCost(ONE).kernel == "numpy"
     monkeypatch.setenv(KERNEL_ENV, "fortran")
-    with pytest.raises(InputError, match="THETAPLAN_KERNEL: unknown cost kernel 'fortran'"):
+    with pytest.raises(InputError, match="THETAPLAN_KERNEL: unknown kernel 'fortran'"):
         resolve_kernel()
     monkeypatch.delenv(KERNEL_ENV)
-    monkeypatch.setattr(cost_module, "numba_available", lambda: False)
+    monkeypatch.setattr(policy, "numba_available", lambda: False)
     assert resolve_kernel() == "numpy"
     with pytest.raises(InputError, match="kernel: the numba kernel needs numba"):
         resolve_kernel("numba")

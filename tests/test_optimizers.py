@@ -1,7 +1,7 @@
 """The optimisers: ask/tell contract, registry, the paper's update by hand, polish, determinism, peers, regression."""
 
 import dataclasses
-import importlib
+import importlib.util
 import math
 
 import numpy as np
@@ -23,8 +23,8 @@ def shifted_sphere(x: np.ndarray) -> np.ndarray:
 
 def make(name: str, seed: int = 0, n: int = 12, params=None):
     algorithm = get_algorithm(name)
-    if name in PEER_PACKAGES:
-        pytest.importorskip(PEER_PACKAGES[name], reason=f"{name} needs the bench extra")
+    if name in PEER_PACKAGES and importlib.util.find_spec(PEER_PACKAGES[name]) is None:  # no import: pyswarms
+        pytest.skip(f"{name} needs the bench extra")  # writes ./report.log when imported plainly
     rng = np.random.default_rng(seed)
     population = rng.uniform(LOWER, UPPER, size=(n, len(LOWER)))
     return algorithm.create(LOWER, UPPER, population, rng, params)
@@ -77,7 +77,7 @@ def test_registry_round_trip_and_params_validation():
 def test_paper_update_hand_worked():
     """One particle in [0, 1]²: θ = (−π/6, 0), pbest (0, π/6), gbest (π/6, π/6), Δθ = (0.1, −0.2), k = 1.
 
-    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. 4):
+    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. (5)):
     Δθ = 0.98·Δθ + 2·r1·(pbest − θ) + 2·r2·(gbest − θ) = (1.33006469, 0.75354470); θ' = θ + Δθ.
     """
     opt = ThetaPSO(np.zeros(2), np.ones(2), np.array([[0.25, 0.5]]), np.random.default_rng(0), PAPER_THETA_PSO)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import math
 import sys
 import time
 from pathlib import Path
@@ -10,12 +12,12 @@ from typing import Annotated, Callable, Optional
 
 import typer
 from typer.core import TyperGroup
-from rich.console import Console
-from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from thetaplan.errors import InputError
+from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
+from thetaplan.errors import InputError, Interrupted, caused_by_interrupt, literal
+from thetaplan.formation import CRUISE_SPEED
 from thetaplan.optimizers import REGISTRY
 
 _UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
@@ -38,44 +40,123 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
-console = Console()
-err_console = Console(stderr=True)
+console = make_console()
+err_console = make_console(stderr=True)
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from thetaplan import __version__
+
+        console.print(f"thetaplan {__version__}", highlight=False)
+        raise typer.Exit()
 
 
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[bool, typer.Option("--version", "-V", is_eager=True, callback=_print_version,
+                                          help="Print the version and exit.")] = False,
+) -> None:
     """Plan, export, show and simulate UAV formation paths with angle-encoded PSO."""
 
 EXIT_INPUT = 2
 EXIT_INFEASIBLE = 3
+EXIT_INTERRUPTED = 130
 
 
 def fail(message: str, code: int = EXIT_INPUT) -> typer.Exit:
     """Print one error line to stderr and return the Exit to raise."""
-    err_console.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold red]error:[/] {literal(message)}", highlight=False, soft_wrap=True)
     return typer.Exit(code)
 
 
+def warn(message: str) -> None:
+    """One warning line on stderr (``message`` is shown literally)."""
+    err_console.print(f"[bold yellow]warning:[/] {literal(message)}", highlight=False, soft_wrap=True)
+
+
+def say(text: str) -> None:
+    """One line on stdout, shown literally (paths and names the user chose)."""
+    console.print(literal(text), highlight=False, soft_wrap=True)
+
+
+def _interrupted(exc: BaseException, first_written: int) -> typer.Exit:
+    """Ctrl-C or SIGTERM: one line saying what was kept (docs/errors.md), exit 130."""
+    from thetaplan.atomic import WRITTEN
+
+    if isinstance(exc, Interrupted) and str(exc):
+        return fail(str(exc), EXIT_INTERRUPTED)
+    kept = WRITTEN[first_written:]
+    what = f"kept {', '.join(map(str, kept))}" if kept else "kept every file as it was, nothing half-written"
+    return fail(f"interrupted: {what}", EXIT_INTERRUPTED)
+
+
 def reports_input_errors(command: Callable) -> Callable:
-    """Turn :class:`InputError` from a command into one line on stderr and exit status 2."""
+    """Turn :class:`InputError` from a command into one line on stderr and exit status 2; Ctrl-C into one line and
+    exit 130; an output that fails while being written (disk full) into one line and exit 1."""
 
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
+        from thetaplan.atomic import WRITTEN
+
+        first_written = len(WRITTEN)
         try:
             return command(*args, **kwargs)
         except InputError as exc:
             raise fail(exc.line()) from None
+        except typer.Exit:
+            raise
+        except OSError as exc:
+            where = f"{exc.filename}: " if exc.filename else ""
+            raise fail(f"{where}cannot write: {exc.strerror or exc}", 1) from None
+        except BaseException as exc:  # noqa: BLE001 (Ctrl-C, also as numba's SystemError inside a compiled call)
+            if caused_by_interrupt(exc):
+                raise _interrupted(exc, first_written) from None
+            raise
 
     return wrapper
 
 
-def progress_bar(total: int, description: str) -> Progress:
-    """A rich progress bar, drawn only when stderr is a terminal."""
+PROGRESS_LINE_S = 10.0  # without a terminal, a progress line every this many seconds (none for shorter work)
+
+
+class _ProgressLines:
+    """What :func:`progress_bar` gives when stderr is not a terminal: a plain line now and then, never a bar."""
+
+    def __init__(self, description: str):
+        self.description, self.tasks, self.t0 = description, {}, time.monotonic()
+        self.last = self.t0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def add_task(self, name: str, total: int, status: str = "") -> int:
+        self.tasks[len(self.tasks)] = (name, total)
+        return len(self.tasks) - 1
+
+    def update(self, task: int, completed: int = 0, status: str = "") -> None:
+        now = time.monotonic()
+        if now - self.last >= PROGRESS_LINE_S:
+            self.last = now
+            name, total = self.tasks[task]
+            err_console.print(literal(f"{self.description}: {name} {completed}/{total} {status} "
+                                      f"({now - self.t0:.0f} s)"), highlight=False, soft_wrap=True)
+
+
+def progress_bar(total: int, description: str, output: Output | None = None) -> Progress | _ProgressLines:
+    """A rich progress bar when stderr is a terminal (hidden with ``--quiet``/``--json``); else a plain progress line
+    every :data:`PROGRESS_LINE_S` seconds."""
+    if not err_console.is_terminal:
+        return _ProgressLines(description)
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-        console=err_console, disable=not err_console.is_terminal, transient=False,
+        console=err_console, disable=output is not None and not output.human, transient=False,
     )
 
 
@@ -83,9 +164,114 @@ def _scenario_source(scenario: Optional[Path]) -> str:
     return str(scenario) if scenario is not None else "embedded bridge scenario"
 
 
+SpeedOption = Annotated[float, typer.Option(
+    help="Cruise speed on the longest UAV path, 0.1-30 m/s; the others are scaled to arrive together.")]
+MaxMemoryOption = Annotated[Optional[float], typer.Option(
+    "--max-memory", metavar="GIB", help="Refuse work estimated to need more memory than this, GiB (default 4).",
+    show_default=False)]
+
+
+def _check_budget(budget, max_memory: Optional[float]) -> None:
+    """Refuse work estimated above the memory limit (exit 2); announce it when it will take over a minute."""
+    from thetaplan.budget import ANNOUNCE_S, check, describe_time
+
+    check(budget, max_memory)
+    if budget.seconds > ANNOUNCE_S:
+        err_console.print(literal(f"estimate: {budget.what} will take about {describe_time(budget.seconds)} "
+                                  f"(lower {budget.lowers} to shorten it)"), highlight=False, soft_wrap=True)
+
+
+def _plan_budget(site, settings):
+    from thetaplan.budget import plan_budget
+
+    return plan_budget(len(site.obstacles), settings.particles, settings.waypoints, settings.iterations,
+                       settings.subdivisions, settings.restarts)
+
+
+
+
+def _check_speed(speed: float) -> None:
+    if not (math.isfinite(speed) and 0.1 <= speed <= 30.0):
+        raise InputError(None, "--speed", f"must be a finite number in [0.1, 30] m/s (got {speed})")
+
+
 AlgorithmOption = Annotated[
     Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
 ]
+EndOption = Annotated[Optional[str], typer.Option(
+    help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
+         "(return to launch at --rtl-alt). Default: the plan's (on export), else the first of these certified on the "
+         "site.",
+    show_default=False)]
+RtlAltOption = Annotated[Optional[float], typer.Option(
+    "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
+    "60 m PX4).", show_default=False)]
+FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
+MarginOption = Annotated[Optional[float], typer.Option(
+    min=0.0, max=1000.0, help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
+    "mission model leaves out (wind drift, corner cutting). Default: the plan's (on export), else 0.",
+    show_default=False)]
+
+
+def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
+                 margin: Optional[float] = None):
+    """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
+    from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
+
+    if end is not None and end not in ENDS:
+        raise InputError(None, "--end", f"must be one of {', '.join(ENDS)} (got {end!r})")
+    if firmware not in FIRMWARES:
+        raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
+
+
+def certified_mission(result, spec, chosen: bool):
+    """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
+    end certified on the site (reverse, land, rtl) is taken."""
+    import dataclasses
+
+    from thetaplan.mission import safe_ends
+
+    if not chosen and result.feasible:
+        safe = safe_ends(result.names, result.paths, result.scenario, spec)
+        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
+    return result.with_mission(spec)
+
+
+def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
+    """Exit 3 if the plan's path is collision-free but its missions are not, naming the leg, the obstacle and the
+    certified ends; with ``force`` only a warning. (A colliding path is refused by the caller first.)"""
+    from thetaplan.mission import safe_ends
+
+    cert = made.mission
+    if cert.feasible or not made.feasible:
+        return
+    safe = safe_ends(made.names, made.paths, made.scenario, cert.spec)
+    others = ", ".join(f"--end {e}" for e in safe) or "none of --end reverse, land, rtl at these settings"
+    rtl = f" --rtl-alt {cert.spec.return_alt:g}" if cert.spec.end == "rtl" else ""
+    message = (f"--end {cert.spec.end}{rtl}: the mission is NOT collision-free{where}: "
+               f"{cert.describe(made.names)}; certified alternatives: {others}")
+    if not force:
+        raise fail(message + " (pass --force to accept it anyway)", EXIT_INFEASIBLE)
+    err_console.print(f"[bold red]warning:[/] {literal(message)} (--force)", highlight=False, soft_wrap=True)
+
+
+def mission_rows(table: Table, cert, names: list[str]) -> None:
+    """The mission certificate's lines of a summary table."""
+    spec, sep = cert.spec, cert.separation
+    rtl = f" at {spec.return_alt:g} m" if spec.end == "rtl" else ""
+    verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
+    table.add_row("mission", f"end {spec.end}{rtl} ({spec.firmware}), {spec.speed:g} m/s: {verdict}; "
+                  f"{max(cert.durations):.1f} s take-off to landing")
+    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
+    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
+                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    if len(names) > 1:
+        table.add_row("  separation", f"{sep.distance:.2f} m between {names[sep.pair[0]]} and {names[sep.pair[1]]} "
+                      f"at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if cert.band:
+        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
+            f"{names[n]} {low:.2f}–{high:.2f} m" for n, low, high in cert.band) + "[/]")
 
 
 @app.command()
@@ -97,46 +283,81 @@ def plan(
     particles: Annotated[Optional[int], typer.Option(help="Swarm size N (default 100).")] = None,
     waypoints: Annotated[Optional[int], typer.Option(help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(help="Iterations (default 300).")] = None,
-    subdivisions: Annotated[Optional[int], typer.Option(help="Segments per leg for J2, J3 (default 8).")] = None,
+    subdivisions: Annotated[Optional[int], typer.Option(
+        help="Segments per leg where obstacles and the altitude band are checked (default 8).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
+    cost: Annotated[Optional[str], typer.Option(
+        help="Cost model: paper (length + weighted violation + altitude) or spso (the SPSO benchmark's cost) (default paper).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Plan file to write.")] = Path("plan.json"),
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
+    end: EndOption = None,
+    rtl_alt: RtlAltOption = None,
+    firmware: FirmwareOption = "ardupilot",
+    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+        "Keep a plan or an --end that is not certified: write it even over a collision-free --out."))] = False,
+    max_memory: MaxMemoryOption = None,
 ) -> None:
-    """Plan a collision-free formation path and write the plan JSON."""
-    from thetaplan.atomic import check_writable
+    """Plan a collision-free formation path, certify the missions flown, and write the plan JSON."""
+    from thetaplan.atomic import check_target
     from thetaplan.diagnose import prepare
     from thetaplan.planner import plan as run_plan
 
+    output = Output(as_json, quiet)
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
-        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts,
+        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts, cost=cost,
     )
-    check_writable(out, inputs=(scenario,))
+    spec = mission_spec(end, rtl_alt, firmware)
+    check_target(out, inputs=(scenario,))
+    keep = None if force else _feasible_plan_at(out)
+    if keep is not None:
+        check_target(keep, "--out", inputs=(scenario,))
     report_findings(findings, _scenario_source(scenario))
+    _check_budget(_plan_budget(site, settings), max_memory)
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
-    with progress_bar(total, "planning") as bar:
+    with progress_bar(total, "planning", output) as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
         result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
+    result = certified_mission(result, spec, end is not None)
+    target = keep if keep is not None and not result.feasible else out
     try:
-        written = result.write(out)
+        written = result.write(target)
     except OSError as exc:
-        raise fail(f"{out}: cannot write the plan: {exc.strerror or exc}", 1) from None
-    _print_summary(result, _scenario_source(scenario), written, time.perf_counter() - t0)
+        raise fail(f"{target}: cannot write the plan: {exc.strerror or exc}", 1) from None
+    wall_s = time.perf_counter() - t0
+    output.print(_plan_table(result, _scenario_source(scenario), written, wall_s))
+    output.emit(_plan_json(result, _scenario_source(scenario), written, wall_s))
     if not result.feasible:
+        kept = f"; {out}, a collision-free plan, is kept (--force replaces it)" if target != out else ""
         raise fail(
-            f"the plan is NOT collision-free (written to {written} with feasible: false): "
+            f"the plan is NOT collision-free (written to {written} with feasible: false{kept}): "
             f"{result.certificate.describe([u.name for u in result.uavs])}; more independent runs may find one: "
             f"--restarts {max(3, 2 * settings.restarts)}",
             EXIT_INFEASIBLE,
         )
+    refuse_unsafe_mission(result, force, f" (written to {written})")
 
 
-def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
-    table = Table(title=f"thetaplan plan — {result.scenario.name} ({source})", show_header=False, box=None)
-    table.add_column(style="bold")
-    table.add_column()
+def _feasible_plan_at(out: Path) -> Path | None:
+    """Where a plan that is not collision-free goes if ``out`` holds a collision-free plan (which it must not
+    silently replace): ``NAME.infeasible.json`` beside it; None if ``out`` holds no such plan."""
+    import json
+
+    try:
+        data = json.loads(out.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return None
+    if isinstance(data, dict) and data.get("format") == "thetaplan-plan/1" and data.get("feasible") is True:
+        return out.with_name(f"{out.stem}.infeasible{out.suffix or '.json'}")
+    return None
+
+
+def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
+    table = key_value_table(literal(f"thetaplan plan — {result.scenario.name} ({source})"))
     c = result.cost
     s = result.settings
     table.add_row("algorithm", f"{s.algorithm}  seed {s.seed}  {s.particles} particles × {len(result.history)} iterations")
@@ -147,21 +368,74 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
         table.add_row("restarts", f"best of {len(runs)} runs (costs {costs}): run seed {kept['seed']}")
     table.add_row("cost J", f"{c['total']:.3f}")
     table.add_row("  length J1", f"{c['length']:.3f} m")
-    table.add_row("  violation J2", f"{c['violation']:.3g}  ({s.violation} model)")
+    table.add_row("  violation J2", f"{c['violation']:.3g}  ({'spso threats' if s.cost == 'spso' else s.violation + ' model'})")
     table.add_row("  altitude J3", f"{c['altitude']:.3f}")
-    clearance = result.certificate.clearance
-    table.add_row("clearance", f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {result.scenario.formation.uav_radius} m)")
+    if "smoothness" in c:
+        table.add_row("  smoothness J4", f"{c['smoothness']:.3f}  (spso cost)")
+    band = result.certificate.band
+    table.add_row("altitude band", "every UAV inside it" if not band else f"[yellow]{len(band)} excursions[/], the "
+                  f"largest {max(b.excess for b in band):.2f} m ({result.uavs[band[0].uav].name} {band[0].where})")
+    table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
     if "bound" in result.extra:
         table.add_row("optimality", f"length {c['length']:.2f} m, {result.extra['bound']['summary']}")
     if "fallback" in result.extra:
         table.add_row("fallback", result.extra["fallback"])
+    if result.mission is not None:
+        mission_rows(table, result.mission, result.names)
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
-    table.add_row("written", str(written))
-    console.print(table)
+    table.add_row("written", literal(written))
+    return table
+
+
+def _plan_json(result, source: str, written: Path, wall_s: float) -> dict:
+    """``plan --json``: the summary's numbers (the plan file holds the paths)."""
+    s = result.settings
+    return {
+        "command": "plan", "scenario": result.scenario.name, "source": source, "written": str(written),
+        "algorithm": s.algorithm, "seed": s.seed, "particles": s.particles, "iterations": len(result.history),
+        "violation_model": s.violation, "cost": result.cost, "feasible": result.feasible,
+        "clearance": result.certificate.clearance, "uav_radius": result.scenario.formation.uav_radius,
+        "conflicts": [dataclasses.asdict(c) for c in result.certificate.conflicts],
+        "iterations_to_converge": result.iterations_to_converge, "evaluations": result.evaluations,
+        "elapsed_s": result.elapsed_s, "wall_s": wall_s, **result.extra,
+    }
+
+
+# --- init ---
+
+
+@app.command()
+@reports_input_errors
+def init(
+    folder: Annotated[Path, typer.Argument(metavar="[DIR]", help="Folder to write site.yaml into (default: here).")] = Path("."),
+    force: Annotated[bool, typer.Option("--force/--no-force", help="Overwrite an existing site.yaml.")] = False,
+) -> None:
+    """Write a commented template scenario (the bridge) as DIR/site.yaml, to edit into your own site."""
+    from importlib.resources import files
+
+    from thetaplan.atomic import check_folder, check_writable, write_text_atomic
+
+    check_folder(folder, "DIR")
+    target = folder / "site.yaml"
+    if target.exists() and not force:
+        raise InputError(target, None, "already exists; pass --force to overwrite it")
+    check_writable(target, "DIR")
+    text = files("thetaplan").joinpath("data", "template.yaml").read_text(encoding="utf-8")
+    written = write_text_atomic(target, text)
+    console.print(str(written), markup=False, highlight=False, soft_wrap=True)
+    err_console.print(f"next: thetaplan validate {written} && thetaplan plan {written}", markup=False, highlight=False,
+                      soft_wrap=True)
+
+
+def _clearance_text(clearance: float, uav_radius: float) -> str:
+    """The certificate's clearance in words; infinite means that no obstacle is at any altitude a UAV flies."""
+    if math.isinf(clearance):
+        return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} m)"
+    return f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {uav_radius:g} m)"
 
 
 # --- export ---
@@ -170,14 +444,7 @@ def _print_summary(result, source: str, written: Path, wall_s: float) -> None:
 def _print_paths(paths: list[Path]) -> None:
     """The files a command wrote, one per line."""
     for path in paths:
-        console.print(str(path), highlight=False, soft_wrap=True)
-
-
-def _folder_option(path: Path, option: str) -> Path:
-    """``path`` as an output folder: it must not be an existing file."""
-    if path.exists() and not path.is_dir():
-        raise InputError(path, option, "is a file, expected a folder")
-    return path
+        say(str(path))
 
 
 def _refuse_infeasible(result, path: Path, force: bool) -> None:
@@ -191,28 +458,83 @@ def _refuse_infeasible(result, path: Path, force: bool) -> None:
         )
 
 
+def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
+    """The plan, checked against ``scenario`` if given (a plan file can be edited: docs/errors.md, "Trust")."""
+    from thetaplan.planner import check_plan_matches, read_plan
+
+    result = read_plan(plan_file)
+    if scenario is not None:
+        from thetaplan.scenario import load_scenario
+
+        check_plan_matches(result, load_scenario(scenario), plan_file)
+    return result
+
+
+def _note_own_site(plan_file: Path, scenario: Optional[Path]) -> None:
+    """Say plainly, after the work, when a plan was certified against the site stored in it only."""
+    if scenario is None:
+        err_console.print(literal(f"note: {plan_file}: certified against the site stored in the plan file only; "
+                                  "give --scenario SITE to check it against your site"), highlight=False,
+                          soft_wrap=True)
+
+
+ScenarioOption = Annotated[Optional[Path], typer.Option(
+    "--scenario", "-s", help="The scenario the plan was made for: check that the plan's site is this one.")]
+
+
 @app.command()
 @reports_input_errors
 def export(
     plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
-    formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, csv (comma-separated) or all.")] = "all",
+    formats: Annotated[str, typer.Option("--format", "-f", help="waypoints, plan, geojson, kml, kmz, csv (comma-separated) or all.")] = "all",
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write the files into.")] = Path("mission"),
-    speed: Annotated[float, typer.Option(min=0.1, max=30.0, help="Cruise speed on the longest UAV path, m/s; the others are scaled to arrive together.")] = 5.0,
-    end: Annotated[str, typer.Option(help="Last mission item: rtl (return to launch) or land (at the target).")] = "rtl",
-    force: Annotated[bool, typer.Option("--force", help="Export even a plan that is not collision-free.")] = False,
+    speed: SpeedOption = CRUISE_SPEED,
+    end: EndOption = None,
+    rtl_alt: RtlAltOption = None,
+    firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
+                                                        "ardupilot).", show_default=False)] = None,
+    margin: MarginOption = None,
+    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan or an end that is not collision-free.")] = False,
+    alt_frame: Annotated[str, typer.Option(
+        help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
+    scenario: ScenarioOption = None,
 ) -> None:
-    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML and CSV."""
-    from thetaplan.export import ExportOptions, export as write_exports, parse_formats
-    from thetaplan.planner import read_plan
+    """Export a plan as ground-station missions (.waypoints, .plan), GeoJSON, KML, KMZ and CSV; the missions are
+    certified end to end first (--end: the plan's end unless given)."""
+    import dataclasses
 
-    if end not in ("rtl", "land"):
-        raise InputError(None, "--end", f"must be 'rtl' or 'land' (got {end!r})")
+    from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.export import ExportOptions, parse_formats, render, write_files
+
+    if alt_frame not in ("relative", "terrain", "amsl"):
+        raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
+    _check_speed(speed)
     names = parse_formats(formats)
-    _folder_option(out, "--out")
-    result = read_plan(plan_file)
+    check_folder(out, "--out")
+    result = _read_plan_for(plan_file, scenario)
+    recorded = result.mission.spec if result.mission is not None else None
+    spec = mission_spec(end or (recorded.end if recorded else None),
+                        rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
+                        firmware or (recorded.firmware if recorded else "ardupilot"), speed,
+                        margin if margin is not None or recorded is None else recorded.margin)
     _refuse_infeasible(result, plan_file, force)
-    written = write_exports(result, names, out, ExportOptions(speed=speed, end=end), source=f"{plan_file}: site")
-    _print_paths(written)
+    result = certified_mission(result, spec, end is not None or recorded is not None)
+    refuse_unsafe_mission(result, force, f" ({plan_file})")
+    options = ExportOptions(**dataclasses.asdict(result.mission.spec), alt_frame=alt_frame)
+    files = render(result, names, options, source=f"{plan_file}: site")
+    check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
+    _print_paths(write_files(files, out))
+    _note_own_site(plan_file, scenario)
+    m = result.mission
+    status = "certified" if m.feasible else "NOT certified"
+    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
+                      f"leg{apart}", highlight=False, soft_wrap=True)
+    if m.spec.end == "rtl":
+        param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
+            f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
+        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
+                          highlight=False, soft_wrap=True)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
 
@@ -228,24 +550,27 @@ def show(
     html: Annotated[Optional[Path], typer.Option("--html", help="Self-contained interactive HTML viewer to write.")] = None,
 ) -> None:
     """Draw a plan: PNG figures (--out DIR) and/or an interactive offline HTML viewer (--html FILE)."""
+    from thetaplan.atomic import all_or_nothing, check_folder, check_target, check_targets
     from thetaplan.planner import read_plan
 
     if out is None and html is None:
         raise InputError(None, "--out/--html", "give --out DIR for PNG figures and/or --html FILE for the viewer")
     if out is not None:
-        _folder_option(out, "--out")
-    if html is not None and html.is_dir():
-        raise InputError(html, "--html", "is a folder, expected an .html file name")
+        check_folder(out, "--out")
+    if html is not None:
+        check_target(html, "--html", inputs=(plan_file,))
     result = read_plan(plan_file)
     written: list[Path] = []
-    if out is not None:
-        from thetaplan.plots import write_figures
+    with all_or_nothing():
+        if out is not None:
+            from thetaplan.plots import figure_paths, write_figures
 
-        written += write_figures(result, out)
-    if html is not None:
-        from thetaplan.viewer import write_html
+            check_targets(figure_paths(result, out).values(), "--out", inputs=(plan_file, html))
+            written += write_figures(result, out)
+        if html is not None:
+            from thetaplan.viewer import write_html
 
-        written.append(write_html(result, html))
+            written.append(write_html(result, html))
     _print_paths(written)
     if not result.feasible:
         err_console.print("[bold red]warning:[/] this plan is NOT collision-free (feasible: false)")
@@ -268,50 +593,70 @@ def simulate(
     jitter: Annotated[Optional[float], typer.Option(metavar="S", help="Extra delay, uniform in [0, S] (default 0.02).")] = None,
     rate: Annotated[Optional[float], typer.Option(metavar="HZ", help="Broadcast rate per UAV, Hz (default 10).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed of noise, gusts and link.")] = 0,
+    speed: SpeedOption = CRUISE_SPEED,
+    max_memory: MaxMemoryOption = None,
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
+    from thetaplan.atomic import check_folder, check_targets
     from thetaplan.planner import read_plan
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
-    from thetaplan.simulate.output import write_outputs
+    from thetaplan.simulate.output import output_paths, write_outputs
+    from thetaplan.simulate.run import flight_budget
 
-    params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed)
+    params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed, speed)
+    check_folder(out, "--out")
+    check_targets(output_paths(out), "--out", inputs=(plan_file,))
     flight_plan = read_plan(plan_file)
+    if flight_plan.mission is None and flight_plan.feasible:  # a plan file without one: the default certified end
+        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+    _check_budget(flight_budget(flight_plan, params), max_memory)
     if not flight_plan.feasible:
-        err_console.print(f"[yellow]warning:[/] {plan_file} is NOT collision-free as planned; simulating it anyway")
+        warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
     names = [u.name for u in flight_plan.uavs]
     with progress_bar(100, "simulating") as bar:
         task = bar.add_task(params.engine, total=100, status="")
         flight = run_simulation(flight_plan, params, progress=lambda f: bar.update(task, completed=round(100 * f)))
-    metrics = flight_metrics(flight, flight_plan.scenario, names)
+    metrics = flight_metrics(flight, flight_plan.scenario, names, flight_plan.mission)
     written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
     _print_simulation_summary(metrics, out, written)
     if not metrics["collision_free"]:
         raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
                    f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
                    EXIT_INFEASIBLE)
+    if not metrics["completed"]:
+        raise fail(f"the simulated flight did not complete: not every UAV reached its target; see "
+                   f"{out / 'metrics.json'}", EXIT_INFEASIBLE)
 
 
 def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
-    per_uav = Table(title=f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}")
-    for column in ("UAV", "RMS err m", "max err m", "closest m", "clear m", "arrive s", "dist m"):
-        per_uav.add_column(column, justify="right")
+    per_uav = numeric_table(
+        f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}",
+        ["UAV", "tracking error RMS m", "tracking error max m", "closest-point error RMS m", "clearance m",
+         "arrival s", "distance m"],
+    )
     fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
     for u in m["uavs"]:
         per_uav.add_row(u["name"], fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
                         fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
                         fmt(u["distance"], ".1f"))
     console.print(per_uav)
-    table = Table(show_header=False, box=None)
-    table.add_column(style="bold")
-    table.add_column()
+    table = key_value_table()
     verdict = "[green]yes[/]" if m["collision_free"] else "[bold red]NO[/]"
     table.add_row("collision-free", f"{verdict} (clearance {fmt(m['min_obstacle_clearance'])} m ≥ {m['uav_radius']} m, "
                   f"closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {2 * m['uav_radius']} m)")
+    table.add_row("tracking error", f"RMS ≤ {m['max_rms_tracking_error']:.2f} m, max "
+                  f"{max(u['max_tracking_error'] for u in m['uavs']):.2f} m (flown vs planned at equal time)")
     table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
     table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
                   + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    planned = m.get("planned_mission")
+    if planned is not None:
+        table.add_row("mission", f"take-off to landing, end {planned['end']}: "
+                      f"{'landed' if m['landed'] else '[bold red]not landed[/]'}; closest UAVs certified "
+                      f"{fmt(planned['min_separation'])} m, flown {m['min_inter_uav_distance']:.2f} m; clearance certified "
+                      f"{fmt(planned['min_obstacle_clearance'])} m, flown {fmt(m['min_obstacle_clearance'])} m")
     link = m["link"]
     table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
                   f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
@@ -323,78 +668,119 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
 # --- compare ---
 
 
+COMPARE_DEFAULTS = {"algorithms": "theta-pso,pso", "runs": 30, "seed": 0}
+
+
 @app.command()
 @reports_input_errors
 def compare(
-    scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
-    algorithms: Annotated[str, typer.Option("--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}).")] = "theta-pso,pso",
-    runs: Annotated[int, typer.Option(min=1, help="Seeded runs per algorithm.")] = 30,
+    scenario: Annotated[Optional[Path], typer.Argument(
+        help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge (with --resume: the stored one).")] = None,
+    algorithms: Annotated[Optional[str], typer.Option(
+        "--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}; default theta-pso,pso).")] = None,
+    runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
-    seed: Annotated[int, typer.Option(min=0, help="Root seed; every run's seed is spawned from it (see docs/compare.md).")] = 0,
+    seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,
     workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Keep the finished runs in --out and do the rest.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite a compare already in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume/--no-resume", help=(
+        "Keep the finished runs in --out and do the rest, with the stored settings; an option that changes "
+        "them needs --force."))] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+        "Overwrite a compare already in --out; with --resume, accept changed settings and redo the runs they "
+        "change."))] = False,
     particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
     waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
+    max_memory: MaxMemoryOption = None,
 ) -> None:
     """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
-    from thetaplan.experiments import CompareInterrupted, Experiment, make_backend, run_compare
+    from thetaplan.experiments import Experiment, make_backend, remembered_options, run_compare
     from thetaplan.scenario import load_scenario
 
+    output = Output(as_json, quiet)
     if violation is not None and violation not in ("paper", "exact"):
         raise InputError(None, "--violation", f"must be 'paper' or 'exact' (got {violation!r})")
-    site = load_scenario(scenario)
-    names = [a.strip() for a in algorithms.split(",") if a.strip()]
-    experiment = Experiment.resolve(
-        site, names, runs, seed, particles=particles, waypoints=waypoints, iterations=iterations, violation=violation,
-    )
+    stored = remembered_options(out) if resume else {}
+    given = {"algorithms": algorithms, "runs": runs, "seed": seed, "particles": particles, "waypoints": waypoints,
+             "iterations": iterations, "violation": violation}
+    options = {k: v if v is not None else stored.get(k, COMPARE_DEFAULTS.get(k)) for k, v in given.items()}
+    if options["runs"] is None:  # a compare.json written before the number of runs was stored
+        options["runs"] = COMPARE_DEFAULTS["runs"]
+    site = load_scenario(scenario) if scenario is not None or "scenario" not in stored else stored["scenario"]
+    names = options.pop("algorithms")
+    if isinstance(names, str):
+        names = [a.strip() for a in names.split(",") if a.strip()]
+    experiment = Experiment.resolve(site, names, options.pop("runs"), options.pop("seed"), **options)
+    _check_compare_budget(experiment, workers, dask, max_memory)
     t0 = time.perf_counter()
-    with progress_bar(runs * len(names), "runs") as bar:
-        task = bar.add_task("runs", total=runs * len(names), status="")
+    total = experiment.runs * len(names)
+    with progress_bar(total, "runs", output) as bar:
+        task = bar.add_task("runs", total=total, status="")
 
         def show(finished: int, total: int, record) -> None:
             status = "" if record is None else f"{record.algorithm} #{record.index}: J={record.cost:.2f}"
             bar.update(task, completed=finished, status=status)
 
-        try:
-            result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
-        except CompareInterrupted as exc:
-            raise fail(str(exc), 130) from None
-    _print_compare(result.summary, result.written, time.perf_counter() - t0)
+        result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
+    wall_s = time.perf_counter() - t0
+    _print_compare(output, result.summary, result.written, wall_s)
+    output.emit({"command": "compare", **result.summary, "written": [str(p) for p in result.written], "wall_s": wall_s})
 
 
-def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
-    table = Table(title=f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}")
-    for column in ("algorithm", "feasible", "min J", "median J", "max J", "length m", "converge it", "1 % of best",
-                   "time s"):
-        table.add_column(column, justify="left" if column == "algorithm" else "right", no_wrap=column == "algorithm")
+def _check_compare_budget(experiment, workers: Optional[int], dask: Optional[str], max_memory: Optional[float]) -> None:
+    """Every local worker holds one run at a time: memory is the largest run's times the local workers; time is
+    the sum of the runs spread over them."""
+    import dataclasses
+    import os
+
+    budgets = [_plan_budget(experiment.scenario, s) for s in experiment.settings]
+    local = 1 if dask is not None and dask != "local" else min(workers or os.cpu_count() or 1, experiment.runs * len(budgets))
+    largest = max(budgets, key=lambda b: b.bytes)
+    seconds = sum(b.seconds for b in budgets) * experiment.runs / local
+    _check_budget(dataclasses.replace(largest, what=f"the compare ({local} worker(s))", bytes=largest.bytes * local,
+                                      seconds=seconds, lowers=f"--workers, {largest.lowers.replace(' or --restarts', '')} or --runs"),
+                  max_memory)
+
+
+def _print_compare(output: Output, summary: dict, written: list[Path], wall_s: float) -> None:
+    """Two tables that fit 80 columns: the costs, then the convergence."""
+    if not output.human:
+        return
+    title = literal(f"thetaplan compare — {summary['scenario']}, {summary['runs']} runs each, seed {summary['seed']}")
+    costs = numeric_table(title, ["algorithm", "feasible", "min J", "median J", "max J", "median length m",
+                                  "median time s"])
+    convergence = numeric_table(None, ["algorithm", "iterations to converge (median)", "interquartile range",
+                                       "iterations to 1 % of best (median)", "runs that got there"])
     for name, a in summary["algorithms"].items():
         c, it, best = a["cost"], a["iterations_to_converge"], a["iterations_to_best"]
         feasible = f"{a['feasible']}/{a['runs']}"
-        table.add_row(
+        costs.add_row(
             name, feasible if a["feasible"] == a["runs"] else f"[bold red]{feasible}[/]", f"{c['min']:.2f}",
-            f"{c['median']:.2f}", f"{c['max']:.2f}", f"{a['median_length']:.2f}",
-            f"{it['median']:.0f} [{it['q1']:.0f}–{it['q3']:.0f}]",
-            f"{best['median']:.0f} ({best['reached']})" if best["median"] is not None else "never",
-            f"{a['median_elapsed_s']:.2f}",
+            f"{c['median']:.2f}", f"{c['max']:.2f}", f"{a['median_length']:.2f}", f"{a['median_elapsed_s']:.2f}",
         )
-    console.print(table)
-    console.print(
-        "medians; converge it = iterations to within 0.1 % of the run's final best, interquartile range in brackets; "
-        "1 % of best = iterations to within 1 % of the best cost of any run (runs that got there)", highlight=False,
+        convergence.add_row(
+            name, f"{it['median']:.0f}", f"{it['q1']:.0f}–{it['q3']:.0f}",
+            f"{best['median']:.0f}" if best["median"] is not None else "never", f"{best['reached']}",
+        )
+    output.print(costs)
+    output.print(convergence)
+    output.print(
+        "converge = within 0.1 % of the run's final best; 1 % of best = within 1 % of the best cost of any run",
+        highlight=False,
     )
     for t in summary["tests"]:
         p_cost, p_iter = ("undefined" if t[k]["p"] is None else f"{t[k]['p']:.3g}" for k in ("cost", "iterations_to_converge"))
-        console.print(
+        output.print(
             f"two-sided Mann–Whitney U, {t['a']} vs {t['b']}: final cost p = {p_cost}, "
             f"iterations to converge p = {p_iter}", highlight=False,
         )
-    console.print(f"wall time {wall_s:.1f} s; written:", highlight=False)
+    output.print(f"wall time {wall_s:.1f} s; written:", highlight=False)
     for path in written:
-        console.print(f"  {path}", highlight=False, soft_wrap=True)
+        output.print(literal(f"  {path}"), highlight=False, soft_wrap=True)
 
 
 # --- validate ---
@@ -408,8 +794,7 @@ def report_findings(findings, source: str) -> None:
     if error is not None:
         raise error
     for f in findings:
-        err_console.print(f"[bold yellow]warning:[/] {escape(f'{source}: {f.field}: {f.problem}')}", highlight=False,
-                          soft_wrap=True)
+        warn(f"{source}: {f.field}: {f.problem}")
 
 
 @app.command()
@@ -418,47 +803,148 @@ def validate(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+    quiet: QuietOption = False,
+    as_json: JsonOption = False,
+    missions: Annotated[Optional[list[Path]], typer.Option("--mission", help="Certify these .waypoints/.plan missions "
+                        "(edited ones too) against SCENARIO and each other; repeat for each UAV.", show_default=False)] = None,
+    firmware: Annotated[Optional[str], typer.Option(help="Autopilot of the missions: ardupilot or px4 (default: the "
+                        ".plan's firmwareType, else ardupilot).", show_default=False)] = None,
+    rtl_alt: RtlAltOption = None,
+    margin: MarginOption = None,
 ) -> None:
-    """Check a scenario (and a plan) without planning; exit 2 if planning cannot succeed, 3 if the plan collides."""
+    """Check a scenario (and a plan, or missions) without planning; exit 2 if planning cannot succeed, 3 if the plan or
+    a mission collides."""
     from thetaplan.diagnose import certain, prepare
     from thetaplan.planner import check_plan_matches, read_plan
 
-    if plan_file is not None:
-        made = read_plan(plan_file)
-        if scenario is None:
-            return _validate_plan(made, plan_file)
-    site, settings, findings = prepare(scenario, violation=violation)
-    if plan_file is not None:
-        check_plan_matches(made, site, plan_file)
-        _validate_plan(made, plan_file)
-    source = _scenario_source(scenario)
-    if not findings:
-        console.print(f"{source}: no findings ({settings.violation} violation model)", soft_wrap=True)
-        return
-    table = Table(title=f"thetaplan validate — {source} ({settings.violation} violation model)")
-    for column in ("severity", "field", "finding"):
-        table.add_column(column)
-    for f in findings:
-        style = "bold red" if f.severity == "certain" else "yellow"
-        table.add_row(f"[{style}]{f.severity}[/]", escape(f.field), escape(f.problem))
-    console.print(table)
+    if missions:
+        return _validate_missions(Output(as_json, quiet), scenario, missions, firmware, rtl_alt, margin or 0.0)
+    output = Output(as_json, quiet)
+    summary: dict = {"command": "validate"}
+    made = read_plan(plan_file) if plan_file is not None else None
+    findings = []
+    against = "against the site stored in the plan file only; give SCENARIO to check it against your site"
+    if made is None or scenario is not None:
+        site, settings, findings = prepare(scenario, violation=violation)
+        source = _scenario_source(scenario)
+        if made is not None:
+            check_plan_matches(made, site, plan_file)
+            against = f"against {source}"
+        summary.update(source=source, scenario=site.name, violation_model=settings.violation, certain=len(certain(findings)),
+                       findings=[{"severity": f.severity, "field": f.field, "problem": f.problem} for f in findings])
+        output.print(_findings_table(findings, source, settings.violation))
+    if made is not None:
+        summary.update(plan=str(plan_file), plan_scenario=made.scenario.name, feasible=made.feasible,
+                       clearance=made.certificate.clearance, certified=against,
+                       conflicts=[dataclasses.asdict(c) for c in made.certificate.conflicts])
+    output.emit(summary)
+    if made is not None:
+        _validate_plan(output, made, plan_file, against)
     if certain(findings):
         raise fail(f"{source}: {len(certain(findings))} certain finding(s): planning cannot succeed")
 
 
-def _validate_plan(made, source: Path) -> None:
-    """Print a plan's verdict; exit 3 if its certificate fails."""
+def _findings_table(findings, source: str, violation: str):
+    """The findings as a table (or one line when there are none)."""
+    if not findings:
+        return literal(f"{source}: no findings ({violation} violation model)")
+    table = Table(title=literal(f"thetaplan validate — {source} ({violation} violation model)"))
+    table.add_column("severity", no_wrap=True)
+    table.add_column("field", overflow="fold")
+    table.add_column("finding", overflow="fold")
+    for f in findings:
+        style = "bold red" if f.severity == "certain" else "yellow"
+        table.add_row(f"[{style}]{f.severity}[/]", literal(f.field), literal(f.problem))
+    return table
+
+
+def _validate_plan(output: Output, made, source: Path, against: str) -> None:
+    """Print a plan's verdict and its missions', saying what they were certified ``against``; exit 3 if
+    either certificate fails."""
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
-    console.print(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free "
-                  f"(clearance {made.certificate.clearance:.2f} m)", soft_wrap=True)
+    clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius)
+    output.print(literal(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free ({clearance}), "
+                         f"certified {against}"), highlight=False, soft_wrap=True)
+    if made.mission is not None:
+        table = key_value_table()
+        mission_rows(table, made.mission, made.names)
+        output.print(table)
+        refuse_unsafe_mission(made, False, f" ({source})")
+
+
+def _terminate(signum, frame) -> None:
+    """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
+    raise KeyboardInterrupt
+
+
+def _validate_missions(output: Output, scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt,
+                       margin: float) -> None:
+    """``validate --mission``: rebuild what each vehicle flies from its file and certify all of them together."""
+    from thetaplan.export.readback import read_mission
+    from thetaplan.geodesy import LocalFrame
+    from thetaplan.mission import FIRMWARES, MissionSpec, certify_missions, fly
+    from thetaplan.scenario import load_scenario
+
+    site = load_scenario(scenario)
+    source = _scenario_source(scenario)
+    if firmware is not None and firmware not in FIRMWARES:
+        raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    frame = LocalFrame.of(site, source)
+    read = [read_mission(f, frame, site.ground_height) for f in files]
+    chosen = {firmware or m.firmware or "ardupilot" for m in read}
+    if len(chosen) > 1:
+        raise InputError(None, "--firmware", f"the missions name different firmware ({', '.join(sorted(chosen))}): "
+                         "give --firmware")
+    spec = MissionSpec(firmware=chosen.pop(), rtl_alt=rtl_alt, margin=margin)
+    flown = []
+    for path, m in zip(files, read):
+        try:
+            flown.append(fly(m.name, m.home, m.items, spec.autopilot, spec.return_alt, site.ground_height))
+        except InputError as exc:
+            raise exc.with_source(path) from None
+    cert = certify_missions(flown, site, spec)
+    names = [m.name for m in flown]
+    output.emit({"command": "validate", "source": source, "missions": [str(f) for f in files], "firmware": spec.firmware,
+                 "feasible": cert.feasible, "clearance": cert.clearance,
+                 "separation": cert.separation.distance if len(flown) > 1 else None})
+    table = Table(title=literal(f"thetaplan validate — {len(files)} mission(s) on {site.name} ({source}), {spec.firmware}"),
+                  show_header=False, box=None)
+    table.add_column(style="bold")
+    table.add_column()
+    for m in flown:
+        ends = {20: "RTL", 21: "LAND"}
+        last = next((ends[it.command] for it in reversed(m.items) if it.command in ends), "hovers at its last waypoint")
+        table.add_row(literal(m.name), f"{len(m.items)} items, {len(m.legs)} legs, {m.duration:.1f} s, ends: {last}")
+    verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
+    table.add_row("missions", verdict)
+    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
+    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
+                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    sep = cert.separation
+    if len(flown) > 1:
+        table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
+                      f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+    if cert.band:
+        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
+            f"{literal(names[n])} {lo:.2f}–{hi:.2f} m" for n, lo, hi in cert.band) + "[/]")
+    output.print(table)
+    if not cert.feasible:
+        raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
 
 
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
+    import signal
+
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _terminate)
     try:
         app()
-    except KeyboardInterrupt:
-        err_console.print("interrupted")
-        sys.exit(130)
+    except BaseException as exc:  # an interrupt outside a command (while importing, parsing the options)
+        if not caused_by_interrupt(exc):
+            raise
+        err_console.print("error: interrupted: nothing written", highlight=False)
+        sys.exit(EXIT_INTERRUPTED)

@@ -25,7 +25,7 @@ YARDSTICK_TOL = 1e-2  # iterations_to_best: within 1 % of the best final cost of
 DEFINITIONS = {
     "seed": "run i of the j-th algorithm uses SeedSequence(seed, spawn_key=(j, i)).generate_state(1)[0] "
     "(= SeedSequence(seed).spawn(A)[j].spawn(R)[i]); replay with `thetaplan plan --algorithm NAME --seed SEED`; settings.NAME.seed is the root seed",
-    "cost": "final best cost J of a run (eq. 8: length, weighted violation and altitude terms)",
+    "cost": "final best cost J of a run (eq. (9): length, weighted violation and altitude terms)",
     "feasible_rate": "share of runs whose plan is collision-free and inside the bounds by the exact certificate",
     "iterations_to_converge": "first iteration (1-based) whose best cost is within 0.1 % of the run's final best",
     "iterations_to_best": "first iteration (1-based) whose best cost is within 1 % of best_cost_any_run, the best "
@@ -211,16 +211,16 @@ def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], pa
 
     fig = Figure(figsize=(7.5, 4.5), layout="constrained")
     ax = fig.subplots()
-    low, high = math.inf, 0.0
+    low = math.inf
     for name in summary["algorithms"]:
         histories = np.array([r.history for r in records if r.algorithm == name])  # (runs, iterations)
         q1, median, q3 = np.percentile(histories, [25, 50, 75], axis=0)
         k = np.arange(1, histories.shape[1] + 1)
         (line,) = ax.plot(k, median, label=f"{name}: median of {len(histories)} runs")
         ax.fill_between(k, q1, q3, color=line.get_color(), alpha=0.25, linewidth=0, label=f"{name}: interquartile range")
-        low, high = min(low, float(q1.min())), max(high, float(q3.max()))
+        low = min(low, float(q1.min()))
     ax.axhline(summary["best_cost_any_run"], color="0.4", linestyle=":", linewidth=1, label="best final cost of any run")
-    if low > 0 and high / low > 10:
+    if low > 0:  # log axis: penalties early on, metres at the end
         ax.set_yscale("log")
         plain = FuncFormatter(lambda value, _: f"{value:g}")
         ax.yaxis.set_major_formatter(plain)

@@ -3,14 +3,17 @@ centroid path and every UAV path, altitudes relative to the ground (flat ground 
 
 from __future__ import annotations
 
+import io
 import xml.etree.ElementTree as ET
+import zipfile
 
 import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.site import bounds_ring, circle_ring
+from thetaplan.export.site import bounds_ring, obstacle_rings
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
+from thetaplan.scenario import Obstacle
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 # KML colours are aabbggrr.
@@ -48,11 +51,13 @@ def _placemark(folder: ET.Element, name: str, style: str, description: str = "")
     return pm
 
 
-def _polygon(pm: ET.Element, coordinates: str, extrude: bool) -> None:
+def _polygon(pm: ET.Element, coordinates: str, extrude: bool, holes: tuple[str, ...] = ()) -> None:
     poly = _sub(pm, "Polygon")
     _sub(poly, "extrude", "1" if extrude else "0")
     _sub(poly, "altitudeMode", "relativeToGround" if extrude else "clampToGround")
     _sub(_sub(_sub(poly, "outerBoundaryIs"), "LinearRing"), "coordinates", coordinates)
+    for hole in holes:
+        _sub(_sub(_sub(poly, "innerBoundaryIs"), "LinearRing"), "coordinates", hole)
 
 
 def _line(pm: ET.Element, coordinates: str) -> None:
@@ -75,8 +80,10 @@ def document(plan: Plan, frame: LocalFrame) -> ET.Element:
     _sub(site, "name", "site")
     _polygon(_placemark(site, "operation space", "bounds"), _coordinates(frame, bounds_ring(s)), extrude=False)
     for k, ob in enumerate(s.obstacles):
-        pm = _placemark(site, f"obstacle {k}", "obstacle", f"radius {ob.radius} m, top {ob.height} m above ground")
-        _polygon(pm, _coordinates(frame, circle_ring(np.array(ob.center), ob.radius, ob.height, s.axes)), extrude=True)
+        shape = f"radius {ob.radius} m" if isinstance(ob, Obstacle) else f"prism{f' {ob.name}' if ob.name else ''}"
+        pm = _placemark(site, f"obstacle {k}", "obstacle", f"{shape}, top {ob.top} m above ground")
+        outer, *holes = (_coordinates(frame, r) for r in obstacle_rings(s, k, ob.top))
+        _polygon(pm, outer, extrude=True, holes=tuple(holes))
     paths = _sub(doc, "Folder")
     _sub(paths, "name", "paths")
     _line(_placemark(paths, "centroid", "centroid"), _coordinates(frame, plan.centroid))
@@ -85,9 +92,24 @@ def document(plan: Plan, frame: LocalFrame) -> ET.Element:
     return root
 
 
-@register("kml", "KML for Google Earth: site, extruded obstacles, centroid and UAV paths")
-def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+def kml_text(plan: Plan, frame: LocalFrame) -> str:
     tree = ET.ElementTree(document(plan, frame))
     ET.indent(tree)
     text = ET.tostring(tree.getroot(), encoding="unicode", xml_declaration=False)
-    return {f"{file_stem(plan)}.kml": '<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n"}
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n"
+
+
+@register("kml", "KML for Google Earth: site, extruded obstacles, centroid and UAV paths")
+def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
+    return {f"{file_stem(plan)}.kml": kml_text(plan, frame)}
+
+
+KMZ_TIMESTAMP = (1980, 1, 1, 0, 0, 0)  # a fixed date in the zip: the same plan gives the same bytes
+
+
+@register("kmz", "KMZ: the same KML zipped (doc.kml inside), one file to send or open in Google Earth")
+def render_kmz(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, bytes]:
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        archive.writestr(zipfile.ZipInfo("doc.kml", KMZ_TIMESTAMP), kml_text(plan, frame), zipfile.ZIP_DEFLATED)
+    return {f"{file_stem(plan)}.kmz": buffer.getvalue()}

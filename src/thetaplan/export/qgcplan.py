@@ -1,22 +1,35 @@
 """QGroundControl ``.plan`` JSON missions, one file per UAV (docs.qgroundcontrol.com, "Plan File Format").
 
-ArduPilot firmware, multirotor vehicle, relative altitudes; the operation space is an inclusion geofence polygon.
-No NaN anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used).
+The firmware chosen (ArduPilot or PX4), multirotor vehicle, relative altitudes (or those of ``--alt-frame``). The
+geofence holds the operation space as an inclusion polygon and every obstacle the UAV does not fly over, inflated by
+uav_radius + margin, as an exclusion circle (cylinders) or polygon (prisms) (docs/export.md, "Geofence"). No NaN
+anywhere (QGC writes NaN for "unchanged" params; JSON has no NaN, so 0 is used). The key ``thetaplan`` (ignored by
+QGC) notes the end chosen and the firmware parameters the certificate assumed.
 """
 
 from __future__ import annotations
 
 import json
 
+import numpy as np
+import shapely
+
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.export.mission import Mission, plan_missions
+from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_TERRAIN_ALT, Mission, plan_missions
 from thetaplan.export.site import bounds_ring
 from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import UavMission
 from thetaplan.planner import Plan
+from thetaplan.scenario import Obstacle
 
-FIRMWARE_ARDUPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
 ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home
+ALTITUDE_MODES = {FRAME_GLOBAL: 2, FRAME_GLOBAL_TERRAIN_ALT: 4}  # QGC's Absolute, TerrainFrame; else Relative
+
+
+def _mode(mission: Mission) -> int:
+    """QGC's AltitudeMode of the mission's positions (the first item is the take-off)."""
+    return ALTITUDE_MODES.get(mission.items[0].frame, ALTITUDE_MODE_RELATIVE)
 
 
 def _items(mission: Mission) -> list[dict]:
@@ -30,13 +43,66 @@ def _items(mission: Mission) -> list[dict]:
             "doJumpId": jump_id,
             "AMSLAltAboveTerrain": None,
             "Altitude": item.params[6],
-            "AltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "AltitudeMode": _mode(mission),
         }
         for jump_id, item in enumerate(mission.items, start=1)
     ]
 
 
-def plan_document(plan: Plan, frame: LocalFrame, mission: Mission) -> dict:
+def fenced_obstacles(plan: Plan, flown: UavMission, inflate: float) -> list[int]:
+    """The obstacles whose footprint, grown by ``inflate``, the route of ``flown`` never enters horizontally (shapely
+    distances, exact for circles): a fence has no height in QGC, ArduPilot or PX4, so an obstacle the UAV flies over
+    cannot be fenced for it."""
+    s = plan.scenario
+    route = shapely.LineString([flown.home[:2], *(leg.end[:2] for leg in flown.legs)]) if flown.legs \
+        else shapely.Point(flown.home[:2])
+    prisms = iter(s.prism_polygons)
+    shapes = [shapely.Point(ob.center[:2]) if isinstance(ob, Obstacle) else next(prisms) for ob in s.obstacles]
+    reach = [ob.radius + inflate if isinstance(ob, Obstacle) else inflate for ob in s.obstacles]
+    return [k for k, (shape, r) in enumerate(zip(shapes, reach)) if route.distance(shape) >= r]
+
+
+def geofence(plan: Plan, frame: LocalFrame, flown: UavMission, inflate: float) -> dict:
+    """The ``geoFence`` object: the operation space (inclusion polygon), then the obstacles ``flown`` keeps clear of,
+    grown by ``inflate``: cylinders as exclusion circles, prisms as exclusion polygons (their footprint buffered by
+    shapely, vertices not repeated, as QGC writes them)."""
+    s = plan.scenario
+
+    def latlon(ring):
+        return frame.to_geodetic(ring[:-1])[:, :2].tolist()
+
+    polygons = [{"inclusion": True, "polygon": latlon(bounds_ring(s)), "version": 1}]
+    circles = []
+    grown = s.footprints(inflate)
+    for k in fenced_obstacles(plan, flown, inflate):
+        ob = s.obstacles[k]
+        if isinstance(ob, Obstacle):
+            center = frame.to_geodetic(np.array(ob.center))[:2].tolist()
+            circles.append({"circle": {"center": center, "radius": ob.radius + inflate}, "inclusion": False,
+                            "version": 1})
+        else:
+            ring = np.array([[x, y, 0.0] for x, y in grown[k].exterior.coords])
+            polygons.append({"inclusion": False, "polygon": latlon(ring), "version": 1})
+    return {"version": 2, "circles": circles, "polygons": polygons}
+
+
+def firmware_note(options: ExportOptions) -> dict:
+    """What the certificate assumed of the vehicle: the end and the parameters to set before flight."""
+    fw = options.autopilot
+    if fw.name == "ardupilot":
+        params = {"RTL_ALT": round(options.return_alt * 100), "RTL_CLIMB_MIN": round(fw.rtl_climb_min * 100),
+                  "RTL_CONE_SLOPE": fw.rtl_cone_slope, "RTL_SPEED": 0, "WPNAV_SPEED_UP": round(fw.climb_speed * 100),
+                  "WPNAV_SPEED_DN": round(fw.descent_speed * 100), "LAND_SPEED": round(fw.land_speed * 100)}
+    else:
+        params = {"RTL_RETURN_ALT": options.return_alt, "RTL_DESCEND_ALT": fw.rtl_descend_alt, "RTL_CONE_ANG": 0,
+                  "RTL_TYPE": 0, "MPC_TKO_SPEED": fw.climb_speed, "MPC_Z_V_AUTO_DN": fw.descent_speed,
+                  "MPC_LAND_SPEED": fw.land_speed}
+    return {"end": options.end, "firmware": fw.name, "parameters": params,
+            "note": "the mission certificate assumed these vehicle parameters (units as the firmware's); check them "
+                    "before flight"}
+
+
+def plan_document(plan: Plan, frame: LocalFrame, mission: Mission, options: ExportOptions = ExportOptions()) -> dict:
     """The ``.plan`` JSON object of one UAV's mission."""
     return {
         "fileType": "Plan",
@@ -44,26 +110,24 @@ def plan_document(plan: Plan, frame: LocalFrame, mission: Mission) -> dict:
         "groundStation": "thetaplan",
         "mission": {
             "version": 2,
-            "firmwareType": FIRMWARE_ARDUPILOT,
+            "firmwareType": options.autopilot.autopilot,
             "vehicleType": VEHICLE_MULTIROTOR,
             "cruiseSpeed": mission.speed,
             "hoverSpeed": mission.speed,
-            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "globalPlanAltitudeMode": _mode(mission),
             "items": _items(mission),
             "plannedHomePosition": list(mission.home),
         },
-        "geoFence": {
-            "version": 2,
-            "circles": [],
-            "polygons": [{"inclusion": True, "polygon": frame.to_geodetic(bounds_ring(plan.scenario)[:-1])[:, :2].tolist(), "version": 1}],
-        },
+        "geoFence": geofence(plan, frame, mission.flown, plan.scenario.formation.uav_radius + options.margin),
         "rallyPoints": {"version": 2, "points": []},
+        "thetaplan": firmware_note(options),
     }
 
 
-@register("plan", "QGroundControl .plan JSON mission per UAV")
+@register("plan", "QGroundControl .plan JSON mission per UAV, with the site as a geofence")
 def render(plan: Plan, frame: LocalFrame, options: ExportOptions) -> dict[str, str]:
     return {
-        f"{file_stem(plan)}-{name}.plan": json.dumps(plan_document(plan, frame, mission), indent=2, allow_nan=False) + "\n"
+        f"{file_stem(plan)}-{name}.plan": json.dumps(plan_document(plan, frame, mission, options), indent=2,
+                                                     allow_nan=False) + "\n"
         for name, mission in plan_missions(plan, frame, options)
     }

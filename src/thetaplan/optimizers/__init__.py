@@ -28,6 +28,12 @@ class Algorithm:
         algorithm's registered hyper-parameters (not the class's defaults: ``theta-pso-paper`` is a ThetaPSO)."""
         return self.optimizer(lower, upper, population, rng, self.params if params is None else params)
 
+    def check_population(self, particles: int, params: Any = None, field: str = "particles") -> None:
+        """:class:`InputError` on ``field`` if this algorithm cannot run with ``particles`` (its minimum)."""
+        least = self.optimizer.min_population(self.params if params is None else params)
+        if particles < least:
+            raise InputError(None, field, f"{self.name} needs at least {least} particles (got {particles})")
+
     def make_params(self, overrides: Mapping[str, Any] | None, field: str = "planner.params") -> Any:
         """The default hyper-parameters with ``overrides`` applied; unknown names raise :class:`InputError`."""
         if not overrides:
@@ -59,9 +65,9 @@ def get_algorithm(name: str) -> Algorithm:
         raise InputError(None, "algorithm", f"unknown algorithm {name!r} (known: {', '.join(REGISTRY)})") from None
 
 
-register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO (eq. 4), per-dimension r1, r2, final polish")
-register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. 4)")
-register("pso", PSO, PSOParams(), "conventional PSO on positions (eq. 3)")
+register("theta-pso", ThetaPSO, ThetaPSOParams(), "angle-encoded PSO (eq. (5)), per-dimension r1, r2, final polish")
+register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. (5))")
+register("pso", PSO, PSOParams(), "conventional PSO on positions (eqs. (3)-(4))")
 register("graph+theta-pso", ThetaPSO, ThetaPSOParams(polish_share=0.9, polish_step=0.01),
          "theta-pso from a swarm seeded with visibility-graph corridors (the planner's graph stage, docs/bound.md), "
          "30 % swarm then a finer polish")
