@@ -137,7 +137,8 @@ def test_show_and_simulate_do_not_overwrite_their_input(tmp_path, feasible_plan)
 
 def test_a_colliding_plan_does_not_replace_a_collision_free_one_unless_forced(tmp_path, plan_file):
     data = bridge_data()
-    data["planner"] = {"weights": {"violation": 0.0}}  # the optimum is the straight line through the tower
+    # the optimum is the straight line through the tower; theta-pso, unseeded, has no corridor to fall back to
+    data["planner"] = {"weights": {"violation": 0.0}, "algorithm": "theta-pso"}
     site = write(tmp_path / "site.yaml", data)
     before = plan_file.read_bytes()
     r = invoke("plan", site, "--out", plan_file, "--particles", "30", "--iterations", "40")
@@ -225,7 +226,7 @@ def test_progress_lines_without_a_terminal(tmp_path, monkeypatch):
     monkeypatch.setattr("thetaplan.cli.PROGRESS_LINE_S", 0.0)
     r = invoke("plan", "--out", tmp_path / "p.json", *FAST)
     assert r.exit_code in (0, 3)
-    assert "planning: theta-pso 1/2 J=" in r.stderr and "planning: theta-pso 2/2 J=" in r.stderr
+    assert "planning: graph+theta-pso 1/2 J=" in r.stderr and "planning: graph+theta-pso 2/2 J=" in r.stderr
 
 
 # --- 12, 17. parsers: bounded YAML, duplicate keys ----------------------------------------------------------------
@@ -320,7 +321,7 @@ def test_a_second_compare_into_the_same_folder_is_refused_while_the_first_runs(t
 
 
 @pytest.mark.parametrize(("args", "word"), [
-    (["--particles", "3"], "theta-pso needs at least 4 particles (got 3)"),
+    (["--particles", "3"], "graph+theta-pso needs at least 4 particles (got 3)"),
     (["--algorithm", "cma-es", "--particles", "1"], "cma-es needs at least 2 particles (got 1)"),
     (["--algorithm", "de", "--particles", "4"], "de needs at least 5 particles (got 4)"),
 ])
@@ -335,7 +336,7 @@ def test_a_scenario_with_too_few_particles_fails_validate_and_plan(tmp_path):
     site = write(tmp_path / "site.yaml", data)
     for command in ("validate", "plan"):
         assert one_error(invoke(command, site)) == (
-            f"error: {site}: planner.particles: theta-pso needs at least 4 particles (got 3)")
+            f"error: {site}: planner.particles: graph+theta-pso needs at least 4 particles (got 3)")
     data["planner"] = {"algorithm": ""}
     assert "planner.algorithm: unknown algorithm ''" in one_error(invoke("validate", write(site, data)))
 

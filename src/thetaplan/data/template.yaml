@@ -44,7 +44,7 @@ obstacles:
 
 # Optional planner settings; every key may be left out (the defaults are shown) and the command line overrides them.
 planner:
-  algorithm: theta-pso      # see `thetaplan plan --help` for the others
+  algorithm: graph+theta-pso  # corridor-seeded θ-PSO (docs/bound.md); `thetaplan plan --help` lists the others
   particles: 100            # swarm size N
   waypoints: 10             # free waypoints v between start and target
   iterations: 300
