@@ -153,3 +153,18 @@ def test_the_graph_stage_seeds_a_fifth_of_the_swarm_and_the_paper_variant_stays_
         assert result.history[0] == pytest.approx(first, rel=1e-12)
     seeded = plan(bridge, particles=100, iterations=1, seed=4)
     assert seeded.history[0] <= problem(seeds).min()
+
+
+def test_a_prism_is_passed_around_its_grown_footprint():
+    # square prism [45, 55]² (top 50) across the line y = 50, exact model: the footprint grown by r_Q + r_F = 1.5
+    # (rounded corners). The route: tangent from the start to the corner arc about (45, 55), along y = 56.5, and
+    # back down symmetrically. shapely's buffer chords lie inside the arcs, so the bound is at most the analytic route
+    site = tiny_site(start=[10, 50, 20], target=[90, 50, 20],
+                     obstacles=[{"polygon": [[45, 45], [55, 45], [55, 55], [45, 55]], "top": 50}])
+    corridors = find_corridors(problem_of(site, violation="exact"))
+    d = math.hypot(35, 5)
+    turn = math.atan2(5, 35) + math.asin(1.5 / d)
+    analytic = 2 * (math.sqrt(d * d - 1.5**2) + 1.5 * turn) + 10
+    assert analytic - 0.01 <= corridors.bound.length <= analytic
+    result = plan(site, violation="exact", particles=30, iterations=40)
+    assert result.feasible and result.extra["bound"]["covers_plan"] and result.extra["bound"]["gap"] >= 0

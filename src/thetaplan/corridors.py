@@ -22,6 +22,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from thetaplan.cost import CX, CY, CZ, R2, SAFE, TOP, Z_HIGH, Z_LOW, PathCost
+from thetaplan.polygons import PBASE, PTOP
 
 CIRCLE_SIDES = 16  # vertices of a cylinder's footprint polygon, inscribed in its disc
 SHRINK = 1e-6  # metres: edges are tested against footprints shrunk this much, so touching is never blocking
@@ -33,14 +34,15 @@ ROUTE_PENALTY = 1.6  # distinct_routes: weight factor on the edges of every rout
 ROUTE_ATTEMPTS = 3  # distinct_routes: shortest-path searches per route asked for, at most
 
 
-def zone_radius(cost: PathCost, z: np.ndarray) -> np.ndarray:
+def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None) -> np.ndarray:
     """Horizontal radius of each obstacle's zone (V > 0) at centroid altitudes ``z`` ``(..., K)`` → ``(..., K)``.
 
     Paper model (eqs. 11-14): V > 0 iff d < r_s, d² = h² + (z − z_k)², r_s = r_Q + r_F + √(r² + z_c²), z_c =
     min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the obstacle's
-    z range widened by r_Q + r_F, nothing outside it.
+    z range widened by r_Q + r_F, nothing outside it. ``table``: obstacle rows in the cost's columns, default the
+    cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0 about their footprint).
     """
-    t = cost.table
+    t = cost.table if table is None else table
     if cost.violation_model == "exact":
         return np.where((z >= t[:, Z_LOW]) & (z <= t[:, Z_HIGH]), t[:, SAFE], 0.0)
     zc = np.minimum(z, t[:, TOP]) - t[:, CZ]
@@ -48,13 +50,15 @@ def zone_radius(cost: PathCost, z: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(r_safe**2 - (z - t[:, CZ]) ** 2, 0.0))
 
 
-def footprint_radii(cost: PathCost, z_low: float, z_high: float, reduce: Callable = np.min) -> np.ndarray:
+def footprint_radii(cost: PathCost, z_low: float, z_high: float, reduce: Callable = np.min,
+                    table: np.ndarray | None = None) -> np.ndarray:
     """The smallest (``reduce=np.min``) or largest (``np.max``) zone radius over altitudes [z_low, z_high], ``(K,)``.
 
     Both models' radius is monotone in z between the obstacle's base and top and beyond them, so the extremes over an
     interval lie at its ends or at the base or top clipped into it: four altitudes per obstacle are exact.
     """
-    return reduce(zone_radius(cost, _critical_altitudes(cost.table, z_low, z_high)), axis=0)
+    t = cost.table if table is None else table
+    return reduce(zone_radius(cost, _critical_altitudes(t, z_low, z_high), t), axis=0)
 
 
 def _critical_altitudes(table: np.ndarray, z_low: float, z_high: float) -> np.ndarray:
@@ -64,17 +68,39 @@ def _critical_altitudes(table: np.ndarray, z_low: float, z_high: float) -> np.nd
                      np.clip(table[:, CZ], z_low, z_high), np.clip(table[:, TOP], z_low, z_high)])
 
 
-def bound_radii(cost: PathCost, z_low: float, z_high: float) -> np.ndarray:
+def bound_radii(cost: PathCost, z_low: float, z_high: float, table: np.ndarray | None = None) -> np.ndarray:
     """Footprint radii ``(K,)`` that no path within altitudes [z_low, z_high] with every V ≤ S =
     ``VIOLATION_ALLOWANCE`` enters (docs/bound.md): paper model √(H² − 2S·r_s²) with H the smallest zone radius and
     r_s the largest safe distance over the altitudes, exact model (1 − S)·H."""
-    smallest = footprint_radii(cost, z_low, z_high, reduce=np.min)
+    smallest = footprint_radii(cost, z_low, z_high, np.min, table)
     if cost.violation_model == "exact":
         return (1.0 - VIOLATION_ALLOWANCE) * smallest
-    t = cost.table
+    t = cost.table if table is None else table
     zc = np.minimum(_critical_altitudes(t, z_low, z_high), t[:, TOP]) - t[:, CZ]  # r_s is monotone in |z_c| too
     r_safe = np.max(cost.margin + np.sqrt(t[:, R2] + zc * zc), axis=0)
     return np.sqrt(np.maximum(smallest**2 - 2.0 * VIOLATION_ALLOWANCE * r_safe**2, 0.0))
+
+
+def prism_rows(cost: PathCost) -> np.ndarray:
+    """The prisms as rows ``(K_p, 10)`` of the cost's obstacle table: radius 0, base and top their own, so that
+    :func:`zone_radius` gives the distance to the footprint polygon within which V > 0 (docs/model.md: a prism's V
+    is a cylinder's of radius 0 about the footprint, in both models)."""
+    prisms = cost.prisms.table
+    rows = np.zeros((len(prisms), 10))
+    rows[:, CZ], rows[:, TOP] = prisms[:, PBASE], prisms[:, PTOP]
+    rows[:, Z_LOW], rows[:, Z_HIGH], rows[:, SAFE] = prisms[:, PBASE] - cost.margin, prisms[:, PTOP] + cost.margin, cost.margin
+    return rows
+
+
+def prism_footprints(problem, z_range: tuple[float, float]) -> list[shapely.Polygon]:
+    """Each prism's footprint polygon grown by its bound radius (:func:`bound_radii` of :func:`prism_rows`); shapely's
+    buffer puts its arcs' vertices on the arcs, so it lies inside the true grown polygon. Overflown prisms (radius 0)
+    are left out."""
+    cost = problem.cost
+    if not len(cost.prisms):
+        return []
+    radii = bound_radii(cost, *z_range, prism_rows(cost)) * (1.0 - 1e-9)
+    return [shapely.buffer(p, r, quad_segs=4) for p, r in zip(problem.scenario.prism_polygons, radii) if r > 0]
 
 
 def circle_footprints(centres: np.ndarray, radii: np.ndarray) -> list[shapely.Polygon]:
@@ -153,7 +179,7 @@ def visibility_graph(
     footprint at each end and misses every footprint's interior (shortest paths among polygons use only such edges).
     """
     s, t = np.asarray(start, float)[:2], np.asarray(target, float)[:2]
-    anchors = np.array([p.centroid.coords[0] for p in footprints]).reshape(-1, 2)
+    anchors = shapely.get_coordinates(shapely.point_on_surface(footprints)).reshape(-1, 2)
     ends = shapely.contains_xy(np.array(footprints, dtype=object)[:, None], *np.array([s, t]).T) if footprints else []
     kept = [p for p, inside in zip(footprints, ends) if not np.any(inside)]
     low = np.minimum(np.minimum(box[0][:2], s), t)
@@ -355,17 +381,21 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
     if getattr(problem.scenario, "terrain", None) is not None:  # the footprints and the proof assume flat ground
         return Corridors(None, [], "no lower bound computed: the bound is for flat ground and this site has terrain")
     cost, start, target = problem.cost, problem.start, problem.target
+    if not isinstance(cost, PathCost):
+        return Corridors(None, [], "no lower bound computed: the bound is for the paper's and the exact violation "
+                         f"models, not the {type(cost).__name__}")
     box = (problem.lower[:: problem.waypoints], problem.upper[:: problem.waypoints])
     z_range = bound_altitudes(cost, start, target, (box[0][2], box[1][2]))
     radii = bound_radii(cost, *z_range) * (1.0 - 1e-9)
-    if CIRCLE_SIDES * np.count_nonzero(radii) > MAX_GRAPH_NODES:
-        return Corridors(None, [], f"no lower bound computed: {np.count_nonzero(radii)} obstacles in the way are more "
-                         f"than the graph takes ({MAX_GRAPH_NODES // CIRCLE_SIDES})")
-    centres = cost.table[:, [CX, CY]]
-    graph = visibility_graph(start, target, circle_footprints(centres, radii), box)
+    footprints = circle_footprints(cost.table[:, [CX, CY]], radii) + prism_footprints(problem, z_range)
+    vertices = sum(len(p.exterior.coords) + sum(len(r.coords) for r in p.interiors) for p in footprints)
+    if vertices > MAX_GRAPH_NODES:
+        return Corridors(None, [], f"no lower bound computed: the obstacles in the way have {vertices} footprint "
+                         f"vertices, more than the graph takes ({MAX_GRAPH_NODES})")
+    graph = visibility_graph(start, target, footprints, box)
     horizontal, nodes = graph.shortest()
     length = float(np.hypot(horizontal, target[2] - start[2])) if nodes else np.inf
-    segments = (problem.waypoints + 1) * cost.subdivisions * len(cost.table)
+    segments = (problem.waypoints + 1) * cost.subdivisions * (len(cost.table) + len(cost.prisms))
     bound = LowerBound(length, horizontal, z_range, VIOLATION_ALLOWANCE / segments,
                        graph.points[nodes] if nodes else np.zeros((0, 2)))
     if not nodes:
@@ -385,15 +415,20 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
     cost, start, target, v = problem.cost, problem.start, problem.target, problem.waypoints
     centres = cost.table[:, [CX, CY]]
     offset = graph.points[:, None, :] - centres[None, :, :]  # (n, K, 2)
-    owner = np.argmin(np.abs(np.linalg.norm(offset, axis=2) - radii), axis=1)
+    off_circle = np.abs(np.linalg.norm(offset, axis=2) - radii)  # (n, K)
+    owner = np.argmin(off_circle, axis=1) if radii.size else np.zeros(len(offset), dtype=int)
+    prism = ~(off_circle[np.arange(len(owner)), owner] <= 1e-6 * (1.0 + radii[owner])) if radii.size else \
+        np.ones(len(owner), dtype=bool)  # a prism's vertex: kept as is
+    owner[prism] = -2 - np.flatnonzero(prism)  # its own owner: never merged
     owner[:2] = -1
-    k = owner[2:]
+    on_circle = np.flatnonzero(owner >= 0)
+    k = owner[on_circle]
     paths = []
     for z in np.clip([cost.z_min, 0.5 * (cost.z_min + cost.z_max), cost.z_max], problem.lower[2 * v],
                      problem.upper[2 * v]):
         scale = zone_radius(cost, np.full(len(radii), z)) / np.cos(np.pi / CIRCLE_SIDES) / np.maximum(radii, 1e-300)
         moved = graph.points.copy()
-        moved[2:] = centres[k] + offset[np.arange(2, len(moved)), k] * np.maximum(scale[k], 1.0)[:, None]
+        moved[on_circle] = centres[k] + offset[on_circle, k] * np.maximum(scale[k], 1.0)[:, None]
         profile = np.r_[start[2], np.full(v, z), target[2]]
         for r in routes:
             merged = merge_corners(moved[r], owner[r], v)
