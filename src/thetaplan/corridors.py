@@ -388,7 +388,7 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
     z_range = bound_altitudes(cost, start, target, (box[0][2], box[1][2]))
     radii = bound_radii(cost, *z_range) * (1.0 - 1e-9)
     footprints = circle_footprints(cost.table[:, [CX, CY]], radii) + prism_footprints(problem, z_range)
-    vertices = sum(len(p.exterior.coords) + sum(len(r.coords) for r in p.interiors) for p in footprints)
+    vertices = sum(len(p.exterior.coords) - 1 + sum(len(r.coords) - 1 for r in p.interiors) for p in footprints)
     if vertices > MAX_GRAPH_NODES:
         return Corridors(None, [], f"no lower bound computed: the obstacles in the way have {vertices} footprint "
                          f"vertices, more than the graph takes ({MAX_GRAPH_NODES})")
