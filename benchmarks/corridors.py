@@ -4,9 +4,10 @@
 
 Per site and seed, like ``thetaplan plan --seed S``: whether the plan is collision-free (the certificate) and whether
 the default fell back to a corridor path, its length against the best known (``BEST_KNOWN``, from
-benchmarks/best_known.py; a better run found here replaces it in the report), the gap to the lower bound it reports,
-the evaluations until its best cost is within 1 % of the best known cost, and the time of the graph stage (bound and
-seeds, :func:`thetaplan.corridors.find_corridors`) against the whole plan's, measured one after the other. Seeds
+benchmarks/best_known.py), the gap to the lower bound it reports, the evaluations until its best cost is within 1 % of
+the best final cost of any run of the site here (``thetaplan compare``'s yardstick, :func:`thetaplan.report.yardstick`),
+and the time of the graph stage (bound and seeds, :func:`thetaplan.corridors.find_corridors`) against the whole
+plan's, measured one after the other. Seeds
 ``root .. root + seeds − 1`` are held out: theta-pso's defaults were chosen on seeds 0-9 and the graph stage's on
 1000-1002. Writes
 benchmarks/results/corridors.json and .md.
@@ -24,22 +25,17 @@ import numpy as np
 from common import scenario_by_name
 from thetaplan.corridors import find_corridors
 from thetaplan.planner import PlannerSettings, build_problem, plan
-from thetaplan.report import iterations_to_reach
+from thetaplan.report import iterations_to_reach, yardstick
 
 RESULTS = Path(__file__).parent / "results"
-# (length m, cost J) of the best path known: benchmarks/best_known.py (bridge: 10 restarts from the line, 150,000
-# evaluations each, docs/tuning.md; the others: --from-corridors --restarts 2 --evaluations 30000, 2026-12-15)
-BEST_KNOWN = {
-    "bridge": (110.242, 113.9922),
-    "forest": (286.215, 286.2154),
-    "wall": (203.538, 203.5384),
-    "urban": (303.309, 303.3094),
-}
+# length m of the best path known: benchmarks/best_known.py (bridge: 10 restarts from the line, 150,000 evaluations
+# each, docs/tuning.md; the others: --from-corridors --restarts 2 --evaluations 30000, 2026-12-15)
+BEST_KNOWN = {"bridge": 110.242, "forest": 286.215, "wall": 203.538, "urban": 303.309}
 ALGORITHMS = ("graph+theta-pso", "theta-pso")
 
 
 def one_run(scenario, algorithm: str, seed: int) -> dict:
-    """One plan; its length, cost, verdict, fallback, gap, evaluations to 1 % of the best known cost and times."""
+    """One plan; its length, cost, verdict, fallback, gap, best cost per iteration and times."""
     settings = PlannerSettings.resolve(scenario, algorithm=algorithm, seed=seed)
     t0 = time.perf_counter()
     find_corridors(build_problem(scenario, settings))
@@ -47,18 +43,23 @@ def one_run(scenario, algorithm: str, seed: int) -> dict:
     t0 = time.perf_counter()
     result = plan(scenario, settings)
     plan_s = time.perf_counter() - t0
-    reach = iterations_to_reach(result.history, BEST_KNOWN[scenario.name][1] * 1.01)
     bound = result.extra["bound"]
     return {
         "seed": seed, "length": result.cost["length"], "cost": result.cost["total"], "feasible": result.feasible,
         "fallback": result.status == "corridor-fallback", "bound": bound["length"], "gap": bound["gap"],
-        "evaluations_to_1pct": None if reach is None else reach * settings.particles,
-        "graph_s": graph_s, "plan_s": plan_s,
+        "history": result.history, "particles": settings.particles, "graph_s": graph_s, "plan_s": plan_s,
     }
 
 
+def add_reach(rows: list[dict], best_cost: float) -> None:
+    """Each row's evaluations until its best cost is within 1 % of ``best_cost`` (None: never); drops the history."""
+    for r in rows:
+        reach = iterations_to_reach(r.pop("history"), yardstick(best_cost))
+        r["evaluations_to_1pct"] = None if reach is None else reach * r.pop("particles")
+
+
 def summary(site: str, algorithm: str, rows: list[dict]) -> dict:
-    best_length = BEST_KNOWN[site][0]
+    best_length = BEST_KNOWN[site]
     length = np.array([r["length"] for r in rows])
     gaps = [r["gap"] for r in rows if r["gap"] is not None]
     reach = [r["evaluations_to_1pct"] for r in rows]
@@ -98,8 +99,10 @@ def main() -> None:
     for site in args.sites.split(","):
         scenario = scenario_by_name(site)
         plan(scenario, iterations=2)  # warm-up: numba, imports
-        for algorithm in ALGORITHMS:
-            rows = [one_run(scenario, algorithm, args.root + i) for i in range(args.seeds)]
+        by_algorithm = {a: [one_run(scenario, a, args.root + i) for i in range(args.seeds)] for a in ALGORITHMS}
+        best_cost = min(r["cost"] for rows in by_algorithm.values() for r in rows)
+        for algorithm, rows in by_algorithm.items():
+            add_reach(rows, best_cost)
             runs[f"{site}/{algorithm}"] = rows
             summaries.append(summary(site, algorithm, rows))
             print(markdown(summaries[-1:]).splitlines()[-1], flush=True)

@@ -403,12 +403,20 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
     return Corridors(bound, seed_paths(problem, graph, radii, distinct_routes(graph, routes)))
 
 
+def cruise_band(cost: PathCost) -> tuple[float, float]:
+    """The centroid altitudes at which J3 is 0: the safe band, narrowed by the UAVs' vertical offsets when the band
+    applies to each UAV (``altitude.applies_to: each``); its middle if the formation is taller than the band."""
+    offsets = cost.band.offsets[:, 2]
+    low, high = cost.band.z_min - offsets.min(), cost.band.z_max - offsets.max()
+    return (low, high) if low <= high else (0.5 * (low + high),) * 2
+
+
 def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[list[int]]) -> list[np.ndarray]:
     """One path ``(v + 2, 3)`` per route (node lists of ``graph``, whose footprints are circles of ``radii``), in the
     order given: the route at the cruise altitude, of those tried, where its cost J is lowest.
 
-    A cruise altitude z_c holds every waypoint between start and target at z_c; tried are the safe band's floor,
-    middle and ceiling (within the box). For each, the route's footprint vertices move out radially onto the
+    A cruise altitude z_c holds every waypoint between start and target at z_c; tried are the floor, middle and
+    ceiling of :func:`cruise_band` (within the box). For each, the route's footprint vertices move out radially onto the
     polygon circumscribing the zone at z_c, and :func:`merge_corners` (else :func:`apex_polyline`) and
     :func:`to_waypoints` make it a path.
     """
@@ -424,8 +432,8 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
     on_circle = np.flatnonzero(owner >= 0)
     k = owner[on_circle]
     paths = []
-    for z in np.clip([cost.z_min, 0.5 * (cost.z_min + cost.z_max), cost.z_max], problem.lower[2 * v],
-                     problem.upper[2 * v]):
+    low, high = cruise_band(cost)
+    for z in np.clip([low, 0.5 * (low + high), high], problem.lower[2 * v], problem.upper[2 * v]):
         scale = zone_radius(cost, np.full(len(radii), z)) / np.cos(np.pi / CIRCLE_SIDES) / np.maximum(radii, 1e-300)
         moved = graph.points.copy()
         moved[on_circle] = centres[k] + offset[on_circle, k] * np.maximum(scale[k], 1.0)[:, None]
