@@ -43,11 +43,13 @@ from thetaplan.planner import PlannerSettings
 from thetaplan.scenario import Scenario
 
 BENCHMARK_FORMAT = "thetaplan-benchmark/1"
-DEFAULT_ALGORITHMS = (DEFAULT_PIPELINE, "theta-pso-paper", "pso", "spso-paper", "spso", "qpso", "ga", "abc", "de",
-                      "cma-es")
+DEFAULT_PLANNER = "graph+theta-pso+cma-polish"  # the planner's default (thetaplan.planner.PlannerSettings)
+DEFAULT_ALGORITHMS = (DEFAULT_PLANNER, DEFAULT_PIPELINE, "theta-pso-paper", "pso", "spso-paper", "spso", "qpso", "ga",
+                      "abc", "de", "cma-es")
 _SWARM = {"cognitive": (1.0, 3.0), "social": (0.5, 3.0), "inertia_decay": (0.95, 0.995)}
 SEARCH_SPACES: dict[str, dict[str, tuple[float, float]]] = {  # (low, high); an int default: an integer range
     DEFAULT_PIPELINE: {"cognitive": (1.0, 3.0), "social": (0.5, 3.0), "polish_share": (0.3, 0.9)},
+    DEFAULT_PLANNER: {"cognitive": (1.0, 3.0), "social": (0.5, 3.0), "polish_share": (0.3, 0.95)},
     "theta-pso-paper": _SWARM,
     "pso": {**_SWARM, "velocity_clamp": (0.05, 0.5)},
     "spso-paper": {**_SWARM, "velocity_clamp": (0.05, 0.5)},

@@ -383,6 +383,10 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
     table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
+    if "bound" in result.extra:
+        table.add_row("optimality", f"length {c['length']:.2f} m, {result.extra['bound']['summary']}")
+    if "fallback" in result.extra:
+        table.add_row("fallback", result.extra["fallback"])
     if result.mission is not None:
         mission_rows(table, result.mission, result.names)
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")

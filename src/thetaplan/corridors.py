@@ -1,0 +1,451 @@
+"""Corridors through a flat site: a proven lower bound on the centroid path length, and candidate routes.
+
+An obstacle's *footprint* is the horizontal region in which the planner's violation model counts the centroid as
+colliding (J2 > 0). Over an altitude range Z, the footprint that every altitude in Z shares is the one of smallest
+radius; any centroid path that stays in Z and has J2 = 0 keeps its horizontal projection out of those footprints, so
+its length is at least the shortest 2-D route around them combined with the climb, √(L² + Δz²) (docs/bound.md has
+the proof). The shortest route is found on the visibility graph of the footprints (:func:`visibility_graph`):
+footprints are any shapely polygons (a cylinder's is an inscribed polygon of its disc, which keeps the bound a lower
+bound), so prisms plug in. The same graph gives topologically distinct routes (:func:`distinct_routes`), which
+become paths clear of the zones at a cruise altitude (:func:`seed_paths`) that seed part of a swarm
+(:func:`find_corridors` gives both to the planner).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import shapely
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from thetaplan.cost import CX, CY, CZ, R2, SAFE, TOP, Z_HIGH, Z_LOW, PathCost
+from thetaplan.polygons import PBASE, PTOP
+
+CIRCLE_SIDES = 16  # vertices of a cylinder's footprint polygon, inscribed in its disc
+SHRINK = 1e-6  # metres: edges are tested against footprints shrunk this much, so touching is never blocking
+TURN_TOL = 1e-12  # relative cross product below which a footprint vertex counts as straight (no bend there)
+VIOLATION_ALLOWANCE = 1e-4  # the bound covers paths whose every segment has V ≤ this (J2 ≤ this / (m·K))
+ALTITUDE_ALLOWANCE = 0.5  # metres: the bound's altitudes Z reach this far beyond the safe band (and start, target)
+MAX_GRAPH_NODES = 2000  # footprint vertices above which no graph is built (its tangent test is (n, n) in memory)
+ROUTE_PENALTY = 1.6  # distinct_routes: weight factor on the edges of every route found
+ROUTE_ATTEMPTS = 3  # distinct_routes: shortest-path searches per route asked for, at most
+
+
+def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None) -> np.ndarray:
+    """Horizontal radius of each obstacle's zone (V > 0) at centroid altitudes ``z`` ``(..., K)`` → ``(..., K)``.
+
+    Paper model (eqs. 11-14): V > 0 iff d < r_s, d² = h² + (z − z_k)², r_s = r_Q + r_F + √(r² + z_c²), z_c =
+    min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the obstacle's
+    z range widened by r_Q + r_F, nothing outside it. ``table``: obstacle rows in the cost's columns, default the
+    cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0 about their footprint).
+    """
+    t = cost.table if table is None else table
+    if cost.violation_model == "exact":
+        return np.where((z >= t[:, Z_LOW]) & (z <= t[:, Z_HIGH]), t[:, SAFE], 0.0)
+    zc = np.minimum(z, t[:, TOP]) - t[:, CZ]
+    r_safe = cost.margin + np.sqrt(t[:, R2] + zc * zc)
+    return np.sqrt(np.maximum(r_safe**2 - (z - t[:, CZ]) ** 2, 0.0))
+
+
+def footprint_radii(cost: PathCost, z_low: float, z_high: float, reduce: Callable = np.min,
+                    table: np.ndarray | None = None) -> np.ndarray:
+    """The smallest (``reduce=np.min``) or largest (``np.max``) zone radius over altitudes [z_low, z_high], ``(K,)``.
+
+    Both models' radius is monotone in z between the obstacle's base and top and beyond them, so the extremes over an
+    interval lie at its ends or at the base or top clipped into it: four altitudes per obstacle are exact.
+    """
+    t = cost.table if table is None else table
+    return reduce(zone_radius(cost, _critical_altitudes(t, z_low, z_high), t), axis=0)
+
+
+def _critical_altitudes(table: np.ndarray, z_low: float, z_high: float) -> np.ndarray:
+    """``(4, K)``: both ends of [z_low, z_high] and each obstacle's base and top clipped into it."""
+    k = len(table)
+    return np.stack([np.full(k, z_low), np.full(k, z_high),
+                     np.clip(table[:, CZ], z_low, z_high), np.clip(table[:, TOP], z_low, z_high)])
+
+
+def bound_radii(cost: PathCost, z_low: float, z_high: float, table: np.ndarray | None = None) -> np.ndarray:
+    """Footprint radii ``(K,)`` that no path within altitudes [z_low, z_high] with every V ≤ S =
+    ``VIOLATION_ALLOWANCE`` enters (docs/bound.md): paper model √(H² − 2S·r_s²) with H the smallest zone radius and
+    r_s the largest safe distance over the altitudes, exact model (1 − S)·H."""
+    smallest = footprint_radii(cost, z_low, z_high, np.min, table)
+    if cost.violation_model == "exact":
+        return (1.0 - VIOLATION_ALLOWANCE) * smallest
+    t = cost.table if table is None else table
+    zc = np.minimum(_critical_altitudes(t, z_low, z_high), t[:, TOP]) - t[:, CZ]  # r_s is monotone in |z_c| too
+    r_safe = np.max(cost.margin + np.sqrt(t[:, R2] + zc * zc), axis=0)
+    return np.sqrt(np.maximum(smallest**2 - 2.0 * VIOLATION_ALLOWANCE * r_safe**2, 0.0))
+
+
+def prism_rows(cost: PathCost) -> np.ndarray:
+    """The prisms as rows ``(K_p, 10)`` of the cost's obstacle table: radius 0, base and top their own, so that
+    :func:`zone_radius` gives the distance to the footprint polygon within which V > 0 (docs/model.md: a prism's V
+    is a cylinder's of radius 0 about the footprint, in both models)."""
+    prisms = cost.prisms.table
+    rows = np.zeros((len(prisms), 10))
+    rows[:, CZ], rows[:, TOP] = prisms[:, PBASE], prisms[:, PTOP]
+    rows[:, Z_LOW], rows[:, Z_HIGH], rows[:, SAFE] = prisms[:, PBASE] - cost.margin, prisms[:, PTOP] + cost.margin, cost.margin
+    return rows
+
+
+def prism_footprints(problem, z_range: tuple[float, float]) -> list[shapely.Polygon]:
+    """Each prism's footprint polygon grown by its bound radius (:func:`bound_radii` of :func:`prism_rows`); shapely's
+    buffer puts its arcs' vertices on the arcs, so it lies inside the true grown polygon. Overflown prisms (radius 0)
+    are left out."""
+    cost = problem.cost
+    if not len(cost.prisms):
+        return []
+    radii = bound_radii(cost, *z_range, prism_rows(cost)) * (1.0 - 1e-9)
+    return [shapely.buffer(p, r, quad_segs=4) for p, r in zip(problem.scenario.prism_polygons, radii) if r > 0]
+
+
+def circle_footprints(centres: np.ndarray, radii: np.ndarray) -> list[shapely.Polygon]:
+    """Polygons of ``CIRCLE_SIDES`` vertices on each circle (inscribed: inside the disc); zero radii are left out."""
+    angle = 2 * np.pi * np.arange(CIRCLE_SIDES) / CIRCLE_SIDES
+    ring = np.stack([np.cos(angle), np.sin(angle)], axis=1)  # (S, 2)
+    keep = radii > 0
+    coords = centres[keep, None, :2] + radii[keep, None, None] * ring[None]  # (K', S, 2)
+    return list(shapely.polygons(coords))
+
+
+@dataclass(frozen=True)
+class VisibilityGraph:
+    """The reduced visibility graph of footprints: node 0 the start, node 1 the target, then bending vertices."""
+
+    points: np.ndarray  # (n, 2)
+    edges: np.ndarray  # (E, 2) node indices, i < j
+    lengths: np.ndarray  # (E,) metres
+    anchors: np.ndarray  # (K, 2) a point inside each footprint, for the routes' homotopy
+
+    def __post_init__(self):
+        n = len(self.points)
+        order = np.tile(np.arange(1, len(self.edges) + 1, dtype=float), 2)
+        rows, cols = np.r_[self.edges[:, 0], self.edges[:, 1]], np.r_[self.edges[:, 1], self.edges[:, 0]]
+        matrix = coo_matrix((order, (rows, cols)), shape=(n, n)).tocsr()  # both directions
+        object.__setattr__(self, "_matrix", matrix)
+        object.__setattr__(self, "_order", matrix.data.astype(int) - 1)  # csr entry → edge
+
+    def shortest(self, weights: np.ndarray | None = None) -> tuple[float, list[int]]:
+        """Length (by ``weights`` ``(E,)``, default the edge lengths) and nodes of the shortest start → target route;
+        ``(inf, [])`` if the footprints cut the target off."""
+        self._matrix.data = (self.lengths if weights is None else weights)[self._order]
+        dist, pred = dijkstra(self._matrix, directed=True, indices=0, return_predecessors=True)
+        if not np.isfinite(dist[1]):
+            return np.inf, []
+        route = [1]
+        while route[-1] != 0:
+            route.append(int(pred[route[-1]]))
+        return float(dist[1]), route[::-1]
+
+
+def _rings(region) -> list[np.ndarray]:
+    """Every boundary ring of a (multi)polygon, oriented with the region on its left, without the closing vertex."""
+    rings = []
+    for part in shapely.get_parts(region):
+        part = shapely.geometry.polygon.orient(part, 1.0)
+        for ring in [part.exterior, *part.interiors]:
+            rings.append(np.asarray(ring.coords)[:-1, :2])
+    return rings
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _tangent(points: np.ndarray, prev: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+    """``(n, n)``: whether the line from node i towards node j leaves i's footprint locally on one side (the
+    shortest path's edges do, at both ends); start and target (NaN neighbours) always pass. Differences first: an
+    edge along the footprint's boundary must give exactly 0, not a rounding error of either sign."""
+    dx = points[None, :, 0] - points[:, None, 0]
+    dy = points[None, :, 1] - points[:, None, 1]
+    a, b = prev - points, nxt - points  # (n, 2)
+    c1 = dx * a[:, None, 1] - dy * a[:, None, 0]
+    c2 = dx * b[:, None, 1] - dy * b[:, None, 0]
+    return ~(c1 * c2 < 0)  # NaN compares False: passes
+
+
+def visibility_graph(
+    start: np.ndarray, target: np.ndarray, footprints: Sequence[shapely.Polygon], box: tuple[np.ndarray, np.ndarray],
+) -> VisibilityGraph:
+    """The reduced visibility graph from ``start`` to ``target`` (x, y used) around ``footprints`` inside ``box``.
+
+    Footprints that contain the start or the target are left out (so the bound stays a lower bound: see
+    docs/bound.md); the box (lower, upper corners, x and y used), widened to hold start and target, bounds the routes.
+    Nodes are the footprints' convex vertices; an edge joins two nodes if the segment between them is tangent to the
+    footprint at each end and misses every footprint's interior (shortest paths among polygons use only such edges).
+    """
+    s, t = np.asarray(start, float)[:2], np.asarray(target, float)[:2]
+    anchors = shapely.get_coordinates(shapely.point_on_surface(footprints)).reshape(-1, 2)
+    ends = shapely.contains_xy(np.array(footprints, dtype=object)[:, None], *np.array([s, t]).T) if footprints else []
+    kept = [p for p, inside in zip(footprints, ends) if not np.any(inside)]
+    low = np.minimum(np.minimum(box[0][:2], s), t)
+    high = np.maximum(np.maximum(box[1][:2], s), t)
+    pad = 1.0 + float(np.max(high - low))
+    frame = shapely.box(*(low - pad), *(high + pad)).difference(shapely.box(*low, *high))
+    region = shapely.unary_union([frame, *kept])
+    rings = _rings(region)
+    points, prev, nxt = [np.array([s, t])], [np.full((2, 2), np.nan)], [np.full((2, 2), np.nan)]
+    for ring in rings:
+        before, after = np.roll(ring, 1, axis=0), np.roll(ring, -1, axis=0)
+        turn = _cross(ring - before, after - ring)
+        scale = np.linalg.norm(ring - before, axis=1) * np.linalg.norm(after - ring, axis=1)
+        convex = turn > TURN_TOL * scale
+        points.append(ring[convex]), prev.append(before[convex]), nxt.append(after[convex])
+    points, prev, nxt = np.concatenate(points), np.concatenate(prev), np.concatenate(nxt)
+    tangent = _tangent(points, prev, nxt)
+    i, j = np.nonzero(np.triu(tangent & tangent.T, 1))
+    blocker = region.buffer(-SHRINK)
+    shapely.prepare(blocker)
+    lines = shapely.linestrings(np.stack([points[i], points[j]], axis=1))
+    free = ~shapely.intersects(blocker, lines)
+    i, j = i[free], j[free]
+    return VisibilityGraph(points, np.stack([i, j], axis=1), np.linalg.norm(points[j] - points[i], axis=1), anchors)
+
+
+def winding(route: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """Angle swept by a 2-D polyline ``(m, 2)`` around each anchor ``(K, 2)`` → ``(K,)`` radians."""
+    angle = np.arctan2(route[:, None, 1] - anchors[:, 1], route[:, None, 0] - anchors[:, 0])  # (m, K)
+    step = np.diff(angle, axis=0)
+    return (np.mod(step + np.pi, 2 * np.pi) - np.pi).sum(axis=0)
+
+
+def homotopy_key(route: np.ndarray, anchors: np.ndarray) -> tuple[int, ...]:
+    """Turns of the route around each anchor relative to the straight start–target line: equal keys ⇔ the two routes
+    pass every footprint on the same side (the homology class, which separates the corridors)."""
+    line = route[[0, -1]]
+    return tuple(np.rint((winding(route, anchors) - winding(line, anchors)) / (2 * np.pi)).astype(int).tolist())
+
+
+def distinct_routes(graph: VisibilityGraph, count: int) -> list[list[int]]:
+    """Node lists of up to ``count`` routes of distinct homotopy, shortest first: repeated shortest paths, each search
+    with the edges of the routes found so far made ``ROUTE_PENALTY`` times longer (a penalty method for k
+    alternative routes); a route is kept if it passes the footprints differently from all kept ones. The search
+    stops early after ``count`` searches in a row found nothing new (a site with fewer corridors)."""
+    weights = graph.lengths.copy()
+    repeats = 0
+    found: dict[tuple[int, ...], tuple[float, list[int]]] = {}
+    n = len(graph.points)
+    codes = graph.edges[:, 0] * n + graph.edges[:, 1]  # sorted: the edges come row by row
+    for _ in range(ROUTE_ATTEMPTS * count):
+        _, nodes = graph.shortest(weights)
+        if not nodes:
+            break
+        key = homotopy_key(graph.points[nodes], graph.anchors)
+        a, b = np.array(nodes[:-1]), np.array(nodes[1:])
+        used = np.searchsorted(codes, np.minimum(a, b) * n + np.maximum(a, b))
+        repeats = 0 if key not in found else repeats + 1
+        if key not in found:
+            found[key] = (float(graph.lengths[used].sum()), nodes)
+        if len(found) == count or repeats == count:
+            break
+        weights[used] *= ROUTE_PENALTY
+    return [nodes for _, nodes in sorted(found.values(), key=lambda x: x[0])]
+
+
+def _line_meet(p0, d0, p1, d1) -> np.ndarray:
+    """Where the line p0 + s·d0 meets the line p1 + t·d1 (they are not parallel)."""
+    s = _cross(p1 - p0, d1) / _cross(d0, d1)
+    return p0 + s * d0
+
+
+def apex_polyline(route: np.ndarray, owner: np.ndarray, max_turn: float = np.pi / 2) -> np.ndarray:
+    """A route ``(m, 2)`` that wraps footprints as runs of vertices (``owner``: the footprint of each node, -1 for
+    start and target) with each run replaced by the meeting points of its supporting lines, at most ``max_turn``
+    between two kept lines: fewer vertices, and still outside every convex footprint it wraps."""
+    out = [route[0]]
+    i = 1
+    while i < len(route) - 1:
+        j = i
+        while j + 1 < len(route) - 1 and owner[j + 1] == owner[i]:
+            j += 1
+        lines = [(route[k], route[k + 1] - route[k]) for k in range(i - 1, j + 1)]  # in, the run's edges, out
+        kept = [lines[0]]
+        for k in range(1, len(lines)):
+            if k == len(lines) - 1 or _turn(kept[-1][1], lines[k + 1][1]) > max_turn:
+                if abs(_cross(kept[-1][1], lines[k][1])) > TURN_TOL * np.dot(kept[-1][1], kept[-1][1]):
+                    kept.append(lines[k])
+        out += [_line_meet(*a, *b) for a, b in zip(kept[:-1], kept[1:])] or [route[i]]
+        i = j + 1
+    out.append(route[-1])
+    return np.array(out)
+
+
+def merge_corners(route: np.ndarray, owner: np.ndarray, waypoints: int, max_turn: float = 2.5) -> np.ndarray | None:
+    """A route ``(m, 2)`` wrapping convex footprints (``owner`` as for :func:`apex_polyline`) cut to at most
+    ``waypoints`` inner vertices, greedily: each step replaces two neighbouring vertices on one footprint by the
+    meeting point of the lines before and after them (still outside the footprint), the pair that lengthens the route
+    least, turning at most ``max_turn`` radians; None if no pair is left to merge."""
+    pts, own = route.copy(), owner.copy()
+    while len(pts) - 2 > waypoints:
+        i = np.arange(1, len(pts) - 2)
+        d0, d1 = pts[i] - pts[i - 1], pts[i + 2] - pts[i + 1]
+        cross, dot = _cross(d0, d1), np.einsum("ij,ij->i", d0, d1)
+        ok = (own[i] == own[i + 1]) & (own[i] >= 0) & (np.abs(np.arctan2(cross, dot)) < max_turn) & (cross != 0)
+        if not ok.any():
+            return None
+        with np.errstate(divide="ignore", invalid="ignore"):
+            meet = pts[i - 1] + (_cross(pts[i + 1] - pts[i - 1], d1) / cross)[:, None] * d0
+        norm = lambda a: np.linalg.norm(a, axis=1)  # noqa: E731
+        added = (norm(meet - pts[i - 1]) + norm(pts[i + 2] - meet)
+                 - norm(d0) - norm(pts[i + 1] - pts[i]) - norm(d1))
+        best = int(i[np.argmin(np.where(ok, added, np.inf))])
+        pts = np.concatenate([pts[:best], meet[best - 1][None], pts[best + 2:]])
+        own = np.concatenate([own[:best], own[best:best + 1], own[best + 2:]])
+    return pts
+
+
+def _turn(d0: np.ndarray, d1: np.ndarray) -> float:
+    return float(abs(np.arctan2(_cross(d0, d1), np.dot(d0, d1))))
+
+
+def to_waypoints(route: np.ndarray, waypoints: int) -> np.ndarray:
+    """A 2-D polyline ``(m, 2)`` as ``waypoints + 2`` points ``(waypoints + 2, 2)``: its vertices kept and the longest
+    legs split evenly if it has at most ``waypoints`` inner vertices, else equal arc-length steps."""
+    legs = np.linalg.norm(np.diff(route, axis=0), axis=1)
+    if len(route) - 2 <= waypoints:
+        pieces = np.ones(len(legs), dtype=int)
+        for _ in range(waypoints + 1 - len(legs)):
+            pieces[np.argmax(legs / pieces)] += 1
+        leg = np.repeat(np.arange(len(legs)), pieces)
+        frac = (np.arange(len(leg)) - np.repeat(np.cumsum(pieces) - pieces, pieces)) / pieces[leg]
+        return np.concatenate([route[leg] + frac[:, None] * (route[leg + 1] - route[leg]), route[-1:]])
+    along = np.concatenate([[0.0], np.cumsum(legs)])
+    s = np.linspace(0.0, along[-1], waypoints + 2)
+    return np.stack([np.interp(s, along, route[:, 0]), np.interp(s, along, route[:, 1])], axis=1)
+
+
+@dataclass(frozen=True)
+class LowerBound:
+    """A lower bound on the length of every centroid path that stays in altitudes ``z_range`` with J2 at most
+    ``violation_limit`` (which keeps every segment's V ≤ ``VIOLATION_ALLOWANCE``)."""
+
+    length: float  # metres: √(horizontal² + Δz²)
+    horizontal: float  # metres: the shortest 2-D route around the footprints
+    z_range: tuple[float, float]
+    violation_limit: float  # J2
+    route: np.ndarray  # (m, 2) the shortest route's nodes
+
+    def covers(self, nodes: np.ndarray, violation: float) -> bool:
+        """Whether the bound applies to a path ``(L, 3)`` with model violation J2 ``violation``."""
+        z = nodes[:, 2]
+        inside = np.all((z >= self.z_range[0]) & (z <= self.z_range[1]))
+        return violation <= self.violation_limit and bool(inside)
+
+    def describe(self, length: float, nodes: np.ndarray, violation: float) -> str:
+        """The optimality gap of a path in words: "within 0.6 % of the lower bound 109.6 m", or why not."""
+        if not np.isfinite(self.length):
+            return "no route around the footprints: no finite bound"
+        if not self.covers(nodes, violation):
+            why = "has more violation" if violation > self.violation_limit else "leaves the altitudes"
+            return (f"lower bound {self.length:.2f} m for paths within z {self.z_range[0]:g}-{self.z_range[1]:g} m "
+                    f"with J2 ≤ {self.violation_limit:.1e}; this path {why}, so no gap is claimed")
+        return f"within {100 * (length / self.length - 1):.2f} % of the lower bound {self.length:.2f} m"
+
+    def to_dict(self, length: float, nodes: np.ndarray, violation: float) -> dict:
+        """The plan file's ``bound`` entry (docs/plan-format.md)."""
+        covered = bool(self.covers(nodes, violation) and np.isfinite(self.length))
+        finite = lambda x: float(x) if np.isfinite(x) else None  # noqa: E731  (JSON has no infinity)
+        return {"length": finite(self.length), "horizontal": finite(self.horizontal),
+                "z_range": list(self.z_range), "covers_plan": covered,
+                "gap": float(length / self.length - 1) if covered else None}
+
+
+def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z: tuple[float, float]) -> tuple:
+    """Z: the safe band widened to hold start and target and by ``ALTITUDE_ALLOWANCE``, within the centroid box's
+    altitudes."""
+    low = max(min(cost.z_min, start[2], target[2]) - ALTITUDE_ALLOWANCE, box_z[0])
+    high = min(max(cost.z_max, start[2], target[2]) + ALTITUDE_ALLOWANCE, box_z[1])
+    return float(low), float(high)
+
+
+@dataclass(frozen=True)
+class Corridors:
+    """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
+
+    bound: LowerBound | None  # None: no bound computed, ``note`` says why
+    seeds: list[np.ndarray]  # (v + 2, 3) each, shortest route first
+    note: str = ""
+
+
+def find_corridors(problem, routes: int = 4) -> Corridors:
+    """The lower bound and up to ``routes`` seed paths for a :class:`~thetaplan.problem.PathProblem` on flat ground.
+
+    One visibility graph serves both. The bound's footprints are the smallest zones over the altitudes Z
+    (:func:`bound_altitudes`, :func:`bound_radii`), shrunk by 1e-9 relative; the seeds follow
+    :func:`distinct_routes` (:func:`seed_paths`).
+    """
+    if getattr(problem.scenario, "terrain", None) is not None:  # the footprints and the proof assume flat ground
+        return Corridors(None, [], "no lower bound computed: the bound is for flat ground and this site has terrain")
+    cost, start, target = problem.cost, problem.start, problem.target
+    if not isinstance(cost, PathCost):
+        return Corridors(None, [], "no lower bound computed: the bound is for the paper's and the exact violation "
+                         f"models, not the {type(cost).__name__}")
+    box = (problem.lower[:: problem.waypoints], problem.upper[:: problem.waypoints])
+    z_range = bound_altitudes(cost, start, target, (box[0][2], box[1][2]))
+    radii = bound_radii(cost, *z_range) * (1.0 - 1e-9)
+    footprints = circle_footprints(cost.table[:, [CX, CY]], radii) + prism_footprints(problem, z_range)
+    vertices = sum(len(p.exterior.coords) - 1 + sum(len(r.coords) - 1 for r in p.interiors) for p in footprints)
+    if vertices > MAX_GRAPH_NODES:
+        return Corridors(None, [], f"no lower bound computed: the obstacles in the way have {vertices} footprint "
+                         f"vertices, more than the graph takes ({MAX_GRAPH_NODES})")
+    graph = visibility_graph(start, target, footprints, box)
+    horizontal, nodes = graph.shortest()
+    length = float(np.hypot(horizontal, target[2] - start[2])) if nodes else np.inf
+    segments = (problem.waypoints + 1) * cost.subdivisions * (len(cost.table) + len(cost.prisms))
+    bound = LowerBound(length, horizontal, z_range, VIOLATION_ALLOWANCE / segments,
+                       graph.points[nodes] if nodes else np.zeros((0, 2)))
+    if not nodes:
+        return Corridors(bound, [])
+    return Corridors(bound, seed_paths(problem, graph, radii, distinct_routes(graph, routes)))
+
+
+def cruise_band(cost: PathCost) -> tuple[float, float]:
+    """The centroid altitudes at which J3 is 0: the safe band, narrowed by the UAVs' vertical offsets when the band
+    applies to each UAV (``altitude.applies_to: each``); its middle if the formation is taller than the band."""
+    offsets = cost.band.offsets[:, 2]
+    low, high = cost.band.z_min - offsets.min(), cost.band.z_max - offsets.max()
+    return (low, high) if low <= high else (0.5 * (low + high),) * 2
+
+
+def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[list[int]]) -> list[np.ndarray]:
+    """One path ``(v + 2, 3)`` per route (node lists of ``graph``, whose footprints are circles of ``radii``), in the
+    order given: the route at the cruise altitude, of those tried, where its cost J is lowest.
+
+    A cruise altitude z_c holds every waypoint between start and target at z_c; tried are the floor, middle and
+    ceiling of :func:`cruise_band` (within the box). For each, the route's footprint vertices move out radially onto the
+    polygon circumscribing the zone at z_c, and :func:`merge_corners` (else :func:`apex_polyline`) and
+    :func:`to_waypoints` make it a path.
+    """
+    cost, start, target, v = problem.cost, problem.start, problem.target, problem.waypoints
+    centres = cost.table[:, [CX, CY]]
+    offset = graph.points[:, None, :] - centres[None, :, :]  # (n, K, 2)
+    off_circle = np.abs(np.linalg.norm(offset, axis=2) - radii)  # (n, K)
+    owner = np.argmin(off_circle, axis=1) if radii.size else np.zeros(len(offset), dtype=int)
+    prism = ~(off_circle[np.arange(len(owner)), owner] <= 1e-6 * (1.0 + radii[owner])) if radii.size else \
+        np.ones(len(owner), dtype=bool)  # a prism's vertex: kept as is
+    owner[prism] = -2 - np.flatnonzero(prism)  # its own owner: never merged
+    owner[:2] = -1
+    on_circle = np.flatnonzero(owner >= 0)
+    k = owner[on_circle]
+    paths = []
+    low, high = cruise_band(cost)
+    for z in np.clip([low, 0.5 * (low + high), high], problem.lower[2 * v], problem.upper[2 * v]):
+        scale = zone_radius(cost, np.full(len(radii), z)) / np.cos(np.pi / CIRCLE_SIDES) / np.maximum(radii, 1e-300)
+        moved = graph.points.copy()
+        moved[on_circle] = centres[k] + offset[on_circle, k] * np.maximum(scale[k], 1.0)[:, None]
+        profile = np.r_[start[2], np.full(v, z), target[2]]
+        for r in routes:
+            merged = merge_corners(moved[r], owner[r], v)
+            if merged is None:
+                merged = apex_polyline(moved[r], owner[r])
+            paths.append(np.column_stack([to_waypoints(merged, v), profile]))
+    if not routes:
+        return []
+    paths = np.array(paths).reshape(3, len(routes), v + 2, 3)  # at three altitudes
+    paths[..., :2] = np.clip(paths[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
+    fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
+    return list(paths[np.argmin(fitness, axis=0), np.arange(paths.shape[1])])
