@@ -11,7 +11,13 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import random
+import signal
+import stat
+import subprocess
+import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -173,3 +179,85 @@ def test_fuzz_validate_command_answers_in_one_line(suffix, data):
     if result.exit_code == 2:
         assert [line for line in result.stderr.splitlines() if line.startswith("error:")] == result.stderr.splitlines()[-1:]
         assert len(result.stderr.strip().splitlines()) == 1
+
+
+# --- hostile text, special files and signals (issue 17) -----------------------------------------------------------
+
+HOSTILE = ["[/]", "[link=file:///etc/passwd]x[/link]", "[bold red]", "\x1b[2J", "\x1b]0;T\x07", "\x1b[31m", "\u202e",
+           "\x00", "\r", "\n", "\t", ":smile:", "$\\frac{$", "%s%n", "{0}", "\\", "<b>x</b>", "../", "é€😀"]
+hostile_text = st.lists(st.sampled_from(HOSTILE) | st.text(max_size=3), min_size=1, max_size=4).map("".join)
+RAW_CONTROL = {chr(c) for c in range(32) if chr(c) != "\n"} | {"\x7f", "\u202e"}
+
+
+def string_paths(data: Any) -> list[tuple]:
+    return [p for p in paths_in(data) if isinstance(_get(data, p), str)]
+
+
+def assert_literal_answer(result, codes=(0, 2)) -> None:
+    """No exception, an allowed exit status, one error line for a refusal, and no raw control character shown."""
+    assert result.exception is None or isinstance(result.exception, SystemExit), repr(result.exception)
+    assert result.exit_code in codes, result.output
+    assert not RAW_CONTROL & set(result.output), repr(result.output)
+    if result.exit_code == 2:
+        assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+@settings(FUZZ, max_examples=max(10, EXAMPLES // 3))
+@given(st.sampled_from([".yaml", ".json"]), st.data())
+def test_fuzz_hostile_text_in_every_string_field_and_key(suffix, data):
+    """Markup, terminal escapes, bidi overrides and mathtext in any string value, or as a key, reach the user as
+    text: validate answers 0 or 2 in one line and never prints a raw control character."""
+    scenario = bridge_data()
+    text = data.draw(hostile_text)
+    if data.draw(st.booleans()):
+        *parents, last = data.draw(st.sampled_from(string_paths(scenario)))
+        _get(scenario, tuple(parents))[last] = text
+    else:
+        holder = _get(scenario, data.draw(st.sampled_from([(), ("formation",), ("obstacles", 0), ("altitude",)])))
+        holder[text] = 1
+    path = WORK / f"hostile{suffix}"
+    path.write_text(dumps(scenario, suffix), encoding="utf-8", errors="surrogatepass")
+    assert_literal_answer(runner.invoke(app, ["validate", str(path)]))
+
+
+PLAN_FILE = WORK / "plan.json"
+PLAN_FILE.write_text(json.dumps(PLAN))
+
+
+@settings(FUZZ, max_examples=max(8, EXAMPLES // 6))
+@given(st.sampled_from(["plan", "export", "html"]), hostile_text.filter(lambda t: "\x00" not in t),
+       st.sampled_from(["none", "none", "fifo", "folder"]))
+def test_fuzz_hostile_and_special_output_paths(command, name, existing):
+    """Any output name (markup, escapes, ``../``), possibly already a FIFO or a folder: the command writes or
+    refuses in one line (exit 2), never replaces the FIFO, never prints a raw control character."""
+    folder = Path(tempfile.mkdtemp(dir=WORK))
+    target = folder / ("o" + name.replace("/", "_"))
+    if existing == "fifo":
+        os.mkfifo(target)
+    elif existing == "folder":
+        target.mkdir()
+    args = {"plan": ["plan", "--out", str(target), "--particles", "4", "--iterations", "1"],
+            "export": ["export", str(PLAN_FILE), "--out", str(target), "--format", "csv", "--force"],
+            "html": ["show", str(PLAN_FILE), "--html", str(target)]}[command]
+    assert_literal_answer(runner.invoke(app, args), (0, 2, 3))
+    if existing == "fifo":
+        assert stat.S_ISFIFO(os.stat(target).st_mode)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="POSIX signals")
+def test_fuzz_signals_at_random_times(tmp_path):
+    """SIGINT or SIGTERM at a random moment of a plan (loading, diagnosing, optimising): exit 130 and one line, or
+    the plan finished first; never a traceback, and never a half-written file."""
+    rng = random.Random(os.environ.get("THETAPLAN_FUZZ_SEED"))
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    for _ in range(2):
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "thetaplan", "plan", "--iterations", "100000", "--out", str(tmp_path / "p.json")],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        time.sleep(rng.uniform(0.5, 3.0))  # before ~0.3 s the interpreter itself is starting: default actions apply
+        proc.send_signal(rng.choice([signal.SIGINT, signal.SIGTERM]))
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 130, err
+        assert err.strip().splitlines()[-1].startswith("error: interrupted"), err
+        assert "Traceback" not in err and os.listdir(tmp_path) == []

@@ -91,8 +91,8 @@ def test_every_multi_file_output_is_checked_before_anything_is_written(tmp_path,
 # --- 2, 3. markup and control characters in user text -------------------------------------------------------------
 
 
-def test_markup_in_output_paths_is_shown_literally(tmp_path, plan_file):
-    os.chdir(tmp_path)
+def test_markup_in_output_paths_is_shown_literally(tmp_path, plan_file, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     r = invoke("plan", "--out", "[/]o.json", *FAST)
     assert r.exit_code in (0, 3) and "MarkupError" not in r.output and "[/]o.json" in r.output
     r = invoke("export", plan_file, "--out", "[bold]e", "--format", "csv")
@@ -126,8 +126,8 @@ def test_control_characters_in_an_unknown_key_are_shown_escaped(tmp_path):
 # --- 4. outputs that would overwrite an input, and an earlier collision-free plan ---------------------------------
 
 
-def test_show_and_simulate_do_not_overwrite_their_input(tmp_path, feasible_plan):
-    os.chdir(tmp_path)
+def test_show_and_simulate_do_not_overwrite_their_input(tmp_path, feasible_plan, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     plan_file = feasible_plan.write(tmp_path / "metrics.json")
     before = plan_file.read_bytes()
     assert "input file" in one_error(invoke("show", plan_file, "--html", plan_file))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -68,10 +69,14 @@ def say(text: str) -> None:
     console.print(literal(text), highlight=False, soft_wrap=True)
 
 
+_reported_interrupts: list[BaseException] = []  # the interrupts a command has already reported (see main)
+
+
 def _interrupted(exc: BaseException, first_written: int) -> typer.Exit:
     """Ctrl-C or SIGTERM: one line saying what was kept (docs/errors.md), exit 130."""
     from thetaplan.atomic import WRITTEN
 
+    _reported_interrupts.append(exc)
     if isinstance(exc, Interrupted) and str(exc):
         return fail(str(exc), EXIT_INTERRUPTED)
     kept = WRITTEN[first_written:]
@@ -440,12 +445,12 @@ def simulate(
 
 
 def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
-    per_uav = Table(title=f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}")
+    per_uav = Table(title=literal(f"thetaplan simulate — engine {m['engine']}, seed {m['seed']}"))
     for column in ("UAV", "RMS err m", "max err m", "closest m", "clear m", "arrive s", "dist m"):
         per_uav.add_column(column, justify="right")
     fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
     for u in m["uavs"]:
-        per_uav.add_row(u["name"], fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
+        per_uav.add_row(literal(u["name"]), fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
                         fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
                         fmt(u["distance"], ".1f"))
     console.print(per_uav)
@@ -462,7 +467,7 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
                   f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
     table.add_row("time", f"{m['elapsed_s']:.1f} s simulation")
-    table.add_row("written", ", ".join(p.name for p in written) + f" in {out}")
+    table.add_row("written", literal(", ".join(p.name for p in written) + f" in {out}"))
     console.print(table)
 
 
@@ -621,6 +626,21 @@ def _terminate(signum, frame) -> None:
     raise KeyboardInterrupt
 
 
+def _exit_interrupted() -> None:
+    """Leave at once with the one interrupt line: a Ctrl-C that struck outside a command (while a library loaded,
+    while typer parsed the options) may have left the interpreter marked as killed by SIGINT."""
+    err_console.print("error: interrupted: nothing written", highlight=False)
+    _exit_now(EXIT_INTERRUPTED)
+
+
+def _exit_now(code: int) -> None:
+    """Exit with ``code`` without the interpreter's shutdown, which after a KeyboardInterrupt that passed through
+    a library's embedded interpreter calls can replace the status by death-by-SIGINT (-2)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
     import signal
@@ -629,9 +649,19 @@ def main() -> None:
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), _terminate)
     try:
-        app()
-    except BaseException as exc:  # an interrupt outside a command (while importing, parsing the options)
+        code = app(standalone_mode=False)  # typer would turn a Ctrl-C outside a command into a silent exit 130
+    except _UsageError.__base__ as exc:  # click's ClickException outside a command, e.g. an unknown option
+        if not exc.format_message().strip():  # no arguments: typer has printed the help
+            sys.exit(exc.exit_code)
+        code = fail(exc.format_message(), exc.exit_code).exit_code
+    except typer.Abort:
+        code = fail("aborted (end of input)", 1).exit_code
+    except BaseException as exc:
         if not caused_by_interrupt(exc):
             raise
-        err_console.print("error: interrupted: nothing written", highlight=False)
-        sys.exit(EXIT_INTERRUPTED)
+        _exit_interrupted()
+    if code == EXIT_INTERRUPTED:
+        if not _reported_interrupts:
+            err_console.print("error: interrupted: nothing written", highlight=False)
+        _exit_now(EXIT_INTERRUPTED)
+    sys.exit(code if isinstance(code, int) else 0)

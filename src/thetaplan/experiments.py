@@ -41,6 +41,7 @@ from thetaplan.report import (
 )
 from thetaplan.scenario import Scenario
 
+MAX_RUNS = 100_000  # seeded runs per algorithm: each gets a file; more would fill the folder before the first ends
 RUN_FORMAT = "thetaplan-compare-run/2"  # /2: a run stores its centroid path, re-verified on --resume
 
 
@@ -79,8 +80,8 @@ class Experiment:
         duplicates = sorted({a for a in algorithms if list(algorithms).count(a) > 1})
         if duplicates:
             raise InputError(None, "--algorithms", f"{', '.join(duplicates)} given more than once")
-        if runs < 1:
-            raise InputError(None, "--runs", f"must be at least 1 (got {runs})")
+        if not 1 <= runs <= MAX_RUNS:
+            raise InputError(None, "--runs", f"must be in [1, {MAX_RUNS:,}] (got {runs})")
         for name in algorithms:
             try:
                 get_algorithm(name)

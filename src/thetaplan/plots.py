@@ -108,7 +108,7 @@ def scene_3d(plan: Plan) -> Figure:
     ax.set(xlabel=xlabel, ylabel=ylabel, zlabel="z — altitude (m)", xlim=sorted((lo_e, hi_e)), ylim=sorted((lo_n, hi_n)),
            zlim=s.bounds.z)
     ax.view_init(elev=28, azim=-65)
-    ax.set_title(_title(plan, "3D scene"))
+    ax.set_title(_title(plan, "3D scene"), parse_math=False)
     ax.legend(loc="upper left", fontsize=8)
     return fig
 
@@ -159,7 +159,7 @@ def top_view(plan: Plan) -> Figure:
     xlabel, ylabel = axis_labels(s.axes)
     pad = 5.0
     ax.set(xlabel=xlabel, ylabel=ylabel, aspect="equal", xlim=(lo_e - pad, hi_e + pad), ylim=(lo_n - pad, hi_n + pad))
-    ax.set_title(_title(plan, "top view"))
+    ax.set_title(_title(plan, "top view"), parse_math=False)
     fig.legend(loc="outside right center", fontsize=8)
     ax.grid(alpha=0.3)
     return fig
@@ -185,7 +185,7 @@ def altitude_profile(plan: Plan) -> Figure:
         ax.plot(distance_along(u.path), u.path[:, 2], label=u.name, **uav_style(i, len(plan.uavs)))
     ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="k", label="centroid")
     ax.set(xlabel="distance along path (m)", ylabel="z — altitude above the origin (m)", xlim=(0, d_max))
-    ax.set_title(_title(plan, "altitude profile"))
+    ax.set_title(_title(plan, "altitude profile"), parse_math=False)
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
     return fig
@@ -205,7 +205,8 @@ def convergence(plan: Plan) -> Figure:
         k = plan.iterations_to_converge
         ax.axvline(k, color="0.4", linestyle=":", label=f"within 0.1 % of the final best (iteration {k})")
     ax.set(xlabel="iteration", ylabel="best cost J (length m + penalties)", xlim=(1, max(len(history), 2)))
-    ax.set_title(f"{plan.scenario.name}: convergence — {plan.settings.algorithm}, final J = {plan.cost['total']:.2f}")
+    ax.set_title(f"{plan.scenario.name}: convergence — {plan.settings.algorithm}, final J = {plan.cost['total']:.2f}",
+                 parse_math=False)  # a "$" in a name is text, not mathtext
     ax.legend(loc="upper right", fontsize=8)
     ax.grid(alpha=0.3, which="both")
     return fig

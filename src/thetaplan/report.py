@@ -228,7 +228,7 @@ def convergence_figure(summary: dict[str, Any], records: Sequence[RunRecord], pa
         ax.yaxis.set_minor_formatter(plain)
     ax.set_xlabel("iteration")
     ax.set_ylabel("best cost J so far (J1 in m + β2·J2 + β3·J3)")
-    ax.set_title(f"Convergence on {summary['scenario']} ({summary['runs']} seeded runs per algorithm)")
+    ax.set_title(f"Convergence on {summary['scenario']} ({summary['runs']} seeded runs per algorithm)", parse_math=False)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.savefig(path, format="png", dpi=130)

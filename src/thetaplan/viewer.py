@@ -7,6 +7,8 @@ path's length, so all arrive together, as the exported missions fly (docs/export
 
 from __future__ import annotations
 
+import html
+
 from pathlib import Path
 
 import numpy as np
@@ -116,8 +118,8 @@ def _layout(fig: go.Figure, plan: Plan, fractions: np.ndarray) -> None:
     play = {"frame": {"duration": 80, "redraw": True}, "fromcurrent": True, "transition": {"duration": 0}}
     verdict = "collision-free" if plan.feasible else "NOT collision-free"
     fig.update_layout(
-        title=f"thetaplan — {s.name}: {plan.settings.algorithm}, {verdict}, clearance "
-              f"{plan.certificate.clearance:.2f} m, J = {plan.cost['total']:.2f}",
+        title=f"thetaplan — {html.escape(s.name)}: {plan.settings.algorithm}, {verdict}, clearance "  # plotly reads tags
+              f"{_metres(plan.certificate.clearance)}, J = {plan.cost['total']:.2f}",
         scene={
             "xaxis": {"title": {"text": xlabel}, "range": sorted((lo_e, hi_e))},
             "yaxis": {"title": {"text": ylabel}, "range": sorted((lo_n, hi_n))},
@@ -146,6 +148,10 @@ def _layout(fig: go.Figure, plan: Plan, fractions: np.ndarray) -> None:
                       for i, f in enumerate(fractions)],
         }],
     )
+
+
+def _metres(value: float) -> str:
+    return "∞ (no obstacle at the altitudes flown)" if np.isinf(value) else f"{value:.2f} m"
 
 
 def write_html(plan: Plan, path: str | Path) -> Path:

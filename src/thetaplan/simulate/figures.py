@@ -49,7 +49,7 @@ def trajectories_3d(flight: Flight, scenario: Scenario, names: list[str], path: 
     ax.set_ylim(lower[1], upper[1])
     ax.set_zlim(lower[2], upper[2])
     ax.set_box_aspect(upper - lower)
-    ax.set_title(f"{scenario.name}: planned vs flown paths")
+    ax.set_title(f"{scenario.name}: planned vs flown paths", parse_math=False)  # a "$" in a name is text
     ax.legend(loc="upper left", fontsize=7)
     return _save(fig, path)
 
