@@ -116,6 +116,15 @@ def test_markup_and_escapes_in_a_scenario_name_reach_neither_rich_nor_the_termin
             assert "\\x1b[31mred" in r.stdout
 
 
+def test_mathtext_and_tags_in_a_name_are_drawn_as_text(tmp_path):
+    data = bridge_data()
+    data["name"] = "$\\frac{$ <a href='https://x'>x</a>"
+    made = plan(parse_scenario(data), particles=4, iterations=2)
+    r = invoke("show", made.write(tmp_path / "p.json"), "--out", tmp_path / "f", "--html", tmp_path / "v.html")
+    assert r.exit_code == 0, r.output
+    assert "&lt;a href=" in (tmp_path / "v.html").read_text()
+
+
 def test_control_characters_in_an_unknown_key_are_shown_escaped(tmp_path):
     data = bridge_data()
     data["\x1b]0;T\x07\x1b[2Jkey"] = 1
