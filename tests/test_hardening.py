@@ -88,6 +88,21 @@ def test_every_multi_file_output_is_checked_before_anything_is_written(tmp_path,
     assert os.listdir(show_dir) == ["bridge-top.png"] and os.listdir(sim_dir) == ["error.png"]
 
 
+def test_the_writer_itself_never_renames_over_a_special_file(tmp_path):
+    from thetaplan.atomic import all_or_nothing, write_text_atomic
+    from thetaplan.errors import InputError
+
+    fifo = _fifo(tmp_path / "f")
+    with pytest.raises(InputError, match="not a regular file"):
+        write_text_atomic(fifo, "x")
+    with pytest.raises(InputError), all_or_nothing():  # one bad target: none of the block's files appears
+        write_text_atomic(tmp_path / "a.txt", "a")
+        os.unlink(fifo)
+        _fifo(tmp_path / "b.txt")
+        write_text_atomic(tmp_path / "b.txt", "b")
+    assert sorted(os.listdir(tmp_path)) == ["b.txt"]
+
+
 # --- 2, 3. markup and control characters in user text -------------------------------------------------------------
 
 
@@ -301,6 +316,12 @@ def test_a_plan_whose_site_was_edited_is_caught(tmp_path, plan_file, feasible_pl
 
 
 COMPARE = ["--algorithms", "pso", "--runs", "2", "--particles", "4", "--iterations", "3", "--workers", "1"]
+
+
+def test_markup_in_a_compare_folder_is_shown_literally(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = invoke("compare", "--out", "[/]c", *COMPARE)
+    assert r.exit_code == 0 and "MarkupError" not in r.output and "[/]c/summary.json" in r.stdout
 
 
 def test_resume_refuses_an_edited_run_record(tmp_path):
