@@ -359,6 +359,11 @@ def test_every_algorithms_minimum_population_is_checked_up_front(tmp_path, args,
     assert line == f"error: --particles: {word}" and not (tmp_path / "p.json").exists()
 
 
+def test_compare_checks_the_minimum_population_before_anything_is_written(tmp_path):
+    line = one_error(invoke("compare", "--algorithms", "pso,de", "--particles", "4", "--out", tmp_path / "c"))
+    assert line == "error: --particles: de needs at least 5 particles (got 4)" and not (tmp_path / "c").exists()
+
+
 def test_a_scenario_with_too_few_particles_fails_validate_and_plan(tmp_path):
     data = bridge_data()
     data["planner"] = {"particles": 3}

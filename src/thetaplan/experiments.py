@@ -87,9 +87,13 @@ class Experiment:
                 get_algorithm(name)
             except InputError as exc:
                 raise InputError(None, "--algorithms", exc.problem) from None
-        settings = tuple(
-            PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed, "restarts": 1}) for name in algorithms
-        )
+        try:
+            settings = tuple(PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed,
+                                                                  "restarts": 1}) for name in algorithms)
+        except InputError as exc:
+            if exc.field == "particles":  # --particles below an algorithm's minimum population
+                raise InputError(None, "--particles", exc.problem) from None
+            raise
         return cls(scenario, settings, runs, seed)
 
     @property
