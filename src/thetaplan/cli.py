@@ -621,11 +621,6 @@ def _validate_plan(made, source: Path, against: str) -> None:
         f"{against}")
 
 
-def _terminate(signum, frame) -> None:
-    """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
-    raise KeyboardInterrupt
-
-
 def _exit_interrupted() -> None:
     """Leave at once with the one interrupt line: a Ctrl-C that struck outside a command (while a library loaded,
     while typer parsed the options) may have left the interpreter marked as killed by SIGINT."""
@@ -643,11 +638,9 @@ def _exit_now(code: int) -> None:
 
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
-    import signal
+    from thetaplan.interrupts import install
 
-    for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), _terminate)
+    install()  # SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt, held while compiled code runs
     try:
         code = app(standalone_mode=False)  # typer would turn a Ctrl-C outside a command into a silent exit 130
     except _UsageError.__base__ as exc:  # click's ClickException outside a command, e.g. an unknown option
