@@ -411,10 +411,10 @@ def simulate(
     rate: Annotated[Optional[float], typer.Option(metavar="HZ", help="Broadcast rate per UAV, Hz (default 10).")] = None,
     seed: Annotated[int, typer.Option(help="Random seed of noise, gusts and link.")] = 0,
     max_memory: MaxMemoryOption = None,
+    scenario: ScenarioOption = None,
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
     from thetaplan.atomic import check_folder, check_targets
-    from thetaplan.planner import read_plan
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
@@ -423,8 +423,8 @@ def simulate(
 
     params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed)
     check_folder(out, "--out")
-    check_targets(output_paths(out), "--out", inputs=(plan_file,))
-    flight_plan = read_plan(plan_file)
+    check_targets(output_paths(out), "--out", inputs=(plan_file, scenario))
+    flight_plan = _read_plan_for(plan_file, scenario)
     _check_budget(flight_budget(flight_plan, params), max_memory)
     if not flight_plan.feasible:
         warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
@@ -435,6 +435,7 @@ def simulate(
     metrics = flight_metrics(flight, flight_plan.scenario, names)
     written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
     _print_simulation_summary(metrics, out, written)
+    _note_own_site(plan_file, scenario)
     if not metrics["collision_free"]:
         raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
                    f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
