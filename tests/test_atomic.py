@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from thetaplan import atomic
-from thetaplan.atomic import check_writable, write_atomic, write_text_atomic
+from thetaplan.atomic import check_target as check_writable, write_atomic, write_text_atomic
 from thetaplan.cli import app
 from thetaplan.errors import InputError
 

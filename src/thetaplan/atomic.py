@@ -138,9 +138,6 @@ def check_target(path: str | Path, option: str | None = "--out", inputs: Iterabl
     _probe(path, option)
 
 
-check_writable = check_target  # the name used before outputs were checked as a set
-
-
 def check_folder(folder: str | Path, option: str | None = "--out") -> Path:
     """An output folder: refuse an existing non-folder, or a place where nothing can be created."""
     folder = Path(folder)
