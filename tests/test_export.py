@@ -7,9 +7,10 @@ from pymavlink import mavwp
 from typer.testing import CliRunner
 
 from thetaplan.cli import app
+from thetaplan.cost import path_length
 from thetaplan.errors import InputError
 from thetaplan.export import FORMATS, ExportOptions, export, parse_formats, render
-from thetaplan.export.mission import uav_speeds
+from thetaplan.mission import uav_speeds
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import PlannerSettings, make_plan
 from thetaplan.scenario import parse_scenario
@@ -47,7 +48,7 @@ def test_all_formats_write_the_expected_files(written, detour):
     names = sorted(p.name for p in paths)
     uavs = [u.name for u in detour.uavs]
     expected = [f"bridge-{u}.{ext}" for u in uavs for ext in ("csv", "plan", "waypoints")]
-    assert names == sorted(expected + ["bridge.geojson", "bridge.kml"])
+    assert names == sorted(expected + ["bridge.geojson", "bridge.kml", "bridge.kmz"])
     assert not list(out.glob(".*.tmp"))
 
 
@@ -57,11 +58,11 @@ def test_waypoints_load_in_pymavlink_and_match_the_paths(written, detour, bridge
     for path, uav, speed in zip(_files(written, ".waypoints"), detour.uavs, speeds):
         loader = mavwp.MAVWPLoader()
         L = len(uav.path)
-        assert loader.load(str(path)) == 1 + 1 + 1 + L + 1
+        assert loader.load(str(path)) == 1 + 1 + 1 + L + (L - 1) + 1  # the default end: the path reversed, land
         items = loader.wpoints
         assert [w.seq for w in items] == list(range(len(items)))
-        assert [w.command for w in items] == [16, 22, 178] + [16] * L + [20]
-        assert [w.frame for w in items] == [0, 3, 2] + [3] * L + [2]
+        assert [w.command for w in items] == [16, 22, 178] + [16] * (2 * L - 1) + [21]
+        assert [w.frame for w in items] == [0, 3, 2] + [3] * (2 * L - 1) + [3]
         assert all(w.autocontinue == 1 for w in items)
         assert [w.current for w in items] == [1] + [0] * (len(items) - 1)
         home, takeoff, change_speed = items[:3]
@@ -71,6 +72,8 @@ def test_waypoints_load_in_pymavlink_and_match_the_paths(written, detour, bridge
         geo = np.array([[w.x, w.y, w.z] for w in items[3 : 3 + L]])
         np.testing.assert_allclose(frame.to_local(geo), uav.path, atol=0.01)
         np.testing.assert_allclose(geo[:, 2], uav.path[:, 2], atol=1e-6)
+        back = np.array([[w.x, w.y, w.z] for w in items[3 + L:]])
+        np.testing.assert_allclose(frame.to_local(back), [*uav.path[-2::-1], [*uav.path[0, :2], 0]], atol=0.01)
 
 
 def test_waypoints_read_like_qgroundcontrol(written):
@@ -93,7 +96,7 @@ def test_speeds_make_paths_of_different_length_arrive_together(bridge):
     data["formation"]["orientation"] = "heading"
     turning = make(parse_scenario(data), DETOUR)
     paths = np.stack([u.path for u in turning.uavs])
-    lengths = np.linalg.norm(np.diff(paths, axis=1), axis=2).sum(axis=1)
+    lengths = np.linalg.norm(np.diff(paths[..., :2], axis=1), axis=2).sum(axis=1)  # horizontal, as WPNAV_SPEED
     assert np.ptp(lengths) > 0.5  # the case this is about
     speeds = uav_speeds(paths, 4.0)
     assert speeds.max() == pytest.approx(4.0)
@@ -122,20 +125,21 @@ def test_qgc_plan_json(written, detour, bridge):
     for path, uav in zip(_files(written, ".plan"), detour.uavs):
         doc = _strict_json(path)
         assert (doc["fileType"], doc["version"]) == ("Plan", 1)
-        assert set(doc) == {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints"}
+        assert set(doc) == {"fileType", "version", "groundStation", "mission", "geoFence", "rallyPoints", "thetaplan"}
         mission = doc["mission"]
         assert (mission["version"], mission["firmwareType"], mission["vehicleType"]) == (2, 3, 2)
         assert mission["cruiseSpeed"] > 0 and mission["hoverSpeed"] > 0
         assert len(mission["plannedHomePosition"]) == 3
         items = mission["items"]
-        assert [i["command"] for i in items] == [22, 178] + [16] * len(uav.path) + [20]
+        L = len(uav.path)
+        assert [i["command"] for i in items] == [22, 178] + [16] * (2 * L - 1) + [21]
         assert [i["doJumpId"] for i in items] == list(range(1, len(items) + 1))
         for item in items:
             assert item["type"] == "SimpleItem" and item["autoContinue"] is True
             assert len(item["params"]) == 7 and all(isinstance(p, (int, float)) for p in item["params"])
             assert item["AMSLAltAboveTerrain"] is None and item["AltitudeMode"] == 1
             assert item["Altitude"] == item["params"][6]
-        geo = np.array([i["params"][4:] for i in items[2:-1]])
+        geo = np.array([i["params"][4:] for i in items[2:2 + L]])
         np.testing.assert_allclose(frame.to_local(geo), uav.path, atol=0.01)
         assert len(doc["geoFence"]["polygons"][0]["polygon"]) == 4
 
@@ -175,10 +179,23 @@ def test_kml_parses_with_site_and_paths(written, detour, bridge):
 def test_csv_rows(written, detour):
     for path, uav in zip(_files(written, ".csv"), detour.uavs):
         lines = path.read_text().splitlines()
-        assert lines[0] == "seq,x,y,z,lat,lon,alt"
+        assert lines[0] == "seq,time_s,x_m,y_m,z_m,lat_deg,lon_deg,alt_amsl_m"
         values = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-        np.testing.assert_allclose(values[:, 1:4], uav.path, atol=1e-4)
+        np.testing.assert_allclose(values[:, 2:5], uav.path, atol=1e-4)
         assert np.array_equal(values[:, 0], np.arange(len(uav.path)))
+    # the times are those of the missions: each UAV at its exported speed, all arriving together
+    speeds = uav_speeds(np.stack([u.path for u in detour.uavs]), ExportOptions().speed)
+    ends = [float(p.read_text().splitlines()[-1].split(",")[1]) for p in _files(written, ".csv")]
+    np.testing.assert_allclose(ends, path_length(np.stack([u.path for u in detour.uavs])) / speeds, atol=1e-3)
+    assert max(speeds) == ExportOptions().speed and ends == pytest.approx([ends[0]] * len(ends), abs=1e-3)
+
+
+def test_kmz_is_the_kml_zipped_as_doc_kml(written):
+    import zipfile
+
+    with zipfile.ZipFile(_files(written, ".kmz")[0]) as archive:
+        assert archive.namelist() == ["doc.kml"]
+        assert archive.read("doc.kml").decode() == _files(written, ".kml")[0].read_text()
 
 
 def test_no_origin_refuses_geographic_formats_but_csv_gives_xyz(detour):
@@ -186,11 +203,11 @@ def test_no_origin_refuses_geographic_formats_but_csv_gives_xyz(detour):
     with pytest.raises(InputError, match="origin"):
         render(local, ["waypoints"], source="plan.json: site")
     tables = render(local, ["csv"])
-    assert len(tables) == 3 and all(t.splitlines()[0] == "seq,x,y,z" for t in tables.values())
+    assert len(tables) == 3 and all(t.splitlines()[0] == "seq,time_s,x_m,y_m,z_m" for t in tables.values())
 
 
 def test_parse_formats():
-    assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "csv"]
+    assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "kmz", "csv"]
     assert parse_formats("csv, kml") == ["csv", "kml"]
     with pytest.raises(InputError, match="--format"):
         parse_formats("shapefile")

@@ -33,7 +33,7 @@ def boxes(draw, dims=st.integers(1, 12)):
     return lower, lower + width
 
 
-# --- encoding (eq. 5) ---
+# --- encoding (eq. (5)) ---
 
 @FAST
 @given(boxes(), st.data())
@@ -67,7 +67,7 @@ def test_particles_and_nodes_round_trip(n, v, data):
     assert np.array_equal(nodes_to_particles(nodes), x)
 
 
-# --- cost (eqs. 8-16) ---
+# --- cost (eqs. (9)-(19)) ---
 
 def scenario_with(obstacles: list[dict], **changes) -> Scenario:
     """A scenario from the bridge's data with other obstacles (pydantic validation only, any geometry)."""
@@ -88,7 +88,7 @@ def paths(n: int, L: int, low=(0.0, 0.0, 0.01), high=(101.0, 141.0, 40.0)):
 
 
 @FAST
-@given(st.lists(obstacle, min_size=1, max_size=6), paths(4, 5), st.sampled_from(["paper", "exact"]))
+@given(st.lists(obstacle, min_size=1, max_size=6), paths(4, 5, low=(0.0, 0.0, 1.01)), st.sampled_from(["paper", "exact"]))
 def test_cost_terms_are_finite_and_non_negative_above_ground(obstacles, nodes, violation):
     terms = PathCost(scenario_with(obstacles), violation=violation, subdivisions=3).terms(nodes)
     for term in (terms.length, terms.violation, terms.altitude, terms.total):
@@ -158,7 +158,7 @@ def test_certificate_agrees_with_dense_sampling(base, radius, tall, r_q, p0, p1,
         assert verdict == (sampled >= r_q)
 
 
-# --- rotation matrices (eq. 2) ---
+# --- rotation matrices (eq. (2)) ---
 
 angles = hnp.arrays(float, st.integers(1, 20), elements=st.floats(-2 * np.pi, 2 * np.pi))
 

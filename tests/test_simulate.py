@@ -94,9 +94,9 @@ def test_formation_error_in_formation_frame_hand_worked():
     assert np.allclose(r_of, [[0, -1, 0], [1, 0, 0], [0, 0, 1]])
     origin = np.array([[10.0, 20.0, 30.0]] * 3)
     slots = origin + OFFSETS @ r_of.T
-    own = slots - np.array([1.0, 0.0, 0.0])  # every UAV 1 m south of its slot: e = (1, 0, 0) inertial (eq. 16)
+    own = slots - np.array([1.0, 0.0, 0.0])  # every UAV 1 m south of its slot: e = (1, 0, 0) inertial (eq. (20))
     e_f = formation_errors(own, origin, np.repeat(r_of[None], 3, axis=0), OFFSETS)
-    assert np.allclose(e_f, [[0.0, -1.0, 0.0]] * 3)  # R_FO e = (0, -1, 0): 1 m along -y_F (eq. 17)
+    assert np.allclose(e_f, [[0.0, -1.0, 0.0]] * 3)  # R_FO e = (0, -1, 0): 1 m along -y_F (eq. (21))
 
 
 def test_fit_formation_recovers_a_rigid_motion_and_uses_the_prior_when_degenerate():
@@ -216,6 +216,29 @@ def test_lossy_late_link_still_completes_collision_free_and_shows_degradation(br
     assert np.all(flight.phase[-1] >= IN_FORMATION)
 
 
+def test_a_plan_with_a_mission_is_flown_from_take_off_to_landing(bridge):
+    from thetaplan.mission import MissionSpec
+    from thetaplan.simulate.run import mission_tail
+    from thetaplan.simulate.trajectory import LANDED, RETURNING
+
+    centroid = np.array([[40.0, 8.0, 6.0], [44.0, 10.0, 6.0], [46.0, 14.0, 7.0]])
+    scenario = bridge.model_copy(update={"start": list(centroid[0]), "target": list(centroid[-1])})
+    made = make_plan(scenario, PlannerSettings(), centroid, np.zeros(1), 0, 0.0, "hand-made")
+    made = made.with_mission(MissionSpec(end="reverse"))
+    tail = mission_tail(made)
+    paths = made.paths
+    # The path back to the start, then LAND: approach (in place), descent to LAND_ALT_LOW (none, below it), final.
+    np.testing.assert_allclose(tail[:, :2], paths[:, -2::-1][:, :2])
+    np.testing.assert_allclose(tail[:, -1], np.concatenate([paths[:, 0, :2], np.zeros((3, 1))], axis=1))
+    params = SimParams(trajectory=TrajectoryParams(hold=0.5, settle=2.0), gps=QUIET_GPS)
+    flight = simulate(made, params)
+    assert {RETURNING, LANDED} <= set(np.unique(flight.phase))
+    m = flight_metrics(flight, made.scenario, made.names, made.mission)
+    assert m["whole_mission"] and m["landed"] and m["completed"] and m["collision_free"]
+    np.testing.assert_allclose(flight.flown_p[-1, :, :2], paths[:, 0, :2], atol=0.2)  # back home
+    assert m["planned_mission"]["certified"] and m["min_inter_uav_distance"] >= 2 * bridge.formation.uav_radius
+
+
 # --- command line ---
 
 @pytest.fixture()
@@ -236,7 +259,7 @@ def test_cli_simulate_writes_every_file(short_plan_file, tmp_path):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["collision_free"] and metrics["seed"] == 2 and len(metrics["uavs"]) == 3
     header = (out / "flight.csv").read_text().splitlines()[0].split(",")
-    assert header[:3] == ["t", "phase", "uav1_ref_x"] and len(header) == 2 + 3 * 12
+    assert header[:3] == ["t_s", "phase", "uav1_ref_x_m"] and len(header) == 2 + 3 * 12
 
 
 @pytest.mark.parametrize("args, field", [
@@ -250,3 +273,55 @@ def test_cli_simulate_rejects_bad_values_with_one_line(short_plan_file, tmp_path
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], result.output
     assert not out.exists()
+
+
+# --- figures ---
+
+
+@pytest.fixture(scope="module")
+def north_then_east(bridge):
+    """A short flight on the bridge site: 10 m north, then 12 m east (NEU: +x, then +y), at 30 m."""
+    centroid = np.array([[40.0, 8.0, 30.0], [50.0, 8.0, 30.0], [50.0, 20.0, 30.0]])
+    params = SimParams(trajectory=TrajectoryParams(hold=0.2, settle=0.2, climb_speed=3.0), gps=QUIET_GPS)
+    return fly(uav_paths(centroid, bridge.offsets), bridge.offsets, params)
+
+
+def test_3d_figure_is_right_handed_east_north_up(north_then_east, bridge):
+    from thetaplan.simulate.figures import trajectories_3d
+
+    ax = trajectories_3d(north_then_east, bridge, ["uav1", "uav2", "uav3"]).axes[0]
+    planned = np.array(next(line for line in ax.lines if line.get_label() == "uav1 planned").get_data_3d()).T
+    up, north, east = (planned[i + 1] - planned[i] for i in range(3))  # ground → first node, then the two legs
+    assert np.cross(east, north) @ up > 0  # right-handed: east × north points up (NEU plotted as x, y, z is not)
+    np.testing.assert_allclose(east, [12, 0, 0], atol=1e-9)  # east along the plot's x, to the right
+    np.testing.assert_allclose(north, [0, 10, 0], atol=1e-9)
+    assert "east" in ax.get_xlabel() and "north" in ax.get_ylabel()
+
+
+def test_altitude_figure_has_one_panel_per_uav_with_its_band(north_then_east, bridge):
+    from thetaplan.plots import uav_bands
+    from thetaplan.simulate.figures import altitudes
+    from thetaplan.simulate.metrics import logged
+
+    fig = altitudes(north_then_east, bridge, ["uav1", "uav2", "uav3"])
+    assert len(fig.axes) == 3
+    flown = logged(north_then_east, north_then_east.flown_p)
+    for n, (ax, (low, high)) in enumerate(zip(fig.axes, uav_bands(bridge))):
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert labels[0] == f"altitude band {low:g}–{high:g} m" and f"uav{n + 1} flown" in labels
+        np.testing.assert_allclose(ax.lines[0].get_ydata(), flown[:, n, 2])
+
+
+def test_simulation_speed_is_the_exports_and_an_option(short_plan_file, tmp_path):
+    from thetaplan.export import ExportOptions
+    from thetaplan.simulate.options import sim_params
+
+    assert SimParams().trajectory.cruise_speed == ExportOptions().speed
+    assert sim_params(speed=2.0).trajectory.cruise_speed == 2.0
+    slow = CliRunner().invoke(app, ["simulate", str(short_plan_file), "--out", str(tmp_path / "a"), "--speed", "1"])
+    fast = CliRunner().invoke(app, ["simulate", str(short_plan_file), "--out", str(tmp_path / "b"), "--speed", "4"])
+    assert slow.exit_code == fast.exit_code == 0, slow.output + fast.output
+    times = [json.loads((tmp_path / d / "metrics.json").read_text())["flight_time"] for d in "ab"]
+    assert times[0] > times[1]
+    assert "tracking error" in fast.stdout and "…" not in fast.stdout  # the table fits rich's 80 columns when piped
+    assert max(len(line) for line in fast.stdout.splitlines() if str(tmp_path) not in line) <= 80

@@ -1,0 +1,395 @@
+"""The compiled cost kernel (optional extra ``thetaplan[fast]``): J1, Σ V and J3 of a swarm, no big temporaries.
+
+The same arithmetic as the numpy kernel in :mod:`thetaplan.cost`: every leg is tested against every obstacle with
+the same exact bound (a loop the compiler vectorises), and only the leg–obstacle pairs that may interact are split
+into segments and evaluated. Memory: 3·(s + 1) + 7 numbers for each of a block of legs (``_BLOCK_LEGS``) and the
+results. Compiled once and cached on disk (``cache=True``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from thetaplan.kernels.table import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
+from thetaplan.geometry import FLAT_DZ
+
+# numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
+# machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
+if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10)) or FLAT_DZ != 1e-12:
+    raise ImportError("thetaplan.kernels.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
+
+_BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _paper_leg(pts, e, table, k, margin, v):
+    """Σ over leg e's segments of V (eqs. (12)-(16)) at each segment's point nearest the axis (as
+    ``thetaplan.cost.nearest_on_segment``); ``pts`` ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)`` scratch.
+    Branch-free, so that the compiler vectorises it."""
+    cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
+    for j in range(v.shape[0]):
+        x0, y0, z0 = pts[0, e, j], pts[1, e, j], pts[2, e, j]
+        dx, dy, dz = pts[0, e, j + 1] - x0, pts[1, e, j + 1] - y0, pts[2, e, j + 1] - z0
+        dd = dx * dx + dy * dy
+        t = min(max(((cx - x0) * dx + (cy - y0) * dy) / dd, 0.0), 1.0) if dd > 0.0 else 0.5
+        px, py, pz = x0 + t * dx, y0 + t * dy, z0 + t * dz
+        d = math.sqrt((px - cx) * (px - cx) + (py - cy) * (py - cy) + (pz - cz) * (pz - cz))  # d_l,k (eq. (15))
+        zc = min(pz, top) - cz
+        v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. (12)-(13))
+    total = 0.0
+    for j in range(v.shape[0]):
+        total += v[j]
+    return total
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
+    """Scalar ``thetaplan.geometry.segment_axis_distance``."""
+    dz = z1 - z0
+    if abs(dz) < FLAT_DZ:
+        if not (z0 >= z_low and z0 <= z_high):
+            return math.inf
+        t0, t1 = 0.0, 1.0
+    else:
+        ta, tb = (z_low - z0) / dz, (z_high - z0) / dz
+        t0 = max(min(ta, tb), 0.0)
+        t1 = min(max(ta, tb), 1.0)
+        if not t0 <= t1:
+            return math.inf
+    ax, ay = x0 - cx, y0 - cy
+    bx, by = x1 - x0, y1 - y0
+    bb = bx * bx + by * by
+    t = -(ax * bx + ay * by) / bb if bb > 0.0 else 0.0
+    t = min(max(t, t0), t1)
+    return math.hypot(ax + t * bx, ay + t * by)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _exact_leg(pts, e, table, k):
+    """Σ over leg e's segments of V by the horizontal axis distance; ``pts`` ``(3, legs, s + 1)``."""
+    total = 0.0
+    for j in range(pts.shape[2] - 1):
+        rho = _axis_distance(
+            pts[0, e, j], pts[1, e, j], pts[2, e, j], pts[0, e, j + 1], pts[1, e, j + 1], pts[2, e, j + 1],
+            table[k, CX], table[k, CY], table[k, Z_LOW], table[k, Z_HIGH],
+        )
+        v = 1.0 - rho / table[k, SAFE]
+        if v > 0.0:
+            total += v
+    return total
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _excess(z, z_min, z_max):
+    """One node's term of J3 (eq. (19))."""
+    if z <= 0.0:
+        return math.inf
+    return max(z - z_max, 0.0) + max(z_min - z, 0.0)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _leg_points(pts, e, nodes, i, leg, frac):
+    """Leg e's s + 1 subdivision points into ``pts[:, e]``, computed as ``thetaplan.cost.subdivide`` does."""
+    s = frac.shape[0]
+    for c in range(3):
+        a, b = nodes[i, leg, c], nodes[i, leg + 1, c]
+        for j in range(s):
+            pts[c, e, j] = a + frac[j] * (b - a)
+        pts[c, e, s] = b
+
+
+@njit(cache=True, error_model="numpy")
+def _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3):
+    """Paths i0 ≤ i < i1: J1 and J3 into ``j1[i]``, ``j3[i]``; their legs e = (i − i0)·(L − 1) + leg into ``legs``
+    ``(7, ≥ e)`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z; and into ``pts``
+    ``(3, ≥ e, s + 1)`` their subdivision points. A leg with both ends strictly inside the band (by more than
+    rounding) adds 0 to J3."""
+    L = nodes.shape[1]
+    z_low = max(z_min, 0.0) + slack * (1.0 + abs(z_min))
+    z_high = z_max - slack * (1.0 + abs(z_max))
+    for i in range(i0, i1):
+        j1[i], j3[i] = 0.0, 0.0
+        for leg in range(L - 1):
+            e = (i - i0) * (L - 1) + leg
+            _leg_points(pts, e, nodes, i, leg, frac)
+            bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
+            by = nodes[i, leg + 1, 1] - nodes[i, leg, 1]
+            z0, z1 = nodes[i, leg, 2], nodes[i, leg + 1, 2]
+            bb = bx * bx + by * by
+            legs[0, e], legs[1, e], legs[2, e], legs[3, e] = nodes[i, leg, 0], nodes[i, leg, 1], bx, by
+            legs[4, e] = 1.0 / bb if bb > 0.0 else 0.0
+            legs[5, e], legs[6, e] = min(z0, z1), max(z0, z1)
+            j1[i] += math.sqrt(bb + (z1 - z0) * (z1 - z0))
+            if legs[5, e] > z_low and legs[6, e] < z_high:
+                continue
+            for j in range(frac.shape[0]):
+                j3[i] += _excess(z0 + frac[j] * (z1 - z0), z_min, z_max)
+        j3[i] += _excess(nodes[i, L - 1, 2], z_min, z_max)
+
+
+@njit(cache=True, error_model="numpy")
+def _near(legs, count, table, k, exact, slack, keep):
+    """``keep[e]``, e < count: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``); vectorised."""
+    cx, cy, cz, top = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP]
+    reach2, r2, four_m2 = table[k, REACH2], table[k, R2], table[k, FOUR_M2]
+    safe2 = (1.0 + slack) * table[k, SAFE] ** 2
+    z_slack = slack * (1.0 + abs(table[k, Z_LOW]) + abs(table[k, Z_HIGH]))
+    z_low, z_high = table[k, Z_LOW] - z_slack, table[k, Z_HIGH] + z_slack
+    for e in range(count):
+        ax, ay, bx, by = cx - legs[0, e], cy - legs[1, e], legs[2, e], legs[3, e]
+        t = min(max((ax * bx + ay * by) * legs[4, e], 0.0), 1.0)
+        hx, hy = ax - t * bx, ay - t * by
+        h2 = hx * hx + hy * hy
+        if exact:
+            pruned = (h2 > safe2) | (legs[6, e] < z_low) | (legs[5, e] > z_high)
+        else:
+            zc_a, zc_b = min(legs[5, e], top) - cz, min(legs[6, e], top) - cz
+            q = h2 - reach2
+            reach = four_m2 * (r2 + max(zc_a * zc_a, zc_b * zc_b))
+            pruned = (q > slack * reach2) & (q * q > (1.0 + slack) * reach)
+        keep[e] = not pruned
+
+
+@njit(cache=True, error_model="numpy")
+def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
+    """J1, Σ_l,k V_l,k and J3 of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64), each ``(n,)``.
+
+    ``table``: ``thetaplan.cost.obstacle_table`` ``(K, 10)``; ``exact``: the exact violation model, else the paper's.
+    """
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    j1, v_sum, j3 = np.empty(n), np.zeros(n), np.empty(n)
+    per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
+    size = min(n, per_block) * (L - 1)
+    legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
+    keep, v = np.empty(size, dtype=np.bool_), np.empty(subdivisions)
+    for i0 in range(0, n, per_block):
+        i1 = min(n, i0 + per_block)
+        count = (i1 - i0) * (L - 1)
+        _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3)
+        for k in range(table.shape[0]):
+            _near(legs, count, table, k, exact, slack, keep)
+            for e in range(count):
+                if keep[e]:
+                    i = i0 + e // (L - 1)
+                    if exact:
+                        v_sum[i] += _exact_leg(pts, e, table, k)
+                    else:
+                        v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
+    return j1, v_sum, j3
+
+
+# ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)
+# The prism table's columns (thetaplan.polygons.PX ... PTOP) are 0 ... 4: checked below like the cylinders'.
+
+from thetaplan.polygons import PBASE, PR, PTOP, PX, PY  # noqa: E402
+
+if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
+    raise ImportError("thetaplan.kernels.cost_numba: the prism table changed; update the check and this file")
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _point_segment2(px, py, x0, y0, x1, y1):
+    """Scalar ``thetaplan.polygons.point_segment2``: squared distance and the segment's parameter."""
+    wx, wy = x1 - x0, y1 - y0
+    ww = wx * wx + wy * wy
+    t = min(max(((px - x0) * wx + (py - y0) * wy) / ww, 0.0), 1.0) if ww > 0.0 else 0.0
+    dx, dy = x0 + t * wx - px, y0 + t * wy - py
+    return dx * dx + dy * dy, t
+
+
+@njit(cache=True, error_model="numpy")
+def _inside(qx, qy, edges, e0, e1):
+    """Scalar ``thetaplan.polygons.inside`` over edges e0 ≤ e < e1 (even–odd rule)."""
+    count = 0
+    for e in range(e0, e1):
+        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (y0 > qy) != (y1 > qy) and qx < x0 + (qy - y0) * (x1 - x0) / (y1 - y0):
+            count += 1
+    return count % 2 == 1
+
+
+@njit(cache=True, error_model="numpy")
+def _depth(qx, qy, edges, e0, e1):
+    """Scalar ``thetaplan.polygons.depth``."""
+    if not _inside(qx, qy, edges, e0, e1):
+        return 0.0
+    best = math.inf
+    for e in range(e0, e1):
+        d2, _ = _point_segment2(qx, qy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3])
+        best = min(best, d2)
+    return math.sqrt(best)
+
+
+@njit(cache=True, error_model="numpy")
+def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
+    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order."""
+    if _inside(ax, ay, edges, e0, e1):
+        return 0.0, 0.0
+    best, t_best = math.inf, 0.0
+    for e in range(e0, e1):
+        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        oa = (x1 - x0) * (ay - y0) - (y1 - y0) * (ax - x0)
+        ob = (x1 - x0) * (by - y0) - (y1 - y0) * (bx - x0)
+        oc = (bx - ax) * (y0 - ay) - (by - ay) * (x0 - ax)
+        od = (bx - ax) * (y1 - ay) - (by - ay) * (x1 - ax)
+        if oa * ob < 0.0 and oc * od < 0.0 and 0.0 < best:
+            best, t_best = 0.0, oa / (oa - ob)
+        d2, _ = _point_segment2(ax, ay, x0, y0, x1, y1)
+        if d2 < best:
+            best, t_best = d2, 0.0
+        d2, _ = _point_segment2(bx, by, x0, y0, x1, y1)
+        if d2 < best:
+            best, t_best = d2, 1.0
+        d2, t = _point_segment2(x0, y0, ax, ay, bx, by)
+        if d2 < best:
+            best, t_best = d2, t
+        d2, t = _point_segment2(x1, y1, ax, ay, bx, by)
+        if d2 < best:
+            best, t_best = d2, t
+    return math.sqrt(best), t_best
+
+
+@njit(cache=True, error_model="numpy")
+def _prism_segment(x0, y0, z0, x1, y1, z1, table, j, edges, e0, e1, exact, margin):
+    """V of one segment against prism j (``thetaplan.cost._prism_pairs``)."""
+    base, top = table[j, PBASE], table[j, PTOP]
+    if exact:
+        dz = z1 - z0
+        if abs(dz) < FLAT_DZ:
+            if not (z0 >= base - margin and z0 <= top + margin):
+                return 0.0
+            t0, t1 = 0.0, 1.0
+        else:
+            ta, tb = (base - margin - z0) / dz, (top + margin - z0) / dz
+            t0, t1 = max(min(ta, tb), 0.0), min(max(ta, tb), 1.0)
+            if not t0 <= t1:
+                return 0.0
+        ax, ay = x0 + t0 * (x1 - x0), y0 + t0 * (y1 - y0)
+        bx, by = x0 + t1 * (x1 - x0), y0 + t1 * (y1 - y0)
+        delta, _ = _segment_footprint(ax, ay, bx, by, edges, e0, e1)
+        sigma = delta if delta > 0.0 else -max(_depth(ax, ay, edges, e0, e1), _depth(bx, by, edges, e0, e1))
+        return max(1.0 - sigma / margin, 0.0)
+    delta, t = _segment_footprint(x0, y0, x1, y1, edges, e0, e1)
+    z = z0 + t * (z1 - z0)
+    d_s = abs(min(z, top) - base)
+    d = math.sqrt(delta * delta + (z - base) * (z - base))
+    return max(1.0 - d / (margin + d_s), 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def _prism_pruned(x0, y0, z0, bx, by, z1, table, j, exact, margin, slack):
+    """``thetaplan.cost._prune_prisms`` for one leg (start x0, y0, z0; horizontal step bx, by; end height z1)."""
+    ax, ay = table[j, PX] - x0, table[j, PY] - y0
+    bb = bx * bx + by * by
+    t = min(max((ax * bx + ay * by) / bb, 0.0), 1.0) if bb > 0.0 else 0.0
+    hx, hy = ax - t * bx, ay - t * by
+    g = math.sqrt(hx * hx + hy * hy) - table[j, PR]
+    base, top = table[j, PBASE], table[j, PTOP]
+    if exact:
+        z_slack = slack * (1.0 + abs(base - margin) + abs(top + margin))
+        return (g > (1.0 + slack) * margin) or max(z0, z1) < base - margin - z_slack or (
+            min(z0, z1) > top + margin + z_slack)
+    zc = max(abs(min(z0, top) - base), abs(min(z1, top) - base))
+    return g > 0.0 and g * g > (1.0 + slack) * (margin * margin + 2.0 * margin * zc)
+
+
+@njit(cache=True, error_model="numpy")
+def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margin, slack):
+    """Σ over segments and prisms of V of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64) → ``(n,)``.
+
+    ``table``, ``edges``, ``offsets``: ``thetaplan.polygons.PrismTable``; ``exact``: the exact model, else the paper's.
+    """
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    pts = np.empty((3, subdivisions + 1))
+    out = np.zeros(n)
+    for i in range(n):
+        for leg in range(L - 1):
+            x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
+            bx, by = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0
+            filled = False
+            for j in range(table.shape[0]):
+                if _prism_pruned(x0, y0, z0, bx, by, nodes[i, leg + 1, 2], table, j, exact, margin, slack):
+                    continue
+                if not filled:
+                    for c in range(3):
+                        a, b = nodes[i, leg, c], nodes[i, leg + 1, c]
+                        for s in range(subdivisions):
+                            pts[c, s] = a + frac[s] * (b - a)
+                        pts[c, subdivisions] = b
+                    filled = True
+                for s in range(subdivisions):
+                    out[i] += _prism_segment(pts[0, s], pts[1, s], pts[2, s], pts[0, s + 1], pts[1, s + 1],
+                                             pts[2, s + 1], table, j, edges, offsets[j], offsets[j + 1], exact, margin)
+    return out
+
+
+# --- J3 over every UAV's path and over terrain (thetaplan.cost.band_excess) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _ground(x, y, to_index, heights, padded, nearest):
+    """``thetaplan.terrain.TerrainGrid.ground`` at one point; ``to_index`` ``(6,)``, ``padded`` the edge-ringed
+    heights."""
+    u = to_index[0] * x + to_index[1] * y + to_index[2]
+    v = to_index[3] * x + to_index[4] * y + to_index[5]
+    rows, cols = heights.shape
+    if nearest:
+        c = int(min(max(math.floor(u + 0.5), 0.0), cols - 1.0))
+        r = int(min(max(math.floor(v + 0.5), 0.0), rows - 1.0))
+        return heights[r, c]
+    uu, vv = min(max(u + 1.0, 0.0), cols + 1.0), min(max(v + 1.0, 0.0), rows + 1.0)
+    c0, r0 = int(min(math.floor(uu), cols)), int(min(math.floor(vv), rows))
+    fu, fv = uu - c0, vv - r0
+    top = padded[r0, c0] + fu * (padded[r0, c0 + 1] - padded[r0, c0])
+    bottom = padded[r0 + 1, c0] + fu * (padded[r0 + 1, c0 + 1] - padded[r0 + 1, c0])
+    return top + fv * (bottom - top)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest, heights, padded, to_index):
+    """One point's term of J3 (eq. (19)) over the ground."""
+    g = _ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0
+    if z - g <= clearance:
+        return math.inf
+    h = z - g if above_ground else z
+    return max(h - z_max, 0.0) + max(z_min - h, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def band_sum(nodes, subdivisions, offsets, rotate, z_min, z_max, above_ground, clearance, terrain, nearest,
+             heights, padded, to_index):
+    """J3 of centroid paths ``nodes`` ``(n, L, 3)`` over each UAV's path centroid + ΔT_n (turned with the heading
+    when ``rotate``, as ``thetaplan.formation.uav_paths``), every leg split into ``subdivisions``: ``(n,)``."""
+    n, L, _ = nodes.shape
+    frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
+    out = np.zeros(n)
+    uav = np.empty((L, 3))
+    for i in range(n):
+        psi0 = math.atan2(nodes[i, 1, 1] - nodes[i, 0, 1], nodes[i, 1, 0] - nodes[i, 0, 0])
+        for k in range(offsets.shape[0]):
+            for node in range(L):
+                ox, oy = offsets[k, 0], offsets[k, 1]
+                if rotate:
+                    a = min(node, L - 2)  # the outgoing leg's heading; the last node the incoming
+                    psi = math.atan2(nodes[i, a + 1, 1] - nodes[i, a, 1], nodes[i, a + 1, 0] - nodes[i, a, 0]) - psi0
+                    c, s = math.cos(psi), math.sin(psi)
+                    ox, oy = c * offsets[k, 0] - s * offsets[k, 1], s * offsets[k, 0] + c * offsets[k, 1]
+                uav[node, 0], uav[node, 1] = nodes[i, node, 0] + ox, nodes[i, node, 1] + oy
+                uav[node, 2] = nodes[i, node, 2] + offsets[k, 2]
+            total = 0.0
+            for leg in range(L - 1):
+                for j in range(subdivisions):
+                    x = uav[leg, 0] + frac[j] * (uav[leg + 1, 0] - uav[leg, 0])
+                    y = uav[leg, 1] + frac[j] * (uav[leg + 1, 1] - uav[leg, 1])
+                    z = uav[leg, 2] + frac[j] * (uav[leg + 1, 2] - uav[leg, 2])
+                    total += _band_point(x, y, z, z_min, z_max, above_ground, clearance, terrain, nearest,
+                                         heights, padded, to_index)
+            total += _band_point(uav[L - 1, 0], uav[L - 1, 1], uav[L - 1, 2], z_min, z_max, above_ground, clearance,
+                                 terrain, nearest, heights, padded, to_index)
+            out[i] += total
+    return out
