@@ -402,3 +402,18 @@ def test_lesser_messages(tmp_path, plan_file):
         o["height"] = 1.0  # nothing at the flight's altitudes: the certificate's clearance is infinite
     r = invoke("plan", write(tmp_path / "low.yaml", data), "--out", tmp_path / "p.json", *FAST)
     assert "inf m" not in r.stdout and "no obstacle at the altitudes flown" in r.stdout
+
+
+# --- siblings in the map files and DEMs of issue 13 ---------------------------------------------------------------
+
+
+def test_a_map_file_with_a_duplicate_key_and_a_dem_that_is_a_fifo_are_refused(tmp_path):
+    geojson = tmp_path / "b.geojson"
+    geojson.write_text('{"type": "FeatureCollection",\n "type": "FeatureCollection", "features": []}\n')
+    data = bridge_data()
+    data["obstacles_from"] = [{"file": str(geojson), "top": 20.0}]
+    line = one_error(invoke("validate", write(tmp_path / "a.yaml", data)))
+    assert "key 'type' given twice (lines 1 and 2)" in line
+    data = bridge_data()
+    data["terrain"] = {"dem": str(_fifo(tmp_path / "dem.tif"))}
+    assert "is not a regular file" in one_error(invoke("validate", write(tmp_path / "b.yaml", data)))

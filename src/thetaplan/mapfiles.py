@@ -8,7 +8,6 @@ problem raises :class:`InputError` naming the map file, the feature and what is 
 
 from __future__ import annotations
 
-import json
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -24,6 +23,7 @@ from shapely.geometry.polygon import orient
 
 from thetaplan.errors import InputError
 from thetaplan.geodesy import LocalFrame
+from thetaplan.parsers import parse_json
 
 if TYPE_CHECKING:
     from thetaplan.scenario import ObstacleImport
@@ -258,12 +258,7 @@ def _geojson_geometry(geometry: dict, props: dict, path: Path, label: str) -> li
 
 
 def _json(text: str, path: Path) -> Any:
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"line {exc.lineno}", f"invalid JSON: {exc.msg}") from None
-    except RecursionError:
-        raise InputError(path, None, "invalid JSON: nested too deeply") from None
+    return parse_json(text, path)  # duplicate keys refused, as in scenario files
 
 
 def _local_name(element: ET.Element) -> str:

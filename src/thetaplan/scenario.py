@@ -8,8 +8,6 @@ message carries the path of the field it is about.
 from __future__ import annotations
 
 import json
-import json.decoder
-import json.scanner
 import math
 import re
 import stat
@@ -25,7 +23,8 @@ import shapely
 import yaml
 from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
-from thetaplan.errors import InputError, printable
+from thetaplan.errors import InputError
+from thetaplan.parsers import DuplicateKey, duplicate_key_error, json_load
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
 
@@ -724,14 +723,6 @@ def _check_size(data: Any, path: Path) -> None:
             stack.extend(item)
 
 
-class _DuplicateKey(Exception):
-    """A mapping gives ``key`` twice, at 1-based lines ``first`` and ``second``."""
-
-    def __init__(self, key: Any, first: int, second: int):
-        super().__init__(key, first, second)
-        self.key, self.first, self.second = key, first, second
-
-
 _YAML_MERGE = "tag:yaml.org,2002:merge"
 
 
@@ -748,7 +739,7 @@ class _YamlLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignor
                 key, line = self.construct_object(key_node, deep=True), key_node.start_mark.line + 1
                 try:
                     if key in lines:
-                        raise _DuplicateKey(key, lines[key], line)
+                        raise DuplicateKey(key, lines[key], line)
                     lines[key] = line
                 except TypeError:  # an unhashable key: the constructor reports it
                     continue
@@ -764,64 +755,6 @@ def _yaml_load(text: str, path: Path) -> Any:
     return yaml.load(text, Loader=_YamlLoader)  # noqa: S506 (a SafeLoader subclass)
 
 
-class _JsonDecoder(json.JSONDecoder):
-    """JSON refusing a key given twice in one object. The fast C parser finds it; then the pure-Python parser, which
-    knows where each object starts, is run to find the lines of both (only for a file that has one)."""
-
-    def __init__(self, locate: bool = False):
-        super().__init__(object_pairs_hook=self._pairs)
-        if locate:
-            self._parse_object = self.parse_object
-            self.parse_object = self._located_object
-            self.scan_once = json.scanner.py_make_scanner(self)
-
-    @staticmethod
-    def _pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-        out = dict(pairs)
-        if len(out) != len(pairs):
-            seen: set[str] = set()
-            key = next(k for k, _ in pairs if k in seen or seen.add(k))
-            raise _DuplicateKey(key, 0, 0)
-        return out
-
-    def _located_object(self, s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo=None, _w=None):
-        start = s_and_end[1] - 1  # at the "{"
-        try:
-            return self._parse_object(s_and_end, strict, scan_once, object_hook, object_pairs_hook, memo)
-        except _DuplicateKey as exc:
-            if exc.first:
-                raise
-            first, second = _json_key_offsets(s_and_end[0], start, exc.key)
-            raise _DuplicateKey(exc.key, _line(s_and_end[0], first), _line(s_and_end[0], second)) from None
-
-
-def _line(text: str, offset: int) -> int:
-    return text.count("\n", 0, offset) + 1
-
-
-def _json_key_offsets(text: str, start: int, key: str) -> tuple[int, int]:
-    """Offsets of the first two occurrences of ``key`` as a key of the object starting at ``text[start]``."""
-    found, depth, i = [], 0, start
-    while i < len(text) and len(found) < 2:
-        c = text[i]
-        if c == '"':
-            value, end = json.decoder.scanstring(text, i + 1)
-            if depth == 1 and value == key and text[end:].lstrip().startswith(":"):
-                found.append(i)
-            i = end
-            continue
-        depth += c in "{[" or -(c in "}]")
-        i += 1
-    return (found + [start, start])[0], (found + [start, start])[1]
-
-
-def _json_load(text: str) -> Any:
-    try:
-        return json.loads(text, cls=_JsonDecoder)
-    except _DuplicateKey:
-        return json.loads(text, cls=_JsonDecoder, locate=True)
-
-
 def _kind(path: Path) -> str:
     return {".json": "JSON", ".toml": "TOML"}.get(path.suffix.lower(), "YAML")
 
@@ -830,13 +763,12 @@ def _parse_text(text: str, path: Path) -> Any:
     kind = _kind(path)
     try:
         if kind == "JSON":
-            return _json_load(text)
+            return json_load(text)
         if kind == "TOML":
             return tomllib.loads(text)
         return _yaml_load(text, path)
-    except _DuplicateKey as exc:
-        raise InputError(path, f"line {exc.second}", f"key {printable(repr(exc.key))[:80]} given twice (lines "
-                         f"{exc.first} and {exc.second}): remove one") from None
+    except DuplicateKey as exc:
+        raise duplicate_key_error(exc, path) from None
     except json.JSONDecodeError as exc:
         raise InputError(path, f"line {exc.lineno}", f"invalid JSON: {exc.msg}") from None
     except tomllib.TOMLDecodeError as exc:

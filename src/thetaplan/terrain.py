@@ -26,6 +26,7 @@ import numpy as np
 from thetaplan.errors import InputError
 
 Sampling = Literal["bilinear", "nearest"]
+MAX_DEM_CELLS = 25_000_000  # 200 MB of float64 heights: a 5,000 × 5,000 raster; bounds the work of loading a DEM
 UNKNOWN_HEIGHT = 1.0e7  # metres: nodata and off-raster ground; scenario.MAX_METRES, above any bound
 
 
@@ -125,10 +126,15 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     from rasterio.errors import RasterioIOError
 
     field = "terrain.dem"
-    if not path.is_file():
+    if not path.exists():
         raise InputError(source, field, f"DEM file {str(path)!r} not found")
+    if not path.is_file():  # a folder, FIFO or device: rasterio could block on it or read forever
+        raise InputError(source, field, f"DEM file {str(path)!r} is not a regular file")
     try:
         with rasterio.open(path) as dem:
+            if dem.width * dem.height > MAX_DEM_CELLS:
+                raise InputError(source, field, f"{path.name} has {dem.width:,} × {dem.height:,} cells, at most "
+                                 f"{MAX_DEM_CELLS:,}: crop or resample it to the site")
             heights = dem.read(1, masked=True).astype(np.float64)
             transform, crs, rows = dem.transform, dem.crs, dem.height
     except (RasterioIOError, ValueError) as exc:

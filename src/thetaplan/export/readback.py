@@ -10,7 +10,6 @@ plus home's z, above terrain plus the site's ground there (flat, or its DEM).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import numpy as np
 from thetaplan.errors import InputError
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import FIRMWARES, Ground, Item
+from thetaplan.parsers import parse_json
 from thetaplan.scenario import _read_text
 
 HEADER = "QGC WPL 110"
@@ -122,10 +122,7 @@ def _number(value, path: Path, where: str) -> float:
 
 def read_qgc_plan(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile:
     """A QGroundControl ``.plan``: ``mission.plannedHomePosition`` and ``mission.items`` (SimpleItems)."""
-    try:
-        doc = json.loads(_read_text(path))
-    except json.JSONDecodeError as exc:
-        raise InputError(path, f"line {exc.lineno}", f"invalid JSON: {exc.msg}") from None
+    doc = parse_json(_read_text(path), path)  # duplicate keys refused, as in scenario files
     mission = doc.get("mission") if isinstance(doc, dict) else None
     if not isinstance(mission, dict) or doc.get("fileType") != "Plan":
         raise InputError(path, "fileType", "not a QGroundControl plan (fileType 'Plan' with a mission)")
