@@ -88,11 +88,26 @@ def test_every_multi_file_output_is_checked_before_anything_is_written(tmp_path,
     assert os.listdir(show_dir) == ["bridge-top.png"] and os.listdir(sim_dir) == ["error.png"]
 
 
+def test_the_writer_itself_never_renames_over_a_special_file(tmp_path):
+    from thetaplan.atomic import all_or_nothing, write_text_atomic
+    from thetaplan.errors import InputError
+
+    fifo = _fifo(tmp_path / "f")
+    with pytest.raises(InputError, match="not a regular file"):
+        write_text_atomic(fifo, "x")
+    with pytest.raises(InputError), all_or_nothing():  # one bad target: none of the block's files appears
+        write_text_atomic(tmp_path / "a.txt", "a")
+        os.unlink(fifo)
+        _fifo(tmp_path / "b.txt")
+        write_text_atomic(tmp_path / "b.txt", "b")
+    assert sorted(os.listdir(tmp_path)) == ["b.txt"]
+
+
 # --- 2, 3. markup and control characters in user text -------------------------------------------------------------
 
 
-def test_markup_in_output_paths_is_shown_literally(tmp_path, plan_file):
-    os.chdir(tmp_path)
+def test_markup_in_output_paths_is_shown_literally(tmp_path, plan_file, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     r = invoke("plan", "--out", "[/]o.json", *FAST)
     assert r.exit_code in (0, 3) and "MarkupError" not in r.output and "[/]o.json" in r.output
     r = invoke("export", plan_file, "--out", "[bold]e", "--format", "csv")
@@ -116,6 +131,15 @@ def test_markup_and_escapes_in_a_scenario_name_reach_neither_rich_nor_the_termin
             assert "\\x1b[31mred" in r.stdout
 
 
+def test_mathtext_and_tags_in_a_name_are_drawn_as_text(tmp_path):
+    data = bridge_data()
+    data["name"] = "$\\frac{$ <a href='https://x'>x</a>"
+    made = plan(parse_scenario(data), particles=4, iterations=2)
+    r = invoke("show", made.write(tmp_path / "p.json"), "--out", tmp_path / "f", "--html", tmp_path / "v.html")
+    assert r.exit_code == 0, r.output
+    assert "&lt;a href=" in (tmp_path / "v.html").read_text()
+
+
 def test_control_characters_in_an_unknown_key_are_shown_escaped(tmp_path):
     data = bridge_data()
     data["\x1b]0;T\x07\x1b[2Jkey"] = 1
@@ -126,8 +150,8 @@ def test_control_characters_in_an_unknown_key_are_shown_escaped(tmp_path):
 # --- 4. outputs that would overwrite an input, and an earlier collision-free plan ---------------------------------
 
 
-def test_show_and_simulate_do_not_overwrite_their_input(tmp_path, feasible_plan):
-    os.chdir(tmp_path)
+def test_show_and_simulate_do_not_overwrite_their_input(tmp_path, feasible_plan, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     plan_file = feasible_plan.write(tmp_path / "metrics.json")
     before = plan_file.read_bytes()
     assert "input file" in one_error(invoke("show", plan_file, "--html", plan_file))
@@ -295,6 +319,12 @@ def test_a_plan_whose_site_was_edited_is_caught(tmp_path, plan_file, feasible_pl
 COMPARE = ["--algorithms", "pso", "--runs", "2", "--particles", "4", "--iterations", "3", "--workers", "1"]
 
 
+def test_markup_in_a_compare_folder_is_shown_literally(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    r = invoke("compare", "--out", "[/]c", *COMPARE)
+    assert r.exit_code == 0 and "MarkupError" not in r.output and "[/]c/summary.json" in r.stdout
+
+
 def test_resume_refuses_an_edited_run_record(tmp_path):
     out = tmp_path / "c"
     assert invoke("compare", "--out", out, *COMPARE).exit_code == 0
@@ -328,6 +358,11 @@ def test_a_second_compare_into_the_same_folder_is_refused_while_the_first_runs(t
 def test_every_algorithms_minimum_population_is_checked_up_front(tmp_path, args, word):
     line = one_error(invoke("plan", *args, "--out", tmp_path / "p.json"))
     assert line == f"error: --particles: {word}" and not (tmp_path / "p.json").exists()
+
+
+def test_compare_checks_the_minimum_population_before_anything_is_written(tmp_path):
+    line = one_error(invoke("compare", "--algorithms", "pso,de", "--particles", "4", "--out", tmp_path / "c"))
+    assert line == "error: --particles: de needs at least 5 particles (got 4)" and not (tmp_path / "c").exists()
 
 
 def test_a_scenario_with_too_few_particles_fails_validate_and_plan(tmp_path):
@@ -368,3 +403,18 @@ def test_lesser_messages(tmp_path, plan_file):
         o["height"] = 1.0  # nothing at the flight's altitudes: the certificate's clearance is infinite
     r = invoke("plan", write(tmp_path / "low.yaml", data), "--out", tmp_path / "p.json", *FAST)
     assert "inf m" not in r.stdout and "no obstacle at the altitudes flown" in r.stdout
+
+
+# --- siblings in the map files and DEMs of issue 13 ---------------------------------------------------------------
+
+
+def test_a_map_file_with_a_duplicate_key_and_a_dem_that_is_a_fifo_are_refused(tmp_path):
+    geojson = tmp_path / "b.geojson"
+    geojson.write_text('{"type": "FeatureCollection",\n "type": "FeatureCollection", "features": []}\n')
+    data = bridge_data()
+    data["obstacles_from"] = [{"file": str(geojson), "top": 20.0}]
+    line = one_error(invoke("validate", write(tmp_path / "a.yaml", data)))
+    assert "key 'type' given twice (lines 1 and 2)" in line
+    data = bridge_data()
+    data["terrain"] = {"dem": str(_fifo(tmp_path / "dem.tif"))}
+    assert "is not a regular file" in one_error(invoke("validate", write(tmp_path / "b.yaml", data)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -82,10 +83,14 @@ def say(text: str) -> None:
     console.print(literal(text), highlight=False, soft_wrap=True)
 
 
+_reported_interrupts: list[BaseException] = []  # the interrupts a command has already reported (see main)
+
+
 def _interrupted(exc: BaseException, first_written: int) -> typer.Exit:
     """Ctrl-C or SIGTERM: one line saying what was kept (docs/errors.md), exit 130."""
     from thetaplan.atomic import WRITTEN
 
+    _reported_interrupts.append(exc)
     if isinstance(exc, Interrupted) and str(exc):
         return fail(str(exc), EXIT_INTERRUPTED)
     kept = WRITTEN[first_written:]
@@ -423,13 +428,13 @@ def init(
     """Write a commented template scenario (the bridge) as DIR/site.yaml, to edit into your own site."""
     from importlib.resources import files
 
-    from thetaplan.atomic import check_folder, check_writable, write_text_atomic
+    from thetaplan.atomic import check_folder, check_target, write_text_atomic
 
     check_folder(folder, "DIR")
     target = folder / "site.yaml"
     if target.exists() and not force:
         raise InputError(target, None, "already exists; pass --force to overwrite it")
-    check_writable(target, "DIR")
+    check_target(target, "DIR")
     text = files("thetaplan").joinpath("data", "template.yaml").read_text(encoding="utf-8")
     written = write_text_atomic(target, text)
     console.print(str(written), markup=False, highlight=False, soft_wrap=True)
@@ -601,10 +606,10 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Random seed of noise, gusts and link.")] = 0,
     speed: SpeedOption = CRUISE_SPEED,
     max_memory: MaxMemoryOption = None,
+    scenario: ScenarioOption = None,
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
     from thetaplan.atomic import check_folder, check_targets
-    from thetaplan.planner import read_plan
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
@@ -613,8 +618,8 @@ def simulate(
 
     params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed, speed)
     check_folder(out, "--out")
-    check_targets(output_paths(out), "--out", inputs=(plan_file,))
-    flight_plan = read_plan(plan_file)
+    check_targets(output_paths(out), "--out", inputs=(plan_file, scenario))
+    flight_plan = _read_plan_for(plan_file, scenario)
     if flight_plan.mission is None and flight_plan.feasible:  # a plan file without one: the default certified end
         flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
     _check_budget(flight_budget(flight_plan, params), max_memory)
@@ -627,6 +632,7 @@ def simulate(
     metrics = flight_metrics(flight, flight_plan.scenario, names, flight_plan.mission)
     written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
     _print_simulation_summary(metrics, out, written)
+    _note_own_site(plan_file, scenario)
     if not metrics["collision_free"]:
         raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
                    f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
@@ -644,7 +650,7 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     )
     fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
     for u in m["uavs"]:
-        per_uav.add_row(u["name"], fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
+        per_uav.add_row(literal(u["name"]), fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
                         fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
                         fmt(u["distance"], ".1f"))
     console.print(per_uav)
@@ -667,7 +673,7 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
     table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
                   f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
     table.add_row("time", f"{m['elapsed_s']:.1f} s simulation")
-    table.add_row("written", ", ".join(p.name for p in written) + f" in {out}")
+    table.add_row("written", literal(", ".join(p.name for p in written) + f" in {out}"))
     console.print(table)
 
 
@@ -931,9 +937,19 @@ def _validate_plan(output: Output, made, source: Path, against: str) -> None:
         refuse_unsafe_mission(made, False, f" ({source})")
 
 
-def _terminate(signum, frame) -> None:
-    """SIGTERM (and SIGHUP) stop a command as Ctrl-C does: temporaries removed, one line, exit 130."""
-    raise KeyboardInterrupt
+def _exit_interrupted() -> None:
+    """Leave at once with the one interrupt line: a Ctrl-C that struck outside a command (while a library loaded,
+    while typer parsed the options) may have left the interpreter marked as killed by SIGINT."""
+    err_console.print("error: interrupted: nothing written", highlight=False)
+    _exit_now(EXIT_INTERRUPTED)
+
+
+def _exit_now(code: int) -> None:
+    """Exit with ``code`` without the interpreter's shutdown, which after a KeyboardInterrupt that passed through
+    a library's embedded interpreter calls can replace the status by death-by-SIGINT (-2)."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _validate_missions(output: Output, scenario: Optional[Path], files: list[Path], firmware: Optional[str], rtl_alt,
@@ -993,15 +1009,23 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
 
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
-    import signal
+    from thetaplan.interrupts import install
 
-    for name in ("SIGTERM", "SIGHUP"):
-        if hasattr(signal, name):
-            signal.signal(getattr(signal, name), _terminate)
+    install()  # SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt, held while compiled code runs
     try:
-        app()
-    except BaseException as exc:  # an interrupt outside a command (while importing, parsing the options)
+        code = app(standalone_mode=False)  # typer would turn a Ctrl-C outside a command into a silent exit 130
+    except _UsageError.__base__ as exc:  # click's ClickException outside a command, e.g. an unknown option
+        if not exc.format_message().strip():  # no arguments: typer has printed the help
+            sys.exit(exc.exit_code)
+        code = fail(exc.format_message(), exc.exit_code).exit_code
+    except typer.Abort:
+        code = fail("aborted (end of input)", 1).exit_code
+    except BaseException as exc:
         if not caused_by_interrupt(exc):
             raise
-        err_console.print("error: interrupted: nothing written", highlight=False)
-        sys.exit(EXIT_INTERRUPTED)
+        _exit_interrupted()
+    if code == EXIT_INTERRUPTED:
+        if not _reported_interrupts:
+            err_console.print("error: interrupted: nothing written", highlight=False)
+        _exit_now(EXIT_INTERRUPTED)
+    sys.exit(code if isinstance(code, int) else 0)

@@ -41,6 +41,7 @@ from thetaplan.report import (
 )
 from thetaplan.scenario import Scenario, parse_scenario
 
+MAX_RUNS = 100_000  # seeded runs per algorithm: each gets a file; more would fill the folder before the first ends
 RUN_FORMAT = "thetaplan-compare-run/2"  # /2: a run stores its centroid path, re-verified on --resume
 
 
@@ -79,16 +80,20 @@ class Experiment:
         duplicates = sorted({a for a in algorithms if list(algorithms).count(a) > 1})
         if duplicates:
             raise InputError(None, "--algorithms", f"{', '.join(duplicates)} given more than once")
-        if runs < 1:
-            raise InputError(None, "--runs", f"must be at least 1 (got {runs})")
+        if not 1 <= runs <= MAX_RUNS:
+            raise InputError(None, "--runs", f"must be in [1, {MAX_RUNS:,}] (got {runs})")
         for name in algorithms:
             try:
                 get_algorithm(name)
             except InputError as exc:
                 raise InputError(None, "--algorithms", exc.problem) from None
-        settings = tuple(
-            PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed, "restarts": 1}) for name in algorithms
-        )
+        try:
+            settings = tuple(PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed,
+                                                                  "restarts": 1}) for name in algorithms)
+        except InputError as exc:
+            if exc.field == "particles":  # --particles below an algorithm's minimum population
+                raise InputError(None, "--particles", exc.problem) from None
+            raise
         return cls(scenario, settings, runs, seed)
 
     @property
