@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import rasterio
 
-from thetaplan.cost import numba_available
+from thetaplan.kernels.policy import numba_available
 from thetaplan.cost_spso import SpsoCost
 from thetaplan.planner import plan
 from thetaplan.scenario import embedded_scenario_path, load_scenario

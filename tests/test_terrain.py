@@ -10,7 +10,9 @@ from pyproj import Transformer
 from affine import Affine
 
 from thetaplan.certificate import certify
-from thetaplan.cost import PathCost, Weights, numba_available
+from thetaplan.cost import PathCost
+from thetaplan.kernels.policy import numba_available
+from thetaplan.scenario import Weights
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
 from thetaplan.scenario import parse_scenario

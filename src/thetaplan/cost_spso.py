@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.cost import FLAT_GROUND, CostTerms, Kernel, leg_axis_distance2, obstacle_table, path_length, resolve_kernel
+from thetaplan.cost import FLAT_GROUND, CostTerms, Kernel, leg_axis_distance2, path_length, resolve_kernel
+from thetaplan.kernels.table import CX, CY, R2, obstacle_table
 from thetaplan.scenario import Scenario
 
 
@@ -41,7 +42,7 @@ class SpsoWeights:
 class SpsoCost:
     """The SPSO cost of centroid paths in one scenario: ``(n, L, 3)`` nodes (absolute z) → ``(n,)``.
 
-    ``kernel``: ``"numpy"`` (the methods below) or ``"numba"`` (``thetaplan.cost_numba.spso_terms``, one loop);
+    ``kernel``: ``"numpy"`` (the methods below) or ``"numba"`` (``thetaplan.kernels.cost_numba.spso_terms``, one loop);
     None picks one by :func:`thetaplan.cost.resolve_kernel`. Both give the same costs.
     """
 
@@ -57,7 +58,7 @@ class SpsoCost:
         """J2: ``(n, L, 3)`` → ``(n,)``."""
         p0 = nodes[:, :-1, :]
         d = np.sqrt(leg_axis_distance2(p0, nodes[:, 1:, :] - p0, self.table))  # (n, L − 1, K)
-        r = np.sqrt(self.table[:, 4])  # R2 column: radius²
+        r = np.sqrt(self.table[:, R2])
         edge = r + self.size + self.weights.danger * self.size
         per_pair = np.where(d > edge, 0.0, np.where(d < r + self.size, np.inf, edge - d))
         return per_pair.sum(axis=(1, 2))
@@ -92,10 +93,11 @@ class SpsoCost:
         return (np.where(turning > w.turning_max, turning, 0.0) + np.where(change > w.climb_max, change, 0.0)).sum(1)
 
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
-        from thetaplan.cost_numba import spso_terms
+        from thetaplan.kernels.cost_numba import spso_terms
 
         w, grid = self.weights, self.scenario.terrain_grid or FLAT_GROUND
-        threats = np.ascontiguousarray(np.column_stack([self.table[:, 0], self.table[:, 1], np.sqrt(self.table[:, 4])]))
+        t = self.table
+        threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
         return spso_terms(
             np.ascontiguousarray(nodes, dtype=np.float64), threats, self.size, w.danger * self.size,
             0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max, w.climb_max,

@@ -12,16 +12,26 @@ import math
 import re
 import stat
 import tomllib
+from dataclasses import replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
+import shapely
 import yaml
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag, ValidationError
 
 from thetaplan.errors import InputError
+from thetaplan.geodesy import LocalFrame
+from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
+
+AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
+ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
+Constraint = Literal["penalty", "feasibility-first"]
+Initialisation = Literal["line", "uniform"]
+Orientation = Literal["fixed", "heading"]
 
 if TYPE_CHECKING:
     from thetaplan.terrain import TerrainGrid
@@ -120,6 +130,96 @@ class Obstacle(BaseModel):
     center: Vec3
     radius: PositiveFloat
     height: Metres
+    name: str | None = None
+
+    @property
+    def base(self) -> float:
+        """The base's altitude z_k (as a prism's ``base``)."""
+        return self.center[2]
+
+    @property
+    def top(self) -> float:
+        """The absolute top z_max,k (as a prism's ``top``)."""
+        return self.height
+
+
+Vec2 = Annotated[list[Metres], Field(min_length=2, max_length=2)]
+LatLon = Annotated[list[float], Field(min_length=2, max_length=2)]
+Ring = Annotated[list[Vec2], Field(min_length=3)]
+
+
+class Prism(BaseModel):
+    """A vertical polygon prism (a building): footprint ``polygon`` ``[[x, y], ...]`` in local metres (the ring
+    closes itself; ``holes`` are inner rings), from altitude ``base`` up to the absolute ``top``."""
+
+    model_config = _STRICT
+    polygon: Ring
+    holes: list[Ring] = []
+    base: Metres = 0.0
+    top: Metres
+    name: str | None = None
+
+
+class GeoCircle(BaseModel):
+    """A cylinder given in WGS84 degrees: centre ``lat``, ``lon``, ``radius`` metres, from ``base`` to ``top``
+    (local z, metres above the origin). Becomes an :class:`Obstacle` when the scenario is loaded."""
+
+    model_config = _STRICT
+    lat: Annotated[float, Field(ge=-90, le=90)]
+    lon: Annotated[float, Field(ge=-180, le=180)]
+    radius: PositiveFloat
+    base: Metres = 0.0
+    top: Metres
+    name: str | None = None
+
+
+class GeoPrism(BaseModel):
+    """A :class:`Prism` whose footprint ``latlon`` is ``[[lat, lon], ...]`` (WGS84 degrees)."""
+
+    model_config = _STRICT
+    latlon: Annotated[list[LatLon], Field(min_length=3)]
+    base: Metres = 0.0
+    top: Metres
+    name: str | None = None
+
+
+class ObstacleImport(BaseModel):
+    """Obstacles read from a map file (docs/sites.md): GeoJSON, KML or a QGroundControl ``.plan`` geofence.
+
+    Each feature's top is ``base`` + its property ``height`` (metres), else ``base`` + ``storey_height`` × its
+    property ``levels_property``, else the fixed ``top``; a feature with none of them is an error.
+    """
+
+    model_config = _STRICT
+    file: Annotated[str, Field(min_length=1)]
+    format: Literal["geojson", "kml", "qgc"] | None = None  # None: by the file's extension
+    height: str | None = None  # the property holding the height above the base, metres
+    levels_property: str | None = None  # the property holding the number of storeys
+    storey_height: PositiveFloat = 3.0
+    top: Metres | None = None
+    base: Metres = 0.0
+    radius: PositiveFloat | None = None  # of point features (KML/GeoJSON Point), metres
+    crs: str | None = None  # overrides the file's CRS (GeoJSON: its "crs" member, else WGS84 lon/lat)
+    outside: Literal["error", "drop"] = "error"  # a feature wholly outside the bounds
+
+
+_OBSTACLE_KINDS = {"center": "cylinder", "polygon": "prism", "lat": "circle", "latlon": "geoprism"}
+
+
+def _obstacle_kind(value: Any) -> str | None:
+    """The kind of an obstacle entry, by its distinguishing key (pydantic's discriminator)."""
+    if isinstance(value, BaseModel):
+        return _OBSTACLE_KINDS[next(k for k in _OBSTACLE_KINDS if k in type(value).model_fields)]
+    if isinstance(value, dict):
+        return next((kind for key, kind in _OBSTACLE_KINDS.items() if key in value), None)
+    return None
+
+
+ObstacleEntry = Annotated[
+    Annotated[Obstacle, Tag("cylinder")] | Annotated[Prism, Tag("prism")] | Annotated[GeoCircle, Tag("circle")]
+    | Annotated[GeoPrism, Tag("geoprism")],
+    Discriminator(_obstacle_kind),
+]
 
 
 class Formation(BaseModel):
@@ -128,16 +228,16 @@ class Formation(BaseModel):
     model_config = _STRICT
     offsets: Annotated[list[Vec3], Field(min_length=1)]
     uav_radius: PositiveFloat = 0.5  # r_Q
-    orientation: Literal["fixed", "heading"] = "fixed"
+    orientation: Orientation = "fixed"
 
 
 class Weights(BaseModel):
-    """Weights β1, β2, β3 of the cost terms (paper eq. 8)."""
+    """Weights of the cost terms (eq. (9)). β2 = 1e6 makes the bridge optimum collision-free (see docs/model.md)."""
 
     model_config = _STRICT
-    length: NonNegativeFloat = 1.0
-    violation: NonNegativeFloat = 1.0e6
-    altitude: NonNegativeFloat = 1.0
+    length: NonNegativeFloat = 1.0  # β1
+    violation: NonNegativeFloat = 1.0e6  # β2
+    altitude: NonNegativeFloat = 1.0  # β3
 
 
 class PlannerSection(BaseModel):
@@ -150,10 +250,11 @@ class PlannerSection(BaseModel):
     iterations: Annotated[int, Field(ge=1, le=MAX_ITERATIONS)] | None = None
     subdivisions: Annotated[int, Field(ge=1, le=MAX_SUBDIVISIONS)] | None = None
     weights: Weights | None = None
-    violation: Literal["paper", "exact"] | None = None
+    violation: ViolationModel | None = None
     cost: Literal["paper", "spso"] | None = None
-    constraint: Literal["penalty", "feasibility-first"] | None = None
-    init: Literal["line", "uniform"] | None = None
+    altitude_nodes: AltitudeNodes | None = None
+    constraint: Constraint | None = None
+    init: Initialisation | None = None
     seed: Annotated[int, Field(ge=0)] | None = None
     restarts: Annotated[int, Field(ge=1, le=MAX_RESTARTS)] | None = None
     params: dict[str, ParamValue] | None = None
@@ -170,26 +271,62 @@ class Scenario(BaseModel):
     start: Vec3
     target: Vec3
     altitude: AltitudeBand
-    obstacles: Annotated[list[Obstacle], Field(min_length=1)]
+    obstacles: list[ObstacleEntry] = []  # once loaded: cylinders (Obstacle) and prisms (Prism) in local metres
+    obstacles_from: list[ObstacleImport] = []  # once loaded: empty, its obstacles appended to ``obstacles``
     formation: Formation
     terrain: TerrainSection | None = None
     planner: PlannerSection = PlannerSection()
 
-    # Arrays used by the numerics, computed once (the model is frozen).
+    # Arrays used by the numerics, computed once (the model is frozen). ``centers``, ``radii`` and ``tops`` are
+    # the cylinders' (K_c of them, ``cylinder_ids`` their places in ``obstacles``); prisms are apart.
+    @cached_property
+    def cylinder_ids(self) -> np.ndarray:
+        """Indices into ``obstacles`` of the cylinders, ``(K_c,)``."""
+        return np.array([k for k, o in enumerate(self.obstacles) if isinstance(o, Obstacle)], dtype=int)
+
+    @cached_property
+    def prism_ids(self) -> np.ndarray:
+        """Indices into ``obstacles`` of the prisms, ``(K_p,)``."""
+        return np.array([k for k, o in enumerate(self.obstacles) if isinstance(o, Prism)], dtype=int)
+
     @cached_property
     def centers(self) -> np.ndarray:
-        """Obstacle base centres C_k, shape ``(K, 3)``."""
-        return np.array([o.center for o in self.obstacles], dtype=float)
+        """Cylinder base centres C_k, shape ``(K_c, 3)``."""
+        return np.array([self.obstacles[k].center for k in self.cylinder_ids], dtype=float).reshape(-1, 3)
 
     @cached_property
     def radii(self) -> np.ndarray:
-        """Obstacle radii r_k, shape ``(K,)``."""
-        return np.array([o.radius for o in self.obstacles], dtype=float)
+        """Cylinder radii r_k, shape ``(K_c,)``."""
+        return np.array([self.obstacles[k].radius for k in self.cylinder_ids], dtype=float)
 
     @cached_property
     def tops(self) -> np.ndarray:
-        """Obstacle top altitudes z_max,k, shape ``(K,)``."""
-        return np.array([o.height for o in self.obstacles], dtype=float)
+        """Cylinder top altitudes z_max,k, shape ``(K_c,)``."""
+        return np.array([self.obstacles[k].height for k in self.cylinder_ids], dtype=float)
+
+    @cached_property
+    def prisms(self) -> list[Prism]:
+        """The prisms, in the order of ``prism_ids``."""
+        return [self.obstacles[k] for k in self.prism_ids]
+
+    @cached_property
+    def prism_polygons(self) -> list[shapely.Polygon]:
+        """The prisms' footprints as shapely polygons (exterior counter-clockwise in local x, y)."""
+        return [footprint(_rings(p)) for p in self.prisms]
+
+    def footprints(self, inflate: float = 0.0, quad_segs: int = 16) -> list[shapely.Polygon]:
+        """Every obstacle's footprint in local x, y, in the order of ``obstacles``, grown by ``inflate`` metres
+        (shapely's buffer, round joins). A cylinder's disc is shapely's inscribed polygon of 4·``quad_segs`` sides,
+        so it lies inside the true disc (by at most r·(1 − cos(π/(4·quad_segs))))."""
+        out: list[shapely.Polygon] = []
+        polygons = iter(self.prism_polygons)
+        for o in self.obstacles:
+            if isinstance(o, Obstacle):
+                out.append(shapely.Point(o.center[:2]).buffer(o.radius + inflate, quad_segs=quad_segs))
+            else:
+                polygon = next(polygons)
+                out.append(polygon.buffer(inflate, quad_segs=quad_segs) if inflate else polygon)
+        return out
 
     @cached_property
     def offsets(self) -> np.ndarray:
@@ -232,9 +369,16 @@ class Scenario(BaseModel):
         return self._point(self.target)
 
 
+def _rings(prism: Prism) -> list[np.ndarray]:
+    """A prism's rings ``(M, 2)``: the exterior, then the holes."""
+    return [np.array(prism.polygon, dtype=float), *(np.array(h, dtype=float) for h in prism.holes)]
+
+
 def _format_loc(loc: tuple[Any, ...]) -> str:
     out = ""
     for part in loc:
+        if part in _OBSTACLE_KINDS.values():  # the discriminator's tag of an obstacle entry
+            continue
         if isinstance(part, int):
             out += f"[{part}]"
         else:
@@ -246,6 +390,8 @@ _HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic er
     ("formation.offsets", "too_short"): "a formation needs at least 1 UAV (offset [0, 0, 0] flies one alone)",
     ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
 }
+_OBSTACLE_FORMS = ("expected a cylinder {center, radius, height}, a circle {lat, lon, radius, top}, a prism "
+                   "{polygon: [[x, y], ...], top} or {latlon: [[lat, lon], ...], top}")
 
 
 def _shown(value: Any) -> str:
@@ -270,6 +416,8 @@ def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
         return field, "missing required key"
     if kind == "value_error":
         return field, str(err["ctx"]["error"])
+    if kind in ("union_tag_not_found", "union_tag_invalid"):
+        return field, _OBSTACLE_FORMS
     hint = _HINTS.get((field, kind))
     if hint is None and kind in ("too_short", "too_long"):
         ctx = err["ctx"]
@@ -303,10 +451,22 @@ def _bounds_problems(s: Scenario) -> list[tuple[str, str]]:
 
 
 def inside_cylinders(s: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Indices of the obstacles whose cylinder, widened by ``margin`` horizontally and vertically, contains ``p``."""
+    """Indices into ``obstacles`` of the obstacles (cylinders and prisms) that contain ``p`` once widened by
+    ``margin`` horizontally and vertically."""
     horizontal = np.hypot(p[0] - s.centers[:, 0], p[1] - s.centers[:, 1])
     inside = (horizontal < s.radii + margin) & (p[2] >= s.centers[:, 2] - margin) & (p[2] <= s.tops + margin)
-    return np.flatnonzero(inside)
+    return np.sort(np.concatenate([s.cylinder_ids[inside], s.prism_ids[_inside_prisms(s, p, margin)]]))
+
+
+def _inside_prisms(s: Scenario, p: np.ndarray, margin: float) -> np.ndarray:
+    """Mask ``(K_p,)`` of the prisms within ``margin`` of ``p`` (horizontally from the footprint, vertically)."""
+    if not s.prisms:
+        return np.zeros(0, dtype=bool)
+    base = np.array([o.base for o in s.prisms])
+    top = np.array([o.top for o in s.prisms])
+    near = shapely.distance(shapely.Point(p[:2]), s.prism_polygons) < margin if margin > 0 else shapely.intersects(
+        shapely.Point(p[:2]), s.prism_polygons)
+    return near & (p[2] >= base - margin) & (p[2] <= top + margin)
 
 
 def _point_problems(s: Scenario) -> list[tuple[str, str]]:
@@ -321,7 +481,8 @@ def _point_problems(s: Scenario) -> list[tuple[str, str]]:
         elif p[2] <= ground:
             problems.append((key, f"altitude {p[2]:g} is at or below the ground ({ground:g})"))
         elif len(hit):
-            problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}] (the cylinder itself)"))
+            problems.append((key, f"{p.tolist()} lies inside obstacles[{hit[0]}]{_named(s, hit[0])} (the obstacle "
+                             "itself)"))
     return problems
 
 
@@ -336,23 +497,103 @@ def _band_problems(s: Scenario) -> list[tuple[str, str]]:
     return []
 
 
+def _named(s: Scenario, k: int) -> str:
+    name = s.obstacles[k].name
+    return f" ({name})" if name else ""
+
+
 def _obstacle_problems(s: Scenario) -> list[tuple[str, str]]:
-    """Each cylinder stands upright and is no larger than the site ("huge": radius above the bounds' diagonal)."""
+    """At least one obstacle; each stands upright and is no larger than the site ("huge": radius above the bounds'
+    diagonal); a prism's footprint is a valid polygon. (Obstacles in map coordinates must also touch the bounds:
+    :func:`_resolved`.)"""
+    if not s.obstacles:
+        return [("obstacles", "the obstacle list is empty: at least one obstacle is required (in obstacles or "
+                 "obstacles_from)")]
     problems: list[tuple[str, str]] = []
     diagonal = float(np.hypot(*(s.bounds.upper - s.bounds.lower)[:2]))
     for k, o in enumerate(s.obstacles):
-        if o.height <= o.center[2]:
+        if isinstance(o, Prism):
+            bad = polygon_problem(_rings(o))
+            if bad or o.top <= o.base:
+                problems.append((f"obstacles[{k}]{'.polygon' if bad else '.top'}",
+                                 bad or f"top {o.top} must be above the base {o.base}"))
+                continue
+        elif o.height <= o.center[2]:
             problems.append((f"obstacles[{k}].height", f"top {o.height} must be above the base z {o.center[2]}"))
+            continue
         elif o.radius > diagonal:
             problems.append((f"obstacles[{k}].radius", f"radius {o.radius} m is huge: larger than the whole site "
                              f"(the bounds' horizontal diagonal is {diagonal:.1f} m)"))
     return problems
 
 
+def centroid_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corner ``(3,)`` of the region where the centroid keeps every UAV inside the bounds."""
+    offsets = scenario.offsets
+    if scenario.formation.orientation == "heading":
+        horizontal = float(np.max(np.linalg.norm(offsets[:, :2], axis=1)))
+        low_off = np.array([-horizontal, -horizontal, offsets[:, 2].min()])
+        high_off = np.array([horizontal, horizontal, offsets[:, 2].max()])
+    else:
+        low_off, high_off = offsets.min(axis=0), offsets.max(axis=0)
+    lower = scenario.bounds.lower - low_off
+    upper = scenario.bounds.upper - high_off
+    for axis, name in enumerate("xyz"):
+        if not lower[axis] < upper[axis]:
+            raise InputError(
+                None, "formation.offsets", f"the formation ({high_off[axis] - low_off[axis]:g} m along {name}) "
+                f"does not fit inside bounds.{name}",
+            )
+    return lower, upper
+
+
+def _resolved(s: Scenario, source: str | Path | None, folder: Path) -> Scenario:
+    """``s`` with every obstacle in local metres: lat/lon circles and rings projected, ``obstacles_from`` read
+    (paths relative to ``folder``, the scenario file's) and appended in order."""
+    if not s.obstacles_from and all(isinstance(o, (Obstacle, Prism)) for o in s.obstacles):
+        return s
+    frame = LocalFrame(s.origin, s.axes) if s.origin is not None else None
+    out: list[Obstacle | Prism] = []
+    for k, o in enumerate(s.obstacles):
+        if isinstance(o, (Obstacle, Prism)):
+            out.append(o)
+            continue
+        if frame is None:
+            raise InputError(source, f"obstacles[{k}]", "an obstacle in lat/lon needs the scenario's origin "
+                             "{lat, lon, alt}")
+        if isinstance(o, GeoCircle):
+            x, y = frame.project(np.array([o.lon, o.lat]), WGS84)
+            ob = MapObstacle(o.name or "", o.base, o.top, center=(x, y), radius=o.radius)
+        else:
+            ob = MapObstacle(o.name or "", o.base, o.top, rings=[frame.project(np.array(o.latlon)[:, ::-1], WGS84)])
+        if outside_bounds(ob, (s.bounds.lower, s.bounds.upper)):
+            raise InputError(source, f"obstacles[{k}]", "lies wholly outside the bounds (wrong origin, or lat and "
+                             "lon swapped?)")
+        out.append(_built(source, f"obstacles[{k}]", ob))
+    for i, spec in enumerate(s.obstacles_from):
+        path = folder / spec.file
+        default_top = s.bounds.z[1]
+        for ob in map_obstacles(_read_text(path), path, spec, frame, (s.bounds.lower, s.bounds.upper), default_top):
+            out.append(_built(path, ob.label, replace(ob, label=f"{path.name} {ob.label}")))
+    return s.model_copy(update={"obstacles": out, "obstacles_from": []})
+
+
+def _built(source: str | Path | None, field: str, ob: MapObstacle) -> Obstacle | Prism:
+    """The scenario model of a projected obstacle; :class:`InputError` if it breaks the limits of a field."""
+    name = ob.label or None
+    try:
+        if ob.center is not None:
+            return Obstacle(center=[float(ob.center[0]), float(ob.center[1]), ob.base], radius=float(ob.radius),
+                            height=ob.top, name=name)
+        shell, *holes = [np.asarray(r, dtype=float).tolist() for r in ob.rings]
+        return Prism(polygon=shell, holes=holes, base=ob.base, top=ob.top, name=name)
+    except ValidationError as exc:
+        where, problem = validation_problem(exc)
+        raise InputError(source, f"{field} ({where})", problem) from None
+
+
 def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
     """UAVs at least 2·r_Q apart (a rigid formation keeps these distances), and the formation fits the bounds."""
-    from thetaplan.problem import centroid_box  # local: the problem module imports this one
-
     offsets, gap = s.offsets, 2 * s.formation.uav_radius
     distance = np.linalg.norm(offsets[:, None, :] - offsets[None, :, :], axis=2)
     close = np.argwhere(np.tril(distance < gap, k=-1))  # pairs (n, m) with m < n, in order
@@ -365,18 +606,6 @@ def _formation_problems(s: Scenario) -> list[tuple[str, str]]:
         centroid_box(s)
     except InputError as exc:
         return [(exc.field or "formation.offsets", exc.problem)]
-    return []
-
-
-def _planner_problems(s: Scenario) -> list[tuple[str, str]]:
-    """The ``planner`` section names a registered algorithm and only parameters it has."""
-    from thetaplan.optimizers import get_algorithm
-    from thetaplan.planner import PlannerSettings  # local: the planner imports this module
-
-    try:
-        get_algorithm(s.planner.algorithm or PlannerSettings.algorithm).make_params(s.planner.params)
-    except InputError as exc:
-        return [(f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner", exc.problem)]
     return []
 
 
@@ -404,53 +633,39 @@ def _geometry_problems(s: Scenario) -> list[tuple[str, str]]:
     problems = _bounds_problems(s) or _terrain_problems(s)
     if problems:
         return problems
-    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s),
-            *_planner_problems(s)]
+    return [*_obstacle_problems(s), *_point_problems(s), *_band_problems(s), *_formation_problems(s)]
 
 
-def _resolve_dem(data: dict[str, Any], source: str | Path | None) -> dict[str, Any]:
-    """``terrain.dem`` made absolute, relative to the scenario file's folder (a plan file then stores it so)."""
+def _resolve_dem(data: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``terrain.dem`` made absolute, relative to ``folder`` (the scenario file's; a plan file then stores it so)."""
     terrain = data.get("terrain")
     if not (isinstance(terrain, dict) and isinstance(terrain.get("dem"), str) and terrain["dem"]):
         return data
-    folder = Path(source).parent if source is not None else Path()
     return {**data, "terrain": {**terrain, "dem": str((folder / terrain["dem"]).resolve())}}
 
 
-def parse_scenario(data: Any, source: str | Path | None = None) -> Scenario:
-    """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field."""
+def parse_scenario(data: Any, source: str | Path | None = None, folder: str | Path | None = None) -> Scenario:
+    """Validate already-parsed scenario data; raise :class:`InputError` naming the first bad field.
+
+    Map files named in ``obstacles_from`` and the DEM are read relative to ``folder`` (default: ``source``'s folder).
+    """
+    folder = Path(folder) if folder is not None else (Path(source).parent if source is not None else Path())
     if not isinstance(data, dict):
         raise InputError(source, "(top level)", "expected a mapping of scenario keys at the top level")
-    data = _resolve_dem(data, source)
+    data = _resolve_dem(data, folder)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         field, problem = validation_problem(exc)
         raise InputError(source, field, problem) from None
+    problems = _bounds_problems(scenario)
+    if problems:
+        raise InputError(source, *problems[0])
+    scenario = _resolved(scenario, source, folder)
     problems = _geometry_problems(scenario)
     if problems:
         raise InputError(source, *problems[0])
     return scenario
-
-
-def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
-    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
-
-    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
-    """
-    from thetaplan.optimizers import get_algorithm
-
-    try:
-        section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
-    except ValidationError as exc:
-        field, problem = validation_problem(exc)
-        raise InputError(None, prefix + field, problem) from None
-    if section.algorithm is not None:
-        try:
-            get_algorithm(section.algorithm)
-        except InputError as exc:
-            raise InputError(None, prefix + "algorithm", exc.problem) from None
-    return section
 
 
 def _read_text(path: Path) -> str:
@@ -535,4 +750,4 @@ def embedded_scenario_path(name: str = "bridge") -> Path:
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Load and validate a scenario file; ``None`` loads the embedded bridge scenario."""
     path = Path(path) if path is not None else embedded_scenario_path()
-    return parse_scenario(read_mapping(path), source=path.name if path.parent == Path() else path)
+    return parse_scenario(read_mapping(path), source=path.name if path.parent == Path() else path, folder=path.parent)

@@ -10,7 +10,7 @@ sample indices (u = column, v = row, 0-based, sample centres at integers). Two s
 
 Nodata cells and the space beyond the raster are *unknown*: they are given the height :data:`UNKNOWN_HEIGHT`, a wall
 that no path clears, so a plan over them is infinitely costly and never certified. :func:`ground` samples either
-surface in numpy (``thetaplan.cost_numba._ground`` does the same in numba); :func:`segment_ground_clearance` bounds
+surface in numpy (``thetaplan.kernels.cost_numba._ground`` does the same in numba); :func:`segment_ground_clearance` bounds
 the clearance of straight segments over the surface from below, exactly: it visits every cell a segment crosses.
 """
 
