@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from thetaplan.kernels.compiled import KERNEL_ENV
+from thetaplan.kernels.policy import KERNEL_ENV
 from thetaplan.cost_spso import SpsoCost
 from thetaplan.planner import PlannerSettings, build_problem, plan
 from thetaplan.scenario import embedded_scenario_path, load_scenario

@@ -8,7 +8,7 @@ import pytest
 from conftest import segment, tiny_site
 from thetaplan.cost import PathCost, subdivide
 from thetaplan.kernels.policy import numba_available
-from thetaplan.scenario import Weights
+from thetaplan.scenario import Weights, parse_scenario
 
 
 def cost(site, model="paper", subdivisions=1):
@@ -114,3 +114,24 @@ def test_split_nodes_weigh_the_band_about_seven_times_the_waypoints(bridge):
     split = PathCost(bridge).terms(nodes).altitude[0]
     own = PathCost(bridge, altitude_nodes="waypoints").terms(nodes).altitude[0]
     assert (split, own) == (3 * 89.0, 3 * 12.0) and 7 < split / own < 7.5
+
+
+# The best-known bridge path before the band applied to every UAV (docs/tuning.md, 2 decimals): x..., y..., z...
+OLD_BEST = [39.38, 38.16, 33.19, 32.45, 32.24, 32.41, 32.92, 44.68, 45.27, 46.69, 10.39, 15.06, 34.14, 37.46, 39.83,
+            42.27, 44.57, 82.99, 84.57, 87.28, 29.86, 29.55, 28.26, 28.04, 28.00, 28.00, 28.00, 28.00, 28.00, 28.00]
+
+
+def test_the_paper_exact_variant_scores_the_old_best_bridge_path_as_before(bridge):
+    from thetaplan.encoding import particles_to_nodes
+
+    nodes = particles_to_nodes(np.array([OLD_BEST]), bridge.start_point, bridge.target_point)
+    data = bridge.model_dump(mode="json")
+    data["altitude"]["applies_to"] = "centroid"
+    paper = PathCost(parse_scenario(data)).terms(nodes)
+    # by hand: only the last leg (z 28 → 34, 8 segments) leaves the 28–32 band: 32.5, 33.25, 34 → 0.5 + 1.25 + 2
+    assert paper.altitude[0] == pytest.approx(3.75, abs=1e-9)
+    each = PathCost(bridge).terms(nodes)
+    points = subdivide(nodes, 8)[0, :, 2]
+    by_uav = sum(max(z + dz - 32, 0) + max(28 - z - dz, 0) for z in points for dz in bridge.offsets[:, 2])
+    assert each.altitude[0] == pytest.approx(by_uav, rel=1e-12) and by_uav > 100  # UAVs 2, 3 at 27 m: 1 m below
+    assert each.length[0] == paper.length[0] and each.violation[0] == paper.violation[0]
