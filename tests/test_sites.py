@@ -77,3 +77,16 @@ def test_missions_land_on_christmas_island_in_the_frame_asked_for(metres, alt_fr
     land = float(items[-1][10])
     assert land == pytest.approx({"relative": ground[-1] - ground[0], "terrain": 0.0, "amsl": ground[-1]}[alt_frame],
                                  abs=1e-5)
+
+
+def test_kml_over_a_dem_is_absolute(metres):
+    import xml.etree.ElementTree as ET
+
+    centroid = np.linspace(metres.start_point, metres.target_point, 4)
+    p = make_plan(metres, PlannerSettings(cost="spso"), centroid, np.zeros(0), 0, 0.0, "test")
+    (text,) = [t for name, t in render(p, ["kml"]).items() if name.endswith(".kml")]
+    ns = {"k": "http://www.opengis.net/kml/2.2"}
+    line = ET.fromstring(text.split("\n", 1)[1]).find(".//k:LineString", ns)
+    assert line.find("k:altitudeMode", ns).text == "absolute"
+    alts = [float(c.split(",")[2]) for c in line.find("k:coordinates", ns).text.split()]
+    np.testing.assert_allclose(alts, centroid[:, 2], atol=1e-3)  # z is above the DEM's datum (origin.alt = 0)

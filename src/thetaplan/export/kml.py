@@ -1,5 +1,6 @@
 """KML for Google Earth: the site outline, obstacles as extruded cylinders (polygons at their top height), the
-centroid path and every UAV path, altitudes relative to the ground (flat ground at the origin assumed)."""
+centroid path and every UAV path, altitudes relative to the ground (flat ground at the origin assumed) or, over a
+DEM, absolute (above sea level: z + origin.alt), since Google Earth's ground is not the DEM's."""
 
 from __future__ import annotations
 
@@ -21,8 +22,8 @@ STYLES = {"bounds": ("ff00ffff", "00000000"), "obstacle": ("ff2a2aa0", "992a2aa0
 UAV_COLOURS = ["ffb4771f", "ff0e7fff", "ff2ca02c", "ff2827d6", "ffbd6794", "ff4b568c"]
 
 
-def _coordinates(frame: LocalFrame, points: np.ndarray) -> str:
-    geo = frame.to_geodetic(points)  # altitude above the origin = above flat ground
+def _coordinates(frame: LocalFrame, points: np.ndarray, absolute: bool = False) -> str:
+    geo = frame.to_geodetic(points, amsl=absolute)  # else altitude above the origin = above flat ground
     return " ".join(f"{lon:.8f},{lat:.8f},{alt:.3f}" for lat, lon, alt in geo)
 
 
@@ -51,18 +52,19 @@ def _placemark(folder: ET.Element, name: str, style: str, description: str = "")
     return pm
 
 
-def _polygon(pm: ET.Element, coordinates: str, extrude: bool, holes: tuple[str, ...] = ()) -> None:
+def _polygon(pm: ET.Element, coordinates: str, extrude: bool, holes: tuple[str, ...] = (),
+             mode: str = "relativeToGround") -> None:
     poly = _sub(pm, "Polygon")
     _sub(poly, "extrude", "1" if extrude else "0")
-    _sub(poly, "altitudeMode", "relativeToGround" if extrude else "clampToGround")
+    _sub(poly, "altitudeMode", mode if extrude else "clampToGround")
     _sub(_sub(_sub(poly, "outerBoundaryIs"), "LinearRing"), "coordinates", coordinates)
     for hole in holes:
         _sub(_sub(_sub(poly, "innerBoundaryIs"), "LinearRing"), "coordinates", hole)
 
 
-def _line(pm: ET.Element, coordinates: str) -> None:
+def _line(pm: ET.Element, coordinates: str, mode: str = "relativeToGround") -> None:
     line = _sub(pm, "LineString")
-    _sub(line, "altitudeMode", "relativeToGround")
+    _sub(line, "altitudeMode", mode)
     _sub(line, "coordinates", coordinates)
 
 
@@ -76,19 +78,22 @@ def document(plan: Plan, frame: LocalFrame) -> ET.Element:
         _style(doc, style_id, line, fill)
     for n, colour in enumerate(UAV_COLOURS):
         _style(doc, f"uav{n + 1}", colour, None)
+    absolute = s.terrain is not None  # over a DEM z is above its datum, not above Google Earth's ground
+    mode = "absolute" if absolute else "relativeToGround"
     site = _sub(doc, "Folder")
     _sub(site, "name", "site")
     _polygon(_placemark(site, "operation space", "bounds"), _coordinates(frame, bounds_ring(s)), extrude=False)
     for k, ob in enumerate(s.obstacles):
         shape = f"radius {ob.radius} m" if isinstance(ob, Obstacle) else f"prism{f' {ob.name}' if ob.name else ''}"
         pm = _placemark(site, f"obstacle {k}", "obstacle", f"{shape}, top {ob.top} m above ground")
-        outer, *holes = (_coordinates(frame, r) for r in obstacle_rings(s, k, ob.top))
-        _polygon(pm, outer, extrude=True, holes=tuple(holes))
+        top = min(ob.top, s.bounds.z[1])  # cut at the ceiling: the SPSO threats are of unlimited height
+        outer, *holes = (_coordinates(frame, r, absolute) for r in obstacle_rings(s, k, top))
+        _polygon(pm, outer, extrude=True, holes=tuple(holes), mode=mode)
     paths = _sub(doc, "Folder")
     _sub(paths, "name", "paths")
-    _line(_placemark(paths, "centroid", "centroid"), _coordinates(frame, plan.centroid))
+    _line(_placemark(paths, "centroid", "centroid"), _coordinates(frame, plan.centroid, absolute), mode)
     for n, u in enumerate(plan.uavs):
-        _line(_placemark(paths, u.name, f"uav{n % len(UAV_COLOURS) + 1}"), _coordinates(frame, u.path))
+        _line(_placemark(paths, u.name, f"uav{n % len(UAV_COLOURS) + 1}"), _coordinates(frame, u.path, absolute), mode)
     return root
 
 
