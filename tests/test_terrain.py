@@ -201,7 +201,7 @@ def test_figures_and_viewer_draw_the_terrain(slope):
     p = make_plan(slope, PlannerSettings(), centroid, np.zeros(0), 0, 0.0, "test")
     e, n, h = plots.terrain_mesh(slope, samples=5)
     assert h.shape == (5, 5) and h.min() == pytest.approx(0.0) and h.max() == pytest.approx(3 * 9 + 2 * 9)
-    for draw in plots.FIGURES.values():
+    for draw in (plots.scene_3d, plots.top_view, plots.altitude_profile):
         draw(p)
     (surface,) = [t for t in viewer.figure(p).data if t.name == "terrain"]
     assert np.asarray(surface.z).shape == (120, 120)
