@@ -23,7 +23,7 @@ import numpy as np
 
 from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
 from thetaplan.kernels.policy import Kernel, resolve_kernel
-from thetaplan.kernels.table import obstacle_table
+from thetaplan.kernels.table import CX, CY, R2, obstacle_table
 from thetaplan.scenario import Scenario
 
 
@@ -59,7 +59,7 @@ class SpsoCost:
         """J2: ``(n, L, 3)`` → ``(n,)``."""
         p0 = nodes[:, :-1, :]
         d = np.sqrt(leg_axis_distance2(p0, nodes[:, 1:, :] - p0, self.table))  # (n, L − 1, K)
-        r = np.sqrt(self.table[:, 4])  # R2 column: radius²
+        r = np.sqrt(self.table[:, R2])
         edge = r + self.size + self.weights.danger * self.size
         per_pair = np.where(d > edge, 0.0, np.where(d < r + self.size, np.inf, edge - d))
         return per_pair.sum(axis=(1, 2))
@@ -97,7 +97,8 @@ class SpsoCost:
         from thetaplan.kernels.cost_numba import spso_terms
 
         w, grid = self.weights, self.scenario.terrain_grid or FLAT_GROUND
-        threats = np.ascontiguousarray(np.column_stack([self.table[:, 0], self.table[:, 1], np.sqrt(self.table[:, 4])]))
+        t = self.table
+        threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
         return spso_terms(
             np.ascontiguousarray(nodes, dtype=np.float64), threats, self.size, w.danger * self.size,
             0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max, w.climb_max,
