@@ -15,6 +15,7 @@ from thetaplan.kernels.policy import numba_available
 from thetaplan.scenario import Weights
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
+from thetaplan.planner import plan
 from thetaplan.scenario import parse_scenario
 from thetaplan.terrain import UNKNOWN_HEIGHT
 
@@ -191,3 +192,9 @@ def test_certificate_reports_each_uavs_band_excursions(bridge):
     cert = certify(uav_paths(c, bridge.offsets), bridge)
     where = {(b.uav, b.where): b.excess for b in cert.band}
     assert where == pytest.approx({(0, "node 2"): 4.0, (1, "node 2"): 1.0, (2, "node 2"): 1.0})
+
+
+def test_no_lower_bound_over_terrain_and_the_plan_says_so(slope):
+    result = plan(slope, particles=10, iterations=2)
+    bound = result.extra["bound"]
+    assert bound["length"] is None and bound["gap"] is None and "terrain" in bound["summary"]
