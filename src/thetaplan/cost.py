@@ -115,9 +115,10 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
 
 
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``."""
-    ax = table[:, CX] - p0[..., 0:1]
-    ay = table[:, CY] - p0[..., 1:2]
+    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``.
+    (``table`` may carry leading axes that broadcast with the legs'.)"""
+    ax = table[..., CX] - p0[..., 0:1]
+    ay = table[..., CY] - p0[..., 1:2]
     bx, by = legs[..., 0:1], legs[..., 1:2]
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -186,14 +187,14 @@ def _prune_prisms(h2, z_a, z_b, table, margin, exact):
     holds the footprint) bounds the horizontal distance δ of every point of the leg to the footprint from below.
     Exact model: V > 0 needs δ < m and z within [base − m, top + m]. Paper model: V > 0 needs
     δ² < m² + 2m·|z_c| (as for a cylinder of radius 0; |z_c| is largest at one of the leg's ends)."""
-    g = np.sqrt(h2) - table[:, PR]
+    g = np.sqrt(h2) - table[..., PR]
     if exact:
-        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, PBASE] - margin) + np.abs(table[:, PTOP] + margin))
-        below = np.maximum(z_a, z_b) < table[:, PBASE] - margin - z_slack
-        above = np.minimum(z_a, z_b) > table[:, PTOP] + margin + z_slack
+        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[..., PBASE] - margin) + np.abs(table[..., PTOP] + margin))
+        below = np.maximum(z_a, z_b) < table[..., PBASE] - margin - z_slack
+        above = np.minimum(z_a, z_b) > table[..., PTOP] + margin + z_slack
         return (g > (1.0 + PRUNE_SLACK) * margin) | below | above
-    zc_a = np.abs(np.minimum(z_a, table[:, PTOP]) - table[:, PBASE])
-    zc_b = np.abs(np.minimum(z_b, table[:, PTOP]) - table[:, PBASE])
+    zc_a = np.abs(np.minimum(z_a, table[..., PTOP]) - table[..., PBASE])
+    zc_b = np.abs(np.minimum(z_b, table[..., PTOP]) - table[..., PBASE])
     reach2 = margin * margin + 2.0 * margin * np.maximum(zc_a, zc_b)
     return (g > 0.0) & (g * g > (1.0 + PRUNE_SLACK) * reach2)
 
@@ -214,7 +215,7 @@ def _slab(a, b, z_low, z_high):
 def _prism_pairs(a, b, prism, edges, margin, exact):
     """V of segments ``a → b`` ``(S, s, 3)`` against one prism each (table rows ``(S, 1, 5)``, edges
     ``(S, 1, E, 4)``). Exact: σ = δ of the part within [base − m, top + m], or minus the larger depth of that
-    part's ends inside the footprint when δ = 0; V = max(1 − σ/m, 0). Paper (eqs. 11-14 with r = 0 about the
+    part's ends inside the footprint when δ = 0; V = max(1 − σ/m, 0). Paper (eqs. (12)-(16) with r = 0 about the
     footprint): at the segment's point P nearest the footprint, d = √(δ² + (z_P − base)²), d_s = |z_c|,
     V = max(1 − d/(m + d_s), 0)."""
     base, top = prism[..., PBASE], prism[..., PTOP]
@@ -234,7 +235,8 @@ def _prism_pairs(a, b, prism, edges, margin, exact):
 
 
 def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
-    """Σ over segments and prisms of V (numpy kernel): ``(n, L, 3)`` → ``(n,)``, in chunks of leg–prism pairs."""
+    """Σ over segments and prisms of V (numpy kernel): ``(n, L, 3)`` → ``(n,)``, in chunks of leg–prism pairs; the
+    segments of a kept leg are pruned again by the same bound (as the numba kernel does)."""
     p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
     legs = p1 - p0
     h2 = leg_axis_distance2(p0, legs, prisms.table)  # PX, PY are the columns CX, CY: (n, L − 1, K_p)
@@ -246,12 +248,16 @@ def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
         ic, lc, jc = i[c : c + step], leg[c : c + step], j[c : c + step]
         points = p0[ic, lc][:, None, :] + frac[None, :, None] * legs[ic, lc][:, None, :]  # as subdivide()
         ends = np.concatenate([points[:, 1:], p1[ic, lc][:, None, :]], axis=1)
-        v = _prism_pairs(points, ends, prisms.table[jc][:, None, :], prisms.padded[jc][:, None], margin, exact)
-        total += np.bincount(ic, weights=v.sum(axis=1), minlength=len(nodes))
+        rows = prisms.table[jc][:, None, None, :]  # (S, 1, 1, 5): the same bound for each segment of a kept leg
+        h2 = leg_axis_distance2(points, ends - points, rows)[..., 0]  # (S, s)
+        pair, seg = np.nonzero(~_prune_prisms(h2, points[..., 2], ends[..., 2], rows[..., 0, :], margin, exact))
+        v = _prism_pairs(points[pair, seg][:, None], ends[pair, seg][:, None], rows[pair, 0],
+                         prisms.padded[jc[pair]][:, None], margin, exact)  # (M, 1)
+        total += np.bincount(ic[pair], weights=v[:, 0], minlength=len(nodes))
     return total
 
 
-_FLAT = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
+FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
 
 
 class PathCost:
@@ -309,7 +315,7 @@ class PathCost:
         b = self.band
         if self.kernel == "numpy":
             return band_excess(nodes, b, self._altitude_subdivisions)
-        grid = b.grid or _FLAT
+        grid = b.grid or FLAT_GROUND
         return self._numba_band(
             np.ascontiguousarray(nodes, dtype=np.float64), self._altitude_subdivisions, np.ascontiguousarray(b.offsets),
             b.rotate, b.z_min, b.z_max, b.above_ground, b.clearance, b.grid is not None,
@@ -359,8 +365,9 @@ class PathCost:
         exact = self.violation_model == "exact"
         if self.kernel == "numba":
             p = self.prisms
-            return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
-                                      p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
+            with deferred():  # as for the cylinders' kernel
+                return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
+                                          p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
         return prism_violation_sum(nodes, self.subdivisions, self.prisms, self.margin, exact)
 
     def __call__(self, nodes: np.ndarray) -> np.ndarray:

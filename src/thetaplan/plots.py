@@ -99,6 +99,31 @@ def _footprint_patch(ob: Obstacle | Prism, outline, grow: float, axes: str, **st
     return PolygonPatch(np.column_stack([e, n]), closed=True, **style)
 
 
+def terrain_mesh(scenario: Scenario, samples: int = 90) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The ground over the bounds on a ``samples`` × ``samples`` grid (the DEM downsampled for drawing): map
+    coordinates east, north and heights, each ``(samples, samples)``; None on flat ground."""
+    if scenario.terrain_grid is None:
+        return None
+    lo, hi = scenario.bounds.lower, scenario.bounds.upper
+    x, y = np.meshgrid(np.linspace(lo[0], hi[0], samples), np.linspace(lo[1], hi[1], samples), indexing="ij")
+    xy = np.stack([x, y], axis=-1)
+    e, n = east_north(xy, scenario.axes)
+    return e, n, scenario.ground_height(xy)
+
+
+def _ground_along(scenario: Scenario, path: np.ndarray, per_leg: int = 60) -> tuple[np.ndarray, np.ndarray | None]:
+    """Distance along ``path`` ``(L, 3)`` densely (``per_leg`` points a leg) and the ground height there; None for
+    the ground on flat sites."""
+    dense = np.concatenate([np.linspace(a, b, per_leg, endpoint=False) for a, b in zip(path[:-1], path[1:])])
+    along = np.interp(np.arange(len(dense)) / per_leg, np.arange(len(path)), distance_along(path))
+    return along, (scenario.ground_height(dense[:, :2]) if scenario.terrain is not None else None)
+
+
+def drawn_top(scenario: Scenario, k: int) -> float:
+    """Obstacle k's top as drawn: cut at the bounds' ceiling (threats of unlimited height)."""
+    return float(min(scenario.tops[k], scenario.bounds.z[1]))
+
+
 def distance_along(path: np.ndarray) -> np.ndarray:
     """Cumulative 3D distance at each node of ``path`` ``(L, 3)`` → ``(L,)``, metres."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
@@ -122,9 +147,12 @@ def scene_3d(plan: Plan) -> Figure:
     theta = np.linspace(0, 2 * np.pi, 40)
     for prism in s.prisms:
         _prism_3d(ax, prism, s.axes, LOW_OBSTACLE_COLOUR if prism.top < s.altitude.min else OBSTACLE_COLOUR)
+    ground = terrain_mesh(s)
+    if ground is not None:
+        ax.plot_surface(*ground, cmap="terrain", alpha=0.55, linewidth=0, rstride=2, cstride=2, shade=True)
     for k in range(len(s.centers)):
         c, r = s.centers[k], s.radii[k]
-        z = np.array([c[2], s.tops[k]])
+        z = np.array([c[2], drawn_top(s, k)])
         t, zz = np.meshgrid(theta, z)
         e, n = east_north(np.stack([c[0] + r * np.cos(t), c[1] + r * np.sin(t)], axis=-1), s.axes)
         low = s.tops[k] < s.altitude.min
@@ -165,7 +193,7 @@ def top_view(plan: Plan) -> Figure:
     """Top view: obstacles, their exact safe radius r_k + r_Q + r_F and the paper's safe zone at flight altitude."""
     s = plan.scenario
     z_fly = float(plan.centroid[1:-1, 2].mean()) if len(plan.centroid) > 2 else float(plan.centroid[:, 2].mean())
-    paper = paper_reach(s, z_fly)
+    paper = paper_reach(s, z_fly) if plan.settings.cost == "paper" else np.full(len(s.obstacles), np.nan)
     lowest = min(float(u.path[:, 2].min()) for u in plan.uavs)
     tops = np.array([ob.top for ob in s.obstacles])
     flown_over = tops + s.formation.uav_radius < lowest  # no UAV comes down to these tops: no horizontal limit
@@ -176,6 +204,10 @@ def top_view(plan: Plan) -> Figure:
     ax.add_patch(Rectangle((lo_e, lo_n), hi_e - lo_e, hi_n - lo_n, fill=False, color="0.5", label="bounds"))
     outlines = s.footprints()
     labelled = len(s.obstacles) <= LABELLED_OBSTACLES
+    ground = terrain_mesh(s, samples=300)
+    if ground is not None:
+        shaded = ax.contourf(*ground, levels=20, cmap="terrain", alpha=0.6)
+        fig.colorbar(shaded, ax=ax, shrink=0.7, label="ground height (m)")
     for k, ob in enumerate(s.obstacles):
         low = ob.top < s.altitude.min
         ax.add_patch(_footprint_patch(ob, outlines[k], 0.0, s.axes, color=LOW_OBSTACLE_COLOUR if low else OBSTACLE_COLOUR,
@@ -194,7 +226,8 @@ def top_view(plan: Plan) -> Figure:
         if labelled:
             spot = ob.center if isinstance(ob, Obstacle) else outlines[k].representative_point().coords[0]
             ce, cn = east_north(np.array(spot), s.axes)
-            ax.annotate(f"{k}\n{ob.top:g} m", (ce, cn), ha="center", va="center", fontsize=7,
+            top = f"{ob.top:g} m" if ob.top <= s.bounds.z[1] else "∞"
+            ax.annotate(f"{k}\n{top}", (ce, cn), ha="center", va="center", fontsize=7,
                         color="k" if low else "white")
     for i, u in enumerate(plan.uavs):
         e, n = east_north(u.path, s.axes)
@@ -228,14 +261,22 @@ def altitude_profile(plan: Plan) -> Figure:
     fig = Figure(figsize=(10, 1.5 + 1.9 * len(plan.uavs)), dpi=DPI, layout="constrained")
     panels = fig.subplots(len(plan.uavs), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     d_max = max(distance_along(u.path)[-1] for u in plan.uavs)
+    datum = "the DEM's datum" if s.terrain is not None else "the origin"
     for i, (u, ax, (low, high)) in enumerate(zip(plan.uavs, panels, uav_bands(s))):
-        ax.axhspan(low, high, color="tab:green", alpha=0.12, label=f"altitude band {low:g}–{high:g} m")
+        along, ground = _ground_along(s, u.path)
+        if ground is not None:
+            ax.fill_between(along, ground, color="0.55", alpha=0.6, label="ground")
+        if ground is not None and s.altitude.reference == "ground":
+            ax.fill_between(along, ground + low, ground + high, color="tab:green", alpha=0.12,
+                            label=f"altitude band {low:g}–{high:g} m above the ground")
+        else:
+            ax.axhspan(low, high, color="tab:green", alpha=0.12, label=f"altitude band {low:g}–{high:g} m")
         ax.plot(distance_along(plan.centroid), plan.centroid[:, 2], "--", color="0.5", linewidth=1, label="centroid")
         ax.plot(distance_along(u.path), u.path[:, 2], "-o", color=colour(i), markersize=3, linewidth=1.6, label=u.name)
         ax.set(ylabel=f"{u.name} z (m)", xlim=(0, d_max))
         ax.legend(loc="best", fontsize=7, ncol=3)
         ax.grid(alpha=0.3)
-    panels[-1].set_xlabel("distance along path (m); z = altitude above the origin")
+    panels[-1].set_xlabel(f"distance along path (m); z = altitude above {datum}")
     panels[0].set_title(_title(plan, "altitude profile"))
     return fig
 

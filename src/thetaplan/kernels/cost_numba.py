@@ -15,11 +15,14 @@ from numba import njit
 
 from thetaplan.kernels.table import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
 from thetaplan.geometry import FLAT_DZ
+from thetaplan.polygons import PBASE, PR, PTOP, PX, PY
 
 # numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
 # machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
 if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10)) or FLAT_DZ != 1e-12:
     raise ImportError("thetaplan.kernels.cost_numba: the obstacle table or FLAT_DZ changed; update the check and this file")
+if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
+    raise ImportError("thetaplan.kernels.cost_numba: the prism table changed; update the check and this file")
 
 _BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
 
@@ -183,12 +186,6 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
 
 
 # ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)
-# The prism table's columns (thetaplan.polygons.PX ... PTOP) are 0 ... 4: checked below like the cylinders'.
-
-from thetaplan.polygons import PBASE, PR, PTOP, PX, PY  # noqa: E402
-
-if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
-    raise ImportError("thetaplan.kernels.cost_numba: the prism table changed; update the check and this file")
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -226,12 +223,13 @@ def _depth(qx, qy, edges, e0, e1):
 
 @njit(cache=True, error_model="numpy")
 def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
-    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order."""
-    if _inside(ax, ay, edges, e0, e1):
-        return 0.0, 0.0
-    best, t_best = math.inf, 0.0
+    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order; the inside test of
+    ``a`` is made in the same pass over the edges."""
+    best, t_best, crossings = math.inf, 0.0, 0
     for e in range(e0, e1):
         x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (y0 > ay) != (y1 > ay) and ax < x0 + (ay - y0) * (x1 - x0) / (y1 - y0):
+            crossings += 1
         oa = (x1 - x0) * (ay - y0) - (y1 - y0) * (ax - x0)
         ob = (x1 - x0) * (by - y0) - (y1 - y0) * (bx - x0)
         oc = (bx - ax) * (y0 - ay) - (by - ay) * (x0 - ax)
@@ -250,6 +248,8 @@ def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
         d2, t = _point_segment2(x1, y1, ax, ay, bx, by)
         if d2 < best:
             best, t_best = d2, t
+    if crossings % 2 == 1:
+        return 0.0, 0.0
     return math.sqrt(best), t_best
 
 
@@ -298,22 +298,50 @@ def _prism_pruned(x0, y0, z0, bx, by, z1, table, j, exact, margin, slack):
 
 
 @njit(cache=True, error_model="numpy")
+def _prism_limits(table, exact, margin, slack):
+    """Per prism, a squared distance from the disc's centre beyond which a leg is pruned without more ado, and
+    the lowest leg altitude for which that holds: the bound of ``_prism_pruned`` at its largest reach (paper model:
+    |z_c| ≤ top − base for z ≥ base − (top − base))."""
+    far2, floor = np.empty(table.shape[0]), np.empty(table.shape[0])
+    for j in range(table.shape[0]):
+        height = table[j, PTOP] - table[j, PBASE]
+        if exact:
+            reach, floor[j] = (1.0 + slack) * margin, -math.inf
+        else:
+            reach = math.sqrt((1.0 + slack) * (margin * margin + 2.0 * margin * height))
+            floor[j] = table[j, PBASE] - height
+        far2[j] = (table[j, PR] + reach) * (table[j, PR] + reach)
+    return far2, floor
+
+
+@njit(cache=True, error_model="numpy")
 def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margin, slack):
     """Σ over segments and prisms of V of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64) → ``(n,)``.
 
     ``table``, ``edges``, ``offsets``: ``thetaplan.polygons.PrismTable``; ``exact``: the exact model, else the paper's.
+    Each leg is tested against every prism (a quick bound first, then ``_prism_pruned``), each segment of a kept
+    leg again, and only the segments that may interact are evaluated: pruned ones have V = 0 exactly.
     """
     n, L, _ = nodes.shape
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
     pts = np.empty((3, subdivisions + 1))
     out = np.zeros(n)
+    far2, floor = _prism_limits(table, exact, margin, slack)
     for i in range(n):
         for leg in range(L - 1):
             x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
-            bx, by = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0
+            bx, by, z1 = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0, nodes[i, leg + 1, 2]
+            bb = bx * bx + by * by
+            inv_bb = 1.0 / bb if bb > 0.0 else 0.0
+            z_low = min(z0, z1)
             filled = False
             for j in range(table.shape[0]):
-                if _prism_pruned(x0, y0, z0, bx, by, nodes[i, leg + 1, 2], table, j, exact, margin, slack):
+                ax, ay = table[j, PX] - x0, table[j, PY] - y0
+                t = min(max((ax * bx + ay * by) * inv_bb, 0.0), 1.0)
+                hx, hy = ax - t * bx, ay - t * by
+                if hx * hx + hy * hy > far2[j] and z_low >= floor[j]:
+                    continue
+                if _prism_pruned(x0, y0, z0, bx, by, z1, table, j, exact, margin, slack):
                     continue
                 if not filled:
                     for c in range(3):
@@ -322,9 +350,13 @@ def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margi
                             pts[c, s] = a + frac[s] * (b - a)
                         pts[c, subdivisions] = b
                     filled = True
+                e0, e1 = offsets[j], offsets[j + 1]
                 for s in range(subdivisions):
-                    out[i] += _prism_segment(pts[0, s], pts[1, s], pts[2, s], pts[0, s + 1], pts[1, s + 1],
-                                             pts[2, s + 1], table, j, edges, offsets[j], offsets[j + 1], exact, margin)
+                    sx, sy, sz = pts[0, s], pts[1, s], pts[2, s]
+                    ex, ey, ez = pts[0, s + 1], pts[1, s + 1], pts[2, s + 1]
+                    if _prism_pruned(sx, sy, sz, ex - sx, ey - sy, ez, table, j, exact, margin, slack):
+                        continue
+                    out[i] += _prism_segment(sx, sy, sz, ex, ey, ez, table, j, edges, e0, e1, exact, margin)
     return out
 
 
@@ -393,3 +425,57 @@ def band_sum(nodes, subdivisions, offsets, rotate, z_min, z_max, above_ground, c
                                  terrain, nearest, heights, padded, to_index)
             out[i] += total
     return out
+
+
+# --- the SPSO benchmark's cost (thetaplan.cost_spso) ---
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _turn_climb(ax, ay, bx, by, dz1, dz2, turning_max, climb_max):
+    """J4's term of one pair of horizontal projections a, b with rises dz1, dz2 (``SpsoCost.smoothness_cost``)."""
+    turning = math.degrees(math.atan2(abs(ax * by - ay * bx), ax * bx + ay * by))
+    change = abs(math.degrees(math.atan2(dz2, math.hypot(bx, by))) - math.degrees(math.atan2(dz1, math.hypot(ax, ay))))
+    return (turning if turning > turning_max else 0.0) + (change if change > climb_max else 0.0)
+
+
+@njit(cache=True, error_model="numpy")
+def spso_terms(nodes, threats, size, danger, z_mid, above_ground, turning_max, climb_max, terrain, nearest,
+               heights, padded, to_index):
+    """J1, J2, J3, J4 of the SPSO cost of paths ``nodes`` ``(n, L, 3)``, each ``(n,)``; ``threats`` ``(K, 3)`` rows
+    x, y, radius."""
+    n, L, _ = nodes.shape
+    j1, j2, j3, j4 = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    for i in range(n):
+        for leg in range(L - 1):
+            x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
+            bx, by, bz = nodes[i, leg + 1, 0] - x0, nodes[i, leg + 1, 1] - y0, nodes[i, leg + 1, 2] - z0
+            j1[i] += math.sqrt(bx * bx + by * by + bz * bz)
+            bb = bx * bx + by * by
+            for k in range(threats.shape[0]):
+                ax, ay = threats[k, 0] - x0, threats[k, 1] - y0
+                t = min(max((ax * bx + ay * by) / bb, 0.0), 1.0) if bb > 0.0 else 0.0
+                d = math.hypot(ax - t * bx, ay - t * by)
+                edge = threats[k, 2] + size + danger
+                if d < threats[k, 2] + size:
+                    j2[i] += math.inf
+                elif d <= edge:
+                    j2[i] += edge - d
+        for node in range(1, L - 1):
+            x, y, z = nodes[i, node, 0], nodes[i, node, 1], nodes[i, node, 2]
+            above = z - (_ground(x, y, to_index, heights, padded, nearest) if terrain else 0.0)
+            j3[i] += math.inf if above < 0.0 else abs((above if above_ground else z) - z_mid)
+        before = 0  # the nearest segment at or before k with a non-zero horizontal projection (else segment 0)
+        for k in range(L - 2):
+            if nodes[i, k + 1, 0] != nodes[i, k, 0] or nodes[i, k + 1, 1] != nodes[i, k, 1]:
+                before = k
+            after = L - 2  # the nearest at or after k + 1 (else the last)
+            for m in range(k + 1, L - 1):
+                if nodes[i, m + 1, 0] != nodes[i, m, 0] or nodes[i, m + 1, 1] != nodes[i, m, 1]:
+                    after = m
+                    break
+            j4[i] += _turn_climb(
+                nodes[i, before + 1, 0] - nodes[i, before, 0], nodes[i, before + 1, 1] - nodes[i, before, 1],
+                nodes[i, after + 1, 0] - nodes[i, after, 0], nodes[i, after + 1, 1] - nodes[i, after, 1],
+                nodes[i, k + 1, 2] - nodes[i, k, 2], nodes[i, k + 2, 2] - nodes[i, k + 1, 2], turning_max, climb_max,
+            )
+    return j1, j2, j3, j4

@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from thetaplan.atomic import write_atomic  # noqa: E402
 from thetaplan.plots import axis_labels, east_north, uav_bands  # noqa: E402
@@ -36,12 +37,21 @@ def _enu(points: np.ndarray, axes: str) -> tuple[np.ndarray, np.ndarray, np.ndar
     return (*east_north(points, axes), points[..., 2])
 
 
+def _prism(ax, ring, base, top, axes, color="0.6"):
+    e, n = east_north(ring, axes)
+    walls = [[(e[i], n[i], base), (e[i - 1], n[i - 1], base), (e[i - 1], n[i - 1], top), (e[i], n[i], top)]
+             for i in range(len(ring))]
+    ax.add_collection3d(Poly3DCollection(walls, facecolor=color, alpha=0.25, linewidth=0))
+
+
 def trajectories_3d(flight: Flight, scenario: Scenario, names: list[str]):
     """Planned (dashed) and flown (solid) path of every UAV among the obstacles, east to the right, north ahead."""
     fig = plt.figure(figsize=(8, 7))
     ax = fig.add_subplot(projection="3d")
     for c, r, top in zip(scenario.centers, scenario.radii, scenario.tops):
         _cylinder(ax, c, r, top, scenario.axes)
+    for prism in scenario.prisms:
+        _prism(ax, np.array(prism.polygon, dtype=float), prism.base, prism.top, scenario.axes)
     flown = logged(flight, flight.flown_p)
     for n, name in enumerate(names):
         line, = ax.plot(*_enu(flight.trajectory.nodes[n], scenario.axes), "--", lw=1, label=f"{name} planned")
