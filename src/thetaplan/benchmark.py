@@ -274,15 +274,17 @@ def curves_figure(by_scenario: dict[str, Comparison], protocol: Protocol, path: 
     fig = Figure(figsize=(6.0 * min(n, 2), 4.2 * math.ceil(n / 2)), layout="constrained")
     axes = np.atleast_1d(fig.subplots(math.ceil(n / 2), min(n, 2), squeeze=False)).ravel()
     for ax, (scenario, comparison) in zip(axes, by_scenario.items()):
+        top = 0.0
         for name in comparison.summary["algorithms"]:
             h = np.array([r.history for r in comparison.records if r.algorithm == name])
-            q1, median, q3 = np.percentile(np.minimum(h, 1e12), [25, 50, 75], axis=0)
+            q1, median, q3 = np.percentile(np.minimum(h, 1e300), [25, 50, 75], axis=0)  # inf: no finite path yet
             (line,) = ax.plot(evaluations, median, label=name, linewidth=1.2)
             ax.fill_between(evaluations, q1, q3, color=line.get_color(), alpha=0.15, linewidth=0)
+            top = max(top, float(np.max(median[median < 1e300], initial=0.0)))
         best = comparison.summary["best_cost_any_run"]
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_ylim(best * 0.98, None)
+        ax.set_ylim(best * 0.98, max(top, best) * 1.1)  # the medians' range (a capped IQR band may go beyond)
         ax.set_title(f"{scenario} ({comparison.summary['runs']} held-out seeds)")
         ax.set_xlabel("evaluations")
         ax.set_ylabel("best cost so far (median, IQR)")
