@@ -486,10 +486,15 @@ def like_for_like(scenario: Scenario, out: str | Path, backend_factory: Callable
 
 
 def load_scenarios(paths: Sequence[str]) -> list[Scenario]:
-    """Scenario files; ``bridge`` (when no such file exists) is the embedded bridge; none given: the bridge."""
-    from thetaplan.scenario import load_scenario
+    """Scenario files; a name that is no file but an embedded scenario (``bridge``, ``christmas-island-spso``) is
+    that one; none given: the bridge."""
+    from thetaplan.scenario import embedded_scenario_path, load_scenario
 
-    return [load_scenario(None if p == "bridge" and not Path(p).exists() else p) for p in (paths or ["bridge"])]
+    def path(p: str) -> str | Path:
+        embedded = embedded_scenario_path(p)
+        return embedded if not Path(p).exists() and "/" not in p and embedded.exists() else p
+
+    return [load_scenario(path(p)) for p in (paths or ["bridge"])]
 
 
 def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:

@@ -410,7 +410,7 @@ def _print_compare(summary: dict, written: list[Path], wall_s: float) -> None:
 @app.command()
 @reports_input_errors
 def benchmark(
-    scenarios: Annotated[Optional[list[str]], typer.Argument(help="Scenario files; 'bridge' is the embedded bridge (the default).", show_default=False)] = None,
+    scenarios: Annotated[Optional[list[str]], typer.Argument(help="Scenario files; a name of an embedded scenario (bridge, christmas-island-spso) is that one (default: bridge).", show_default=False)] = None,
     algorithms: Annotated[Optional[str], typer.Option("--algorithms", help="Comma-separated algorithms; the first is tested against the others (default: all of docs/benchmark.md).", show_default=False)] = None,
     particles: Annotated[int, typer.Option(min=4, help="Population of every algorithm.")] = 30,
     iterations: Annotated[int, typer.Option(min=2, help="Iterations: the budget is particles × iterations evaluations.")] = 100,
