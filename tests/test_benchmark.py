@@ -33,9 +33,9 @@ def test_every_registered_algorithm_has_a_search_space_of_its_own_parameters():
 
 
 def test_protocol_refuses_what_it_cannot_run():
-    with pytest.raises(InputError, match="--algorithms: unknown algorithm 'nope'"):
+    with pytest.raises(InputError, match="^algorithms: unknown algorithm 'nope'"):
         Protocol(("pso", "nope"))
-    with pytest.raises(InputError, match="--runs: must be at least 5"):
+    with pytest.raises(InputError, match="^runs: must be at least 5"):
         Protocol(("pso",), runs=2)
     with pytest.raises(InputError, match="more than once"):
         Protocol(("pso", "pso"))

@@ -139,17 +139,17 @@ def test_resume_with_force_redoes_the_runs_a_changed_setting_changes(experiment,
 
 
 def test_bad_experiments_are_input_errors(bridge):
-    with pytest.raises(InputError, match=r"--algorithms: unknown algorithm 'cma' \(known: theta-pso\+cma-polish, "):
+    with pytest.raises(InputError, match=r"^algorithms: unknown algorithm 'cma' \(known: theta-pso\+cma-polish, "):
         Experiment.resolve(bridge, ["theta-pso+cma-polish", "cma"], 2)
     with pytest.raises(InputError, match="more than once"):
         Experiment.resolve(bridge, ["pso", "pso"], 2)
-    with pytest.raises(InputError, match="--dask"):
+    with pytest.raises(InputError, match="^dask: "):
         Dask("localhost", None)
 
 
 def test_dask_without_distributed_is_an_input_error_and_writes_nothing(experiment, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed now raises ImportError
-    with pytest.raises(InputError, match=r"--dask: Dask is not installed: pip install 'thetaplan\[dask\]'"):
+    with pytest.raises(InputError, match=r"^dask: Dask is not installed: pip install 'thetaplan\[dask\]'"):
         run_compare(experiment, tmp_path / "out", Dask("local", 1))
     assert not (tmp_path / "out").exists()
 

@@ -210,8 +210,10 @@ def test_no_origin_refuses_geographic_formats_but_csv_gives_xyz(detour):
 def test_parse_formats():
     assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "kmz", "csv"]
     assert parse_formats("csv, kml") == ["csv", "kml"]
-    with pytest.raises(InputError, match="--format"):
+    with pytest.raises(InputError, match="^format: ") as info:
         parse_formats("shapefile")
+    # the library names its argument; the command line shows it as its option
+    assert info.value.line(as_option=True).startswith("--format: unknown format")
 
 
 def test_cli_refuses_an_infeasible_plan_unless_forced(bridge, tmp_path):

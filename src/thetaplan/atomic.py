@@ -107,11 +107,11 @@ def _probe(path: Path, option: str | None) -> None:
     folders, /proc, a full inode table): a probe file is made and removed at once."""
     folder = _existing_folder(path)
     if not folder.is_dir():
-        raise InputError(path, option, f"cannot be created: {folder} is not a folder")
+        raise InputError(path, option, f"cannot be created: {folder} is not a folder", argument=True)
     try:
         fd, probe = tempfile.mkstemp(prefix=".thetaplan-probe.", dir=folder)
     except OSError as exc:
-        raise InputError(path, option, f"cannot be written: {exc.strerror or exc} (in {folder})") from None
+        raise InputError(path, option, f"cannot be written: {exc.strerror or exc} (in {folder})", argument=True) from None
     os.close(fd)
     os.unlink(probe)
 
@@ -123,31 +123,31 @@ def safe_name(text: str) -> str:
     return "_" * len(name) if set(name) <= {"."} else name
 
 
-def check_target(path: str | Path, option: str | None = "--out", inputs: Iterable[Path | None] = ()) -> None:
+def check_target(path: str | Path, option: str | None = "out", inputs: Iterable[Path | None] = ()) -> None:
     """Refuse, before any work is done, an output file ``path`` that cannot be written, is not a regular file if it
     exists, has too long a name, or is one of the ``inputs``. :class:`InputError` naming ``path`` and ``option``."""
     path = Path(path)
     problem = _not_regular(path)
     if problem:
-        raise InputError(path, option, problem)
+        raise InputError(path, option, problem, argument=True)
     size = len(os.fsencode(path.name))
     if size > MAX_NAME_BYTES:
-        raise InputError(path, option, f"the file name is {size} bytes long, at most {MAX_NAME_BYTES}")
+        raise InputError(path, option, f"the file name is {size} bytes long, at most {MAX_NAME_BYTES}", argument=True)
     if any(p is not None and p.exists() and p.resolve() == path.resolve() for p in inputs):
-        raise InputError(path, option, "is also an input file: refusing to overwrite it")
+        raise InputError(path, option, "is also an input file: refusing to overwrite it", argument=True)
     _probe(path, option)
 
 
-def check_folder(folder: str | Path, option: str | None = "--out") -> Path:
+def check_folder(folder: str | Path, option: str | None = "out") -> Path:
     """An output folder: refuse an existing non-folder, or a place where nothing can be created."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
-        raise InputError(folder, option, "is a file, expected a folder")
+        raise InputError(folder, option, "is a file, expected a folder", argument=True)
     _probe(folder / "x", option)
     return folder
 
 
-def check_targets(paths: Iterable[Path], option: str | None = "--out", inputs: Iterable[Path | None] = ()) -> None:
+def check_targets(paths: Iterable[Path], option: str | None = "out", inputs: Iterable[Path | None] = ()) -> None:
     """:func:`check_target` for every path of a multi-file output, before any of them is written."""
     inputs = list(inputs)
     for path in paths:

@@ -85,15 +85,15 @@ class Protocol:
             try:
                 get_algorithm(name)
             except InputError as exc:
-                raise InputError(None, "--algorithms", exc.problem) from None
+                raise InputError.for_argument("algorithms", exc.problem) from None
             if name not in SEARCH_SPACES:
-                raise InputError(None, "--algorithms", f"{name} has no search space for tuning (known: "
+                raise InputError.for_argument("algorithms", f"{name} has no search space for tuning (known: "
                                  f"{', '.join(SEARCH_SPACES)})")
         if len(set(self.algorithms)) != len(self.algorithms):
-            raise InputError(None, "--algorithms", "an algorithm is given more than once")
+            raise InputError.for_argument("algorithms", "an algorithm is given more than once")
         for key, low in (("runs", 5), ("trials", 1), ("tuning_seeds", 1), ("particles", 4), ("iterations", 2)):
             if getattr(self, key) < low:
-                raise InputError(None, f"--{key.replace('_', '-')}", f"must be at least {low}")
+                raise InputError.for_argument(key, f"must be at least {low}")
 
     def settings(self, scenario: Scenario, algorithm: str, params: dict[str, Any] | None = None,
                  seed: int | None = None) -> PlannerSettings:
@@ -509,7 +509,7 @@ def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:
     for pair in pairs:
         key, sep, value = pair.partition("=")
         if not sep or key not in known:
-            raise InputError(None, "--set", f"expected KEY=VALUE with KEY one of {', '.join(sorted(known))} "
+            raise InputError.for_argument("set", f"expected KEY=VALUE with KEY one of {', '.join(sorted(known))} "
                              f"(got {pair!r})")
         out[key] = yaml.safe_load(value)
     return out

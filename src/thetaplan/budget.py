@@ -59,13 +59,13 @@ def simulation_budget(duration_s: float, uavs: int, step_hz: float, rate_hz: flo
                   f"--rate (the flight lasts {duration_s:,.0f} s of simulated time)")
 
 
-def check(budget: Budget, max_memory_gib: float | None, option: str = "--max-memory") -> None:
+def check(budget: Budget, max_memory_gib: float | None, option: str = "max_memory") -> None:
     """Refuse ``budget`` if its memory exceeds ``max_memory_gib`` (None: :data:`DEFAULT_MAX_MEMORY_GIB`)."""
     limit = DEFAULT_MAX_MEMORY_GIB if max_memory_gib is None else max_memory_gib
     if not (np.isfinite(limit) and limit > 0):
-        raise InputError(None, option, f"must be a positive number of GiB (got {limit})")
+        raise InputError.for_argument(option, f"must be a positive number of GiB (got {limit})")
     if budget.bytes > limit * GIB:
-        raise InputError(None, option, f"{budget.what} would need about {budget.bytes / GIB:,.1f} GiB of memory, "
+        raise InputError.for_argument(option, f"{budget.what} would need about {budget.bytes / GIB:,.1f} GiB of memory, "
                          f"more than the limit of {limit:g} GiB: lower {budget.lowers}, or raise {option}")
 
 

@@ -110,7 +110,7 @@ def reports_input_errors(command: Callable) -> Callable:
         try:
             return command(*args, **kwargs)
         except InputError as exc:
-            raise fail(exc.line()) from None
+            raise fail(exc.line(as_option=True)) from None
         except typer.Exit:
             raise
         except OSError as exc:

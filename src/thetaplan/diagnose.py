@@ -240,15 +240,15 @@ def _cell(p: np.ndarray, box_lo: np.ndarray, cell: float, shape: np.ndarray) -> 
 
 
 def prepare(path: Path | None, **options: object) -> tuple[Scenario, PlannerSettings, list[Finding]]:
-    """Load the scenario at ``path`` (None: the embedded bridge), check command-line planner ``options`` (named
-    ``--option`` in errors) and diagnose it. Every :class:`InputError` names the file or the option."""
+    """Load the scenario at ``path`` (None: the embedded bridge), check the planner ``options`` (errors name the
+    argument) and diagnose it. Every :class:`InputError` names the file or the argument."""
     parse_planner_options(dict(options))
     scenario = load_scenario(path)
     try:
         settings = PlannerSettings.resolve(scenario, **options)
     except InputError as exc:  # e.g. planner.params of another algorithm than --algorithm
         if exc.field == "particles":  # --particles too small for the algorithm
-            raise InputError(None, "--particles", exc.problem) from None
+            raise InputError.for_argument("particles", exc.problem) from None
         raise exc.with_source(path) from None
     return scenario, settings, diagnose(scenario, settings)
 

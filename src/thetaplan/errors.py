@@ -41,20 +41,29 @@ class Interrupted(KeyboardInterrupt):
 class InputError(Exception):
     """Bad input: the command line prints ``file: field: problem`` and exits with status 2."""
 
-    def __init__(self, source: str | Path | None, field: str | None, problem: str):
+    def __init__(self, source: str | Path | None, field: str | None, problem: str, argument: bool = False):
         self.source = str(source) if source is not None else None
         self.field = field
         self.problem = problem
+        self.argument = argument  # ``field`` names an argument of the function that raised it, not a file's field
         super().__init__(self.line())
 
-    def line(self) -> str:
+    @classmethod
+    def for_argument(cls, name: str, problem: str, source: str | Path | None = None) -> "InputError":
+        """Bad value of the argument ``name`` of a library function; the command line shows it as ``--name``."""
+        return cls(source, name, problem, argument=True)
+
+    def line(self, as_option: bool = False) -> str:
         """The one-line message shown to the user (line breaks in the parts become spaces, other control characters
-        are shown escaped)."""
-        parts = [p for p in (self.source, self.field) if p]
+        are shown escaped); ``as_option``: an argument's name as the command-line option ``--name``."""
+        field = self.field
+        if as_option and self.argument and field:
+            field = "--" + field.lstrip("-").replace("_", "-")
+        parts = [p for p in (self.source, field) if p]
         return printable(" ".join(": ".join([*parts, self.problem]).split()))
 
     def with_source(self, source: str | Path | None) -> "InputError":
         """This error with ``source`` filled in if it had none (command-line options, field ``--name``, keep none)."""
-        if self.source is not None or source is None or (self.field or "").startswith("--"):
+        if self.source is not None or source is None or self.argument or (self.field or "").startswith("--"):
             return self
         return InputError(source, self.field, self.problem)

@@ -76,23 +76,23 @@ class Experiment:
     ) -> "Experiment":
         """Settings per algorithm: defaults, the scenario's ``planner`` section, then ``overrides`` not None."""
         if not algorithms:
-            raise InputError(None, "--algorithms", "name at least one algorithm")
+            raise InputError.for_argument("algorithms", "name at least one algorithm")
         duplicates = sorted({a for a in algorithms if list(algorithms).count(a) > 1})
         if duplicates:
-            raise InputError(None, "--algorithms", f"{', '.join(duplicates)} given more than once")
+            raise InputError.for_argument("algorithms", f"{', '.join(duplicates)} given more than once")
         if not 1 <= runs <= MAX_RUNS:
-            raise InputError(None, "--runs", f"must be in [1, {MAX_RUNS:,}] (got {runs})")
+            raise InputError.for_argument("runs", f"must be in [1, {MAX_RUNS:,}] (got {runs})")
         for name in algorithms:
             try:
                 get_algorithm(name)
             except InputError as exc:
-                raise InputError(None, "--algorithms", exc.problem) from None
+                raise InputError.for_argument("algorithms", exc.problem) from None
         try:
             settings = tuple(PlannerSettings.resolve(scenario, **{**overrides, "algorithm": name, "seed": seed,
                                                                   "restarts": 1}) for name in algorithms)
         except InputError as exc:
             if exc.field == "particles":  # --particles below an algorithm's minimum population
-                raise InputError(None, "--particles", exc.problem) from None
+                raise InputError.for_argument("particles", exc.problem) from None
             raise
         return cls(scenario, settings, runs, seed)
 
@@ -307,14 +307,14 @@ class Dask(Backend):
 
     def __init__(self, address: str, workers: int | None):
         if address != "local" and "://" not in address:
-            raise InputError(None, "--dask", f"expected 'local' or a scheduler address like tcp://HOST:8786 (got {address!r})")
+            raise InputError.for_argument("dask", f"expected 'local' or a scheduler address like tcp://HOST:8786 (got {address!r})")
         self.address, self.workers = address, workers
 
     def __enter__(self):
         try:
             import distributed
         except ImportError:
-            raise InputError(None, "--dask", "Dask is not installed: pip install 'thetaplan[dask]'") from None
+            raise InputError.for_argument("dask", "Dask is not installed: pip install 'thetaplan[dask]'") from None
         self._as_completed = distributed.as_completed
         self.cluster = None
         try:
@@ -327,7 +327,7 @@ class Dask(Backend):
             target = self.cluster if self.cluster is not None else self.address
             self.client = distributed.Client(target, timeout="10s")
         except OSError as exc:
-            raise InputError(None, "--dask", f"cannot reach the Dask scheduler {self.address} ({exc})") from None
+            raise InputError.for_argument("dask", f"cannot reach the Dask scheduler {self.address} ({exc})") from None
         return self
 
     def __exit__(self, *exc):
@@ -382,7 +382,7 @@ class CompareStore:
         into the same folder is refused at once, whatever the timing. A folder made only for a refused compare is
         removed again."""
         if self.folder.exists() and not self.folder.is_dir():
-            raise InputError(self.folder, None, "--out must be a folder, this is a file")
+            raise InputError.for_argument("out", "must be a folder, this is a file", self.folder)
         created = not self.folder.exists()
         self.folder.mkdir(parents=True, exist_ok=True)
         lock = self.folder / self.LOCK
@@ -424,7 +424,7 @@ class CompareStore:
         ``force`` alone: start over.
         """
         if self.folder.exists() and not self.folder.is_dir():
-            raise InputError(self.folder, None, "--out must be a folder, this is a file")
+            raise InputError.for_argument("out", "must be a folder, this is a file", self.folder)
         if resume and self.manifest_path.exists():
             stored, manifest = _read_json(self.manifest_path), experiment.manifest()
             if not force:

@@ -74,7 +74,7 @@ class PlannerSettings:
         """Defaults, then a validated ``planner`` section, then ``overrides`` (checked by the same rules)."""
         _check_section(planner)
         checked = set(PlannerSection.model_fields) - {"weights", "params"}  # those two come as dataclasses
-        parse_planner_options({k: v for k, v in overrides.items() if k in checked}, prefix="")
+        parse_planner_options({k: v for k, v in overrides.items() if k in checked})
         section = {name: getattr(planner, name) for name in planner.model_fields_set if getattr(planner, name) is not None}
         raw_params = section.pop("params", None)
         values = {**section, **{k: v for k, v in overrides.items() if v is not None}}
@@ -100,21 +100,19 @@ def _check_section(planner: PlannerSection) -> None:
         raise InputError(None, field, exc.problem) from None
 
 
-def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
-    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
-
-    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
-    """
+def parse_planner_options(values: dict[str, Any]) -> PlannerSection:
+    """Validate planner settings given outside a file (keyword arguments, or ``--particles`` on the command line)
+    by the file's rules. ``None`` values are ignored; a bad value raises :class:`InputError` for that argument."""
     try:
         section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
     except ValidationError as exc:
         field, problem = validation_problem(exc)
-        raise InputError(None, prefix + field, problem) from None
+        raise InputError.for_argument(field, problem) from None
     if section.algorithm is not None:
         try:
             get_algorithm(section.algorithm)
         except InputError as exc:
-            raise InputError(None, prefix + "algorithm", exc.problem) from None
+            raise InputError.for_argument("algorithm", exc.problem) from None
     return section
 
 

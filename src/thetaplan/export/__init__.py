@@ -24,7 +24,7 @@ def parse_formats(text: str) -> list[str]:
     names = list(FORMATS) if text.strip() == "all" else [t.strip() for t in text.split(",") if t.strip()]
     unknown = [n for n in names if n not in FORMATS]
     if unknown or not names:
-        raise InputError(None, "--format", f"unknown format {', '.join(unknown) or text!r}; "
+        raise InputError.for_argument("format", f"unknown format {', '.join(unknown) or text!r}; "
                                            f"choose from {', '.join(FORMATS)} or all")
     return names
 

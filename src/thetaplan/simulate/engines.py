@@ -30,7 +30,7 @@ def register_engine(name: str, factory: Callable, description: str) -> None:
 def get_engine(name: str) -> EngineSpec:
     """The engine called ``name``; :class:`InputError` naming the known ones otherwise."""
     if name not in ENGINES:
-        raise InputError(None, "--engine", f"unknown engine {name!r} (known: {', '.join(ENGINES)})")
+        raise InputError.for_argument("engine", f"unknown engine {name!r} (known: {', '.join(ENGINES)})")
     return ENGINES[name]
 
 

@@ -22,9 +22,9 @@ def parse_floats(text: str, option: str, counts: tuple[int, ...]) -> tuple[float
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise InputError(None, option, problem) from None
+        raise InputError.for_argument(option, problem) from None
     if len(values) not in counts or not all(math.isfinite(v) for v in values):
-        raise InputError(None, option, problem)
+        raise InputError.for_argument(option, problem)
     return values
 
 
@@ -33,7 +33,7 @@ def _check(option: str, value: float, low: float, high: float = math.inf, low_op
     if not ok:
         lo = f"> {low:g}" if low_open else f">= {low:g}"
         rule = f"must be {lo}" if high == math.inf else f"must be in {'(' if low_open else '['}{low:g}, {high:g}]"
-        raise InputError(None, option, f"{rule} (got {value:g})")
+        raise InputError.for_argument(option, f"{rule} (got {value:g})")
     return value
 
 
@@ -47,30 +47,30 @@ def sim_params(
     base = SimParams()
     link = base.link
     changes = {
-        "loss": None if loss is None else _check("--loss", loss, 0.0, 1.0),
-        "latency": None if latency is None else _check("--latency", latency, 0.0, MAX_DELAY),
-        "jitter": None if jitter is None else _check("--jitter", jitter, 0.0, MAX_DELAY),
-        "rate": None if rate is None else _check("--rate", rate, 0.0, SimParams().step_hz, low_open=True),
+        "loss": None if loss is None else _check("loss", loss, 0.0, 1.0),
+        "latency": None if latency is None else _check("latency", latency, 0.0, MAX_DELAY),
+        "jitter": None if jitter is None else _check("jitter", jitter, 0.0, MAX_DELAY),
+        "rate": None if rate is None else _check("rate", rate, 0.0, SimParams().step_hz, low_open=True),
     }
     link = dataclasses.replace(link, **{k: v for k, v in changes.items() if v is not None})
     gps = base.gps
     if gps_noise is not None:
-        sigma = parse_floats(gps_noise, "--gps-noise", (1, 2))
+        sigma = parse_floats(gps_noise, "gps_noise", (1, 2))
         for s in sigma:
-            _check("--gps-noise", s, 0.0, MAX_GPS_SIGMA)
+            _check("gps_noise", s, 0.0, MAX_GPS_SIGMA)
         horizontal = sigma[0]
         vertical = sigma[1] if len(sigma) == 2 else sigma[0] * GpsParams().vertical / GpsParams().horizontal
         gps = dataclasses.replace(gps, horizontal=horizontal, vertical=vertical)
-    steady = base.wind.steady if wind is None else parse_floats(wind, "--wind", (3,))
+    steady = base.wind.steady if wind is None else parse_floats(wind, "wind", (3,))
     if math.hypot(*steady) > MAX_WIND:
-        raise InputError(None, "--wind", f"a steady wind of {math.hypot(*steady):g} m/s is beyond any multirotor's "
+        raise InputError.for_argument("wind", f"a steady wind of {math.hypot(*steady):g} m/s is beyond any multirotor's "
                          f"reach: at most {MAX_WIND:g} m/s")
-    gust = base.wind.gust_sigma if gusts is None else _check("--gusts", gusts, 0.0, MAX_WIND)
+    gust = base.wind.gust_sigma if gusts is None else _check("gusts", gusts, 0.0, MAX_WIND)
     if seed < 0:
-        raise InputError(None, "--seed", f"must be >= 0 (got {seed})")
+        raise InputError.for_argument("seed", f"must be >= 0 (got {seed})")
     trajectory = base.trajectory
     if speed is not None:
-        trajectory = dataclasses.replace(trajectory, cruise_speed=_check("--speed", speed, 0.0, low_open=True))
+        trajectory = dataclasses.replace(trajectory, cruise_speed=_check("speed", speed, 0.0, low_open=True))
     return dataclasses.replace(
         base, engine=engine, seed=seed, link=link, gps=gps, trajectory=trajectory,
         wind=WindParams(steady=steady, gust_sigma=gust, gust_time=base.wind.gust_time),

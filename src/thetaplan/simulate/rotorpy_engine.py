@@ -45,7 +45,7 @@ class RotorpyEngine:
             from rotorpy.controllers.quadrotor_control import SE3Control
             from rotorpy.vehicles.multirotor import Multirotor
         except ImportError:
-            raise InputError(None, "--engine", "rotorpy is not installed (pip install 'thetaplan[sim]')") from None
+            raise InputError.for_argument("engine", "rotorpy is not installed (pip install 'thetaplan[sim]')") from None
         params = solo_params(vehicle)
         hover = np.sqrt(vehicle.mass * GRAVITY / (4 * params["k_eta"]))
         self.dt, self.t = dt, 0.0
