@@ -1,7 +1,7 @@
 """The optimisers: ask/tell contract, registry, the paper's update by hand, polish, determinism, peers, regression."""
 
 import dataclasses
-import importlib
+import importlib.util
 import math
 
 import numpy as np
@@ -23,8 +23,8 @@ def shifted_sphere(x: np.ndarray) -> np.ndarray:
 
 def make(name: str, seed: int = 0, n: int = 12, params=None):
     algorithm = get_algorithm(name)
-    if name in PEER_PACKAGES:
-        pytest.importorskip(PEER_PACKAGES[name], reason=f"{name} needs the bench extra")
+    if name in PEER_PACKAGES and importlib.util.find_spec(PEER_PACKAGES[name]) is None:  # no import: pyswarms
+        pytest.skip(f"{name} needs the bench extra")  # writes ./report.log when imported plainly
     rng = np.random.default_rng(seed)
     population = rng.uniform(LOWER, UPPER, size=(n, len(LOWER)))
     return algorithm.create(LOWER, UPPER, population, rng, params)
@@ -77,7 +77,7 @@ def test_registry_round_trip_and_params_validation():
 def test_paper_update_hand_worked():
     """One particle in [0, 1]²: θ = (−π/6, 0), pbest (0, π/6), gbest (π/6, π/6), Δθ = (0.1, −0.2), k = 1.
 
-    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. 4):
+    default_rng(0) gives r1 = 0.63696169 then r2 = 0.26978671 (one scalar each per particle, the paper's eq. (5)):
     Δθ = 0.98·Δθ + 2·r1·(pbest − θ) + 2·r2·(gbest − θ) = (1.33006469, 0.75354470); θ' = θ + Δθ.
     """
     opt = ThetaPSO(np.zeros(2), np.ones(2), np.array([[0.25, 0.5]]), np.random.default_rng(0), PAPER_THETA_PSO)
@@ -177,24 +177,31 @@ def test_missing_peer_package_is_an_input_error(monkeypatch):
         get_algorithm("cma-es").optimizer(LOWER, UPPER, population, np.random.default_rng(0))
 
 
-# Recorded with the pinned settings below (seed 1, paper budget). If θ-PSO's update or the cost model changes on
-# purpose, refresh by running this test with -s and setting the bound to ~1 % above the printed length.
+# Recorded with the pinned settings below (seed 1, paper budget), the band applied to every UAV (altitude.applies_to:
+# each, the default since issue 12). If θ-PSO's update or the cost model changes on purpose, refresh by running this
+# test with -s and setting each bound to ~1 % above the printed value.
 PINNED = ThetaPSOParams(inertia=1.0, inertia_decay=0.99, inertia_min=0.0, cognitive=2.5, social=1.5,
                         social_mean=True, increment_clamp=math.pi / 2, per_dimension_random=True, polish_share=0.7,
                         polish_step=0.05, polish_mirrored=True)
-REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.319 m
+REGRESSION_LENGTH_BOUND = 111.5  # recorded 110.319 m; 110.291 m with the band on every UAV
+REGRESSION_ALTITUDE_BOUND = 17.8  # J3, recorded 17.616 (every UAV; the target node alone costs 4 + 1 + 1)
 
 
 def test_theta_pso_regression_on_bridge(bridge):
     from thetaplan import plan
 
     p = plan(bridge, algorithm="theta-pso", seed=1, params=PINNED)
-    print(f"bridge, theta-pso, seed 1: length {p.cost['length']:.3f} m, feasible {p.feasible}")
+    print(f"bridge, theta-pso, seed 1: length {p.cost['length']:.3f} m, J3 {p.cost['altitude']:.3f}, "
+          f"feasible {p.feasible}")
     assert p.evaluations == 30_000
     assert p.feasible
     assert p.cost["length"] < REGRESSION_LENGTH_BOUND, (
         f"length {p.cost['length']:.3f} m ≥ recorded bound {REGRESSION_LENGTH_BOUND} m; if intended, refresh "
         "REGRESSION_LENGTH_BOUND in tests/test_optimizers.py (run with -s, bound = printed length + 1 %)"
+    )
+    assert 6.0 < p.cost["altitude"] < REGRESSION_ALTITUDE_BOUND, (
+        f"J3 {p.cost['altitude']:.3f} outside (6, {REGRESSION_ALTITUDE_BOUND}); if intended, refresh "
+        "REGRESSION_ALTITUDE_BOUND in tests/test_optimizers.py (run with -s, bound = printed J3 + 1 %)"
     )
 
 

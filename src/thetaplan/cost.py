@@ -1,4 +1,4 @@
-"""The paper's cost J = β1·J1 + β2·J2 + β3·J3 (eqs. 8-16), vectorised over a swarm of paths.
+"""The paper's cost J = β1·J1 + β2·J2 + β3·J3 (eqs. (9)-(19)), vectorised over a swarm of paths.
 
 Every function takes path nodes of shape ``(n, L, 3)`` (start and target included) and returns ``(n,)``.
 The path is split into m = (L − 1)·subdivisions segments before J2 and J3 are evaluated, and the paper model's V of a
@@ -8,42 +8,30 @@ J2 ≈ 0 cut through a cylinder's safe zone between two of them (docs/model.md).
 J2 is the hot path. Both kernels first test every leg against every obstacle with a cheap bound that is exact: a
 leg whose horizontal distance to the axis exceeds the obstacle's reach (``_prune_*``) has V = 0 at every one of its
 segments, so only the remaining leg–obstacle pairs are subdivided and evaluated. The ``numba`` kernel
-(``thetaplan[fast]``, :mod:`thetaplan.cost_numba`) fuses all of it into one loop; the ``numpy`` kernel does the
+(``thetaplan[fast]``, :mod:`thetaplan.kernels.cost_numba`) fuses all of it into one loop; the ``numpy`` kernel does the
 same in arrays and gives the same numbers (docs/performance.md).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
-from thetaplan.compiled import KERNEL_ENV, numba_available
-from thetaplan.errors import InputError
-from thetaplan.formation import formation_radius, uav_paths
-from thetaplan.geometry import segment_axis_distance
-from thetaplan.scenario import Scenario
+from thetaplan.formation import uav_paths
+from thetaplan.geometry import FLAT_DZ, segment_axis_distance
+from thetaplan.interrupts import deferred
+from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.table import (
+    CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
+)
+from thetaplan.polygons import PBASE, PR, PTOP, PX, PY, PrismTable, depth, prism_table, segment_footprint
+from thetaplan.scenario import AltitudeNodes, Scenario, ViolationModel, Weights
 from thetaplan.terrain import TerrainGrid
 
-ViolationModel = Literal["paper", "exact"]
-Kernel = Literal["numpy", "numba"]
-KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
+DEFAULT_SUBDIVISIONS = 8  # segments per leg for J2 and J3 (m = 8 (L − 1)); the planner's default too
 _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache
 PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
-
-# Columns of the obstacle table (K, 10), shared by both kernels (cost_numba.py checks them: see there).
-CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE = range(10)
-
-
-@dataclass(frozen=True)
-class Weights:
-    """Weights of the cost terms (eq. 8). β2 = 1e6 makes the bridge optimum collision-free (see docs/model.md)."""
-
-    length: float = 1.0  # β1
-    violation: float = 1.0e6  # β2
-    altitude: float = 1.0  # β3
 
 
 @dataclass(frozen=True)
@@ -57,17 +45,6 @@ class CostTerms:
     smoothness: np.ndarray | None = None  # J4 of the SPSO cost (thetaplan.cost_spso); None in the paper's
 
 
-def resolve_kernel(kernel: str | None = None) -> Kernel:
-    """``kernel``, else ``$THETAPLAN_KERNEL``, else ``numba`` when it is installed, else ``numpy``."""
-    choice = kernel or os.environ.get(KERNEL_ENV) or ("numba" if numba_available() else "numpy")
-    source = "kernel" if kernel else KERNEL_ENV
-    if choice not in KERNELS:
-        raise InputError(None, source, f"unknown cost kernel {choice!r} (expected one of {', '.join(KERNELS)})")
-    if choice == "numba" and not numba_available():
-        raise InputError(None, source, "the numba kernel needs numba: pip install 'thetaplan[fast]'")
-    return choice  # type: ignore[return-value]
-
-
 def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
     """Split every leg into ``subdivisions`` equal segments: ``(n, L, d)`` → ``(n, (L − 1)·s + 1, d)``."""
     n, L, d = nodes.shape
@@ -78,12 +55,12 @@ def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
 
 
 def path_length(nodes: np.ndarray) -> np.ndarray:
-    """J1: the sum of leg lengths (eqs. 9-10). ``(n, L, 3)`` → ``(n,)``."""
+    """J1: the sum of leg lengths (eqs. (10)-(11)). ``(n, L, 3)`` → ``(n,)``."""
     return np.linalg.norm(np.diff(nodes, axis=1), axis=2).sum(axis=1)
 
 
 def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
-    """J3: summed distance outside the band [z_min, z_max] over the path's nodes, ∞ at or below ground (eq. 16).
+    """J3: summed distance outside the band [z_min, z_max] over the path's nodes, ∞ at or below ground (eq. (19)).
 
     ``points``: ``(n, m + 1, 3)``, or their heights alone ``(n, m + 1, 1)`` → ``(n,)``.
     """
@@ -95,7 +72,7 @@ def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarra
 
 @dataclass(frozen=True, eq=False)
 class Band:
-    """J3's band (eq. 16) as the scenario applies it (``altitude``, ``terrain``): to every UAV's path or to the
+    """J3's band (eq. (19)) as the scenario applies it (``altitude``, ``terrain``): to every UAV's path or to the
     centroid's, above the datum or above the ground; ∞ where a point is within ``clearance`` of the ground."""
 
     z_min: float
@@ -124,7 +101,7 @@ class Band:
 def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     """J3 over every UAV's path (:class:`Band`), each leg split into ``subdivisions``: ``(n, L, 3)`` → ``(n,)``.
 
-    Per point: the distance outside [z_min, z_max] of z (or of z − ground), ∞ if z − ground ≤ clearance (eq. 16).
+    Per point: the distance outside [z_min, z_max] of z (or of z − ground), ∞ if z − ground ≤ clearance (eq. (19)).
     """
     n, L, _ = nodes.shape
     paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
@@ -137,23 +114,11 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     return dz.sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
 
 
-def obstacle_table(scenario: Scenario, margin: float) -> np.ndarray:
-    """Per-obstacle constants ``(K, 10)`` in the columns ``CX ... SAFE`` (``margin`` = r_Q + r_F)."""
-    c, r, top = scenario.centers, scenario.radii, scenario.tops
-    table = np.empty((len(r), 10))
-    table[:, CX], table[:, CY], table[:, CZ], table[:, TOP] = c[:, 0], c[:, 1], c[:, 2], top
-    table[:, R2] = r**2
-    table[:, REACH2] = r**2 + margin**2  # paper model's reach, see _prune_paper
-    table[:, FOUR_M2] = 4.0 * margin**2
-    table[:, Z_LOW], table[:, Z_HIGH] = c[:, 2] - margin, top + margin  # exact model's z range
-    table[:, SAFE] = r + margin  # exact model's safe radius
-    return table
-
-
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
-    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``."""
-    ax = table[:, CX] - p0[..., 0:1]
-    ay = table[:, CY] - p0[..., 1:2]
+    """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``.
+    (``table`` may carry leading axes that broadcast with the legs'.)"""
+    ax = table[..., CX] - p0[..., 0:1]
+    ay = table[..., CY] - p0[..., 1:2]
     bx, by = legs[..., 0:1], legs[..., 1:2]
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -196,15 +161,15 @@ def nearest_on_segment(a, b, obstacle):
 
 
 def _paper_pairs(a, b, obstacle, margin):
-    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. 11-14),
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. (12)-(16)),
     evaluated at the segment's point nearest the axis (the paper: its midpoint; see docs/model.md)."""
     p = nearest_on_segment(a, b, obstacle)
     d = np.sqrt(
         (p[..., 0] - obstacle[..., CX]) ** 2 + (p[..., 1] - obstacle[..., CY]) ** 2
         + (p[..., 2] - obstacle[..., CZ]) ** 2
-    )  # d_l,k (eq. 14)
+    )  # d_l,k (eq. (15))
     zc = np.minimum(p[..., 2], obstacle[..., TOP]) - obstacle[..., CZ]
-    r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. 11-12)
+    r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. (12)-(13))
     return np.maximum(1.0 - d / r_safe, 0.0)
 
 
@@ -214,7 +179,85 @@ def _exact_pairs(a, b, obstacle, margin):
     return np.maximum(1.0 - rho / obstacle[..., SAFE], 0.0)
 
 
-_FLAT = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
+# ------------------------------------------------------------------------------- polygon prisms (docs/model.md)
+
+
+def _prune_prisms(h2, z_a, z_b, table, margin, exact):
+    """V = 0 on the whole leg against a prism. g = √h² − PR (h: the leg's distance to the centre of the disc that
+    holds the footprint) bounds the horizontal distance δ of every point of the leg to the footprint from below.
+    Exact model: V > 0 needs δ < m and z within [base − m, top + m]. Paper model: V > 0 needs
+    δ² < m² + 2m·|z_c| (as for a cylinder of radius 0; |z_c| is largest at one of the leg's ends)."""
+    g = np.sqrt(h2) - table[..., PR]
+    if exact:
+        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[..., PBASE] - margin) + np.abs(table[..., PTOP] + margin))
+        below = np.maximum(z_a, z_b) < table[..., PBASE] - margin - z_slack
+        above = np.minimum(z_a, z_b) > table[..., PTOP] + margin + z_slack
+        return (g > (1.0 + PRUNE_SLACK) * margin) | below | above
+    zc_a = np.abs(np.minimum(z_a, table[..., PTOP]) - table[..., PBASE])
+    zc_b = np.abs(np.minimum(z_b, table[..., PTOP]) - table[..., PBASE])
+    reach2 = margin * margin + 2.0 * margin * np.maximum(zc_a, zc_b)
+    return (g > 0.0) & (g * g > (1.0 + PRUNE_SLACK) * reach2)
+
+
+def _slab(a, b, z_low, z_high):
+    """The part of segments ``a → b`` ``(..., 3)`` with z in [z_low, z_high] (as ``segment_axis_distance``): its
+    ends' parameters t0, t1 and whether it is not empty, each ``(...)``."""
+    z0, dz = a[..., 2], b[..., 2] - a[..., 2]
+    flat = np.abs(dz) < FLAT_DZ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(flat, -np.inf, (z_low - z0) / dz)
+        tb = np.where(flat, np.inf, (z_high - z0) / dz)
+    t0 = np.maximum(np.minimum(ta, tb), 0.0)
+    t1 = np.minimum(np.maximum(ta, tb), 1.0)
+    return t0, t1, np.where(flat, (z0 >= z_low) & (z0 <= z_high), t0 <= t1)
+
+
+def _prism_pairs(a, b, prism, edges, margin, exact):
+    """V of segments ``a → b`` ``(S, s, 3)`` against one prism each (table rows ``(S, 1, 5)``, edges
+    ``(S, 1, E, 4)``). Exact: σ = δ of the part within [base − m, top + m], or minus the larger depth of that
+    part's ends inside the footprint when δ = 0; V = max(1 − σ/m, 0). Paper (eqs. (12)-(16) with r = 0 about the
+    footprint): at the segment's point P nearest the footprint, d = √(δ² + (z_P − base)²), d_s = |z_c|,
+    V = max(1 − d/(m + d_s), 0)."""
+    base, top = prism[..., PBASE], prism[..., PTOP]
+    if exact:
+        t0, t1, hit = _slab(a, b, base - margin, top + margin)
+        d = b - a
+        a2 = a[..., :2] + t0[..., None] * d[..., :2]
+        b2 = a[..., :2] + t1[..., None] * d[..., :2]
+        delta, _ = segment_footprint(a2, b2, edges)
+        sigma = np.where(delta > 0.0, delta, -np.maximum(depth(a2, edges), depth(b2, edges)))
+        return np.where(hit, np.maximum(1.0 - sigma / margin, 0.0), 0.0)
+    delta, t = segment_footprint(a[..., :2], b[..., :2], edges)
+    z = a[..., 2] + t * (b[..., 2] - a[..., 2])
+    d_s = np.abs(np.minimum(z, top) - base)
+    d = np.sqrt(delta * delta + (z - base) * (z - base))
+    return np.maximum(1.0 - d / (margin + d_s), 0.0)
+
+
+def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
+    """Σ over segments and prisms of V (numpy kernel): ``(n, L, 3)`` → ``(n,)``, in chunks of leg–prism pairs; the
+    segments of a kept leg are pruned again by the same bound (as the numba kernel does)."""
+    p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
+    legs = p1 - p0
+    h2 = leg_axis_distance2(p0, legs, prisms.table)  # PX, PY are the columns CX, CY: (n, L − 1, K_p)
+    i, leg, j = np.nonzero(~_prune_prisms(h2, p0[..., 2:3], p1[..., 2:3], prisms.table, margin, exact))
+    frac = np.arange(subdivisions) / subdivisions
+    total = np.zeros(len(nodes))
+    step = max(1, _CHUNK_ELEMENTS // (subdivisions * prisms.padded.shape[1]))
+    for c in range(0, len(i), step):
+        ic, lc, jc = i[c : c + step], leg[c : c + step], j[c : c + step]
+        points = p0[ic, lc][:, None, :] + frac[None, :, None] * legs[ic, lc][:, None, :]  # as subdivide()
+        ends = np.concatenate([points[:, 1:], p1[ic, lc][:, None, :]], axis=1)
+        rows = prisms.table[jc][:, None, None, :]  # (S, 1, 1, 5): the same bound for each segment of a kept leg
+        h2 = leg_axis_distance2(points, ends - points, rows)[..., 0]  # (S, s)
+        pair, seg = np.nonzero(~_prune_prisms(h2, points[..., 2], ends[..., 2], rows[..., 0, :], margin, exact))
+        v = _prism_pairs(points[pair, seg][:, None], ends[pair, seg][:, None], rows[pair, 0],
+                         prisms.padded[jc[pair]][:, None], margin, exact)  # (M, 1)
+        total += np.bincount(ic[pair], weights=v[:, 0], minlength=len(nodes))
+    return total
+
+
+FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
 
 
 class PathCost:
@@ -228,24 +271,27 @@ class PathCost:
         scenario: Scenario,
         weights: Weights = Weights(),
         violation: ViolationModel = "paper",
-        subdivisions: int = 8,
+        subdivisions: int = DEFAULT_SUBDIVISIONS,
         kernel: Kernel | None = None,
+        altitude_nodes: AltitudeNodes = "split",
     ):
         self.weights = weights
+        self.altitude_nodes = altitude_nodes
         self.violation_model = violation
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
         self.band = Band.of(scenario)
-        self.margin = scenario.formation.uav_radius + formation_radius(scenario.offsets)  # r_Q + r_F
+        self.margin = safe_margin(scenario)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
+        self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
         if self.kernel == "numba":
-            from thetaplan.cost_numba import band_sum, path_terms
+            from thetaplan.kernels.cost_numba import band_sum, path_terms, prism_violation_sum as numba_prisms
 
-            self._numba_terms, self._numba_band = path_terms, band_sum
+            self._numba_terms, self._numba_prisms, self._numba_band = path_terms, numba_prisms, band_sum
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
-        """Σ over segments and obstacles of V_l,k (eq. 13) by the numpy kernel, in chunks of particles.
+        """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles.
         ``(n, L, 3)`` → ``(n,)``."""
         n, L, _ = nodes.shape
         step = max(1, _CHUNK_ELEMENTS // max(1, (L - 1) * self.subdivisions * len(self.table)))
@@ -268,34 +314,61 @@ class PathCost:
         """J3 by :func:`band_excess` (every UAV, terrain) in the chosen kernel: ``(n, L, 3)`` → ``(n,)``."""
         b = self.band
         if self.kernel == "numpy":
-            return band_excess(nodes, b, self.subdivisions)
-        grid = b.grid or _FLAT
+            return band_excess(nodes, b, self._altitude_subdivisions)
+        grid = b.grid or FLAT_GROUND
         return self._numba_band(
-            np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, np.ascontiguousarray(b.offsets),
+            np.ascontiguousarray(nodes, dtype=np.float64), self._altitude_subdivisions, np.ascontiguousarray(b.offsets),
             b.rotate, b.z_min, b.z_max, b.above_ground, b.clearance, b.grid is not None,
             grid.sampling == "nearest", np.ascontiguousarray(grid.heights, dtype=np.float64), grid.padded, grid.table,
         )
+
+    def altitude_points(self, nodes: np.ndarray) -> np.ndarray:
+        """The altitudes J3 sums over (eq. (19)): of the split path's (L − 1)·s + 1 nodes (``split``), or of the
+        path's own L = v + 2 nodes (``waypoints``). ``(n, L, 3)`` → ``(n, L', 1)``."""
+        z = nodes[..., 2:]
+        return subdivide(z, self._altitude_subdivisions)
+
+    @property
+    def _altitude_subdivisions(self) -> int:
+        """Segments per leg of J3's node set: ``subdivisions`` (split) or 1 (the path's own nodes)."""
+        return 1 if self.altitude_nodes == "waypoints" else self.subdivisions
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All cost terms of paths ``(n, L, 3)``."""
         n, L, _ = nodes.shape
         if self.kernel == "numba":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
-            j1, v_sum, j3 = self._numba_terms(
-                nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
-                self.z_min, self.z_max, PRUNE_SLACK,
-            )
+            with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
+                j1, v_sum, j3 = self._numba_terms(
+                    nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
+                    self.z_min, self.z_max, PRUNE_SLACK,
+                )
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
-            j3 = altitude_excess(subdivide(nodes[..., 2:], self.subdivisions), self.z_min, self.z_max)
+            j3 = None
+        if len(self.prisms):
+            v_sum = v_sum + self._prism_sum(nodes)
+        obstacles = len(self.table) + len(self.prisms)
+        j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
         if not self.band.paper:
             j3 = self.band_sum(nodes)
-        j2 = v_sum / ((L - 1) * self.subdivisions * len(self.table))  # mean over segments and obstacles (eq. 15)
+        elif j3 is None or self.altitude_nodes == "waypoints":  # the fused numba kernel sums over the split nodes
+            j3 = altitude_excess(self.altitude_points(nodes), self.z_min, self.z_max)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3
         return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
+
+    def _prism_sum(self, nodes: np.ndarray) -> np.ndarray:
+        """Σ over segments and prisms of V, by the chosen kernel: ``(n, L, 3)`` → ``(n,)``."""
+        exact = self.violation_model == "exact"
+        if self.kernel == "numba":
+            p = self.prisms
+            with deferred():  # as for the cylinders' kernel
+                return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
+                                          p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
+        return prism_violation_sum(nodes, self.subdivisions, self.prisms, self.margin, exact)
 
     def __call__(self, nodes: np.ndarray) -> np.ndarray:
         """J of paths ``(n, L, 3)`` → ``(n,)``."""

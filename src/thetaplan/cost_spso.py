@@ -21,7 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.cost import _FLAT, CostTerms, Kernel, leg_axis_distance2, obstacle_table, path_length, resolve_kernel
+from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
+from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.table import obstacle_table
 from thetaplan.scenario import Scenario
 
 
@@ -41,7 +43,7 @@ class SpsoWeights:
 class SpsoCost:
     """The SPSO cost of centroid paths in one scenario: ``(n, L, 3)`` nodes (absolute z) → ``(n,)``.
 
-    ``kernel``: ``"numpy"`` (the methods below) or ``"numba"`` (``thetaplan.cost_numba.spso_terms``, one loop);
+    ``kernel``: ``"numpy"`` (the methods below) or ``"numba"`` (``thetaplan.kernels.cost_numba.spso_terms``, one loop);
     None picks one by :func:`thetaplan.cost.resolve_kernel`. Both give the same costs.
     """
 
@@ -92,9 +94,9 @@ class SpsoCost:
         return (np.where(turning > w.turning_max, turning, 0.0) + np.where(change > w.climb_max, change, 0.0)).sum(1)
 
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
-        from thetaplan.cost_numba import spso_terms
+        from thetaplan.kernels.cost_numba import spso_terms
 
-        w, grid = self.weights, self.scenario.terrain_grid or _FLAT
+        w, grid = self.weights, self.scenario.terrain_grid or FLAT_GROUND
         threats = np.ascontiguousarray(np.column_stack([self.table[:, 0], self.table[:, 1], np.sqrt(self.table[:, 4])]))
         return spso_terms(
             np.ascontiguousarray(nodes, dtype=np.float64), threats, self.size, w.danger * self.size,

@@ -7,6 +7,7 @@ and writes (and reads back) the plan JSON that the other commands consume.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 from dataclasses import dataclass, field
@@ -18,13 +19,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
-from thetaplan.cost import PathCost, Weights
+from thetaplan.cost import DEFAULT_SUBDIVISIONS, PathCost
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
+from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan
 from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm, iterations_to_converge
-from thetaplan.problem import Constraint, Initialisation, PathProblem, SphericalProblem
+from thetaplan.problem import PathProblem, SphericalProblem
 from thetaplan.scenario import (
-    PlannerSection, Scenario, Vec3, parse_planner_options, parse_scenario, read_mapping, validation_problem,
+    AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario,
+    read_mapping, validation_problem,
 )
 
 PLAN_FORMAT = "thetaplan-plan/1"
@@ -38,10 +41,11 @@ class PlannerSettings:
     particles: int = 100  # N
     waypoints: int = 10  # v
     iterations: int = 300
-    subdivisions: int = 8  # segments per leg for J2 and J3
+    subdivisions: int = DEFAULT_SUBDIVISIONS  # segments per leg for J2 and J3
     weights: Weights = Weights()  # β1, β2, β3
-    violation: str = "paper"  # "paper" (eqs. 11-15) or "exact"
-    cost: str = "paper"  # "paper" (eq. 8) or "spso" (thetaplan.cost_spso: the SPSO benchmark's J)
+    violation: ViolationModel = "paper"  # "paper" (eqs. (12)-(18)) or "exact"
+    cost: str = "paper"  # "paper" (eq. (9)) or "spso" (thetaplan.cost_spso: the SPSO benchmark's J)
+    altitude_nodes: AltitudeNodes = "split"  # J3 over the split path's nodes or over the v + 2 nodes (docs/model.md)
     constraint: Constraint = "penalty"
     init: Initialisation = "line"
     seed: int = 0
@@ -51,6 +55,7 @@ class PlannerSettings:
     def to_dict(self) -> dict[str, Any]:
         """Every setting as plain JSON data, the algorithm's hyper-parameters included (the plan file's ``settings``)."""
         out = dataclasses.asdict(self)
+        out["weights"] = self.weights.model_dump()
         out["params"] = dataclasses.asdict(self.params) if self.params is not None else None
         return out
 
@@ -62,18 +67,50 @@ class PlannerSettings:
     @classmethod
     def from_section(cls, planner: PlannerSection, **overrides: Any) -> "PlannerSettings":
         """Defaults, then a validated ``planner`` section, then ``overrides`` (checked by the same rules)."""
+        _check_section(planner)
         checked = set(PlannerSection.model_fields) - {"weights", "params"}  # those two come as dataclasses
         parse_planner_options({k: v for k, v in overrides.items() if k in checked}, prefix="")
-        section = planner.model_dump(exclude_none=True)
-        if "weights" in section:
-            section["weights"] = Weights(**section["weights"])
+        section = {name: getattr(planner, name) for name in planner.model_fields_set if getattr(planner, name) is not None}
         raw_params = section.pop("params", None)
         values = {**section, **{k: v for k, v in overrides.items() if v is not None}}
         settings = dataclasses.replace(cls(), **values)
         algorithm = get_algorithm(settings.algorithm)
         if not isinstance(settings.params, type(algorithm.params)):
             settings = dataclasses.replace(settings, params=algorithm.make_params(raw_params))
+        given = "particles" if overrides.get("particles") is not None else "planner.particles"
+        algorithm.check_population(settings.particles, settings.params, field=given)
         return settings
+
+
+def _check_section(planner: PlannerSection) -> None:
+    """A scenario's ``planner`` section names a registered algorithm, only parameters it has, and a population
+    it can run with."""
+    try:
+        algorithm = get_algorithm(PlannerSettings.algorithm if planner.algorithm is None else planner.algorithm)
+        params = algorithm.make_params(planner.params)
+        if planner.particles is not None:
+            algorithm.check_population(planner.particles, params, field="planner.particles")
+    except InputError as exc:
+        field = f"planner.{exc.field}" if exc.field == "algorithm" else exc.field or "planner"
+        raise InputError(None, field, exc.problem) from None
+
+
+def parse_planner_options(values: dict[str, Any], prefix: str = "--") -> PlannerSection:
+    """Validate planner settings given outside a file (``--particles`` or a keyword) by the file's rules.
+
+    ``None`` values are ignored; a bad value raises :class:`InputError` with field ``prefix + name``.
+    """
+    try:
+        section = PlannerSection.model_validate({k: v for k, v in values.items() if v is not None})
+    except ValidationError as exc:
+        field, problem = validation_problem(exc)
+        raise InputError(None, prefix + field, problem) from None
+    if section.algorithm is not None:
+        try:
+            get_algorithm(section.algorithm)
+        except InputError as exc:
+            raise InputError(None, prefix + "algorithm", exc.problem) from None
+    return section
 
 
 @dataclass(frozen=True)
@@ -98,10 +135,24 @@ class Plan:
     elapsed_s: float
     status: str
     extra: dict[str, Any] = field(default_factory=dict)
+    mission: MissionCertificate | None = None  # the certificate of the missions flown, once an end is chosen
 
     @property
     def feasible(self) -> bool:
         return self.certificate.feasible
+
+    @property
+    def names(self) -> list[str]:
+        return [u.name for u in self.uavs]
+
+    @property
+    def paths(self) -> np.ndarray:
+        """Every UAV's path, ``(N, L, 3)``."""
+        return np.stack([u.path for u in self.uavs])
+
+    def with_mission(self, spec: MissionSpec) -> "Plan":
+        """This plan with the certificate of the missions that ``spec`` writes for it (docs/model.md, "Missions")."""
+        return dataclasses.replace(self, mission=certify_plan(self.names, self.paths, self.scenario, spec))
 
     @property
     def iterations_to_converge(self) -> int:
@@ -121,6 +172,8 @@ class Plan:
             "feasible": self.feasible,
             "clearance": _finite_or_none(clearance),
             "conflicts": [dataclasses.asdict(c) for c in self.certificate.conflicts],
+            "ground_conflicts": [dataclasses.asdict(g) for g in self.certificate.ground],
+            "band_excursions": [dataclasses.asdict(b) for b in self.certificate.band],
             "history": [_finite_or_none(h) for h in self.history.tolist()],
             "iterations": len(self.history),
             "iterations_to_converge": self.iterations_to_converge,
@@ -129,12 +182,21 @@ class Plan:
             "status": self.status,
             "settings": self.settings.to_dict(),
             "site": self.scenario.model_dump(mode="json", exclude={"planner"}),
+            "site_sha256": site_digest(self.scenario),
+            **({"mission": self.mission.to_dict(self.names)} if self.mission is not None else {}),
             **self.extra,
         }
 
     def write(self, path: str | Path) -> Path:
         """Write the plan JSON atomically."""
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+
+def site_digest(scenario: Scenario) -> str:
+    """SHA-256 of the site a plan is made for (the scenario without its ``planner`` section, as canonical JSON):
+    a plan file carries it, so an edit of its embedded site is detected and a site can be named by it."""
+    site = scenario.model_dump(mode="json", exclude={"planner"})
+    return hashlib.sha256(json.dumps(site, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
 
 
 def _finite_or_none(value: float) -> float | None:
@@ -149,7 +211,8 @@ def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
 
         cost = SpsoCost(scenario)
     else:
-        cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions)  # type: ignore[arg-type]
+        cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions,
+                        altitude_nodes=settings.altitude_nodes)
     encoding = get_algorithm(settings.algorithm).encoding
     common = dict(init=settings.init, constraint=settings.constraint)
     if encoding == "box":
@@ -172,12 +235,18 @@ def make_plan(
                 elapsed_s, status)
 
 
+def run_seed(sequence: np.random.SeedSequence) -> int:
+    """The integer seed a spawned run gives to ``plan`` (and a user to ``thetaplan plan --seed``): the sequence's
+    first 32-bit word. The one seed derivation of ``--restarts`` and ``compare``."""
+    return int(sequence.generate_state(1, dtype=np.uint32)[0])
+
+
 def run_seeds(settings: PlannerSettings) -> list[int]:
-    """The seed of each run: ``seed`` itself for one run; for ``restarts`` = R > 1, R integer seeds spawned from
-    ``SeedSequence(seed)`` (``SeedSequence(seed).spawn(R)[i].generate_state(1)[0]``), each replayable alone."""
+    """The seed of each run: ``seed`` itself for one run; for ``restarts`` = R > 1, the :func:`run_seed` of each of
+    ``SeedSequence(seed).spawn(R)``, each replayable alone."""
     if settings.restarts == 1:
         return [settings.seed]
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(settings.seed).spawn(settings.restarts)]
+    return [run_seed(s) for s in np.random.SeedSequence(settings.seed).spawn(settings.restarts)]
 
 
 def plan(
@@ -229,6 +298,18 @@ class _UavEntry(BaseModel):
     path: list[Vec3]
 
 
+class _MissionEntry(BaseModel):
+    """The mission settings a plan file records (its certificate is always recomputed)."""
+
+    model_config = _PLAN_CONFIG
+    end: End
+    firmware: FirmwareName
+    rtl_alt: Annotated[float, Field(ge=0, le=10_000)]
+    speed: Annotated[float, Field(gt=0, le=100)]
+    margin: Annotated[float, Field(ge=0, le=1000)] = 0.0
+    separation_margin: Annotated[float, Field(ge=0, le=1000)] = MissionSpec.separation_margin
+
+
 class _PlanFile(BaseModel):
     """The keys of a plan file that :func:`read_plan` uses (docs/plan-format.md); other keys are kept by others."""
 
@@ -243,6 +324,9 @@ class _PlanFile(BaseModel):
     status: str
     settings: PlannerSection
     site: dict[str, Any]
+    site_sha256: Annotated[str, Field(pattern="^[0-9a-f]{64}$")] | None = None  # None: a plan file from before it
+    mission: _MissionEntry | None = None
+
 
 
 PLAN_TOLERANCE = 1e-6  # metres: a plan's nodes may differ this much from the site's start, target and offsets
@@ -296,10 +380,16 @@ def read_plan(path: str | Path) -> Plan:
     except InputError as exc:
         field = (exc.field or "").removeprefix("planner.")
         raise InputError(path, f"settings.{field}" if field else "settings", exc.problem) from None
+    if entry.site_sha256 is not None and entry.site_sha256 != site_digest(scenario):
+        raise InputError(path, "site_sha256", "does not match the plan's site: the site was edited after planning")
     centroid = np.array(entry.centroid, dtype=float)
     _check_plan_geometry(path, entry, scenario, centroid)
     history = np.array([np.inf if h is None else h for h in entry.history], dtype=float)
-    return make_plan(scenario, settings, centroid, history, entry.evaluations, entry.elapsed_s, entry.status)
+    made = make_plan(scenario, settings, centroid, history, entry.evaluations, entry.elapsed_s, entry.status)
+    if entry.mission is None:
+        return made
+    m = entry.mission
+    return made.with_mission(MissionSpec(m.end, m.firmware, m.rtl_alt, m.speed, m.margin, m.separation_margin))
 
 
 def check_plan_matches(plan: Plan, scenario: Scenario, source: str | Path | None = None) -> None:

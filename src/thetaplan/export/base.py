@@ -5,28 +5,28 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable, Literal
 
+from thetaplan.atomic import safe_name
 from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import MissionSpec
 from thetaplan.planner import Plan
 
-MissionEnd = Literal["rtl", "land"]
 AltitudeFrame = Literal["relative", "terrain", "amsl"]
 
 
 @dataclass(frozen=True)
-class ExportOptions:
-    """How missions are flown. ``speed`` is the cruise speed on the longest UAV path; see :func:`uav_speeds`."""
+class ExportOptions(MissionSpec):
+    """How missions are written and flown: the mission model's settings (end, firmware, RTL altitude, speed on the
+    longest UAV path, margins) and the altitude frame the files use."""
 
-    speed: float = 5.0  # m/s, reference cruise speed
-    end: MissionEnd = "rtl"  # last mission item: return to launch or land at the target
     alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
 
-Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], dict[str, str]]
+Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], "dict[str, str] | dict[str, bytes]"]
 
 
 @dataclass(frozen=True)
 class Format:
-    """One export format: ``render(plan, frame, options) -> {file name: text}``."""
+    """One export format: ``render(plan, frame, options) -> {file name: text (or bytes, for a binary file)}``."""
 
     name: str
     description: str
@@ -49,4 +49,4 @@ def register(name: str, description: str, geographic: bool = True) -> Callable[[
 
 def file_stem(plan: Plan) -> str:
     """Prefix of every exported file: the scenario name, safe for file systems."""
-    return "".join(c if c.isalnum() or c in "-_." else "_" for c in plan.scenario.name)
+    return safe_name(plan.scenario.name)

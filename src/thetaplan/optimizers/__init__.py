@@ -41,6 +41,12 @@ class Algorithm:
         algorithm's registered hyper-parameters (not the class's defaults: ``theta-pso-paper`` is a ThetaPSO)."""
         return self.optimizer(lower, upper, population, rng, self.params if params is None else params)
 
+    def check_population(self, particles: int, params: Any = None, field: str = "particles") -> None:
+        """:class:`InputError` on ``field`` if this algorithm cannot run with ``particles`` (its minimum)."""
+        least = self.optimizer.min_population(self.params if params is None else params)
+        if particles < least:
+            raise InputError(None, field, f"{self.name} needs at least {least} particles (got {particles})")
+
     def make_params(self, overrides: Mapping[str, Any] | None, field: str = "planner.params") -> Any:
         """The default hyper-parameters with ``overrides`` applied; unknown names raise :class:`InputError`."""
         if not overrides:
@@ -94,11 +100,11 @@ def get_algorithm(name: str) -> Algorithm:
 
 DEFAULT_PIPELINE = "theta-pso+cma-polish"
 register(DEFAULT_PIPELINE, ThetaPSO, ThetaPSOParams(),
-         "pipeline: θ-PSO swarm (eq. 4, per-dimension r1, r2) for 30 % of the iterations, then a CMA-ES polish")
+         "pipeline: θ-PSO swarm (eq. (5), per-dimension r1, r2) for 30 % of the iterations, then a CMA-ES polish")
 register_alias("theta-pso", DEFAULT_PIPELINE, f"'theta-pso' is now called '{DEFAULT_PIPELINE}' (a θ-PSO swarm, then "
                "a CMA-ES polish for 70 % of the budget); the old name keeps working")
-register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. 4)")
-register("pso", PSO, PSOParams(), "conventional PSO on positions (eq. 3)")
+register("theta-pso-paper", ThetaPSO, PAPER_THETA_PSO, "angle-encoded PSO, exactly the paper's update (eq. (5))")
+register("pso", PSO, PSOParams(), "conventional PSO on positions (eqs. (3)-(4))")
 register("spso-paper", SPSO, PAPER_SPSO, "spherical-vector PSO (Phung & Ha 2021) exactly as published",
          "spherical-paper")
 register("spso", SPSO, PAPER_SPSO, "spherical-vector PSO, its azimuth φ measured from the x axis throughout",

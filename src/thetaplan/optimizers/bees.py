@@ -43,9 +43,13 @@ class ArtificialBeeColony(Optimizer):
 
     Params = ABCParams
 
+    @classmethod
+    def min_population(cls, params) -> int:
+        return 4  # SN = 2 sources: a bee needs another source to move against
+
     def __init__(self, lower, upper, population, rng, params=None):
         super().__init__(lower, upper, population, rng, params)
-        self.sources = max(2, len(self.population) // 2)  # SN
+        self.sources = len(self.population) // 2  # SN
         self.limit = self.params.limit or self.sources * len(self.lower)
         self._bees = self._colony()
         self._next = next(self._bees)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.compiled import twin
+from thetaplan.kernels.policy import twin
 from thetaplan.optimizers.base import Optimizer
 
 
@@ -47,7 +47,7 @@ class PolishParams:
 def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np.ndarray, lam: int):
     """λ points from the steps σ·A·z ``(p, n)``: u = m + step for the p rows, then m − step for the first λ − p
     (mirrored), clipped to [0, 1]; returns u and x = lower + u·span, both ``(λ, n)``.
-    :func:`thetaplan.optimizers.updates_numba.polish_batch` does the same operations, fused."""
+    :func:`thetaplan.kernels.updates_numba.polish_batch` does the same operations, fused."""
     if lam > len(step):
         step = np.concatenate([step, -step[: lam - len(step)]])
     u = step + mean
@@ -105,6 +105,9 @@ class _Constants:
         )
 
 
+MIN_POPULATION = 4  # the polish's λ: mirrored pairs and a rank-μ update need a few samples
+
+
 class LocalSearch(Optimizer):
     """CMA-ES from ``centre`` (default ``population[0]``) with σ0 = ``step``; λ = ``len(population)`` points per
     batch, from p = ⌈λ/2⌉ mirrored draws (``mirrored``) or λ."""
@@ -116,8 +119,8 @@ class LocalSearch(Optimizer):
         """``centre_fitness``: the start point's fitness if known (it then counts as the best so far)."""
         super().__init__(lower, upper, population, rng, params)
         lam, n = self.population.shape
-        if lam < 4:
-            raise ValueError("the polish needs a population of at least 4")
+        if lam < MIN_POPULATION:
+            raise ValueError(f"the polish needs a population of at least {MIN_POPULATION}")
         if centre is not None:
             self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
         self.directions = (lam + 1) // 2 if self.params.mirrored else lam  # z's drawn per batch
