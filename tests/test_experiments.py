@@ -131,7 +131,7 @@ def test_resume_may_add_runs_when_forced(experiment, bridge, baseline, tmp_path)
 
 def test_resume_with_force_redoes_the_runs_a_changed_setting_changes(experiment, bridge, tmp_path):
     run_compare(experiment, tmp_path, InProcess())
-    other = Experiment.resolve(bridge, ["theta-pso", "pso"], RUNS, seed=7, particles=20, iterations=31)
+    other = Experiment.resolve(bridge, ["theta-pso+cma-polish", "pso"], RUNS, seed=7, particles=20, iterations=31)
     done = []
     redone = run_compare(other, tmp_path, InProcess(), resume=True, force=True, progress=lambda f, t, r: done.append(r))
     assert len(done) == 1 + 2 * RUNS and redone.summary["settings"]["pso"]["iterations"] == 31

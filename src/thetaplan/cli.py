@@ -827,15 +827,16 @@ def benchmark(
                               bench.parse_overrides(set_ or []))
     t0 = time.perf_counter()
     with progress_bar(1, "benchmark") as bar:
-        task = bar.add_task("benchmark", total=1, status="")
+        tasks: dict[str, int] = {}
 
         def show(phase: str, finished: int, total: int) -> None:
-            bar.update(task, completed=finished, total=total, status=phase)
+            if phase not in tasks:
+                tasks[phase] = bar.add_task(phase, total=total, status="")
+            bar.update(tasks[phase], completed=finished, status=phase)
 
         result = bench.run_benchmark(sites, protocol, out, lambda: make_backend(workers, dask), resume=resume,
                                      force=force, progress=show)
         if like_for_like:
-            bar.update(task, status="like-for-like")
             bench.like_for_like(bench.load_scenarios([])[0], out / "like-for-like", lambda: make_backend(workers, dask),
                                 runs=runs, seed=seed)
     overall = result.stats["all scenarios"]["friedman"]

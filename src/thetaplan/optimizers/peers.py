@@ -277,6 +277,10 @@ class GeneticAlgorithm(Optimizer):
 
     Params = GAParams
 
+    @classmethod
+    def min_population(cls, params) -> int:
+        return 2  # a mating pair
+
     def __init__(self, lower, upper, population, rng, params=None):
         require("pymoo", "ga")
         from pymoo.algorithms.soo.nonconvex.ga import GA
