@@ -100,7 +100,7 @@ def prism_footprints(problem, z_range: tuple[float, float]) -> list[shapely.Poly
     if not len(cost.prisms):
         return []
     radii = bound_radii(cost, *z_range, prism_rows(cost)) * (1.0 - 1e-9)
-    return [shapely.buffer(p, r, quad_segs=4) for p, r in zip(problem.scenario.prism_polygons, radii) if r > 0]
+    return [shapely.buffer(p, r, quad_segs=2) for p, r in zip(problem.scenario.prism_polygons, radii) if r > 0]
 
 
 def circle_footprints(centres: np.ndarray, radii: np.ndarray) -> list[shapely.Polygon]:
