@@ -106,16 +106,20 @@ def test_numba_equals_numpy(seed, model):
     assert np.isinf(a.altitude).any() and (a.violation > 0).any() and (a.violation == 0).any()  # cases exercised
 
 
-@pytest.mark.parametrize("model", MODELS)
-@pytest.mark.parametrize("kernel", KERNELS)
-def test_vectorised_cost_equals_a_per_path_loop(kernel, model):
-    scenario, nodes = random_case(12)
+def assert_batch_equals_loop(scenario, nodes, model, kernel):
+    """``(n, L, 3)`` → ``(n,)`` of one call equals n calls of one path each (scipy's test_vectorized)."""
     cost = PathCost(scenario, Weights(), model, 8, kernel=kernel)
     batch = cost.terms(nodes)
     for i in range(len(nodes)):
         one = cost.terms(nodes[i : i + 1])
         for name in TERMS:
             np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i], rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_vectorised_cost_equals_a_per_path_loop(kernel, model):
+    assert_batch_equals_loop(*random_case(12), model, kernel)
 
 
 def test_numpy_kernel_in_chunks_gives_the_same_costs(monkeypatch):
@@ -256,13 +260,7 @@ def test_numba_equals_numpy_with_prisms(seed, model):
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_vectorised_cost_equals_a_per_path_loop_with_prisms(kernel, model):
-    scenario, nodes = city(6)
-    cost = PathCost(scenario, Weights(), model, 8, kernel=kernel)
-    batch = cost.terms(nodes)
-    for i in range(len(nodes)):
-        one = cost.terms(nodes[i : i + 1])
-        for name in TERMS:
-            np.testing.assert_allclose(getattr(one, name)[0], getattr(batch, name)[i], rtol=1e-13, atol=0)
+    assert_batch_equals_loop(*city(6), model, kernel)
 
 
 @pytest.mark.parametrize("kernel", KERNELS)

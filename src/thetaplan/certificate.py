@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from thetaplan.geometry import FLAT_DZ, axis_distance
+from thetaplan.geometry import axis_distance, z_slab
 from thetaplan.scenario import Scenario
 
 
@@ -102,14 +102,7 @@ def prism_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, r: float)
     base = np.array([p.base for p in scenario.prisms]) - r
     top = np.array([p.top for p in scenario.prisms]) + r
     a, b = a[..., None, :], b[..., None, :]
-    z0, dz = a[..., 2], b[..., 2] - a[..., 2]
-    flat = np.abs(dz) < FLAT_DZ
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ta = np.where(flat, -np.inf, (base - z0) / dz)
-        tb = np.where(flat, np.inf, (top - z0) / dz)
-    t0 = np.maximum(np.minimum(ta, tb), 0.0)
-    t1 = np.minimum(np.maximum(ta, tb), 1.0)
-    hit = np.where(flat, (z0 >= base) & (z0 <= top), t0 <= t1)
+    t0, t1, hit = z_slab(a, b, base, top)
     lo = a[..., :2] + t0[..., None] * (b - a)[..., :2]
     hi = a[..., :2] + np.maximum(t0, t1)[..., None] * (b - a)[..., :2]
     lines = shapely.linestrings(np.stack([lo, hi], axis=-2).reshape(-1, 2, 2))

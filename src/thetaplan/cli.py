@@ -268,20 +268,26 @@ def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
 
 def mission_rows(table: Table, cert, names: list[str]) -> None:
     """The mission certificate's lines of a summary table."""
-    spec, sep = cert.spec, cert.separation
+    spec = cert.spec
     rtl = f" at {spec.return_alt:g} m" if spec.end == "rtl" else ""
     verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
     table.add_row("mission", f"end {spec.end}{rtl} ({spec.firmware}), {spec.speed:g} m/s: {verdict}; "
                   f"{max(cert.durations):.1f} s take-off to landing")
+    leg_rows(table, cert, names)
+
+
+def leg_rows(table: Table, cert, names: list[str]) -> None:
+    """A mission certificate's clearance, separation and band lines (names shown literally)."""
+    sep = cert.separation
     clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
     table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
                   f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
     if len(names) > 1:
-        table.add_row("  separation", f"{sep.distance:.2f} m between {names[sep.pair[0]]} and {names[sep.pair[1]]} "
-                      f"at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
+        table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
+                      f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
     if cert.band:
         table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
-            f"{names[n]} {low:.2f}–{high:.2f} m" for n, low, high in cert.band) + "[/]")
+            f"{literal(names[n])} {low:.2f}–{high:.2f} m" for n, low, high in cert.band) + "[/]")
 
 
 @app.command()
@@ -993,16 +999,7 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
         table.add_row(literal(m.name), f"{len(m.items)} items, {len(m.legs)} legs, {m.duration:.1f} s, ends: {last}")
     verdict = "[green]certified[/]" if cert.feasible else "[bold red]NOT certified[/]"
     table.add_row("missions", verdict)
-    clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
-    table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
-                  f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
-    sep = cert.separation
-    if len(flown) > 1:
-        table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
-                      f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
-    if cert.band:
-        table.add_row("  band", "[yellow]path outside the band: " + ", ".join(
-            f"{literal(names[n])} {lo:.2f}–{hi:.2f} m" for n, lo, hi in cert.band) + "[/]")
+    leg_rows(table, cert, names)
     output.print(table)
     if not cert.feasible:
         raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)

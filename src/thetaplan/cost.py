@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.formation import uav_paths
-from thetaplan.geometry import FLAT_DZ, segment_axis_distance
+from thetaplan.geometry import segment_axis_distance, z_slab
 from thetaplan.interrupts import deferred
 from thetaplan.kernels.policy import Kernel, resolve_kernel
 from thetaplan.kernels.table import (
@@ -199,19 +199,6 @@ def _prune_prisms(h2, z_a, z_b, table, margin, exact):
     return (g > 0.0) & (g * g > (1.0 + PRUNE_SLACK) * reach2)
 
 
-def _slab(a, b, z_low, z_high):
-    """The part of segments ``a → b`` ``(..., 3)`` with z in [z_low, z_high] (as ``segment_axis_distance``): its
-    ends' parameters t0, t1 and whether it is not empty, each ``(...)``."""
-    z0, dz = a[..., 2], b[..., 2] - a[..., 2]
-    flat = np.abs(dz) < FLAT_DZ
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ta = np.where(flat, -np.inf, (z_low - z0) / dz)
-        tb = np.where(flat, np.inf, (z_high - z0) / dz)
-    t0 = np.maximum(np.minimum(ta, tb), 0.0)
-    t1 = np.minimum(np.maximum(ta, tb), 1.0)
-    return t0, t1, np.where(flat, (z0 >= z_low) & (z0 <= z_high), t0 <= t1)
-
-
 def _prism_pairs(a, b, prism, edges, margin, exact):
     """V of segments ``a → b`` ``(S, s, 3)`` against one prism each (table rows ``(S, 1, 5)``, edges
     ``(S, 1, E, 4)``). Exact: σ = δ of the part within [base − m, top + m], or minus the larger depth of that
@@ -220,7 +207,7 @@ def _prism_pairs(a, b, prism, edges, margin, exact):
     V = max(1 − d/(m + d_s), 0)."""
     base, top = prism[..., PBASE], prism[..., PTOP]
     if exact:
-        t0, t1, hit = _slab(a, b, base - margin, top + margin)
+        t0, t1, hit = z_slab(a, b, base - margin, top + margin)
         d = b - a
         a2 = a[..., :2] + t0[..., None] * d[..., :2]
         b2 = a[..., :2] + t1[..., None] * d[..., :2]

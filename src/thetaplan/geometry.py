@@ -7,6 +7,19 @@ import numpy as np
 FLAT_DZ = 1e-12  # metres: a segment rising less than this is treated as horizontal
 
 
+def z_slab(p0: np.ndarray, p1: np.ndarray, z_low, z_high) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The part of segments ``p0 → p1`` ``(..., 3)`` with z in [z_low, z_high]: its ends' parameters t0, t1 along the
+    segment and whether it is not empty, each ``(...)`` (a segment rising less than :data:`FLAT_DZ` counts as level)."""
+    z0, dz = p0[..., 2], p1[..., 2] - p0[..., 2]
+    flat = np.abs(dz) < FLAT_DZ
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = np.where(flat, -np.inf, (z_low - z0) / dz)
+        tb = np.where(flat, np.inf, (z_high - z0) / dz)
+    t0 = np.maximum(np.minimum(ta, tb), 0.0)
+    t1 = np.minimum(np.maximum(ta, tb), 1.0)
+    return t0, t1, np.where(flat, (z0 >= z_low) & (z0 <= z_high), t0 <= t1)
+
+
 def segment_axis_distance(
     p0: np.ndarray, p1: np.ndarray, axis_xy: np.ndarray, z_low: np.ndarray, z_high: np.ndarray
 ) -> np.ndarray:
@@ -17,15 +30,7 @@ def segment_axis_distance(
     all broadcast together to the result's shape ``(...)``.
     """
     d = p1 - p0
-    dz = d[..., 2]
-    z0 = p0[..., 2]
-    flat = np.abs(dz) < FLAT_DZ
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ta = np.where(flat, -np.inf, (z_low - z0) / dz)
-        tb = np.where(flat, np.inf, (z_high - z0) / dz)
-    t0 = np.maximum(np.minimum(ta, tb), 0.0)
-    t1 = np.minimum(np.maximum(ta, tb), 1.0)
-    inside = np.where(flat, (z0 >= z_low) & (z0 <= z_high), t0 <= t1)
+    t0, t1, inside = z_slab(p0, p1, z_low, z_high)
     ax = p0[..., 0] - axis_xy[..., 0]
     ay = p0[..., 1] - axis_xy[..., 1]
     bx, by = d[..., 0], d[..., 1]
