@@ -2,6 +2,7 @@
 # Under the paper's violation model each trunk blocks a disc of about 16 m radius at flight altitude: the gaps in a
 # row are ~8 m wide and the rows are staggered, so every path slaloms; the direct line is blocked.
 name: forest
+origin: {lat: -33.87601, lon: 151.191182, alt: 0.0}  # synthetic site, placed at the bridge's origin so that its missions export
 axes: NEU
 bounds: {x: [0, 200], y: [0, 300], z: [0, 40]}
 start: [100, 10, 30]

@@ -2,6 +2,7 @@
 # the altitude band (20 m tops, band 26-36 m) and can be flown over, others are tall towers to go around: the
 # choice is three-dimensional, unlike the forest and the wall.
 name: urban
+origin: {lat: -33.87601, lon: 151.191182, alt: 0.0}  # synthetic site, placed at the bridge's origin so that its missions export
 axes: NEU
 bounds: {x: [0, 250], y: [0, 250], z: [0, 60]}
 start: [20, 20, 30]

@@ -3,6 +3,7 @@
 # detour; the pillars' real 14 m gaps can also be crossed low, where the paper's zone is narrower, at the price of
 # the altitude term (CMA-ES does that: 159 m long, 188 of altitude excess).
 name: wall
+origin: {lat: -33.87601, lon: 151.191182, alt: 0.0}  # synthetic site, placed at the bridge's origin so that its missions export
 axes: NEU
 bounds: {x: [0, 192], y: [0, 150], z: [0, 40]}
 start: [60, 10, 30]
