@@ -54,6 +54,11 @@ class SpsoCost:
         self.size = scenario.formation.uav_radius  # drone_size
         self.table = obstacle_table(scenario, 0.0)
         self.kernel = resolve_kernel(kernel)
+        if self.kernel == "numba":  # the kernel's constant arguments, built once (SPSO evaluates one particle a call)
+            t, grid = self.table, scenario.terrain_grid or FLAT_GROUND
+            self._threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
+            self._ground = (scenario.terrain_grid is not None, grid.sampling == "nearest",
+                            np.ascontiguousarray(grid.heights, dtype=np.float64), grid.padded, grid.table)
 
     def threat_cost(self, nodes: np.ndarray) -> np.ndarray:
         """J2: ``(n, L, 3)`` → ``(n,)``."""
@@ -96,14 +101,11 @@ class SpsoCost:
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
         from thetaplan.kernels.cost_numba import spso_terms
 
-        w, grid = self.weights, self.scenario.terrain_grid or FLAT_GROUND
-        t = self.table
-        threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
+        w = self.weights
         return spso_terms(
-            np.ascontiguousarray(nodes, dtype=np.float64), threats, self.size, w.danger * self.size,
+            np.ascontiguousarray(nodes, dtype=np.float64), self._threats, self.size, w.danger * self.size,
             0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max, w.climb_max,
-            self.scenario.terrain_grid is not None, grid.sampling == "nearest",
-            np.ascontiguousarray(grid.heights, dtype=np.float64), grid.padded, grid.table,
+            *self._ground,
         )
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
