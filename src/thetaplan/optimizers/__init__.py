@@ -111,8 +111,8 @@ register("spso", SPSO, PAPER_SPSO, "spherical-vector PSO, its azimuth φ measure
          "spherical")
 register("qpso", QPSO, QPSOParams(), "quantum-behaved PSO (Sun, Feng & Xu 2004), β 1.0 → 0.5")
 register("graph+theta-pso+cma-polish", ThetaPSO, ThetaPSOParams(polish_share=0.9, polish_step=0.01),
-         "theta-pso from a swarm seeded with visibility-graph corridors (the planner's graph stage, docs/bound.md), "
-         "30 % swarm then a finer polish")
+         "pipeline: corridor seeds from the visibility graph (the planner's graph stage), a θ-PSO swarm for 10 % of "
+         "the iterations, then a finer CMA-ES polish")
 
 __all__ = [
     "ALIASES", "DEFAULT_PIPELINE", "REGISTRY", "Algorithm", "Encoding", "Optimizer", "OptimizeResult", "Status", "get_algorithm", "iterations_to_converge",
