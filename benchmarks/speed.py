@@ -223,10 +223,16 @@ def overhead(scenario: Scenario, repeats: int, iterations=300, particles=100) ->
     return rows
 
 
+def paper_exact(scenario: Scenario) -> Scenario:
+    """``scenario`` with J3's band on the centroid (``altitude.applies_to: centroid``): the paper's equations, which
+    the reference translation computes. The default band on every UAV adds its own term (docs/model.md)."""
+    return scenario.model_copy(update={"altitude": scenario.altitude.model_copy(update={"applies_to": "centroid"})})
+
+
 def forest(k: int, seed: int = 1, scale: float = 1.0) -> Scenario:
     """The bridge's box, start, target and formation with ``k`` random cylinders (radius 2-7 m, top 15-40 m);
     ``scale`` stretches the box and the start and target horizontally."""
-    base = load_scenario()
+    base = paper_exact(load_scenario())
     rng = np.random.default_rng(seed)
     data = base.model_dump(mode="json", exclude={"planner"})
     for key in ("x", "y"):
@@ -361,7 +367,7 @@ def main() -> None:
     args = parser.parse_args()
     out = args.out
     reps = 10 if args.quick else 40
-    bridge = load_scenario()
+    bridge = paper_exact(load_scenario())
     if numba_available():  # compile (or load) the kernel before anything is timed
         make_cost("numba", bridge, "paper")(np.full((2, 3, 3), 30.0))
 
