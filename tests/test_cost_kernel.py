@@ -95,14 +95,18 @@ def test_kernel_equals_the_reference_translation(seed, kernel, model):
         assert np.array_equal(got.violation == 0, ref.violation == 0), "a pruned pair changed J2 = 0"
 
 
+def both_kernels_agree(scenario, nodes, model):
+    """The numba kernel's terms equal the numpy kernel's to 1e-12 relative; returns the numpy ones."""
+    a = PathCost(scenario, Weights(), model, 8, kernel="numpy").terms(nodes)
+    assert_terms_close(PathCost(scenario, Weights(), model, 8, kernel="numba").terms(nodes), a, rtol=1e-12)
+    return a
+
+
 @pytest.mark.skipif(not numba_available(), reason="no numba")
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("seed", range(6, 12))
 def test_numba_equals_numpy(seed, model):
-    scenario, nodes = random_case(seed)
-    a = PathCost(scenario, Weights(), model, 8, kernel="numpy").terms(nodes)
-    b = PathCost(scenario, Weights(), model, 8, kernel="numba").terms(nodes)
-    assert_terms_close(b, a, rtol=1e-12)
+    a = both_kernels_agree(*random_case(seed), model)
     assert np.isinf(a.altitude).any() and (a.violation > 0).any() and (a.violation == 0).any()  # cases exercised
 
 
@@ -250,10 +254,7 @@ def test_prism_kernels_equal_the_unpruned_sum(seed, kernel, model):
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("seed", range(3, 6))
 def test_numba_equals_numpy_with_prisms(seed, model):
-    scenario, nodes = city(seed)
-    a = PathCost(scenario, Weights(), model, 8, kernel="numpy").terms(nodes)
-    b = PathCost(scenario, Weights(), model, 8, kernel="numba").terms(nodes)
-    assert_terms_close(b, a, rtol=1e-12)
+    a = both_kernels_agree(*city(seed), model)
     assert (a.violation > 0).any() and (a.violation == 0).any()
 
 
