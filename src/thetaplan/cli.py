@@ -640,12 +640,23 @@ def simulate(
     _print_simulation_summary(metrics, out, written)
     _note_own_site(plan_file, scenario)
     if not metrics["collision_free"]:
-        raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
-                   f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
-                   EXIT_INFEASIBLE)
+        raise fail(f"the flown paths break the plan's spacing rule ({_flown_spacing(metrics)}); see "
+                   f"{out / 'metrics.json'}", EXIT_INFEASIBLE)
     if not metrics["completed"]:
         raise fail(f"the simulated flight did not complete: not every UAV reached its target; see "
                    f"{out / 'metrics.json'}", EXIT_INFEASIBLE)
+
+
+def _fmt(value: float | None, spec: str = ".2f") -> str:
+    return "—" if value is None else format(value, spec)
+
+
+def _flown_spacing(m: dict) -> str:
+    """The flown clearance and separation against the plan's spacing rule, in words."""
+    text = f"clearance {_fmt(m['min_obstacle_clearance'])} m ≥ {m['required_clearance']:g} m"
+    if m["min_inter_uav_distance"] is not None:
+        text += f", closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {m['required_separation']:g} m"
+    return text
 
 
 def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
@@ -654,30 +665,36 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
         ["UAV", "tracking error RMS m", "tracking error max m", "closest-point error RMS m", "clearance m",
          "arrival s", "distance m"],
     )
-    fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
     for u in m["uavs"]:
-        per_uav.add_row(literal(u["name"]), fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
-                        fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
-                        fmt(u["distance"], ".1f"))
+        per_uav.add_row(literal(u["name"]), _fmt(u["rms_tracking_error"]), _fmt(u["max_tracking_error"]),
+                        _fmt(u["rms_closest_point_error"]), _fmt(u["min_obstacle_clearance"]), _fmt(u["arrival_time"], ".1f"),
+                        _fmt(u["distance"], ".1f"))
     console.print(per_uav)
     table = key_value_table()
     verdict = "[green]yes[/]" if m["collision_free"] else "[bold red]NO[/]"
-    table.add_row("collision-free", f"{verdict} (clearance {fmt(m['min_obstacle_clearance'])} m ≥ {m['uav_radius']} m, "
-                  f"closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {2 * m['uav_radius']} m)")
+    table.add_row("collision-free", f"{verdict} ({_flown_spacing(m)}: the plan's rule)")
     table.add_row("tracking error", f"RMS ≤ {m['max_rms_tracking_error']:.2f} m, max "
                   f"{max(u['max_tracking_error'] for u in m['uavs']):.2f} m (flown vs planned at equal time)")
-    table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
-    table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
-                  + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    if m["formation_shape_error_max"] is not None:
+        table.add_row("formation shape", f"max {_fmt(m['formation_shape_error_max'])} m, "
+                      f"RMS {_fmt(m['formation_shape_error_rms'])} m")
     planned = m.get("planned_mission")
+    mission = "" if planned is None else f" (the plan's mission model: {_fmt(m['planned_flight_time'], '.1f')} s)"
+    table.add_row("flight time", f"{_fmt(m['flight_time'], '.1f')} s take-off to "
+                  f"{'landing' if m['whole_mission'] else 'arrival'}{mission}"
+                  + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    if m["arrival_time_spread"] is not None and len(m["uavs"]) > 1:
+        table.add_row("arrival", f"spread {m['arrival_time_spread']:.2f} s")
     if planned is not None:
-        table.add_row("mission", f"take-off to landing, end {planned['end']}: "
-                      f"{'landed' if m['landed'] else '[bold red]not landed[/]'}; closest UAVs certified "
-                      f"{fmt(planned['min_separation'])} m, flown {m['min_inter_uav_distance']:.2f} m; clearance certified "
-                      f"{fmt(planned['min_obstacle_clearance'])} m, flown {fmt(m['min_obstacle_clearance'])} m")
+        closest = "" if planned["min_separation"] is None else (
+            f"; closest UAVs certified {_fmt(planned['min_separation'])} m, flown {_fmt(m['min_inter_uav_distance'])} m")
+        table.add_row("mission", f"end {planned['end']}: {'landed' if m['landed'] else '[bold red]not landed[/]'}"
+                      f"{closest}; clearance certified {_fmt(planned['min_obstacle_clearance'])} m, flown "
+                      f"{_fmt(m['min_obstacle_clearance'])} m")
     link = m["link"]
-    table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
-                  f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
+    if len(m["uavs"]) > 1:
+        table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {_fmt(link['mean_delay_s'], '.3f')} s, "
+                      f"mean state age {_fmt(link['mean_state_age_s'], '.3f')} s")
     table.add_row("time", f"{m['elapsed_s']:.1f} s simulation")
     table.add_row("written", literal(", ".join(p.name for p in written) + f" in {out}"))
     console.print(table)

@@ -15,6 +15,7 @@ import typer
 from rich import box
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 QuietOption = Annotated[bool, typer.Option("--quiet/--no-quiet", "-q", help="Print no summary (errors and warnings still go to stderr).")]
 JsonOption = Annotated[bool, typer.Option("--json/--no-json", help="Print a machine-readable summary on stdout, and nothing else there.")]
@@ -73,10 +74,32 @@ def key_value_table(title: str | None = None) -> Table:
     return table
 
 
+HEADER_WIDTH = 7  # characters: a numeric column is at least this wide (its header wraps at spaces within it)
+
+
+class _NumericTable(Table):
+    """A table whose number columns are as wide as their longest header word or cell (at least
+    :data:`HEADER_WIDTH`) when that fits the console: rich then wraps headers at spaces and never breaks a word.
+    When it does not fit, rich folds them."""
+
+    def __rich_console__(self, console, options):
+        widths = [max([HEADER_WIDTH, *map(len, str(c.header).split()), *map(_cell_len, c._cells)])
+                  for c in self.columns[1:]]
+        names = max([len(str(self.columns[0].header)), *map(_cell_len, self.columns[0]._cells)])
+        fits = names + sum(widths) + len(self.columns) + 1 <= options.max_width  # + the separators and edges
+        for column, width in zip(self.columns[1:], widths):
+            column.width = width if fits else None
+        return super().__rich_console__(console, options)
+
+
+def _cell_len(cell) -> int:
+    return Text.from_markup(cell).cell_len if isinstance(cell, str) else 0
+
+
 def numeric_table(title: str | None, columns: list[str]) -> Table:
-    """A table of numbers that fits 80 columns: headers wrap at spaces, numbers fold rather than being cut to ``…``;
-    the first column (names) stays whole, on the left."""
-    table = Table(title=title, box=box.SIMPLE_HEAD, padding=(0, 1), pad_edge=False)
+    """A table of numbers that fits 80 columns: headers wrap at spaces, never inside a word; the first column (names)
+    stays whole, on the left."""
+    table = _NumericTable(title=title, box=box.SIMPLE_HEAD, padding=(0, 0))
     for i, column in enumerate(columns):
         table.add_column(column, justify="right" if i else "left", overflow="fold", no_wrap=i == 0)
     return table

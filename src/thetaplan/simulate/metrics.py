@@ -62,25 +62,48 @@ def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+def spacing_rule(scenario: Scenario, mission=None) -> tuple[float, float]:
+    """The plan's rule, the one the flight is held to: the clearance to every obstacle and the distance between UAVs
+    its mission certificate requires (without one, the default :class:`~thetaplan.mission.MissionSpec`'s), m."""
+    if mission is not None:
+        return mission.required_clearance, mission.required_separation
+    from thetaplan.mission import MissionSpec
+
+    spec = MissionSpec()
+    return scenario.formation.uav_radius + spec.margin, 2 * scenario.formation.uav_radius + spec.separation_margin
+
+
+def flight_clock(flight: Flight) -> tuple[float, float]:
+    """The mission clock (the plan's): the time the take-off starts, s of the flight log, and the flight time, s
+    from that take-off to the landing (to the arrival when the plan has no mission end)."""
+    traj = flight.trajectory
+    takeoff = float(traj.t_start[0])
+    return takeoff, (traj.mission_end if traj.has_tail else traj.arrival) - takeoff
+
+
 def flight_metrics(flight: Flight, scenario: Scenario, names: list[str], mission=None) -> dict[str, Any]:
     """All metrics of ``flight`` over ``scenario`` (the metrics.json content); with the plan's ``mission``
-    certificate, what it certified next to what was flown (``planned_mission``)."""
+    certificate, what it certified next to what was flown (``planned_mission``). Times are on the mission clock
+    (:func:`flight_clock`); the flight is held to the plan's spacing rule (:func:`spacing_rule`). One UAV has no
+    pairs: the pair metrics are None."""
     r = scenario.formation.uav_radius
+    need_clearance, need_separation = spacing_rule(scenario, mission)
+    takeoff, flight_time = flight_clock(flight)
     airborne = flight.phase >= CLIMBING
     err = equal_time_error(flight)[airborne]
     _, closest = closest_point_error(flight)
     formation = np.isin(flight.phase, FORMATION_PHASES)
     shape = np.abs(pair_distances(flight.flown_p[formation]) - pair_distances(flight.offsets))
-    separation = pair_distances(flight.flown_p).min()
+    pairs = pair_distances(flight.flown_p)
+    separation = float(pairs.min()) if pairs.size else None
     polylines = logged(flight, flight.flown_p).transpose(1, 0, 2)  # (N, T, 3)
     clearance = clearances(polylines, scenario).min(axis=(1, 2))  # (N,)
     lower, upper = scenario.bounds.lower, scenario.bounds.upper
     in_bounds = bool(np.all((flight.flown_p >= lower - 1e-9) & (flight.flown_p <= upper + 1e-9)))
-    arrival = arrival_times(flight, flight.params.arrival_radius)
+    arrival = arrival_times(flight, flight.params.arrival_radius) - takeoff
     distance = np.linalg.norm(np.diff(flight.flown_p, axis=0), axis=2).sum(axis=0)
-    collision_free = bool(clearance.min() >= r and separation >= 2 * r)
+    collision_free = bool(clearance.min() >= need_clearance and (separation is None or separation >= need_separation))
     completed = bool(np.all(np.isfinite(arrival)))
-    takeoff = flight.trajectory.t_start[0]
     uavs = [
         {
             "name": names[n],
@@ -102,17 +125,20 @@ def flight_metrics(flight: Flight, scenario: Scenario, names: list[str], mission
         "max_rms_tracking_error": max(u["rms_tracking_error"] for u in uavs),
         "formation_shape_error_max": float(shape.max()) if shape.size else None,
         "formation_shape_error_rms": float(np.sqrt(np.mean(shape**2))) if shape.size else None,
-        "min_inter_uav_distance": float(separation),
+        "min_inter_uav_distance": separation,
         "min_obstacle_clearance": _finite(clearance.min()),
         "uav_radius": r,
+        "required_clearance": need_clearance,
+        "required_separation": need_separation if len(names) > 1 else None,
         "collision_free": collision_free,
         "in_bounds": in_bounds,
         "completed": completed,
         "arrival_time_spread": float(np.ptp(arrival)) if completed else None,
-        "planned_arrival_time": flight.trajectory.arrival,
+        "planned_arrival_time": flight.trajectory.arrival - takeoff,
         "whole_mission": flight.trajectory.has_tail,  # take-off to landing (the plan's end), not only the path
         "landed": bool(np.all(flight.flown_p[-1, :, 2] < 0.5)) if flight.trajectory.has_tail else None,
-        "flight_time": float(np.max(arrival) - takeoff) if completed else None,
+        "flight_time": flight_time if completed else None,
+        "planned_flight_time": None if mission is None else max(mission.durations),
         "link": {
             "messages_sent": link.sent,
             "messages_delivered": link.delivered,
@@ -122,7 +148,8 @@ def flight_metrics(flight: Flight, scenario: Scenario, names: list[str], mission
             "neighbour_error_rms": _finite(flight.neighbour_error),
         },
         "planned_mission": None if mission is None else {
-            "end": mission.spec.end, "min_separation": _finite(mission.separation.distance),
+            "end": mission.spec.end,
+            "min_separation": _finite(mission.separation.distance) if len(names) > 1 else None,
             "min_obstacle_clearance": _finite(mission.clearance), "certified": mission.feasible,
         },
         "elapsed_s": flight.elapsed_s,

@@ -1,0 +1,118 @@
+"""What a new user hit on a fresh clone (each test failed before its fix): simulate with one UAV, one clock and one
+spacing rule for plan and simulate, labels that follow the site, messages in the site's terms, the CLI's habits."""
+
+from __future__ import annotations
+
+import json
+from importlib.resources import files
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from thetaplan.cli import app
+from thetaplan.mission import MissionSpec
+from thetaplan.planner import PlannerSettings, make_plan
+from thetaplan.scenario import parse_scenario
+from thetaplan.simulate import SimParams, simulate
+from thetaplan.simulate.environment import GpsParams
+from thetaplan.simulate.metrics import flight_metrics
+from thetaplan.simulate.trajectory import TrajectoryParams
+
+runner = CliRunner()
+CENTROID = np.array([[40.0, 8.0, 6.0], [44.0, 10.0, 6.0], [46.0, 14.0, 7.0]])  # a short path clear of the bridge
+QUICK = SimParams(trajectory=TrajectoryParams(hold=0.5, settle=1.0),
+                  gps=GpsParams(horizontal=0.0, vertical=0.0, bias=0.0, velocity_noise=0.0))
+
+
+def invoke(args, **env):
+    return runner.invoke(app, [str(a) for a in args], env={"COLUMNS": "80", **env})
+
+
+def short_plan(offsets=None):
+    """The bridge site with a hand-made three-node path (and ``offsets`` if given), its mission certified."""
+    data = yaml.safe_load(files("thetaplan").joinpath("data", "bridge.yaml").read_text(encoding="utf-8"))
+    data.update(start=list(CENTROID[0]), target=list(CENTROID[-1]))
+    if offsets is not None:
+        data["formation"]["offsets"] = offsets
+    site = parse_scenario(data, source="bridge.yaml")
+    made = make_plan(site, PlannerSettings(), CENTROID, np.zeros(1), 0, 0.0, "hand-made")
+    return made.with_mission(MissionSpec())
+
+
+# --- 1. simulate with one UAV ---
+
+
+def test_one_uav_plan_simulates_without_pair_metrics():
+    made = short_plan([[0.0, 0.0, 0.0]])
+    m = flight_metrics(simulate(made, QUICK), made.scenario, made.names, made.mission)
+    assert m["min_inter_uav_distance"] is None and m["formation_shape_error_max"] is None
+    assert m["required_separation"] is None and m["planned_mission"]["min_separation"] is None
+    assert m["collision_free"] and m["completed"] and m["landed"]
+
+
+def test_cli_simulates_a_one_uav_plan(tmp_path):
+    plan_file = short_plan([[0.0, 0.0, 0.0]]).write(tmp_path / "one.json")
+    r = invoke(["simulate", plan_file, "--out", tmp_path / "sim", "--gps-noise", "0,0"])
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "sim" / "metrics.json").read_text())["min_inter_uav_distance"] is None
+    assert "closest UAVs" not in r.stdout
+
+
+# --- 7. one clock, one spacing rule ---
+
+
+def test_simulate_uses_the_plans_clock_and_spacing_rule():
+    made = short_plan()
+    flight = simulate(made, QUICK)
+    m = flight_metrics(flight, made.scenario, made.names, made.mission)
+    traj = flight.trajectory
+    # flight time: take-off to landing, as the plan's "take-off to landing"; arrivals on the same clock (t = 0 at
+    # the start of the take-off, not of the log's hold on the ground).
+    assert m["flight_time"] == pytest.approx(traj.mission_end - QUICK.trajectory.hold)
+    assert m["planned_flight_time"] == pytest.approx(max(made.mission.durations))
+    assert m["planned_arrival_time"] == pytest.approx(traj.arrival - QUICK.trajectory.hold)
+    assert max(u["arrival_time"] for u in m["uavs"]) <= m["planned_arrival_time"] + 1.0
+    # The plan's rule: 2 × uav_radius + the separation margin (2 m on the bridge), not 2 × uav_radius (1 m).
+    assert m["required_separation"] == made.mission.required_separation == pytest.approx(2.0)
+    assert m["required_clearance"] == made.mission.required_clearance
+
+
+def test_simulate_summary_names_one_flight_time_and_the_plans_rule(tmp_path):
+    plan_file = short_plan().write(tmp_path / "p.json")
+    r = invoke(["simulate", plan_file, "--out", tmp_path / "sim", "--gps-noise", "0,0"])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "sim" / "metrics.json").read_text())
+    text = " ".join(r.stdout.split())
+    assert f"{m['flight_time']:.1f} s take-off to landing (the plan's mission model: " \
+           f"{m['planned_flight_time']:.1f} s)" in text
+    assert "≥ 2 m: the plan's rule" in text
+
+
+# --- habits: 80-column tables do not break words ---
+
+
+@pytest.mark.parametrize("columns,row", [
+    (["algorithm", "feasible", "min J", "median J", "max J", "median length m", "median time s"],
+     ["graph+theta-pso+cma-polish", "30/30", "110.25", "110.25", "110.25", "110.25", "1.25"]),
+    (["algorithm", "iterations to converge (median)", "interquartile range", "iterations to 1 % of best (median)",
+      "runs that got there"], ["graph+theta-pso+cma-polish", "12", "3–40", "56", "30"]),
+    (["UAV", "tracking error RMS m", "tracking error max m", "closest-point error RMS m", "clearance m",
+      "arrival s", "distance m"], ["uav1", "0.31", "0.52", "0.19", "2.05", "56.1", "275.1"]),
+])
+def test_numeric_tables_wrap_headers_at_spaces_only(columns, row):
+    """The compare and simulate tables at 80 columns: every header word and cell whole (was feasibl/e)."""
+    from io import StringIO
+
+    from rich.console import Console
+
+    from thetaplan.cli_output import numeric_table
+
+    table = numeric_table("t", columns)
+    table.add_row(*row)
+    buffer = StringIO()
+    Console(file=buffer, width=80).print(table)
+    words = set(buffer.getvalue().split())
+    assert {w for c in columns for w in c.split()} | set(row) <= words, buffer.getvalue()
+    assert max(len(line) for line in buffer.getvalue().splitlines()) <= 80
