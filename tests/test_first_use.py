@@ -116,3 +116,30 @@ def test_numeric_tables_wrap_headers_at_spaces_only(columns, row):
     words = set(buffer.getvalue().split())
     assert {w for c in columns for w in c.split()} | set(row) <= words, buffer.getvalue()
     assert max(len(line) for line in buffer.getvalue().splitlines()) <= 80
+
+
+# --- 2. the largest band excursion is named with its own UAV ---
+
+
+def _table_text(table) -> str:
+    from io import StringIO
+
+    from rich.console import Console
+
+    buffer = StringIO()
+    Console(file=buffer, width=200).print(table)
+    return " ".join(buffer.getvalue().split())
+
+
+def test_plan_summary_names_the_uav_of_the_largest_band_excursion():
+    import dataclasses
+    from pathlib import Path
+
+    from thetaplan.certificate import BandExcursion
+    from thetaplan.cli import _plan_table
+
+    made = short_plan()
+    band = [BandExcursion(1, "node 6", 0.0047), BandExcursion(2, "node 2", 1.0047), BandExcursion(0, "node 1", 0.5)]
+    made = dataclasses.replace(made, certificate=dataclasses.replace(made.certificate, band=band))
+    text = _table_text(_plan_table(made, "bridge.yaml", Path("p.json"), 0.0))
+    assert "3 excursions, the largest 1.00 m (uav3 node 2)" in text, text

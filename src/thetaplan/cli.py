@@ -389,8 +389,9 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
     if "smoothness" in c:
         table.add_row("  smoothness J4", f"{c['smoothness']:.3f}  (spso cost)")
     band = result.certificate.band
-    table.add_row("altitude band", "every UAV inside it" if not band else f"[yellow]{len(band)} excursions[/], the "
-                  f"largest {max(b.excess for b in band):.2f} m ({result.uavs[band[0].uav].name} {band[0].where})")
+    worst = max(band, key=lambda b: b.excess) if band else None
+    table.add_row("altitude band", "every UAV inside it" if worst is None else f"[yellow]{len(band)} excursions[/], "
+                  f"the largest {worst.excess:.2f} m ({literal(result.uavs[worst.uav].name)} {worst.where})")
     table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
