@@ -143,3 +143,75 @@ def test_plan_summary_names_the_uav_of_the_largest_band_excursion():
     made = dataclasses.replace(made, certificate=dataclasses.replace(made.certificate, band=band))
     text = _table_text(_plan_table(made, "bridge.yaml", Path("p.json"), 0.0))
     assert "3 excursions, the largest 1.00 m (uav3 node 2)" in text, text
+
+
+# --- 3. units and axes follow the site's frame; 4. the viewer's terrain, band and camera ---
+
+
+@pytest.fixture(scope="module")
+def spso_plan():
+    """A hand-made straight plan on the SPSO site (DEM pixels), with the SPSO cost."""
+    from thetaplan.scenario import embedded_scenario_path, load_scenario
+
+    site = load_scenario(embedded_scenario_path("christmas-island-spso"))
+    centroid = np.linspace(site.start_point, site.target_point, 4)
+    settings = PlannerSettings.resolve(site, particles=4, iterations=2)
+    return make_plan(site, settings, centroid, np.array([6000.0, 5000.0]), 0, 0.0, "hand-made")
+
+
+def test_pixel_frame_maps_have_rows_running_south_and_pixel_labels(spso_plan):
+    from thetaplan.plots import FIGURES
+
+    top = FIGURES["top"](spso_plan).axes[0]
+    assert top.get_xlabel() == "x — column, east (px)" and top.get_ylabel() == "y — row, south (px)"
+    assert top.yaxis_inverted()  # rows grow downwards: north is up, as on the metre twin's map
+    scene = FIGURES["scene3d"](spso_plan).axes[0]
+    assert scene.get_ylim()[0] > scene.get_ylim()[1]
+    assert "SPSO cost" in FIGURES["convergence"](spso_plan).axes[0].get_ylabel()
+
+
+def test_metre_maps_keep_north_up_unmirrored(bridge):
+    from thetaplan.plots import FIGURES
+
+    made = make_plan(bridge, PlannerSettings(), np.array([bridge.start_point, bridge.target_point]), np.zeros(1), 0,
+                     0.0, "hand-made")
+    top = FIGURES["top"](made).axes[0]
+    assert not top.yaxis_inverted() and top.get_ylabel() == "x — north (m)"
+    assert FIGURES["convergence"](made).axes[0].get_ylabel() == "best cost J (length m + penalties)"
+
+
+def test_pixel_frame_summary_uses_pixels_and_writes_no_mission(spso_plan, tmp_path):
+    from pathlib import Path
+
+    from thetaplan.cli import _plan_table, certified_mission, mission_spec
+
+    made = certified_mission(spso_plan, mission_spec(None, None, "ardupilot"), False)
+    assert made.mission is None
+    text = _table_text(_plan_table(made, "spso.yaml", Path("p.json"), 0.0))
+    assert "(px horizontally, m vertically)" in text and " m/s" not in text
+    assert "cannot be exported" in text and "px horizontally to the nearest obstacle side" in text
+
+
+def test_viewer_terrain_runs_green_to_white_with_a_colour_bar_and_the_band(spso_plan):
+    from thetaplan.viewer import figure
+
+    fig = figure(spso_plan)
+    terrain = next(t for t in fig.data if t.name == "terrain")
+    scale = terrain.colorscale
+    assert scale[0][1] == "#2e8b57" and scale[-1][1] == "#ffffff"  # low green, high white (was brown low, teal high)
+    assert terrain.showscale is not False and terrain.colorbar.title.text == "ground (m)"
+    assert sum(t.name == "altitude band" for t in fig.data) == 2  # floor and ceiling
+    assert tuple(fig.layout.scene.yaxis.range) == (879, 1)  # pixel rows reversed: north up, as the PNGs
+    eye = fig.layout.scene.camera.eye
+    de, dn = spso_plan.scenario.target_point[:2] - spso_plan.scenario.start_point[:2]
+    assert abs(eye.x * de - eye.y * dn) < 1e-6 * np.hypot(de, dn)  # across the mirrored start→target line
+    assert fig.layout.scene.domain.y[0] >= 0.15  # the 3-D box stays above the slider
+
+
+def test_scene_3d_draws_the_paths_over_the_terrain(spso_plan):
+    from thetaplan.plots import FIGURES
+
+    ax = FIGURES["scene3d"](spso_plan).axes[0]
+    assert ax.computed_zorder is False
+    path = next(line for line in ax.lines if line.get_label() == "uav1")
+    assert all(path.zorder > c.zorder for c in ax.collections)

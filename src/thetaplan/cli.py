@@ -241,7 +241,10 @@ def certified_mission(result, spec, chosen: bool):
     import dataclasses
 
     from thetaplan.mission import safe_ends
+    from thetaplan.units import in_pixels
 
+    if in_pixels(result.scenario):
+        return result  # not on Earth: no mission is written or flown (export refuses the site)
     if not chosen and result.feasible:
         safe = safe_ends(result.names, result.paths, result.scenario, spec)
         spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
@@ -373,6 +376,8 @@ def _feasible_plan_at(out: Path) -> Path | None:
 
 
 def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
+    from thetaplan.units import distance_unit, in_pixels, length_unit
+
     table = key_value_table(literal(f"thetaplan plan — {result.scenario.name} ({source})"))
     c = result.cost
     s = result.settings
@@ -383,7 +388,7 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
         kept = runs[result.extra["kept_run"]]
         table.add_row("restarts", f"best of {len(runs)} runs (costs {costs}): run seed {kept['seed']}")
     table.add_row("cost J", f"{c['total']:.3f}")
-    table.add_row("  length J1", f"{c['length']:.3f} m")
+    table.add_row("  length J1", f"{c['length']:.3f} {length_unit(result.scenario)}")
     table.add_row("  violation J2", f"{c['violation']:.3g}  ({'spso threats' if s.cost == 'spso' else s.violation + ' model'})")
     table.add_row("  altitude J3", f"{c['altitude']:.3f}")
     if "smoothness" in c:
@@ -392,15 +397,20 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
     worst = max(band, key=lambda b: b.excess) if band else None
     table.add_row("altitude band", "every UAV inside it" if worst is None else f"[yellow]{len(band)} excursions[/], "
                   f"the largest {worst.excess:.2f} m ({literal(result.uavs[worst.uav].name)} {worst.where})")
-    table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
+    table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius,
+                                               distance_unit(result.scenario)))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
     if "bound" in result.extra:
-        table.add_row("optimality", f"length {c['length']:.2f} m, {result.extra['bound']['summary']}")
+        table.add_row("optimality", f"length {c['length']:.2f} {length_unit(result.scenario)}, "
+                      f"{result.extra['bound']['summary']}")
     if "fallback" in result.extra:
         table.add_row("fallback", result.extra["fallback"])
     if result.mission is not None:
         mission_rows(table, result.mission, result.names)
+    elif in_pixels(result.scenario):
+        table.add_row("mission", "none: the site is in DEM pixels, not placed on Earth, so it cannot be exported or "
+                      "flown (its metre twin can)")
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
@@ -449,11 +459,14 @@ def init(
                       soft_wrap=True)
 
 
-def _clearance_text(clearance: float, uav_radius: float) -> str:
-    """The certificate's clearance in words; infinite means that no obstacle is at any altitude a UAV flies."""
+def _clearance_text(clearance: float, uav_radius: float, unit: str = "m") -> str:
+    """The certificate's clearance in words: the horizontal distance to the nearest obstacle side at the heights
+    flown (a roof flown over more than uav_radius above does not count: :func:`thetaplan.certificate.
+    segment_clearances`); infinite means that no obstacle is at any altitude a UAV flies."""
     if math.isinf(clearance):
-        return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} m)"
-    return f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {uav_radius:g} m)"
+        return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} {unit})"
+    return (f"{clearance:.2f} {unit} horizontally to the nearest obstacle side at the heights flown (need ≥ "
+            f"{uav_radius:g} {unit}; roofs flown over do not count)")
 
 
 # --- export ---

@@ -1,7 +1,8 @@
 """PNG figures of a plan (matplotlib, object API on the Agg canvas: no pyplot state, no display needed).
 
 Each figure is a function ``plan -> Figure`` in :data:`FIGURES`; :func:`write_figures` writes them all.
-Maps are drawn with east to the right and north up, whatever the scenario's ``axes``. See docs/figures.md.
+Maps are drawn with east to the right and north up, whatever the scenario's ``axes`` or frame (pixel rows, which
+run south, grow downwards: :mod:`thetaplan.units`). See docs/figures.md.
 """
 
 from __future__ import annotations
@@ -20,11 +21,13 @@ from thetaplan.atomic import safe_name, write_atomic
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.planner import Plan
 from thetaplan.scenario import Obstacle, Prism, Scenario
+from thetaplan.units import axis_labels, distance_unit, length_unit, north_down
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 OBSTACLE_COLOUR = "#8c564b"
 LOW_OBSTACLE_COLOUR = "#c7b299"  # obstacles whose top is below the altitude band
+TERRAIN_COLOURS = "terrain"  # matplotlib: blue (sea level), green, brown, white (high)
 LABELLED_OBSTACLES = 60  # the top view writes index and top on each obstacle up to this many
 
 
@@ -45,11 +48,6 @@ def uav_bands(scenario: Scenario) -> np.ndarray:
 def east_north(points: np.ndarray, axes: str) -> tuple[np.ndarray, np.ndarray]:
     """Map coordinates of local points ``(..., ≥2)``: (east, north)."""
     return (points[..., 1], points[..., 0]) if axes == "NEU" else (points[..., 0], points[..., 1])
-
-
-def axis_labels(axes: str) -> tuple[str, str]:
-    """Labels of the map's horizontal (east) and vertical (north) axes, naming the local coordinate."""
-    return ("y — east (m)", "x — north (m)") if axes == "NEU" else ("x — east (m)", "y — north (m)")
 
 
 def paper_safe_radius(scenario: Scenario, z: float) -> np.ndarray:
@@ -131,7 +129,7 @@ def distance_along(path: np.ndarray) -> np.ndarray:
 
 def _verdict(plan: Plan) -> str:
     if plan.feasible:
-        return f"collision-free, clearance {plan.certificate.clearance:.2f} m"
+        return f"collision-free, clearance {plan.certificate.clearance:.2f} {distance_unit(plan.scenario)}"
     return "NOT collision-free"
 
 
@@ -143,13 +141,15 @@ def scene_3d(plan: Plan) -> Figure:
     """The site in 3D: cylinders, the bounds box, every UAV path and the centroid."""
     s = plan.scenario
     fig = Figure(figsize=(10, 7.5), dpi=DPI, layout="constrained")
-    ax = fig.add_subplot(projection="3d")
+    ax = fig.add_subplot(projection="3d", computed_zorder=False)  # drawn in order: the paths over the terrain
     theta = np.linspace(0, 2 * np.pi, 40)
     for prism in s.prisms:
         _prism_3d(ax, prism, s.axes, LOW_OBSTACLE_COLOUR if prism.top < s.altitude.min else OBSTACLE_COLOUR)
     ground = terrain_mesh(s)
     if ground is not None:
-        ax.plot_surface(*ground, cmap="terrain", alpha=0.55, linewidth=0, rstride=2, cstride=2, shade=True)
+        ax.plot_surface(*ground, cmap=TERRAIN_COLOURS, alpha=0.55, linewidth=0, rstride=2, cstride=2, shade=True,
+                        zorder=0)
+    _band_3d(ax, s, ground)
     for k in range(len(s.centers)):
         c, r = s.centers[k], s.radii[k]
         z = np.array([c[2], drawn_top(s, k)])
@@ -170,13 +170,33 @@ def scene_3d(plan: Plan) -> Figure:
         ax.scatter([pe], [pn], [point[2]], marker=marker, s=90, color="k", depthshade=False, label=label)
     (lo_e, lo_n), (hi_e, hi_n) = [east_north(b, s.axes) for b in (s.bounds.lower, s.bounds.upper)]
     ax.set_box_aspect((abs(hi_e - lo_e), abs(hi_n - lo_n), (s.bounds.z[1] - s.bounds.z[0]) * 1.5))
-    xlabel, ylabel = axis_labels(s.axes)
+    xlabel, ylabel = axis_labels(s)
     ax.set(xlabel=xlabel, ylabel=ylabel, zlabel="z — altitude (m)", xlim=sorted((lo_e, hi_e)), ylim=sorted((lo_n, hi_n)),
            zlim=s.bounds.z)
+    if north_down(s):
+        ax.invert_yaxis()
     ax.view_init(elev=28, azim=-65)
     ax.set_title(_title(plan, "3D scene"), parse_math=False)
     ax.legend(loc="upper left", fontsize=8)
     return fig
+
+
+def band_surfaces(s: Scenario, ground) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The altitude band's floor and ceiling as map surfaces ``(east, north, z)``: flat planes over the bounds, or the
+    ground's mesh raised by them for a band above the ground (``ground``: :func:`terrain_mesh`'s)."""
+    low, high = s.altitude.min, s.altitude.max
+    if ground is not None and s.altitude.reference == "ground":
+        e, n, h = ground
+        return [(e, n, h + low), (e, n, h + high)]
+    (lo_e, lo_n), (hi_e, hi_n) = [east_north(b, s.axes) for b in (s.bounds.lower, s.bounds.upper)]
+    e, n = np.meshgrid([lo_e, hi_e], [lo_n, hi_n])
+    return [(e, n, np.full_like(e, low)), (e, n, np.full_like(e, high))]
+
+
+def _band_3d(ax, s: Scenario, ground) -> None:
+    """The altitude band's floor and ceiling, faint, under the paths."""
+    for e, n, z in band_surfaces(s, ground):
+        ax.plot_surface(e, n, z, color="tab:green", alpha=0.08, linewidth=0, shade=False, zorder=1)
 
 
 def _bounds_box(ax, s: Scenario) -> None:
@@ -206,7 +226,7 @@ def top_view(plan: Plan) -> Figure:
     labelled = len(s.obstacles) <= LABELLED_OBSTACLES
     ground = terrain_mesh(s, samples=300)
     if ground is not None:
-        shaded = ax.contourf(*ground, levels=20, cmap="terrain", alpha=0.6)
+        shaded = ax.contourf(*ground, levels=20, cmap=TERRAIN_COLOURS, alpha=0.6)
         fig.colorbar(shaded, ax=ax, shrink=0.7, label="ground height (m)")
     for k, ob in enumerate(s.obstacles):
         low = ob.top < s.altitude.min
@@ -237,9 +257,11 @@ def top_view(plan: Plan) -> Figure:
     for point, marker, label in ((s.start_point, "^", "start"), (s.target_point, "*", "target")):
         pe, pn = east_north(point, s.axes)
         ax.plot([pe], [pn], marker, color="k", markersize=10, label=label)
-    xlabel, ylabel = axis_labels(s.axes)
+    xlabel, ylabel = axis_labels(s)
     pad = 5.0
     ax.set(xlabel=xlabel, ylabel=ylabel, aspect="equal", xlim=(lo_e - pad, hi_e + pad), ylim=(lo_n - pad, hi_n + pad))
+    if north_down(s):
+        ax.invert_yaxis()
     ax.set_title(_title(plan, "top view"), parse_math=False)
     fig.legend(loc="outside right center", fontsize=8)
     ax.grid(alpha=0.3)
@@ -281,6 +303,13 @@ def altitude_profile(plan: Plan) -> Figure:
     return fig
 
 
+def cost_label(plan: Plan) -> str:
+    """What the convergence axis measures: the cost the plan was optimised for, in the site's units."""
+    if plan.settings.cost == "spso":
+        return "best cost J (SPSO cost 5·J1 + J2 + 10·J3 + J4)"
+    return f"best cost J (length {length_unit(plan.scenario)} + penalties)"
+
+
 def convergence(plan: Plan) -> Figure:
     """Best cost J per iteration on a logarithmic axis (collision penalties early on, metres at the end)."""
     fig = Figure(figsize=(8, 4.5), dpi=DPI, layout="constrained")
@@ -297,7 +326,7 @@ def convergence(plan: Plan) -> Figure:
     if len(history):
         k = plan.iterations_to_converge
         ax.axvline(k, color="0.4", linestyle=":", label=f"within 0.1 % of the final best (iteration {k})")
-    ax.set(xlabel="iteration", ylabel="best cost J (length m + penalties)", xlim=(1, max(len(history), 2)))
+    ax.set(xlabel="iteration", ylabel=cost_label(plan), xlim=(1, max(len(history), 2)))
     ax.set_title(f"{plan.scenario.name}: convergence — {plan.settings.algorithm}, final J = {plan.cost['total']:.2f}",
                  parse_math=False)  # a "$" in a name is text, not mathtext
     ax.legend(loc="upper right", fontsize=8)

@@ -18,11 +18,15 @@ import shapely
 from thetaplan.atomic import write_text_atomic
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
-from thetaplan.plots import axis_labels, distance_along, drawn_top, east_north, terrain_mesh
+from thetaplan.plots import band_surfaces, distance_along, drawn_top, east_north, terrain_mesh
 from thetaplan.scenario import Scenario
+from thetaplan.units import axis_labels, in_pixels, north_down
 
 FRAMES = 80
 CYLINDER_SIDES = 32
+# Low to high as matplotlib's "terrain" without its sea blue: green lowland, tan, brown, white summits (plotly's
+# "Earth" runs the other way round for heights: brown low, teal high).
+TERRAIN_COLOURS = [[0.0, "#2e8b57"], [0.35, "#9acd32"], [0.6, "#d2b48c"], [0.85, "#8b5a2b"], [1.0, "#ffffff"]]
 UAV_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
 
 
@@ -38,11 +42,11 @@ def _xyz(points: np.ndarray, axes: str) -> dict:
     return {"x": e, "y": n, "z": points[..., 2]}
 
 
-def _hover(points: np.ndarray, frame: LocalFrame | None, name: str) -> list[str]:
+def _hover(points: np.ndarray, frame: LocalFrame | None, name: str, unit: str = "m") -> list[str]:
     geo = frame.to_geodetic(points) if frame is not None else None
     labels = []
     for i, p in enumerate(points):
-        text = f"<b>{name}</b> node {i}<br>x {p[0]:.2f} m, y {p[1]:.2f} m, z {p[2]:.2f} m"
+        text = f"<b>{name}</b> node {i}<br>x {p[0]:.2f} {unit}, y {p[1]:.2f} {unit}, z {p[2]:.2f} m"
         if geo is not None:
             text += f"<br>lat {geo[i, 0]:.7f}°, lon {geo[i, 1]:.7f}°<br>alt {p[2]:.2f} m above home"
         labels.append(text)
@@ -125,18 +129,23 @@ def _formation_traces(points: np.ndarray, axes: str) -> tuple[go.Scatter3d, go.S
 
 
 def terrain_surface(scenario: Scenario) -> list[go.Surface]:
-    """The ground (the DEM downsampled to 120 × 120 over the bounds) as a surface; none on flat ground."""
+    """The ground (the DEM downsampled to 120 × 120 over the bounds) as a surface with its colour bar, and the
+    altitude band's floor and ceiling, faint; on flat ground only the band."""
     ground = terrain_mesh(scenario, samples=120)
+    band = [go.Surface(x=e, y=n, z=z, colorscale=[[0, "#2ca02c"], [1, "#2ca02c"]], opacity=0.12, showscale=False,
+                       name="altitude band", showlegend=i == 0, legendgroup="band", hoverinfo="skip")
+            for i, (e, n, z) in enumerate(band_surfaces(scenario, ground))]
     if ground is None:
-        return []
+        return band
     e, n, h = ground
-    return [go.Surface(x=e, y=n, z=h, colorscale="Earth", opacity=0.85, showscale=False, name="terrain",
-                       hovertemplate="ground %{z:.1f} m<extra></extra>")]
+    return [go.Surface(x=e, y=n, z=h, colorscale=TERRAIN_COLOURS, opacity=0.85, name="terrain",
+                       colorbar={"title": {"text": "ground (m)"}, "len": 0.6, "y": 0.6},
+                       hovertemplate="ground %{z:.1f} m<extra></extra>"), *band]
 
 
 def _frame(scenario: Scenario) -> LocalFrame | None:
     """The geographic frame for the hover labels, None where the site has no place on Earth."""
-    if scenario.origin is None or (scenario.terrain is not None and scenario.terrain.frame == "pixels"):
+    if scenario.origin is None or in_pixels(scenario):
         return None
     return LocalFrame.of(scenario)
 
@@ -145,16 +154,17 @@ def figure(plan: Plan) -> go.Figure:
     """The plotly figure of the viewer."""
     s = plan.scenario
     frame = _frame(s)
+    unit = "px" if in_pixels(s) else "m"
     traces: list = [cylinder_mesh(s, k) for k in range(len(s.centers))] + [_bounds_lines(s), *terrain_surface(s)]
     if s.prisms:
         traces.insert(0, prisms_mesh(s))
     for n, u in enumerate(plan.uavs):
         traces.append(go.Scatter3d(**_xyz(u.path, s.axes), mode="lines+markers", name=u.name,
                                    line={"color": UAV_COLOURS[n % len(UAV_COLOURS)], "width": 5},
-                                   marker={"size": 3}, text=_hover(u.path, frame, u.name), hoverinfo="text"))
+                                   marker={"size": 3}, text=_hover(u.path, frame, u.name, unit), hoverinfo="text"))
     traces.append(go.Scatter3d(**_xyz(plan.centroid, s.axes), mode="lines+markers", name="centroid",
                                line={"color": "black", "width": 3, "dash": "dash"}, marker={"size": 2},
-                               text=_hover(plan.centroid, frame, "centroid"), hoverinfo="text"))
+                               text=_hover(plan.centroid, frame, "centroid", unit), hoverinfo="text"))
     fractions = np.linspace(0.0, 1.0, FRAMES + 1)
     fleet = np.stack([positions_at(u.path, fractions) for u in plan.uavs], axis=1)  # (F, N, 3)
     first = len(traces)
@@ -170,7 +180,7 @@ def _layout(fig: go.Figure, plan: Plan, fractions: np.ndarray) -> None:
     s = plan.scenario
     (lo_e, lo_n), (hi_e, hi_n) = [east_north(b, s.axes) for b in (s.bounds.lower, s.bounds.upper)]
     span = max(abs(hi_e - lo_e), abs(hi_n - lo_n))
-    xlabel, ylabel = axis_labels(s.axes)
+    xlabel, ylabel = axis_labels(s)
     play = {"frame": {"duration": 80, "redraw": True}, "fromcurrent": True, "transition": {"duration": 0}}
     verdict = "collision-free" if plan.feasible else "NOT collision-free"
     fig.update_layout(
@@ -178,13 +188,13 @@ def _layout(fig: go.Figure, plan: Plan, fractions: np.ndarray) -> None:
               f"{_metres(plan.certificate.clearance)}, J = {plan.cost['total']:.2f}",
         scene={
             "xaxis": {"title": {"text": xlabel}, "range": sorted((lo_e, hi_e))},
-            "yaxis": {"title": {"text": ylabel}, "range": sorted((lo_n, hi_n))},
+            "yaxis": {"title": {"text": ylabel}, "range": sorted((lo_n, hi_n), reverse=north_down(s))},
             "zaxis": {"title": {"text": "z — altitude (m)"}, "range": list(s.bounds.z)},
             "aspectmode": "manual",
             "aspectratio": {"x": abs(hi_e - lo_e) / span, "y": abs(hi_n - lo_n) / span,
                             "z": 1.5 * (s.bounds.z[1] - s.bounds.z[0]) / span},
-            "camera": {"eye": {"x": -0.8, "y": -1.35, "z": 0.75}},
-            "domain": {"x": [0.0, 1.0], "y": [0.12, 1.0]},
+            "camera": {"eye": camera_eye(s)},
+            "domain": {"x": [0.0, 1.0], "y": [0.16, 1.0]},  # the play buttons and the slider below it
         },
         height=760,
         margin={"l": 0, "r": 0, "t": 50, "b": 0},
@@ -204,6 +214,16 @@ def _layout(fig: go.Figure, plan: Plan, fractions: np.ndarray) -> None:
                       for i, f in enumerate(fractions)],
         }],
     )
+
+
+def camera_eye(s: Scenario) -> dict:
+    """The default camera: from the side of the start→target line (not along it, where the path hides itself),
+    from above; in plotly's scene units (map east, north, up), the y axis mirrored for pixel rows."""
+    de, dn = np.subtract(east_north(s.target_point, s.axes), east_north(s.start_point, s.axes))
+    if north_down(s):
+        dn = -dn  # plotly's y grows north-down here: the scene's own direction is the mirrored one
+    side = np.array([dn, -de]) / (np.hypot(de, dn) or 1.0)  # to the right of the direction of flight
+    return {"x": float(1.7 * side[0]), "y": float(1.7 * side[1]), "z": 0.9}
 
 
 def _metres(value: float) -> str:

@@ -12,7 +12,8 @@ import numpy as np  # noqa: E402
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from thetaplan.atomic import write_atomic  # noqa: E402
-from thetaplan.plots import axis_labels, east_north, uav_bands  # noqa: E402
+from thetaplan.plots import east_north, uav_bands  # noqa: E402
+from thetaplan.units import axis_labels, north_down  # noqa: E402
 from thetaplan.scenario import Scenario  # noqa: E402
 from thetaplan.simulate.metrics import closest_point_error, equal_time_error, logged  # noqa: E402
 from thetaplan.simulate.run import Flight  # noqa: E402
@@ -56,13 +57,13 @@ def trajectories_3d(flight: Flight, scenario: Scenario, names: list[str]):
     for n, name in enumerate(names):
         line, = ax.plot(*_enu(flight.trajectory.nodes[n], scenario.axes), "--", lw=1, label=f"{name} planned")
         ax.plot(*_enu(flown[:, n], scenario.axes), "-", lw=1.5, color=line.get_color(), label=f"{name} flown")
-    xlabel, ylabel = axis_labels(scenario.axes)
+    xlabel, ylabel = axis_labels(scenario)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_zlabel("z — up (m)")
     lower, upper = (np.array(_enu(b, scenario.axes)) for b in (scenario.bounds.lower, scenario.bounds.upper))
     ax.set_xlim(lower[0], upper[0])
-    ax.set_ylim(lower[1], upper[1])
+    ax.set_ylim(*sorted((lower[1], upper[1]), reverse=north_down(scenario)))
     ax.set_zlim(lower[2], upper[2])
     ax.set_box_aspect(upper - lower)
     ax.set_title(f"{scenario.name}: planned vs flown paths", parse_math=False)  # a "$" in a name is text
