@@ -215,3 +215,24 @@ def test_scene_3d_draws_the_paths_over_the_terrain(spso_plan):
     assert ax.computed_zorder is False
     path = next(line for line in ax.lines if line.get_label() == "uav1")
     assert all(path.zorder > c.zorder for c in ax.collections)
+
+
+# --- 5. export --end rtl --force does not call an uncertified RTL certified ---
+
+
+def test_export_notes_of_a_forced_rtl_do_not_contradict_the_verdict():
+    import dataclasses
+
+    from thetaplan.cli import _export_notes
+    from thetaplan.mission import LegConflict
+
+    certified = short_plan().with_mission(MissionSpec(end="rtl")).mission
+    assert certified.feasible, "the short path's RTL at 15 m is certified (nothing between target and home)"
+    lines = _export_notes(certified, 3)
+    assert lines[0].startswith("mission: end rtl (ardupilot), certified: clearance ≥ ")
+    assert lines[1] == "mission: set RTL_ALT = 1500 cm on every vehicle (the RTL was certified at that altitude)"
+    forced = dataclasses.replace(certified, clearance=-5.81, conflicts=[LegConflict(1, "RTL (item 15): return", 1,
+                                                                                    -5.81)])
+    lines = _export_notes(forced, 3)
+    assert "NOT certified" in lines[0] and "clearance is -5.81 m (need ≥ 0.5 m)" in lines[0]
+    assert "certified at that altitude" not in lines[1] and "NOT certified" in lines[1]

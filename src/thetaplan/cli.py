@@ -556,18 +556,29 @@ def export(
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
     _note_own_site(plan_file, scenario)
-    m = result.mission
-    status = "certified" if m.feasible else "NOT certified"
-    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
-    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
-                      f"leg{apart}", highlight=False, soft_wrap=True)
+    for line in _export_notes(result.mission, len(result.uavs)):
+        err_console.print(line, highlight=False, soft_wrap=True)
+    if not result.feasible:
+        err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
+
+
+def _export_notes(m, uavs: int) -> list[str]:
+    """What ``export`` says of the missions written: the verdict with the closest leg and approach, and for an RTL
+    end the parameter to set, certified or (with ``--force``) not."""
+    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if uavs > 1 else ""
+    if m.feasible:
+        lines = [f"mission: end {m.spec.end} ({m.spec.firmware}), certified: clearance ≥ {m.clearance:.2f} m on every "
+                 f"leg{apart}"]
+    else:
+        lines = [f"mission: end {m.spec.end} ({m.spec.firmware}), NOT certified (--force): the closest leg's clearance "
+                 f"is {m.clearance:.2f} m (need ≥ {m.required_clearance:g} m){apart}"]
     if m.spec.end == "rtl":
         param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
             f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
-        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
-                          highlight=False, soft_wrap=True)
-    if not result.feasible:
-        err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
+        why = "the RTL was certified at that altitude" if m.feasible else \
+            "the altitude modelled; the RTL is NOT certified there"
+        lines.append(f"mission: set {param} on every vehicle ({why})")
+    return lines
 
 
 # --- show ---
