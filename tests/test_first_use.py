@@ -236,3 +236,43 @@ def test_export_notes_of_a_forced_rtl_do_not_contradict_the_verdict():
     lines = _export_notes(forced, 3)
     assert "NOT certified" in lines[0] and "clearance is -5.81 m (need ≥ 0.5 m)" in lines[0]
     assert "certified at that altitude" not in lines[1] and "NOT certified" in lines[1]
+
+
+# --- 6. no finite bound: said in the site's terms ---
+
+
+def test_a_wall_of_zones_is_explained_in_the_sites_terms():
+    from thetaplan.corridors import find_corridors
+    from thetaplan.planner import build_problem
+
+    wall = [{"center": [50, y, 0], "radius": 6, "height": 40} for y in range(0, 101, 10)]  # a wall of zones
+    site = parse_scenario({
+        "name": "wall", "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]}, "start": [10, 50, 20],
+        "target": [90, 50, 20], "altitude": {"min": 10, "max": 30}, "obstacles": wall,
+        "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5}}, source="wall.yaml")
+    problem = build_problem(site, PlannerSettings.resolve(site))
+    bound = find_corridors(problem).bound
+    assert bound is not None and not np.isfinite(bound.length)
+    text = bound.describe(100.0, np.array([site.start_point, site.target_point]), 0.00017)
+    assert text.startswith("no lower bound: at z ") and "zones" in text and "wall across the bounds" in text
+    assert "J2 = 0.00017" in text and "footprints" not in text
+
+
+# --- 10. the summary's clearance says what it measures ---
+
+
+def test_clearance_of_a_path_over_a_roof_is_named_horizontal():
+    """5.5 m above a roof the certificate's clearance is the distance to the nearest side at the heights flown."""
+    from thetaplan.certificate import certify
+    from thetaplan.cli import _clearance_text
+
+    site = parse_scenario({
+        "name": "roof", "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]}, "start": [10, 50, 20],
+        "target": [90, 50, 20], "altitude": {"min": 10, "max": 30},
+        "obstacles": [{"polygon": [[40, 40], [60, 40], [60, 60], [40, 60]], "base": 0, "top": 14.5},
+                      {"center": [50, 80, 0], "radius": 4, "height": 40}],
+        "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5}}, source="roof.yaml")
+    cert = certify(np.array([[site.start_point, site.target_point]]), site)
+    assert cert.clearance == pytest.approx(26.0)  # to the tower's side; the roof 5.5 m below is not counted
+    assert _clearance_text(cert.clearance, 0.5) == ("26.00 m horizontally to the nearest obstacle side at the heights "
+                                                    "flown (need ≥ 0.5 m; roofs flown over do not count)")

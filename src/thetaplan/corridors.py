@@ -338,7 +338,10 @@ class LowerBound:
     def describe(self, length: float, nodes: np.ndarray, violation: float) -> str:
         """The optimality gap of a path in words: "within 0.6 % of the lower bound 109.6 m", or why not."""
         if not np.isfinite(self.length):
-            return "no route around the footprints: no finite bound"
+            return (f"no lower bound: at z {self.z_range[0]:g}-{self.z_range[1]:g} m the obstacles' zones (each "
+                    f"obstacle grown by the violation model's safe distance) join into a wall across the bounds "
+                    f"between start and target, so every path there enters a zone (this plan's J2 = "
+                    f"{violation:.2g}); a plan can still be collision-free, as the exact certificate decides")
         if not self.covers(nodes, violation):
             why = "has more violation" if violation > self.violation_limit else "leaves the altitudes"
             return (f"lower bound {self.length:.2f} m for paths within z {self.z_range[0]:g}-{self.z_range[1]:g} m "
