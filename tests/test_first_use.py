@@ -276,3 +276,24 @@ def test_clearance_of_a_path_over_a_roof_is_named_horizontal():
     assert cert.clearance == pytest.approx(26.0)  # to the tower's side; the roof 5.5 m below is not counted
     assert _clearance_text(cert.clearance, 0.5) == ("26.00 m horizontally to the nearest obstacle side at the heights "
                                                     "flown (need ≥ 0.5 m; roofs flown over do not count)")
+
+
+# --- 11. compare starts no more workers than runs or cores, and says so ---
+
+
+def test_worker_count_is_capped_by_runs_and_cores(monkeypatch):
+    from thetaplan import experiments
+
+    monkeypatch.setattr(experiments.os, "cpu_count", lambda: 8)
+    assert experiments.worker_count(40, 2) == 2
+    assert experiments.worker_count(100000, 1000) == 8
+    assert experiments.worker_count(None, 3) == 3 and experiments.worker_count(None) == 8
+    assert isinstance(experiments.make_backend(40, tasks=1), experiments.InProcess)
+    assert experiments.make_backend(100000, tasks=5).workers == 5
+
+
+def test_compare_says_how_many_workers_it_starts(tmp_path):
+    r = invoke(["compare", "--runs", "1", "--workers", "40", "--particles", "6", "--iterations", "3",
+                "--waypoints", "3", "--algorithms", "pso", "--out", tmp_path / "c", "-q"])
+    assert r.exit_code == 0, r.output
+    assert "--workers 40: starting 1 worker process(es), one per run at most (1)" in r.stderr

@@ -741,7 +741,7 @@ def compare(
     runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
     seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,
-    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process); never more than the runs or the cores.", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
     resume: Annotated[bool, typer.Option("--resume/--no-resume", help=(
         "Keep the finished runs in --out and do the rest, with the stored settings; an option that changes "
@@ -758,7 +758,7 @@ def compare(
     max_memory: MaxMemoryOption = None,
 ) -> None:
     """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
-    from thetaplan.experiments import Experiment, make_backend, remembered_options, run_compare
+    from thetaplan.experiments import Experiment, make_backend, remembered_options, run_compare, worker_count
     from thetaplan.scenario import load_scenario
 
     output = Output(as_json, quiet)
@@ -776,6 +776,10 @@ def compare(
         names = [a.strip() for a in names.split(",") if a.strip()]
     experiment = Experiment.resolve(site, names, options.pop("runs"), options.pop("seed"), **options)
     _check_compare_budget(experiment, workers, dask, max_memory)
+    tasks = experiment.runs * len(names)
+    if dask is None and workers is not None and worker_count(workers, tasks) < workers:
+        warn(f"--workers {workers}: starting {worker_count(workers, tasks)} worker process(es), one per run at most "
+             f"({tasks}) and at most one per core ({os.cpu_count() or 1})")
     t0 = time.perf_counter()
     total = experiment.runs * len(names)
     with progress_bar(total, "runs", output) as bar:
@@ -785,7 +789,8 @@ def compare(
             status = "" if record is None else f"{record.algorithm} #{record.index}: J={record.cost:.2f}"
             bar.update(task, completed=finished, status=status)
 
-        result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
+        result = run_compare(experiment, out, make_backend(workers, dask, tasks), resume=resume, force=force,
+                             progress=show)
     wall_s = time.perf_counter() - t0
     _print_compare(output, result.summary, result.written, wall_s)
     output.emit({"command": "compare", **result.summary, "written": [str(p) for p in result.written], "wall_s": wall_s})
@@ -795,10 +800,11 @@ def _check_compare_budget(experiment, workers: Optional[int], dask: Optional[str
     """Every local worker holds one run at a time: memory is the largest run's times the local workers; time is
     the sum of the runs spread over them."""
     import dataclasses
-    import os
+
+    from thetaplan.experiments import worker_count
 
     budgets = [_plan_budget(experiment.scenario, s) for s in experiment.settings]
-    local = 1 if dask is not None and dask != "local" else min(workers or os.cpu_count() or 1, experiment.runs * len(budgets))
+    local = 1 if dask is not None and dask != "local" else worker_count(workers, experiment.runs * len(budgets))
     largest = max(budgets, key=lambda b: b.bytes)
     seconds = sum(b.seconds for b in budgets) * experiment.runs / local
     _check_budget(dataclasses.replace(largest, what=f"the compare ({local} worker(s))", bytes=largest.bytes * local,
@@ -860,7 +866,7 @@ def benchmark(
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE planner setting for every run, e.g. violation=exact.", show_default=False)] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the report, figures and each scenario's compare.")] = Path("benchmark"),
     seed: Annotated[int, typer.Option(min=0, help="Root seed of tuning and held-out seeds.")] = 0,
-    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process); never more than the runs or the cores.", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
     resume: Annotated[bool, typer.Option("--resume", help="Keep the tuning and finished runs in --out and do the rest.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite a benchmark already in --out.")] = False,

@@ -353,11 +353,19 @@ def _sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def make_backend(workers: int | None = None, dask: str | None = None) -> Backend:
-    """The backend for ``--workers``/``--dask``: Dask if given, else a process pool (default: all cores)."""
+def worker_count(workers: int | None, tasks: int | None = None) -> int:
+    """The local worker processes to start for ``--workers`` (default: all cores): never more than the ``tasks``
+    to run nor than the cores (each run is CPU-bound: more processes would only share the cores)."""
+    cores = os.cpu_count() or 1
+    return max(1, min(workers or cores, cores, tasks if tasks is not None else cores))
+
+
+def make_backend(workers: int | None = None, dask: str | None = None, tasks: int | None = None) -> Backend:
+    """The backend for ``--workers``/``--dask``: Dask if given, else a process pool of :func:`worker_count`
+    processes."""
     if dask is not None:
         return Dask(dask, workers)
-    workers = workers or os.cpu_count() or 1
+    workers = worker_count(workers, tasks)
     return InProcess() if workers == 1 else ProcessPool(workers)
 
 
