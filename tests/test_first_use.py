@@ -297,3 +297,48 @@ def test_compare_says_how_many_workers_it_starts(tmp_path):
                 "--waypoints", "3", "--algorithms", "pso", "--out", tmp_path / "c", "-q"])
     assert r.exit_code == 0, r.output
     assert "--workers 40: starting 1 worker process(es), one per run at most (1)" in r.stderr
+
+
+# --- 12. init escapes its folder; a PNG named .tif; nodata; many findings ---
+
+
+def test_init_escapes_terminal_controls_in_its_folder(tmp_path):
+    folder = tmp_path / "a\x1b[31mb\nc"
+    folder.mkdir()
+    r = invoke(["init", folder])
+    assert r.exit_code == 0, r.output
+    assert "\x1b" not in r.output and r.stdout.count("\n") == 1
+    assert "a\\x1b[31mb\\nc" in r.stdout and "a\\x1b[31mb\\nc" in r.stderr
+
+
+def test_a_png_named_tif_is_one_error_line_without_rasterios_warning(tmp_path):
+    from PIL import Image
+
+    Image.fromarray(np.zeros((20, 20), dtype=np.uint8)).save(tmp_path / "dem.tif", format="PNG")
+    site = tmp_path / "site.yaml"
+    site.write_text(yaml.safe_dump({
+        "name": "png", "bounds": {"x": [0, 100], "y": [0, 100], "z": [0, 50]}, "start": [10, 10, 20],
+        "target": [90, 90, 20], "altitude": {"min": 10, "max": 30}, "terrain": {"dem": "dem.tif"},
+        "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5}}))
+    r = invoke(["validate", site])
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "terrain.dem: dem.tif has no CRS (it is a PNG file, not a GeoTIFF)" in r.stderr
+
+
+def test_unknown_terrain_is_named_not_given_as_minus_ten_million_metres():
+    from thetaplan.certificate import near_terrain
+    from thetaplan.terrain import UNKNOWN_HEIGHT
+
+    assert near_terrain(30.0 - UNKNOWN_HEIGHT) == "crosses DEM cells of unknown height (nodata or beyond the raster)"
+    assert near_terrain(0.25) == "comes within 0.25 m of the terrain"
+
+
+def test_many_findings_and_long_walls_are_summarised(capsys):
+    from thetaplan.cli import WARNINGS_SHOWN, report_findings
+    from thetaplan.diagnose import Finding, listed
+
+    assert listed(list(range(469))) == "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, … and 459 more]"
+    assert listed([3, 7]) == "[3, 7]"
+    report_findings([Finding("doubtful", "start", f"finding {i}") for i in range(469)], "thin.yaml")
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == WARNINGS_SHOWN + 1 and "and 459 more doubtful findings" in lines[-1]

@@ -13,6 +13,7 @@ import shapely
 
 from thetaplan.geometry import axis_distance, z_slab
 from thetaplan.scenario import Scenario
+from thetaplan.terrain import UNKNOWN_HEIGHT
 
 
 @dataclass(frozen=True)
@@ -61,11 +62,18 @@ class Certificate:
         parts = [f"{names[c.uav]} segment {c.segment}->{c.segment + 1} {_how_close(c.clearance)} obstacles[{c.obstacle}]"
                  + (f" ({self.obstacle_names[c.obstacle]})" if c.obstacle in self.obstacle_names else "")
                  for c in self.conflicts[:5]]
-        parts += [f"{names[g.uav]} segment {g.segment}->{g.segment + 1} comes within {g.height:.2f} m of the terrain"
-                  for g in self.ground[:5]]
+        parts += [f"{names[g.uav]} segment {g.segment}->{g.segment + 1} {near_terrain(g.height)}" for g in self.ground[:5]]
         parts += [f"{names[u]} node {i} lies outside the bounds or at/below ground" for u, i in self.out_of_bounds[:5]]
         more = len(self.conflicts) + len(self.ground) + len(self.out_of_bounds) - len(parts)
         return "; ".join(parts) + (f"; and {more} more" if more > 0 else "")
+
+
+def near_terrain(height: float) -> str:
+    """A segment's height bound over the DEM in words; the cells of unknown height (nodata, off the raster, given
+    :data:`~thetaplan.terrain.UNKNOWN_HEIGHT`) by name rather than as a height of about −10⁷ m."""
+    if height <= -0.5 * UNKNOWN_HEIGHT:
+        return "crosses DEM cells of unknown height (nodata or beyond the raster)"
+    return f"comes within {height:.2f} m of the terrain"
 
 
 def _how_close(clearance: float) -> str:

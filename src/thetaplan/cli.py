@@ -454,8 +454,8 @@ def init(
     check_target(target, "DIR")
     text = files("thetaplan").joinpath("data", "template.yaml").read_text(encoding="utf-8")
     written = write_text_atomic(target, text)
-    console.print(str(written), markup=False, highlight=False, soft_wrap=True)
-    err_console.print(f"next: thetaplan validate {written} && thetaplan plan {written}", markup=False, highlight=False,
+    say(str(written))
+    err_console.print(literal(f"next: thetaplan validate {written} && thetaplan plan {written}"), highlight=False,
                       soft_wrap=True)
 
 
@@ -903,6 +903,9 @@ def benchmark(
 # --- validate ---
 
 
+WARNINGS_SHOWN = 10  # doubtful findings printed one a line before the rest are counted
+
+
 def report_findings(findings, source: str) -> None:
     """Stop with exit 2 on a certain finding; print each doubtful one as a warning line on stderr."""
     from thetaplan.diagnose import refusal
@@ -910,8 +913,11 @@ def report_findings(findings, source: str) -> None:
     error = refusal(findings, source)
     if error is not None:
         raise error
-    for f in findings:
+    for f in findings[:WARNINGS_SHOWN]:
         warn(f"{source}: {f.field}: {f.problem}")
+    if len(findings) > WARNINGS_SHOWN:
+        warn(f"{source}: and {len(findings) - WARNINGS_SHOWN} more doubtful findings (thetaplan validate --json "
+             "lists them all)")
 
 
 @app.command()

@@ -125,6 +125,15 @@ def _weight_findings(settings: PlannerSettings) -> list[Finding]:
     return []
 
 
+LISTED = 10  # obstacle indices a finding names before it counts the rest
+
+
+def listed(indices: list[int]) -> str:
+    """Obstacle indices for a one-line message: all of them up to :data:`LISTED`, then how many more."""
+    shown = ", ".join(map(str, indices[:LISTED]))
+    return f"[{shown}]" if len(indices) <= LISTED else f"[{shown}, … and {len(indices) - LISTED} more]"
+
+
 def _wall_findings(scenario: Scenario) -> list[Finding]:
     """Obstacles that join into a wall across the space between start and target (horizontal connectivity of the
     union of discs and prism footprints): at every altitude the centroid can fly (certain), or across the band
@@ -133,12 +142,12 @@ def _wall_findings(scenario: Scenario) -> list[Finding]:
     full = _full_height_radii(scenario, box_lo[2], box_hi[2])
     wall = _barrier(scenario, full, box_lo, box_hi, True, _full_height_prisms(scenario, box_lo[2], box_hi[2]))
     if wall:
-        return [Finding("certain", "obstacles", f"obstacles {wall} form a wall from one side of the space to the "
+        return [Finding("certain", "obstacles", f"obstacles {listed(wall)} form a wall from one side of the space to the "
                         "other, too tall to fly over at any altitude the bounds allow: start and target are cut off")]
     band = _band_radii(scenario)
     wall = _barrier(scenario, band, box_lo, box_hi, False, _band_prisms(scenario))
     if wall:
-        return [Finding("doubtful", "obstacles", f"obstacles {wall} block the altitude band "
+        return [Finding("doubtful", "obstacles", f"obstacles {listed(wall)} block the altitude band "
                         f"[{scenario.altitude.min:g}, {scenario.altitude.max:g}] from one side of the space to the "
                         "other: the plan must leave the band or pass inside their safe radius")]
     return []

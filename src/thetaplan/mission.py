@@ -16,7 +16,7 @@ from typing import Callable, Literal, get_args
 
 import numpy as np
 
-from thetaplan.certificate import outside_site, segment_clearances
+from thetaplan.certificate import near_terrain, outside_site, segment_clearances
 from thetaplan.errors import InputError
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.scenario import Scenario
@@ -337,7 +337,7 @@ class MissionCertificate:
         out = [f"{names[c.uav]} leg '{c.label}' {_how_close(c.clearance, self.required_clearance)} obstacles"
                f"[{c.obstacle}]" for c in self.conflicts]
         out += [f"{names[u]} leg '{label}' leaves the bounds" for u, label in self.out_of_bounds]
-        out += [f"{names[u]} leg '{label}' comes within {h:.2f} m of the terrain" for u, label, h in self.ground]
+        out += [f"{names[u]} leg '{label}' {near_terrain(h)}" for u, label, h in self.ground]
         s = self.separation
         if s.distance < self.required_separation:
             out.append(f"{names[s.pair[0]]} and {names[s.pair[1]]} come {s.distance:.2f} m apart at t = {s.time:.1f} s "

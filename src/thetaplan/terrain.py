@@ -16,6 +16,7 @@ the clearance of straight segments over the surface from below, exactly: it visi
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -135,7 +136,7 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     ``axes``: ``ENU`` (x east) or ``NEU`` (x north). ``floor``: heights below it are raised to it.
     """
     import rasterio
-    from rasterio.errors import RasterioIOError
+    from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
     field = "terrain.dem"
     if not path.exists():
@@ -143,12 +144,14 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     if not path.is_file():  # a folder, FIFO or device: rasterio could block on it or read forever
         raise InputError(source, field, f"DEM file {str(path)!r} is not a regular file")
     try:
-        with rasterio.open(path) as dem:
-            if dem.width * dem.height > MAX_DEM_CELLS:
-                raise InputError(source, field, f"{path.name} has {dem.width:,} × {dem.height:,} cells, at most "
-                                 f"{MAX_DEM_CELLS:,}: crop or resample it to the site")
-            heights = dem.read(1, masked=True).astype(np.float64)
-            transform, crs, rows = dem.transform, dem.crs, dem.height
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)  # a missing CRS is our own one-line error below
+            with rasterio.open(path) as dem:
+                if dem.width * dem.height > MAX_DEM_CELLS:
+                    raise InputError(source, field, f"{path.name} has {dem.width:,} × {dem.height:,} cells, at most "
+                                     f"{MAX_DEM_CELLS:,}: crop or resample it to the site")
+                heights = dem.read(1, masked=True).astype(np.float64)
+                transform, crs, rows, driver = dem.transform, dem.crs, dem.height, dem.driver
     except (RasterioIOError, ValueError) as exc:
         raise InputError(source, field, f"{path.name} is not a readable raster (GeoTIFF): {str(exc)[:80]}") from None
     values = heights.filled(np.nan)
@@ -158,7 +161,8 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     if frame == "pixels":
         return TerrainGrid(values, np.array([[1.0, 0.0, -1.0], [0.0, 1.0, -1.0]]), sampling)
     if crs is None:
-        raise InputError(source, field, f"{path.name} has no CRS: use terrain.frame: pixels, or give it one")
+        kind = "" if driver == "GTiff" else f" (it is a {driver} file, not a GeoTIFF)"
+        raise InputError(source, field, f"{path.name} has no CRS{kind}: use terrain.frame: pixels, or give it one")
     if not crs.is_projected:
         raise InputError(source, field, f"{path.name} is in a geographic CRS ({crs.to_string()}), not in metres: "
                          "reproject it to a projected CRS first (e.g. gdalwarp -t_srs EPSG:326xx)")
