@@ -18,7 +18,7 @@ import numpy as np
 from thetaplan.corridors import find_corridors
 from thetaplan.encoding import nodes_to_particles
 from thetaplan.planner import PlannerSettings, build_problem
-from thetaplan.scenario import load_scenario
+from thetaplan.site.load import load_scenario
 
 
 def cma_run(problem, x0_unit: np.ndarray, sigma0: float, evaluations: int, seed: int) -> tuple[np.ndarray, float]:

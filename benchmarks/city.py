@@ -32,9 +32,10 @@ import numpy as np
 import yaml
 from pyproj import Transformer
 
-from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import plan
-from thetaplan.scenario import Origin, load_scenario
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.load import load_scenario
+from thetaplan.site.schema import Origin
 
 ORIGIN = {"lat": -33.87, "lon": 151.2, "alt": 0.0}
 UTM = "EPSG:32756"  # UTM zone 56 south, the origin's

@@ -14,7 +14,8 @@ from thetaplan.certificate import certify
 from thetaplan.formation import uav_paths
 from thetaplan.optimizers import get_algorithm
 from thetaplan.planner import PlannerSettings, build_problem
-from thetaplan.scenario import Scenario, load_scenario
+from thetaplan.site.load import load_scenario
+from thetaplan.site.schema import Scenario
 
 SCENARIOS = Path(__file__).parent / "scenarios"
 PUBLISHED = Path(__file__).resolve().parent / "results"  # tracked: the numbers the docs quote

@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from thetaplan.cost import CostTerms
-from thetaplan.scenario import Weights
 from thetaplan.formation import formation_radius
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Weights
+from thetaplan.site.schema import Scenario
 
 
 def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:

@@ -15,10 +15,10 @@ import time
 import numpy as np
 
 from thetaplan.planner import plan, read_plan
-from thetaplan.scenario import load_scenario
 from thetaplan.simulate import SimParams, simulate
 from thetaplan.simulate.run import fly
 from thetaplan.simulate.trajectory import TrajectoryParams
+from thetaplan.site.load import load_scenario
 
 
 def main() -> None:

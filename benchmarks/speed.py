@@ -38,10 +38,11 @@ from reference_cost import ReferenceCost  # noqa: E402
 
 from thetaplan.cost import PathCost  # noqa: E402
 from thetaplan.kernels.policy import KERNEL_ENV, numba_available  # noqa: E402
-from thetaplan.scenario import Weights  # noqa: E402
 from thetaplan.optimizers import get_algorithm  # noqa: E402
 from thetaplan.problem import PathProblem  # noqa: E402
-from thetaplan.scenario import Scenario, load_scenario, parse_scenario  # noqa: E402
+from thetaplan.site.load import load_scenario, parse_scenario
+from thetaplan.site.schema import Weights  # noqa: E402
+from thetaplan.site.schema import Scenario  # noqa: E402
 
 BACKENDS = ["reference", "numpy"] + (["numba"] if numba_available() else [])
 MODELS = ("paper", "exact")
@@ -305,7 +306,7 @@ def startup() -> dict:
     the first plan, which compiles the optimisers' updates into the cache, and the next)."""
     if not numba_available():
         return {}
-    snippet = ("import time; t = time.perf_counter(); import numpy as np; from thetaplan.scenario import load_scenario;"
+    snippet = ("import time; t = time.perf_counter(); import numpy as np; from thetaplan.site.load import load_scenario;"
                "from thetaplan.cost import PathCost; c = PathCost(load_scenario(), kernel='numba');"
                "c(np.full((100, 12, 3), 30.0)); print(time.perf_counter() - t)")
     out = {}

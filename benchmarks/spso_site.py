@@ -16,10 +16,10 @@ import time
 
 import numpy as np
 
-from thetaplan.kernels.policy import KERNEL_ENV
 from thetaplan.cost_spso import SpsoCost
+from thetaplan.kernels.policy import KERNEL_ENV
 from thetaplan.planner import PlannerSettings, build_problem, plan
-from thetaplan.scenario import embedded_scenario_path, load_scenario
+from thetaplan.site.load import embedded_scenario_path, load_scenario
 
 
 def kernel_seconds(problem, kernel: str, particles: int, calls: int) -> float:

@@ -10,7 +10,7 @@ from typing import Any
 
 import yaml
 
-from thetaplan.scenario import embedded_scenario_path
+from thetaplan.site.load import embedded_scenario_path
 
 
 def bridge_data() -> dict[str, Any]:

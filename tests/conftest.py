@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from thetaplan.scenario import load_scenario, parse_scenario
+from thetaplan.site.load import load_scenario, parse_scenario
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from thetaplan.planner import plan
-from thetaplan.scenario import load_scenario
+from thetaplan.site.load import load_scenario
 
 HERE = Path(__file__).parent
 SCENARIOS = HERE.parent / "benchmarks" / "scenarios"

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from badfiles import bridge_data, dumps, write
 from thetaplan.cli import app
 from thetaplan.planner import plan
-from thetaplan.scenario import load_scenario
+from thetaplan.site.load import load_scenario
 
 runner = CliRunner()
 NAN, INF = math.nan, math.inf

@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 import thetaplan
 from thetaplan import PlannerSettings
 from thetaplan.cli import app
-from thetaplan.scenario import load_scenario
+from thetaplan.site.load import load_scenario
 
 runner = CliRunner()
 COMMANDS = ["plan", "init", "export", "show", "simulate", "compare", "validate"]

@@ -11,10 +11,10 @@ from thetaplan.corridors import (
     visibility_graph, zone_radius,
 )
 from thetaplan.cost import PathCost
-from thetaplan.formation import uav_paths
 from thetaplan.encoding import nodes_to_particles
+from thetaplan.formation import uav_paths
 from thetaplan.planner import PlannerSettings, build_problem, fallback_to_corridor, plan, seed_population
-from thetaplan.scenario import parse_scenario
+from thetaplan.site.load import parse_scenario
 
 TALL = [{"center": [50, 50, 0], "radius": 4, "height": 50}]  # through the whole band: never flown over
 

@@ -8,7 +8,8 @@ import pytest
 from conftest import segment, tiny_site
 from thetaplan.cost import PathCost, subdivide
 from thetaplan.kernels.policy import numba_available
-from thetaplan.scenario import Weights, parse_scenario
+from thetaplan.site.load import parse_scenario
+from thetaplan.site.schema import Weights
 
 
 def cost(site, model="paper", subdivisions=1):

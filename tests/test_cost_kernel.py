@@ -10,11 +10,11 @@ import pytest
 
 from thetaplan import cost as cost_module
 from thetaplan.cost import PathCost
+from thetaplan.errors import InputError
 from thetaplan.kernels import policy
 from thetaplan.kernels.policy import KERNEL_ENV, numba_available, resolve_kernel
-from thetaplan.scenario import Weights
-from thetaplan.errors import InputError
-from thetaplan.scenario import parse_scenario
+from thetaplan.site.load import parse_scenario
+from thetaplan.site.schema import Weights
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from reference_cost import ReferenceCost  # noqa: E402
@@ -211,7 +211,7 @@ def test_empty_swarm_and_integer_nodes(kernel):
 from test_polygons import CONCAVE, COURTYARD, SQUARE, prism_site, star  # noqa: E402
 
 from thetaplan.cost import _prism_pairs, subdivide  # noqa: E402
-from thetaplan.polygons import prism_table  # noqa: E402
+from thetaplan.site.polygons import prism_table  # noqa: E402
 
 BLOCK = prism_site([{"polygon": SQUARE, "top": 20}])  # m = r_Q + r_F = 1.5
 

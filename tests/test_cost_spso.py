@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import rasterio
 
-from thetaplan.kernels.policy import numba_available
 from thetaplan.cost_spso import SpsoCost
+from thetaplan.kernels.policy import numba_available
 from thetaplan.planner import plan
-from thetaplan.scenario import embedded_scenario_path, load_scenario
+from thetaplan.site.load import embedded_scenario_path, load_scenario
 
 SITE = "christmas-island-spso"
 # README facts: start/end (x, y, z above ground), band, threats (x, y, R), drone size 1, danger distance 10.

@@ -13,12 +13,12 @@ from typer.testing import CliRunner
 
 from badfiles import bridge_data, write
 from thetaplan.certificate import certify
-from thetaplan.cost import PathCost
 from thetaplan.cli import app
+from thetaplan.cost import PathCost
 from thetaplan.diagnose import certain, diagnose
 from thetaplan.formation import uav_paths
 from thetaplan.planner import PlannerSettings
-from thetaplan.scenario import load_scenario, parse_scenario
+from thetaplan.site.load import load_scenario, parse_scenario
 
 runner = CliRunner()
 

@@ -11,9 +11,10 @@ from thetaplan.cost import path_length
 from thetaplan.errors import InputError
 from thetaplan.export import FORMATS, ExportOptions, export, parse_formats, render
 from thetaplan.mission import uav_speeds
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import parse_scenario
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.load import parse_scenario
 
 # A hand-made centroid path around the bridge's obstacles (checked feasible in the fixture).
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)

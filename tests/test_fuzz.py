@@ -31,7 +31,7 @@ from thetaplan.cli import app
 from thetaplan.diagnose import diagnose
 from thetaplan.errors import InputError
 from thetaplan.planner import PlannerSettings, plan, read_plan
-from thetaplan.scenario import load_scenario
+from thetaplan.site.load import load_scenario
 
 pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")  # an overflow warning is a bug too
 

@@ -3,8 +3,8 @@ import pytest
 from pyproj import Geod
 
 from thetaplan.errors import InputError
-from thetaplan.geodesy import LocalFrame
-from thetaplan.scenario import Origin
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Origin
 
 GEOD = Geod(ellps="WGS84")
 SITE_SW = (-33.87601, 151.191182)  # the paper's operation space, south-west corner (= the bridge origin)

@@ -16,10 +16,11 @@ import yaml
 from typer.testing import CliRunner
 
 from badfiles import bridge_data, write
-from thetaplan import scenario as scenario_module
 from thetaplan.cli import app
-from thetaplan.planner import plan, site_digest
-from thetaplan.scenario import load_scenario, parse_scenario
+from thetaplan.planner import plan
+from thetaplan.plans import site_digest
+from thetaplan.site import readers
+from thetaplan.site.load import embedded_scenario_path, load_scenario, parse_scenario
 
 runner = CliRunner()
 FAST = ["--particles", "4", "--iterations", "2"]
@@ -257,16 +258,16 @@ def test_progress_lines_without_a_terminal(tmp_path, monkeypatch):
 
 
 def test_a_huge_yaml_list_is_refused_before_it_is_built(tmp_path, monkeypatch):
-    monkeypatch.setattr(scenario_module, "MAX_VALUES", 1000)
+    monkeypatch.setattr(readers, "MAX_VALUES", 1000)
     built = []
-    monkeypatch.setattr(scenario_module.yaml, "load", lambda *a, **k: built.append(1))
+    monkeypatch.setattr(readers.yaml, "load", lambda *a, **k: built.append(1))
     site = tmp_path / "big.yaml"
     site.write_text("name: x\nflow: [" + ",".join(["1"] * 5000) + "]\n")
     assert "holds more than 1,000 values" in one_error(invoke("validate", site)) and not built
 
 
 def test_a_large_json_file_gets_no_hint_about_yaml_aliases(tmp_path, monkeypatch):
-    monkeypatch.setattr(scenario_module, "MAX_VALUES", 1000)
+    monkeypatch.setattr(readers, "MAX_VALUES", 1000)
     site = tmp_path / "big.json"
     site.write_text(json.dumps({"name": "x", "flow": [1] * 5000}))
     line = one_error(invoke("validate", site))
@@ -274,7 +275,7 @@ def test_a_large_json_file_gets_no_hint_about_yaml_aliases(tmp_path, monkeypatch
 
 
 def test_duplicate_keys_are_refused_naming_the_key_and_both_lines(tmp_path):
-    text = (Path(scenario_module.embedded_scenario_path())).read_text()
+    text = (Path(embedded_scenario_path())).read_text()
     first = next(i for i, line in enumerate(text.splitlines(), 1) if line.startswith("start:"))
     site = tmp_path / "site.yaml"
     site.write_text(text + "start: [40, 8, 30]\n")
@@ -292,7 +293,7 @@ def test_duplicate_keys_are_refused_naming_the_key_and_both_lines(tmp_path):
 
 
 def test_yaml_merge_keys_still_override():
-    assert yaml.load("a: &a {x: 1}\nb:\n  <<: *a\n  x: 2\n", Loader=scenario_module._YamlLoader)["b"] == {"x": 2}
+    assert yaml.load("a: &a {x: 1}\nb:\n  <<: *a\n  x: 2\n", Loader=readers._YamlLoader)["b"] == {"x": 2}
 
 
 # --- 13, 14, 16. trust in files the user can edit, and concurrency ------------------------------------------------

@@ -17,7 +17,7 @@ from large_input import large_scenario  # noqa: E402
 
 from thetaplan.diagnose import diagnose  # noqa: E402
 from thetaplan.planner import plan  # noqa: E402
-from thetaplan.scenario import parse_scenario  # noqa: E402
+from thetaplan.site.load import parse_scenario  # noqa: E402
 
 PEAK_LIMIT = 400 * 2**20  # bytes; unchunked, the violation's (particles, segments, obstacles, 3) array alone is 714 MiB
 

@@ -14,8 +14,9 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.diagnose import diagnose
-from thetaplan.geodesy import LocalFrame
-from thetaplan.scenario import Obstacle, Origin, Prism, load_scenario
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.load import load_scenario
+from thetaplan.site.schema import Obstacle, Origin, Prism
 
 runner = CliRunner()
 ORIGIN = {"lat": -33.87601, "lon": 151.191182, "alt": 0.0}
@@ -264,7 +265,7 @@ def test_a_building_on_unknown_ground_is_refused(tmp_path):
 
 
 def test_a_map_file_with_too_many_features_is_refused(tmp_path, monkeypatch):
-    import thetaplan.mapfiles as mapfiles
+    import thetaplan.site.mapfiles as mapfiles
 
     monkeypatch.setattr(mapfiles, "MAX_FEATURES", 2)
     geojson(tmp_path, BUILDINGS)

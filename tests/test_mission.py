@@ -3,12 +3,12 @@ import pytest
 
 from thetaplan.mission import (
     ARDUPILOT, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, PX4,
-    Item, MissionSpec, certify_missions, certify_plan, fly, mission_items, plan_missions, safe_ends, start_holds,
+    Item, MissionSpec, certify_missions, certify_plan, fly, mission_items, safe_ends, start_holds, uav_missions,
 )
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
-from thetaplan.scenario import parse_scenario
 from thetaplan.separation import closest_approach, min_separation
+from thetaplan.site.load import parse_scenario
 
 HOME = (0.0, 0.0, 0.0)
 # A hand-made centroid path around the bridge's obstacles (the same as tests/test_export.py's).
@@ -119,7 +119,7 @@ def test_heading_formation_turns_and_stays_separated(bridge):
     data["formation"]["orientation"] = "heading"
     turning = parse_scenario(data)
     paths = uav_paths(DETOUR, turning.offsets, "heading")
-    missions = plan_missions(["a", "b", "c"], paths, MissionSpec())
+    missions = uav_missions(["a", "b", "c"], paths, MissionSpec())
     cert = certify_missions(missions, turning, MissionSpec())
     assert cert.feasible and cert.separation.distance >= 2 * 0.5 + 1.0
     # Every pair keeps its distance at all breakpoints of the path part, where the rigid shape holds.

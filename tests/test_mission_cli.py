@@ -8,8 +8,9 @@ from shapely.geometry import LineString, Point
 from typer.testing import CliRunner
 
 from thetaplan.cli import app
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import PlannerSettings, make_plan, read_plan
+from thetaplan.planner import PlannerSettings, read_plan
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
 
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
 
@@ -53,7 +54,7 @@ def test_plan_with_an_unsafe_end_writes_the_plan_marked_and_exits_3(tmp_path):
     assert "--end rtl --rtl-alt 15: the mission is NOT collision-free (written to" in " ".join(result.output.split())
     doc = json.loads(out.read_text())
     assert doc["feasible"] is True and doc["mission"]["certified"] is False and doc["mission"]["end"] == "rtl"
-    assert read_plan(out).mission.spec.end == "rtl"
+    assert read_plan(out).mission_certificate.spec.end == "rtl"
     ok = run("plan", "--particles", "40", "--iterations", "60", "--out", tmp_path / "ok.json")
     assert ok.exit_code == 0, ok.output
     mission = json.loads((tmp_path / "ok.json").read_text())["mission"]

@@ -19,8 +19,9 @@ from pyproj import Transformer
 
 from thetaplan.export import render
 from thetaplan.export import ExportOptions
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import load_scenario, parse_scenario
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.load import load_scenario, parse_scenario
 
 HERE = Path(__file__).parent
 RECORDED = json.loads((HERE / "data" / "recorded_plans.json").read_text())
@@ -177,7 +178,7 @@ def test_exported_missions_rebuilt_from_the_files_are_safe(record):
     certified = []
     for end, rtl_alt in ends(scenario):
         spec = ExportOptions(end=end, rtl_alt=rtl_alt)
-        verdict = plan.with_mission(spec).mission.feasible
+        verdict = plan.with_mission(spec).mission_certificate.feasible
         files = render(plan, ["waypoints", "plan"], spec)
         waypoints = [rows_of_waypoints(t) for name, t in sorted(files.items()) if name.endswith(".waypoints")]
         plans = [rows_of_plan(t) for name, t in sorted(files.items()) if name.endswith(".plan")]

@@ -10,8 +10,9 @@ import pytest
 
 from badfiles import bridge_data
 from thetaplan.errors import InputError
-from thetaplan.planner import PlannerSettings, check_plan_matches, plan, read_plan
-from thetaplan.scenario import parse_scenario
+from thetaplan.planner import PlannerSettings, plan, read_plan
+from thetaplan.plans import check_plan_matches
+from thetaplan.site.load import parse_scenario
 
 SMALL = dict(particles=20, iterations=25)
 

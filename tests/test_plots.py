@@ -8,8 +8,8 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from thetaplan import PlannerSettings, plan
-from thetaplan.planner import make_plan
 from thetaplan.cli import app
+from thetaplan.plans import make_plan
 from thetaplan.plots import FIGURES, distance_along, paper_safe_radius, uav_bands, write_figures
 from thetaplan.viewer import figure, positions_at, write_html
 

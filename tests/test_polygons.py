@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import shapely
 
-from thetaplan.polygons import PR, PX, PY, depth, inside, prism_table, segment_footprint
-from thetaplan.scenario import parse_scenario
+from thetaplan.site.load import parse_scenario
+from thetaplan.site.polygons import PR, PX, PY, depth, inside, prism_table, segment_footprint
 
 SQUARE = [[40, 40], [60, 40], [60, 60], [40, 60]]
 

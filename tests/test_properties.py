@@ -18,7 +18,7 @@ from thetaplan.encoding import HALF_PI, decode, encode, nodes_to_particles, part
 from thetaplan.formation import rotation_matrix
 from thetaplan.optimizers import PSO, ThetaPSO
 from thetaplan.planner import plan, read_plan
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Scenario
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(-1e4, 1e4, allow_nan=False, allow_infinity=False)

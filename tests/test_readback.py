@@ -9,9 +9,10 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.export import export
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import Origin
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Origin
 
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
 TAB = "\t"
@@ -126,8 +127,8 @@ def test_missions_over_terrain_read_back_as_they_were_written(alt_frame, tmp_pat
     on the ground, take-off climbs from it)."""
     from thetaplan.export import ExportOptions
     from thetaplan.export.readback import read_mission
-    from thetaplan.mission import ARDUPILOT, fly, plan_missions
-    from thetaplan.scenario import embedded_scenario_path, load_scenario
+    from thetaplan.mission import ARDUPILOT, fly, uav_missions
+    from thetaplan.site.load import embedded_scenario_path, load_scenario
 
     site = load_scenario(embedded_scenario_path("christmas-island"))
     centroid = np.linspace(site.start_point, site.target_point, 5)
@@ -137,7 +138,7 @@ def test_missions_over_terrain_read_back_as_they_were_written(alt_frame, tmp_pat
     (path,) = export(plan, ["waypoints"], tmp_path, options)
     back = read_mission(path, LocalFrame.of(site), site.ground_height)
     rebuilt = fly(back.name, back.home, back.items, ARDUPILOT, ground=site.ground_height)
-    (model,) = plan_missions(plan.names, plan.paths, options, site.ground_height)
+    (model,) = uav_missions(plan.names, plan.paths, options, site.ground_height)
     assert [leg.label for leg in rebuilt.legs] == [leg.label for leg in model.legs]
     np.testing.assert_allclose([leg.end for leg in rebuilt.legs], [leg.end for leg in model.legs], atol=0.01)
     assert rebuilt.legs[-1].end[2] == pytest.approx(site.ground_height(centroid[-1, :2]), abs=0.01)

@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from thetaplan.errors import InputError
-from thetaplan.scenario import embedded_scenario_path, load_scenario
+from thetaplan.site.load import embedded_scenario_path, load_scenario
 
 TOML = """
 name = "tiny"

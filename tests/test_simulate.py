@@ -11,7 +11,8 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.formation import rotation_matrix, uav_paths
-from thetaplan.planner import PlannerSettings, make_plan, plan
+from thetaplan.planner import PlannerSettings, plan
+from thetaplan.plans import make_plan
 from thetaplan.simulate import SimParams, simulate
 from thetaplan.simulate.control import FormationControlParams, fit_formation, formation_correction, formation_errors
 from thetaplan.simulate.dynamics import GRAVITY, BuiltinEngine, PositionGains, VehicleParams
@@ -233,7 +234,7 @@ def test_a_plan_with_a_mission_is_flown_from_take_off_to_landing(bridge):
     params = SimParams(trajectory=TrajectoryParams(hold=0.5, settle=2.0), gps=QUIET_GPS)
     flight = simulate(made, params)
     assert {RETURNING, LANDED} <= set(np.unique(flight.phase))
-    m = flight_metrics(flight, made.scenario, made.names, made.mission)
+    m = flight_metrics(flight, made.scenario, made.names, made.mission_certificate)
     assert m["whole_mission"] and m["landed"] and m["completed"] and m["collision_free"]
     np.testing.assert_allclose(flight.flown_p[-1, :, :2], paths[:, 0, :2], atol=0.2)  # back home
     assert m["planned_mission"]["certified"] and m["min_inter_uav_distance"] >= 2 * bridge.formation.uav_radius

@@ -6,9 +6,10 @@ import pytest
 
 from thetaplan.export import ExportOptions, render
 from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_TERRAIN_ALT
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import embedded_scenario_path, load_scenario
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.load import embedded_scenario_path, load_scenario
 
 CHRISTMAS_ISLAND = {"lat": (-10.58, -10.41), "lon": (105.53, 105.72)}  # the island's bounding box, degrees
 
@@ -45,7 +46,7 @@ def test_the_local_frame_is_the_dems_grid_and_round_trips(metres):
 
 def test_pixels_cannot_be_placed_on_earth(pixels):
     from thetaplan.errors import InputError
-    from thetaplan.scenario import Origin
+    from thetaplan.site.schema import Origin
 
     with pytest.raises(InputError, match="cannot be placed on Earth"):
         LocalFrame.of(pixels.model_copy(update={"origin": Origin(lat=-10.5, lon=105.6)}))

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from thetaplan.planner import build_problem, plan, PlannerSettings
+from thetaplan.planner import PlannerSettings, build_problem, plan
 from thetaplan.problem import SphericalProblem, centroid_box
 from thetaplan.spherical import SphericalFrame, clipped_walk
 
@@ -95,7 +95,7 @@ def test_spherical_problem_on_the_bridge(bridge):
 
 def test_spherical_problem_over_terrain_keeps_nodes_in_the_band_above_the_ground():
     """SPSO's own site: heights above the DEM, band 100..200 above the ground, map = the DEM's pixels."""
-    from thetaplan.scenario import embedded_scenario_path, load_scenario
+    from thetaplan.site.load import embedded_scenario_path, load_scenario
 
     site = load_scenario(embedded_scenario_path("christmas-island-spso"))
     problem = build_problem(site, PlannerSettings.resolve(site, algorithm="spso-paper", init="uniform"))

@@ -93,6 +93,26 @@ def test_the_package_has_no_import_cycle():
 def test_the_bottom_layers_do_not_reach_up():
     graph = import_graph()
     upper = {"thetaplan.cost", "thetaplan.problem", "thetaplan.planner", "thetaplan.optimizers", "thetaplan.cli"}
-    for low in ("thetaplan.scenario", "thetaplan.formation", "thetaplan.geometry", "thetaplan.kernels.table",
-                "thetaplan.kernels.policy", "thetaplan.kernels.cost_numba", "thetaplan.kernels.updates_numba"):
+    site = [name for name in graph if name.startswith("thetaplan.site")]
+    for low in (*site, "thetaplan.formation", "thetaplan.kernels.table", "thetaplan.kernels.policy",
+                "thetaplan.kernels.cost_numba", "thetaplan.kernels.updates_numba"):
         assert not graph[low] & upper, f"{low} imports {graph[low] & upper}"
+
+
+def reached(graph: dict[str, set[str]], start: str) -> set[str]:
+    """Every module ``start`` imports, directly or through others."""
+    seen, todo = set(), [start]
+    while todo:
+        for nxt in graph[todo.pop()] - seen:
+            seen.add(nxt)
+            todo.append(nxt)
+    return seen
+
+
+def test_the_plan_and_its_consumers_do_not_import_the_optimisers():
+    """Export, plots, the viewer and the simulator work on a :class:`thetaplan.plans.Plan`, not on the planner."""
+    graph = import_graph()
+    consumers = [name for name in graph if name.startswith(("thetaplan.export", "thetaplan.simulate"))]
+    for name in ("thetaplan.plans", "thetaplan.plots", "thetaplan.viewer", *consumers):
+        bad = {m for m in reached(graph, name) if m.startswith(("thetaplan.optimizers", "thetaplan.planner"))}
+        assert not bad, f"{name} imports {sorted(bad)}"

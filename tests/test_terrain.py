@@ -11,13 +11,13 @@ from affine import Affine
 
 from thetaplan.certificate import certify
 from thetaplan.cost import PathCost
-from thetaplan.kernels.policy import numba_available
-from thetaplan.scenario import Weights
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
+from thetaplan.kernels.policy import numba_available
 from thetaplan.planner import plan
-from thetaplan.scenario import parse_scenario
-from thetaplan.terrain import UNKNOWN_HEIGHT
+from thetaplan.site.load import parse_scenario
+from thetaplan.site.schema import Weights
+from thetaplan.site.terrain import UNKNOWN_HEIGHT
 
 KERNELS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(not numba_available(), reason="no numba"))]
 WEST, NORTH, PIXEL = 500_000.0, 4_000_100.0, 10.0  # EPSG:32633 (UTM 33N): a 10 × 10 raster of 10 m pixels
@@ -202,7 +202,8 @@ def test_no_lower_bound_over_terrain_and_the_plan_says_so(slope):
 
 def test_figures_and_viewer_draw_the_terrain(slope):
     from thetaplan import plots, viewer
-    from thetaplan.planner import PlannerSettings, make_plan
+    from thetaplan.planner import PlannerSettings
+    from thetaplan.plans import make_plan
 
     centroid = np.linspace(slope.start_point, slope.target_point, 4)
     p = make_plan(slope, PlannerSettings(), centroid, np.zeros(0), 0, 0.0, "test")

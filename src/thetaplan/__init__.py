@@ -9,8 +9,8 @@ __version__ = "0.1.0"
 __all__ = ["InputError", "Plan", "PlannerSettings", "Scenario", "load_scenario", "plan", "read_plan"]
 
 # Imported on first use (PEP 562), so that ``python -m thetaplan`` can handle a Ctrl-C while numpy and numba load.
-_HOME = {"InputError": "errors", "Plan": "planner", "PlannerSettings": "planner", "plan": "planner",
-         "read_plan": "planner", "Scenario": "scenario", "load_scenario": "scenario"}
+_HOME = {"InputError": "errors", "Plan": "plans", "PlannerSettings": "planner", "plan": "planner",
+         "read_plan": "planner", "Scenario": "site.schema", "load_scenario": "site.load"}
 
 
 def __getattr__(name: str) -> Any:

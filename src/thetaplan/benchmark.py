@@ -35,12 +35,12 @@ from thetaplan.errors import InputError
 from thetaplan.experiments import (
     Backend, Comparison, Experiment, RunRecord, RunSpec, finite_json, run_compare, run_one, run_seed,
 )
+from thetaplan.encoding import HALF_PI
 from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm
 from thetaplan.optimizers.peers import require
-from thetaplan.encoding import HALF_PI
 from thetaplan.optimizers.swarm import PAPER_THETA_PSO, PSOParams
 from thetaplan.planner import PlannerSettings
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Scenario
 
 BENCHMARK_FORMAT = "thetaplan-benchmark/1"
 DEFAULT_PLANNER = "graph+theta-pso+cma-polish"  # the planner's default (thetaplan.planner.PlannerSettings)
@@ -490,7 +490,7 @@ def like_for_like(scenario: Scenario, out: str | Path, backend_factory: Callable
 def load_scenarios(paths: Sequence[str]) -> list[Scenario]:
     """Scenario files; a name that is no file but an embedded scenario (``bridge``, ``christmas-island-spso``) is
     that one; none given: the bridge."""
-    from thetaplan.scenario import embedded_scenario_path, load_scenario
+    from thetaplan.site.load import embedded_scenario_path, load_scenario
 
     def path(p: str) -> str | Path:
         embedded = embedded_scenario_path(p)

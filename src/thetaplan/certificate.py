@@ -1,8 +1,8 @@
 """The exact collision certificate of a plan: every UAV segment against every obstacle and over the terrain's every
 cell, no sampling; and where each UAV leaves the altitude band (reported, not a collision).
 
-Cylinders in closed form (:mod:`thetaplan.geometry`); polygon prisms by shapely's segment-to-polygon distance, so the
-certificate shares no code with the cost kernels' prism geometry (:mod:`thetaplan.polygons`)."""
+Cylinders in closed form (:mod:`thetaplan.site.geometry`); polygon prisms by shapely's segment-to-polygon distance, so the
+certificate shares no code with the cost kernels' prism geometry (:mod:`thetaplan.site.polygons`)."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import shapely
 
-from thetaplan.geometry import axis_distance, z_slab
-from thetaplan.scenario import Scenario
+from thetaplan.site.geometry import axis_distance, z_slab
+from thetaplan.site.schema import Scenario
 
 
 @dataclass(frozen=True)
@@ -152,7 +152,7 @@ def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:
 
 def segment_heights(paths: np.ndarray, scenario: Scenario) -> np.ndarray | None:
     """A lower bound of each UAV segment's height above the DEM's surface, exact to its cells
-    (:meth:`thetaplan.terrain.TerrainGrid.segment_clearance`: every cell crossed): ``(N, L, 3)`` → ``(N, L − 1)``;
+    (:meth:`thetaplan.site.terrain.TerrainGrid.segment_clearance`: every cell crossed): ``(N, L, 3)`` → ``(N, L − 1)``;
     None on flat ground, where the nodes' z > 0 suffices (segments are straight)."""
     grid = scenario.terrain_grid
     if grid is None:

@@ -181,21 +181,21 @@ MaxMemoryOption = Annotated[Optional[float], typer.Option(
     show_default=False)]
 
 
-def _check_budget(budget, max_memory: Optional[float]) -> None:
+def _check_estimate(estimate, max_memory: Optional[float]) -> None:
     """Refuse work estimated above the memory limit (exit 2); announce it when it will take over a minute."""
-    from thetaplan.budget import ANNOUNCE_S, check, describe_time
+    from thetaplan.estimate import ANNOUNCE_S, check, describe_time
 
-    check(budget, max_memory)
-    if budget.seconds > ANNOUNCE_S:
-        err_console.print(literal(f"estimate: {budget.what} will take about {describe_time(budget.seconds)} "
-                                  f"(lower {budget.lowers} to shorten it)"), highlight=False, soft_wrap=True)
+    check(estimate, max_memory)
+    if estimate.seconds > ANNOUNCE_S:
+        err_console.print(literal(f"estimate: {estimate.what} will take about {describe_time(estimate.seconds)} "
+                                  f"(lower {estimate.lowers} to shorten it)"), highlight=False, soft_wrap=True)
 
 
-def _plan_budget(site, settings):
-    from thetaplan.budget import plan_budget
+def _plan_estimate(site, settings):
+    from thetaplan.estimate import plan_estimate
 
-    return plan_budget(len(site.obstacles), settings.particles, settings.waypoints, settings.iterations,
-                       settings.subdivisions, settings.restarts)
+    return plan_estimate(len(site.obstacles), settings.particles, settings.waypoints, settings.iterations,
+                         settings.subdivisions, settings.restarts)
 
 
 
@@ -253,7 +253,7 @@ def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
     certified ends; with ``force`` only a warning. (A colliding path is refused by the caller first.)"""
     from thetaplan.mission import safe_ends
 
-    cert = made.mission
+    cert = made.mission_certificate
     if cert.feasible or not made.feasible:
         return
     safe = safe_ends(made.names, made.paths, made.scenario, cert.spec)
@@ -332,7 +332,7 @@ def plan(
     if keep is not None:
         check_target(keep, "--out", inputs=(scenario,))
     report_findings(findings, _scenario_source(scenario))
-    _check_budget(_plan_budget(site, settings), max_memory)
+    _check_estimate(_plan_estimate(site, settings), max_memory)
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:
@@ -398,8 +398,8 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
         table.add_row("optimality", f"length {c['length']:.2f} m, {result.extra['bound']['summary']}")
     if "fallback" in result.extra:
         table.add_row("fallback", result.extra["fallback"])
-    if result.mission is not None:
-        mission_rows(table, result.mission, result.names)
+    if result.mission_certificate is not None:
+        mission_rows(table, result.mission_certificate, result.names)
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
@@ -418,7 +418,7 @@ def _plan_json(result, source: str, written: Path, wall_s: float) -> dict:
         "conflicts": [dataclasses.asdict(c) for c in result.certificate.conflicts],
         "iterations_to_converge": result.iterations_to_converge, "evaluations": result.evaluations,
         "elapsed_s": result.elapsed_s, "wall_s": wall_s,
-        "mission": result.mission.to_dict(result.names) if result.mission is not None else None, **result.extra,
+        "mission": result.mission_certificate.to_dict(result.names) if result.mission_certificate is not None else None, **result.extra,
     }
 
 
@@ -477,11 +477,12 @@ def _refuse_infeasible(result, path: Path, force: bool) -> None:
 
 def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
     """The plan, checked against ``scenario`` if given (a plan file can be edited: docs/errors.md, "Trust")."""
-    from thetaplan.planner import check_plan_matches, read_plan
+    from thetaplan.planner import read_plan
+    from thetaplan.plans import check_plan_matches
 
     result = read_plan(plan_file)
     if scenario is not None:
-        from thetaplan.scenario import load_scenario
+        from thetaplan.site.load import load_scenario
 
         check_plan_matches(result, load_scenario(scenario), plan_file)
     return result
@@ -529,7 +530,7 @@ def export(
     names = parse_formats(formats)
     check_folder(out, "--out")
     result = _read_plan_for(plan_file, scenario)
-    recorded = result.mission.spec if result.mission is not None else None
+    recorded = result.mission_certificate.spec if result.mission_certificate is not None else None
     spec = mission_spec(end or (recorded.end if recorded else None),
                         rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
                         firmware or (recorded.firmware if recorded else "ardupilot"), speed,
@@ -537,12 +538,12 @@ def export(
     _refuse_infeasible(result, plan_file, force)
     result = certified_mission(result, spec, end is not None or recorded is not None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
-    options = ExportOptions(**dataclasses.asdict(result.mission.spec), alt_frame=alt_frame)
+    options = ExportOptions(**dataclasses.asdict(result.mission_certificate.spec), alt_frame=alt_frame)
     files = render(result, names, options, source=f"{plan_file}: site")
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
     _note_own_site(plan_file, scenario)
-    m = result.mission
+    m = result.mission_certificate
     status = "certified" if m.feasible else "NOT certified"
     apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
     err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
@@ -620,22 +621,22 @@ def simulate(
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
     from thetaplan.simulate.output import output_paths, write_outputs
-    from thetaplan.simulate.run import flight_budget
+    from thetaplan.simulate.run import flight_estimate
 
     params = sim_params(engine, wind, gusts, gps_noise, loss, latency, jitter, rate, seed, speed)
     check_folder(out, "--out")
     check_targets(output_paths(out), "--out", inputs=(plan_file, scenario))
     flight_plan = _read_plan_for(plan_file, scenario)
-    if flight_plan.mission is None and flight_plan.feasible:  # a plan file without one: the default certified end
+    if flight_plan.mission_certificate is None and flight_plan.feasible:  # a plan file without one: the default certified end
         flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
-    _check_budget(flight_budget(flight_plan, params), max_memory)
+    _check_estimate(flight_estimate(flight_plan, params), max_memory)
     if not flight_plan.feasible:
         warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
     names = [u.name for u in flight_plan.uavs]
     with progress_bar(100, "simulating") as bar:
         task = bar.add_task(params.engine, total=100, status="")
         flight = run_simulation(flight_plan, params, progress=lambda f: bar.update(task, completed=round(100 * f)))
-    metrics = flight_metrics(flight, flight_plan.scenario, names, flight_plan.mission)
+    metrics = flight_metrics(flight, flight_plan.scenario, names, flight_plan.mission_certificate)
     written = write_outputs(flight, metrics, flight_plan.scenario, names, out)
     _print_simulation_summary(metrics, out, written)
     _note_own_site(plan_file, scenario)
@@ -717,7 +718,7 @@ def compare(
 ) -> None:
     """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
     from thetaplan.experiments import Experiment, make_backend, remembered_options, run_compare
-    from thetaplan.scenario import load_scenario
+    from thetaplan.site.load import load_scenario
 
     output = Output(as_json, quiet)
     if violation is not None and violation not in ("paper", "exact"):
@@ -733,7 +734,7 @@ def compare(
     if isinstance(names, str):
         names = [a.strip() for a in names.split(",") if a.strip()]
     experiment = Experiment.resolve(site, names, options.pop("runs"), options.pop("seed"), **options)
-    _check_compare_budget(experiment, workers, dask, max_memory)
+    _check_compare_estimate(experiment, workers, dask, max_memory)
     t0 = time.perf_counter()
     total = experiment.runs * len(names)
     with progress_bar(total, "runs", output) as bar:
@@ -749,19 +750,19 @@ def compare(
     output.emit({"command": "compare", **result.summary, "written": [str(p) for p in result.written], "wall_s": wall_s})
 
 
-def _check_compare_budget(experiment, workers: Optional[int], dask: Optional[str], max_memory: Optional[float]) -> None:
+def _check_compare_estimate(experiment, workers: Optional[int], dask: Optional[str], max_memory: Optional[float]) -> None:
     """Every local worker holds one run at a time: memory is the largest run's times the local workers; time is
     the sum of the runs spread over them."""
     import dataclasses
     import os
 
-    budgets = [_plan_budget(experiment.scenario, s) for s in experiment.settings]
-    local = 1 if dask is not None and dask != "local" else min(workers or os.cpu_count() or 1, experiment.runs * len(budgets))
-    largest = max(budgets, key=lambda b: b.bytes)
-    seconds = sum(b.seconds for b in budgets) * experiment.runs / local
-    _check_budget(dataclasses.replace(largest, what=f"the compare ({local} worker(s))", bytes=largest.bytes * local,
-                                      seconds=seconds, lowers=f"--workers, {largest.lowers.replace(' or --restarts', '')} or --runs"),
-                  max_memory)
+    estimates = [_plan_estimate(experiment.scenario, s) for s in experiment.settings]
+    local = 1 if dask is not None and dask != "local" else min(workers or os.cpu_count() or 1, experiment.runs * len(estimates))
+    largest = max(estimates, key=lambda b: b.bytes)
+    seconds = sum(b.seconds for b in estimates) * experiment.runs / local
+    _check_estimate(dataclasses.replace(largest, what=f"the compare ({local} worker(s))", bytes=largest.bytes * local,
+                                        seconds=seconds, lowers=f"--workers, {largest.lowers.replace(' or --restarts', '')} or --runs"),
+                    max_memory)
 
 
 def _print_compare(output: Output, summary: dict, written: list[Path], wall_s: float) -> None:
@@ -884,7 +885,8 @@ def validate(
     """Check a scenario (and a plan, or missions) without planning; exit 2 if planning cannot succeed, 3 if the plan or
     a mission collides."""
     from thetaplan.diagnose import certain, prepare
-    from thetaplan.planner import check_plan_matches, read_plan
+    from thetaplan.planner import read_plan
+    from thetaplan.plans import check_plan_matches
 
     if missions:
         return _validate_missions(Output(as_json, quiet), scenario, missions, firmware, rtl_alt, margin or 0.0)
@@ -906,7 +908,7 @@ def validate(
         summary.update(plan=str(plan_file), plan_scenario=made.scenario.name, feasible=made.feasible,
                        clearance=made.certificate.clearance, certified=against,
                        conflicts=[dataclasses.asdict(c) for c in made.certificate.conflicts],
-                       mission=made.mission.to_dict(made.names) if made.mission is not None else None)
+                       mission=made.mission_certificate.to_dict(made.names) if made.mission_certificate is not None else None)
     output.emit(summary)
     if made is not None:
         _validate_plan(output, made, plan_file, against)
@@ -937,9 +939,9 @@ def _validate_plan(output: Output, made, source: Path, against: str) -> None:
     clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius)
     output.print(literal(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free ({clearance}), "
                          f"certified {against}"), highlight=False, soft_wrap=True)
-    if made.mission is not None:
+    if made.mission_certificate is not None:
         table = key_value_table()
-        mission_rows(table, made.mission, made.names)
+        mission_rows(table, made.mission_certificate, made.names)
         output.print(table)
         refuse_unsafe_mission(made, False, f" ({source})")
 
@@ -963,9 +965,9 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
                        margin: float) -> None:
     """``validate --mission``: rebuild what each vehicle flies from its file and certify all of them together."""
     from thetaplan.export.readback import read_mission
-    from thetaplan.geodesy import LocalFrame
+    from thetaplan.site.geodesy import LocalFrame
     from thetaplan.mission import FIRMWARES, MissionSpec, certify_missions, fly
-    from thetaplan.scenario import load_scenario
+    from thetaplan.site.load import load_scenario
 
     site = load_scenario(scenario)
     source = _scenario_source(scenario)

@@ -22,7 +22,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from thetaplan.cost import CX, CY, CZ, R2, SAFE, TOP, Z_HIGH, Z_LOW, PathCost
-from thetaplan.polygons import PBASE, PTOP
+from thetaplan.site.polygons import PBASE, PTOP
 
 CIRCLE_SIDES = 16  # vertices of a cylinder's footprint polygon, inscribed in its disc
 SHRINK = 1e-6  # metres: edges are tested against footprints shrunk this much, so touching is never blocking

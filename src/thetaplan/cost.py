@@ -19,15 +19,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.formation import uav_paths
-from thetaplan.geometry import segment_axis_distance, z_slab
 from thetaplan.interrupts import deferred
 from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.site.geometry import segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
 )
-from thetaplan.polygons import PBASE, PR, PTOP, PX, PY, PrismTable, depth, prism_table, segment_footprint
-from thetaplan.scenario import AltitudeNodes, Scenario, ViolationModel, Weights
-from thetaplan.terrain import TerrainGrid
+from thetaplan.site.polygons import PBASE, PR, PTOP, PX, PY, PrismTable, depth, prism_table, segment_footprint
+from thetaplan.site.schema import AltitudeNodes, Scenario, ViolationModel, Weights
+from thetaplan.site.terrain import TerrainGrid
 
 DEFAULT_SUBDIVISIONS = 8  # segments per leg for J2 and J3 (m = 8 (L − 1)); the planner's default too
 _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at once; bounds memory, fits cache

@@ -24,7 +24,7 @@ import numpy as np
 from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
 from thetaplan.kernels.policy import Kernel, resolve_kernel
 from thetaplan.kernels.table import CX, CY, R2, obstacle_table
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Scenario
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,9 @@ from scipy import ndimage
 from thetaplan.errors import InputError
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.planner import PlannerSettings, parse_planner_options
-from thetaplan.scenario import Scenario, centroid_box, inside_cylinders, load_scenario
+from thetaplan.site.checks import centroid_box, inside_cylinders
+from thetaplan.site.load import load_scenario
+from thetaplan.site.schema import Scenario
 
 Severity = Literal["certain", "doubtful"]
 GRID_CELLS = 600  # cells along the longer horizontal side of the space in the wall check

@@ -27,7 +27,7 @@ S_PER_SIM_UAV_STEP = 2e-4  # simulation loop, per UAV and step
 
 
 @dataclass(frozen=True)
-class Budget:
+class Estimate:
     """Estimated peak memory and run time of one command, and the options that lower them."""
 
     what: str  # "the plan", "the simulation"
@@ -36,8 +36,8 @@ class Budget:
     lowers: str  # the options that reduce it, as a user would type them
 
 
-def plan_budget(obstacles: int, particles: int, waypoints: int, iterations: int, subdivisions: int,
-                restarts: int) -> Budget:
+def plan_estimate(obstacles: int, particles: int, waypoints: int, iterations: int, subdivisions: int,
+                  restarts: int) -> Estimate:
     """A plan of ``restarts`` runs: the swarm's state (particles × 3·waypoints coordinates), the covariance of the
     polish (dims²), the history; time per iteration from the kernel's and the optimiser's work."""
     dims, legs = 3 * waypoints, waypoints + 1
@@ -45,28 +45,28 @@ def plan_budget(obstacles: int, particles: int, waypoints: int, iterations: int,
                                  + 2 * iterations * restarts)
     per_iteration = (S_PER_SEGMENT_OBSTACLE * particles * legs * subdivisions * (obstacles + 1)
                      + S_PER_COORDINATE * particles * dims + S_PER_COVARIANCE_ENTRY * particles * dims**2)
-    return Budget("the plan", memory, per_iteration * iterations * restarts,
+    return Estimate("the plan", memory, per_iteration * iterations * restarts,
                   "--particles, --waypoints, --subdivisions, --iterations or --restarts")
 
 
-def simulation_budget(duration_s: float, uavs: int, step_hz: float, rate_hz: float) -> Budget:
+def simulation_estimate(duration_s: float, uavs: int, step_hz: float, rate_hz: float) -> Estimate:
     """A simulated flight of ``duration_s`` seconds: every per-step array ``(S, N, 3)`` and ``(S, N, N)`` of
     :func:`thetaplan.simulate.run.fly`, and the link's draws (N × N × broadcasts)."""
     steps = duration_s * step_hz + 1
     broadcasts = duration_s * rate_hz + 1
     memory = BASE_BYTES + 2.0 * (steps * (uavs * 3 * 8 * 16 + uavs**2 * 8 * 2 + 96) + uavs**2 * broadcasts * 40)
-    return Budget("the simulation", memory, S_PER_SIM_UAV_STEP * uavs * steps,
+    return Estimate("the simulation", memory, S_PER_SIM_UAV_STEP * uavs * steps,
                   f"--rate (the flight lasts {duration_s:,.0f} s of simulated time)")
 
 
-def check(budget: Budget, max_memory_gib: float | None, option: str = "max_memory") -> None:
-    """Refuse ``budget`` if its memory exceeds ``max_memory_gib`` (None: :data:`DEFAULT_MAX_MEMORY_GIB`)."""
+def check(estimate: Estimate, max_memory_gib: float | None, option: str = "max_memory") -> None:
+    """Refuse ``estimate`` if its memory exceeds ``max_memory_gib`` (None: :data:`DEFAULT_MAX_MEMORY_GIB`)."""
     limit = DEFAULT_MAX_MEMORY_GIB if max_memory_gib is None else max_memory_gib
     if not (np.isfinite(limit) and limit > 0):
         raise InputError.for_argument(option, f"must be a positive number of GiB (got {limit})")
-    if budget.bytes > limit * GIB:
-        raise InputError.for_argument(option, f"{budget.what} would need about {budget.bytes / GIB:,.1f} GiB of memory, "
-                         f"more than the limit of {limit:g} GiB: lower {budget.lowers}, or raise {option}")
+    if estimate.bytes > limit * GIB:
+        raise InputError.for_argument(option, f"{estimate.what} would need about {estimate.bytes / GIB:,.1f} GiB of memory, "
+                         f"more than the limit of {limit:g} GiB: lower {estimate.lowers}, or raise {option}")
 
 
 def describe_time(seconds: float) -> str:

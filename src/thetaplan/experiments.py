@@ -35,11 +35,13 @@ import numpy as np
 from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError, Interrupted, caused_by_interrupt
 from thetaplan.optimizers import get_algorithm
-from thetaplan.planner import PlannerSettings, make_plan, plan, run_seed
+from thetaplan.planner import PlannerSettings, plan, run_seed
+from thetaplan.plans import make_plan
 from thetaplan.report import (
     COMPARE_FORMAT, convergence_figure, runs_csv, summarize, table2_markdown, write_histories,
 )
-from thetaplan.scenario import Scenario, parse_scenario
+from thetaplan.site.load import parse_scenario
+from thetaplan.site.schema import Scenario
 
 MAX_RUNS = 100_000  # seeded runs per algorithm: each gets a file; more would fill the folder before the first ends
 RUN_FORMAT = "thetaplan-compare-run/2"  # /2: a run stores its centroid path, re-verified on --resume

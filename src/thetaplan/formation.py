@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from thetaplan.scenario import Orientation
+from thetaplan.site.schema import Orientation
 
 CRUISE_SPEED = 5.0  # m/s on the longest UAV path: the default of the exported missions and of the simulation
 

@@ -3,7 +3,7 @@
 A mission is a list of MAVLink items (:class:`Item`, in local metres). :func:`fly` turns it into the straight legs
 the vehicle flies, each at constant velocity, as ArduPilot Copter or PX4 fly them (:class:`Firmware`): the take-off
 climb at home, the transit to the first waypoint, the waypoints at the DO_CHANGE_SPEED speed, and the end — NAV_LAND
-(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`plan_missions` writes thetaplan's
+(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`uav_missions` writes thetaplan's
 missions for a plan with the end the user chose (:data:`ENDS`); :func:`certify_missions` checks every leg of every
 UAV against the site and every pair of UAVs over time. Export, ``validate --mission`` and the simulation use the same
 legs, so what is certified is what is written and flown.
@@ -19,8 +19,8 @@ import numpy as np
 from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.errors import InputError
 from thetaplan.formation import CRUISE_SPEED
-from thetaplan.scenario import Scenario
 from thetaplan.separation import Approach, min_separation
+from thetaplan.site.schema import Scenario
 
 # MAV_CMD
 CMD_NAV_WAYPOINT = 16
@@ -288,7 +288,7 @@ def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
     return [Item(it.command, it.params, it.position, seq) for seq, it in enumerate(items, start=1)]
 
 
-def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
+def uav_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
                   ) -> list[UavMission]:
     """The mission of every UAV path ``(N, L, 3)``, home on the ``ground`` (default flat, z = 0) below each path's
     start."""
@@ -406,7 +406,7 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
 
 def _ground_conflicts(n: int, mission: UavMission, scenario: Scenario) -> list[tuple[int, str, float]]:
     """Over a DEM, the legs of UAV ``n`` that come within ``terrain.clearance`` of the ground between their ends
-    (every cell crossed, :meth:`thetaplan.terrain.TerrainGrid.segment_clearance`). Vertical legs are left out: the
+    (every cell crossed, :meth:`thetaplan.site.terrain.TerrainGrid.segment_clearance`). Vertical legs are left out: the
     take-off and the landing touch the ground by design, and stand on one point (checked as the leg's end)."""
     grid = scenario.terrain_grid
     if grid is None:
@@ -419,7 +419,7 @@ def _ground_conflicts(n: int, mission: UavMission, scenario: Scenario) -> list[t
 
 def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
     """The certificate of the missions thetaplan writes for UAV paths ``(N, L, 3)`` under ``spec``."""
-    return certify_missions(plan_missions(names, paths, spec, scenario.ground_height), scenario, spec)
+    return certify_missions(uav_missions(names, paths, spec, scenario.ground_height), scenario, spec)
 
 
 def safe_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> list[End]:

@@ -1,38 +1,30 @@
-"""Plan a formation: settings, the run of an optimiser on a scenario, and the plan it produces.
+"""Plan a formation: settings and the run of an optimiser on a scenario.
 
-``plan(scenario)`` is the library's main entry point; :class:`Plan` is the one result type for every algorithm
-and writes (and reads back) the plan JSON that the other commands consume.
+``plan(scenario)`` is the library's main entry point; its result is a :class:`thetaplan.plans.Plan`, the one result
+type for every algorithm, which writes (and :func:`read_plan` reads back) the plan JSON that the other commands consume.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Callable
+from typing import Any, Callable
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import ValidationError
 
-from thetaplan.atomic import write_text_atomic
-from thetaplan.certificate import Certificate, certify
+from thetaplan import plans
 from thetaplan.corridors import Corridors, find_corridors
-from thetaplan.cost import DEFAULT_SUBDIVISIONS, PathCost
+from thetaplan.cost import DEFAULT_SUBDIVISIONS
 from thetaplan.encoding import nodes_to_particles
 from thetaplan.errors import InputError
-from thetaplan.formation import uav_paths
-from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan
-from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm, iterations_to_converge
-from thetaplan.problem import PathProblem, SphericalProblem
-from thetaplan.scenario import (
-    AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, Vec3, ViolationModel, Weights, parse_scenario,
-    read_mapping, validation_problem,
-)
+from thetaplan.optimizers import get_algorithm
+from thetaplan.plans import Plan, finite_or_none, make_plan
+from thetaplan.problem import PathProblem, SphericalProblem, make_cost
+from thetaplan.site.checks import validation_problem
+from thetaplan.site.schema import AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, ViolationModel, Weights
 
-PLAN_FORMAT = "thetaplan-plan/1"
 GRAPH_STAGE = "graph+"  # an algorithm named graph+<optimiser> starts from a swarm seeded with corridors
 SEED_SHARE = 0.2  # share of the swarm seeded with corridor paths by the graph stage
 SEED_JITTER = 0.002  # σ of the Gaussian jitter of a seeded particle, share of the box's range per coordinate
@@ -116,126 +108,14 @@ def parse_planner_options(values: dict[str, Any]) -> PlannerSection:
     return section
 
 
-@dataclass(frozen=True)
-class UavPlan:
-    name: str
-    offset: np.ndarray  # ΔT_n, (3,)
-    path: np.ndarray  # T_n, (L, 3)
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A planned formation flight: the centroid path, every UAV's path, its cost and its certificate."""
-
-    scenario: Scenario
-    settings: PlannerSettings
-    centroid: np.ndarray  # T*_F, (L, 3), start and target included
-    uavs: list[UavPlan]
-    cost: dict[str, float]  # total, length, violation, altitude
-    certificate: Certificate
-    history: np.ndarray  # best fitness per iteration
-    evaluations: int
-    elapsed_s: float
-    status: str
-    extra: dict[str, Any] = field(default_factory=dict)
-    mission: MissionCertificate | None = None  # the certificate of the missions flown, once an end is chosen
-
-    @property
-    def feasible(self) -> bool:
-        return self.certificate.feasible
-
-    @property
-    def names(self) -> list[str]:
-        return [u.name for u in self.uavs]
-
-    @property
-    def paths(self) -> np.ndarray:
-        """Every UAV's path, ``(N, L, 3)``."""
-        return np.stack([u.path for u in self.uavs])
-
-    def with_mission(self, spec: MissionSpec) -> "Plan":
-        """This plan with the certificate of the missions that ``spec`` writes for it (docs/model.md, "Missions")."""
-        return dataclasses.replace(self, mission=certify_plan(self.names, self.paths, self.scenario, spec))
-
-    @property
-    def iterations_to_converge(self) -> int:
-        return iterations_to_converge(self.history) if len(self.history) else 0
-
-    def to_dict(self) -> dict[str, Any]:
-        """The plan file's content (see docs/plan-format.md)."""
-        clearance = self.certificate.clearance
-        return {
-            "format": PLAN_FORMAT,
-            "scenario": self.scenario.name,
-            "algorithm": self.settings.algorithm,
-            "seed": self.settings.seed,
-            "centroid": self.centroid.tolist(),
-            "uavs": [{"name": u.name, "offset": u.offset.tolist(), "path": u.path.tolist()} for u in self.uavs],
-            "cost": {k: _finite_or_none(v) for k, v in self.cost.items()},
-            "feasible": self.feasible,
-            "clearance": _finite_or_none(clearance),
-            "conflicts": [dataclasses.asdict(c) for c in self.certificate.conflicts],
-            "ground_conflicts": [dataclasses.asdict(g) for g in self.certificate.ground],
-            "band_excursions": [dataclasses.asdict(b) for b in self.certificate.band],
-            "history": [_finite_or_none(h) for h in self.history.tolist()],
-            "iterations": len(self.history),
-            "iterations_to_converge": self.iterations_to_converge,
-            "evaluations": self.evaluations,
-            "elapsed_s": self.elapsed_s,
-            "status": self.status,
-            "settings": self.settings.to_dict(),
-            "site": self.scenario.model_dump(mode="json", exclude={"planner"}),
-            "site_sha256": site_digest(self.scenario),
-            **({"mission": self.mission.to_dict(self.names)} if self.mission is not None else {}),
-            **self.extra,
-        }
-
-    def write(self, path: str | Path) -> Path:
-        """Write the plan JSON atomically."""
-        return write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
-
-
-def site_digest(scenario: Scenario) -> str:
-    """SHA-256 of the site a plan is made for (the scenario without its ``planner`` section, as canonical JSON):
-    a plan file carries it, so an edit of its embedded site is detected and a site can be named by it."""
-    site = scenario.model_dump(mode="json", exclude={"planner"})
-    return hashlib.sha256(json.dumps(site, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-
-
-def _finite_or_none(value: float) -> float | None:
-    """JSON has no NaN or infinity: a plan file stores ``null`` instead (a best cost of +inf: no finite path yet)."""
-    return value if math.isfinite(value) else None
-
-
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
     """The optimiser's view of ``scenario`` under ``settings``, in the encoding its algorithm needs."""
-    if settings.cost == "spso":
-        from thetaplan.cost_spso import SpsoCost
-
-        cost = SpsoCost(scenario)
-    else:
-        cost = PathCost(scenario, settings.weights, settings.violation, settings.subdivisions,
-                        altitude_nodes=settings.altitude_nodes)
+    cost = make_cost(scenario, settings)
     encoding = get_algorithm(settings.algorithm).encoding
     common = dict(init=settings.init, constraint=settings.constraint)
     if encoding == "box":
         return PathProblem(scenario, cost, settings.waypoints, **common)
     return SphericalProblem(scenario, cost, settings.waypoints, paper_angles=encoding == "spherical-paper", **common)
-
-
-def make_plan(
-    scenario: Scenario, settings: PlannerSettings, centroid: np.ndarray, history: np.ndarray,
-    evaluations: int, elapsed_s: float, status: str,
-) -> Plan:
-    """Derive UAV paths, cost terms and certificate of a centroid path ``(L, 3)``."""
-    problem = build_problem(scenario, settings)
-    terms = problem.cost.terms(centroid[None])
-    paths = uav_paths(centroid, scenario.offsets, scenario.formation.orientation)
-    uavs = [UavPlan(f"uav{n + 1}", scenario.offsets[n], paths[n]) for n in range(len(paths))]
-    cost = {k: float(getattr(terms, k)[0]) for k in ("total", "length", "violation", "altitude", "smoothness")
-            if getattr(terms, k) is not None}
-    return Plan(scenario, settings, centroid, uavs, cost, certify(paths, scenario), history, evaluations,
-                elapsed_s, status)
 
 
 def run_seed(sequence: np.random.SeedSequence) -> int:
@@ -289,7 +169,7 @@ def plan(
         chosen = dataclasses.replace(
             chosen, evaluations=sum(r.evaluations for _, r, _ in runs),
             elapsed_s=sum(r.elapsed_s for _, r, _ in runs),
-            extra={"kept_run": kept, "runs": [{"seed": seed, "cost": _finite_or_none(r.fun), "feasible": p.feasible}
+            extra={"kept_run": kept, "runs": [{"seed": seed, "cost": finite_or_none(r.fun), "feasible": p.feasible}
                                               for seed, r, p in runs]},
         )
     if seeded and not chosen.feasible:
@@ -337,117 +217,7 @@ def with_bound(chosen: Plan, corridors: Corridors) -> Plan:
     return dataclasses.replace(chosen, extra={**chosen.extra, "bound": entry})
 
 
-_PLAN_CONFIG = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False, strict=True)  # commands add keys
-
-
-class _UavEntry(BaseModel):
-    model_config = _PLAN_CONFIG
-    name: str
-    offset: Vec3
-    path: list[Vec3]
-
-
-class _MissionEntry(BaseModel):
-    """The mission settings a plan file records (its certificate is always recomputed)."""
-
-    model_config = _PLAN_CONFIG
-    end: End
-    firmware: FirmwareName
-    rtl_alt: Annotated[float, Field(ge=0, le=10_000)]
-    speed: Annotated[float, Field(gt=0, le=100)]
-    margin: Annotated[float, Field(ge=0, le=1000)] = 0.0
-    separation_margin: Annotated[float, Field(ge=0, le=1000)] = MissionSpec.separation_margin
-
-
-class _PlanFile(BaseModel):
-    """The keys of a plan file that :func:`read_plan` uses (docs/plan-format.md); other keys are kept by others."""
-
-    model_config = _PLAN_CONFIG
-    format: str  # checked against PLAN_FORMAT before validation
-    scenario: str
-    centroid: Annotated[list[Vec3], Field(min_length=2)]
-    uavs: list[_UavEntry] | None = None
-    history: list[float | None]  # null: no finite best cost yet
-    evaluations: Annotated[int, Field(ge=0)]
-    elapsed_s: Annotated[float, Field(ge=0)]
-    status: str
-    settings: PlannerSection
-    site: dict[str, Any]
-    site_sha256: Annotated[str, Field(pattern="^[0-9a-f]{64}$")] | None = None  # None: a plan file from before it
-    mission: _MissionEntry | None = None
-
-
-PLAN_TOLERANCE = 1e-6  # metres: a plan's nodes may differ this much from the site's start, target and offsets
-
-
-def _check_plan_geometry(path: Path, entry: _PlanFile, scenario: Scenario, centroid: np.ndarray) -> None:
-    """The plan belongs to its embedded site: same name, ends at start and target, UAVs at centroid + offsets."""
-    if entry.scenario != scenario.name:
-        raise InputError(path, "scenario", f"names scenario {entry.scenario!r} but its site is {scenario.name!r}: "
-                         "the plan was made for another scenario")
-    for index, key in ((0, "start"), (-1, "target")):
-        if np.max(np.abs(centroid[index] - getattr(scenario, f"{key}_point"))) > PLAN_TOLERANCE:
-            raise InputError(path, f"centroid[{index % len(centroid)}]", f"{centroid[index].tolist()} is not the "
-                             f"site's {key} {getattr(scenario, key)}: the plan was made for another scenario")
-    lower, upper = scenario.bounds.lower - PLAN_TOLERANCE, scenario.bounds.upper + PLAN_TOLERANCE
-    outside = np.flatnonzero(np.any((centroid < lower) | (centroid > upper), axis=1))
-    if len(outside):
-        raise InputError(path, f"centroid[{outside[0]}]", f"{centroid[outside[0]].tolist()} lies outside the site's bounds")
-    if entry.uavs is None:
-        return
-    if len(entry.uavs) != len(scenario.offsets):
-        raise InputError(path, "uavs", f"lists {len(entry.uavs)} UAVs but the site's formation has {len(scenario.offsets)}")
-    expected = uav_paths(centroid, scenario.offsets, scenario.formation.orientation)
-    for n, uav in enumerate(entry.uavs):
-        if np.max(np.abs(np.array(uav.offset) - scenario.offsets[n])) > PLAN_TOLERANCE:
-            raise InputError(path, f"uavs[{n}].offset", f"{uav.offset} is not the formation's offset "
-                             f"{scenario.formation.offsets[n]}")
-        given = np.array(uav.path)
-        if given.shape != expected[n].shape or np.max(np.abs(given - expected[n])) > PLAN_TOLERANCE:
-            raise InputError(path, f"uavs[{n}].path", "does not match the centroid path plus the UAV's offset")
-
-
 def read_plan(path: str | Path) -> Plan:
-    """Read a plan file written by :meth:`Plan.write`; :class:`InputError` if it is not one, or not consistent."""
-    path = Path(path)
-    if path.suffix.lower() != ".json":
-        raise InputError(path, None, "a plan file must be JSON (.json)")
-    data = read_mapping(path)
-    if not isinstance(data, dict) or data.get("format") != PLAN_FORMAT:
-        raise InputError(path, "format", f"not a thetaplan plan file (expected format {PLAN_FORMAT!r})")
-    try:
-        entry = _PlanFile.model_validate(data)
-    except ValidationError as exc:
-        raise InputError(path, *validation_problem(exc)) from None
-    try:
-        scenario = parse_scenario(entry.site, source=path)
-    except InputError as exc:
-        raise InputError(path, f"site.{exc.field}" if exc.field else "site", exc.problem) from None
-    try:
-        settings = PlannerSettings.from_section(entry.settings)
-    except InputError as exc:
-        field = (exc.field or "").removeprefix("planner.")
-        raise InputError(path, f"settings.{field}" if field else "settings", exc.problem) from None
-    if entry.site_sha256 is not None and entry.site_sha256 != site_digest(scenario):
-        raise InputError(path, "site_sha256", "does not match the plan's site: the site was edited after planning")
-    centroid = np.array(entry.centroid, dtype=float)
-    _check_plan_geometry(path, entry, scenario, centroid)
-    history = np.array([np.inf if h is None else h for h in entry.history], dtype=float)
-    made = make_plan(scenario, settings, centroid, history, entry.evaluations, entry.elapsed_s, entry.status)
-    if entry.mission is None:
-        return made
-    m = entry.mission
-    return made.with_mission(MissionSpec(m.end, m.firmware, m.rtl_alt, m.speed, m.margin, m.separation_margin))
-
-
-def check_plan_matches(plan: Plan, scenario: Scenario, source: str | Path | None = None) -> None:
-    """:class:`InputError` (naming ``source``, the plan file) unless ``plan`` was made for ``scenario``'s site.
-
-    Call it when a user passes both a plan and a scenario. Everything but the ``planner`` section must agree.
-    """
-    mine = plan.scenario.model_dump(exclude={"planner"})
-    theirs = scenario.model_dump(exclude={"planner"})
-    for key, value in theirs.items():
-        if mine.get(key) != value:
-            raise InputError(source, f"site.{key}", f"differs from the {key} of scenario {scenario.name!r}: the plan "
-                             "was made for another scenario")
+    """Read a plan file written by :meth:`Plan.write` (:func:`thetaplan.plans.read_plan` with the planner's
+    settings); :class:`InputError` if it is not one, or not consistent."""
+    return plans.read_plan(path, PlannerSettings.from_section)

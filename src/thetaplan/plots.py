@@ -18,8 +18,8 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from thetaplan.atomic import safe_name, write_atomic
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
-from thetaplan.planner import Plan
-from thetaplan.scenario import Obstacle, Prism, Scenario
+from thetaplan.plans import Plan
+from thetaplan.site.schema import Obstacle, Prism, Scenario
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]

@@ -6,15 +6,29 @@ bounds shrunk by the formation's extent, so every UAV's waypoint stays inside th
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from thetaplan.cost import CostTerms, PathCost
 from thetaplan.encoding import particles_to_nodes
 from thetaplan.errors import InputError
-from thetaplan.scenario import Constraint, Initialisation, Scenario, centroid_box
+from thetaplan.site.checks import centroid_box
+from thetaplan.site.schema import Constraint, Initialisation, Scenario
 from thetaplan.spherical import SphericalFrame, flat_ground
 
 INFEASIBLE = 1.0e9  # added to the fitness of colliding paths under "feasibility-first"
+
+
+def make_cost(scenario: Scenario, settings: Any) -> PathCost:
+    """The cost J of ``settings.cost``: the paper's eq. (9) (:class:`PathCost` with the settings' weights, violation
+    model, subdivisions and altitude nodes) or the SPSO benchmark's (:class:`thetaplan.cost_spso.SpsoCost`)."""
+    if settings.cost == "spso":
+        from thetaplan.cost_spso import SpsoCost
+
+        return SpsoCost(scenario)
+    return PathCost(scenario, settings.weights, settings.violation, settings.subdivisions,
+                    altitude_nodes=settings.altitude_nodes)
 
 
 class PathProblem:

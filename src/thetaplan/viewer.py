@@ -16,10 +16,10 @@ import plotly.graph_objects as go
 import shapely
 
 from thetaplan.atomic import write_text_atomic
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
 from thetaplan.plots import axis_labels, distance_along, drawn_top, east_north, terrain_mesh
-from thetaplan.scenario import Scenario
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Scenario
 
 FRAMES = 80
 CYLINDER_SIDES = 32

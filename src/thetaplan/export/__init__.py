@@ -13,8 +13,8 @@ from thetaplan.errors import InputError
 from thetaplan.export.base import FORMATS, ExportOptions, Format, register
 # The modules register themselves, in this order (the order of `--format all`).
 from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table  # noqa: F401, I001
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
 
 __all__ = ["FORMATS", "ExportOptions", "Format", "register", "render", "export", "parse_formats", "write_files"]
 

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from typing import Callable, Literal
 
 from thetaplan.atomic import safe_name
-from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import MissionSpec
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
 
 AltitudeFrame = Literal["relative", "terrain", "amsl"]
 

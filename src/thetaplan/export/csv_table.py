@@ -15,9 +15,9 @@ import io
 import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
-from thetaplan.geodesy import LocalFrame
-from thetaplan.mission import UavMission, plan_missions
-from thetaplan.planner import Plan
+from thetaplan.mission import UavMission, uav_missions
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
 
 LOCAL_HEADER = ["seq", "time_s", "x_m", "y_m", "z_m"]
 GEO_HEADER = ["lat_deg", "lon_deg", "alt_amsl_m"]
@@ -45,6 +45,6 @@ def table(path: np.ndarray, frame: LocalFrame | None, times: np.ndarray) -> str:
 
 @register("csv", "CSV table per UAV: seq, time, x, y, z, lat, lon, alt (with units)", geographic=False)
 def render(plan: Plan, frame: LocalFrame | None, options: ExportOptions) -> dict[str, str]:
-    missions = plan_missions(plan.names, plan.paths, options, plan.scenario.ground_height)
+    missions = uav_missions(plan.names, plan.paths, options, plan.scenario.ground_height)
     return {f"{file_stem(plan)}-{u.name}.csv": table(u.path, frame, node_times(m, len(u.path)))
             for u, m in zip(plan.uavs, missions)}

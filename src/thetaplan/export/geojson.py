@@ -11,9 +11,9 @@ import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.site import bounds_ring, obstacle_rings
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
-from thetaplan.scenario import Obstacle
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Obstacle
 
 
 def _positions(frame: LocalFrame, points: np.ndarray, decimals: int = 8) -> list[list[float]]:

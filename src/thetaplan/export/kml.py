@@ -12,9 +12,9 @@ import numpy as np
 
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.site import bounds_ring, obstacle_rings
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
-from thetaplan.scenario import Obstacle
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Obstacle
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 # KML colours are aabbggrr.

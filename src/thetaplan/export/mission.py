@@ -14,10 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.export.base import ExportOptions
-from thetaplan.geodesy import LocalFrame
-from thetaplan.mission import CMD_DO_CHANGE_SPEED, Item, UavMission, plan_missions as model_missions, uav_speeds
-from thetaplan.planner import Plan
-from thetaplan.scenario import Scenario
+from thetaplan.mission import CMD_DO_CHANGE_SPEED, Item, UavMission, uav_missions, uav_speeds
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Scenario
 
 __all__ = ["Mission", "MissionItem", "mavlink_item", "plan_missions", "uav_speeds"]  # uav_speeds: the model's
 
@@ -77,7 +77,7 @@ def mavlink_item(item: Item, frame: LocalFrame, scenario: Scenario, home_ground:
 def plan_missions(plan: Plan, frame: LocalFrame, options: ExportOptions) -> list[tuple[str, Mission]]:
     """``(uav name, mission)`` for every UAV of ``plan``."""
     out = []
-    for flown in model_missions(plan.names, plan.paths, options, plan.scenario.ground_height):
+    for flown in uav_missions(plan.names, plan.paths, options, plan.scenario.ground_height):
         home = frame.to_geodetic(flown.home, amsl=True)
         speed = next(it.params[1] for it in flown.items if it.command == CMD_DO_CHANGE_SPEED)
         items = [mavlink_item(it, frame, plan.scenario, float(flown.home[2]), options.alt_frame) for it in flown.items]

@@ -17,10 +17,10 @@ import shapely
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_TERRAIN_ALT, Mission, plan_missions
 from thetaplan.export.site import bounds_ring
-from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import UavMission
-from thetaplan.planner import Plan
-from thetaplan.scenario import Obstacle
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Obstacle
 
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
 ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home

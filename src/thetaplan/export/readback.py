@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from thetaplan.errors import InputError
-from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import FIRMWARES, Ground, Item
-from thetaplan.parsers import parse_json
-from thetaplan.scenario import _read_text
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.readers import parse_json
+from thetaplan.site.readers import read_text
 
 HEADER = "QGC WPL 110"
 FIELDS = 12
@@ -94,7 +94,7 @@ def read_waypoints(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile
     """A ``QGC WPL 110`` file: line 0 is home (absolute), the rest the items."""
     from pymavlink import mavwp
 
-    _check_waypoint_lines(_read_text(path), path)
+    _check_waypoint_lines(read_text(path), path)
     loader = mavwp.MAVWPLoader()
     try:
         loader.load(str(path))
@@ -122,7 +122,7 @@ def _number(value, path: Path, where: str) -> float:
 
 def read_qgc_plan(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile:
     """A QGroundControl ``.plan``: ``mission.plannedHomePosition`` and ``mission.items`` (SimpleItems)."""
-    doc = parse_json(_read_text(path), path)  # duplicate keys refused, as in scenario files
+    doc = parse_json(read_text(path), path)  # duplicate keys refused, as in scenario files
     mission = doc.get("mission") if isinstance(doc, dict) else None
     if not isinstance(mission, dict) or doc.get("fileType") != "Plan":
         raise InputError(path, "fileType", "not a QGroundControl plan (fileType 'Plan' with a mission)")

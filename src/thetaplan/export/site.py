@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from thetaplan.scenario import Obstacle, Scenario
+from thetaplan.site.schema import Obstacle, Scenario
 
 CIRCLE_VERTICES = 48
 

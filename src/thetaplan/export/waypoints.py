@@ -9,8 +9,8 @@ from __future__ import annotations
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.mission import FRAME_GLOBAL, MissionItem, plan_missions
 from thetaplan.mission import CMD_NAV_WAYPOINT
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
+from thetaplan.site.geodesy import LocalFrame
 
 HEADER = "QGC WPL 110"
 

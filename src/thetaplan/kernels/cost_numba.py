@@ -14,8 +14,8 @@ import numpy as np
 from numba import njit
 
 from thetaplan.kernels.table import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
-from thetaplan.geometry import FLAT_DZ
-from thetaplan.polygons import PBASE, PR, PTOP, PX, PY
+from thetaplan.site.geometry import FLAT_DZ
+from thetaplan.site.polygons import PBASE, PR, PTOP, PX, PY
 
 # numba's on-disk cache is keyed to this file only: constants imported from elsewhere are baked into the cached
 # machine code. They are repeated here, so that changing them there fails loudly instead of running stale code.
@@ -50,7 +50,7 @@ def _paper_leg(pts, e, table, k, margin, v):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
-    """Scalar ``thetaplan.geometry.segment_axis_distance``."""
+    """Scalar ``thetaplan.site.geometry.segment_axis_distance``."""
     dz = z1 - z0
     if abs(dz) < FLAT_DZ:
         if not (z0 >= z_low and z0 <= z_high):
@@ -190,7 +190,7 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _point_segment2(px, py, x0, y0, x1, y1):
-    """Scalar ``thetaplan.polygons.point_segment2``: squared distance and the segment's parameter."""
+    """Scalar ``thetaplan.site.polygons.point_segment2``: squared distance and the segment's parameter."""
     wx, wy = x1 - x0, y1 - y0
     ww = wx * wx + wy * wy
     t = min(max(((px - x0) * wx + (py - y0) * wy) / ww, 0.0), 1.0) if ww > 0.0 else 0.0
@@ -200,7 +200,7 @@ def _point_segment2(px, py, x0, y0, x1, y1):
 
 @njit(cache=True, error_model="numpy")
 def _inside(qx, qy, edges, e0, e1):
-    """Scalar ``thetaplan.polygons.inside`` over edges e0 ≤ e < e1 (even–odd rule)."""
+    """Scalar ``thetaplan.site.polygons.inside`` over edges e0 ≤ e < e1 (even–odd rule)."""
     count = 0
     for e in range(e0, e1):
         x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
@@ -211,7 +211,7 @@ def _inside(qx, qy, edges, e0, e1):
 
 @njit(cache=True, error_model="numpy")
 def _depth(qx, qy, edges, e0, e1):
-    """Scalar ``thetaplan.polygons.depth``."""
+    """Scalar ``thetaplan.site.polygons.depth``."""
     if not _inside(qx, qy, edges, e0, e1):
         return 0.0
     best = math.inf
@@ -223,7 +223,7 @@ def _depth(qx, qy, edges, e0, e1):
 
 @njit(cache=True, error_model="numpy")
 def _segment_footprint(ax, ay, bx, by, edges, e0, e1):
-    """Scalar ``thetaplan.polygons.segment_footprint``: δ and t, candidates in the same order; the inside test of
+    """Scalar ``thetaplan.site.polygons.segment_footprint``: δ and t, candidates in the same order; the inside test of
     ``a`` is made in the same pass over the edges."""
     best, t_best, crossings = math.inf, 0.0, 0
     for e in range(e0, e1):
@@ -318,7 +318,7 @@ def _prism_limits(table, exact, margin, slack):
 def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margin, slack):
     """Σ over segments and prisms of V of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64) → ``(n,)``.
 
-    ``table``, ``edges``, ``offsets``: ``thetaplan.polygons.PrismTable``; ``exact``: the exact model, else the paper's.
+    ``table``, ``edges``, ``offsets``: ``thetaplan.site.polygons.PrismTable``; ``exact``: the exact model, else the paper's.
     Each leg is tested against every prism (a quick bound first, then ``_prism_pruned``), each segment of a kept
     leg again, and only the segments that may interact are evaluated: pruned ones have V = 0 exactly.
     """
@@ -365,7 +365,7 @@ def prism_violation_sum(nodes, subdivisions, table, edges, offsets, exact, margi
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _ground(x, y, to_index, heights, padded, nearest):
-    """``thetaplan.terrain.TerrainGrid.ground`` at one point; ``to_index`` ``(6,)``, ``padded`` the edge-ringed
+    """``thetaplan.site.terrain.TerrainGrid.ground`` at one point; ``to_index`` ``(6,)``, ``padded`` the edge-ringed
     heights."""
     u = to_index[0] * x + to_index[1] * y + to_index[2]
     v = to_index[3] * x + to_index[4] * y + to_index[5]

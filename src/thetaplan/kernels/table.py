@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from thetaplan.formation import formation_radius
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Scenario
 
 # Columns of the obstacle table (K, 10).
 CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE = range(10)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, Mapping
 
 from thetaplan.errors import InputError
-from thetaplan.optimizers.base import Optimizer, OptimizeResult, Status, iterations_to_converge
+from thetaplan.optimizers.base import Optimizer, OptimizeResult, Status
 from thetaplan.optimizers.bees import ABCParams, ArtificialBeeColony
 from thetaplan.optimizers.qpso import QPSO, QPSOParams
 from thetaplan.optimizers.spso import PAPER_SPSO, SPSO
@@ -115,7 +115,7 @@ register("graph+theta-pso+cma-polish", ThetaPSO, ThetaPSOParams(polish_share=0.9
          "the iterations, then a finer CMA-ES polish")
 
 __all__ = [
-    "ALIASES", "DEFAULT_PIPELINE", "REGISTRY", "Algorithm", "Encoding", "Optimizer", "OptimizeResult", "Status", "get_algorithm", "iterations_to_converge",
+    "ALIASES", "DEFAULT_PIPELINE", "REGISTRY", "Algorithm", "Encoding", "Optimizer", "OptimizeResult", "Status", "get_algorithm",
     "register", "register_alias",
 ]
 

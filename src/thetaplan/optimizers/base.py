@@ -41,13 +41,6 @@ class OptimizeResult:
     elapsed_s: float
 
 
-def iterations_to_converge(history: np.ndarray, rel_tol: float = 1e-3) -> int:
-    """First iteration (1-based) whose best fitness is within ``rel_tol`` of the run's final best."""
-    final = history[-1]
-    within = history <= final + rel_tol * abs(final)
-    return int(np.argmax(within)) + 1
-
-
 def sanitize(fitness: np.ndarray) -> np.ndarray:
     """NaN fitness is the worst value there is: +inf."""
     f = np.asarray(fitness, dtype=float)

@@ -9,9 +9,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from thetaplan.certificate import clearances
-from thetaplan.scenario import Scenario
 from thetaplan.simulate.run import Flight
 from thetaplan.simulate.trajectory import CLIMBING, FORMATION_PHASES
+from thetaplan.site.schema import Scenario
 
 
 def logged(flight: Flight, array: np.ndarray) -> np.ndarray:

@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 
 from thetaplan.atomic import all_or_nothing, write_atomic, write_text_atomic
-from thetaplan.scenario import Scenario
 from thetaplan.simulate.metrics import logged
 from thetaplan.simulate.run import Flight
+from thetaplan.site.schema import Scenario
 
 COLUMNS = ("ref_x_m", "ref_y_m", "ref_z_m", "ref_vx_mps", "ref_vy_mps", "ref_vz_mps",
            "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps")  # per UAV; m and m/s

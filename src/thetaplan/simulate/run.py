@@ -8,8 +8,8 @@ from typing import Callable
 
 import numpy as np
 
-from thetaplan.budget import Budget, simulation_budget
-from thetaplan.planner import Plan
+from thetaplan.estimate import Estimate, simulation_estimate
+from thetaplan.plans import Plan
 from thetaplan.simulate.control import FormationControlParams, fit_formation, formation_correction
 from thetaplan.simulate.dynamics import PositionGains, VehicleParams
 from thetaplan.simulate.engines import get_engine
@@ -76,13 +76,13 @@ def neighbour_view(hist_p, hist_v, latest, k, dt, max_age, valid_phase):
 def mission_tail(plan: Plan) -> np.ndarray | None:
     """The nodes every UAV flies after its target in the plan's certified missions ``(N, E, 3)`` (thetaplan.mission's
     end legs, holds left out); None for a plan without a mission."""
-    if plan.mission is None:
+    if plan.mission_certificate is None:
         return None
-    from thetaplan.mission import plan_missions
+    from thetaplan.mission import uav_missions
 
-    paths = plan.paths
+    paths, spec = plan.paths, plan.mission_certificate.spec
     tails = []
-    for mission, path in zip(plan_missions(plan.names, paths, plan.mission.spec, plan.scenario.ground_height), paths):
+    for mission, path in zip(uav_missions(plan.names, paths, spec, plan.scenario.ground_height), paths):
         moving = [leg for leg in mission.legs if leg.kind != "hold"]
         reached = [i for i, leg in enumerate(moving) if leg.kind == "path"][len(path) - 2]  # the leg to the target
         tails.append([leg.end for leg in moving[reached + 1:]])
@@ -90,14 +90,14 @@ def mission_tail(plan: Plan) -> np.ndarray | None:
     return np.array([t + [t[-1]] * (most - len(t)) for t in tails], dtype=float)
 
 
-def flight_budget(plan: Plan, params: SimParams = SimParams()) -> Budget:
-    """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.budget`), known before it runs."""
+def flight_estimate(plan: Plan, params: SimParams = SimParams()) -> Estimate:
+    """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.estimate`), known before it runs."""
     traj = build_trajectory(plan.paths, params.trajectory, mission_tail(plan))
-    return simulation_budget(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
+    return simulation_estimate(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
 
 
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:
-    """Fly ``plan`` with ``params`` — its whole mission, take-off to landing, when the plan has one (``plan.mission``);
+    """Fly ``plan`` with ``params`` — its whole mission, take-off to landing, when the plan has one (``plan.mission_certificate``);
     ``progress(fraction)`` is called about a hundred times."""
     return fly(plan.paths, np.stack([u.offset for u in plan.uavs]), params, progress, tail=mission_tail(plan))
 

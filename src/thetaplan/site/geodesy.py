@@ -23,7 +23,7 @@ from pyproj import CRS, Transformer
 from thetaplan.errors import InputError
 
 if TYPE_CHECKING:  # the scenario module imports this one (map files in lat/lon are projected when loaded)
-    from thetaplan.scenario import Origin, Scenario
+    from thetaplan.site.schema import Origin, Scenario
 
 
 @functools.lru_cache(maxsize=32)

@@ -22,11 +22,11 @@ from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
 from thetaplan.errors import InputError
-from thetaplan.geodesy import LocalFrame
-from thetaplan.parsers import parse_json
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.readers import parse_json
 
 if TYPE_CHECKING:
-    from thetaplan.scenario import ObstacleImport
+    from thetaplan.site.schema import ObstacleImport
 
 WGS84 = CRS.from_epsg(4326)
 MAX_FEATURES = 100_000  # obstacles in one map file (docs/errors.md, "Large inputs"): beyond, refused as absurd

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Scenario
 
 # Columns of the prism table (K_p, 5). PX, PY are the centre of a disc holding the footprint (radius PR): the same
 # columns as the cylinder table's CX, CY, so the legs' distance to them is computed by the same function.
