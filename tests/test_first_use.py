@@ -13,8 +13,9 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.mission import MissionSpec
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import parse_scenario
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.load import parse_scenario
 from thetaplan.simulate import SimParams, simulate
 from thetaplan.simulate.environment import GpsParams
 from thetaplan.simulate.metrics import flight_metrics
@@ -46,7 +47,7 @@ def short_plan(offsets=None):
 
 def test_one_uav_plan_simulates_without_pair_metrics():
     made = short_plan([[0.0, 0.0, 0.0]])
-    m = flight_metrics(simulate(made, QUICK), made.scenario, made.names, made.mission)
+    m = flight_metrics(simulate(made, QUICK), made.scenario, made.names, made.mission_certificate)
     assert m["min_inter_uav_distance"] is None and m["formation_shape_error_max"] is None
     assert m["required_separation"] is None and m["planned_mission"]["min_separation"] is None
     assert m["collision_free"] and m["completed"] and m["landed"]
@@ -66,17 +67,17 @@ def test_cli_simulates_a_one_uav_plan(tmp_path):
 def test_simulate_uses_the_plans_clock_and_spacing_rule():
     made = short_plan()
     flight = simulate(made, QUICK)
-    m = flight_metrics(flight, made.scenario, made.names, made.mission)
+    m = flight_metrics(flight, made.scenario, made.names, made.mission_certificate)
     traj = flight.trajectory
     # flight time: take-off to landing, as the plan's "take-off to landing"; arrivals on the same clock (t = 0 at
     # the start of the take-off, not of the log's hold on the ground).
     assert m["flight_time"] == pytest.approx(traj.mission_end - QUICK.trajectory.hold)
-    assert m["planned_flight_time"] == pytest.approx(max(made.mission.durations))
+    assert m["planned_flight_time"] == pytest.approx(max(made.mission_certificate.durations))
     assert m["planned_arrival_time"] == pytest.approx(traj.arrival - QUICK.trajectory.hold)
     assert max(u["arrival_time"] for u in m["uavs"]) <= m["planned_arrival_time"] + 1.0
     # The plan's rule: 2 × uav_radius + the separation margin (2 m on the bridge), not 2 × uav_radius (1 m).
-    assert m["required_separation"] == made.mission.required_separation == pytest.approx(2.0)
-    assert m["required_clearance"] == made.mission.required_clearance
+    assert m["required_separation"] == made.mission_certificate.required_separation == pytest.approx(2.0)
+    assert m["required_clearance"] == made.mission_certificate.required_clearance
 
 
 def test_simulate_summary_names_one_flight_time_and_the_plans_rule(tmp_path):
@@ -151,7 +152,7 @@ def test_plan_summary_names_the_uav_of_the_largest_band_excursion():
 @pytest.fixture(scope="module")
 def spso_plan():
     """A hand-made straight plan on the SPSO site (DEM pixels), with the SPSO cost."""
-    from thetaplan.scenario import embedded_scenario_path, load_scenario
+    from thetaplan.site.load import embedded_scenario_path, load_scenario
 
     site = load_scenario(embedded_scenario_path("christmas-island-spso"))
     centroid = np.linspace(site.start_point, site.target_point, 4)
@@ -186,7 +187,7 @@ def test_pixel_frame_summary_uses_pixels_and_writes_no_mission(spso_plan, tmp_pa
     from thetaplan.cli import _plan_table, certified_mission, mission_spec
 
     made = certified_mission(spso_plan, mission_spec(None, None, "ardupilot"), False)
-    assert made.mission is None
+    assert made.mission_certificate is None
     text = _table_text(_plan_table(made, "spso.yaml", Path("p.json"), 0.0))
     assert "(px horizontally, m vertically)" in text and " m/s" not in text
     assert "cannot be exported" in text and "px horizontally to the nearest obstacle side" in text
@@ -226,7 +227,7 @@ def test_export_notes_of_a_forced_rtl_do_not_contradict_the_verdict():
     from thetaplan.cli import _export_notes
     from thetaplan.mission import LegConflict
 
-    certified = short_plan().with_mission(MissionSpec(end="rtl")).mission
+    certified = short_plan().with_mission(MissionSpec(end="rtl")).mission_certificate
     assert certified.feasible, "the short path's RTL at 15 m is certified (nothing between target and home)"
     lines = _export_notes(certified, 3)
     assert lines[0].startswith("mission: end rtl (ardupilot), certified: clearance ≥ ")
@@ -327,7 +328,7 @@ def test_a_png_named_tif_is_one_error_line_without_rasterios_warning(tmp_path):
 
 def test_unknown_terrain_is_named_not_given_as_minus_ten_million_metres():
     from thetaplan.certificate import near_terrain
-    from thetaplan.terrain import UNKNOWN_HEIGHT
+    from thetaplan.site.terrain import UNKNOWN_HEIGHT
 
     assert near_terrain(30.0 - UNKNOWN_HEIGHT) == "crosses DEM cells of unknown height (nodata or beyond the raster)"
     assert near_terrain(0.25) == "comes within 0.25 m of the terrain"

@@ -7,7 +7,7 @@ and lengths from here, and draw rows growing down so that north is up on every m
 
 from __future__ import annotations
 
-from thetaplan.scenario import Scenario
+from thetaplan.site.schema import Scenario
 
 
 def in_pixels(scenario: Scenario) -> bool:

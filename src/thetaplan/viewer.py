@@ -16,10 +16,10 @@ import plotly.graph_objects as go
 import shapely
 
 from thetaplan.atomic import write_text_atomic
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
 from thetaplan.plots import band_surfaces, distance_along, drawn_top, east_north, terrain_mesh
-from thetaplan.scenario import Scenario
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Scenario
 from thetaplan.units import axis_labels, in_pixels, north_down
 
 FRAMES = 80
