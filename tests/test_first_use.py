@@ -343,3 +343,21 @@ def test_many_findings_and_long_walls_are_summarised(capsys):
     report_findings([Finding("doubtful", "start", f"finding {i}") for i in range(469)], "thin.yaml")
     lines = capsys.readouterr().err.splitlines()
     assert len(lines) == WARNINGS_SHOWN + 1 and "and 459 more doubtful findings" in lines[-1]
+
+
+# --- 8. a rotorpy simulation over a minute says so first ---
+
+
+def test_the_time_estimate_is_the_engines():
+    import dataclasses
+
+    from thetaplan.estimate import ANNOUNCE_S, simulation_estimate
+    from thetaplan.simulate.engines import get_engine
+    from thetaplan.simulate.run import flight_estimate
+
+    made = short_plan()
+    builtin = flight_estimate(made, SimParams())
+    rotorpy = flight_estimate(made, dataclasses.replace(SimParams(), engine="rotorpy"))
+    assert rotorpy.seconds == pytest.approx(builtin.seconds * 15)  # 3 ms against 0.2 ms per UAV and step
+    # The reported case: one UAV, 162 s of rotorpy flight at 200 Hz (about 97 s of wall time by this estimate).
+    assert simulation_estimate(162.0, 1, 200.0, 10.0, get_engine("rotorpy").step_seconds).seconds > ANNOUNCE_S

@@ -49,13 +49,15 @@ def plan_estimate(obstacles: int, particles: int, waypoints: int, iterations: in
                   "--particles, --waypoints, --subdivisions, --iterations or --restarts")
 
 
-def simulation_estimate(duration_s: float, uavs: int, step_hz: float, rate_hz: float) -> Estimate:
+def simulation_estimate(duration_s: float, uavs: int, step_hz: float, rate_hz: float,
+                        step_seconds: float = S_PER_SIM_UAV_STEP) -> Estimate:
     """A simulated flight of ``duration_s`` seconds: every per-step array ``(S, N, 3)`` and ``(S, N, N)`` of
-    :func:`thetaplan.simulate.run.fly`, and the link's draws (N × N × broadcasts)."""
+    :func:`thetaplan.simulate.run.fly`, and the link's draws (N × N × broadcasts); ``step_seconds`` per UAV and step
+    (the engine's)."""
     steps = duration_s * step_hz + 1
     broadcasts = duration_s * rate_hz + 1
     memory = BASE_BYTES + 2.0 * (steps * (uavs * 3 * 8 * 16 + uavs**2 * 8 * 2 + 96) + uavs**2 * broadcasts * 40)
-    return Estimate("the simulation", memory, S_PER_SIM_UAV_STEP * uavs * steps,
+    return Estimate("the simulation", memory, step_seconds * uavs * steps,
                   f"--rate (the flight lasts {duration_s:,.0f} s of simulated time)")
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from thetaplan.errors import InputError
+from thetaplan.estimate import S_PER_SIM_UAV_STEP
 
 
 @dataclass(frozen=True)
@@ -18,13 +19,14 @@ class EngineSpec:
     name: str
     factory: Callable  # (vehicle, gains, positions, dt) -> engine
     description: str
+    step_seconds: float  # wall time per UAV and step, measured (the time estimate: thetaplan.estimate)
 
 
 ENGINES: dict[str, EngineSpec] = {}
 
 
-def register_engine(name: str, factory: Callable, description: str) -> None:
-    ENGINES[name] = EngineSpec(name, factory, description)
+def register_engine(name: str, factory: Callable, description: str, step_seconds: float) -> None:
+    ENGINES[name] = EngineSpec(name, factory, description, step_seconds)
 
 
 def get_engine(name: str) -> EngineSpec:
@@ -46,5 +48,9 @@ def _rotorpy(*args):
     return RotorpyEngine(*args)
 
 
-register_engine("builtin", _builtin, "vectorised rigid-body multirotors with PD position loop (fast, default)")
-register_engine("rotorpy", _rotorpy, "rotorpy Multirotor + SE3Control per UAV (needs thetaplan[sim]; ~2 ms a step)")
+# Step times per UAV: docs/simulation.md, "Speed" (builtin 0.2-0.25 ms a step for 3 UAVs with the loop around it,
+# rotorpy 6-12 ms for 3 UAVs, i.e. 30-50 times more).
+register_engine("builtin", _builtin, "vectorised rigid-body multirotors with PD position loop (fast, default)",
+                S_PER_SIM_UAV_STEP)
+register_engine("rotorpy", _rotorpy, "rotorpy Multirotor + SE3Control per UAV (needs thetaplan[sim]; ~2 ms a step)",
+                3e-3)

@@ -93,7 +93,8 @@ def mission_tail(plan: Plan) -> np.ndarray | None:
 def flight_estimate(plan: Plan, params: SimParams = SimParams()) -> Estimate:
     """The memory and time :func:`simulate` will need for ``plan`` (:mod:`thetaplan.estimate`), known before it runs."""
     traj = build_trajectory(plan.paths, params.trajectory, mission_tail(plan))
-    return simulation_estimate(traj.duration, len(plan.uavs), params.step_hz, params.link.rate)
+    return simulation_estimate(traj.duration, len(plan.uavs), params.step_hz, params.link.rate,
+                               get_engine(params.engine).step_seconds)
 
 
 def simulate(plan: Plan, params: SimParams = SimParams(), progress: Callable[[float], None] | None = None) -> Flight:
