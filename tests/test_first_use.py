@@ -361,3 +361,61 @@ def test_the_time_estimate_is_the_engines():
     assert rotorpy.seconds == pytest.approx(builtin.seconds * 15)  # 3 ms against 0.2 ms per UAV and step
     # The reported case: one UAV, 162 s of rotorpy flight at 200 Hz (about 97 s of wall time by this estimate).
     assert simulation_estimate(162.0, 1, 200.0, 10.0, get_engine("rotorpy").step_seconds).seconds > ANNOUNCE_S
+
+
+# --- 9. compare's outputs appear all together or not at all; no .lock stays ---
+
+OUTPUTS = ("summary.json", "runs.csv", "table2.md", "convergence.png", "histories.npz")
+
+
+def _tiny_experiment():
+    from thetaplan.experiments import Experiment
+    from thetaplan.site.load import load_scenario
+
+    return Experiment.resolve(load_scenario(), ["pso"], 1, 0, particles=6, iterations=3, waypoints=3)
+
+
+def test_ctrl_c_while_compare_writes_its_outputs_leaves_none_of_them(tmp_path, monkeypatch):
+    from thetaplan import experiments
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(experiments, "write_histories", interrupted)  # the last of the five
+    with pytest.raises(KeyboardInterrupt):
+        experiments.run_compare(_tiny_experiment(), tmp_path / "c", experiments.InProcess())
+    assert not any((tmp_path / "c" / name).exists() for name in OUTPUTS)
+    assert not (tmp_path / "c" / ".lock").exists()
+
+
+def test_ctrl_c_while_the_outputs_are_put_in_place_leaves_all_of_them(tmp_path, monkeypatch):
+    import signal
+
+    from thetaplan import atomic, experiments
+    from thetaplan.interrupts import install
+
+    put, calls = atomic._put_in_place, []
+
+    def put_then_signal(tmp, path):
+        put(tmp, path)
+        calls.extend([path.name] if path.name in OUTPUTS else [])
+        if len(calls) == 2 and path.name in OUTPUTS:
+            signal.raise_signal(signal.SIGINT)  # Ctrl-C between the second and the third rename
+
+    monkeypatch.setattr(atomic, "_put_in_place", put_then_signal)
+    before = signal.getsignal(signal.SIGINT)
+    install(("SIGINT",))  # as the thetaplan command does
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            experiments.run_compare(_tiny_experiment(), tmp_path / "c", experiments.InProcess())
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert {p.name for p in (tmp_path / "c").iterdir()} >= set(OUTPUTS), calls
+    assert not (tmp_path / "c" / ".lock").exists()
+
+
+def test_a_finished_compare_leaves_no_lock(tmp_path):
+    from thetaplan import experiments
+
+    experiments.run_compare(_tiny_experiment(), tmp_path / "c", experiments.InProcess())
+    assert {p.name for p in (tmp_path / "c").iterdir()} == {*OUTPUTS, "compare.json", "runs"}

@@ -77,16 +77,20 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 @contextlib.contextmanager
 def all_or_nothing() -> Iterator[None]:
     """Within the block every :func:`write_atomic` only writes its temporary; at the end all are renamed into place,
-    and on any exception (Ctrl-C included) all are removed, so no output of the block appears."""
+    and on any exception (Ctrl-C included) all are removed, so no output of the block appears. A Ctrl-C during the
+    renames is held until the last is done (:func:`thetaplan.interrupts.deferred`): all of them appear."""
+    from thetaplan.interrupts import deferred
+
     pending: list[tuple[Path, Path]] = []
     _batch.append(pending)
     try:
         yield
         _batch.pop()
-        while pending:
-            tmp, path = pending[0]
-            _put_in_place(tmp, path)
-            pending.pop(0)
+        with deferred():
+            while pending:
+                tmp, path = pending[0]
+                _put_in_place(tmp, path)
+                pending.pop(0)
     finally:
         if _batch and _batch[-1] is pending:
             _batch.pop()

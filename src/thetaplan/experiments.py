@@ -32,7 +32,7 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from thetaplan.atomic import write_atomic, write_text_atomic
+from thetaplan.atomic import all_or_nothing, write_atomic, write_text_atomic
 from thetaplan.errors import InputError, Interrupted, caused_by_interrupt
 from thetaplan.optimizers import get_algorithm
 from thetaplan.planner import PlannerSettings, plan, run_seed
@@ -374,6 +374,14 @@ def make_backend(workers: int | None = None, dask: str | None = None, tasks: int
 # --- the output folder ----------------------------------------------------------------------------------------------
 
 
+def _same_file(fd: int, path: Path) -> bool:
+    """Whether the open file ``fd`` is still the file at ``path``."""
+    try:
+        return os.fstat(fd).st_ino == os.stat(path).st_ino
+    except FileNotFoundError:
+        return False
+
+
 class CompareStore:
     """The folder of a compare: ``compare.json`` (the settings), ``runs/`` (one JSON per finished run), the outputs."""
 
@@ -397,21 +405,27 @@ class CompareStore:
         self.folder.mkdir(parents=True, exist_ok=True)
         lock = self.folder / self.LOCK
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        held = refused = False
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                held = _same_file(fd, lock)  # else: a .lock the compare before this one removed as it ended
             except BlockingIOError:
+                pass
+            if not held:
                 raise InputError(self.folder, None, "is in use by another thetaplan compare running now: wait for "
-                                 "it to end, or choose another --out") from None
+                                 "it to end, or choose another --out")
             yield
         except InputError:
-            if created:
-                lock.unlink(missing_ok=True)
-                with contextlib.suppress(OSError):
-                    self.folder.rmdir()
+            refused = True
             raise
         finally:
+            if held:  # removed while still held, so that no .lock stays behind
+                lock.unlink(missing_ok=True)
             os.close(fd)
+            if refused and created:
+                with contextlib.suppress(OSError):
+                    self.folder.rmdir()
 
     def run_path(self, key: tuple[str, int]) -> Path:
         return self.runs_dir / f"{key[0]}-{key[1]:04d}.json"
@@ -493,15 +507,18 @@ class CompareStore:
         return write_text_atomic(self.run_path(spec.key), json.dumps(data, allow_nan=False) + "\n")
 
     def write_outputs(self, summary: dict[str, Any], records: Sequence[RunRecord]) -> list[Path]:
-        """Write summary.json, runs.csv, table2.md, convergence.png and histories.npz (each atomically)."""
+        """Write summary.json, runs.csv, table2.md, convergence.png and histories.npz: all together or none
+        (:func:`thetaplan.atomic.all_or_nothing`, a Ctrl-C included)."""
         f = self.folder
-        return [
-            write_text_atomic(f / "summary.json", json.dumps(finite_json(summary), indent=1, allow_nan=False) + "\n"),
-            write_text_atomic(f / "runs.csv", runs_csv(records, summary["best_cost_any_run"])),
-            write_text_atomic(f / "table2.md", table2_markdown(summary)),
-            write_atomic(f / "convergence.png", lambda tmp: convergence_figure(summary, records, tmp)),
-            write_atomic(f / "histories.npz", lambda tmp: write_histories(records, tmp)),
-        ]
+        with all_or_nothing():
+            return [
+                write_text_atomic(f / "summary.json", json.dumps(finite_json(summary), indent=1, allow_nan=False)
+                                  + "\n"),
+                write_text_atomic(f / "runs.csv", runs_csv(records, summary["best_cost_any_run"])),
+                write_text_atomic(f / "table2.md", table2_markdown(summary)),
+                write_atomic(f / "convergence.png", lambda tmp: convergence_figure(summary, records, tmp)),
+                write_atomic(f / "histories.npz", lambda tmp: write_histories(records, tmp)),
+            ]
 
 
 def finite_json(data: Any) -> Any:
