@@ -419,3 +419,58 @@ def test_a_finished_compare_leaves_no_lock(tmp_path):
 
     experiments.run_compare(_tiny_experiment(), tmp_path / "c", experiments.InProcess())
     assert {p.name for p in (tmp_path / "c").iterdir()} == {*OUTPUTS, "compare.json", "runs"}
+
+
+# --- habits: --constraint, --scenario NAME, help texts, one-line option errors, flag pairs ---
+
+TINY = ["--particles", "6", "--iterations", "3", "--waypoints", "3"]
+
+
+def test_plan_takes_constraint_on_the_command_line(tmp_path):
+    r = invoke(["plan", *TINY, "--constraint", "feasibility-first", "--out", tmp_path / "p.json", "-q"])
+    assert r.exit_code in (0, 3), r.output
+    assert json.loads((tmp_path / "p.json").read_text())["settings"]["constraint"] == "feasibility-first"
+    r = invoke(["plan", "--constraint", "bogus", "--out", tmp_path / "q.json"])
+    assert r.exit_code == 2 and r.stderr.strip() == \
+        "error: --constraint: input should be 'penalty' or 'feasibility-first' (got 'bogus')"
+
+
+def test_export_takes_an_embedded_scenarios_name(tmp_path):
+    r = invoke(["plan", *TINY, "--out", tmp_path / "p.json", "-q"])
+    assert r.exit_code == 0, r.output
+    r = invoke(["export", tmp_path / "p.json", "--format", "csv", "--scenario", "bridge", "--out", tmp_path / "m"])
+    assert r.exit_code == 0, r.output
+    assert "certified against the site stored in the plan file only" not in r.stderr
+
+
+@pytest.mark.parametrize("command", ["plan", "export", "simulate", "compare", "benchmark", "validate", "init"])
+def test_help_names_the_default_algorithm_whole_and_shows_no_bool_placeholder(command):
+    r = invoke([command, "-h"])
+    assert r.exit_code == 0
+    lines = [line for line in r.stdout.splitlines() if "--help" not in line]
+    assert not any("<bool>" in line for line in lines), r.stdout
+    assert command == "benchmark" or "…" not in r.stdout  # (benchmark: --no-like-for-like is cut at 80 columns)
+    if command == "plan":
+        assert "Default:" in r.stdout and "graph+theta-pso+cma-polish" in r.stdout.split()
+
+
+@pytest.mark.parametrize("flag", ["resume", "force"])
+def test_benchmark_flags_come_in_pairs(flag):
+    assert f"--no-{flag}" in invoke(["benchmark", "-h"]).stdout
+
+
+@pytest.mark.parametrize("args,line", [
+    (["compare", "--runs", "0"], "error: --runs: input should be greater than or equal to 1 (got 0)"),
+    (["compare", "--runs", "x"], "error: --runs: input should be a valid integer, unable to parse string as an "
+                                 "integer (got 'x')"),
+    (["plan", "--rtl-alt", "-1"], "error: --rtl-alt: input should be between 0 and 10,000 m (got -1)"),
+])
+def test_option_errors_have_the_one_line_form_of_plan(args, line):
+    r = invoke(args)
+    assert r.exit_code == 2 and r.stderr.strip() == line
+
+
+def test_benchmark_says_why_it_needs_five_runs():
+    r = invoke(["benchmark", "--runs", "2"])
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1
+    assert "--runs: must be at least 5 (got 2): with 4 held-out seeds a two-sided Mann–Whitney p" in r.stderr

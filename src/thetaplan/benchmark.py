@@ -67,6 +67,10 @@ ECDF_TARGETS = tuple(10.0 ** np.linspace(-3, -1, 9))  # relative excess over the
 HOLM_ALPHA = 0.05
 
 
+RUNS_REASON = (": with 4 held-out seeds a two-sided Mann–Whitney p is never below 2/70 ≈ 0.029, too weak to survive "
+               "the Holm correction over the pairs")
+
+
 @dataclass(frozen=True)
 class Protocol:
     """What a benchmark runs: algorithms, budget, held-out runs, tuning budget, root seed, shared planner settings."""
@@ -93,7 +97,8 @@ class Protocol:
             raise InputError.for_argument("algorithms", "an algorithm is given more than once")
         for key, low in (("runs", 5), ("trials", 1), ("tuning_seeds", 1), ("particles", 4), ("iterations", 2)):
             if getattr(self, key) < low:
-                raise InputError.for_argument(key, f"must be at least {low}")
+                raise InputError.for_argument(key, f"must be at least {low} (got {getattr(self, key)})"
+                                              + (RUNS_REASON if key == "runs" else ""))
 
     def settings(self, scenario: Scenario, algorithm: str, params: dict[str, Any] | None = None,
                  seed: int | None = None) -> PlannerSettings:
@@ -490,13 +495,9 @@ def like_for_like(scenario: Scenario, out: str | Path, backend_factory: Callable
 def load_scenarios(paths: Sequence[str]) -> list[Scenario]:
     """Scenario files; a name that is no file but an embedded scenario (``bridge``, ``christmas-island-spso``) is
     that one; none given: the bridge."""
-    from thetaplan.site.load import embedded_scenario_path, load_scenario
+    from thetaplan.site.load import load_scenario, named_scenario_path
 
-    def path(p: str) -> str | Path:
-        embedded = embedded_scenario_path(p)
-        return embedded if not Path(p).exists() and "/" not in p and embedded.exists() else p
-
-    return [load_scenario(path(p)) for p in (paths or ["bridge"])]
+    return [load_scenario(named_scenario_path(p)) for p in (paths or ["bridge"])]
 
 
 def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:

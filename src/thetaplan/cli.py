@@ -30,8 +30,25 @@ class _OneLineUsageErrors(TyperGroup):
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
+        except typer.BadParameter as exc:
+            raise fail(_bad_parameter_line(exc)) from None
         except _UsageError as exc:
             raise fail(exc.format_message()) from None
+
+
+def _bad_parameter_line(exc: typer.BadParameter) -> str:
+    """An option's value that typer refused, in the one-line form of every other bad value (docs/errors.md):
+    ``--runs: input should be greater than or equal to 1 (got 0)``."""
+    from pydantic import ValidationError
+
+    cause = exc.__cause__
+    if exc.param is None or not isinstance(cause, ValidationError) or not cause.errors():
+        return exc.format_message()
+    error = cause.errors()[0]
+    name = max(exc.param.opts, key=len) if exc.param.opts else exc.param.human_readable_name
+    message, value = error["msg"][:1].lower() + error["msg"][1:], error["input"]
+    number = isinstance(value, str) and value.lstrip("-").replace(".", "", 1).isdigit()
+    return f"{name}: {message} (got {value if number or not isinstance(value, str) else repr(value)})"
 
 
 app = typer.Typer(
@@ -57,7 +74,7 @@ def _print_version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: Annotated[bool, typer.Option("--version", "-V", is_eager=True, callback=_print_version,
+    version: Annotated[bool, typer.Option("--version", "-V", metavar="", is_eager=True, callback=_print_version,
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """Plan, export, show and simulate UAV formation paths with angle-encoded PSO."""
@@ -205,8 +222,11 @@ def _check_speed(speed: float) -> None:
         raise InputError(None, "--speed", f"must be a finite number in [0.1, 30] m/s (got {speed})")
 
 
+DEFAULT_ALGORITHM = "graph+theta-pso+cma-polish"  # PlannerSettings.algorithm (not imported: the planner is heavy)
 AlgorithmOption = Annotated[
-    Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
+    Optional[str], typer.Option("--algorithm", "-a", metavar="NAME", show_default=False, help=(
+        f"Algorithm. Default: {DEFAULT_ALGORITHM} (corridor seeds, a θ-PSO swarm, a CMA-ES polish); also "
+        f"{', '.join(name for name in REGISTRY if name != DEFAULT_ALGORITHM)}."))
 ]
 EndOption = Annotated[Optional[str], typer.Option(
     help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
@@ -214,13 +234,21 @@ EndOption = Annotated[Optional[str], typer.Option(
          "site.",
     show_default=False)]
 RtlAltOption = Annotated[Optional[float], typer.Option(
-    "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
+    "--rtl-alt", metavar="M", help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
     "60 m PX4).", show_default=False)]
 FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
 MarginOption = Annotated[Optional[float], typer.Option(
-    min=0.0, max=1000.0, help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
+    metavar="M", help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
     "mission model leaves out (wind drift, corner cutting). Default: the plan's (on export), else 0.",
     show_default=False)]
+
+
+def check_mission_options(rtl_alt: Optional[float], margin: Optional[float]) -> None:
+    """``--rtl-alt`` in [0, 10 000] m and ``--margin`` in [0, 1000] m (checked here rather than by typer, whose
+    range text would crowd the help)."""
+    for name, value, high in (("--rtl-alt", rtl_alt, 10_000.0), ("--margin", margin, 1000.0)):
+        if value is not None and not 0.0 <= value <= high:
+            raise InputError(None, name, f"input should be between 0 and {high:,.0f} m (got {value:g})")
 
 
 def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
@@ -232,6 +260,7 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
         raise InputError(None, "--end", f"must be one of {', '.join(ENDS)} (got {end!r})")
     if firmware not in FIRMWARES:
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    check_mission_options(rtl_alt, margin)
     return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
 
 
@@ -305,6 +334,8 @@ def plan(
     subdivisions: Annotated[Optional[int], typer.Option(
         help="Segments per leg where obstacles and the altitude band are checked (default 8).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    constraint: Annotated[Optional[str], typer.Option(
+        help="Constraint handling: penalty or feasibility-first (default penalty).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     cost: Annotated[Optional[str], typer.Option(
@@ -315,7 +346,7 @@ def plan(
     end: EndOption = None,
     rtl_alt: RtlAltOption = None,
     firmware: FirmwareOption = "ardupilot",
-    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help=(
         "Keep a plan or an --end that is not certified: write it even over a collision-free --out."))] = False,
     max_memory: MaxMemoryOption = None,
 ) -> None:
@@ -327,7 +358,8 @@ def plan(
     output = Output(as_json, quiet)
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
-        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts, cost=cost,
+        iterations=iterations, subdivisions=subdivisions, violation=violation, constraint=constraint,
+        restarts=restarts, cost=cost,
     )
     spec = mission_spec(end, rtl_alt, firmware)
     check_target(out, inputs=(scenario,))
@@ -440,7 +472,7 @@ def _plan_json(result, source: str, written: Path, wall_s: float) -> dict:
 @reports_input_errors
 def init(
     folder: Annotated[Path, typer.Argument(metavar="[DIR]", help="Folder to write site.yaml into (default: here).")] = Path("."),
-    force: Annotated[bool, typer.Option("--force/--no-force", help="Overwrite an existing site.yaml.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Overwrite an existing site.yaml.")] = False,
 ) -> None:
     """Write a commented template scenario (the bridge) as DIR/site.yaml, to edit into your own site."""
     from importlib.resources import files
@@ -496,9 +528,9 @@ def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
 
     result = read_plan(plan_file)
     if scenario is not None:
-        from thetaplan.site.load import load_scenario
+        from thetaplan.site.load import load_scenario, named_scenario_path
 
-        check_plan_matches(result, load_scenario(scenario), plan_file)
+        check_plan_matches(result, load_scenario(named_scenario_path(scenario)), plan_file)
     return result
 
 
@@ -511,7 +543,8 @@ def _note_own_site(plan_file: Path, scenario: Optional[Path]) -> None:
 
 
 ScenarioOption = Annotated[Optional[Path], typer.Option(
-    "--scenario", "-s", help="The scenario the plan was made for: check that the plan's site is this one.")]
+    "--scenario", "-s", help="The scenario the plan was made for (a file, or the name of an embedded one: bridge, "
+    "christmas-island, christmas-island-spso): check that the plan's site is this one.")]
 
 
 @app.command()
@@ -526,7 +559,7 @@ def export(
     firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
                                                         "ardupilot).", show_default=False)] = None,
     margin: MarginOption = None,
-    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan or an end that is not collision-free.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Export even a plan or an end that is not collision-free.")] = False,
     alt_frame: Annotated[str, typer.Option(
         help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
     scenario: ScenarioOption = None,
@@ -738,16 +771,17 @@ def compare(
     scenario: Annotated[Optional[Path], typer.Argument(
         help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge (with --resume: the stored one).")] = None,
     algorithms: Annotated[Optional[str], typer.Option(
-        "--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}; default theta-pso+cma-polish,pso).")] = None,
+        "--algorithms", metavar="NAMES", help="Comma-separated algorithms (default: theta-pso+cma-polish and pso; "
+        "the names: thetaplan plan -h).")] = None,
     runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
     seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,
     workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process); never more than the runs or the cores.", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume/--no-resume", help=(
+    resume: Annotated[bool, typer.Option("--resume/--no-resume", metavar="", help=(
         "Keep the finished runs in --out and do the rest, with the stored settings; an option that changes "
         "them needs --force."))] = False,
-    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help=(
         "Overwrite a compare already in --out; with --resume, accept changed settings and redo the runs they "
         "change."))] = False,
     particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
@@ -857,20 +891,20 @@ def _print_compare(output: Output, summary: dict, written: list[Path], wall_s: f
 @reports_input_errors
 def benchmark(
     scenarios: Annotated[Optional[list[str]], typer.Argument(help="Scenario files; a name of an embedded scenario (bridge, christmas-island-spso) is that one (default: bridge).", show_default=False)] = None,
-    algorithms: Annotated[Optional[str], typer.Option("--algorithms", help="Comma-separated algorithms; the first is tested against the others (default: all of docs/benchmark.md).", show_default=False)] = None,
+    algorithms: Annotated[Optional[str], typer.Option("--algorithms", metavar="NAMES", help="Comma-separated algorithms; the first is tested against the others (default: every algorithm of the study).", show_default=False)] = None,
     particles: Annotated[int, typer.Option(min=4, help="Population of every algorithm.")] = 30,
     iterations: Annotated[int, typer.Option(min=2, help="Iterations: the budget is particles × iterations evaluations.")] = 100,
-    runs: Annotated[int, typer.Option(min=5, help="Held-out seeds per algorithm and scenario.")] = 30,
+    runs: Annotated[int, typer.Option(help="Held-out seeds per algorithm and scenario (at least 5).")] = 30,
     trials: Annotated[int, typer.Option(min=1, help="Tuning trials per algorithm and scenario (optuna).")] = 8,
     tuning_seeds: Annotated[int, typer.Option(min=1, help="Runs per tuning trial (seeds apart from the held-out ones).")] = 3,
-    like_for_like: Annotated[bool, typer.Option("--like-for-like/--no-like-for-like", help="Also θ-PSO vs PSO at equal hyper-parameters on the bridge, 100 × 300.")] = True,
+    like_for_like: Annotated[bool, typer.Option("--like-for-like/--no-like-for-like", metavar="", help="Also θ-PSO vs PSO at equal hyper-parameters on the bridge, 100 × 300.")] = True,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE planner setting for every run, e.g. violation=exact.", show_default=False)] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the report, figures and each scenario's compare.")] = Path("benchmark"),
     seed: Annotated[int, typer.Option(min=0, help="Root seed of tuning and held-out seeds.")] = 0,
     workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process); never more than the runs or the cores.", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Keep the tuning and finished runs in --out and do the rest.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite a benchmark already in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume/--no-resume", metavar="", help="Keep the tuning and finished runs in --out and do the rest.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Overwrite a benchmark already in --out.")] = False,
 ) -> None:
     """Tune every algorithm alike, run held-out seeds at one budget, and test the differences (docs/benchmark.md)."""
     from thetaplan import benchmark as bench
@@ -943,6 +977,7 @@ def validate(
     from thetaplan.plans import check_plan_matches
 
     if missions:
+        check_mission_options(rtl_alt, margin)
         return _validate_missions(Output(as_json, quiet), scenario, missions, firmware, rtl_alt, margin or 0.0)
     output = Output(as_json, quiet)
     summary: dict = {"command": "validate"}

@@ -17,8 +17,8 @@ from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
-QuietOption = Annotated[bool, typer.Option("--quiet/--no-quiet", "-q", help="Print no summary (errors and warnings still go to stderr).")]
-JsonOption = Annotated[bool, typer.Option("--json/--no-json", help="Print a machine-readable summary on stdout, and nothing else there.")]
+QuietOption = Annotated[bool, typer.Option("--quiet/--no-quiet", "-q", metavar="", help="Print no summary (errors and warnings still go to stderr).")]
+JsonOption = Annotated[bool, typer.Option("--json/--no-json", metavar="", help="Print a machine-readable summary on stdout, and nothing else there.")]
 
 
 def make_console(stderr: bool = False) -> Console:

@@ -120,6 +120,14 @@ def embedded_scenario_path(name: str = "bridge") -> Path:
     return Path(str(resources.files("thetaplan") / "data" / f"{name}.yaml"))
 
 
+def named_scenario_path(name: str | Path) -> Path:
+    """``name`` as a path; a name that is no file but an embedded scenario's (``bridge``, ``christmas-island-spso``)
+    is that scenario's file."""
+    embedded = embedded_scenario_path(str(name))
+    plain = "/" not in str(name) and not Path(name).exists()
+    return embedded if plain and embedded.exists() else Path(name)
+
+
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Load and validate a scenario file; ``None`` loads the embedded bridge scenario."""
     path = Path(path) if path is not None else embedded_scenario_path()
