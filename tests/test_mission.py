@@ -5,7 +5,7 @@ from thetaplan.mission import (
     ARDUPILOT, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, PX4,
     Item, MissionSpec, certify_missions, certify_plan, fly, mission_items, plan_missions, safe_ends, start_holds,
 )
-from thetaplan.errors import InputError
+from thetaplan.errors import NotCertifiable
 from thetaplan.formation import uav_paths
 from thetaplan.scenario import parse_scenario
 from thetaplan.separation import closest_approach, min_separation
@@ -68,9 +68,9 @@ def test_px4_return_climbs_to_rtl_return_alt_and_descends_to_rtl_descend_alt():
 
 
 def test_unmodelled_items_and_a_waypoint_before_takeoff_are_refused():
-    with pytest.raises(InputError, match="item 1: command 82 is not modelled"):
+    with pytest.raises(NotCertifiable, match=r"item 1: command 82 \(NAV_SPLINE_WAYPOINT\) is not certifiable"):
         legs_of([(82, (0,) * 4, (0, 0, 10))])
-    with pytest.raises(InputError, match="item 1: NAV_WAYPOINT comes before any NAV_TAKEOFF"):
+    with pytest.raises(NotCertifiable, match="item 1: NAV_WAYPOINT comes before any NAV_TAKEOFF"):
         legs_of([(CMD_NAV_WAYPOINT, (0,) * 4, (0, 0, 10))])
 
 

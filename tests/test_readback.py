@@ -97,7 +97,6 @@ def test_speeds_edited_so_two_uavs_meet_are_caught(tmp_path):
                                           "(separated by spaces, not TABs?)"),
     (lambda text: text.replace(f"{TAB}1\n", "\n", 2), "line 2: has 11 TAB-separated fields"),
     (lambda text: text.replace("QGC WPL 110", "QGC WPL 100"), "line 1: expected the header 'QGC WPL 110'"),
-    (lambda text: text[: text.rindex(TAB)] + f"{TAB}0\n", "autocontinue 0"),
 ])
 def test_waypoints_that_qgroundcontrol_would_not_read_are_refused(exported, tmp_path, change, problem):
     bad = tmp_path / "bad.waypoints"
@@ -107,17 +106,28 @@ def test_waypoints_that_qgroundcontrol_would_not_read_are_refused(exported, tmp_
     assert "Traceback" not in result.output
 
 
+def test_autocontinue_0_is_not_certifiable(exported, tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    text = (exported / "bridge-uav1.waypoints").read_text()
+    bad.write_text(text[: text.rindex(TAB)] + f"{TAB}0\n")
+    result = validate("--mission", bad)
+    assert result.exit_code == 3 and "autocontinue 0" in " ".join(result.output.split()), result.output
+    assert "Traceback" not in result.output
+
+
 def test_plan_survey_items_and_an_unmodelled_command_are_refused(exported, tmp_path):
     doc = json.loads((exported / "bridge-uav1.plan").read_text())
     doc["mission"]["items"][3] = {"type": "ComplexItem", "complexItemType": "survey"}
     (tmp_path / "survey.plan").write_text(json.dumps(doc))
     result = validate("--mission", tmp_path / "survey.plan")
-    assert result.exit_code == 2 and "mission.items[3]: only SimpleItems are modelled" in result.output
+    assert result.exit_code == 3 and "mission.items[3]: a ComplexItem (survey, pattern) is not certifiable" in \
+        " ".join(result.output.split())
     doc = json.loads((exported / "bridge-uav1.plan").read_text())
     doc["mission"]["items"][4]["command"] = 82  # NAV_SPLINE_WAYPOINT
     (tmp_path / "spline.plan").write_text(json.dumps(doc))
     result = validate("--mission", tmp_path / "spline.plan")
-    assert result.exit_code == 2 and "spline.plan: item 5: command 82 is not modelled" in result.output
+    assert result.exit_code == 3 and "spline.plan: item 5: command 82 (NAV_SPLINE_WAYPOINT) is not certifiable" in \
+        " ".join(result.output.split())
 
 
 @pytest.mark.parametrize("alt_frame", ["relative", "terrain", "amsl"])

@@ -17,7 +17,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
-from thetaplan.errors import InputError, Interrupted, caused_by_interrupt, literal
+from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.optimizers import REGISTRY
 
@@ -109,6 +109,8 @@ def reports_input_errors(command: Callable) -> Callable:
         first_written = len(WRITTEN)
         try:
             return command(*args, **kwargs)
+        except NotCertifiable as exc:  # a mission outside the certificate's closed world: as one that collides
+            raise fail(exc.line(), EXIT_INFEASIBLE) from None
         except InputError as exc:
             raise fail(exc.line(as_option=True)) from None
         except typer.Exit:
@@ -534,10 +536,11 @@ def export(
                         rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
                         firmware or (recorded.firmware if recorded else "ardupilot"), speed,
                         margin if margin is not None or recorded is None else recorded.margin)
+    spec = dataclasses.replace(spec, alt_frame=alt_frame)  # the frame written is the frame certified
     _refuse_infeasible(result, plan_file, force)
     result = certified_mission(result, spec, end is not None or recorded is not None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
-    options = ExportOptions(**dataclasses.asdict(result.mission.spec), alt_frame=alt_frame)
+    options = ExportOptions(**dataclasses.asdict(result.mission.spec))
     files = render(result, names, options, source=f"{plan_file}: site")
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))

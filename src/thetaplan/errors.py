@@ -67,3 +67,14 @@ class InputError(Exception):
         if self.source is not None or source is None or self.argument or (self.field or "").startswith("--"):
             return self
         return InputError(source, self.field, self.problem)
+
+
+class NotCertifiable(InputError):
+    """A well-formed mission that asks for something the certificate does not model (a command, frame or parameter
+    outside the closed world of docs/model.md): the command line prints ``file: item N: problem`` and exits with
+    status 3, as for a mission that is not collision-free."""
+
+    def with_source(self, source: str | Path | None) -> "NotCertifiable":
+        if self.source is not None or source is None:
+            return self
+        return NotCertifiable(source, self.field, self.problem)

@@ -17,10 +17,12 @@ from typing import Callable, Literal, get_args
 import numpy as np
 
 from thetaplan.certificate import outside_site, segment_clearances
-from thetaplan.errors import InputError
+from thetaplan.closedworld import check_item
+from thetaplan.errors import NotCertifiable
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.scenario import Scenario
 from thetaplan.separation import Approach, min_separation
+from thetaplan.sweep import sweep_clearances, sweep_heights, sweeps_outside, terrain_sweeps, turn_sweeps
 
 # MAV_CMD
 CMD_NAV_WAYPOINT = 16
@@ -28,14 +30,13 @@ CMD_NAV_RETURN_TO_LAUNCH = 20
 CMD_NAV_LAND = 21
 CMD_NAV_TAKEOFF = 22
 CMD_DO_CHANGE_SPEED = 178
-# DO_ commands that do not move the vehicle (servo, relay, camera, gimbal, ROI): passed over by the model.
-PASSIVE_COMMANDS = frozenset({181, 182, 183, 184, 200, 201, 202, 203, 205, 206, 214, 1000, 2000, 2001, 2003, 2004})
 COMMAND_NAMES = {CMD_NAV_WAYPOINT: "NAV_WAYPOINT", CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
                  CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
 
 End = Literal["reverse", "land", "rtl"]
 ENDS: tuple[End, ...] = get_args(End)  # in the order of preference of the default end
 FirmwareName = Literal["ardupilot", "px4"]
+AltitudeFrame = Literal["relative", "terrain", "amsl"]
 SEPARATION_MARGIN = 1.0  # m beyond 2·uav_radius between UAVs (docs/model.md: what the timing model leaves out)
 
 
@@ -84,6 +85,7 @@ class MissionSpec:
     speed: float = CRUISE_SPEED  # m/s, cruise speed on the longest UAV path
     margin: float = 0.0  # m beyond uav_radius to every obstacle, on every leg
     separation_margin: float = SEPARATION_MARGIN  # m beyond 2·uav_radius between UAVs
+    alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
     @property
     def autopilot(self) -> Firmware:
@@ -106,6 +108,8 @@ class Item:
     params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # param1..param4
     position: tuple[float, float, float] | None = None
     seq: int = 0  # the item's number in the mission file (home is 0)
+    frame: int | None = None  # MAV_FRAME as read back from a file; None: written by thetaplan (--alt-frame)
+    terrain: bool = False  # the altitude is above the terrain: the leg to it follows the ground (ArduPilot)
 
 
 @dataclass(frozen=True)
@@ -117,6 +121,9 @@ class Leg:
     start: np.ndarray
     end: np.ndarray
     duration: float
+    turn: float = 0.0  # m: at its end the firmware may turn into the next leg this far from the corner (0: it stops)
+    grounded: bool = False  # a take-off or landing leg, which touches the ground by design
+    terrain: bool = False  # a piece of a terrain-following leg: z is the ground plus a linearly varying height
 
 
 @dataclass(frozen=True)
@@ -148,6 +155,21 @@ def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Fir
 
 
 Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
+TERRAIN_STEP = 2.0  # m: a terrain-following leg is flown as pieces this long at most (docs/model.md, item 4)
+# The turn at a waypoint (docs/model.md, "The turn at a waypoint"): how far from the corner the firmware may start
+# turning into the next leg, as a swept envelope. ArduPilot's S-curve corner: measured 1.6 m cut on 90°-153° corners
+# at 5 m/s (ArduCopter SITL, issue #20) = a blend over 2.26 m of each leg at most; twice that, never below
+# WPNAV_RADIUS 2 m, growing with v² (a corner at constant lateral acceleration) beyond 5 m/s.
+ARDUPILOT_TURN = 4.5  # m, the blend length d at ≤ 5 m/s
+ARDUPILOT_TURN_SPEED = 5.0  # m/s, the speed of the measurement
+PX4_ACCEPTANCE = 10.0  # m, NAV_ACC_RAD: PX4's acceptance radius when NAV_WAYPOINT param2 is 0
+
+
+def turn_distance(firmware: Firmware, speed: float, acceptance: float) -> float:
+    """How far before a waypoint (and after it, for ArduPilot) the vehicle may leave the straight legs, m."""
+    if firmware.name == "px4":
+        return acceptance if acceptance > 0 else PX4_ACCEPTANCE
+    return ARDUPILOT_TURN * max(1.0, (speed / ARDUPILOT_TURN_SPEED) ** 2)
 
 
 class _Flyer:
@@ -161,11 +183,26 @@ class _Flyer:
         self.speed = firmware.cruise_speed
         self.legs: list[Leg] = []
 
-    def go(self, to, label: str, kind: str, speed: float | None = None, firmware: Firmware | None = None) -> None:
+    def go(self, to, label: str, kind: str, speed: float | None = None, firmware: Firmware | None = None,
+           grounded: bool = False) -> None:
         to = np.asarray(to, dtype=float)
         duration = leg_duration(self.pos, to, speed or self.speed, firmware or self.fw)
-        self.legs.append(Leg(label, kind, self.pos.copy(), to, duration))
+        self.legs.append(Leg(label, kind, self.pos.copy(), to, duration, grounded=grounded))
         self.pos = to
+
+    def follow_terrain(self, to, label: str, kind: str) -> None:
+        """A leg to a waypoint above the terrain as ArduPilot flies it: the height above the ground varies linearly
+        along the leg (AC_WPNav with terrain altitudes), z follows the ground; pieces of at most TERRAIN_STEP."""
+        to = np.asarray(to, dtype=float)
+        h0, h1 = (float(p[2] - self.ground(p[:2])) for p in (self.pos, to))
+        pieces = max(1, int(np.ceil(np.hypot(*(to[:2] - self.pos[:2])) / TERRAIN_STEP)))
+        start = self.pos.copy()
+        for t in np.arange(1, pieces + 1) / pieces:
+            xy = start[:2] + t * (to[:2] - start[:2])
+            z = to[2] if t == 1 else float(self.ground(xy)) + h0 + t * (h1 - h0)
+            before = len(self.legs)
+            self.go([*xy, z], label, kind)
+            self.legs[before] = replace(self.legs[before], terrain=True)
 
     def hold(self, seconds: float, label: str) -> None:
         if seconds > 0:
@@ -175,9 +212,9 @@ class _Flyer:
         """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed."""
         to_z = float(self.ground(self.pos[:2]))
         slow = min(to_z + self.fw.land_slow_alt, self.pos[2])
-        self.go([*self.pos[:2], slow], f"{label}: descent", "end")
+        self.go([*self.pos[:2], slow], f"{label}: descent", "end", grounded=True)
         below = Leg(f"{label}: final descent", "end", self.pos.copy(), np.array([*self.pos[:2], to_z]),
-                    float(max(self.pos[2] - to_z, 0.0) / self.fw.land_speed))
+                    float(max(self.pos[2] - to_z, 0.0) / self.fw.land_speed), grounded=True)
         self.legs.append(below)
         self.pos = below.end
 
@@ -202,54 +239,70 @@ def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
     flyer.land(label)
 
 
+def _hold(item: Item, firmware: Firmware) -> float:
+    """NAV_WAYPOINT param1 as the firmware holds it: ArduPilot keeps whole seconds (AP_Mission's 16-bit p1)."""
+    value = 0.0 if np.isnan(item.params[0]) else float(item.params[0])
+    return float(np.floor(value)) if firmware.name == "ardupilot" else value
+
+
 def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None,
         ground: Ground | None = None) -> UavMission:
     """The legs a vehicle armed at ``home`` flies for ``items`` (landings end on ``ground``, by default flat at
-    home's height); :class:`InputError` (field ``item N``) for an item the model does not know, so that nothing
-    unmodelled is certified."""
+    home's height); :class:`~thetaplan.errors.NotCertifiable` (field ``item N``) for an item, frame or parameter
+    outside the closed world (:mod:`thetaplan.closedworld`), so that nothing unmodelled is certified."""
     home = np.asarray(home, dtype=float)
     flyer = _Flyer(home, firmware, ground or (lambda xy: home[2]))
     rtl_alt = firmware.rtl_alt if rtl_alt is None else rtl_alt
     airborne, waypoints = False, 0
     for item in items:
         c, where = item.command, f"item {item.seq}"
-        if c in PASSIVE_COMMANDS:
-            continue
-        if c == CMD_DO_CHANGE_SPEED:
-            if item.params[1] > 0:
+        model = check_item(c, item.frame, item.params, firmware.name, where)
+        if item.terrain and firmware.name != "ardupilot":
+            raise NotCertifiable(None, where, f"an altitude above the terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) is not "
+                                 f"certifiable on {firmware.name}: PX4 refuses the frame on upload "
+                                 "(mavlink_mission.cpp); use altitudes relative to home (--alt-frame relative)")
+        if not model.positional:
+            if c == CMD_DO_CHANGE_SPEED and item.params[1] > 0:
                 flyer.speed = float(item.params[1])
+            elif c == CMD_NAV_RETURN_TO_LAUNCH:
+                _need_airborne(airborne, model.name, where)
+                _rtl(flyer, rtl_alt, f"RTL ({where})")
+                break
             continue
-        if c not in COMMAND_NAMES:
-            raise InputError(None, where, f"command {c} is not modelled (thetaplan certifies NAV_TAKEOFF, "
-                             "NAV_WAYPOINT, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive DO_ items)")
         if c == CMD_NAV_TAKEOFF:
             if item.position is None:
-                raise InputError(None, where, "NAV_TAKEOFF has no altitude")
+                raise NotCertifiable(None, where, "NAV_TAKEOFF has no altitude: not certifiable; give it one")
             flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb",
-                     firmware=replace(firmware, climb_speed=firmware.takeoff_speed))
+                     firmware=replace(firmware, climb_speed=firmware.takeoff_speed), grounded=not airborne)
             if firmware.takeoff_to_position and np.hypot(*(np.array(item.position[:2]) - flyer.pos[:2])) > 0:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"take-off to its position ({where})", "transit")
             airborne = True
             continue
-        if not airborne:
-            raise InputError(None, where, f"{COMMAND_NAMES[c]} comes before any NAV_TAKEOFF: a copter on the ground "
-                             "does not start a mission without one")
+        _need_airborne(airborne, model.name, where)
         if c == CMD_NAV_WAYPOINT:
             if item.position is None:
-                raise InputError(None, where, "NAV_WAYPOINT has no position")
+                raise NotCertifiable(None, where, "NAV_WAYPOINT without a position (latitude and longitude 0) flies "
+                                     "to wherever the vehicle is: not certifiable; give it its position")
             label = f"item {item.seq - 1}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
-            flyer.go(item.position, label, "path" if waypoints else "transit")
-            flyer.hold(item.params[0], f"hold at {where}")
+            kind = "path" if waypoints else "transit"
+            (flyer.follow_terrain if item.terrain else flyer.go)(item.position, label, kind)
+            hold = _hold(item, firmware)
+            if hold == 0:
+                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speed, item.params[1]))
+            flyer.hold(hold, f"hold at {where}")
             waypoints += 1
-        elif c == CMD_NAV_LAND:
+        else:  # NAV_LAND
             if item.position is not None:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"land ({where}): approach", "end")
             flyer.land(f"land ({where})")
             break
-        else:
-            _rtl(flyer, rtl_alt, f"RTL ({where})")
-            break
     return UavMission(name, flyer.home, flyer.legs, list(items))
+
+
+def _need_airborne(airborne: bool, name: str, where: str) -> None:
+    if not airborne:
+        raise NotCertifiable(None, where, f"{name} comes before any NAV_TAKEOFF: a copter on the ground does not "
+                             "start a mission without one; put a NAV_TAKEOFF first")
 
 
 # --- the missions thetaplan writes for a plan ------------------------------------------------------------------------
@@ -271,9 +324,10 @@ def start_holds(paths: np.ndarray, firmware: Firmware) -> np.ndarray:
 
 
 def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
-                  ground: tuple[float, float] = (0.0, 0.0)) -> list[Item]:
+                  ground: tuple[float, float] = (0.0, 0.0), terrain: bool = False) -> list[Item]:
     """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path (a hold at its first node), the end;
-    ``ground``: the ground's height under the start and the target (where LAND items are)."""
+    ``ground``: the ground's height under the start and the target (where LAND items are); ``terrain``: the
+    waypoints' altitudes are written above the terrain (``--alt-frame terrain``), so their legs follow it."""
     nodes = [tuple(map(float, p)) for p in path]
     items = [Item(CMD_NAV_TAKEOFF, position=nodes[0]), Item(CMD_DO_CHANGE_SPEED, (1.0, float(speed), -1.0, 0.0)),
              Item(CMD_NAV_WAYPOINT, (float(hold), 0.0, 0.0, 0.0), nodes[0])]
@@ -285,7 +339,8 @@ def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
         items.append(Item(CMD_NAV_LAND, position=(*nodes[0][:2], ground[0])))
     else:
         items.append(Item(CMD_NAV_RETURN_TO_LAUNCH))
-    return [Item(it.command, it.params, it.position, seq) for seq, it in enumerate(items, start=1)]
+    return [Item(it.command, it.params, it.position, seq, terrain=terrain and it.command == CMD_NAV_WAYPOINT)
+            for seq, it in enumerate(items, start=1)]
 
 
 def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
@@ -295,7 +350,9 @@ def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground
     fw, ground = spec.autopilot, ground or (lambda xy: 0.0)
     heights = np.array([[float(ground(p[0, :2])), float(ground(p[-1, :2]))] for p in paths])  # (N, 2)
     speeds, holds = uav_speeds(paths, spec.speed), start_holds(paths - heights[:, None, :1] * [0, 0, 1], fw)
-    return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g)), fw, spec.return_alt, ground)
+    terrain = spec.alt_frame == "terrain"
+    return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g), terrain), fw,
+                spec.return_alt, ground)
             for name, path, v, h, g in zip(names, paths, speeds, holds, heights)]
 
 
@@ -377,10 +434,11 @@ def _how_close(clearance: float, need: float) -> str:
 
 def certify_missions(missions: list[UavMission], scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
     """Certify every leg of every mission against ``scenario`` (obstacles with uav_radius + margin, bounds; the band
-    on path legs only, reported) and the separation of every pair over time."""
+    on path legs only, reported), the swept envelopes of its turns and terrain-following legs (:mod:`thetaplan.sweep`)
+    and the separation of every pair over time."""
     r = scenario.formation.uav_radius
     need = r + spec.margin
-    conflicts, out, band, ground, lowest = [], [], [], [], np.inf
+    conflicts, out, band, ground, lowest, relief = [], [], [], [], np.inf, 0.0
     z_lo, z_hi = scenario.altitude.min, scenario.altitude.max
     above_ground = scenario.altitude.reference == "ground"
     for n, mission in enumerate(missions):
@@ -389,32 +447,46 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
         p0 = np.array([leg.start for leg in mission.legs])
         p1 = np.array([leg.end for leg in mission.legs])
         c = segment_clearances(p0, p1, scenario, inflate=need)  # (M, K)
-        lowest = min(lowest, float(c.min()))
         conflicts += [LegConflict(n, mission.legs[m].label, int(k), float(c[m, k])) for m, k in np.argwhere(c < need)]
+        sweeps, rough = terrain_sweeps(mission.legs, scenario.terrain_grid, scenario.ground_height)
+        sweeps += turn_sweeps(mission.legs, spec.firmware, f"{mission.name}: turns")
+        relief = max(relief, rough)
+        swept = sweep_clearances(sweeps, scenario, need)  # (S, K)
+        conflicts += [LegConflict(n, sweeps[m].label, int(k), float(swept[m, k])) for m, k in np.argwhere(swept < need)]
+        lowest = min(lowest, float(c.min()), float(swept.min(initial=np.inf)))
         outside = outside_site(p0, scenario, on_ground=True) | outside_site(p1, scenario, on_ground=True)
         out += [(n, mission.legs[m].label) for m in np.flatnonzero(outside)[:1]]  # the first leg that leaves
+        out += [(n, label) for label in sweeps_outside(sweeps, scenario)[:1]]
         z = [p[2] - (scenario.ground_height(p[:2]) if above_ground else 0.0)
              for leg in mission.legs if leg.kind == "path" for p in (leg.start, leg.end)]
         if z and not z_lo <= min(z) <= max(z) <= z_hi:
             band.append((n, float(min(z)), float(max(z))))
-        ground += _ground_conflicts(n, mission, scenario)
+        ground += _ground_conflicts(n, mission, sweeps, scenario)
     conflicts.sort(key=lambda x: x.clearance)
     separation = min_separation([m.trajectory() for m in missions])
-    return MissionCertificate(spec, lowest, need, conflicts, out, separation, 2 * r + spec.separation_margin, band,
+    required = 2 * r + spec.separation_margin + 2 * relief  # terrain pieces: z within the relief under them
+    return MissionCertificate(spec, lowest, need, conflicts, out, separation, required, band,
                               [m.duration for m in missions], ground)
 
 
-def _ground_conflicts(n: int, mission: UavMission, scenario: Scenario) -> list[tuple[int, str, float]]:
-    """Over a DEM, the legs of UAV ``n`` that come within ``terrain.clearance`` of the ground between their ends
-    (every cell crossed, :meth:`thetaplan.terrain.TerrainGrid.segment_clearance`). Vertical legs are left out: the
-    take-off and the landing touch the ground by design, and stand on one point (checked as the leg's end)."""
+def _ground_conflicts(n: int, mission: UavMission, sweeps: list, scenario: Scenario) -> list[tuple[int, str, float]]:
+    """Over a DEM, the legs and envelopes of UAV ``n`` that come within ``terrain.clearance`` of the ground: a
+    straight leg over every cell it crosses (:meth:`thetaplan.terrain.TerrainGrid.segment_clearance`), vertical legs
+    included; a terrain-following piece by its height above the ground (linear along the leg); an envelope by its
+    lowest altitude over the highest ground under it. Take-off and landing legs touch the ground by design."""
     grid = scenario.terrain_grid
     if grid is None:
         return []
     floor = scenario.terrain.clearance
-    moving = [leg for leg in mission.legs if np.hypot(*(leg.end[:2] - leg.start[:2])) > 0]
-    heights = [(leg.label, grid.segment_clearance(leg.start, leg.end)) for leg in moving]
+    heights = [(leg.label, _leg_height(leg, grid, scenario)) for leg in mission.legs if not leg.grounded]
+    heights += zip([s.label for s in sweeps], sweep_heights(sweeps, grid)) if sweeps else []
     return [(n, label, float(h)) for label, h in heights if h <= floor]
+
+
+def _leg_height(leg: Leg, grid, scenario: Scenario) -> float:
+    if leg.terrain:
+        return float(min(p[2] - scenario.ground_height(p[:2]) for p in (leg.start, leg.end)))
+    return grid.segment_clearance(leg.start, leg.end)
 
 
 def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate:

@@ -3,22 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Callable
 
 from thetaplan.atomic import safe_name
 from thetaplan.geodesy import LocalFrame
-from thetaplan.mission import MissionSpec
+from thetaplan.mission import AltitudeFrame, MissionSpec
 from thetaplan.planner import Plan
 
-AltitudeFrame = Literal["relative", "terrain", "amsl"]
+__all__ = ["AltitudeFrame", "ExportOptions", "FORMATS", "Format", "file_stem", "register"]
 
 
 @dataclass(frozen=True)
 class ExportOptions(MissionSpec):
     """How missions are written and flown: the mission model's settings (end, firmware, RTL altitude, speed on the
-    longest UAV path, margins) and the altitude frame the files use."""
-
-    alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
+    longest UAV path, margins, the altitude frame the files use: ``alt_frame``, certified with the rest)."""
 
 
 Renderer = Callable[[Plan, "LocalFrame | None", ExportOptions], "dict[str, str] | dict[str, bytes]"]
