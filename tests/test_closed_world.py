@@ -14,12 +14,12 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.errors import NotCertifiable
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import (
     ARDUPILOT, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, PX4, Item, MissionSpec,
     certify_missions, fly,
 )
-from thetaplan.scenario import load_scenario, parse_scenario
+from thetaplan.site.load import load_scenario, parse_scenario
 
 TAB = "\t"
 ORIGIN = {"lat": -33.87601, "lon": 151.191182, "alt": 0.0}
@@ -294,8 +294,8 @@ def test_export_alt_frame_terrain_certifies_what_it_writes(tmp_path):
     plan = make_plan(site, PlannerSettings.resolve(site), centroid, np.zeros(0), 0, 0.0, "test")
     relative = plan.with_mission(MissionSpec(end="land"))
     terrain = plan.with_mission(MissionSpec(end="land", alt_frame="terrain"))
-    assert relative.mission.feasible  # straight legs at z = 60 pass 15 m above the 45 m tower
-    assert not terrain.mission.feasible  # followed 40 m above the pit floor, they fly into it
+    assert relative.mission_certificate.feasible  # straight legs at z = 60 pass 15 m above the 45 m tower
+    assert not terrain.mission_certificate.feasible  # followed 40 m above the pit floor, they fly into it
     with pytest.raises(NotCertifiable, match="PX4 refuses"):
         plan.with_mission(MissionSpec(end="land", firmware="px4", alt_frame="terrain"))
 

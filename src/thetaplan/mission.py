@@ -3,7 +3,7 @@
 A mission is a list of MAVLink items (:class:`Item`, in local metres). :func:`fly` turns it into the straight legs
 the vehicle flies, each at constant velocity, as ArduPilot Copter or PX4 fly them (:class:`Firmware`): the take-off
 climb at home, the transit to the first waypoint, the waypoints at the DO_CHANGE_SPEED speed, and the end — NAV_LAND
-(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`plan_missions` writes thetaplan's
+(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`uav_missions` writes thetaplan's
 missions for a plan with the end the user chose (:data:`ENDS`); :func:`certify_missions` checks every leg of every
 UAV against the site and every pair of UAVs over time. Export, ``validate --mission`` and the simulation use the same
 legs, so what is certified is what is written and flown.
@@ -20,8 +20,8 @@ from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.closedworld import check_item
 from thetaplan.errors import NotCertifiable
 from thetaplan.formation import CRUISE_SPEED
-from thetaplan.scenario import Scenario
 from thetaplan.separation import Approach, min_separation
+from thetaplan.site.schema import Scenario
 from thetaplan.sweep import sweep_clearances, sweep_heights, sweeps_outside, terrain_sweeps, turn_sweeps
 
 # MAV_CMD
@@ -343,7 +343,7 @@ def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
             for seq, it in enumerate(items, start=1)]
 
 
-def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
+def uav_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
                   ) -> list[UavMission]:
     """The mission of every UAV path ``(N, L, 3)``, home on the ``ground`` (default flat, z = 0) below each path's
     start."""
@@ -471,8 +471,8 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
 
 def _ground_conflicts(n: int, mission: UavMission, sweeps: list, scenario: Scenario) -> list[tuple[int, str, float]]:
     """Over a DEM, the legs and envelopes of UAV ``n`` that come within ``terrain.clearance`` of the ground: a
-    straight leg over every cell it crosses (:meth:`thetaplan.terrain.TerrainGrid.segment_clearance`), vertical legs
-    included; a terrain-following piece by its height above the ground (linear along the leg); an envelope by its
+    straight leg over every cell it crosses (:meth:`thetaplan.site.terrain.TerrainGrid.segment_clearance`), vertical
+    legs included; a terrain-following piece by its height above the ground (linear along the leg); an envelope by its
     lowest altitude over the highest ground under it. Take-off and landing legs touch the ground by design."""
     grid = scenario.terrain_grid
     if grid is None:
@@ -491,7 +491,7 @@ def _leg_height(leg: Leg, grid, scenario: Scenario) -> float:
 
 def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
     """The certificate of the missions thetaplan writes for UAV paths ``(N, L, 3)`` under ``spec``."""
-    return certify_missions(plan_missions(names, paths, spec, scenario.ground_height), scenario, spec)
+    return certify_missions(uav_missions(names, paths, spec, scenario.ground_height), scenario, spec)
 
 
 def safe_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> list[End]:

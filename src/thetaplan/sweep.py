@@ -12,8 +12,8 @@ import numpy as np
 import shapely
 
 from thetaplan.errors import NotCertifiable
-from thetaplan.scenario import Obstacle, Scenario
-from thetaplan.terrain import TerrainGrid, ground_span
+from thetaplan.site.schema import Obstacle, Scenario
+from thetaplan.site.terrain import TerrainGrid, ground_span
 
 MAX_SKIPPED = 8  # PX4: a turn whose acceptance radius spans more waypoints than this is refused
 

@@ -24,10 +24,9 @@ import numpy as np
 
 from thetaplan.closedworld import ABSOLUTE_FRAMES, FRAME_MISSION, RELATIVE_FRAMES, TERRAIN_FRAMES
 from thetaplan.errors import InputError, NotCertifiable
-from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import FIRMWARES, Ground, Item
-from thetaplan.parsers import parse_json
-from thetaplan.scenario import _read_text
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.readers import parse_json, read_text
 
 HEADER = "QGC WPL 110"
 FIELDS = 12
@@ -147,7 +146,7 @@ def _field(text: str, i: int, path: Path, where: str) -> float:
 
 def read_waypoints(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile:
     """A ``QGC WPL 110`` file: line 0 is home (absolute frame), the rest the items."""
-    rows = _waypoint_rows(_read_text(path), path)
+    rows = _waypoint_rows(read_text(path), path)
     (home_where, home_row), rest = rows[0], rows[1:]
     if home_row[2] not in ABSOLUTE_FRAMES:
         raise InputError(path, f"{home_where} (home)", f"home must be in frame 0 (MAV_FRAME_GLOBAL, metres above sea "
@@ -239,7 +238,7 @@ def _check_fence_and_rally(doc: dict, path: Path) -> None:
 
 def read_qgc_plan(path: Path, frame: LocalFrame, ground: Ground) -> MissionFile:
     """A QGroundControl ``.plan``: ``mission.plannedHomePosition`` and ``mission.items`` (SimpleItems)."""
-    doc = parse_json(_read_text(path), path)  # duplicate keys refused, as in scenario files
+    doc = parse_json(read_text(path), path)  # duplicate keys refused, as in scenario files
     mission = doc.get("mission") if isinstance(doc, dict) else None
     if not isinstance(mission, dict) or doc.get("fileType") != "Plan":
         raise InputError(path, "fileType", "not a QGroundControl plan (fileType 'Plan' with a mission)")
