@@ -301,7 +301,7 @@ def plan(
     iterations: Annotated[Optional[int], typer.Option(help="Iterations (default 300).")] = None,
     subdivisions: Annotated[Optional[int], typer.Option(
         help="Segments per leg where obstacles and the altitude band are checked (default 8).")] = None,
-    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: union (paper + exact zones), paper or exact (default union).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     cost: Annotated[Optional[str], typer.Option(
@@ -710,7 +710,7 @@ def compare(
     particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
     waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
-    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: union (paper + exact zones), paper or exact (default union).")] = None,
     quiet: QuietOption = False,
     as_json: JsonOption = False,
     max_memory: MaxMemoryOption = None,
@@ -720,8 +720,8 @@ def compare(
     from thetaplan.scenario import load_scenario
 
     output = Output(as_json, quiet)
-    if violation is not None and violation not in ("paper", "exact"):
-        raise InputError(None, "--violation", f"must be 'paper' or 'exact' (got {violation!r})")
+    if violation is not None and violation not in ("union", "paper", "exact"):
+        raise InputError(None, "--violation", f"must be 'union', 'paper' or 'exact' (got {violation!r})")
     stored = remembered_options(out) if resume else {}
     given = {"algorithms": algorithms, "runs": runs, "seed": seed, "particles": particles, "waypoints": waypoints,
              "iterations": iterations, "violation": violation}
@@ -871,7 +871,7 @@ def report_findings(findings, source: str) -> None:
 def validate(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
-    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: union, paper or exact (default: the scenario's).")] = None,
     quiet: QuietOption = False,
     as_json: JsonOption = False,
     missions: Annotated[Optional[list[Path]], typer.Option("--mission", help="Certify these .waypoints/.plan missions "

@@ -34,16 +34,19 @@ ROUTE_PENALTY = 1.6  # distinct_routes: weight factor on the edges of every rout
 ROUTE_ATTEMPTS = 3  # distinct_routes: shortest-path searches per route asked for, at most
 
 
-def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None) -> np.ndarray:
+def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None, model: str | None = None) -> np.ndarray:
     """Horizontal radius of each obstacle's zone (V > 0) at centroid altitudes ``z`` ``(..., K)`` → ``(..., K)``.
 
     Paper model (eqs. 11-14): V > 0 iff d < r_s, d² = h² + (z − z_k)², r_s = r_Q + r_F + √(r² + z_c²), z_c =
     min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the obstacle's
-    z range widened by r_Q + r_F, nothing outside it. ``table``: obstacle rows in the cost's columns, default the
-    cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0 about their footprint).
+    z range widened by r_Q + r_F, nothing outside it. Union (the default): the larger of the two. ``model``: one of
+    the cost's :attr:`~thetaplan.cost.PathCost.models`, default all of them. ``table``: obstacle rows in the cost's
+    columns, default the cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0 about their footprint).
     """
     t = cost.table if table is None else table
-    if cost.violation_model == "exact":
+    if model is None:
+        return np.max([zone_radius(cost, z, t, m) for m in cost.models], axis=0)
+    if model == "exact":
         return np.where((z >= t[:, Z_LOW]) & (z <= t[:, Z_HIGH]), t[:, SAFE], 0.0)
     zc = np.minimum(z, t[:, TOP]) - t[:, CZ]
     r_safe = cost.margin + np.sqrt(t[:, R2] + zc * zc)
@@ -51,14 +54,17 @@ def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None) 
 
 
 def footprint_radii(cost: PathCost, z_low: float, z_high: float, reduce: Callable = np.min,
-                    table: np.ndarray | None = None) -> np.ndarray:
-    """The smallest (``reduce=np.min``) or largest (``np.max``) zone radius over altitudes [z_low, z_high], ``(K,)``.
+                    table: np.ndarray | None = None, model: str | None = None) -> np.ndarray:
+    """The smallest (``reduce=np.min``) or largest (``np.max``) zone radius of ``model`` (None: the cost's one
+    model; a union cost has two, so name one) over altitudes [z_low, z_high], ``(K,)``.
 
     Both models' radius is monotone in z between the obstacle's base and top and beyond them, so the extremes over an
     interval lie at its ends or at the base or top clipped into it: four altitudes per obstacle are exact.
     """
     t = cost.table if table is None else table
-    return reduce(zone_radius(cost, _critical_altitudes(t, z_low, z_high), t), axis=0)
+    if model is None:
+        (model,) = cost.models
+    return reduce(zone_radius(cost, _critical_altitudes(t, z_low, z_high), t, model), axis=0)
 
 
 def _critical_altitudes(table: np.ndarray, z_low: float, z_high: float) -> np.ndarray:
@@ -71,9 +77,14 @@ def _critical_altitudes(table: np.ndarray, z_low: float, z_high: float) -> np.nd
 def bound_radii(cost: PathCost, z_low: float, z_high: float, table: np.ndarray | None = None) -> np.ndarray:
     """Footprint radii ``(K,)`` that no path within altitudes [z_low, z_high] with every V ≤ S =
     ``VIOLATION_ALLOWANCE`` enters (docs/bound.md): paper model √(H² − 2S·r_s²) with H the smallest zone radius and
-    r_s the largest safe distance over the altitudes, exact model (1 − S)·H."""
-    smallest = footprint_radii(cost, z_low, z_high, np.min, table)
-    if cost.violation_model == "exact":
+    r_s the largest safe distance over the altitudes, exact model (1 − S)·H; union, whose V is the sum of the two
+    (so each is ≤ S), the larger of the two radii."""
+    return np.max([_bound_radii(cost, z_low, z_high, m, table) for m in cost.models], axis=0)
+
+
+def _bound_radii(cost: PathCost, z_low: float, z_high: float, model: str, table: np.ndarray | None) -> np.ndarray:
+    smallest = footprint_radii(cost, z_low, z_high, np.min, table, model)
+    if model == "exact":
         return (1.0 - VIOLATION_ALLOWANCE) * smallest
     t = cost.table if table is None else table
     zc = np.minimum(_critical_altitudes(t, z_low, z_high), t[:, TOP]) - t[:, CZ]  # r_s is monotone in |z_c| too

@@ -244,6 +244,29 @@ def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
     return total
 
 
+UNION_SLACK = 1e-6  # metres: the union model's exact zone is this much wider, so rounding cannot certify-fail J2 = 0
+
+
+def zone_models(violation: ViolationModel) -> tuple[str, ...]:
+    """The zones whose V J2 sums: ``union`` (the default) both the paper's and the exact one, so that J2 = 0 implies
+    the exact model's J2 = 0 and hence the certificate's clearance (docs/model.md, "The default model"); else the
+    one named."""
+    return ("paper", "exact") if violation == "union" else (violation,)
+
+
+@dataclass(frozen=True, eq=False)
+class Zone:
+    """One violation model as the kernels run it: ``exact`` or the paper's, its margin and its obstacle table."""
+
+    exact: bool
+    margin: float  # r_Q + r_F (+ UNION_SLACK for the union's exact zone)
+    table: np.ndarray  # (K, 10): obstacle_table(scenario, margin)
+
+    @classmethod
+    def of(cls, scenario: Scenario, model: str, margin: float) -> "Zone":
+        return cls(model == "exact", margin, obstacle_table(scenario, margin))
+
+
 FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
 
 
@@ -265,11 +288,14 @@ class PathCost:
         self.weights = weights
         self.altitude_nodes = altitude_nodes
         self.violation_model = violation
+        self.models = zone_models(violation)
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
         self.band = Band.of(scenario)
         self.margin = safe_margin(scenario)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
+        self.zones = [Zone.of(scenario, m, self.margin + (UNION_SLACK if m == "exact" and violation == "union" else 0.0))
+                      for m in self.models]
         self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
         if self.kernel == "numba":
@@ -278,23 +304,24 @@ class PathCost:
             self._numba_terms, self._numba_prisms, self._numba_band = path_terms, numba_prisms, band_sum
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
-        """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles.
-        ``(n, L, 3)`` → ``(n,)``."""
+        """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles, summed over
+        the :attr:`models` (``union``: paper + exact). ``(n, L, 3)`` → ``(n,)``."""
         n, L, _ = nodes.shape
         step = max(1, _CHUNK_ELEMENTS // max(1, (L - 1) * self.subdivisions * len(self.table)))
-        return np.concatenate([np.zeros(0)] + [self._violation_sum(nodes[i : i + step]) for i in range(0, n, step)])
+        chunks = [sum(self._violation_sum(nodes[i : i + step], z) for z in self.zones) for i in range(0, n, step)]
+        return np.concatenate([np.zeros(0)] + chunks)
 
-    def _violation_sum(self, nodes: np.ndarray) -> np.ndarray:
+    def _violation_sum(self, nodes: np.ndarray, zone: Zone) -> np.ndarray:
         p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
         legs = p1 - p0
-        h2 = leg_axis_distance2(p0, legs, self.table)  # (n, L − 1, K)
-        prune = _prune_paper if self.violation_model == "paper" else _prune_exact
-        i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], self.table))
+        h2 = leg_axis_distance2(p0, legs, zone.table)  # (n, L − 1, K)
+        prune = _prune_exact if zone.exact else _prune_paper
+        i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.table))
         frac = np.arange(self.subdivisions) / self.subdivisions
         points = p0[i, leg][:, None, :] + frac[None, :, None] * legs[i, leg][:, None, :]  # as subdivide()
         ends = np.concatenate([points[:, 1:], p1[i, leg][:, None, :]], axis=1)
-        pairs = _paper_pairs if self.violation_model == "paper" else _exact_pairs
-        v = pairs(points, ends, self.table[k][:, None, :], self.margin)  # (S, s)
+        pairs = _exact_pairs if zone.exact else _paper_pairs
+        v = pairs(points, ends, zone.table[k][:, None, :], zone.margin)  # (S, s)
         return np.bincount(i, weights=v.sum(axis=1), minlength=len(nodes))
 
     def band_sum(self, nodes: np.ndarray) -> np.ndarray:
@@ -326,10 +353,10 @@ class PathCost:
         if self.kernel == "numba":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
-                j1, v_sum, j3 = self._numba_terms(
-                    nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
-                    self.z_min, self.z_max, PRUNE_SLACK,
-                )
+                (j1, v_sum, j3), *more = [self._numba_terms(
+                    nodes, self.subdivisions, z.table, z.exact, z.margin, self.z_min, self.z_max, PRUNE_SLACK,
+                ) for z in self.zones]  # union: the exact zone's Σ V on top of the paper's
+                v_sum = sum((m[1] for m in more), v_sum)
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
@@ -348,14 +375,17 @@ class PathCost:
         return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
 
     def _prism_sum(self, nodes: np.ndarray) -> np.ndarray:
-        """Σ over segments and prisms of V, by the chosen kernel: ``(n, L, 3)`` → ``(n,)``."""
-        exact = self.violation_model == "exact"
+        """Σ over segments and prisms of V, by the chosen kernel, summed over the :attr:`models`:
+        ``(n, L, 3)`` → ``(n,)``."""
+        return sum(self._prism_zone_sum(nodes, z) for z in self.zones)
+
+    def _prism_zone_sum(self, nodes: np.ndarray, zone: Zone) -> np.ndarray:
         if self.kernel == "numba":
             p = self.prisms
             with deferred():  # as for the cylinders' kernel
                 return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
-                                          p.edges, p.offsets, exact, self.margin, PRUNE_SLACK)
-        return prism_violation_sum(nodes, self.subdivisions, self.prisms, self.margin, exact)
+                                          p.edges, p.offsets, zone.exact, zone.margin, PRUNE_SLACK)
+        return prism_violation_sum(nodes, self.subdivisions, self.prisms, zone.margin, zone.exact)
 
     def __call__(self, nodes: np.ndarray) -> np.ndarray:
         """J of paths ``(n, L, 3)`` → ``(n,)``."""

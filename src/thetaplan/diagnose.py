@@ -50,10 +50,12 @@ def certain(findings: list[Finding]) -> list[Finding]:
 
 
 def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.ndarray:
-    """Obstacles whose safe radius (violation model, margin r_Q + r_F) contains the centroid position ``p``."""
+    """Obstacles whose safe radius (violation model, margin r_Q + r_F) contains the centroid position ``p``; the
+    union model's zone is the paper's and the exact one together."""
     margin = safe_margin(scenario)
-    if violation == "exact":  # r + r_Q + r_F horizontally, from base − margin to top + margin
-        return inside_cylinders(scenario, p, margin)
+    if violation != "paper":  # r + r_Q + r_F horizontally, from base − margin to top + margin
+        exact = inside_cylinders(scenario, p, margin)
+        return exact if violation == "exact" else np.union1d(exact, _safe_radius_hits(scenario, p, "paper"))
     r_safe = paper_safe_distance(scenario, p[2])
     hits = scenario.cylinder_ids[np.linalg.norm(p - scenario.centers, axis=1) < r_safe]  # d_l,k (eq. (15))
     return np.sort(np.concatenate([hits, scenario.prism_ids[_paper_prism_hits(scenario, p, margin)]]))

@@ -48,7 +48,7 @@ class PlannerSettings:
     iterations: int = 300
     subdivisions: int = DEFAULT_SUBDIVISIONS  # segments per leg for J2 and J3
     weights: Weights = Weights()  # β1, β2, β3
-    violation: ViolationModel = "paper"  # "paper" (eqs. (12)-(18)) or "exact"
+    violation: ViolationModel = "union"  # paper (eqs. (12)-(18)) + exact zones; "paper" alone; "exact" alone
     cost: str = "paper"  # "paper" (eq. (9)) or "spso" (thetaplan.cost_spso: the SPSO benchmark's J)
     altitude_nodes: AltitudeNodes = "split"  # J3 over the split path's nodes or over the v + 2 nodes (docs/model.md)
     constraint: Constraint = "penalty"

@@ -30,7 +30,7 @@ from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, out
 from thetaplan.terrain import UNKNOWN_HEIGHT, ground_span
 
 AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
-ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
+ViolationModel = Literal["union", "paper", "exact"]  # J2: paper + exact zones (default), eqs. (12)-(18) alone, or exact
 Constraint = Literal["penalty", "feasibility-first"]
 Initialisation = Literal["line", "uniform"]
 Orientation = Literal["fixed", "heading"]
