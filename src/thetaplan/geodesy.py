@@ -6,8 +6,9 @@ so ``z`` maps one-to-one to the altitude above the origin that a relative-altitu
 (see docs/export.md for why not a topocentric frame). ``axes`` says how x and y lie: ``NEU`` x north, y east;
 ``ENU`` x east, y north. z is up in both.
 
-Over a DEM in a projected CRS (``terrain.frame: crs``) the local frame is instead that CRS's grid metres minus the
-origin's easting and northing, so that the DEM's cells are the frame's (docs/sites.md).
+Over a DEM in a projected CRS (``terrain.frame: crs``) the local frame is instead that CRS's grid minus the origin's
+easting and northing, converted to metres by the CRS's axis unit, so that the DEM's cells are the frame's
+(docs/sites.md).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ class LocalFrame:
     axes: str = "NEU"
     grid_crs: str | None = None  # a projected CRS (WKT) whose grid metres minus ``anchor`` are the frame; None: aeqd
     anchor: tuple[float, float] = (0.0, 0.0)  # the origin's easting, northing in ``grid_crs``
+    unit: float = 1.0  # metres per unit of ``grid_crs`` (local x, y are metres: (grid − anchor) × unit)
 
     @classmethod
     def of(cls, scenario: Scenario, source: str | None = None) -> "LocalFrame":
@@ -51,7 +53,7 @@ class LocalFrame:
             raise InputError(source, "terrain.frame", "a site in DEM pixels cannot be placed on Earth: use its "
                              "georeferenced variant (terrain.frame: crs)")
         if grid is not None:
-            return cls(scenario.origin, scenario.axes, grid.crs, grid.anchor)
+            return cls(scenario.origin, scenario.axes, grid.crs, grid.anchor, grid.unit)
         return cls(scenario.origin, scenario.axes)
 
     @cached_property
@@ -70,7 +72,7 @@ class LocalFrame:
         return Transformer.from_crs("EPSG:4326", self.crs, always_xy=True)
 
     def _east_north(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        x, y = xy[..., 0], xy[..., 1]
+        x, y = xy[..., 0] / self.unit, xy[..., 1] / self.unit
         east, north = (y, x) if self.axes == "NEU" else (x, y)
         return east + self.anchor[0], north + self.anchor[1]
 
@@ -91,14 +93,15 @@ class LocalFrame:
         geographic CRSs) → local ``(..., 2)`` x, y metres; non-finite where pyproj cannot project a position."""
         xy = np.asarray(xy, dtype=float)
         east, north = _transformer(crs, self.crs).transform(xy[..., 0], xy[..., 1], errcheck=False)
-        east, north = np.asarray(east, dtype=float) - self.anchor[0], np.asarray(north, dtype=float) - self.anchor[1]
+        east = (np.asarray(east, dtype=float) - self.anchor[0]) * self.unit
+        north = (np.asarray(north, dtype=float) - self.anchor[1]) * self.unit
         return np.stack((north, east) if self.axes == "NEU" else (east, north), axis=-1)
 
     def to_local(self, geodetic: np.ndarray, amsl: bool = False) -> np.ndarray:
         """Inverse of :meth:`to_geodetic`: ``(..., 3)`` latitude, longitude, altitude → local metres."""
         geodetic = np.asarray(geodetic, dtype=float)
         east, north = self._forward.transform(geodetic[..., 1], geodetic[..., 0])
-        east, north = east - self.anchor[0], north - self.anchor[1]
+        east, north = (east - self.anchor[0]) * self.unit, (north - self.anchor[1]) * self.unit
         z = geodetic[..., 2] - (self.origin.alt if amsl else 0.0)
         x, y = (north, east) if self.axes == "NEU" else (east, north)
         return np.stack(np.broadcast_arrays(x, y, z), axis=-1)

@@ -27,7 +27,7 @@ from thetaplan.errors import InputError
 from thetaplan.parsers import DuplicateKey, duplicate_key_error, json_load
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mapfiles import WGS84, MapObstacle, footprint, map_obstacles, outside_bounds, polygon_problem
-from thetaplan.terrain import UNKNOWN_HEIGHT, ground_span
+from thetaplan.terrain import UNKNOWN_HEIGHT, ground_span, scale_problem
 
 AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
 ViolationModel = Literal["union", "paper", "exact"]  # J2: paper + exact zones (default), eqs. (12)-(18) alone, or exact
@@ -126,7 +126,7 @@ class TerrainSection(BaseModel):
     ``frame``: ``crs`` (local metres are the DEM's projected CRS, from ``origin``) or ``pixels`` (x = column,
     y = row, 1-based: the SPSO code's units). ``sampling``: the ground surface between samples. ``floor``: heights
     below it are raised to it (SPSO sets negative cells to 0). ``clearance``: the least height above ground that the
-    certificate accepts.
+    certificate accepts. ``height_unit``: what the heights are in, when the DEM's CRS does not say (a CRS in feet).
     """
 
     model_config = _STRICT
@@ -135,6 +135,7 @@ class TerrainSection(BaseModel):
     sampling: Literal["bilinear", "nearest"] = "bilinear"
     floor: Metres | None = None
     clearance: Annotated[float, Field(ge=0, le=MAX_METRES)] = 0.0
+    height_unit: Literal["metre", "foot", "us-survey-foot"] | None = None  # of the DEM's heights (docs/sites.md)
 
 
 class Obstacle(BaseModel):
@@ -356,7 +357,7 @@ class Scenario(BaseModel):
 
         t, origin = self.terrain, self.origin
         return read_dem(Path(t.dem), t.frame, None if origin is None else (origin.lat, origin.lon), self.axes,
-                        t.sampling, t.floor)
+                        t.sampling, t.floor, height_unit=t.height_unit)
 
     def ground_height(self, xy: np.ndarray) -> np.ndarray:
         """Height of the ground under local points ``xy`` ``(..., 2)`` → ``(...)``: 0 on flat ground, else the
@@ -655,6 +656,9 @@ def _terrain_problems(s: Scenario) -> list[tuple[str, str]]:
     if np.any((u < -0.5) | (u > cols - 0.5) | (v < -0.5) | (v > rows - 0.5)):
         return [("bounds", f"the bounds reach beyond the DEM {Path(s.terrain.dem).name} ({cols} × {rows} cells): "
                  "the ground there is unknown")]
+    scale = scale_problem(grid, s.bounds.lower, s.bounds.upper, Path(s.terrain.dem))
+    if scale:
+        return [("terrain.dem", scale)]
     if s.terrain.frame == "crs" and s.origin is not None and s.origin.alt != 0:
         return [("origin.alt", f"must be 0 with a DEM: z is measured from the DEM's datum (got {s.origin.alt})")]
     return []

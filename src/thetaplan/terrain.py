@@ -28,6 +28,9 @@ from thetaplan.errors import InputError
 Sampling = Literal["bilinear", "nearest"]
 MAX_DEM_CELLS = 25_000_000  # 200 MB of float64 heights: a 5,000 × 5,000 raster; bounds the work of loading a DEM
 UNKNOWN_HEIGHT = 1.0e7  # metres: nodata and off-raster ground; scenario.MAX_METRES, above any bound
+SCALE_TOLERANCE = 1e-3  # the projection's point scale over the site may depart from 1 by this much (UTM: ≤ 4e-4
+# on its central meridian, ≤ 1e-3 at 3° from it); beyond, local lengths (radii, offsets) would be off by more
+UNITS = {"metre": 1.0, "foot": 0.3048, "us-survey-foot": 1200 / 3937}  # terrain.height_unit: metres per unit
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,8 +40,10 @@ class TerrainGrid:
     heights: np.ndarray
     to_index: np.ndarray
     sampling: Sampling = "bilinear"
-    crs: str | None = None  # WKT of the projected CRS whose metres, minus ``anchor``, are the local frame
-    anchor: tuple[float, float] = (0.0, 0.0)  # easting, northing of the local origin in ``crs``
+    crs: str | None = None  # WKT of the projected CRS whose grid, minus ``anchor``, in metres, is the local frame
+    anchor: tuple[float, float] = (0.0, 0.0)  # easting, northing of the local origin in ``crs`` (its units)
+    unit: float = 1.0  # metres per unit of ``crs``'s axes (0.3048006 for US survey feet)
+    to_crs: np.ndarray | None = None  # (2, 3): (E, N) in ``crs`` = to_crs @ (x, y, 1); None for ``frame: pixels``
 
     @cached_property
     def table(self) -> np.ndarray:
@@ -126,15 +131,17 @@ def ground_span(grid: TerrainGrid, lower: np.ndarray, upper: np.ndarray) -> tupl
 
 
 def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: str, sampling: Sampling,
-             floor: float | None, source: str | Path | None = None) -> TerrainGrid:
+             floor: float | None, source: str | Path | None = None, height_unit: str | None = None) -> TerrainGrid:
     """Read band 1 of a GeoTIFF into a :class:`TerrainGrid`.
 
     ``frame``: ``pixels`` (x = column, y = row, 1-based, as the SPSO code; the CRS is not used) or ``crs`` (local
     metres = the DEM's projected CRS minus the easting and northing of ``origin`` (lat, lon), projected with pyproj;
     no origin: the raster's lower-left corner).
-    ``axes``: ``ENU`` (x east) or ``NEU`` (x north). ``floor``: heights below it are raised to it.
+    ``axes``: ``ENU`` (x east) or ``NEU`` (x north). ``floor``: heights below it (metres) are raised to it. The CRS's axis unit converts the grid to metres (:func:`_horizontal_unit`), ``height_unit`` or the
+    CRS's vertical unit the heights (:func:`_height_unit`); a regular file, opened with the GeoTIFF driver only.
     """
     import rasterio
+    from pyproj import CRS
     from rasterio.errors import RasterioIOError
 
     field = "terrain.dem"
@@ -143,32 +150,106 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     if not path.is_file():  # a folder, FIFO or device: rasterio could block on it or read forever
         raise InputError(source, field, f"DEM file {str(path)!r} is not a regular file")
     try:
-        with rasterio.open(path) as dem:
+        with rasterio.open(path, driver="GTiff") as dem:  # no VRT (or other driver) behind a .tif name
             if dem.width * dem.height > MAX_DEM_CELLS:
                 raise InputError(source, field, f"{path.name} has {dem.width:,} × {dem.height:,} cells, at most "
                                  f"{MAX_DEM_CELLS:,}: crop or resample it to the site")
             heights = dem.read(1, masked=True).astype(np.float64)
-            transform, crs, rows = dem.transform, dem.crs, dem.height
+            transform, rows = dem.transform, dem.height
+            crs = CRS.from_wkt(dem.crs.to_wkt()) if dem.crs is not None else None  # pyproj's: axes and units
     except (RasterioIOError, ValueError) as exc:
-        raise InputError(source, field, f"{path.name} is not a readable raster (GeoTIFF): {str(exc)[:80]}") from None
-    values = heights.filled(np.nan)
-    if floor is not None:
-        values = np.where(values < floor, floor, values)
-    values = np.where(np.isfinite(values), values, UNKNOWN_HEIGHT)
+        raise InputError(source, field, f"{path.name} is not a readable raster (only GeoTIFF is read; convert a "
+                         f"VRT or other raster with gdal_translate -of GTiff): {str(exc)[:80]}") from None
     if frame == "pixels":
+        values = _heights(heights, UNITS[height_unit or "metre"], floor)
         return TerrainGrid(values, np.array([[1.0, 0.0, -1.0], [0.0, 1.0, -1.0]]), sampling)
     if crs is None:
         raise InputError(source, field, f"{path.name} has no CRS: use terrain.frame: pixels, or give it one")
     if not crs.is_projected:
         raise InputError(source, field, f"{path.name} is in a geographic CRS ({crs.to_string()}), not in metres: "
                          "reproject it to a projected CRS first (e.g. gdalwarp -t_srs EPSG:326xx)")
+    unit = _horizontal_unit(crs, path, source)
+    values = _heights(heights, _height_unit(crs, unit, height_unit, path, source), floor)
     east0, north0 = transform @ (0, rows) if origin is None else _project(origin, crs, path, source)
     inverse = ~transform  # CRS (E, N) → (col, row) of the pixel's corner; centres at + ½
     a = np.array([[inverse.a, inverse.b, inverse.c - 0.5], [inverse.d, inverse.e, inverse.f - 0.5]])
-    shift = np.array([[1.0, 0.0, east0], [0.0, 1.0, north0], [0.0, 0.0, 1.0]])  # local (E, N, 1) → CRS
+    shift = np.array([[1.0 / unit, 0.0, east0], [0.0, 1.0 / unit, north0], [0.0, 0.0, 1.0]])  # local (E, N, 1) → CRS
     if axes == "NEU":
         shift = shift[:, [1, 0, 2]]
-    return TerrainGrid(values, a @ shift, sampling, crs.to_wkt(), (float(east0), float(north0)))
+    return TerrainGrid(values, a @ shift, sampling, crs.to_wkt(), (float(east0), float(north0)), unit, shift[:2])
+
+
+def _heights(heights: np.ma.MaskedArray, unit: float, floor: float | None) -> np.ndarray:
+    """Band 1 in metres (× ``unit``), raised to ``floor`` (metres), nodata and non-finite cells unknown."""
+    values = heights.filled(np.nan) * unit
+    if floor is not None:
+        values = np.where(values < floor, floor, values)
+    return np.where(np.isfinite(values), values, UNKNOWN_HEIGHT)
+
+
+def _reprojection(path: Path) -> str:
+    return f"gdalwarp -t_srs EPSG:326xx (the UTM zone of the site, in metres) {path.name} {path.stem}-utm.tif"
+
+
+def _horizontal_unit(crs, path: Path, source: str | Path | None) -> float:
+    """Metres per unit of ``crs``'s easting and northing; :class:`InputError` if its axes are not east and north in
+    one linear unit (a westing or southing would mirror the site)."""
+    axes = crs.axis_info[:2]
+    if sorted(a.direction.lower() for a in axes) != ["east", "north"]:
+        raise InputError(source, "terrain.dem", f"the CRS of {path.name} ({crs.name}) has axes "
+                         f"{', '.join(a.direction for a in axes)}, not east and north: reproject it, e.g. "
+                         f"{_reprojection(path)}")
+    factors = {a.unit_conversion_factor for a in axes}
+    if len(factors) != 1 or not all(a.unit_conversion_factor > 0 for a in axes):
+        raise InputError(source, "terrain.dem", f"the CRS of {path.name} ({crs.name}) has no single linear unit: "
+                         f"reproject it, e.g. {_reprojection(path)}")
+    return factors.pop()
+
+
+def _height_unit(crs, unit: float, given: str | None, path: Path, source: str | Path | None) -> float:
+    """Metres per unit of the DEM's heights: ``terrain.height_unit`` if given, else the vertical CRS's (a compound
+    CRS), else metres when the horizontal unit is the metre; a DEM in feet without either is refused (its heights
+    could be feet or metres)."""
+    vertical = crs.axis_info[2:]
+    if given is not None:
+        return UNITS[given]
+    if vertical:
+        return vertical[0].unit_conversion_factor
+    if unit != 1.0:
+        raise InputError(source, "terrain.height_unit", f"{path.name} is in {crs.name} ({crs.axis_info[0].unit_name}) "
+                         "and names no vertical unit: say what its heights are in (terrain.height_unit: metre, foot "
+                         "or us-survey-foot)")
+    return 1.0
+
+
+def projection_scale(grid: TerrainGrid, xy: np.ndarray) -> float:
+    """The largest departure from 1 of the DEM projection's point scale (meridional and parallel) at local points
+    ``xy`` ``(..., 2)``, by pyproj's factors; 0 for a grid in pixels."""
+    if grid.to_crs is None:
+        return 0.0
+    from pyproj import CRS, Proj, Transformer
+
+    crs = CRS.from_wkt(grid.crs)
+    east, north = (grid.to_crs @ np.c_[np.reshape(xy, (-1, 2)), np.ones(np.size(xy) // 2)].T)
+    lon, lat = Transformer.from_crs(crs, "EPSG:4326", always_xy=True).transform(east, north)
+    factors = Proj(crs).get_factors(lon, lat, errcheck=False)
+    k = np.concatenate([np.atleast_1d(factors.meridional_scale), np.atleast_1d(factors.parallel_scale)])
+    return float(np.max(np.abs(k - 1.0))) if np.all(np.isfinite(k)) else np.inf
+
+
+def scale_problem(grid: TerrainGrid, lower: np.ndarray, upper: np.ndarray, path: Path) -> str | None:
+    """Why the DEM's projection cannot serve as the local metres over the rectangle ``lower`` .. ``upper`` (x, y):
+    its point scale departs from 1 by more than :data:`SCALE_TOLERANCE` at a corner or the centre; else None."""
+    corners = np.array([[x, y] for x in (lower[0], 0.5 * (lower[0] + upper[0]), upper[0])
+                        for y in (lower[1], 0.5 * (lower[1] + upper[1]), upper[1])])
+    departure = projection_scale(grid, corners)
+    if departure <= SCALE_TOLERANCE:
+        return None
+    from pyproj import CRS
+
+    return (f"the projection of {path.name} ({CRS.from_wkt(grid.crs).name}) has a scale of {1 + departure:.4g} over "
+            f"the site, beyond 1 ± {SCALE_TOLERANCE:g}: its grid is not metres on the ground; reproject the DEM, "
+            f"e.g. {_reprojection(path)}")
 
 
 def _project(origin: tuple[float, float], crs, path: Path, source: str | Path | None) -> tuple[float, float]:
