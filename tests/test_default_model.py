@@ -12,7 +12,7 @@ from thetaplan.certificate import certify
 from thetaplan.cost import PathCost
 from thetaplan.formation import uav_paths
 from thetaplan.planner import plan
-from thetaplan.scenario import parse_scenario
+from thetaplan.site.load import parse_scenario
 
 FORMATIONS = {  # 1 to 5 UAVs, offsets ΔT_n about the centroid
     1: [[0, 0, 0]],

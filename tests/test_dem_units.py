@@ -19,9 +19,9 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.errors import InputError
-from thetaplan.geodesy import LocalFrame
-from thetaplan.scenario import parse_scenario
-from thetaplan.terrain import SCALE_TOLERANCE, projection_scale, read_dem
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.load import parse_scenario
+from thetaplan.site.terrain import SCALE_TOLERANCE, projection_scale, read_dem
 
 US_FOOT = 1200 / 3937  # metres per US survey foot (EPSG:2227's unit)
 GEOD = Geod(ellps="WGS84")
