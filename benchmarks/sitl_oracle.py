@@ -1,0 +1,94 @@
+"""Model vs ArduCopter SITL: fly the exported missions of the bridge and of every benchmarks/scenarios/ site, with
+each ``--end`` that is certified, on one SITL per UAV (thetaplan.autopilot.oracle) and print the table.
+
+    THETAPLAN_SITL=/path/to/arducopter PYTHONPATH=src python benchmarks/sitl_oracle.py [--speedup 5] [--site bridge]
+        [--end land] [--json out.json]
+
+Plans: the recorded seed-0 centroid paths of tests/data/recorded_plans.json (the default planner's; refresh with
+``python tests/record_plans.py``), so that the table does not depend on a planner run. SITL runs at ``--speedup``
+(three instances at 5–6 fill two cores; lower it on a loaded machine: every figure is in simulated time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from thetaplan.autopilot.oracle import OracleSettings, compare, fly_missions
+from thetaplan.autopilot.sitl import sitl_unavailable
+from thetaplan.export import ExportOptions
+from thetaplan.mission import ENDS, MissionSpec, safe_ends
+from thetaplan.planner import PlannerSettings, make_plan
+from thetaplan.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORDED = ROOT / "tests" / "data" / "recorded_plans.json"
+SITES = ["bridge"] + sorted(p.stem for p in (ROOT / "benchmarks" / "scenarios").glob("*.yaml"))
+
+
+def recorded_plan(site: str, seed: int = 0):
+    """The plan of ``site`` from its recorded centroid path."""
+    scenario = load_scenario(None if site == "bridge" else ROOT / "benchmarks" / "scenarios" / f"{site}.yaml")
+    record = next(r for r in json.loads(RECORDED.read_text()) if r["scenario"] == site and r["seed"] == seed)
+    return make_plan(scenario, PlannerSettings.resolve(scenario), np.array(record["centroid"]), np.array([1.0]), 1,
+                     0.0, "recorded")
+
+
+HEADER = ("| site | end | UAV | duration model / SITL (s) | Δ | worst arrival Δ (s) | deviation max / RMS (m) | "
+          "clearance flown (need) | lift-off delay (s) |")
+
+
+def rows(site: str, end: str, result) -> list[str]:
+    out = []
+    for u in result.uavs:
+        out.append(f"| {site} | {end} | {u.name} | {u.model_duration:.1f} / {u.duration:.1f} | "
+                   f"{100 * u.duration_error:+.1f} % | {u.worst_arrival:.1f} | {u.deviation_max:.2f} / "
+                   f"{u.deviation_rms:.2f} | {u.clearance:.2f} ({result.required_clearance:g}) | "
+                   f"{u.liftoff_delay:.1f} |")
+    return out
+
+
+def fleet_line(site: str, end: str, result) -> str:
+    return (f"{site} --end {end}: closest approach flown {result.separation:.2f} m ({'/'.join(result.separation_pair)}"
+            f" at {result.separation_time:.1f} s; model {result.model_separation:.2f}, need "
+            f"{result.required_separation:g}); formation error in cruise RMS {result.formation_rms:.2f} m, max "
+            f"{result.formation_max:.2f} m; cruise {result.cruise[0]:.1f}-{result.cruise[1]:.1f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--speedup", type=float, default=5.0)
+    parser.add_argument("--site", action="append", choices=SITES)
+    parser.add_argument("--end", action="append", choices=ENDS)
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args(argv)
+    reason = sitl_unavailable()
+    if reason:
+        print(reason, file=sys.stderr)
+        return 2
+    table, lines, records = [HEADER, "|" + "---|" * 9], [], []
+    for site in args.site or SITES:
+        plan = recorded_plan(site)
+        for end in safe_ends(plan.names, plan.paths, plan.scenario, MissionSpec()):
+            if args.end and end not in args.end:
+                continue
+            flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=args.speedup),
+                                 log=lambda m: print(f"{site} {end}: {m}", file=sys.stderr))
+            result = compare(flown)
+            table += rows(site, end, result)
+            lines.append(fleet_line(site, end, result))
+            records.append({"site": site, "end": end, "wall_s": flown.wall_s, **asdict(result)})
+            print("\n".join(rows(site, end, result)) + "\n" + lines[-1], file=sys.stderr)
+    print("\n".join(table) + "\n\n" + "\n".join(lines))
+    if args.json:
+        args.json.write_text(json.dumps(records, indent=1, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

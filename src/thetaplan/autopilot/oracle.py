@@ -1,0 +1,360 @@
+"""The real autopilot as the oracle: fly a plan's exported missions on ArduCopter SITL and compare flown with
+certified (docs/simulation.md, "ArduCopter SITL as the oracle").
+
+:func:`fly_missions` starts one SITL per UAV at its mission's home, sets the vehicle parameters the certificate
+assumed (the ``.plan`` file's ``thetaplan.parameters``), uploads each ``.waypoints`` file exactly as exported (read
+back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn, logs every
+vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed, and stops
+SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
+(:func:`thetaplan.certificate.segment_clearances`), separation of every pair over time
+(:func:`thetaplan.separation.min_separation`) — and against the mission model: arrival at each waypoint, duration,
+formation error in cruise, deviation from the modelled legs.
+
+Time: each vehicle's track starts at its own MISSION_START (t = 0), which is what "started together" means to the
+certificate; SITL processes run on separate clocks, so one loaded instance never skews another's track.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from thetaplan.autopilot.link import Recorder, Vehicle, read_waypoints
+from thetaplan.autopilot.sitl import Home, SitlFleet
+from thetaplan.certificate import segment_clearances
+from thetaplan.export import ExportOptions, render
+from thetaplan.export.mission import plan_missions
+from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import CMD_NAV_WAYPOINT, UavMission
+from thetaplan.planner import Plan
+from thetaplan.separation import min_separation, positions_at
+
+AIRBORNE = 0.1  # m above home: lift-off and touchdown are where the relative altitude crosses this
+FORMATION_HZ = 10.0  # samples per second of the formation error
+
+
+@dataclass(frozen=True)
+class OracleSettings:
+    """How the missions are flown on SITL."""
+
+    speedup: float = 5.0  # SITL --speedup; lower it on a loaded machine
+    telemetry_hz: float = 20.0  # GLOBAL_POSITION_INT / LOCAL_POSITION_NED rate of vehicle time
+    ready_timeout: float = 120.0  # wall s for GPS, EKF and pre-arm checks
+    slack: float = 2.0  # the flight may last this many times the modelled duration (+ 60 s) of vehicle time
+    params: dict[str, float] = field(default_factory=dict)  # more vehicle parameters, set after the .plan's
+
+
+@dataclass
+class Track:
+    """What one vehicle flew: ``t`` (S,) s since its MISSION_START on its own clock, ``p`` (S, 3) local metres,
+    ``relative_alt`` (S,) m above home, the mission items reached ``{seq: t}`` and the log of events."""
+
+    name: str
+    t: np.ndarray
+    p: np.ndarray
+    relative_alt: np.ndarray
+    reached: dict[int, float]
+    events: list[tuple[float, str, object]]
+    firmware: str = ""
+
+    @property
+    def rate_hz(self) -> float:
+        return float((len(self.t) - 1) / (self.t[-1] - self.t[0])) if len(self.t) > 1 else 0.0
+
+    def crossing(self, above: bool) -> float:
+        """First time above (lift-off) or last time above, plus one sample (touchdown), of :data:`AIRBORNE`."""
+        up = np.flatnonzero(self.relative_alt > AIRBORNE)
+        if not len(up):
+            return float("nan")
+        return float(self.t[up[0]] if above else self.t[min(up[-1] + 1, len(self.t) - 1)])
+
+
+@dataclass
+class Flown:
+    """A fleet's flight: one :class:`Track` per UAV, the models it is compared with, and the settings."""
+
+    plan: Plan
+    options: ExportOptions
+    models: list[UavMission]
+    tracks: list[Track]
+    settings: OracleSettings
+    wall_s: float
+
+
+def _mission_files(plan: Plan, options: ExportOptions) -> tuple[list[str], list[list], list[dict]]:
+    """Per UAV: its name, the items of its exported ``.waypoints`` (home first) and its ``.plan`` parameters."""
+    files = render(plan, ["waypoints", "plan"], options)
+    names, items, params = [], [], []
+    for name in plan.names:
+        stem = next(f for f in files if f.endswith(f"-{name}.waypoints"))[: -len(".waypoints")]
+        names.append(name)
+        items.append(read_waypoints(files[f"{stem}.waypoints"]))
+        params.append(json.loads(files[f"{stem}.plan"]).get("thetaplan", {}).get("parameters", {}))
+    return names, items, params
+
+
+def fly_missions(plan: Plan, options: ExportOptions = ExportOptions(), settings: OracleSettings = OracleSettings(),
+                 log=None) -> Flown:
+    """Fly ``plan``'s missions (exported with ``options``) on one SITL per UAV; the tracks logged. ``log``: a
+    ``print``-like callable for progress lines."""
+    say = log or (lambda *a: None)
+    frame = LocalFrame.of(plan.scenario)
+    missions = plan_missions(plan, frame, options)
+    names, items, params = _mission_files(plan, options)
+    homes = [Home(*m.home, 0.0) for _, m in missions]
+    started = time.monotonic()
+    with SitlFleet(homes, speedup=settings.speedup) as fleet:
+        vehicles = [Vehicle.connect(p.url, alive=p.alive, name=n) for p, n in zip(fleet, names)]
+        try:
+            recorders = _fly(vehicles, fleet, items, params, settings, [m.flown.duration for _, m in missions], say)
+        finally:
+            for v in vehicles:
+                v.close()
+    tracks = [_track(rec, start, frame, name) for (rec, start), name in zip(recorders, names)]
+    return Flown(plan, options, [m.flown for _, m in missions], tracks, settings, time.monotonic() - started)
+
+
+def _parallel(function, vehicles: list[Vehicle]) -> list:
+    """``function(vehicle)`` for every vehicle in its own thread (waits overlap); the first exception re-raised."""
+    results: list = [None] * len(vehicles)
+    errors: list[BaseException] = []
+
+    def run(i: int) -> None:
+        try:
+            results[i] = function(vehicles[i])
+        except BaseException as exc:  # noqa: BLE001 - re-raised below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=run, args=(i,), daemon=True) for i in range(len(vehicles))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
+    return results
+
+
+def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: list[float], say):
+    """Prepare every vehicle, start all, wait until all disarmed: ``[(recorder, start time_boot_ms)]``."""
+    def prepare(v: Vehicle) -> str:
+        i = vehicles.index(v)
+        info = v.autopilot_info()
+        v.wait_ready(settings.ready_timeout)
+        v.set_params({**params[i], **settings.params})
+        v.upload_mission(items[i])
+        v.stream_position(settings.telemetry_hz)
+        return info.describe()
+
+    firmware = _parallel(prepare, vehicles)
+    say(f"sitl: {len(vehicles)} × {firmware[0]} ready, missions uploaded")
+    recorders = [Recorder(v) for v in vehicles]
+    for v, rec in zip(vehicles, recorders):
+        v.add_listener(rec)
+    _parallel(lambda v: v.arm(settings.ready_timeout), vehicles)
+    for v in vehicles:
+        v.set_mode("AUTO")
+    starts = []
+    for v in vehicles:
+        v.start_mission()
+        starts.append(v.time_boot_ms)
+    say("sitl: missions started")
+    budget = (settings.slack * max(durations) + 60.0) / settings.speedup + 60.0
+    deadline = time.monotonic() + budget
+    while not all(not v.armed for v in vehicles):
+        fleet.check_alive()
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"sitl: the missions did not end within {budget:.0f} s "
+                               f"({', '.join(f'{v.name} {v.mode}' for v in vehicles if v.armed)} still armed)")
+        time.sleep(0.2)
+    for v, rec in zip(vehicles, recorders):
+        v.remove_listener(rec)
+        rec.firmware = firmware[vehicles.index(v)]
+    return list(zip(recorders, starts))
+
+
+def _track(rec: Recorder, start_ms: int, frame: LocalFrame, name: str) -> Track:
+    rows = np.array(rec.global_rows, dtype=float)
+    rows = rows[rows[:, 0] >= start_ms]
+    t = (rows[:, 0] - start_ms) / 1000.0
+    keep = np.concatenate([[True], np.diff(t) > 0])  # one row per vehicle timestamp
+    p = frame.to_local(rows[keep][:, 1:4], amsl=True)
+    reached: dict[int, float] = {}
+    for stamp, kind, value in rec.events:
+        if kind == "reached" and stamp >= start_ms:
+            reached.setdefault(int(value), (stamp - start_ms) / 1000.0)
+    events = [((s - start_ms) / 1000.0, k, v) for s, k, v in rec.events]
+    return Track(name, t[keep], p, rows[keep][:, 4], reached, events, getattr(rec, "firmware", ""))
+
+
+# --- flown vs certified ---------------------------------------------------------------------------------------------
+
+
+def model_arrivals(model: UavMission) -> dict[int, float]:
+    """Modelled arrival time (s from the mission's t = 0) at each NAV_WAYPOINT item, by item number: the first
+    trajectory breakpoint at the item's position after the previous item's."""
+    times, points = model.trajectory()
+    out, k = {}, 0
+    for item in model.items:
+        if item.command != CMD_NAV_WAYPOINT or item.position is None:
+            continue
+        d = np.linalg.norm(points[k:] - np.array(item.position), axis=1)
+        hit = np.flatnonzero(d < 1e-6)
+        if len(hit):
+            k += int(hit[0])
+            out[item.seq] = float(times[k])
+    return out
+
+
+def model_liftoff(model: UavMission) -> float:
+    """When the model leaves the ground (the start of its first climbing leg), s."""
+    times, _ = model.trajectory()
+    return next((float(times[i]) for i, leg in enumerate(model.legs) if leg.end[2] > leg.start[2]), 0.0)
+
+
+def _path_items(model: UavMission, nodes: int) -> tuple[int, int]:
+    """Item numbers of the first path node (the hold) and of the target: the first NAV_WAYPOINT and ``nodes - 1``
+    after it."""
+    first = next(it.seq for it in model.items if it.command == CMD_NAV_WAYPOINT)
+    return first, first + nodes - 1
+
+
+def model_leaving(model: UavMission, seq: int) -> float:
+    """When the model leaves item ``seq`` (its arrival plus any hold there), s."""
+    times, points = model.trajectory()
+    k = int(np.searchsorted(times, model_arrivals(model)[seq]))
+    while k + 1 < len(points) and np.array_equal(points[k + 1], points[k]):
+        k += 1
+    return float(times[k])
+
+
+def _leaving(track: Track, seq: int) -> float:
+    """When the vehicle moved on from item ``seq`` (its MISSION_CURRENT became the next item), s."""
+    return next((t for t, kind, value in track.events if kind == "current" and value == seq + 1), np.nan)
+
+
+def cruise_windows(tracks: list[Track], models: list[UavMission], nodes: int
+                   ) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Cruise, flown and modelled: from the last UAV leaving its first path node to the first reaching its target."""
+    items = [_path_items(m, nodes) for m in models]
+    flown = (max(_leaving(t, a) for t, (a, _) in zip(tracks, items)),
+             min(t.reached.get(b, np.nan) for t, (_, b) in zip(tracks, items)))
+    model = (max(model_leaving(m, a) for m, (a, _) in zip(models, items)),
+             min(model_arrivals(m)[b] for m, (_, b) in zip(models, items)))
+    return flown, model
+
+
+def _deviation(track: Track, model: UavMission, window: tuple[float, float]) -> np.ndarray:
+    """Distance of each flown sample in ``window`` from the modelled legs (the nearest point of any leg), m."""
+    times, points = model.trajectory()
+    a, b = points[:-1], points[1:]
+    inside = (track.t >= window[0]) & (track.t <= window[1])
+    q = track.p[inside]
+    ab = b - a
+    den = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    s = np.clip(np.einsum("sij,ij->si", q[:, None, :] - a[None], ab) / den, 0.0, 1.0)
+    nearest = a[None] + s[..., None] * ab[None]
+    return np.linalg.norm(q[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+@dataclass(frozen=True)
+class UavReport:
+    """One UAV, flown vs model."""
+
+    name: str
+    clearance: float  # smallest surface clearance of the flown track to any obstacle, m
+    height: float  # lowest flown height above the ground between the first and the last waypoint, m
+    liftoff_delay: float  # s from MISSION_START to lift-off
+    duration: float  # s lift-off to touchdown, flown
+    model_duration: float  # s, the same in the model
+    arrival_errors: dict[int, float]  # item → flown − modelled arrival (both from lift-off), s
+    deviation_max: float  # m from the modelled legs, between the first and the last waypoint
+    deviation_rms: float
+    rate_hz: float  # telemetry samples per second of vehicle time
+
+    @property
+    def duration_error(self) -> float:
+        """(flown − model) / model."""
+        return (self.duration - self.model_duration) / self.model_duration
+
+    @property
+    def worst_arrival(self) -> float:
+        return max((abs(e) for e in self.arrival_errors.values()), default=0.0)
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The fleet, flown vs certified (see :func:`compare`)."""
+
+    uavs: list[UavReport]
+    required_clearance: float  # uav_radius + margin
+    separation: float  # closest approach of two flown tracks over time, m
+    separation_pair: tuple[str, str]
+    separation_time: float  # s after MISSION_START
+    required_separation: float  # 2·uav_radius + separation margin
+    model_separation: float
+    formation_rms: float  # m, in cruise
+    formation_max: float
+    cruise: tuple[float, float]  # the cruise window, s after MISSION_START
+
+    @property
+    def clearance(self) -> float:
+        return min(u.clearance for u in self.uavs)
+
+    def safe(self) -> bool:
+        """Flown clearance and separation at least what was required."""
+        return self.clearance >= self.required_clearance and self.separation >= self.required_separation
+
+
+def compare(flown: Flown) -> Comparison:
+    """Measure the flown tracks against the site and the mission model."""
+    scenario, spec = flown.plan.scenario, flown.options
+    need = scenario.formation.uav_radius + spec.margin
+    cruise, model_cruise = cruise_windows(flown.tracks, flown.models, flown.plan.paths.shape[1])
+    uavs = [_uav_report(track, model, scenario, need) for track, model in zip(flown.tracks, flown.models)]
+    approach = min_separation([(tr.t, tr.p) for tr in flown.tracks])
+    model_approach = min_separation([m.trajectory() for m in flown.models])
+    rms, worst = _formation_error(flown.tracks, flown.models, cruise, model_cruise)
+    names = [t.name for t in flown.tracks]
+    pair = (names[approach.pair[0]], names[approach.pair[1]]) if len(names) > 1 else ("", "")
+    return Comparison(uavs, need, approach.distance, pair, approach.time,
+                      2 * scenario.formation.uav_radius + spec.separation_margin, model_approach.distance, rms, worst,
+                      cruise)
+
+
+def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavReport:
+    c = segment_clearances(track.p[:-1], track.p[1:], scenario, inflate=need)
+    clearance = float(c.min()) if c.size else float("inf")
+    model_arr = model_arrivals(model)
+    seqs = sorted(model_arr)
+    window = (track.reached.get(seqs[0], np.nan), track.reached.get(seqs[-1], np.nan))
+    inside = (track.t >= window[0]) & (track.t <= window[1])
+    height = float(np.min(track.p[inside, 2] - scenario.ground_height(track.p[inside, :2]))) if inside.any() \
+        else float("nan")
+    liftoff, touchdown = track.crossing(True), track.crossing(False)
+    m_liftoff = model_liftoff(model)
+    errors = {seq: (track.reached[seq] - liftoff) - (t - m_liftoff) for seq, t in model_arr.items()
+              if seq in track.reached}
+    dev = _deviation(track, model, window)
+    return UavReport(track.name, clearance, height, liftoff, touchdown - liftoff, model.duration - m_liftoff, errors,
+                     float(dev.max()) if dev.size else float("nan"),
+                     float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz)
+
+
+def _formation_error(tracks: list[Track], models: list[UavMission], cruise: tuple[float, float],
+                     model_cruise: tuple[float, float]) -> tuple[float, float]:
+    """RMS and max over the flown cruise of each UAV's distance from its planned place relative to the formation's
+    centroid, ``|(p_i − mean p) − (q_i − mean q)|``: p flown at t, q modelled at the same fraction of the modelled
+    cruise (the shape planned there, whatever the clocks)."""
+    if len(tracks) < 2 or not cruise[1] > cruise[0]:
+        return float("nan"), float("nan")
+    t = np.arange(cruise[0], cruise[1], 1.0 / FORMATION_HZ)
+    tau = model_cruise[0] + (t - cruise[0]) * (model_cruise[1] - model_cruise[0]) / (cruise[1] - cruise[0])
+    p = np.stack([positions_at(tr.t, tr.p, t) for tr in tracks])  # (N, T, 3)
+    q = np.stack([positions_at(*m.trajectory(), tau) for m in models])
+    err = np.linalg.norm((p - p.mean(axis=0)) - (q - q.mean(axis=0)), axis=2)
+    return float(np.sqrt(np.mean(err ** 2))), float(err.max())
