@@ -216,7 +216,7 @@ def model_liftoff(model: UavMission) -> float:
     return next((float(times[i]) for i, leg in enumerate(model.legs) if leg.end[2] > leg.start[2]), 0.0)
 
 
-def _path_items(model: UavMission, nodes: int) -> tuple[int, int]:
+def path_items(model: UavMission, nodes: int) -> tuple[int, int]:
     """Item numbers of the first path node (the hold) and of the target: the first NAV_WAYPOINT and ``nodes - 1``
     after it."""
     first = next(it.seq for it in model.items if it.command == CMD_NAV_WAYPOINT)
@@ -240,7 +240,7 @@ def _leaving(track: Track, seq: int) -> float:
 def cruise_windows(tracks: list[Track], models: list[UavMission], nodes: int
                    ) -> tuple[tuple[float, float], tuple[float, float]]:
     """Cruise, flown and modelled: from the last UAV leaving its first path node to the first reaching its target."""
-    items = [_path_items(m, nodes) for m in models]
+    items = [path_items(m, nodes) for m in models]
     flown = (max(_leaving(t, a) for t, (a, _) in zip(tracks, items)),
              min(t.reached.get(b, np.nan) for t, (_, b) in zip(tracks, items)))
     model = (max(model_leaving(m, a) for m, (a, _) in zip(models, items)),

@@ -1,0 +1,95 @@
+"""The SITL oracle (thetaplan.autopilot.oracle): its comparison on tracks made from the model itself (known answers),
+then the bridge and two benchmark sites flown on ArduCopter SITL (skipped with the reason when it is missing)."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
+                                        model_leaving)
+from thetaplan.certificate import segment_clearances
+from thetaplan.export import ExportOptions
+from thetaplan.export.mission import plan_missions
+from thetaplan.geodesy import LocalFrame
+from sitl_support import needs_sitl
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from sitl_oracle import recorded_plan  # noqa: E402
+
+BRIDGE = recorded_plan("bridge")
+SPEED = 5.0
+
+
+def model_track(model, delay: float = 0.0, hz: float = 20.0) -> Track:
+    """The model's own trajectory sampled like telemetry, everything ``delay`` s late (on the ground meanwhile)."""
+    times, points = model.trajectory()
+    t = np.arange(0.0, times[-1] + delay + 1.0, 1.0 / hz)
+    p = np.stack([np.interp(t - delay, times, points[:, i]) for i in range(3)], axis=1)
+    arrivals = model_arrivals(model)
+    reached = {seq: t0 + delay for seq, t0 in arrivals.items()}
+    events = [(model_leaving(model, seq) + delay, "current", seq + 1) for seq in arrivals]
+    return Track(model.name, t, p, p[:, 2] - model.home[2], reached, events)
+
+
+def flown_model(delays=(0.0, 0.0, 0.0)) -> Flown:
+    options = ExportOptions(end="reverse")
+    models = [m.flown for _, m in plan_missions(BRIDGE, LocalFrame.of(BRIDGE.scenario), options)]
+    return Flown(BRIDGE, options, models, [model_track(m, d) for m, d in zip(models, delays)], OracleSettings(), 0.0)
+
+
+def test_the_model_flown_exactly_matches_itself():
+    flown = flown_model()
+    result = compare(flown)
+    certificate = BRIDGE.with_mission(flown.options).mission
+    assert result.separation == pytest.approx(result.model_separation, abs=1e-9)
+    assert result.separation == pytest.approx(certificate.separation.distance, abs=1e-9)
+    assert result.clearance == pytest.approx(certificate.clearance, abs=0.02)  # sampled at 20 Hz of the 5 m/s legs
+    assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
+    for u in result.uavs:
+        assert u.deviation_max == pytest.approx(0, abs=1e-9)
+        assert u.liftoff_delay == pytest.approx(AIRBORNE / 2.5, abs=0.05)  # crosses 0.1 m climbing at 2.5 m/s
+        assert u.duration == pytest.approx(u.model_duration, abs=0.3)  # the last 0.1 m at 0.5 m/s, + one sample
+        assert len(u.arrival_errors) == 23 and u.worst_arrival < 0.06  # 12 out, 11 back; lift-off 0.04 s late
+        assert u.rate_hz == pytest.approx(20)
+
+
+def test_a_late_uav_shows_as_formation_error_of_two_thirds_of_its_lag():
+    """uav1 0.2 s late at speed v: 0.2 v behind, so 2/3 of it from its place relative to the centroid of three (the
+    others 1/3) on every straight stretch of the cruise; the largest v is 3D, on the climb to the target."""
+    flown = flown_model((0.2, 0.0, 0.0))
+    v = max(np.linalg.norm(leg.end - leg.start) / leg.duration for leg in flown.models[0].legs if leg.kind == "path")
+    assert v == pytest.approx(5.12, abs=0.01)  # 5 m/s horizontally
+    result = compare(flown)
+    assert result.formation_max == pytest.approx(2 / 3 * v * 0.2, abs=0.005)
+    assert 1 / 3 * SPEED * 0.2 < result.formation_rms < result.formation_max
+    assert result.uavs[0].worst_arrival < 0.06  # its own clock starts at its lift-off: on time
+
+
+def test_flown_clearance_uses_the_certificate_geometry():
+    flown = flown_model()
+    track = flown.tracks[1]
+    need = BRIDGE.scenario.formation.uav_radius
+    direct = segment_clearances(track.p[:-1], track.p[1:], BRIDGE.scenario, inflate=need).min()
+    assert compare(flown).uavs[1].clearance == direct
+
+
+SITES = [("bridge", "reverse"), ("wall", "land"), ("forest", "land")]
+
+
+@needs_sitl
+@pytest.mark.parametrize("site, end", SITES)
+def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
+    """Every UAV of the site on its own SITL: flown clearance and closest approach at least what was certified,
+    telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the modelled legs."""
+    plan = recorded_plan(site)
+    flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=5))
+    result = compare(flown)
+    assert result.clearance >= result.required_clearance, result
+    assert result.separation >= result.required_separation, result
+    for u in result.uavs:
+        assert u.rate_hz >= 10
+        assert len(u.arrival_errors) == len(model_arrivals(flown.models[0]))
+        assert u.deviation_max < 2.0  # corners cut within WPNAV_RADIUS (2 m)
+        assert np.isfinite(u.duration)
