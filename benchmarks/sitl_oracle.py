@@ -25,8 +25,9 @@ from thetaplan.autopilot.oracle import OracleSettings, compare, fly_missions
 from thetaplan.autopilot.sitl import sitl_unavailable
 from thetaplan.export import ExportOptions
 from thetaplan.mission import ENDS, MissionSpec, safe_ends
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import load_scenario
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.load import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 RECORDED = ROOT / "tests" / "data" / "recorded_plans.json"

@@ -12,7 +12,7 @@ from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, 
 from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 from sitl_support import needs_sitl
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -42,7 +42,7 @@ def flown_model(delays=(0.0, 0.0, 0.0)) -> Flown:
 def test_the_model_flown_exactly_matches_itself():
     flown = flown_model()
     result = compare(flown)
-    certificate = BRIDGE.with_mission(flown.options).mission
+    certificate = BRIDGE.with_mission(flown.options).mission_certificate
     assert result.separation == pytest.approx(result.model_separation, abs=1e-9)
     assert result.separation == pytest.approx(certificate.separation.distance, abs=1e-9)
     assert result.clearance == pytest.approx(certificate.clearance, abs=0.02)  # sampled at 20 Hz of the 5 m/s legs

@@ -28,9 +28,9 @@ from thetaplan.autopilot.sitl import Home, SitlFleet
 from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions, render
 from thetaplan.export.mission import plan_missions
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import CMD_NAV_WAYPOINT, UavMission
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
 from thetaplan.separation import min_separation, positions_at
 
 AIRBORNE = 0.1  # m above home: lift-off and touchdown are where the relative altitude crosses this
