@@ -1,7 +1,13 @@
 """The MAVLink layer (thetaplan.autopilot.link/sitl): without SITL on fakes and hand-worked cases, with SITL
 (tests/sitl_support.py skips otherwise) on one real ArduCopter."""
 
+import os
+import signal
 import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -162,3 +168,42 @@ def test_one_arducopter_end_to_end(tmp_path):
         assert len(t) / ((t[-1] - t[0]) / 1000) >= 10  # >= 10 Hz of simulated time
         assert max(row[4] for row in rec.global_rows) == pytest.approx(5, abs=0.5)
         assert abs(rec.global_rows[-1][4]) < 0.3  # landed at home
+
+
+FLEET_SCRIPT = """
+import sys, time
+from thetaplan.autopilot.sitl import Home, SitlFleet
+with SitlFleet([Home(-33.8756, 151.1912, 20)]) as fleet:
+    print(fleet[0].process.pid, fleet.folder, flush=True)
+    time.sleep(120)
+"""
+
+
+def _gone(pid: int, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@needs_sitl
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=lambda s: s.name)
+def test_sitl_is_stopped_when_its_owner_is_terminated_interrupted_or_killed(how):
+    """SIGTERM and Ctrl-C leave the ``with`` block (SITL stopped, its folder removed); SIGKILL of the owner takes
+    SITL down with it (PR_SET_PDEATHSIG)."""
+    owner = subprocess.Popen([sys.executable, "-c", FLEET_SCRIPT], stdout=subprocess.PIPE, text=True,
+                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    try:
+        pid, folder = owner.stdout.readline().split()
+        owner.send_signal(how)
+        owner.wait(30)
+        assert _gone(int(pid)), f"SITL (pid {pid}) survived {how.name} of its owner"
+        if how != signal.SIGKILL:
+            assert not Path(folder).exists()
+    finally:
+        owner.kill()
+        owner.wait()
