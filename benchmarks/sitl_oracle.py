@@ -43,16 +43,16 @@ def recorded_plan(site: str, seed: int = 0):
 
 
 HEADER = ("| site | end | UAV | duration model / SITL (s) | Δ | worst arrival Δ (s) | deviation max / RMS (m) | "
-          "clearance flown (need) | lift-off delay (s) |")
+          "clearance flown (need) | lowest in cruise (band) | lift-off delay (s) |")
 
 
-def rows(site: str, end: str, result) -> list[str]:
+def rows(site: str, end: str, result, band: str) -> list[str]:
     out = []
     for u in result.uavs:
         out.append(f"| {site} | {end} | {u.name} | {u.model_duration:.1f} / {u.duration:.1f} | "
                    f"{100 * u.duration_error:+.1f} % | {u.worst_arrival:.1f} | {u.deviation_max:.2f} / "
                    f"{u.deviation_rms:.2f} | {u.clearance:.2f} ({result.required_clearance:g}) | "
-                   f"{u.liftoff_delay:.1f} |")
+                   f"{u.height:.2f} ({band}) | {u.liftoff_delay:.1f} |")
     return out
 
 
@@ -73,7 +73,8 @@ def simulate_vs_sitl(plan, end: str, flown) -> str:
     sim = simulate(plan.with_mission(MissionSpec(end=end)))
     lines = []
     for n, (track, model) in enumerate(zip(flown.tracks, flown.models)):
-        first, target = path_items(model, plan.paths.shape[1])
+        first, target = path_items(model, plan.paths[n])
+        liftoff, touchdown = track.span()
         last = max(track.reached)
         inside = (track.t >= track.reached[first]) & (track.t <= track.reached[last])
         polyline = sim.flown_p[::10, n]  # 20 Hz of the engine's 200 Hz
@@ -92,8 +93,8 @@ def simulate_vs_sitl(plan, end: str, flown) -> str:
         sim_arrival = sim.trajectory.arrival - sim.times[up[0]]
         lines.append(f"{track.name}: SITL track from simulate's: max {dist.max():.2f} m, RMS "
                      f"{np.sqrt(np.mean(dist ** 2)):.2f} m; take-off to touchdown simulate {sim_duration:.1f} s, "
-                     f"SITL {track.crossing(False) - track.crossing(True):.1f} s; at the target simulate "
-                     f"{sim_arrival:.1f} s, SITL {track.reached[target] - track.crossing(True):.1f} s after lift-off")
+                     f"SITL {touchdown - liftoff:.1f} s; at the target simulate "
+                     f"{sim_arrival:.1f} s, SITL {track.reached[target] - liftoff:.1f} s after lift-off")
     return "\n".join(lines)
 
 
@@ -109,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
     if reason:
         print(reason, file=sys.stderr)
         return 2
-    table, lines, records = [HEADER, "|" + "---|" * 9], [], []
+    table, lines, records = [HEADER, "|" + "---|" * 10], [], []
     for site in args.site or SITES:
         plan = recorded_plan(site)
         for end in safe_ends(plan.names, plan.paths, plan.scenario, MissionSpec()):
@@ -118,12 +119,13 @@ def main(argv: list[str] | None = None) -> int:
             flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=args.speedup),
                                  log=lambda m: print(f"{site} {end}: {m}", file=sys.stderr))
             result = compare(flown)
-            table += rows(site, end, result)
+            mine = rows(site, end, result, f"{plan.scenario.altitude.min:g}")
+            table += mine
             lines.append(fleet_line(site, end, result))
             records.append({"site": site, "end": end, "wall_s": flown.wall_s, **asdict(result)})
             if args.simulate:
                 lines.append(simulate_vs_sitl(plan, end, flown))
-            print("\n".join(rows(site, end, result)) + "\n" + "\n".join(lines[-1:]), file=sys.stderr)
+            print("\n".join(mine + lines[-2 if args.simulate else -1:]), file=sys.stderr)
     print("\n".join(table) + "\n\n" + "\n".join(lines))
     if args.json:
         args.json.write_text(json.dumps(records, indent=1, default=str) + "\n")

@@ -50,7 +50,7 @@ def test_the_model_flown_exactly_matches_itself():
     for u in result.uavs:
         assert u.deviation_max == pytest.approx(0, abs=1e-9)
         assert u.liftoff_delay == pytest.approx(AIRBORNE / 2.5, abs=0.05)  # crosses 0.1 m climbing at 2.5 m/s
-        assert u.duration == pytest.approx(u.model_duration, abs=0.3)  # the last 0.1 m at 0.5 m/s, + one sample
+        assert u.duration == pytest.approx(u.model_duration, abs=0.05)  # the same rule, at 20 Hz and at 100 Hz
         assert len(u.arrival_errors) == 23 and u.worst_arrival < 0.06  # 12 out, 11 back; lift-off 0.04 s late
         assert u.rate_hz == pytest.approx(20)
 

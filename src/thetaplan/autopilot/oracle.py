@@ -65,12 +65,18 @@ class Track:
     def rate_hz(self) -> float:
         return float((len(self.t) - 1) / (self.t[-1] - self.t[0])) if len(self.t) > 1 else 0.0
 
-    def crossing(self, above: bool) -> float:
-        """First time above (lift-off) or last time above, plus one sample (touchdown), of :data:`AIRBORNE`."""
-        up = np.flatnonzero(self.relative_alt > AIRBORNE)
-        if not len(up):
-            return float("nan")
-        return float(self.t[up[0]] if above else self.t[min(up[-1] + 1, len(self.t) - 1)])
+    def span(self) -> tuple[float, float]:
+        """Lift-off and touchdown, s (:func:`airborne_span`)."""
+        return airborne_span(self.t, self.relative_alt)
+
+
+def airborne_span(t: np.ndarray, height: np.ndarray) -> tuple[float, float]:
+    """Lift-off and touchdown of samples ``t (S,)`` at ``height (S,)`` above home: the first sample above
+    :data:`AIRBORNE` and the first after the last one above (NaN if never above)."""
+    up = np.flatnonzero(height > AIRBORNE)
+    if not len(up):
+        return float("nan"), float("nan")
+    return float(t[up[0]]), float(t[min(up[-1] + 1, len(t) - 1)])
 
 
 @dataclass
@@ -194,9 +200,10 @@ def _track(rec: Recorder, start_ms: int, frame: LocalFrame, name: str) -> Track:
 # --- flown vs certified ---------------------------------------------------------------------------------------------
 
 
-def model_arrivals(model: UavMission) -> dict[int, float]:
-    """Modelled arrival time (s from the mission's t = 0) at each NAV_WAYPOINT item, by item number: the first
-    trajectory breakpoint at the item's position after the previous item's."""
+def model_arrivals(model: UavMission, near: float = 3.0) -> dict[int, float]:
+    """Modelled arrival time (s from the mission's t = 0) at each NAV_WAYPOINT item, by item number, in order: the
+    first trajectory breakpoint at the item's position after the previous item's or, where the model rounds the
+    corner, the closest breakpoint of the first pass within ``near`` m."""
     times, points = model.trajectory()
     out, k = {}, 0
     for item in model.items:
@@ -204,23 +211,34 @@ def model_arrivals(model: UavMission) -> dict[int, float]:
             continue
         d = np.linalg.norm(points[k:] - np.array(item.position), axis=1)
         hit = np.flatnonzero(d < 1e-6)
-        if len(hit):
-            k += int(hit[0])
-            out[item.seq] = float(times[k])
+        if not len(hit):
+            hit = np.flatnonzero(d < near)
+            if not len(hit):
+                continue
+            j = int(hit[0])
+            while j + 1 < len(d) and d[j + 1] <= d[j]:
+                j += 1
+            hit = [j]
+        k += int(hit[0])
+        out[item.seq] = float(times[k])
     return out
 
 
-def model_liftoff(model: UavMission) -> float:
-    """When the model leaves the ground (the start of its first climbing leg), s."""
-    times, _ = model.trajectory()
-    return next((float(times[i]) for i, leg in enumerate(model.legs) if leg.end[2] > leg.start[2]), 0.0)
+def model_span(model: UavMission, hz: float = 100.0) -> tuple[float, float]:
+    """The model's lift-off and touchdown by the same rule as the flown ones (:func:`airborne_span`), s."""
+    times, points = model.trajectory()
+    t = np.arange(times[0], times[-1] + 1.0 / hz, 1.0 / hz)
+    return airborne_span(t, np.interp(t, times, points[:, 2]) - model.home[2])
 
 
-def path_items(model: UavMission, nodes: int) -> tuple[int, int]:
-    """Item numbers of the first path node (the hold) and of the target: the first NAV_WAYPOINT and ``nodes - 1``
-    after it."""
-    first = next(it.seq for it in model.items if it.command == CMD_NAV_WAYPOINT)
-    return first, first + nodes - 1
+def path_items(model: UavMission, path: np.ndarray) -> tuple[int, int]:
+    """Item numbers of the UAV's first path node (where the formation starts) and of its target: the first
+    NAV_WAYPOINT at the target, and the last one at the path's first node before it."""
+    waypoints = [it for it in model.items if it.command == CMD_NAV_WAYPOINT and it.position is not None]
+    at = [np.linalg.norm(np.array([it.position for it in waypoints]) - node, axis=1) < 1e-6 for node in path[[0, -1]]]
+    target = int(np.flatnonzero(at[1])[0])
+    first = int(np.flatnonzero(at[0][:target])[-1])
+    return waypoints[first].seq, waypoints[target].seq
 
 
 def model_leaving(model: UavMission, seq: int) -> float:
@@ -237,10 +255,11 @@ def _leaving(track: Track, seq: int) -> float:
     return next((t for t, kind, value in track.events if kind == "current" and value == seq + 1), np.nan)
 
 
-def cruise_windows(tracks: list[Track], models: list[UavMission], nodes: int
+def cruise_windows(tracks: list[Track], models: list[UavMission], paths: np.ndarray
                    ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Cruise, flown and modelled: from the last UAV leaving its first path node to the first reaching its target."""
-    items = [path_items(m, nodes) for m in models]
+    """Cruise, flown and modelled: from the last UAV leaving its first path node to the first reaching its target
+    (``paths`` ``(N, L, 3)``: the UAVs' planned paths)."""
+    items = [path_items(m, path) for m, path in zip(models, paths)]
     flown = (max(_leaving(t, a) for t, (a, _) in zip(tracks, items)),
              min(t.reached.get(b, np.nan) for t, (_, b) in zip(tracks, items)))
     model = (max(model_leaving(m, a) for m, (a, _) in zip(models, items)),
@@ -314,7 +333,7 @@ def compare(flown: Flown) -> Comparison:
     """Measure the flown tracks against the site and the mission model."""
     scenario, spec = flown.plan.scenario, flown.options
     need = scenario.formation.uav_radius + spec.margin
-    cruise, model_cruise = cruise_windows(flown.tracks, flown.models, flown.plan.paths.shape[1])
+    cruise, model_cruise = cruise_windows(flown.tracks, flown.models, flown.plan.paths)
     uavs = [_uav_report(track, model, scenario, need) for track, model in zip(flown.tracks, flown.models)]
     approach = min_separation([(tr.t, tr.p) for tr in flown.tracks])
     model_approach = min_separation([m.trajectory() for m in flown.models])
@@ -335,12 +354,11 @@ def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavRe
     inside = (track.t >= window[0]) & (track.t <= window[1])
     height = float(np.min(track.p[inside, 2] - scenario.ground_height(track.p[inside, :2]))) if inside.any() \
         else float("nan")
-    liftoff, touchdown = track.crossing(True), track.crossing(False)
-    m_liftoff = model_liftoff(model)
+    (liftoff, touchdown), (m_liftoff, m_touchdown) = track.span(), model_span(model)
     errors = {seq: (track.reached[seq] - liftoff) - (t - m_liftoff) for seq, t in model_arr.items()
               if seq in track.reached}
     dev = _deviation(track, model, window)
-    return UavReport(track.name, clearance, height, liftoff, touchdown - liftoff, model.duration - m_liftoff, errors,
+    return UavReport(track.name, clearance, height, liftoff, touchdown - liftoff, m_touchdown - m_liftoff, errors,
                      float(dev.max()) if dev.size else float("nan"),
                      float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz)
 
