@@ -323,7 +323,7 @@ def test_a_png_named_tif_is_one_error_line_without_rasterios_warning(tmp_path):
         "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5}}))
     r = invoke(["validate", site])
     assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.stderr
-    assert "terrain.dem: dem.tif has no CRS (it is a PNG file, not a GeoTIFF)" in r.stderr
+    assert "terrain.dem: dem.tif is not a readable raster (only GeoTIFF is read" in r.stderr
 
 
 def test_unknown_terrain_is_named_not_given_as_minus_ten_million_metres():

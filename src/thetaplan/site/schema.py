@@ -19,7 +19,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field
 from thetaplan.site.mapfiles import footprint
 
 AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
-ViolationModel = Literal["paper", "exact"]  # J2 by the paper's eqs. (12)-(18), or by the exact clearance
+ViolationModel = Literal["union", "paper", "exact"]  # J2: paper + exact zones (default), eqs. (12)-(18) alone, or exact
 Constraint = Literal["penalty", "feasibility-first"]
 Initialisation = Literal["line", "uniform"]
 Orientation = Literal["fixed", "heading"]
@@ -113,7 +113,7 @@ class TerrainSection(BaseModel):
     ``frame``: ``crs`` (local metres are the DEM's projected CRS, from ``origin``) or ``pixels`` (x = column,
     y = row, 1-based: the SPSO code's units). ``sampling``: the ground surface between samples. ``floor``: heights
     below it are raised to it (SPSO sets negative cells to 0). ``clearance``: the least height above ground that the
-    certificate accepts.
+    certificate accepts. ``height_unit``: what the heights are in, when the DEM's CRS does not say (a CRS in feet).
     """
 
     model_config = _STRICT
@@ -122,6 +122,7 @@ class TerrainSection(BaseModel):
     sampling: Literal["bilinear", "nearest"] = "bilinear"
     floor: Metres | None = None
     clearance: Annotated[float, Field(ge=0, le=MAX_METRES)] = 0.0
+    height_unit: Literal["metre", "foot", "us-survey-foot"] | None = None  # of the DEM's heights (docs/sites.md)
 
 
 class Obstacle(BaseModel):
@@ -343,7 +344,7 @@ class Scenario(BaseModel):
 
         t, origin = self.terrain, self.origin
         return read_dem(Path(t.dem), t.frame, None if origin is None else (origin.lat, origin.lon), self.axes,
-                        t.sampling, t.floor)
+                        t.sampling, t.floor, height_unit=t.height_unit)
 
     def ground_height(self, xy: np.ndarray) -> np.ndarray:
         """Height of the ground under local points ``xy`` ``(..., 2)`` → ``(...)``: 0 on flat ground, else the
