@@ -13,7 +13,8 @@ smooth hills (0-40 m) in UTM, the footprints in the DEM's UTM metres (the GeoJSO
 stand on the ground (``base: ground``) and the band is above the ground. ``--extra`` merges a YAML mapping into
 every scenario (e.g. ``--extra '{planner: {violation: paper}}'``).
 
-Run: PYTHONPATH=src python benchmarks/city.py [--buildings 300 --uavs 10 --out DIR]
+Run: PYTHONPATH=src python benchmarks/city.py [--buildings 300 --uavs 10 --out DIR]; the sites and plans go to
+DIR/city/ (default ./benchmark-results/city/, ignored by git).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ import os
 import resource
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 from pyproj import Transformer
 
+from common import add_out_option
 from thetaplan.planner import plan
 from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.load import load_scenario
@@ -150,39 +151,38 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--buildings", type=int, default=300)
     ap.add_argument("--uavs", type=int, default=10)
-    ap.add_argument("--out", type=Path, default=None, help="folder for the generated files (default: a temp dir)")
+    add_out_option(ap)  # the generated sites and plans go to OUT/city/, never the working directory
     ap.add_argument("--dem", type=int, default=1000, help="DEM samples along each side (0: flat ground)")
     ap.add_argument("--extra", default="{}", help="YAML mapping merged into every scenario")
     a = ap.parse_args()
     extra = yaml.safe_load(a.extra) or {}
-    with tempfile.TemporaryDirectory() as tmp:
-        root = a.out or Path(tmp)
+    root = a.out / "city"
 
-        def run(buildings: int, uavs: int) -> tuple[float, float, bool]:
-            folder = root / f"city-{buildings}-{uavs}"
-            folder.mkdir(parents=True, exist_ok=True)
-            return timed(city(buildings, uavs, folder, extra, a.dem))
+    def run(buildings: int, uavs: int) -> tuple[float, float, bool]:
+        folder = root / f"city-{buildings}-{uavs}"
+        folder.mkdir(parents=True, exist_ok=True)
+        return timed(city(buildings, uavs, folder, extra, a.dem))
 
-        run(a.buildings // 4, 3)  # warm-up: compiles the kernels
-        load, opt, ok = run(a.buildings, a.uavs)
-        ground = f"a {a.dem} × {a.dem} DEM" if a.dem else "flat ground"
-        print(f"city: {a.buildings} buildings on {ground}, {a.uavs} UAVs, default budget (100 × 300), {PLANNER}, warm, CPU "
-              f"seconds (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
-        print(f"  load (DEM, GeoJSON import + projection) {load:.3f} s, plan (optimiser + certificate) {opt:.3f} s "
-              f"(goal < 2 s), {'collision-free' if ok else 'NOT collision-free'}")
-        print("  growth in buildings (UAVs fixed):")
-        sizes = [a.buildings // 4, a.buildings // 2, a.buildings]
-        rows = [run(b, a.uavs) for b in sizes]
-        for b, (ld, t, f) in zip(sizes, rows):
-            print(f"    {b:5d} buildings: load {ld:.3f} s, plan {t:.3f} s = {t / rows[0][1]:.2f}× "
-                  f"(buildings {b / sizes[0]:.0f}×){'' if f else ', colliding'}")
-        print("  growth in UAVs (buildings fixed):")
-        counts = [max(2, a.uavs // 4), max(2, a.uavs // 2), a.uavs]
-        rows = [run(a.buildings, u) for u in counts]
-        for u, (ld, t, f) in zip(counts, rows):
-            print(f"    {u:5d} UAVs:      plan {t:.3f} s = {t / rows[0][1]:.2f}×{'' if f else ', colliding'}")
-        rss = peak_rss(root / f"city-{a.buildings}-{a.uavs}" / "city.yaml", root)
-        print(f"  peak RSS of `thetaplan plan` (one child process, cold): {rss:.0f} MiB (goal < 1024 MiB)")
+    run(a.buildings // 4, 3)  # warm-up: compiles the kernels
+    load, opt, ok = run(a.buildings, a.uavs)
+    ground = f"a {a.dem} × {a.dem} DEM" if a.dem else "flat ground"
+    print(f"city: {a.buildings} buildings on {ground}, {a.uavs} UAVs, default budget (100 × 300), {PLANNER}, warm, CPU "
+          f"seconds (load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
+    print(f"  load (DEM, GeoJSON import + projection) {load:.3f} s, plan (optimiser + certificate) {opt:.3f} s "
+          f"(goal < 2 s), {'collision-free' if ok else 'NOT collision-free'}")
+    print("  growth in buildings (UAVs fixed):")
+    sizes = [a.buildings // 4, a.buildings // 2, a.buildings]
+    rows = [run(b, a.uavs) for b in sizes]
+    for b, (ld, t, f) in zip(sizes, rows):
+        print(f"    {b:5d} buildings: load {ld:.3f} s, plan {t:.3f} s = {t / rows[0][1]:.2f}× "
+              f"(buildings {b / sizes[0]:.0f}×){'' if f else ', colliding'}")
+    print("  growth in UAVs (buildings fixed):")
+    counts = [max(2, a.uavs // 4), max(2, a.uavs // 2), a.uavs]
+    rows = [run(a.buildings, u) for u in counts]
+    for u, (ld, t, f) in zip(counts, rows):
+        print(f"    {u:5d} UAVs:      plan {t:.3f} s = {t / rows[0][1]:.2f}×{'' if f else ', colliding'}")
+    rss = peak_rss(root / f"city-{a.buildings}-{a.uavs}" / "city.yaml", root)
+    print(f"  peak RSS of `thetaplan plan` (one child process, cold): {rss:.0f} MiB (goal < 1024 MiB)")
 
 
 if __name__ == "__main__":

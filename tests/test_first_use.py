@@ -474,3 +474,14 @@ def test_benchmark_says_why_it_needs_five_runs():
     r = invoke(["benchmark", "--runs", "2"])
     assert r.exit_code == 2 and r.stderr.count("\n") == 1
     assert "--runs: must be at least 5 (got 2): with 4 held-out seeds a two-sided Mann–Whitney p" in r.stderr
+
+
+# --- stray files: nothing a script writes stays at the repository's root ---
+
+
+def test_the_repository_root_holds_no_generated_sites():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    stray = [name for name in ("city.yaml", "buildings.geojson", "ground.tif") if (root / name).exists()]
+    assert stray == [], f"generated files at the repository root: {stray} (benchmarks/city.py writes into --out)"
