@@ -338,7 +338,7 @@ def test_many_findings_and_long_walls_are_summarised(capsys):
     from thetaplan.cli import WARNINGS_SHOWN, report_findings
     from thetaplan.diagnose import Finding, listed
 
-    assert listed(list(range(469))) == "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, … and 459 more]"
+    assert listed(list(range(469))) == f"[{', '.join(map(str, range(20)))}, … and 449 more]"
     assert listed([3, 7]) == "[3, 7]"
     report_findings([Finding("doubtful", "start", f"finding {i}") for i in range(469)], "thin.yaml")
     lines = capsys.readouterr().err.splitlines()

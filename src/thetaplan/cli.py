@@ -495,8 +495,8 @@ def init(
 
 def _clearance_text(clearance: float, uav_radius: float, unit: str = "m") -> str:
     """The certificate's clearance in words: the horizontal distance to the nearest obstacle side at the heights
-    flown (a roof flown over more than uav_radius above does not count: :func:`thetaplan.certificate.
-    segment_clearances`); infinite means that no obstacle is at any altitude a UAV flies."""
+    flown (a roof flown over more than uav_radius above does not count, as in
+    :func:`thetaplan.certificate.segment_clearances`); infinite: no obstacle at any altitude a UAV flies."""
     if math.isinf(clearance):
         return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} {unit})"
     return (f"{clearance:.2f} {unit} horizontally to the nearest obstacle side at the heights flown (need ≥ "
@@ -1028,7 +1028,10 @@ def _validate_plan(output: Output, made, source: Path, against: str) -> None:
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
-    clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius)
+    from thetaplan.units import distance_unit
+
+    clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius,
+                                distance_unit(made.scenario))
     output.print(literal(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free ({clearance}), "
                          f"certified {against}"), highlight=False, soft_wrap=True)
     if made.mission_certificate is not None:

@@ -129,7 +129,7 @@ def _weight_findings(settings: PlannerSettings) -> list[Finding]:
     return []
 
 
-LISTED = 10  # obstacle indices a finding names before it counts the rest
+LISTED = 20  # obstacle indices a finding names before it counts the rest
 
 
 def listed(indices: list[int]) -> str:
