@@ -133,7 +133,7 @@ def timed(path: Path) -> tuple[float, float, bool]:
     scenario = load_scenario(path)
     loaded = time.process_time() - t0
     t0 = time.process_time()
-    result = plan(scenario, seed=0)
+    result = plan(scenario, seed=0, mission=None)
     return loaded, time.process_time() - t0, result.feasible
 
 

@@ -12,8 +12,10 @@ import numpy as np
 
 from thetaplan.certificate import certify
 from thetaplan.formation import uav_paths
+from thetaplan.corridors import find_corridors
 from thetaplan.optimizers import get_algorithm
-from thetaplan.planner import PlannerSettings, build_problem
+from thetaplan.pipelines import get_pipeline
+from thetaplan.planner import PlannerSettings, build_problem, run_seed
 from thetaplan.site.load import load_scenario
 from thetaplan.site.schema import Scenario
 
@@ -38,9 +40,11 @@ def run_one(
     scenario: Scenario, algorithm: str, seed: int, params: dict[str, Any] | None = None,
     init: str | None = None, problem_attrs: dict[str, Any] | None = None, **settings: Any,
 ) -> dict[str, Any]:
-    """One run like ``thetaplan plan`` (same seed → same numbers), with optional overrides.
+    """One run of the registered pipeline, as ``thetaplan plan`` makes it (same seed → same optimised path; the
+    corridor fallback and the missions left out), with optional overrides.
 
-    Returns final cost, centroid length, J2, whether the exact certificate passes, and the optimiser's wall time.
+    Returns final cost, centroid length, J2, whether the exact certificate passes, and the pipeline's wall time
+    (the graph stage's corridors included when it has one).
     """
     st = PlannerSettings.resolve(scenario, algorithm=algorithm, seed=seed, init=init, **settings)
     if params:
@@ -48,19 +52,17 @@ def run_one(
     problem = build_problem(scenario, st)
     for key, value in (problem_attrs or {}).items():  # init_spread, init_jitter, init_modes
         setattr(problem, key, value)
-    rng = np.random.default_rng(st.seed)
-    optimizer = get_algorithm(algorithm).create(
-        problem.lower, problem.upper, problem.initial_population(rng, st.particles), rng, st.params
-    )
+    pipeline = get_pipeline(algorithm)
     t0 = time.perf_counter()
-    result = optimizer.run(problem, st.iterations)
+    corridors = find_corridors(problem) if pipeline.seeds is not None else None
+    result = pipeline.run(problem, st, st.seed, corridors)
     elapsed = time.perf_counter() - t0
     terms = problem.terms(result.x[None])
     centroid = problem.nodes(result.x[None])[0]
     cert = certify(uav_paths(centroid, scenario.offsets, scenario.formation.orientation), scenario)
     return {
         "algorithm": algorithm, "seed": seed, "cost": float(result.fun), "length": float(terms.length[0]),
-        "violation": float(terms.violation[0]), "feasible": bool(cert.feasible), "evaluations": result.evaluations,
+        "violation": float(terms.violation[0]), "feasible": bool(cert.feasible), "evaluations": result.nfev,
         "elapsed_s": elapsed,
     }
 
@@ -89,7 +91,7 @@ def fmt(summary: dict[str, float]) -> str:
 def spawn_seeds(base: int, runs: int) -> list[int]:
     """``runs`` independent integer seeds spawned from one SeedSequence (the same list for every algorithm, so
     run i of every algorithm starts from the same initial population)."""
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(base).spawn(runs)]
+    return [run_seed(s) for s in np.random.SeedSequence(base).spawn(runs)]
 
 
 def markdown_table(header: list[str], rows: list[list[str]]) -> str:

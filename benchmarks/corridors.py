@@ -41,7 +41,7 @@ def one_run(scenario, algorithm: str, seed: int) -> dict:
     find_corridors(build_problem(scenario, settings))
     graph_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    result = plan(scenario, settings)
+    result = plan(scenario, settings, mission=None)
     plan_s = time.perf_counter() - t0
     bound = result.extra["bound"]
     return {
@@ -98,7 +98,7 @@ def main() -> None:
     summaries, runs = [], {}
     for site in args.sites.split(","):
         scenario = scenario_by_name(site)
-        plan(scenario, iterations=2)  # warm-up: numba, imports
+        plan(scenario, iterations=2, mission=None)  # warm-up: numba, imports
         by_algorithm = {a: [one_run(scenario, a, args.root + i) for i in range(args.seeds)] for a in ALGORITHMS}
         best_cost = min(r["cost"] for rows in by_algorithm.values() for r in rows)
         for algorithm, rows in by_algorithm.items():

@@ -44,11 +44,11 @@ def main() -> None:
     settings = PlannerSettings.resolve(scenario, algorithm=args.algorithm)  # the scenario's 500 × 200, cost spso
     print(f"{scenario.name}: {args.algorithm}, {settings.particles} particles × {settings.iterations} iterations, "
           f"cost {settings.cost}, kernel {args.kernel}, {os.cpu_count()} cores")
-    plan(scenario, settings, iterations=2)  # warm-up: compile
+    plan(scenario, settings, mission=None, iterations=2)  # warm-up: compile
     runs = []
     for seed in range(args.repeats):
         cpu = time.process_time()
-        p = plan(scenario, PlannerSettings.resolve(scenario, algorithm=args.algorithm, seed=seed))
+        p = plan(scenario, PlannerSettings.resolve(scenario, algorithm=args.algorithm, seed=seed), mission=None)
         cpu = time.process_time() - cpu
         runs.append((p.elapsed_s, cpu))
         print(f"  seed {seed}: optimiser {p.elapsed_s:.3f} s wall, {cpu:.3f} s CPU (plan and certificate included), "

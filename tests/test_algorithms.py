@@ -27,7 +27,7 @@ def test_converges_on_a_sphere(name):
     rng = np.random.default_rng(3)
     opt = algorithm.create(LOWER, UPPER, rng.uniform(LOWER, UPPER, (20, 4)), rng)
     result = opt.run(sphere, 150)
-    assert result.evaluations == 3000 and len(result.history) == 150
+    assert result.nfev == 3000 and len(result.history) == 150
     assert result.fun < 1e-3, f"{name} ends at {result.fun} on a 4-D sphere"
     assert np.all(np.diff(result.history) <= 0)
 

@@ -1,7 +1,8 @@
 import pytest
 import numpy as np
 
-from thetaplan.certificate import certify, clearances
+from thetaplan.certificate import certify
+from thetaplan.site.validity import clearances
 
 
 def one_uav(p0, p1):

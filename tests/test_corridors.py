@@ -13,7 +13,8 @@ from thetaplan.corridors import (
 from thetaplan.cost import PathCost
 from thetaplan.encoding import nodes_to_particles
 from thetaplan.formation import uav_paths
-from thetaplan.planner import PlannerSettings, build_problem, fallback_to_corridor, plan, seed_population
+from thetaplan.pipelines import CorridorSeeds, get_pipeline
+from thetaplan.planner import PlannerSettings, build_problem, fallback_to_corridor, plan
 from thetaplan.site.load import parse_scenario
 
 TALL = [{"center": [50, 50, 0], "radius": 4, "height": 50}]  # through the whole band: never flown over
@@ -142,11 +143,13 @@ def test_the_graph_stage_seeds_a_fifth_of_the_swarm_and_the_paper_variant_stays_
     corridors = find_corridors(problem)
     population = problem.initial_population(np.random.default_rng(0), 100)
     line = population.copy()
-    seed_population(population, corridors, problem, np.random.default_rng(1))
+    CorridorSeeds().apply(population, corridors, problem, np.random.default_rng(1))
     seeds = nodes_to_particles(np.array(corridors.seeds))
     assert np.array_equal(population[: len(seeds)], np.clip(seeds, problem.lower, problem.upper))  # exact copies
     assert not np.array_equal(population[len(seeds):20], line[len(seeds):20])  # jittered copies
-    assert np.array_equal(population[20:], line[20:])  # SEED_SHARE = 0.2: the rest is the line initialisation
+    assert np.array_equal(population[20:], line[20:])  # share 0.2: the rest is the line initialisation
+    assert get_pipeline("graph+theta-pso+cma-polish").seeds == CorridorSeeds()
+    assert get_pipeline("theta-pso").seeds is None and not get_pipeline("pso").fallback
     for name in ("theta-pso-paper", "theta-pso", "pso"):  # unseeded: the first iteration's best is the line's
         result = plan(bridge, algorithm=name, particles=100, iterations=1, seed=4)
         first = problem(problem.initial_population(np.random.default_rng(4), 100)).min()

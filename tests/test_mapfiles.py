@@ -16,7 +16,8 @@ from thetaplan.cli import app
 from thetaplan.diagnose import diagnose
 from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.load import load_scenario
-from thetaplan.site.schema import Obstacle, Origin, Prism
+from thetaplan.site.kinds import Cylinder, Prism
+from thetaplan.site.schema import Origin
 
 runner = CliRunner()
 ORIGIN = {"lat": -33.87601, "lon": 151.191182, "alt": 0.0}
@@ -116,7 +117,7 @@ def test_qgc_geofence_exclusion_circles_and_polygons_import(tmp_path):
     (tmp_path / "fence.plan").write_text(json.dumps(fence))
     s = load_scenario(site(tmp_path, [{"file": "fence.plan"}]))
     circle, polygon = s.obstacles
-    assert isinstance(circle, Obstacle) and circle.radius == 12 and circle.height == 60  # the space's top
+    assert isinstance(circle, Cylinder) and circle.radius == 12 and circle.height == 60  # the space's top
     np.testing.assert_allclose(circle.center, [100, 100, 0], atol=1e-6)  # aeqd keeps distance and bearing
     assert isinstance(polygon, Prism) and s.footprints()[1].area == pytest.approx(400, rel=1e-6)
     capped = load_scenario(site(tmp_path, [{"file": "fence.plan", "top": 20}]))
@@ -282,7 +283,7 @@ def test_multipolygons_points_and_holes(tmp_path):
                                                                           "coordinates": lonlat([[150, 50]])[0]}}
     geojson(tmp_path, [courtyard, pair, mast])
     s = load_scenario(site(tmp_path, [{"file": "buildings.geojson", "height": "height", "radius": 2.5}]))
-    assert [type(o).__name__ for o in s.obstacles] == ["Prism", "Prism", "Prism", "Obstacle"]
+    assert [type(o).__name__ for o in s.obstacles] == ["Prism", "Prism", "Prism", "Cylinder"]
     assert s.footprints()[0].area == pytest.approx(30 * 35 - 10 * 10, rel=1e-6)  # the courtyard is open
     assert s.obstacles[2].name == "buildings.geojson features[1].geometry.coordinates[1]"
     assert s.obstacles[3].radius == 2.5 and s.obstacles[3].height == 35

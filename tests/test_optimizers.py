@@ -44,9 +44,20 @@ def test_ask_tell_contract(name):
         seen.append(f.min())
         assert opt.best_f == pytest.approx(min(seen))
     result = make(name).run(shifted_sphere, 15)
-    assert result.evaluations == 15 * 12 and result.iterations == 15
+    assert result.nfev == 15 * 12 and result.nit == 15
     assert np.all(np.diff(result.history) <= 0), "best-so-far history must never increase"
     assert result.fun == pytest.approx(shifted_sphere(result.x[None])[0])
+
+
+def test_stop_names_the_criteria_met_and_the_result_says_them():
+    opt = make("theta-pso")
+    assert opt.stop() == {"max_iterations": 0}, "before a run: no iterations allowed"
+    full = opt.run(shifted_sphere, 5)
+    assert opt.stop() == {"max_iterations": 5}
+    assert (full.nit, full.nfev, full.success, full.status.value) == (5, 60, True, "max_iterations")
+    assert full.message == "max_iterations (5)"
+    cut = make("theta-pso").run(shifted_sphere, 5, max_evaluations=30)  # 12 a batch: the third would pass 30
+    assert (cut.nit, cut.nfev, cut.status.value, cut.message) == (2, 24, "max_evaluations", "max_evaluations (30)")
 
 
 @pytest.mark.parametrize("name", sorted(REGISTRY))

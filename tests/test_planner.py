@@ -138,3 +138,21 @@ def test_both_algorithms_reach_feasible_bridge_plan(bridge, algorithm):
     p = plan(bridge, algorithm=algorithm, seed=1)
     assert p.evaluations == 100 * 300
     assert p.feasible, f"{algorithm}: clearance {p.certificate.clearance:.2f} m, conflicts {p.certificate.conflicts}"
+
+
+def test_python_and_the_cli_write_the_same_plan_file(bridge, tmp_path):
+    """The library decides what ``thetaplan plan`` decides (the certified end included): same seed, same file."""
+    from typer.testing import CliRunner
+
+    from thetaplan.cli import app
+
+    out = tmp_path / "cli.json"
+    r = CliRunner().invoke(app, ["plan", "--particles", "20", "--iterations", "20", "--seed", "4", "--out", str(out)])
+    assert r.exit_code in (0, 3), r.output
+    cli = json.loads(out.read_text())
+    python = json.loads(json.dumps(plan(bridge, particles=20, iterations=20, seed=4).to_dict()))
+    for made in (cli, python):
+        made.pop("elapsed_s")
+    assert python == cli and "mission" in cli
+    if cli["feasible"]:
+        assert cli["mission"]["certified"], "a collision-free plan gets a certified end"

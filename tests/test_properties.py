@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from badfiles import bridge_data
-from thetaplan.certificate import certify, clearances
+from thetaplan.certificate import certify
+from thetaplan.site.validity import clearances
 from thetaplan.cost import PathCost
 from thetaplan.encoding import HALF_PI, decode, encode, nodes_to_particles, particles_to_nodes
 from thetaplan.formation import rotation_matrix

@@ -1,7 +1,9 @@
-"""The import graph of ``src/thetaplan`` has no cycle, function-level imports included (issue: a house without cycles).
+"""The import graph of ``src/thetaplan`` has no cycle, function-level imports included, and keeps the layers of
+docs/architecture.md (issue 23): each module imports only its own layer and those below.
 
-Imports under ``if TYPE_CHECKING:`` are for annotations and never run, so they are not edges. The layers read
-top-down: scenario → geometry/formation → kernels → cost → problem → optimizers → planner → apps.
+Imports under ``if TYPE_CHECKING:`` are for annotations and never run, so they are not edges. The layers, bottom up:
+base → site → model → cost → checks (problem, certificate, mission, corridors) → plans → optimizers → planner →
+apps (export, plots, viewer, simulate, diagnose, studies) → cli.
 """
 
 from __future__ import annotations
@@ -116,3 +118,73 @@ def test_the_plan_and_its_consumers_do_not_import_the_optimisers():
     for name in ("thetaplan.plans", "thetaplan.plots", "thetaplan.viewer", *consumers):
         bad = {m for m in reached(graph, name) if m.startswith(("thetaplan.optimizers", "thetaplan.planner"))}
         assert not bad, f"{name} imports {sorted(bad)}"
+
+
+KIND_MODELS = {"Cylinder", "Prism", "GeoCircle", "GeoPrism", "Sphere"}
+
+
+def kind_dispatches(source: str) -> list[int]:
+    """Lines of ``source`` with an ``isinstance`` test against an obstacle kind's model."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance" and len(node.args) == 2:
+            if {n.id for n in ast.walk(node.args[1]) if isinstance(n, ast.Name)} & KIND_MODELS:
+                lines.append(node.lineno)
+    return lines
+
+
+def test_the_kind_check_sees_a_planted_dispatch():
+    assert kind_dispatches("x = 1\nif isinstance(ob, (Cylinder, Prism)):\n    pass\n") == [2]
+    assert kind_dispatches("isinstance(ob, dict)") == []
+
+
+def test_no_module_outside_site_dispatches_on_obstacle_kinds():
+    """Obstacle kinds answer for themselves (thetaplan.site.kinds): no ``isinstance(ob, Cylinder)`` elsewhere."""
+    found = [f"{path.relative_to(PACKAGE)}:{line}" for path in PACKAGE.rglob("*.py")
+             if path.relative_to(PACKAGE).parts[0] != "site"
+             for line in kind_dispatches(path.read_text(encoding="utf-8"))]
+    assert not found, f"isinstance on obstacle kinds outside site/: {found}"
+
+
+def test_nothing_below_the_cli_imports_it():
+    graph = import_graph()
+    users = sorted(name for name, targets in graph.items() if "thetaplan.cli" in targets)
+    assert users == ["thetaplan.__main__"], users
+
+
+# docs/architecture.md, "Layers": module-name prefixes by layer, bottom up (a prefix covers a package's modules).
+LAYERS = [
+    ("base", ["errors", "atomic", "interrupts", "encoding", "spherical", "separation"]),
+    ("site", ["site"]),
+    ("model", ["formation", "kernels"]),
+    ("cost", ["cost", "cost_spso"]),
+    ("checks", ["problem", "certificate", "mission", "firmware", "corridors"]),
+    ("plans", ["plans"]),
+    ("optimizers", ["optimizers"]),
+    ("planner", ["planner", "pipelines"]),
+    ("apps", ["export", "plots", "viewer", "simulate", "autopilot", "diagnose", "experiments", "benchmark", "report",
+              "estimate"]),
+    ("cli", ["cli", "cli_output", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
+]
+
+
+def layer_of(module: str) -> int:
+    """The layer index of ``thetaplan.<module>`` by the longest matching prefix of :data:`LAYERS`."""
+    name = module.removeprefix("thetaplan").removeprefix(".")
+    matches = [(len(prefix), i) for i, (_, prefixes) in enumerate(LAYERS) for prefix in prefixes
+               if name == prefix or name.startswith(prefix + ".") and prefix]
+    assert matches, f"{module} is in no layer of docs/architecture.md: add it to LAYERS and the document"
+    return max(matches)[1]
+
+
+def test_every_module_imports_only_its_layer_and_below():
+    graph = import_graph()
+    wrong = [f"{a} ({LAYERS[layer_of(a)][0]}) imports {b} ({LAYERS[layer_of(b)][0]})"
+             for a, targets in sorted(graph.items()) for b in sorted(targets) if layer_of(b) > layer_of(a)]
+    assert not wrong, "\n".join(wrong)
+
+
+def test_the_layer_check_places_modules_by_prefix():
+    assert LAYERS[layer_of("thetaplan.site.kinds.cylinder")][0] == "site"
+    assert LAYERS[layer_of("thetaplan.cost_spso")][0] == "cost"
+    assert LAYERS[layer_of("thetaplan")][0] == "cli"

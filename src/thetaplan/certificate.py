@@ -1,18 +1,17 @@
 """The exact collision certificate of a plan: every UAV segment against every obstacle and over the terrain's every
 cell, no sampling; and where each UAV leaves the altitude band (reported, not a collision).
 
-Cylinders in closed form (:mod:`thetaplan.site.geometry`); polygon prisms by shapely's segment-to-polygon distance, so the
-certificate shares no code with the cost kernels' prism geometry (:mod:`thetaplan.site.polygons`)."""
+The clearances are the validity checker's (:mod:`thetaplan.site.validity`: each obstacle kind's exact geometry;
+prisms by shapely's segment-to-polygon distance, sharing no code with the cost kernels' :mod:`thetaplan.site.polygons`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-import shapely
 
-from thetaplan.site.geometry import axis_distance, z_slab
 from thetaplan.site.schema import Scenario
+from thetaplan.site.validity import clearances, outside_site
 
 
 @dataclass(frozen=True)
@@ -74,62 +73,6 @@ def _how_close(clearance: float) -> str:
     if clearance == 0:
         return "enters"
     return f"passes only {clearance:.2f} m from the surface of"
-
-
-def segment_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, inflate: float | None = None) -> np.ndarray:
-    """Certify segments against the site's obstacles: surface clearance of each segment ``a → b`` (``(..., 3)``
-    each) to each obstacle, ``(..., K)``, obstacles in the order of ``scenario.obstacles``. Every check of a path or
-    of a mission leg against the obstacles goes through here.
-
-    With ``r`` = ``inflate`` (default uav_radius): cylinders, the horizontal distance from the axis to the part of
-    the segment between ``base − r`` and ``height + r``, minus the radius; prisms, the horizontal distance from the
-    footprint to the part of the segment between ``base − r`` and ``top + r`` (0 if it enters). ``inf`` where the
-    segment passes wholly above or below.
-    """
-    r = scenario.formation.uav_radius if inflate is None else inflate
-    out = np.empty((*a.shape[:-1], len(scenario.obstacles)))
-    out[..., scenario.cylinder_ids] = axis_distance(
-        a, b, scenario.centers, scenario.centers[:, 2] - r, scenario.tops + r
-    ) - scenario.radii
-    if len(scenario.prism_ids):
-        out[..., scenario.prism_ids] = prism_clearances(a, b, scenario, r)
-    return out
-
-
-def prism_clearances(a: np.ndarray, b: np.ndarray, scenario: Scenario, r: float) -> np.ndarray:
-    """Horizontal distance from each prism's footprint to the part of each segment ``a → b`` ``(..., 3)`` with
-    z in [base − r, top + r], by shapely: ``(..., K_p)``; 0 where it enters, ``inf`` where it passes above/below."""
-    base = np.array([p.base for p in scenario.prisms]) - r
-    top = np.array([p.top for p in scenario.prisms]) + r
-    a, b = a[..., None, :], b[..., None, :]
-    t0, t1, hit = z_slab(a, b, base, top)
-    lo = a[..., :2] + t0[..., None] * (b - a)[..., :2]
-    hi = a[..., :2] + np.maximum(t0, t1)[..., None] * (b - a)[..., :2]
-    lines = shapely.linestrings(np.stack([lo, hi], axis=-2).reshape(-1, 2, 2))
-    polygons = np.broadcast_to(np.array(scenario.prism_polygons, dtype=object), hit.shape).reshape(-1)
-    distance = shapely.distance(lines, polygons).reshape(hit.shape)
-    return np.where(hit, distance, np.inf)
-
-
-def clearances(paths: np.ndarray, scenario: Scenario) -> np.ndarray:
-    """Surface clearance of each UAV segment to each obstacle: ``(N, L, 3)`` → ``(N, L − 1, K)``
-    (:func:`segment_clearances` of consecutive nodes)."""
-    return segment_clearances(paths[:, :-1, :], paths[:, 1:, :], scenario)
-
-
-GROUND_TOLERANCE = 0.01  # m: a home or landing read back from a file (1 mm lat/lon, 1 µm alt) over a sloped DEM
-
-
-def outside_site(points: np.ndarray, scenario: Scenario, on_ground: bool = False) -> np.ndarray:
-    """Points ``(..., 3)`` outside the bounds, or at/below z = 0 (with ``on_ground``: below the ground's surface,
-    where take-offs and landings touch it): ``(...)``. The bounds are a box, so a segment is inside them exactly when
-    both its ends are (over terrain, :func:`ground_conflicts` checks what lies between).
-    """
-    tol = 1e-9  # metres: rounding of centroid + offset at a bound is not a violation
-    lower, upper = scenario.bounds.lower, scenario.bounds.upper
-    z = points[..., 2]
-    below = z < scenario.ground_height(points[..., :2]) - GROUND_TOLERANCE if on_ground else z <= 0
-    return np.any((points < lower - tol) | (points > upper + tol), axis=-1) | below
 
 
 def certify(paths: np.ndarray, scenario: Scenario) -> Certificate:

@@ -225,7 +225,8 @@ MarginOption = Annotated[Optional[float], typer.Option(
 
 def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
                  margin: Optional[float] = None):
-    """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
+    """The mission settings of the command line (``end`` None: reverse, until
+    :func:`thetaplan.plans.with_certified_missions` chooses)."""
     from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
 
     if end is not None and end not in ENDS:
@@ -233,19 +234,6 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
     if firmware not in FIRMWARES:
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
     return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
-
-
-def certified_mission(result, spec, chosen: bool):
-    """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
-    end certified on the site (reverse, land, rtl) is taken."""
-    import dataclasses
-
-    from thetaplan.mission import safe_ends
-
-    if not chosen and result.feasible:
-        safe = safe_ends(result.names, result.paths, result.scenario, spec)
-        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
-    return result.with_mission(spec)
 
 
 def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
@@ -337,8 +325,8 @@ def plan(
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
-        result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
-    result = certified_mission(result, spec, end is not None)
+        result = run_plan(site, settings, mission=spec, choose_end=end is None,
+                          progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
     target = keep if keep is not None and not result.feasible else out
     try:
         written = result.write(target)
@@ -523,6 +511,7 @@ def export(
 
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.export import ExportOptions, parse_formats, render, write_files
+    from thetaplan.plans import with_certified_missions
 
     if alt_frame not in ("relative", "terrain", "amsl"):
         raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
@@ -536,7 +525,7 @@ def export(
                         firmware or (recorded.firmware if recorded else "ardupilot"), speed,
                         margin if margin is not None or recorded is None else recorded.margin)
     _refuse_infeasible(result, plan_file, force)
-    result = certified_mission(result, spec, end is not None or recorded is not None)
+    result = with_certified_missions(result, spec, end is None and recorded is None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
     options = ExportOptions(**dataclasses.asdict(result.mission_certificate.spec), alt_frame=alt_frame)
     files = render(result, names, options, source=f"{plan_file}: site")
@@ -617,6 +606,7 @@ def simulate(
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
     from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.plans import with_certified_missions
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
@@ -628,7 +618,7 @@ def simulate(
     check_targets(output_paths(out), "--out", inputs=(plan_file, scenario))
     flight_plan = _read_plan_for(plan_file, scenario)
     if flight_plan.mission_certificate is None and flight_plan.feasible:  # a plan file without one: the default certified end
-        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+        flight_plan = with_certified_missions(flight_plan, mission_spec(None, None, "ardupilot"), True)
     _check_estimate(flight_estimate(flight_plan, params), max_memory)
     if not flight_plan.feasible:
         warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")

@@ -18,7 +18,8 @@ from scipy import ndimage
 from thetaplan.errors import InputError
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.planner import PlannerSettings, parse_planner_options
-from thetaplan.site.checks import centroid_box, inside_cylinders
+from thetaplan.site.checks import centroid_box
+from thetaplan.site.validity import obstacles_containing
 from thetaplan.site.load import load_scenario
 from thetaplan.site.schema import Scenario
 
@@ -55,7 +56,7 @@ def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.n
     """Obstacles whose safe radius (violation model, margin r_Q + r_F) contains the centroid position ``p``."""
     margin = safe_margin(scenario)
     if violation == "exact":  # r + r_Q + r_F horizontally, from base − margin to top + margin
-        return inside_cylinders(scenario, p, margin)
+        return obstacles_containing(scenario, p, margin)
     r_safe = paper_safe_distance(scenario, p[2])
     hits = scenario.cylinder_ids[np.linalg.norm(p - scenario.centers, axis=1) < r_safe]  # d_l,k (eq. (15))
     return np.sort(np.concatenate([hits, scenario.prism_ids[_paper_prism_hits(scenario, p, margin)]]))
@@ -85,7 +86,7 @@ def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
             if np.any(uav < lower) or np.any(uav > upper) or uav[2] <= scenario.ground_height(uav[:2]):
                 out.append(Finding("certain", f"formation.offsets[{n}]", f"UAV {n + 1} would be at {_xyz(uav)} at "
                                    f"the {key}, outside the bounds or at/below ground"))
-            for k in inside_cylinders(scenario, uav, r_q):
+            for k in obstacles_containing(scenario, uav, r_q):
                 out.append(Finding("certain", key, f"UAV {n + 1} would be at {_xyz(uav)} at the {key}, within "
                                    f"uav_radius {r_q:g} m of obstacles[{k}]: no plan can pass the certificate"))
         for k in _safe_radius_hits(scenario, p, violation):

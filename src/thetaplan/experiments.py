@@ -215,7 +215,7 @@ def verify_record(scenario: Scenario, settings: PlannerSettings, record: RunReco
 
 def run_one(scenario: Scenario, spec: RunSpec) -> RunRecord:
     """Plan ``spec`` on ``scenario`` (top level, so worker processes and Dask can call it)."""
-    result = plan(scenario, spec.settings)
+    result = plan(scenario, spec.settings, mission=None)  # a study compares paths, not missions
     clearance = result.certificate.clearance
     return RunRecord(
         algorithm=spec.algorithm, index=spec.index, seed=spec.settings.seed,

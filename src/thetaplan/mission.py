@@ -16,11 +16,11 @@ from typing import Callable, Literal, get_args
 
 import numpy as np
 
-from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.errors import InputError
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.separation import Approach, min_separation
 from thetaplan.site.schema import Scenario
+from thetaplan.site.validity import outside_site, segment_clearances
 
 # MAV_CMD
 CMD_NAV_WAYPOINT = 16

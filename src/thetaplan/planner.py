@@ -17,17 +17,15 @@ from pydantic import ValidationError
 from thetaplan import plans
 from thetaplan.corridors import Corridors, find_corridors
 from thetaplan.cost import DEFAULT_SUBDIVISIONS
-from thetaplan.encoding import nodes_to_particles
 from thetaplan.errors import InputError
 from thetaplan.optimizers import get_algorithm
-from thetaplan.plans import Plan, finite_or_none, make_plan
+from thetaplan.pipelines import get_pipeline
+from thetaplan.mission import MissionSpec
+from thetaplan.plans import Plan, finite_or_none, make_plan, with_certified_missions
 from thetaplan.problem import PathProblem, SphericalProblem, make_cost
 from thetaplan.site.checks import validation_problem
 from thetaplan.site.schema import AltitudeNodes, Constraint, Initialisation, PlannerSection, Scenario, ViolationModel, Weights
 
-GRAPH_STAGE = "graph+"  # an algorithm named graph+<optimiser> starts from a swarm seeded with corridors
-SEED_SHARE = 0.2  # share of the swarm seeded with corridor paths by the graph stage
-SEED_JITTER = 0.002  # σ of the Gaussian jitter of a seeded particle, share of the box's range per coordinate
 
 
 @dataclass(frozen=True)
@@ -136,60 +134,46 @@ def plan(
     scenario: Scenario,
     settings: PlannerSettings | None = None,
     *,
+    mission: MissionSpec | None = MissionSpec(),
+    choose_end: bool = True,
     progress: Callable[[int, float], None] | None = None,
     **overrides: Any,
 ) -> Plan:
-    """Plan ``scenario``: ``plan(load_scenario("site.yaml"), algorithm="pso", seed=3)``.
+    """Plan ``scenario``: ``plan(load_scenario("site.yaml"), algorithm="pso", seed=3)``; the same plan, file for file,
+    as ``thetaplan plan --seed 3 --algorithm pso site.yaml``.
 
     Keyword ``overrides`` are :class:`PlannerSettings` fields; ``progress(iteration, best)`` is called per iteration
-    (counted over all runs). With ``restarts`` > 1 the plan is the best of independent runs: collision-free by the
-    certificate first, then the lowest cost; ``evaluations`` and ``elapsed_s`` add up all runs, ``history`` is the
+    (counted over all runs). Each run is the registered pipeline of ``settings.algorithm``
+    (:func:`thetaplan.pipelines.get_pipeline`). The plan carries the certificate of the missions ``mission`` writes
+    (None: none), the end chosen as :func:`thetaplan.plans.with_certified_missions` does unless ``choose_end`` is
+    False. With ``restarts`` > 1 the plan is the best of independent runs: collision-free by the certificate first,
+    then the lowest cost; ``evaluations`` and ``elapsed_s`` add up all runs, ``history`` is the
     kept run's, ``extra["runs"]`` lists every run's seed, cost and certificate verdict and ``extra["kept_run"]`` its index.
     """
     settings = settings or PlannerSettings.resolve(scenario, **overrides)
     problem = build_problem(scenario, settings)
-    algorithm = get_algorithm(settings.algorithm)
+    pipeline = get_pipeline(settings.algorithm)
     corridors = find_corridors(problem)
-    seeded = settings.algorithm.startswith(GRAPH_STAGE)
     runs = []
     for r, seed in enumerate(run_seeds(settings)):
-        rng = np.random.default_rng(seed)
-        population = problem.initial_population(rng, settings.particles)
-        if seeded:
-            seed_population(population, corridors, problem, rng)
-        optimizer = algorithm.create(problem.lower, problem.upper, population, rng, settings.params)
         done = r * settings.iterations
-        result = optimizer.run(problem, settings.iterations,
-                               callback=progress and (lambda k, best, done=done: progress(done + k, best)))
+        result = pipeline.run(problem, settings, seed, corridors,
+                              callback=progress and (lambda k, best, done=done: progress(done + k, best)))
         runs.append((seed, result, make_plan(scenario, settings, problem.nodes(result.x[None])[0], result.history,
-                                             result.evaluations, result.elapsed_s, result.status.value)))
+                                             result.nfev, result.elapsed_s, result.status.value)))
     kept = min(range(len(runs)), key=lambda i: (not runs[i][2].feasible, runs[i][1].fun))
     chosen = runs[kept][2]
     if len(runs) > 1:
         chosen = dataclasses.replace(
-            chosen, evaluations=sum(r.evaluations for _, r, _ in runs),
+            chosen, evaluations=sum(r.nfev for _, r, _ in runs),
             elapsed_s=sum(r.elapsed_s for _, r, _ in runs),
             extra={"kept_run": kept, "runs": [{"seed": seed, "cost": finite_or_none(r.fun), "feasible": p.feasible}
                                               for seed, r, p in runs]},
         )
-    if seeded and not chosen.feasible:
+    if pipeline.fallback and not chosen.feasible:
         chosen = fallback_to_corridor(chosen, corridors)
-    return with_bound(chosen, corridors)
-
-
-def seed_population(population: np.ndarray, corridors: Corridors, problem: PathProblem,
-                    rng: np.random.Generator) -> None:
-    """The graph stage: overwrite the first ``SEED_SHARE`` of ``population`` ``(n, 3v)`` (in place) with the corridors'
-    seed paths, cycled; every copy but the first of each path gets Gaussian jitter of σ = ``SEED_JITTER`` × the
-    box's range (docs/bound.md)."""
-    count = min(len(population), round(SEED_SHARE * len(population))) if corridors.seeds else 0
-    if count == 0:
-        return
-    seeds = nodes_to_particles(np.array(corridors.seeds))
-    chosen = seeds[np.arange(count) % len(seeds)]
-    jitter = SEED_JITTER * (problem.upper - problem.lower) * rng.normal(size=chosen.shape)
-    jitter[: len(seeds)] = 0.0
-    population[:count] = np.clip(chosen + jitter, problem.lower, problem.upper)
+    chosen = with_bound(chosen, corridors)
+    return chosen if mission is None else with_certified_missions(chosen, mission, choose_end)
 
 
 def fallback_to_corridor(chosen: Plan, corridors: Corridors) -> Plan:

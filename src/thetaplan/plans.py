@@ -22,7 +22,7 @@ from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
-from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan
+from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan, safe_ends
 from thetaplan.problem import make_cost
 from thetaplan.site.checks import validation_problem
 from thetaplan.site.load import parse_scenario
@@ -112,6 +112,16 @@ class Plan:
     def write(self, path: str | Path) -> Path:
         """Write the plan JSON atomically."""
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+
+def with_certified_missions(plan: Plan, spec: MissionSpec, choose_end: bool) -> Plan:
+    """``plan`` with the certificate of the missions ``spec`` writes for it; with ``choose_end`` (no end asked for)
+    a collision-free plan gets the first end certified on its site (reverse, land, rtl; ``spec``'s end if none is).
+    The one choice of the end: :func:`thetaplan.planner.plan`, ``thetaplan export`` and ``simulate`` make it here."""
+    if choose_end and plan.feasible:
+        safe = safe_ends(plan.names, plan.paths, plan.scenario, spec)
+        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
+    return plan.with_mission(spec)
 
 
 def site_digest(scenario: Scenario) -> str:

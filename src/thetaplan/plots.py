@@ -19,7 +19,8 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from thetaplan.atomic import safe_name, write_atomic
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.plans import Plan
-from thetaplan.site.schema import Obstacle, Prism, Scenario
+from thetaplan.site.kinds import Prism, kind_of
+from thetaplan.site.schema import Scenario
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
@@ -90,10 +91,12 @@ def _prism_3d(ax, prism: Prism, axes: str, colour_: str) -> None:
     ax.add_collection3d(Poly3DCollection(walls + roof, facecolor=colour_, edgecolor="k", linewidth=0.3, alpha=0.45))
 
 
-def _footprint_patch(ob: Obstacle | Prism, outline, grow: float, axes: str, **style):
-    """A map patch of an obstacle's footprint grown by ``grow`` metres (``outline``: its shapely footprint)."""
-    if isinstance(ob, Obstacle):
-        return Circle(east_north(np.array(ob.center), axes), ob.radius + grow, **style)
+def _footprint_patch(ob, outline, grow: float, axes: str, **style):
+    """A map patch of an obstacle's footprint grown by ``grow`` metres (``outline``: its shapely footprint; a disc
+    is drawn as a circle)."""
+    circle = kind_of(ob).circle(ob)
+    if circle:
+        return Circle(east_north(circle[0], axes), circle[1] + grow, **style)
     shape = outline.buffer(grow) if grow else outline
     e, n = east_north(np.asarray(shape.exterior.coords), axes)
     return PolygonPatch(np.column_stack([e, n]), closed=True, **style)
@@ -218,13 +221,15 @@ def top_view(plan: Plan) -> Figure:
                                           linewidth=0.9, label="exact safe zone: footprint + r_Q + r_F"
                                           if k == int(np.argmin(flown_over)) else None))
         if np.isfinite(paper[k]):
-            grow = paper[k] - ob.radius if isinstance(ob, Obstacle) else paper[k]
+            circle = kind_of(ob).circle(ob)
+            grow = paper[k] - circle[1] if circle else paper[k]
             ax.add_patch(_footprint_patch(ob, outlines[k], grow, s.axes, fill=False, linestyle=":",
                                           color="tab:purple", linewidth=1.1,
                                           label=f"paper's safe zone (r_s) at z = {z_fly:.1f} m"
                                           if k == _first_finite(paper) else None))
         if labelled:
-            spot = ob.center if isinstance(ob, Obstacle) else outlines[k].representative_point().coords[0]
+            circle = kind_of(ob).circle(ob)
+            spot = circle[0] if circle else outlines[k].representative_point().coords[0]
             ce, cn = east_north(np.array(spot), s.axes)
             top = f"{ob.top:g} m" if ob.top <= s.bounds.z[1] else "∞"
             ax.annotate(f"{k}\n{top}", (ce, cn), ha="center", va="center", fontsize=7,

@@ -13,7 +13,7 @@ from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.site import bounds_ring, obstacle_rings
 from thetaplan.plans import Plan
 from thetaplan.site.geodesy import LocalFrame
-from thetaplan.site.schema import Obstacle
+from thetaplan.site.kinds import kind_of
 
 
 def _positions(frame: LocalFrame, points: np.ndarray, decimals: int = 8) -> list[list[float]]:
@@ -36,7 +36,7 @@ def features(plan: Plan, frame: LocalFrame) -> list[dict]:
     out = [_feature("Polygon", _polygon(frame, bounds_ring(s)),
                     {"kind": "bounds", "name": s.name, "z_min_m": s.bounds.z[0], "z_max_m": s.bounds.z[1]})]
     for k, ob in enumerate(s.obstacles):
-        shape = {"radius_m": ob.radius} if isinstance(ob, Obstacle) else {"shape": "prism"}
+        shape = kind_of(ob).properties(ob)
         out.append(_feature("Polygon", _polygon(frame, *obstacle_rings(s, k, 0.0)), {
             "kind": "obstacle", "index": k, **shape, "base_m": ob.base, "height_m": ob.top,
             "top_amsl_m": frame.origin.alt + ob.top, **({"name": ob.name} if ob.name else {}),

@@ -14,7 +14,7 @@ from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.export.site import bounds_ring, obstacle_rings
 from thetaplan.plans import Plan
 from thetaplan.site.geodesy import LocalFrame
-from thetaplan.site.schema import Obstacle
+from thetaplan.site.kinds import kind_of
 
 KML_NS = "http://www.opengis.net/kml/2.2"
 # KML colours are aabbggrr.
@@ -84,7 +84,7 @@ def document(plan: Plan, frame: LocalFrame) -> ET.Element:
     _sub(site, "name", "site")
     _polygon(_placemark(site, "operation space", "bounds"), _coordinates(frame, bounds_ring(s)), extrude=False)
     for k, ob in enumerate(s.obstacles):
-        shape = f"radius {ob.radius} m" if isinstance(ob, Obstacle) else f"prism{f' {ob.name}' if ob.name else ''}"
+        shape = kind_of(ob).describe(ob)
         pm = _placemark(site, f"obstacle {k}", "obstacle", f"{shape}, top {ob.top} m above ground")
         top = min(ob.top, s.bounds.z[1])  # cut at the ceiling: the SPSO threats are of unlimited height
         outer, *holes = (_coordinates(frame, r, absolute) for r in obstacle_rings(s, k, top))

@@ -20,7 +20,7 @@ from thetaplan.export.site import bounds_ring
 from thetaplan.mission import UavMission
 from thetaplan.plans import Plan
 from thetaplan.site.geodesy import LocalFrame
-from thetaplan.site.schema import Obstacle
+from thetaplan.site.kinds import kind_of
 
 VEHICLE_MULTIROTOR = 2  # MAV_TYPE_QUADROTOR
 ALTITUDE_MODE_RELATIVE = 1  # QGC's AltitudeMode: relative to home
@@ -56,9 +56,9 @@ def fenced_obstacles(plan: Plan, flown: UavMission, inflate: float) -> list[int]
     s = plan.scenario
     route = shapely.LineString([flown.home[:2], *(leg.end[:2] for leg in flown.legs)]) if flown.legs \
         else shapely.Point(flown.home[:2])
-    prisms = iter(s.prism_polygons)
-    shapes = [shapely.Point(ob.center[:2]) if isinstance(ob, Obstacle) else next(prisms) for ob in s.obstacles]
-    reach = [ob.radius + inflate if isinstance(ob, Obstacle) else inflate for ob in s.obstacles]
+    circles = [kind_of(ob).circle(ob) for ob in s.obstacles]
+    shapes = [shapely.Point(c[0]) if c else f for c, f in zip(circles, s.footprints())]
+    reach = [c[1] + inflate if c else inflate for c in circles]
     return [k for k, (shape, r) in enumerate(zip(shapes, reach)) if route.distance(shape) >= r]
 
 
@@ -76,9 +76,10 @@ def geofence(plan: Plan, frame: LocalFrame, flown: UavMission, inflate: float) -
     grown = s.footprints(inflate)
     for k in fenced_obstacles(plan, flown, inflate):
         ob = s.obstacles[k]
-        if isinstance(ob, Obstacle):
-            center = frame.to_geodetic(np.array(ob.center))[:2].tolist()
-            circles.append({"circle": {"center": center, "radius": ob.radius + inflate}, "inclusion": False,
+        circle = kind_of(ob).circle(ob)
+        if circle:
+            center = frame.to_geodetic(np.array([*circle[0], ob.base]))[:2].tolist()
+            circles.append({"circle": {"center": center, "radius": circle[1] + inflate}, "inclusion": False,
                             "version": 1})
         else:
             ring = np.array([[x, y, 0.0] for x, y in grown[k].exterior.coords])

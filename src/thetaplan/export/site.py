@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from thetaplan.site.schema import Obstacle, Scenario
+from thetaplan.site.kinds import kind_of
+from thetaplan.site.schema import Scenario
 
 CIRCLE_VERTICES = 48
 
@@ -35,8 +36,9 @@ def obstacle_rings(scenario: Scenario, k: int, z: float) -> list[np.ndarray]:
     """Obstacle ``k``'s footprint at altitude ``z`` as closed rings ``(M, 3)``: the exterior counter-clockwise on
     the map, then a prism's holes clockwise (a cylinder: its circle, :data:`CIRCLE_VERTICES` sides)."""
     ob = scenario.obstacles[k]
-    if isinstance(ob, Obstacle):
-        return [circle_ring(np.array(ob.center), ob.radius, z, scenario.axes)]
+    circle = kind_of(ob).circle(ob)
+    if circle:
+        return [circle_ring(circle[0], circle[1], z, scenario.axes)]
     polygon = scenario.footprints()[k]
     rings = [np.c_[np.asarray(r.coords), np.full(len(r.coords), z)] for r in (polygon.exterior, *polygon.interiors)]
     outer = _counter_clockwise(rings[0], scenario.axes)

@@ -1,7 +1,8 @@
 """Ask/tell optimisers over a box, with one ``run()`` loop for all (pycma's OOOptimizer, evosax).
 
 An optimiser knows nothing about UAVs: it proposes points in ``[lower, upper]`` (``ask``), is told their
-fitness (``tell``) and keeps the best point seen. :meth:`Optimizer.run` owns the loop, stopping and history.
+fitness (``tell``) and keeps the best point seen. :meth:`Optimizer.run` owns the loop and the history, and stops
+when :meth:`Optimizer.stop` names a reason (pycma's ``OOOptimizer.stop()``).
 """
 
 from __future__ import annotations
@@ -30,14 +31,17 @@ class Status(str, Enum):
 
 @dataclass(frozen=True)
 class OptimizeResult:
-    """What every optimiser returns (scipy's OptimizeResult): best point, its fitness and the run's record."""
+    """What every optimiser returns, with scipy's ``OptimizeResult`` names: best point, its fitness, the counts,
+    whether and why it stopped, and the run's record."""
 
     x: np.ndarray  # best point, (dims,)
     fun: float  # its fitness
-    iterations: int  # swarm evaluations (the initial one included)
-    evaluations: int  # objective evaluations
-    status: Status
-    history: np.ndarray  # best fitness after each iteration, (iterations,)
+    nit: int  # iterations: swarm evaluations (the initial one included)
+    nfev: int  # objective evaluations
+    success: bool  # the run ended on a stop criterion (the budget), not on an error
+    message: str  # the stop criteria met, in words
+    status: Status  # the first of them
+    history: np.ndarray  # best fitness after each iteration, (nit,)
     elapsed_s: float
 
 
@@ -76,6 +80,9 @@ class Optimizer(ABC):
         self.best_x = self.population[0].copy()
         self.best_f = np.inf
         self.budget: int | None = None  # iterations the run will make, if known (see :meth:`set_budget`)
+        self.nfev = 0  # objective evaluations so far in :meth:`run`
+        self._limits: tuple[int, int | None] = (0, None)  # the run's iterations and max_evaluations
+        self._refused = False  # the last ask would have gone past max_evaluations
 
     @classmethod
     def min_population(cls, params: Any) -> int:
@@ -93,6 +100,18 @@ class Optimizer(ABC):
     @abstractmethod
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         """Fitness ``(n,)`` of the points ``x`` returned by the last :meth:`ask`."""
+
+    def stop(self) -> dict[str, Any]:
+        """The stop criteria met so far, by name with their limit (pycma's ``OOOptimizer.stop()``): empty while the
+        run goes on. ``max_iterations``: ``iterations`` swarm evaluations made; ``max_evaluations``: the next ask
+        would go past ``max_evaluations``. A subclass may add criteria of its own (and call this)."""
+        iterations, max_evaluations = self._limits
+        reasons: dict[str, Any] = {}
+        if self.nfev >= iterations * len(self.population):
+            reasons[Status.MAX_ITERATIONS.value] = iterations
+        if self._refused:
+            reasons[Status.MAX_EVALUATIONS.value] = max_evaluations
+        return reasons
 
     def _record_best(self, x: np.ndarray, fitness: np.ndarray) -> None:
         i = int(np.argmin(fitness))
@@ -114,32 +133,33 @@ class Optimizer(ABC):
         """
         t0 = time.perf_counter()
         history: list[float] = []
-        evaluations = 0
-        status = Status.MAX_ITERATIONS
+        self.nfev, self._limits, self._refused = 0, (iterations, max_evaluations), False
         # The optimisers' linear algebra is small (3v × 3v matrices in the polish): BLAS threads only add hand-over
         # latency (20× on a 30 × 30 eigendecomposition here), so a run keeps BLAS to one thread.
         with _blas_threads().limit(limits=1, user_api="blas"):
             n = len(self.population)
             self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
-            while evaluations < iterations * n:
+            while not (reasons := self.stop()):
                 with deferred():  # Ctrl-C waits for the end of the batch: never inside compiled code
                     x = self.ask()
-                    if max_evaluations is not None and evaluations + len(x) > max_evaluations:
-                        status = Status.MAX_EVALUATIONS
-                        break
+                    if max_evaluations is not None and self.nfev + len(x) > max_evaluations:
+                        self._refused = True
+                        continue
                     fitness = sanitize(objective(x))
-                    evaluations += len(x)
+                    self.nfev += len(x)
                     self.tell(x, fitness)
-                while evaluations >= (len(history) + 1) * n:
+                while self.nfev >= (len(history) + 1) * n:
                     history.append(self.best_f)
                     if callback is not None:
                         callback(len(history), self.best_f)
         return OptimizeResult(
             x=self.best_x.copy(),
             fun=self.best_f,
-            iterations=len(history),
-            evaluations=evaluations,
-            status=status,
+            nit=len(history),
+            nfev=self.nfev,
+            success=True,
+            message="; ".join(f"{name} ({limit})" for name, limit in reasons.items()),
+            status=Status(next(iter(reasons))),
             history=np.array(history),
             elapsed_s=time.perf_counter() - t0,
         )

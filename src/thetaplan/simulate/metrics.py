@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from thetaplan.certificate import clearances
 from thetaplan.simulate.run import Flight
 from thetaplan.simulate.trajectory import CLIMBING, FORMATION_PHASES
 from thetaplan.site.schema import Scenario
+from thetaplan.site.validity import clearances
 
 
 def logged(flight: Flight, array: np.ndarray) -> np.ndarray:

@@ -7,18 +7,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import shapely
 from pydantic import ValidationError
 
 from thetaplan.errors import InputError
-from thetaplan.site.mapfiles import polygon_problem
-from thetaplan.site.schema import _OBSTACLE_KINDS, Prism, Scenario, _rings
+from thetaplan.site.kinds import KINDS, forms, kind_of
+from thetaplan.site.schema import Scenario
+from thetaplan.site.validity import obstacles_containing
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:
     out = ""
     for part in loc:
-        if part in _OBSTACLE_KINDS.values():  # the discriminator's tag of an obstacle entry
+        if part in KINDS:  # the discriminator's tag of an obstacle entry
             continue
         if isinstance(part, int):
             out += f"[{part}]"
@@ -31,10 +31,6 @@ _HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic er
     ("formation.offsets", "too_short"): "a formation needs at least 1 UAV (offset [0, 0, 0] flies one alone)",
     ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
 }
-_OBSTACLE_FORMS = ("expected a cylinder {center, radius, height}, a circle {lat, lon, radius, top}, a prism "
-                   "{polygon: [[x, y], ...], top} or {latlon: [[lat, lon], ...], top}")
-
-
 def _shown(value: Any) -> str:
     """`` (got value)`` for scalars, shortened; nothing for containers (they can be huge or nested deeply)."""
     if isinstance(value, (dict, list, tuple, set)):
@@ -58,7 +54,7 @@ def _pydantic_problem(err: dict[str, Any]) -> tuple[str, str]:
     if kind == "value_error":
         return field, str(err["ctx"]["error"])
     if kind in ("union_tag_not_found", "union_tag_invalid"):
-        return field, _OBSTACLE_FORMS
+        return field, forms()
     hint = _HINTS.get((field, kind))
     if hint is None and kind in ("too_short", "too_long"):
         ctx = err["ctx"]
@@ -91,31 +87,12 @@ def _bounds_problems(s: Scenario) -> list[tuple[str, str]]:
     return problems
 
 
-def inside_cylinders(s: Scenario, p: np.ndarray, margin: float = 0.0) -> np.ndarray:
-    """Indices into ``obstacles`` of the obstacles (cylinders and prisms) that contain ``p`` once widened by
-    ``margin`` horizontally and vertically."""
-    horizontal = np.hypot(p[0] - s.centers[:, 0], p[1] - s.centers[:, 1])
-    inside = (horizontal < s.radii + margin) & (p[2] >= s.centers[:, 2] - margin) & (p[2] <= s.tops + margin)
-    return np.sort(np.concatenate([s.cylinder_ids[inside], s.prism_ids[_inside_prisms(s, p, margin)]]))
-
-
-def _inside_prisms(s: Scenario, p: np.ndarray, margin: float) -> np.ndarray:
-    """Mask ``(K_p,)`` of the prisms within ``margin`` of ``p`` (horizontally from the footprint, vertically)."""
-    if not s.prisms:
-        return np.zeros(0, dtype=bool)
-    base = np.array([o.base for o in s.prisms])
-    top = np.array([o.top for o in s.prisms])
-    near = shapely.distance(shapely.Point(p[:2]), s.prism_polygons) < margin if margin > 0 else shapely.intersects(
-        shapely.Point(p[:2]), s.prism_polygons)
-    return near & (p[2] >= base - margin) & (p[2] <= top + margin)
-
-
 def _point_problems(s: Scenario) -> list[tuple[str, str]]:
     problems: list[tuple[str, str]] = []
     lower, upper = s.bounds.lower, s.bounds.upper
     for key in ("start", "target"):
         p = getattr(s, f"{key}_point")
-        hit = inside_cylinders(s, p)
+        hit = obstacles_containing(s, p)
         ground = float(s.ground_height(p[:2]))
         if np.any(p < lower) or np.any(p > upper):
             problems.append((key, f"{p.tolist()} lies outside the bounds"))
@@ -144,27 +121,18 @@ def _named(s: Scenario, k: int) -> str:
 
 
 def _obstacle_problems(s: Scenario) -> list[tuple[str, str]]:
-    """At least one obstacle; each stands upright and is no larger than the site ("huge": radius above the bounds'
-    diagonal); a prism's footprint is a valid polygon. (Obstacles in map coordinates must also touch the bounds:
-    :func:`_resolved`.)"""
+    """At least one obstacle; each stands upright and is no larger than the site, by its kind's rule (a cylinder:
+    "huge" is a radius above the bounds' diagonal; a prism's footprint is a valid polygon). (Obstacles in map
+    coordinates must also touch the bounds: :func:`thetaplan.site.load._resolved`.)"""
     if not s.obstacles:
         return [("obstacles", "the obstacle list is empty: at least one obstacle is required (in obstacles or "
                  "obstacles_from)")]
-    problems: list[tuple[str, str]] = []
     diagonal = float(np.hypot(*(s.bounds.upper - s.bounds.lower)[:2]))
+    problems: list[tuple[str, str]] = []
     for k, o in enumerate(s.obstacles):
-        if isinstance(o, Prism):
-            bad = polygon_problem(_rings(o))
-            if bad or o.top <= o.base:
-                problems.append((f"obstacles[{k}]{'.polygon' if bad else '.top'}",
-                                 bad or f"top {o.top} must be above the base {o.base}"))
-                continue
-        elif o.height <= o.center[2]:
-            problems.append((f"obstacles[{k}].height", f"top {o.height} must be above the base z {o.center[2]}"))
-            continue
-        elif o.radius > diagonal:
-            problems.append((f"obstacles[{k}].radius", f"radius {o.radius} m is huge: larger than the whole site "
-                             f"(the bounds' horizontal diagonal is {diagonal:.1f} m)"))
+        bad = kind_of(o).problem(o, diagonal)
+        if bad is not None:
+            problems.append((f"obstacles[{k}].{bad[0]}", bad[1]))
     return problems
 
 

@@ -14,31 +14,28 @@ from pydantic import ValidationError
 from thetaplan.errors import InputError
 from thetaplan.site.checks import _bounds_problems, _geometry_problems, _terrain_problems, validation_problem
 from thetaplan.site.geodesy import LocalFrame
-from thetaplan.site.mapfiles import WGS84, MapObstacle, map_obstacles, outside_bounds
+from thetaplan.site.kinds import Cylinder, Prism, kind_of
+from thetaplan.site.mapfiles import MapObstacle, map_obstacles, outside_bounds
 from thetaplan.site.readers import read_mapping, read_text
-from thetaplan.site.schema import GeoCircle, Obstacle, Prism, Scenario
+from thetaplan.site.schema import Scenario
 from thetaplan.site.terrain import UNKNOWN_HEIGHT, ground_span
 
 
 def _resolved(s: Scenario, source: str | Path | None, folder: Path) -> Scenario:
     """``s`` with every obstacle in local metres: lat/lon circles and rings projected, ``obstacles_from`` read
     (paths relative to ``folder``, the scenario file's) and appended in order."""
-    if not s.obstacles_from and all(isinstance(o, (Obstacle, Prism)) for o in s.obstacles):
+    if not s.obstacles_from and all(kind_of(o).local for o in s.obstacles):
         return s
     frame = LocalFrame.of(s, source) if s.origin is not None else None  # a DEM's grid metres, else aeqd
-    out: list[Obstacle | Prism] = []
+    out: list[Any] = []
     for k, o in enumerate(s.obstacles):
-        if isinstance(o, (Obstacle, Prism)):
+        if kind_of(o).local:
             out.append(o)
             continue
         if frame is None:
             raise InputError(source, f"obstacles[{k}]", "an obstacle in lat/lon needs the scenario's origin "
                              "{lat, lon, alt}")
-        if isinstance(o, GeoCircle):
-            x, y = frame.project(np.array([o.lon, o.lat]), WGS84)
-            ob = MapObstacle(o.name or "", o.base, o.top, center=(x, y), radius=o.radius)
-        else:
-            ob = MapObstacle(o.name or "", o.base, o.top, rings=[frame.project(np.array(o.latlon)[:, ::-1], WGS84)])
+        ob = kind_of(o).to_local(o, frame)
         if outside_bounds(ob, (s.bounds.lower, s.bounds.upper)):
             raise InputError(source, f"obstacles[{k}]", "lies wholly outside the bounds (wrong origin, or lat and "
                              "lon swapped?)")
@@ -69,12 +66,12 @@ def _on_ground(s: Scenario, ob: MapObstacle, path: Path) -> MapObstacle:
     return replace(ob, base=low, top=high + ob.top)
 
 
-def _built(source: str | Path | None, field: str, ob: MapObstacle) -> Obstacle | Prism:
+def _built(source: str | Path | None, field: str, ob: MapObstacle) -> Cylinder | Prism:
     """The scenario model of a projected obstacle; :class:`InputError` if it breaks the limits of a field."""
     name = ob.label or None
     try:
         if ob.center is not None:
-            return Obstacle(center=[float(ob.center[0]), float(ob.center[1]), ob.base], radius=float(ob.radius),
+            return Cylinder(center=[float(ob.center[0]), float(ob.center[1]), ob.base], radius=float(ob.radius),
                             height=ob.top, name=name)
         shell, *holes = [np.asarray(r, dtype=float).tolist() for r in ob.rings]
         return Prism(polygon=shell, holes=holes, base=ob.base, top=ob.top, name=name)

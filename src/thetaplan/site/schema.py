@@ -14,8 +14,13 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import shapely
-from pydantic import AfterValidator, BaseModel, ConfigDict, Discriminator, Field, Tag
+from pydantic import AfterValidator, BaseModel, Field
 
+from thetaplan.site.fields import (
+    MAX_ALTITUDE_MSL, MAX_ITERATIONS, MAX_METRES, MAX_NAME_BYTES, MAX_PARTICLES, MAX_RESTARTS, MAX_SUBDIVISIONS,
+    MAX_WAYPOINTS, STRICT, Interval, Latitude, Longitude, Metres, NonNegativeFloat, PositiveFloat, Vec3,
+)
+from thetaplan.site.kinds import Cylinder, ObstacleBatch, Prism, kind_of, obstacle_entry, on_register, rings
 from thetaplan.site.mapfiles import footprint
 
 AltitudeNodes = Literal["split", "waypoints"]  # J3 over the m + 1 nodes of the split path, or over the path's own
@@ -26,26 +31,6 @@ Orientation = Literal["fixed", "heading"]
 
 if TYPE_CHECKING:
     from thetaplan.site.terrain import TerrainGrid
-
-_STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
-
-# Input limits (docs/errors.md): larger files, values or settings are refused as absurd, not run into overflow.
-MAX_METRES = 1.0e7  # |coordinate|, radius, height: 10,000 km of local metres
-MAX_WEIGHT = 1.0e12
-MAX_PARTICLES = 100_000
-MAX_WAYPOINTS = 1_000
-MAX_ITERATIONS = 10_000_000
-MAX_RESTARTS = 1000
-MAX_SUBDIVISIONS = 1_000
-MAX_ALTITUDE_MSL = 1.0e5  # |origin.alt|, m: 100 km, far above any flight and below any overflow
-MAX_NAME_BYTES = 200  # the scenario name in UTF-8: exported file names (name + suffix) stay under 255 bytes
-
-Metres = Annotated[float, Field(ge=-MAX_METRES, le=MAX_METRES)]
-Vec3 = Annotated[list[Metres], Field(min_length=3, max_length=3)]
-Interval = Annotated[list[Metres], Field(min_length=2, max_length=2)]
-PositiveFloat = Annotated[float, Field(gt=0, le=MAX_METRES)]
-NonNegativeFloat = Annotated[float, Field(ge=0, le=MAX_WEIGHT)]
-
 
 def _param_value(value: Any) -> Any:
     if isinstance(value, bool) or (isinstance(value, (int, float)) and math.isfinite(value)):
@@ -69,16 +54,16 @@ Name = Annotated[str, Field(min_length=1), AfterValidator(_name)]
 class Origin(BaseModel):
     """Geodetic position of the local frame's origin (WGS84 degrees, metres above mean sea level)."""
 
-    model_config = _STRICT
-    lat: Annotated[float, Field(ge=-90, le=90)]
-    lon: Annotated[float, Field(ge=-180, le=180)]
+    model_config = STRICT
+    lat: Latitude
+    lon: Longitude
     alt: Annotated[float, Field(ge=-MAX_ALTITUDE_MSL, le=MAX_ALTITUDE_MSL)] = 0.0
 
 
 class Bounds(BaseModel):
     """The operation space: ``[min, max]`` along each local axis, metres."""
 
-    model_config = _STRICT
+    model_config = STRICT
     x: Interval
     y: Interval
     z: Interval
@@ -100,7 +85,7 @@ class AltitudeBand(BaseModel):
     alone (the paper's code and its published numbers; docs/model.md).
     """
 
-    model_config = _STRICT
+    model_config = STRICT
     min: Metres
     max: Metres
     reference: Literal["datum", "ground"] = "datum"
@@ -116,72 +101,12 @@ class TerrainSection(BaseModel):
     certificate accepts.
     """
 
-    model_config = _STRICT
+    model_config = STRICT
     dem: Annotated[str, Field(min_length=1)]
     frame: Literal["crs", "pixels"] = "crs"
     sampling: Literal["bilinear", "nearest"] = "bilinear"
     floor: Metres | None = None
     clearance: Annotated[float, Field(ge=0, le=MAX_METRES)] = 0.0
-
-
-class Obstacle(BaseModel):
-    """A vertical cylinder: ``center`` is the centre of its base C_k, ``height`` its absolute top z_max,k."""
-
-    model_config = _STRICT
-    center: Vec3
-    radius: PositiveFloat
-    height: Metres
-    name: str | None = None
-
-    @property
-    def base(self) -> float:
-        """The base's altitude z_k (as a prism's ``base``)."""
-        return self.center[2]
-
-    @property
-    def top(self) -> float:
-        """The absolute top z_max,k (as a prism's ``top``)."""
-        return self.height
-
-
-Vec2 = Annotated[list[Metres], Field(min_length=2, max_length=2)]
-LatLon = Annotated[list[float], Field(min_length=2, max_length=2)]
-Ring = Annotated[list[Vec2], Field(min_length=3)]
-
-
-class Prism(BaseModel):
-    """A vertical polygon prism (a building): footprint ``polygon`` ``[[x, y], ...]`` in local metres (the ring
-    closes itself; ``holes`` are inner rings), from altitude ``base`` up to the absolute ``top``."""
-
-    model_config = _STRICT
-    polygon: Ring
-    holes: list[Ring] = []
-    base: Metres = 0.0
-    top: Metres
-    name: str | None = None
-
-
-class GeoCircle(BaseModel):
-    """A cylinder given in WGS84 degrees: centre ``lat``, ``lon``, ``radius`` metres, from ``base`` to ``top``
-    (local z, metres above the origin). Becomes an :class:`Obstacle` when the scenario is loaded."""
-
-    model_config = _STRICT
-    lat: Annotated[float, Field(ge=-90, le=90)]
-    lon: Annotated[float, Field(ge=-180, le=180)]
-    radius: PositiveFloat
-    base: Metres = 0.0
-    top: Metres
-    name: str | None = None
-
-
-class GeoPrism(BaseModel):
-    """A :class:`Prism` whose footprint ``latlon`` is ``[[lat, lon], ...]`` (WGS84 degrees)."""
-
-    model_config = _STRICT
-    latlon: Annotated[list[LatLon], Field(min_length=3)]
-    base: Metres = 0.0
-    top: Metres
-    name: str | None = None
 
 
 class ObstacleImport(BaseModel):
@@ -191,7 +116,7 @@ class ObstacleImport(BaseModel):
     property ``levels_property``, else the fixed ``top``; a feature with none of them is an error.
     """
 
-    model_config = _STRICT
+    model_config = STRICT
     file: Annotated[str, Field(min_length=1)]
     format: Literal["geojson", "kml", "qgc"] | None = None  # None: by the file's extension
     height: str | None = None  # the property holding the height above the base, metres
@@ -204,29 +129,13 @@ class ObstacleImport(BaseModel):
     outside: Literal["error", "drop"] = "error"  # a feature wholly outside the bounds
 
 
-_OBSTACLE_KINDS = {"center": "cylinder", "polygon": "prism", "lat": "circle", "latlon": "geoprism"}
-
-
-def _obstacle_kind(value: Any) -> str | None:
-    """The kind of an obstacle entry, by its distinguishing key (pydantic's discriminator)."""
-    if isinstance(value, BaseModel):
-        return _OBSTACLE_KINDS[next(k for k in _OBSTACLE_KINDS if k in type(value).model_fields)]
-    if isinstance(value, dict):
-        return next((kind for key, kind in _OBSTACLE_KINDS.items() if key in value), None)
-    return None
-
-
-ObstacleEntry = Annotated[
-    Annotated[Obstacle, Tag("cylinder")] | Annotated[Prism, Tag("prism")] | Annotated[GeoCircle, Tag("circle")]
-    | Annotated[GeoPrism, Tag("geoprism")],
-    Discriminator(_obstacle_kind),
-]
+ObstacleEntry = obstacle_entry()
 
 
 class Formation(BaseModel):
     """The formation as a rigid body: offsets ΔT_n of each UAV from the centroid, in metres."""
 
-    model_config = _STRICT
+    model_config = STRICT
     offsets: Annotated[list[Vec3], Field(min_length=1)]
     uav_radius: PositiveFloat = 0.5  # r_Q
     orientation: Orientation = "fixed"
@@ -235,7 +144,7 @@ class Formation(BaseModel):
 class Weights(BaseModel):
     """Weights of the cost terms (eq. (9)). β2 = 1e6 makes the bridge optimum collision-free (see docs/model.md)."""
 
-    model_config = _STRICT
+    model_config = STRICT
     length: NonNegativeFloat = 1.0  # β1
     violation: NonNegativeFloat = 1.0e6  # β2
     altitude: NonNegativeFloat = 1.0  # β3
@@ -244,7 +153,7 @@ class Weights(BaseModel):
 class PlannerSection(BaseModel):
     """Optional planner settings stored with the scenario; the command line overrides them."""
 
-    model_config = _STRICT
+    model_config = STRICT
     algorithm: str | None = None
     particles: Annotated[int, Field(ge=1, le=MAX_PARTICLES)] | None = None
     waypoints: Annotated[int, Field(ge=1, le=MAX_WAYPOINTS)] | None = None
@@ -264,7 +173,7 @@ class PlannerSection(BaseModel):
 class Scenario(BaseModel):
     """A validated planning scenario. Coordinates are local metres in the file's ``axes`` convention."""
 
-    model_config = _STRICT
+    model_config = STRICT
     name: Name
     origin: Origin | None = None
     axes: Literal["NEU", "ENU"] = "NEU"
@@ -272,61 +181,72 @@ class Scenario(BaseModel):
     start: Vec3
     target: Vec3
     altitude: AltitudeBand
-    obstacles: list[ObstacleEntry] = []  # once loaded: cylinders (Obstacle) and prisms (Prism) in local metres
+    obstacles: list[ObstacleEntry] = []  # once loaded: local kinds only (no lat/lon)
     obstacles_from: list[ObstacleImport] = []  # once loaded: empty, its obstacles appended to ``obstacles``
     formation: Formation
     terrain: TerrainSection | None = None
     planner: PlannerSection = PlannerSection()
 
-    # Arrays used by the numerics, computed once (the model is frozen). ``centers``, ``radii`` and ``tops`` are
-    # the cylinders' (K_c of them, ``cylinder_ids`` their places in ``obstacles``); prisms are apart.
+    # Arrays used by the numerics, computed once (the model is frozen). Each obstacle's kind gives the cylinder or
+    # the prism the cost kernels evaluate for it (its ``kernel_shape``); ``centers``, ``radii`` and ``tops`` are the
+    # kernel cylinders' (K_c of them, ``cylinder_ids`` their places in ``obstacles``); kernel prisms are apart.
+    @cached_property
+    def kernel_shapes(self) -> list[Cylinder | Prism]:
+        """Each obstacle's shape for the cost kernels, in the order of ``obstacles``."""
+        return [kind_of(o).kernel_shape(o) for o in self.obstacles]
+
     @cached_property
     def cylinder_ids(self) -> np.ndarray:
-        """Indices into ``obstacles`` of the cylinders, ``(K_c,)``."""
-        return np.array([k for k, o in enumerate(self.obstacles) if isinstance(o, Obstacle)], dtype=int)
+        """Indices into ``obstacles`` of the kernel cylinders, ``(K_c,)``."""
+        return np.array([k for k, o in enumerate(self.kernel_shapes) if isinstance(o, Cylinder)], dtype=int)
 
     @cached_property
     def prism_ids(self) -> np.ndarray:
-        """Indices into ``obstacles`` of the prisms, ``(K_p,)``."""
-        return np.array([k for k, o in enumerate(self.obstacles) if isinstance(o, Prism)], dtype=int)
+        """Indices into ``obstacles`` of the kernel prisms, ``(K_p,)``."""
+        return np.array([k for k, o in enumerate(self.kernel_shapes) if isinstance(o, Prism)], dtype=int)
 
     @cached_property
     def centers(self) -> np.ndarray:
         """Cylinder base centres C_k, shape ``(K_c, 3)``."""
-        return np.array([self.obstacles[k].center for k in self.cylinder_ids], dtype=float).reshape(-1, 3)
+        return np.array([self.kernel_shapes[k].center for k in self.cylinder_ids], dtype=float).reshape(-1, 3)
 
     @cached_property
     def radii(self) -> np.ndarray:
         """Cylinder radii r_k, shape ``(K_c,)``."""
-        return np.array([self.obstacles[k].radius for k in self.cylinder_ids], dtype=float)
+        return np.array([self.kernel_shapes[k].radius for k in self.cylinder_ids], dtype=float)
 
     @cached_property
     def tops(self) -> np.ndarray:
         """Cylinder top altitudes z_max,k, shape ``(K_c,)``."""
-        return np.array([self.obstacles[k].height for k in self.cylinder_ids], dtype=float)
+        return np.array([self.kernel_shapes[k].height for k in self.cylinder_ids], dtype=float)
 
     @cached_property
     def prisms(self) -> list[Prism]:
-        """The prisms, in the order of ``prism_ids``."""
-        return [self.obstacles[k] for k in self.prism_ids]
+        """The kernel prisms, in the order of ``prism_ids``."""
+        return [self.kernel_shapes[k] for k in self.prism_ids]
 
     @cached_property
     def prism_polygons(self) -> list[shapely.Polygon]:
-        """The prisms' footprints as shapely polygons (exterior counter-clockwise in local x, y)."""
-        return [footprint(_rings(p)) for p in self.prisms]
+        """The kernel prisms' footprints as shapely polygons (exterior counter-clockwise in local x, y)."""
+        return [footprint(rings(p)) for p in self.prisms]
+
+    @cached_property
+    def obstacle_batches(self) -> list[tuple[np.ndarray, ObstacleBatch]]:
+        """The obstacles grouped by kind: their indices into ``obstacles`` ``(K_b,)`` and the kind's batch of them
+        (:class:`~thetaplan.site.kinds.base.ObstacleBatch`: exact clearances, containment, footprints)."""
+        groups: dict[Any, list[int]] = {}
+        for k, o in enumerate(self.obstacles):
+            groups.setdefault(kind_of(o), []).append(k)
+        return [(np.array(ids, dtype=int), kind.batch([self.obstacles[k] for k in ids])) for kind, ids in groups.items()]
 
     def footprints(self, inflate: float = 0.0, quad_segs: int = 16) -> list[shapely.Polygon]:
         """Every obstacle's footprint in local x, y, in the order of ``obstacles``, grown by ``inflate`` metres
-        (shapely's buffer, round joins). A cylinder's disc is shapely's inscribed polygon of 4·``quad_segs`` sides,
-        so it lies inside the true disc (by at most r·(1 − cos(π/(4·quad_segs))))."""
-        out: list[shapely.Polygon] = []
-        polygons = iter(self.prism_polygons)
-        for o in self.obstacles:
-            if isinstance(o, Obstacle):
-                out.append(shapely.Point(o.center[:2]).buffer(o.radius + inflate, quad_segs=quad_segs))
-            else:
-                polygon = next(polygons)
-                out.append(polygon.buffer(inflate, quad_segs=quad_segs) if inflate else polygon)
+        (shapely's buffer, round joins). A disc is shapely's inscribed polygon of 4·``quad_segs`` sides, so it lies
+        inside the true disc (by at most r·(1 − cos(π/(4·quad_segs))))."""
+        out: list[Any] = [None] * len(self.obstacles)
+        for ids, batch in self.obstacle_batches:
+            for k, polygon in zip(ids, batch.footprints(inflate, quad_segs)):
+                out[k] = polygon
         return out
 
     @cached_property
@@ -370,6 +290,13 @@ class Scenario(BaseModel):
         return self._point(self.target)
 
 
-def _rings(prism: Prism) -> list[np.ndarray]:
-    """A prism's rings ``(M, 2)``: the exterior, then the holes."""
-    return [np.array(prism.polygon, dtype=float), *(np.array(h, dtype=float) for h in prism.holes)]
+
+def _rebuild_obstacles() -> None:
+    """Accept the registered obstacle kinds in ``obstacles`` (called when a kind is registered)."""
+    global ObstacleEntry
+    ObstacleEntry = obstacle_entry()
+    Scenario.model_fields["obstacles"].annotation = list[ObstacleEntry]
+    Scenario.model_rebuild(force=True)
+
+
+on_register(_rebuild_obstacles)
