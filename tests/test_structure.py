@@ -158,7 +158,7 @@ LAYERS = [
     ("site", ["site"]),
     ("model", ["formation", "kernels"]),
     ("cost", ["cost", "cost_spso"]),
-    ("checks", ["problem", "certificate", "mission", "firmware", "corridors"]),
+    ("checks", ["problem", "certificate", "mission", "closedworld", "sweep", "firmware", "corridors"]),
     ("plans", ["plans"]),
     ("optimizers", ["optimizers"]),
     ("planner", ["planner", "pipelines"]),

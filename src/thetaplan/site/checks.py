@@ -12,6 +12,7 @@ from pydantic import ValidationError
 from thetaplan.errors import InputError
 from thetaplan.site.kinds import KINDS, forms, kind_of
 from thetaplan.site.schema import Scenario
+from thetaplan.site.terrain import scale_problem
 from thetaplan.site.validity import obstacles_containing
 
 
@@ -31,6 +32,8 @@ _HINTS = {  # clearer wording for the commonest mistakes, by (field, pydantic er
     ("formation.offsets", "too_short"): "a formation needs at least 1 UAV (offset [0, 0, 0] flies one alone)",
     ("obstacles", "too_short"): "the obstacle list is empty: at least one obstacle is required",
 }
+
+
 def _shown(value: Any) -> str:
     """`` (got value)`` for scalars, shortened; nothing for containers (they can be huge or nested deeply)."""
     if isinstance(value, (dict, list, tuple, set)):
@@ -187,6 +190,9 @@ def _terrain_problems(s: Scenario) -> list[tuple[str, str]]:
     if np.any((u < -0.5) | (u > cols - 0.5) | (v < -0.5) | (v > rows - 0.5)):
         return [("bounds", f"the bounds reach beyond the DEM {Path(s.terrain.dem).name} ({cols} × {rows} cells): "
                  "the ground there is unknown")]
+    scale = scale_problem(grid, s.bounds.lower, s.bounds.upper, Path(s.terrain.dem))
+    if scale:
+        return [("terrain.dem", scale)]
     if s.terrain.frame == "crs" and s.origin is not None and s.origin.alt != 0:
         return [("origin.alt", f"must be 0 with a DEM: z is measured from the DEM's datum (got {s.origin.alt})")]
     return []
