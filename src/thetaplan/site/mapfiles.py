@@ -43,6 +43,7 @@ class Feature:
     point: tuple[float, float] | None = None
     radius: float | None = None
     properties: dict[str, Any] = field(default_factory=dict)
+    inclusion: bool = False  # a QGC inclusion fence: where the vehicle must stay, not an obstacle
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,9 @@ def map_obstacles(text: str, path: Path, spec: ObstacleImport, frame: LocalFrame
                          "with height: or levels_property:, or give a fixed top:")
     out = []
     for f in features:
+        if f.inclusion:
+            _check_inside(f, path, frame, crs, bounds)
+            continue
         ob = _local(f, path, spec, frame, crs, default_top if kind == "qgc" else None)
         if outside_bounds(ob, bounds):
             if spec.outside == "drop":
@@ -117,6 +121,24 @@ def map_obstacles(text: str, path: Path, spec: ObstacleImport, frame: LocalFrame
     if not out:
         raise InputError(path, None, "holds no obstacle inside the scenario's bounds")
     return out
+
+
+FENCE_TOLERANCE = 0.01  # metres: an inclusion fence may cut this far into the bounds (lat/lon rounding of a file)
+
+
+def _check_inside(f: Feature, path: Path, frame: LocalFrame, crs: CRS, bounds: tuple[np.ndarray, np.ndarray]) -> None:
+    """An inclusion fence the autopilot enforces (it breaches outside, and flies its fence action, which the
+    certificate does not model): the scenario's horizontal bounds must lie inside it, else :class:`InputError`."""
+    if f.point is not None:
+        centre = _projected(np.array([f.point]), f, path, frame, crs)[0]
+        zone = shapely.Point(centre).buffer(f.radius, quad_segs=64)  # inscribed: a little inside the circle
+    else:
+        zone = Polygon(_projected(f.rings[0], f, path, frame, crs))
+    (x0, y0), (x1, y1) = bounds[0][:2], bounds[1][:2]
+    if not zone.buffer(FENCE_TOLERANCE).covers(shapely.box(x0, y0, x1, y1)):
+        raise InputError(path, f.label, "is an inclusion fence that the scenario's bounds reach outside: the "
+                         "autopilot would breach it and fly its fence action, which is not certified; make the "
+                         "bounds lie inside the fence, or remove the fence")
 
 
 def _crs(name: Any, path: Path) -> CRS:
@@ -246,6 +268,18 @@ def _geojson(text: str, path: Path) -> tuple[list[Feature], CRS]:
 
 
 _GEOMETRIES = ("Polygon", "MultiPolygon", "Point")
+_LINE = ("a line (a power line, a cable) is not an obstacle kind thetaplan models; give it as a Polygon corridor "
+         "around the line, as wide as its sag and sway, with its height, or remove it if it is not an obstacle")
+_UNKNOWN = "not an obstacle kind thetaplan models; give its footprint as a Polygon with its height, or remove it"
+_UNSUPPORTED = {  # why a geometry is refused and what to do (KML and GeoJSON names)
+    "LineString": _LINE, "MultiLineString": _LINE,
+    "LinearRing": "a bare ring is not a footprint; put it in a Polygon's outerBoundaryIs",
+    "Model": "a 3-D model (COLLADA) is not read; give its footprint as a Polygon with its height",
+    "Track": "a track is a path, not an obstacle; remove it", "MultiTrack": "a track is a path, not an obstacle; "
+    "remove it",
+    "MultiPoint": "give each point as its own Point feature", "GeometryCollection": "give each geometry as its own "
+    "feature",
+}
 
 
 def _geojson_geometry(geometry: dict, props: dict, path: Path, label: str) -> list[Feature]:
@@ -258,8 +292,8 @@ def _geojson_geometry(geometry: dict, props: dict, path: Path, label: str) -> li
     elif kind == "MultiPolygon" and isinstance(coords, list):
         polygons = [(f"{label}.coordinates[{j}]", c) for j, c in enumerate(coords)]
     else:
-        raise InputError(path, f"{label}.type", f"unsupported geometry {str(kind)[:40]!r} (expected "
-                         f"{', '.join(_GEOMETRIES)})")
+        raise InputError(path, f"{label}.type", f"unsupported geometry {str(kind)[:40]!r}: "
+                         f"{_UNSUPPORTED.get(str(kind), _UNKNOWN)} (thetaplan reads {', '.join(_GEOMETRIES)})")
     out = []
     for where, rings in polygons:
         if not isinstance(rings, list) or not rings:
@@ -290,25 +324,63 @@ def _kml_coordinates(element: ET.Element, path: Path, label: str, closed: bool) 
     return _positions([p[:2] for p in positions], path, label, closed)
 
 
+_KML_REFUSED = {  # features other than Placemarks, and why they cannot be read as obstacles
+    "NetworkLink": "links to another KML that is not read; download it and name that file instead",
+    "GroundOverlay": "an image overlay is not an obstacle; remove it",
+    "PhotoOverlay": "an image overlay is not an obstacle; remove it",
+    "ScreenOverlay": "an image overlay is not an obstacle; remove it",
+    "Tour": "a tour is not an obstacle; remove it",
+}
+_PLACEMARK_DATA = {  # a Placemark's children that are not geometry (KML 2.2, gx and atom extensions)
+    "name", "visibility", "open", "author", "link", "address", "AddressDetails", "phoneNumber", "Snippet",
+    "snippet", "description", "AbstractView", "LookAt", "Camera", "TimeStamp", "TimeSpan", "styleUrl", "Style",
+    "StyleMap", "StyleSelector", "Region", "Metadata", "ExtendedData", "balloonVisibility",
+}
+
+
+def _kml_geometries(placemark: ET.Element, path: Path, label: str) -> list[ET.Element]:
+    """The Polygons and Points of ``placemark`` (in a MultiGeometry too), in document order; any other child or
+    geometry (a LineString, a Model, a track, an unknown element, or none at all) is refused, so that no feature
+    disappears unseen."""
+    out, stack = [], [e for e in placemark if _local_name(e) not in _PLACEMARK_DATA]
+    if not stack:
+        raise InputError(path, label, "has no geometry: give it a Polygon or Point, or remove it")
+    while stack:
+        e = stack.pop(0)
+        kind = _local_name(e)
+        if kind == "MultiGeometry":
+            stack[:0] = list(e)
+        elif kind in ("Polygon", "Point"):
+            out.append(e)
+        else:
+            raise InputError(path, f"{label}.{kind}", f"is refused: {_UNSUPPORTED.get(kind, _UNKNOWN)} (thetaplan "
+                             "reads a Placemark's Polygon and Point, also in a MultiGeometry)")
+    return out
+
+
 def _kml(text: str, path: Path) -> tuple[list[Feature], CRS]:
     try:
         root = ET.fromstring(text.encode("utf-8"))
     except ET.ParseError as exc:
         raise InputError(path, f"line {exc.position[0]}", f"invalid KML (XML): {exc.msg}") from None
+    for kind, why in _KML_REFUSED.items():
+        if _children(root, kind):
+            raise InputError(path, f"{kind}[0]", f"is refused: {why}")
     out = []
     for i, placemark in enumerate(_children(root, "Placemark")):
         label = f"Placemark[{i}]"
         props = {d.get("name"): _text(d, "value") for d in _children(placemark, "Data")}
         props |= {d.get("name"): (d.text or "").strip() for d in _children(placemark, "SimpleData")}
         props = {k: v for k, v in props.items() if k and v not in (None, "")}
-        for j, poly in enumerate(_children(placemark, "Polygon")):
+        geometries = _kml_geometries(placemark, path, label)
+        for j, poly in enumerate(g for g in geometries if _local_name(g) == "Polygon"):
             where = f"{label}.Polygon[{j}]"
             rings = [_kml_coordinates(b, path, f"{where}.{_local_name(b)}", closed=True)
                      for b in poly if _local_name(b) in ("outerBoundaryIs", "innerBoundaryIs")]
             if not rings:
                 raise InputError(path, where, "a polygon needs its outerBoundaryIs ring")
             out.append(Feature(where, rings=rings, properties=props))
-        for j, point in enumerate(_children(placemark, "Point")):
+        for j, point in enumerate(g for g in geometries if _local_name(g) == "Point"):
             xy = _kml_coordinates(point, path, f"{label}.Point[{j}]", closed=False)[0]
             out.append(Feature(f"{label}.Point[{j}]", point=(xy[0], xy[1]), properties=props))
     return out, WGS84
@@ -323,27 +395,43 @@ def _qgc(text: str, path: Path) -> tuple[list[Feature], CRS]:
     doc = _json(text, path)
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan":
         raise InputError(path, "fileType", "expected a QGroundControl plan (fileType: Plan)")
-    fence = doc.get("geoFence") if isinstance(doc.get("geoFence"), dict) else {}
+    fence = doc.get("geoFence", {})
+    if not isinstance(fence, dict):
+        raise InputError(path, "geoFence", "expected {circles: [...], polygons: [...]}")
     out = []
-    for i, item in enumerate(fence.get("circles") or []):
+    for i, item in enumerate(_fence_list(fence, "circles", path)):
         label = f"geoFence.circles[{i}]"
         circle = item.get("circle") if isinstance(item, dict) else None
         if not isinstance(circle, dict):
             raise InputError(path, label, "expected {circle: {center: [lat, lon], radius}, inclusion}")
-        if item.get("inclusion", True) is not False:
-            continue  # an inclusion fence is where the vehicle may fly, not an obstacle
         radius = _number(circle.get("radius"))
         if radius is None or not radius > 0:
             raise InputError(path, f"{label}.circle.radius", "must be a positive number of metres")
         xy = _positions([circle.get("center")], path, f"{label}.circle.center", closed=False, lat_first=True)[0]
-        out.append(Feature(label, point=(xy[0], xy[1]), radius=radius))
-    for i, item in enumerate(fence.get("polygons") or []):
+        out.append(Feature(label, point=(xy[0], xy[1]), radius=radius, inclusion=_inclusion(item, label, path)))
+    for i, item in enumerate(_fence_list(fence, "polygons", path)):
         label = f"geoFence.polygons[{i}]"
-        if not isinstance(item, dict) or item.get("inclusion", True) is not False:
-            continue
+        if not isinstance(item, dict):
+            raise InputError(path, label, "expected {polygon: [[lat, lon], ...], inclusion}")
         ring = _positions(item.get("polygon"), path, f"{label}.polygon", closed=False, lat_first=True)
-        out.append(Feature(label, rings=[ring]))  # QGC lists the vertices without repeating the first
+        # QGC lists the vertices without repeating the first
+        out.append(Feature(label, rings=[ring], inclusion=_inclusion(item, label, path)))
     return out, WGS84
+
+
+def _fence_list(fence: dict, key: str, path: Path) -> list:
+    value = fence.get(key, [])
+    if not isinstance(value, list):
+        raise InputError(path, f"geoFence.{key}", f"must be a list (got {type(value).__name__})")
+    return value
+
+
+def _inclusion(item: dict, label: str, path: Path) -> bool:
+    """A fence item's ``inclusion`` (QGC writes it always); anything but true or false is refused."""
+    value = item.get("inclusion")
+    if not isinstance(value, bool):
+        raise InputError(path, f"{label}.inclusion", f"must be true or false (got {str(value)[:20]!r})")
+    return value
 
 
 _READERS = {"geojson": _geojson, "kml": _kml, "qgc": _qgc}
