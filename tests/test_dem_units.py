@@ -179,3 +179,27 @@ def test_a_vrt_pointing_at_a_fifo_does_not_hang_validate(tmp_path):
                           env={**os.environ, "PYTHONPATH": f"{src}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"})
     assert done.returncode == 2, done.stderr
     assert "only GeoTIFF is read" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_map_file_in_web_mercator_lands_in_ground_metres(tmp_path):
+    # a square of 20 × 20 Web Mercator metres at 60° N is 10 × 10 m on the ground (scale 2.0): its local footprint,
+    # in the site's aeqd frame, has an area of 100 m², not 400 (independent check: pyproj's geodesic area)
+    east, north = 1_113_195.0, 8_399_738.0
+    square = [[east, north], [east + 20, north], [east + 20, north + 20], [east, north + 20], [east, north]]
+    to_geo = Transformer.from_crs("EPSG:3857", "EPSG:4326", always_xy=True)
+    lonlat = np.array([to_geo.transform(*p) for p in square])
+    geodesic, _ = GEOD.polygon_area_perimeter(lonlat[:, 0], lonlat[:, 1])
+    doc = {"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": "EPSG:3857"}},
+           "features": [{"type": "Feature", "properties": {"h": 30}, "geometry": {"type": "Polygon",
+                                                                             "coordinates": [square]}}]}
+    (tmp_path / "merc.geojson").write_text(json.dumps(doc))
+    lon, lat = to_geo.transform(east - 30, north - 30)
+    s = parse_scenario({
+        "name": "merc", "origin": {"lat": lat, "lon": lon, "alt": 0}, "axes": "ENU",
+        "bounds": {"x": [0, 60], "y": [0, 60], "z": [0, 60]}, "start": [2, 2, 40], "target": [55, 55, 40],
+        "altitude": {"min": 35, "max": 45}, "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5},
+        "obstacles_from": [{"file": "merc.geojson", "height": "h"}],
+    }, source=tmp_path / "site.yaml")
+    area = s.footprints()[0].area
+    assert abs(geodesic) == pytest.approx(100.0, rel=5e-3)  # Web Mercator is spherical: 0.3 % off the ellipsoid
+    assert area == pytest.approx(abs(geodesic), rel=1e-3)
