@@ -104,3 +104,62 @@ def test_paper_model_plans_fail_the_certificate_where_the_default_does_not():
     assert all(p.cost["violation"] == 0.0 and not p.feasible for p in paper)
     default = [plan(site, seed=s, particles=40, iterations=80, waypoints=4) for s in range(3)]
     assert all(p.feasible for p in default)
+
+
+def write_ridge(path, crest: float):
+    """A 101 × 61 raster of 1 m pixels (frame: pixels) with a parabolic ridge across its whole width: height
+    crest·(1 − ((x − 50)/15)²) for |x − 50| < 15, else 0."""
+    import rasterio
+    from affine import Affine
+
+    x = np.arange(101.0)
+    heights = np.tile(crest * np.clip(1 - ((x - 50) / 15) ** 2, 0, None), (61, 1)).astype("float32")
+    with rasterio.open(path, "w", driver="GTiff", width=101, height=61, count=1, dtype="float32",
+                       crs="EPSG:32756", transform=Affine.translation(300000, 6250061) @ Affine.scale(1, -1)) as dem:
+        dem.write(heights, 1)
+    return path
+
+
+def ridge_site(dem, uavs: int):
+    return parse_scenario({
+        "name": "ridge", "bounds": {"x": [1, 100], "y": [1, 60], "z": [0, 45]},
+        "start": [5, 30, 30], "target": [95, 30, 30], "altitude": {"min": 28, "max": 32},
+        "formation": {"offsets": FORMATIONS[uavs], "uav_radius": 0.5},
+        "obstacles": [{"center": [90, 55, 0], "radius": 1, "height": 5}],
+        "terrain": {"dem": str(dem), "frame": "pixels", "clearance": 1.0},
+    }, source=dem.parent / "ridge.yaml")
+
+
+@pytest.fixture(scope="module")
+def ridges(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("ridges")
+    return {name: write_ridge(folder / f"{name}.tif", top) for name, top in TOPS.items()}
+
+
+@pytest.mark.parametrize("uavs", [1, 3, 5])
+@pytest.mark.parametrize("top", sorted(TOPS))
+def test_the_default_planner_is_certified_over_a_ridge_near_the_band(ridges, top, uavs):
+    # Terrain in the family: a ridge across the whole space (crest below, inside, above the band), clearance 1 m.
+    # The default model's terrain term (cost.TerrainGuard) bounds every UAV segment over the cells it crosses, as
+    # the certificate does; 20 particles × 40 iterations, 3 waypoints, one run: certified on 10 of 10 seeds. (With
+    # violation: paper, J3 = ∞ near the ground, and every plan over a crest inside or above the band is infinite.)
+    site = ridge_site(ridges[top], uavs)
+    for seed in range(10):
+        made = plan(site, seed=seed, particles=20, iterations=40, waypoints=3)
+        assert made.feasible and made.status != "corridor-fallback", (seed, made.certificate.describe(
+            [f"uav{n}" for n in range(uavs)]))
+
+
+def test_zero_union_violation_means_clear_of_the_terrain_on_random_paths(ridges):
+    rng = np.random.default_rng(3)
+    for uavs in (1, 3, 5):
+        site = ridge_site(ridges["inside"], uavs)
+        cost = PathCost(site, violation="union")
+        line = np.linspace([5, 30, 30], [95, 30, 30], 5)
+        nodes = line + rng.normal(0, 1, (300, 5, 3)) * [6, 6, 3] + [0, 0, 3]
+        nodes[:, [0, -1]] = line[[0, -1]]
+        zero = cost.terms(nodes).violation == 0
+        assert 10 <= zero.sum() < len(nodes), uavs
+        for centroid in nodes[zero]:
+            certificate = certify(uav_paths(centroid[None], site.offsets, "fixed")[0], site)
+            assert not certificate.ground and not certificate.conflicts, (uavs, centroid)

@@ -84,12 +84,14 @@ class Band:
     grid: TerrainGrid | None
 
     @classmethod
-    def of(cls, scenario: Scenario) -> "Band":
+    def of(cls, scenario: Scenario, guarded: bool = False) -> "Band":
+        """``guarded``: the terrain is J2's (:class:`TerrainGuard`), so J3 has no ∞ near the ground."""
         each = scenario.altitude.applies_to == "each"
+        clearance = -np.inf if guarded else scenario.terrain.clearance if scenario.terrain else 0.0
         return cls(
             scenario.altitude.min, scenario.altitude.max, scenario.offsets if each else np.zeros((1, 3)),
             each and scenario.formation.orientation == "heading", scenario.altitude.reference == "ground",
-            scenario.terrain.clearance if scenario.terrain else 0.0, scenario.terrain_grid,
+            clearance, scenario.terrain_grid,
         )
 
     @property
@@ -112,6 +114,30 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
     dz = np.where(z - ground <= band.clearance, np.inf, dz)
     return dz.sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainGuard:
+    """The default (union) model's terrain term of J2, bounding what the certificate checks: every UAV's split
+    segment, its height above the ground bounded below by min(z_a, z_b) −
+    :meth:`~thetaplan.site.terrain.TerrainGrid.segment_top`, has V = max(clearance + UNION_SLACK − low, 0) / r_Q
+    (its intrusion in UAV radii), 0 exactly when the segment stays more than ``clearance`` above every cell."""
+
+    grid: TerrainGrid
+    offsets: np.ndarray  # (N, 3): every UAV's ΔT_n (the certificate checks all of them, whatever the band's applies_to)
+    orientation: str
+    clearance: float
+    uav_radius: float
+
+    def violation_sum(self, nodes: np.ndarray, subdivisions: int) -> np.ndarray:
+        """Σ over every UAV's split segments of V, paths ``(n, L, 3)`` → ``(n,)``."""
+        n, L, _ = nodes.shape
+        paths = uav_paths(nodes, self.offsets, self.orientation).reshape(-1, L, 3)
+        points = subdivide(paths, subdivisions)  # (n·N, M, 3)
+        a, b = points[:, :-1], points[:, 1:]
+        low = np.minimum(a[..., 2], b[..., 2]) - self.grid.segment_top(a, b)
+        v = np.maximum(self.clearance + UNION_SLACK - low, 0.0) / self.uav_radius
+        return v.reshape(n, -1).sum(axis=1)
 
 
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -291,7 +317,10 @@ class PathCost:
         self.models = zone_models(violation)
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
-        self.band = Band.of(scenario)
+        grid = scenario.terrain_grid
+        self.guard = TerrainGuard(grid, scenario.offsets, scenario.formation.orientation, scenario.terrain.clearance,
+                                  scenario.formation.uav_radius) if violation == "union" and grid is not None else None
+        self.band = Band.of(scenario, guarded=self.guard is not None)
         self.margin = safe_margin(scenario)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
         self.zones = [Zone.of(scenario, m, self.margin + (UNION_SLACK if m == "exact" and violation == "union" else 0.0))
@@ -364,6 +393,9 @@ class PathCost:
         if len(self.prisms):
             v_sum = v_sum + self._prism_sum(nodes)
         obstacles = len(self.table) + len(self.prisms)
+        if self.guard is not None:  # union over terrain: the ground is one more obstacle of J2
+            v_sum = v_sum + self.guard.violation_sum(nodes, self.subdivisions)
+            obstacles += 1
         j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
         if not self.band.paper:
             j3 = self.band_sum(nodes)

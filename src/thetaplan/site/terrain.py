@@ -28,6 +28,7 @@ from thetaplan.errors import InputError
 Sampling = Literal["bilinear", "nearest"]
 MAX_DEM_CELLS = 25_000_000  # 200 MB of float64 heights: a 5,000 × 5,000 raster; bounds the work of loading a DEM
 UNKNOWN_HEIGHT = 1.0e7  # metres: nodata and off-raster ground; scenario.MAX_METRES, above any bound
+GUARD_LEVELS = 6  # TerrainGrid.window_max: windows of half-width 2, 4, .. 64 cells; longer segments: the DEM's max
 SCALE_TOLERANCE = 1e-3  # the projection's point scale over the site may depart from 1 by this much (UTM: ≤ 4e-4
 # on its central meridian, ≤ 1e-3 at 3° from it); beyond, local lengths (radii, offsets) would be off by more
 UNITS = {"metre": 1.0, "foot": 0.3048, "us-survey-foot": 1200 / 3937}  # terrain.height_unit: metres per unit
@@ -63,6 +64,37 @@ class TerrainGrid:
             return self.heights
         p = self.padded
         return np.maximum(np.maximum(p[:-1, :-1], p[:-1, 1:]), np.maximum(p[1:, :-1], p[1:, 1:]))
+
+    @cached_property
+    def _windows(self) -> dict[int, np.ndarray]:
+        return {}
+
+    def window_max(self, k: int) -> np.ndarray:
+        """:attr:`cell_max` dilated over square windows of half-width 2^k cells, edges extended as the cell indices
+        are clipped; made when first asked for (most segments need k = 1 or 2)."""
+        if k not in self._windows:
+            from scipy.ndimage import maximum_filter
+
+            self._windows[k] = maximum_filter(self.cell_max, size=2 * 2**k + 1, mode="nearest")
+        return self._windows[k]
+
+    def segment_top(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """An upper bound of the ground under every segment ``a → b`` ``(..., 3)``, ``(...)``: the largest
+        :attr:`cell_max` in a window about the midpoint's cell wide enough to hold every cell the segment crosses
+        (the cells :meth:`segment_clearance` visits: index floor(u + shift), clipped), the DEM's maximum for a
+        segment longer than the widest window. So z − ground > h on the whole segment if min(z_a, z_b) −
+        segment_top > h (docs/model.md, "The default violation model")."""
+        (u0, v0), (u1, v1) = self.index(a[..., :2]), self.index(b[..., :2])
+        s, m = self.cell_shift, self.cell_max
+        j = np.clip(np.floor(0.5 * (u0 + u1) + s), 0, m.shape[1] - 1).astype(np.intp)
+        i = np.clip(np.floor(0.5 * (v0 + v1) + s), 0, m.shape[0] - 1).astype(np.intp)
+        half = 0.5 * np.maximum(np.abs(u1 - u0), np.abs(v1 - v0)) + 2.0  # cells each side, with floor's rounding
+        k = np.ceil(np.log2(half)).astype(np.intp)  # half ≥ 2: k ≥ 1; window half-width 2^k ≥ half
+        top = np.full(np.shape(k), float(m.max()))
+        for level in np.unique(k[k <= GUARD_LEVELS]):
+            at = k == level
+            top[at] = self.window_max(int(level))[i[at], j[at]]
+        return top
 
     @property
     def cell_shift(self) -> float:
