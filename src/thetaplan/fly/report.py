@@ -1,0 +1,139 @@
+"""After a flight: the metrics of ``simulate`` computed from the logged tracks, the comparison with the certified
+mission, and the files (a CSV per vehicle, report.json) — docs/fly.md, "After the flight"."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from thetaplan.atomic import all_or_nothing, write_text_atomic
+from thetaplan.certificate import clearances
+from thetaplan.fly.session import FlightLog
+from thetaplan.simulate.metrics import pair_distances
+
+CSV_COLUMNS = ("t_s", "phase", "tau_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "target_x_m",
+               "target_y_m", "target_z_m", "formation_error_m", "tracking_error_m", "clearance_m", "link_age_s")
+
+
+def tracks(log: FlightLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times ``(S,)``, phases ``(S,)`` and positions ``(S, N, 3)`` of the ticks every UAV has a position for."""
+    times = np.array([s.t for s in log.samples[0]])
+    phases = np.array([s.phase for s in log.samples[0]])
+    positions = np.stack([[s.position for s in samples] for samples in log.samples], axis=1)
+    known = np.all(np.isfinite(positions), axis=(1, 2))
+    return times[known], phases[known], positions[known]
+
+
+def _column(log: FlightLog, n: int, key: str, phases: tuple[str, ...]) -> np.ndarray:
+    values = np.array([getattr(s, key) for s in log.samples[n] if s.phase in phases], dtype=float)
+    return values[np.isfinite(values)]
+
+
+def _rms(x: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(x**2))) if x.size else None
+
+
+def _max(x: np.ndarray) -> float | None:
+    return float(x.max()) if x.size else None
+
+
+def _closest_point_error(plan, reference, flown: np.ndarray) -> np.ndarray:
+    """The paper's error: for each planned point of the path (10 Hz of the reference), the closest flown point of the
+    same UAV, ``(T, N)``."""
+    taus = np.arange(0.0, reference.duration, 0.1)
+    planned = np.stack([reference.sample(t)[0] for t in taus])  # (T, N, 3)
+    return np.column_stack([cKDTree(flown[:, n]).query(planned[:, n])[0] for n in range(flown.shape[1])])
+
+
+def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str, Any]:
+    """The metrics of the flown tracks, per UAV and for the formation, next to what the mission certified."""
+    times, phases, positions = tracks(log)
+    flying = np.isin(phases, ("path", "arrived", "end", "abort", "gathering", "takeoff"))
+    on_path = np.isin(phases, ("path",))
+    flown_path = positions[on_path] if on_path.any() else positions[:1]
+    closest = _closest_point_error(plan, reference, flown_path) if len(flown_path) > 1 else np.zeros((0, len(log.names)))
+    polylines = positions[flying].transpose(1, 0, 2) if flying.sum() > 1 else positions.transpose(1, 0, 2)
+    clear = clearances(polylines, plan.scenario).min(axis=(1, 2)) if polylines.shape[1] > 1 else \
+        np.full(len(log.names), np.nan)
+    separation = float(pair_distances(positions[flying]).min()) if flying.any() and len(log.names) > 1 else None
+    arrivals = [a for a in log.arrival if a is not None]
+    uavs = []
+    for n, name in enumerate(log.names):
+        formation = _column(log, n, "formation_error", ("path",))
+        tracking = _column(log, n, "tracking_error", ("path",))
+        age = _column(log, n, "link_age", ("path", "arrived", "gathering"))
+        uavs.append({
+            "name": name,
+            "rms_formation_error": _rms(formation), "max_formation_error": _max(formation),
+            "rms_tracking_error": _rms(tracking), "max_tracking_error": _max(tracking),
+            "rms_closest_point_error": _rms(closest[:, n]) if closest.size else None,
+            "max_closest_point_error": _max(closest[:, n]) if closest.size else None,
+            "min_obstacle_clearance": float(clear[n]) if np.isfinite(clear[n]) else None,
+            "arrival_time": log.arrival[n],
+            "max_link_age_s": _max(age),
+            "link": link[n] if n < len(link) else {},
+        })
+    m = plan.mission
+    r = plan.scenario.formation.uav_radius
+    min_clear = float(np.nanmin(clear)) if np.any(np.isfinite(clear)) else None
+    return {
+        "outcome": log.outcome,
+        "lost": log.lost,
+        "uavs": uavs,
+        "formation_error_rms": max((u["rms_formation_error"] or 0.0) for u in uavs),
+        "formation_error_max": max((u["max_formation_error"] or 0.0) for u in uavs),
+        "arrival_time_spread": float(np.ptp(arrivals)) if len(arrivals) == len(log.names) else None,
+        "min_inter_uav_distance": separation,
+        "min_obstacle_clearance": min_clear,
+        "collision_free": bool(min_clear is not None and min_clear >= r and (separation is None or separation >= 2 * r)),
+        "planned_path_duration_s": reference.duration,
+        "flown_path_duration_s": _path_duration(times, phases),
+        "planned_mission": None if m is None else {
+            "end": m.spec.end, "min_separation": float(m.separation.distance),
+            "min_obstacle_clearance": float(m.clearance), "certified": m.feasible},
+        "at_or_above_certified": None if m is None or min_clear is None else bool(
+            min_clear >= m.clearance - 1e-9 and (separation is None or separation >= m.separation.distance - 1e-9)),
+        "events": [{"t_s": t, "event": e} for t, e in log.events],
+    }
+
+
+def _path_duration(times: np.ndarray, phases: np.ndarray) -> float | None:
+    on = times[phases == "path"]
+    return float(on[-1] - on[0]) if on.size > 1 else None
+
+
+def _csv(samples) -> str:
+    lines = [",".join(CSV_COLUMNS)]
+    for s in samples:
+        values = [s.t, s.phase, s.tau, *s.position, *s.velocity, *s.target, s.formation_error, s.tracking_error,
+                  s.clearance, s.link_age]
+        lines.append(",".join(v if isinstance(v, str) else ("" if not np.isfinite(v) else f"{v:.4f}") for v in values))
+    return "\n".join(lines) + "\n"
+
+
+def report_paths(out: Path, names: list[str]) -> list[Path]:
+    """The files :func:`write_report` writes (checked before the flight)."""
+    return [out / f"{name}.csv" for name in names] + [out / "report.json"]
+
+
+def write_report(out: Path, log: FlightLog, report: dict) -> list[Path]:
+    """A CSV per vehicle and report.json, each atomically (the tlogs are written while flying)."""
+    out.mkdir(parents=True, exist_ok=True)
+    with all_or_nothing():
+        written = [write_text_atomic(out / f"{name}.csv", _csv(samples)) for name, samples in zip(log.names, log.samples)]
+        written.append(write_text_atomic(out / "report.json", json.dumps(_finite(report), indent=1, allow_nan=False) + "\n"))
+    return written
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value

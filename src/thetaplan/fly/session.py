@@ -1,0 +1,363 @@
+"""One formation flight on real autopilots: upload, take-off, gathering, the path under formation keeping, the
+certified end, and the aborts (docs/fly.md).
+
+Phases: ``takeoff`` (GUIDED, arm, climb straight up from home to the UAV's first altitude — the mission's own
+climb leg), ``gathering`` (every vehicle hovering at its start node), ``path`` (the common clock of
+:mod:`thetaplan.fly.keeper`), ``arrived`` (holding the targets), ``end`` (AUTO from the first item of the certified
+end: the firmware flies it), ``landed``. An abort (Ctrl-C, an ``--abort-on`` threshold, a vehicle lost) brakes every
+vehicle that answers, then sends each to its :func:`abort_item` in AUTO, acknowledged.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from thetaplan.certificate import segment_clearances
+from thetaplan.fly.keeper import FormationKeeper, FormationReference, KeeperParams, formation_errors
+from thetaplan.fly.vehicle import FlightVehicle, State, local_from_ned, local_position, ned_from_local
+from thetaplan.geodesy import LocalFrame
+from thetaplan.simulate.trajectory import TrajectoryParams
+
+CMD_DO_CHANGE_SPEED = 178
+PHASES = ("takeoff", "gathering", "path", "arrived", "end", "abort", "landed", "lost")
+FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node (mission.mission_items)
+
+
+@dataclass(frozen=True)
+class AbortLimits:
+    """``--abort-on``: the flight aborts when any UAV's formation error exceeds ``formation`` m, its clearance to
+    the nearest obstacle falls below ``clearance`` m, or its newest state is older than ``link_age`` s."""
+
+    formation: float = math.inf
+    clearance: float = -math.inf
+    link_age: float = math.inf
+
+
+@dataclass(frozen=True)
+class FlyOptions:
+    """How the flight is flown; the times are of the vehicles' clocks (simulated in SITL)."""
+
+    keeper: KeeperParams = field(default_factory=KeeperParams)
+    trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
+    limits: AbortLimits = field(default_factory=AbortLimits)
+    at_start: float = 0.4  # m: a vehicle has gathered at its start node this close (and slower than 0.3 m/s)
+    settle_s: float = 2.0  # s holding the targets before the end
+    takeoff_timeout_s: float = 90.0
+    end_timeout_s: float = 240.0
+    wall_silence_s: float = 5.0  # s of the ground station's clock with no state from a vehicle: lost
+    poll_s: float = 0.003  # s of the ground station's clock between two reads of the vehicles' states
+
+
+@dataclass
+class Sample:
+    """One logged row of one vehicle."""
+
+    t: float  # s of the common clock since the take-off command
+    phase: str
+    tau: float
+    position: np.ndarray
+    velocity: np.ndarray
+    target: np.ndarray
+    formation_error: float
+    tracking_error: float
+    clearance: float
+    link_age: float
+
+
+@dataclass
+class FlightLog:
+    """Everything the report needs: per UAV its samples, the events, how the flight ended."""
+
+    names: list[str]
+    samples: list[list[Sample]]
+    events: list[tuple[float, str]] = field(default_factory=list)
+    outcome: str = "flying"  # "completed", "aborted: ...", "lost: ..."
+    lost: list[str] = field(default_factory=list)
+    arrival: list[float | None] = field(default_factory=list)  # common-clock time each UAV reached its target
+
+    def event(self, t: float, text: str) -> None:
+        self.events.append((t, text))
+
+
+def end_item(path_nodes: int) -> int:
+    """The first item of the certified end in thetaplan's mission for a path of ``path_nodes`` nodes."""
+    return FIRST_PATH_ITEM + path_nodes
+
+
+def abort_item(end: str, path_nodes: int, passed: int) -> int:
+    """The mission item an aborting UAV resumes in AUTO, ``passed``: the last path node it has passed (0: the start).
+
+    ``reverse``: the retrace item of node ``passed`` (back along the leg it is on, then the certified way home);
+    ``land`` and ``rtl`` certify no way back: on along the certified path to the next node, then the certified end.
+    """
+    last = path_nodes - 1
+    if end == "reverse":
+        return end_item(path_nodes) + (last - 1 - min(passed, last - 1))
+    return FIRST_PATH_ITEM + passed + 1 if passed < last else end_item(path_nodes)
+
+
+class Flight:
+    """The ground station's side of one flight (built by :func:`thetaplan.fly.fly`)."""
+
+    def __init__(self, plan, vehicles: list[FlightVehicle], frame: LocalFrame, options: FlyOptions,
+                 show: Callable[["Flight"], None] | None = None):
+        self.plan, self.vehicles, self.frame, self.options = plan, vehicles, frame, options
+        self.show = show or (lambda flight: None)
+        self.names = plan.names
+        self.paths = plan.paths
+        self.homes_z = plan.scenario.ground_height(self.paths[:, 0, :2])
+        self.reference = FormationReference(self.paths, options.trajectory)
+        self.keeper = FormationKeeper(self.reference, options.keeper)
+        n = len(vehicles)
+        self.alive = np.ones(n, dtype=bool)
+        self.phase = "takeoff"
+        self.log = FlightLog(self.names, [[] for _ in range(n)], arrival=[None] * n)
+        self.position = np.full((n, 3), np.nan)
+        self.velocity = np.zeros((n, 3))
+        self.target = self.paths[:, 0, :].copy()
+        self.ages = np.zeros(n)
+        self._rel = np.full(n, np.nan)  # vehicle time since the take-off command, s
+        self._t0 = np.full(n, np.nan)
+        self._heard = np.full(n, time.monotonic())
+        self.now = 0.0
+
+    # --- telemetry ---------------------------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        """Read every vehicle's newest state: positions, the common clock (the freshest vehicle's) and link ages."""
+        wall = time.monotonic()
+        for i, v in enumerate(self.vehicles):
+            s: State | None = v.state()
+            if s is None:
+                continue
+            if math.isnan(self._t0[i]):
+                self._t0[i] = s.time_s - self.now  # its clock aligned with the common clock when first heard
+            rel = s.time_s - self._t0[i]
+            if math.isnan(self._rel[i]) or rel > self._rel[i]:  # a newer state
+                self._rel[i], self._heard[i] = rel, s.received_s
+                self.position[i] = local_position(s, self.frame, float(self.homes_z[i]))
+                self.velocity[i] = local_from_ned(np.array(s.velocity_ned), self.plan.scenario.axes)
+        self.now = float(np.nanmax(self._rel)) if np.any(np.isfinite(self._rel)) else self.now
+        self.ages = np.where(np.isfinite(self._rel), self.now - self._rel, np.inf)
+        self.ages = np.maximum(self.ages, np.where(wall - self._heard > self.options.wall_silence_s, np.inf, 0.0))
+        for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
+            self.alive[i] = False
+            self.log.lost.append(self.names[i])
+            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {self.options.keeper.lost_s:g} s)")
+
+    def clearance(self) -> np.ndarray:
+        """Each UAV's surface clearance to the nearest obstacle now (exact), m ``(N,)``; the UAV radius included."""
+        p = np.nan_to_num(self.position)
+        c = segment_clearances(p[:, None, :], p[:, None, :], self.plan.scenario)  # (N, 1, K)
+        return c.min(axis=(1, 2)) if c.size else np.full(len(p), np.inf)
+
+    def record(self) -> None:
+        """Log every vehicle's sample now and refresh the live view."""
+        tau = self.keeper.tau
+        slot = self.reference.sample(tau)[0] if self.phase in ("path", "arrived") else self.target
+        formation = np.linalg.norm(formation_errors(self.position[self.alive], slot[self.alive]), axis=1)
+        errors = np.full(len(self.vehicles), np.nan)
+        errors[self.alive] = formation
+        tracking = np.linalg.norm(self.position - slot, axis=1)
+        clearance = self.clearance()
+        for i, samples in enumerate(self.log.samples):  # every UAV every tick: the rows line up in time
+            samples.append(Sample(self.now, self.phase, tau, self.position[i].copy(), self.velocity[i].copy(),
+                                      self.target[i].copy(), float(errors[i]), float(tracking[i]),
+                                      float(clearance[i]), float(self.ages[i])))
+        self.show(self)
+
+    def breach(self) -> str | None:
+        """The first ``--abort-on`` limit exceeded now, as a sentence; None if none."""
+        lim, last = self.options.limits, [s[-1] for s in self.log.samples if s]
+        for name, s, alive in zip(self.names, last, self.alive):
+            if not alive:
+                continue
+            if s.formation_error > lim.formation:
+                return f"{name} formation error {s.formation_error:.2f} m > {lim.formation:g} m"
+            if s.clearance < lim.clearance:
+                return f"{name} clearance {s.clearance:.2f} m < {lim.clearance:g} m"
+            if s.link_age > lim.link_age:
+                return f"{name} link age {s.link_age:.2f} s > {lim.link_age:g} s"
+        return None
+
+    # --- commands ----------------------------------------------------------------------------------------------
+
+    def send_targets(self, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray) -> None:
+        """GUIDED position + velocity + acceleration targets to every vehicle that answers."""
+        axes = self.plan.scenario.axes
+        geo = self.frame.to_geodetic(position)
+        v_ned, a_ned = ned_from_local(velocity, axes), ned_from_local(acceleration, axes)
+        self.target = position.copy()
+        for i in np.nonzero(self.alive)[0]:
+            self.vehicles[i].guided_target(float(geo[i, 0]), float(geo[i, 1]), float(geo[i, 2] - self.homes_z[i]),
+                                           v_ned[i], a_ned[i])
+
+    def _wait(self, done: Callable[[], bool], timeout: float, what: str,
+              each: Callable[[], None] | None = None) -> None:
+        """Poll and log until ``done()`` or ``timeout`` s of the vehicles' clock pass (RuntimeError naming ``what``)."""
+        start = self.now
+        while not done():
+            if self.now - start > timeout:
+                raise FlightAbort(f"{what}: not done within {timeout:g} s")
+            if self.phase not in ("abort", "end") and not self.alive.all():
+                raise FlightAbort(f"{', '.join(self.log.lost)} lost during {self.phase}")
+            self._tick(each)
+
+    def _tick(self, each: Callable[[], None] | None = None) -> None:
+        """Wait for the next control period of the vehicles' clock, poll, act, record."""
+        step_end = self.now + 1.0 / self.options.keeper.rate_hz
+        wall_start = time.monotonic()
+        while self.now < step_end and time.monotonic() - wall_start < 1.0:
+            time.sleep(self.options.poll_s)
+            self.poll()
+        if int(self.now) != int(self.now - 1.0 / self.options.keeper.rate_hz):  # once a second: the round trip
+            for i in np.nonzero(self.alive)[0]:
+                self.vehicles[i].ping()
+        if each is not None:
+            each()
+        self.record()
+        reason = self.breach()
+        if reason and self.phase not in ("abort", "end", "landed"):
+            raise FlightAbort(reason)
+
+    def _gathered(self) -> bool:
+        near = np.linalg.norm(self.position - self.paths[:, 0, :], axis=1) <= self.options.at_start
+        slow = np.linalg.norm(self.velocity, axis=1) < 0.3
+        return bool(np.all((near & slow)[self.alive]))
+
+    def takeoff(self) -> None:
+        """GUIDED, arm, and the vertical climb of each UAV to its first altitude; then every one at its start."""
+        self.poll()
+        for i, v in enumerate(self.vehicles):
+            if not (v.set_mode("GUIDED") and v.arm()):
+                raise FlightAbort(f"{self.names[i]} did not arm in GUIDED")
+        self.log.event(self.now, "armed")
+        climbs = self.paths[:, 0, 2] - self.homes_z
+        for i, v in enumerate(self.vehicles):
+            if not v.takeoff(float(climbs[i])):
+                raise FlightAbort(f"{self.names[i]} refused the take-off")
+        self.log.event(self.now, "take-off")
+        self._wait(lambda: bool(np.all(self.position[:, 2] - self.homes_z >= climbs - 0.5)),
+                   self.options.takeoff_timeout_s, "take-off")
+        self.phase = "gathering"
+        start = self.paths[:, 0, :]
+        zero = np.zeros_like(start)
+        self._wait(self._gathered, self.options.takeoff_timeout_s, "gathering",
+                   each=lambda: self.send_targets(start, zero, zero))
+        self.log.event(self.now, "gathered")
+
+    def fly_path(self) -> None:
+        """The path under formation keeping, then ``settle_s`` holding the targets."""
+        self.phase = "path"
+        self.log.event(self.now, "path start")
+        k = self.keeper
+        last = self.now
+
+        def step() -> None:
+            nonlocal last
+            targets = k.step(self.now - last, self.position, self.ages, self.alive)
+            last = self.now
+            self.send_targets(targets.position, targets.velocity, targets.acceleration)
+            self._note_arrivals()
+
+        self._wait(lambda: k.finished, self.reference.duration * 4 + 60, "path", each=step)
+        self.phase = "arrived"
+        self.log.event(self.now, "targets reached by the clock")
+        until = self.now + self.options.settle_s
+        self._wait(lambda: self.now >= until, self.options.settle_s + 30, "settle", each=self._note_arrivals)
+
+    def _note_arrivals(self) -> None:
+        targets = self.paths[:, -1, :]
+        near = np.linalg.norm(self.position - targets, axis=1) <= 1.0
+        for i in np.nonzero(near)[0]:
+            if self.log.arrival[i] is None:
+                self.log.arrival[i] = self.now
+
+    def passed_node(self) -> int:
+        """The last path node the common clock has passed."""
+        traj = self.reference.trajectory
+        leg = int(np.searchsorted(traj.t_start, self.reference.begin + self.keeper.tau, side="right")) - 1
+        return int(np.clip(leg - 1, 0, len(self.paths[0]) - 1))
+
+    def finish(self, seq_of: Callable[[int], int], phase: str) -> None:
+        """Every vehicle that answers to AUTO from its item ``seq_of(i)`` at the mission's speed; wait for landing."""
+        self.phase = phase
+        speeds = self.plan.mission and _mission_speeds(self.plan)
+        for i in np.nonzero(self.alive)[0]:
+            v = self.vehicles[i]
+            v.command_long(CMD_DO_CHANGE_SPEED, 1, float(speeds[i]), -1, 0, 0, 0, 0)
+            if not v.start_mission_at(seq_of(i)):
+                self.log.event(self.now, f"{self.names[i]} did not acknowledge AUTO from item {seq_of(i)}")
+        self.log.event(self.now, f"{phase}: AUTO from the certified end")
+        self._wait(self._landed, self.options.end_timeout_s, "landing")
+        self.phase = "landed"
+        self.record()
+
+    def _landed(self) -> bool:
+        states = [v.state() for v in self.vehicles]
+        return all(s is not None and not s.armed for s, a in zip(states, self.alive) if a)
+
+    def brake(self) -> None:
+        """BRAKE on every vehicle that answers; wait until they have stopped (at most 5 s)."""
+        self.phase = "abort"
+        for i in np.nonzero(self.alive)[0]:
+            if not self.vehicles[i].set_mode("BRAKE"):
+                self.log.event(self.now, f"{self.names[i]} did not acknowledge BRAKE")
+        until = self.now + 5.0
+        self._wait(lambda: self.now >= until or bool(np.all(np.linalg.norm(self.velocity[self.alive], axis=1) < 0.2)),
+                   10.0, "brake")
+
+
+class FlightAbort(Exception):
+    """Why a flight is aborted (a sentence)."""
+
+
+def _mission_speeds(plan) -> np.ndarray:
+    from thetaplan.mission import uav_speeds
+
+    return uav_speeds(plan.paths, plan.mission.spec.speed)
+
+
+def run_flight(flight: Flight) -> FlightLog:
+    """Take-off to landing; an abort (Ctrl-C, a limit, a lost vehicle) brakes and takes the certified way home."""
+    log, end = flight.log, flight.plan.mission.spec.end
+    nodes = len(flight.paths[0])
+    try:
+        try:
+            flight.takeoff()
+            flight.fly_path()
+        except KeyboardInterrupt:
+            raise FlightAbort("Ctrl-C") from None
+        flight.finish(lambda i: end_item(nodes), "end")
+        log.outcome = "completed"
+    except FlightAbort as why:
+        log.event(flight.now, f"abort: {why}")
+        log.outcome = f"aborted: {why}"
+        _abort(flight, end, nodes)
+    return log
+
+
+def _abort(flight: Flight, end: str, nodes: int) -> None:
+    """Brake, then the certified way home: a UAV still at or below its start (take-off, gathering) lands there."""
+    try:
+        started = flight.phase in ("path", "arrived")
+        flight.brake()
+        passed = flight.passed_node()
+        if started:
+            flight.finish(lambda i: abort_item(end, nodes, passed), "abort")
+        else:
+            for i in np.nonzero(flight.alive)[0]:
+                flight.vehicles[i].set_mode("LAND")
+            flight.log.event(flight.now, "abort: LAND at the start (above home)")
+            flight._wait(flight._landed, flight.options.end_timeout_s, "landing")
+            flight.phase = "landed"
+    except (FlightAbort, KeyboardInterrupt) as why:
+        flight.log.event(flight.now, f"ground station stopped during the abort ({why or 'Ctrl-C'}): the vehicles "
+                                     "continue on their own (their failsafes are set)")
+
+

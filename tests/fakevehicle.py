@@ -1,0 +1,134 @@
+"""A fake ArduCopter for the unit tests of ``fly``: a point that tracks GUIDED targets, climbs, brakes, flies its
+uploaded mission from an item in AUTO and lands, on its own simulated clock (each ``state()`` read advances it by
+``dt``). Not a model of the autopilot: it checks the ground station's logic, the SITL tests check the real one."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from thetaplan.fly.vehicle import State, local_from_ned, ned_from_local
+
+DEFAULT_PARAMS = {"RTL_ALT": 1500, "RTL_CLIMB_MIN": 0, "RTL_CONE_SLOPE": 3, "RTL_SPEED": 0, "WPNAV_SPEED_UP": 250,
+                  "WPNAV_SPEED_DN": 150, "LAND_SPEED": 50, "WPNAV_SPEED": 1000, "WPNAV_RADIUS": 200,
+                  "FENCE_ENABLE": 0, "FENCE_TYPE": 7, "FENCE_ACTION": 1, "FENCE_ALT_MAX": 100, "FS_GCS_ENABLE": 0,
+                  "FS_GCS_TIMEOUT": 5}
+
+
+class FakeVehicle:
+    def __init__(self, frame, home, axes="NEU", dt=0.05, gain=2.0, params=None, kill_at=None, ready=True):
+        self.frame, self.axes, self.dt, self.gain = frame, axes, dt, gain
+        self.home = np.asarray(home, dtype=float)
+        self.p = self.home.copy()
+        self.v = np.zeros(3)
+        self.t = 100.0  # its boot clock, s
+        self.mode, self.armed = "STABILIZE", False
+        self.params = dict(DEFAULT_PARAMS if params is None else params)
+        self.kill_at, self.ready = kill_at, ready
+        self.commands: list[tuple] = []  # every command, in order, for the tests
+        self.mission, self.fence = [], []
+        self.target = None
+        self.climb_to = None
+        self.route: list[np.ndarray] = []
+        self.speed = 5.0
+        self.current = 0
+        self.url = "fake"
+        self._last: State | None = None
+
+    # --- the protocol --------------------------------------------------------------------------------------
+    def describe(self):
+        return {"autopilot": 3, "type": 2, "version": "ARDUPILOTMEGA 4.7.0-dev (fake)"}
+
+    def navigation_ready(self, timeout):
+        return (True, "3-D fix, EKF ready") if self.ready else (False, "GPS fix type >= 3: no answer within 1 s")
+
+    def state(self):
+        if self.kill_at is not None and self.t >= self.kill_at:
+            return self._last  # stopped answering: the last state only
+        self._step()
+        lat, lon, alt = self.frame.to_geodetic(self.p)
+        self._last = State(self.t, time.monotonic(), float(lat), float(lon), float(alt - self.home[2]),
+                           tuple(ned_from_local(self.v, self.axes)), self.armed, self.mode)
+        return self._last
+
+    def get_param(self, name):
+        return self.params.get(name)
+
+    def set_param(self, name, value):
+        self.commands.append(("param", name, value))
+        self.params[name] = value
+        return True
+
+    def upload(self, mission, fence):
+        self.commands.append(("upload", len(mission), len(fence)))
+        self.mission, self.fence = list(mission), list(fence)
+
+    def set_mode(self, mode):
+        self.commands.append(("mode", mode))
+        self.mode = mode
+        if mode == "AUTO":
+            self.route = [self._local(it) for it in self.mission[self.current:] if it.command in (16, 21)]
+        return True
+
+    def arm(self):
+        self.commands.append(("arm",))
+        self.armed = self.mode == "GUIDED"
+        return self.armed
+
+    def takeoff(self, altitude):
+        self.commands.append(("takeoff", altitude))
+        self.climb_to = self.home[2] + altitude
+        return self.armed
+
+    def guided_target(self, lat, lon, rel_alt, velocity_ned, acceleration_ned):
+        p = self.frame.to_local([lat, lon, rel_alt + self.home[2]])
+        self.target = (p, local_from_ned(np.array(velocity_ned), self.axes))
+
+    def command_long(self, command, *params):
+        self.commands.append(("command", command, *params))
+        if command == 178:
+            self.speed = params[1]
+        return True
+
+    def start_mission_at(self, seq):
+        self.commands.append(("start", seq))
+        self.current = seq
+        return self.set_mode("AUTO")
+
+    def link_stats(self):
+        return {"received": int(self.t * 20), "lost": 0}
+
+    def ping(self):
+        pass
+
+    # --- the fake physics ----------------------------------------------------------------------------------
+    def _local(self, item):
+        return self.frame.to_local(np.array([item.params[4], item.params[5], item.params[6] + self.home[2]]))
+
+    def _step(self):
+        self.t += self.dt
+        if not self.armed:
+            self.v[:] = 0
+            return
+        if self.mode == "GUIDED" and self.target is not None:
+            p, v = self.target
+            self.v = v + self.gain * (p - self.p)
+        elif self.mode == "GUIDED" and self.climb_to is not None:
+            self.v = np.array([0.0, 0.0, np.clip(self.climb_to - self.p[2], -2.5, 2.5) * 1.0])
+        elif self.mode == "BRAKE":
+            self.v[:] = 0
+        elif self.mode == "AUTO" and self.route:
+            to = self.route[0] - self.p
+            d = np.linalg.norm(to)
+            if d < 0.3:
+                self.route.pop(0)
+                self.v[:] = 0
+            else:
+                self.v = to / d * min(self.speed, d / self.dt)
+        elif self.mode in ("AUTO", "LAND"):
+            self.v = np.array([0.0, 0.0, -1.0])
+        self.p = self.p + self.v * self.dt
+        if self.p[2] <= self.home[2] and self.mode in ("AUTO", "LAND"):
+            self.p[2] = self.home[2]
+            self.armed = False
