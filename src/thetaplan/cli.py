@@ -1005,6 +1005,55 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
         raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
 
 
+# --- fly ---
+
+
+@app.command("fly")
+@reports_input_errors
+def fly_command(
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
+    connect: Annotated[list[str], typer.Option("--connect", "-c", metavar="URL",
+                                               help="MAVLink URL of a vehicle (tcp:HOST:PORT, udp:..., a serial "
+                                                    "device), one per UAV in the plan's order.")],
+    scenario: Annotated[Optional[Path], typer.Option(
+        "--scenario", "-s", help="The site flown at: the plan must have been made for it.")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the logs and the report.")] = Path("flight"),
+    check: Annotated[bool, typer.Option("--check", help="Dry run: the pre-flight checks only, nothing uploaded "
+                                                       "or armed.")] = False,
+    set_params: Annotated[bool, typer.Option("--set-params", help="Set the parameters the flight relies on where "
+                                                                  "they differ (read back after).")] = False,
+    home_tolerance: Annotated[float, typer.Option(min=0.0, max=1000.0, help="Largest distance of a vehicle from "
+                                                  "its planned home, m.")] = 3.0,
+    abort_on: Annotated[Optional[str], typer.Option(metavar="formation=M,clearance=M,link=S",
+                                                    help="Abort the flight beyond these limits.")] = None,
+    timeout: Annotated[float, typer.Option(min=1.0, max=600.0, help="Seconds to wait for each vehicle's "
+                                           "heartbeat.")] = 30.0,
+) -> None:
+    """Fly a certified plan as one formation on ArduPilot vehicles over MAVLink: pre-flight checks, upload,
+    take-off, formation keeping along the certified trajectory, the certified end; logs and a report."""
+    from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.fly.command import report_paths, run
+
+    if scenario is None:
+        raise InputError(None, "--scenario", "give the site flown at (--scenario SITE): a plan is only flown "
+                         "where it was certified")
+    flight_plan = _read_plan_for(plan_file, scenario)
+    if flight_plan.mission is None and flight_plan.feasible:
+        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+    if flight_plan.mission.spec.firmware != "ardupilot":
+        raise InputError(plan_file, "mission.firmware", "fly flies ArduPilot Copter only (the plan's missions are "
+                         f"for {flight_plan.mission.spec.firmware})")
+    if not check:
+        check_folder(out, "--out")
+        check_targets(report_paths(out, flight_plan.names), "--out", inputs=(plan_file, scenario))
+    from thetaplan.scenario import load_scenario
+
+    code = run(flight_plan, load_scenario(scenario), connect, out, check, set_params, home_tolerance, abort_on,
+               timeout, console, err_console)
+    if code:
+        raise typer.Exit(code)
+
+
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
     from thetaplan.interrupts import install

@@ -50,8 +50,8 @@ class FormationReference:
     τ = 0 at the start, ``duration`` at the targets."""
 
     def __init__(self, paths: np.ndarray, params: TrajectoryParams = TrajectoryParams()):
-        self.trajectory: Trajectory = build_trajectory(np.asarray(paths, dtype=float), params)
-        self.begin = self.trajectory.takeoff_end
+        self.trajectory: Trajectory = build_trajectory(np.asarray(paths, dtype=float), params, climb=False)
+        self.begin = float(self.trajectory.t_start[0])
         self.duration = self.trajectory.arrival - self.begin
 
     def sample(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

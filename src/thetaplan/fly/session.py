@@ -282,7 +282,7 @@ class Flight:
         """The last path node the common clock has passed."""
         traj = self.reference.trajectory
         leg = int(np.searchsorted(traj.t_start, self.reference.begin + self.keeper.tau, side="right")) - 1
-        return int(np.clip(leg - 1, 0, len(self.paths[0]) - 1))
+        return int(np.clip(leg, 0, len(self.paths[0]) - 1))
 
     def finish(self, seq_of: Callable[[int], int], phase: str) -> None:
         """Every vehicle that answers to AUTO from its item ``seq_of(i)`` at the mission's speed; wait for landing."""

@@ -153,15 +153,17 @@ def _profile(nodes: np.ndarray, driver: np.ndarray, params: TrajectoryParams) ->
 
 
 def build_trajectory(uav_paths: np.ndarray, params: TrajectoryParams = TrajectoryParams(),
-                     tail: np.ndarray | None = None) -> Trajectory:
+                     tail: np.ndarray | None = None, climb: bool = True) -> Trajectory:
     """The mission reference for planned UAV paths ``(N, L, 3)``: hold, climb from the ground, fly, settle; with a
-    ``tail`` ``(N, E, 3)`` (the nodes after the target), then fly it and settle where it ends."""
+    ``tail`` ``(N, E, 3)`` (the nodes after the target), then fly it and settle where it ends. Without ``climb``
+    the references start at rest at the paths' first nodes (after the hold): leg 0 is the first leg of the path."""
     paths = np.asarray(uav_paths, dtype=float)
     ground = paths[:, :1, :].copy()
     ground[..., 2] = 0.0
-    nodes = np.concatenate([ground, paths], axis=1)  # (N, L+1, 3)
+    nodes = np.concatenate([ground, paths], axis=1) if climb else paths  # (N, L+1, 3) or (N, L, 3)
     driver = np.linalg.norm(np.diff(nodes.mean(axis=0), axis=0), axis=1)
-    driver[0] = np.linalg.norm(nodes[:, 1] - nodes[:, 0], axis=1).max()  # the longest climb sets its time
+    if climb:
+        driver[0] = np.linalg.norm(nodes[:, 1] - nodes[:, 0], axis=1).max()  # the longest climb sets its time
     nodes, lengths, a_max, u0, peak, t1, t2, t3 = _profile(nodes, driver, params)
     t_start = params.hold + np.concatenate([[0.0], np.cumsum(t1 + t2 + t3)[:-1]])
     target_leg = len(lengths) - 1

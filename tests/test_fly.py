@@ -1,0 +1,247 @@
+"""``thetaplan fly`` against fake vehicles (tests/fakevehicle.py): pre-flight refusals before anything is armed, the
+formation keeper's clock law, the flight's phases and aborts. The real autopilot: tests/test_fly_sitl.py."""
+
+import numpy as np
+import pytest
+
+from fakevehicle import FakeVehicle
+from thetaplan.errors import InputError
+from thetaplan.fly import PreflightOptions, mission_options, preflight, upload
+from thetaplan.fly.command import abort_limits
+from thetaplan.fly.keeper import (FormationKeeper, FormationReference, KeeperParams, along_track_lag, clock_rate,
+                                  formation_errors)
+from thetaplan.fly.params import required_parameters
+from thetaplan.fly.preflight import refusals
+from thetaplan.fly.session import Flight, FlyOptions, abort_item, end_item, run_flight
+from thetaplan.fly.upload import fence_items, uploads
+from thetaplan.geodesy import LocalFrame
+from thetaplan.mission import MissionSpec
+from thetaplan.planner import PlannerSettings, make_plan
+from thetaplan.scenario import parse_scenario
+
+DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
+
+
+@pytest.fixture(scope="module")
+def plan(bridge):
+    made = make_plan(bridge, PlannerSettings.resolve(bridge), DETOUR, np.array([10.0]), 2, 0.0, "max_iterations")
+    made = made.with_mission(MissionSpec())
+    assert made.feasible and made.mission.feasible
+    return made
+
+
+@pytest.fixture(scope="module")
+def frame(plan):
+    return LocalFrame.of(plan.scenario)
+
+
+def fleet(plan, frame, per_uav=None):
+    """Fake vehicles at their planned homes; ``per_uav``: {index: FakeVehicle keyword arguments}."""
+    homes = [u.planned.flown.home for u in uploads(plan, frame, mission_options(plan))]
+    return [FakeVehicle(frame, homes[i], **(per_uav or {}).get(i, {})) for i in range(len(homes))]
+
+
+def ready(plan, frame, per_uav=None):
+    vehicles = fleet(plan, frame, per_uav)
+    rows = preflight(plan, vehicles, plan.scenario, PreflightOptions(set_params=True))
+    assert not refusals(rows), refusals(rows)
+    assert all(r.ok for r in upload(plan, vehicles))
+    return vehicles
+
+
+# --- the clock law and the formation error (hand-worked) --------------------------------------------------------
+
+
+def test_clock_rate_is_full_below_the_deadband_and_stops_at_the_stop_lag():
+    p = KeeperParams(lag_deadband=0.3, lag_stop=1.5)
+    assert clock_rate(np.array([0.1, 0.3]), p) == 1.0
+    assert clock_rate(np.array([0.9, 0.0]), p) == pytest.approx(0.5)  # 1 − (0.9 − 0.3) / 1.2
+    assert clock_rate(np.array([2.0]), p) == 0.0
+    assert clock_rate(np.array([-3.0]), p) == 1.0  # ahead of its slot: no slowing
+
+
+def test_along_track_lag_counts_only_the_direction_of_motion():
+    slot = np.array([[10.0, 0, 0], [0, 0, 0]])
+    velocity = np.array([[2.0, 0, 0], [0, 0, 0]])
+    position = np.array([[9.0, 3.0, 0], [5.0, 0, 0]])
+    np.testing.assert_allclose(along_track_lag(slot, velocity, position), [1.0, 0.0])
+
+
+def test_formation_error_is_the_slot_in_the_flown_formation_minus_the_position():
+    slot = np.array([[0.0, 0, 2], [3, 0, -1], [-3, 0, -1]])
+    # the whole formation 5 m east of its slots: no formation error (a tracking error only)
+    np.testing.assert_allclose(formation_errors(slot + [0, 5, 0], slot), 0, atol=1e-12)
+    # uav2 1 m north of its slot: centroid moves 1/3 m north; its error −2/3, the others +1/3 (eq. (20))
+    moved = slot.copy()
+    moved[1, 0] += 1
+    np.testing.assert_allclose(formation_errors(moved, slot)[:, 0], [1 / 3, -2 / 3, 1 / 3])
+
+
+def test_a_stale_vehicle_stops_the_clock_and_its_slot_holds(plan):
+    ref = FormationReference(plan.paths)
+    keeper = FormationKeeper(ref, KeeperParams(stale_s=0.5))
+    alive = np.ones(3, bool)
+    for _ in range(20):  # 2 s at full rate (every UAV on its slot)
+        targets = keeper.step(0.1, ref.sample(keeper.tau)[0], np.zeros(3), alive)
+    assert keeper.tau == pytest.approx(2.0)
+    held = keeper.step(0.1, ref.sample(keeper.tau)[0], np.array([0.0, 0.7, 0.0]), alive)
+    assert keeper.tau == pytest.approx(2.0) and keeper.rate == 0.0
+    np.testing.assert_allclose(held.velocity, 0)
+    np.testing.assert_allclose(held.position, targets.position)
+
+
+def test_reference_starts_and_ends_at_rest_on_the_plan(plan):
+    ref = FormationReference(plan.paths)
+    p0, v0, _ = ref.sample(0.0)
+    p1, v1, _ = ref.sample(ref.duration)
+    np.testing.assert_allclose(p0, plan.paths[:, 0], atol=1e-9)
+    np.testing.assert_allclose(p1, plan.paths[:, -1], atol=1e-9)
+    np.testing.assert_allclose(v0, 0, atol=1e-9)
+    np.testing.assert_allclose(v1, 0, atol=1e-9)
+
+
+# --- mission items and parameters -------------------------------------------------------------------------------
+
+
+def test_abort_items_of_a_five_node_path():
+    # items: 1 take-off, 2 speed, 3..7 the nodes 0..4 (7 the target), 8..11 the retrace of nodes 3..0, 12 land
+    assert end_item(5) == 8
+    assert [abort_item("reverse", 5, k) for k in range(5)] == [11, 10, 9, 8, 8]
+    assert [abort_item("land", 5, k) for k in range(5)] == [4, 5, 6, 7, 8]
+
+
+def test_uploaded_mission_and_fence(plan, frame):
+    u = uploads(plan, frame, mission_options(plan))[0]
+    assert [it.command for it in u.mission] == [16, 22, 178] + [16] * 5 + [16] * 4 + [21]
+    assert u.mission[end_item(5)].params[4:6] == u.mission[3 + 3].params[4:6]  # the retrace starts at node 3
+    commands = [it.command for it in u.fence]
+    assert commands[:4] == [5001] * 4 and all(it.params[0] == 4 for it in u.fence[:4])  # the site's rectangle
+    assert set(commands[4:]) == {5004}  # the obstacles uav1 keeps clear of, as exclusion circles
+    assert fence_items({"polygons": [], "circles": []}) == []
+
+
+def test_required_parameters_name_the_certificate_fence_and_failsafes(plan):
+    reqs = {r.name: r for r in required_parameters(plan, mission_options(plan))}
+    assert reqs["WPNAV_SPEED_UP"].value == 250 and reqs["RTL_ALT"].value == 1500
+    assert reqs["FENCE_ALT_MAX"].value == 40 and reqs["FENCE_ENABLE"].value == 1
+    assert reqs["WPNAV_SPEED"].holds(1000) and not reqs["WPNAV_SPEED"].holds(400)  # at least 500 cm/s
+    assert not reqs["FS_GCS_ENABLE"].holds(None)
+
+
+def test_abort_on_parses_and_refuses_unknown_limits():
+    limits = abort_limits("formation=1.5, clearance=0.5,link=2")
+    assert (limits.formation, limits.clearance, limits.link_age) == (1.5, 0.5, 2.0)
+    with pytest.raises(InputError, match="unknown limit 'speed'"):
+        abort_limits("speed=3")
+    with pytest.raises(InputError, match="not a number"):
+        abort_limits("link=soon")
+
+
+# --- pre-flight: refused before anything is armed ---------------------------------------------------------------
+
+
+def _armed_or_uploaded(vehicles):
+    return [c for v in vehicles for c in v.commands if c[0] in ("arm", "upload", "takeoff", "mode")]
+
+
+def test_preflight_refuses_a_vehicle_50_m_from_home_and_arms_nothing(plan, frame):
+    vehicles = fleet(plan, frame)
+    vehicles[1].p = vehicles[1].p + [50.0, 0, 0]
+    lines = refusals(preflight(plan, vehicles, plan.scenario, PreflightOptions(set_params=True)))
+    assert any(line.startswith("uav2: home position: 50.0 m from its planned home") for line in lines)
+    assert _armed_or_uploaded(vehicles) == []
+    assert not any(c[0] == "param" for c in vehicles[1].commands)  # a refused vehicle is not written to
+
+
+def test_preflight_refuses_a_wrong_parameter_or_sets_it(plan, frame):
+    vehicles = fleet(plan, frame)
+    lines = refusals(preflight(plan, vehicles, plan.scenario))
+    assert "uav1: parameters: FENCE_ENABLE is 0, needs FENCE_ENABLE = 1" in lines[0]
+    assert "pass --set-params" in lines[0]
+    vehicles[2].params["WPNAV_SPEED_UP"] = 100
+    assert not refusals(preflight(plan, vehicles, plan.scenario, PreflightOptions(set_params=True)))
+    assert vehicles[2].params["WPNAV_SPEED_UP"] == 250
+    assert _armed_or_uploaded(vehicles) == []
+
+
+def test_preflight_refuses_a_plan_for_another_site_and_a_vehicle_without_a_fix(plan, frame):
+    data = plan.scenario.model_dump(mode="json", exclude={"planner"})
+    data["obstacles"] = data["obstacles"][:-1]
+    other = parse_scenario(data, source="other.yaml")
+    vehicles = fleet(plan, frame)
+    rows = preflight(plan, vehicles, other)
+    assert [r.what for r in rows if not r.ok] == ["site"] and len(rows) == 3  # the vehicles are not even asked
+    vehicles = fleet(plan, frame, {0: {"ready": False}})
+    lines = refusals(preflight(plan, vehicles, plan.scenario, PreflightOptions(set_params=True)))
+    assert lines[0].startswith("uav1: navigation: GPS fix")
+    assert _armed_or_uploaded(vehicles) == []
+
+
+# --- flights on fake vehicles -----------------------------------------------------------------------------------
+
+
+def _fly(plan, frame, vehicles, **options):
+    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.0, **options))
+    return flight, run_flight(flight)
+
+
+def test_a_fake_flight_takes_off_gathers_flies_together_and_ends_as_certified(plan, frame):
+    vehicles = ready(plan, frame)
+    flight, log = _fly(plan, frame, vehicles)
+    assert log.outcome == "completed"
+    events = [e for _, e in log.events]
+    assert events[:4] == ["armed", "take-off", "gathered", "path start"]
+    for v in vehicles:
+        kinds = [c[0] for c in v.commands]
+        assert kinds.index("upload") < kinds.index("arm")
+        assert ("start", end_item(5)) in v.commands and not v.armed
+    arrivals = np.array(log.arrival)
+    assert np.ptp(arrivals) <= 0.5  # within 0.5 s of each other
+    formation = [s.formation_error for samples in log.samples for s in samples if s.phase == "path"]
+    assert max(formation) < 0.3  # the fake tracks its targets to a few centimetres
+
+
+def test_a_vehicle_that_stops_answering_is_reported_and_the_others_brought_home(plan, frame):
+    vehicles = ready(plan, frame, {1: {"kill_at": 100.0 + 30.0}})  # 30 s after boot: on the path
+    flight, log = _fly(plan, frame, vehicles)
+    assert log.lost == ["uav2"] and log.outcome.startswith("aborted: uav2 lost during path")
+    for i in (0, 2):
+        modes = [c[1] for c in vehicles[i].commands if c[0] == "mode"]
+        assert modes[-2:] == ["BRAKE", "AUTO"] and not vehicles[i].armed
+        start = [c[1] for c in vehicles[i].commands if c[0] == "start"][-1]
+        assert end_item(5) <= start <= end_item(5) + 3  # a retrace item: back along the path
+    assert ("mode", "BRAKE") not in vehicles[1].commands  # nothing is sent to the lost one
+
+
+class _Interrupting(FakeVehicle):
+    """Ctrl-C at its clock's ``interrupt_at``."""
+
+    def __init__(self, *args, interrupt_at, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.interrupt_at = interrupt_at
+
+    def state(self):
+        if self.interrupt_at is not None and self.t >= self.interrupt_at:
+            self.interrupt_at = None
+            raise KeyboardInterrupt
+        return super().state()
+
+
+def test_ctrl_c_brakes_then_takes_the_certified_way_home(plan, frame):
+    homes = [u.planned.flown.home for u in uploads(plan, frame, mission_options(plan))]
+    vehicles = [_Interrupting(frame, h, interrupt_at=125.0 if i == 0 else None) for i, h in enumerate(homes)]
+    preflight(plan, vehicles, plan.scenario, PreflightOptions(set_params=True))
+    upload(plan, vehicles)
+    flight, log = _fly(plan, frame, vehicles)
+    assert log.outcome == "aborted: Ctrl-C"
+    assert all([c[1] for c in v.commands if c[0] == "mode"][-2:] == ["BRAKE", "AUTO"] for v in vehicles)
+    assert all(not v.armed for v in vehicles)
+
+
+def test_an_abort_limit_stops_the_flight(plan, frame):
+    from thetaplan.fly.session import AbortLimits
+
+    vehicles = ready(plan, frame)
+    flight, log = _fly(plan, frame, vehicles, limits=AbortLimits(clearance=50.0))
+    assert log.outcome.startswith("aborted: uav1 clearance") and "< 50 m" in log.outcome
+    assert all(("mode", "LAND") in v.commands for v in vehicles)  # before the path: straight down over home
