@@ -13,7 +13,7 @@ from thetaplan.fly.keeper import (FormationKeeper, FormationReference, KeeperPar
 from thetaplan.fly.params import required_parameters
 from thetaplan.fly.preflight import refusals
 from thetaplan.fly.session import Flight, FlyOptions, abort_item, end_item, run_flight
-from thetaplan.fly.upload import fence_items, uploads
+from thetaplan.fly.upload import uploads
 from thetaplan.geodesy import LocalFrame
 from thetaplan.mission import MissionSpec
 from thetaplan.planner import PlannerSettings, make_plan
@@ -117,7 +117,6 @@ def test_uploaded_mission_and_fence(plan, frame):
     commands = [it.command for it in u.fence]
     assert commands[:4] == [5001] * 4 and all(it.params[0] == 4 for it in u.fence[:4])  # the site's rectangle
     assert set(commands[4:]) == {5004}  # the obstacles uav1 keeps clear of, as exclusion circles
-    assert fence_items({"polygons": [], "circles": []}) == []
 
 
 def test_required_parameters_name_the_certificate_fence_and_failsafes(plan):
@@ -181,7 +180,7 @@ def test_preflight_refuses_a_plan_for_another_site_and_a_vehicle_without_a_fix(p
 
 
 def _fly(plan, frame, vehicles, **options):
-    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.0, **options))
+    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.002, **options))
     return flight, run_flight(flight)
 
 

@@ -465,13 +465,15 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, altitude)
 
     def goto_global(self, lat: float, lon: float, alt: float, velocity: tuple[float, float, float] | None = None,
-                    yaw: float | None = None, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> None:
+                    yaw: float | None = None, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    acceleration: tuple[float, float, float] | None = None) -> None:
         """GUIDED position target (degrees, metres above home by default), optionally with a velocity feed-forward
-        (north, east, down m/s) and a yaw (radians)."""
-        mask = _mask(velocity is None, yaw is None)
+        (north, east, down m/s), an acceleration feed-forward (m/s², with a velocity) and a yaw (radians)."""
+        mask = _mask(velocity is None, yaw is None) & ~(IGNORE_ACCEL if acceleration is not None else 0)
         vn, ve, vd = velocity or (0.0, 0.0, 0.0)
+        an, ae, ad = acceleration or (0.0, 0.0, 0.0)
         self.send("set_position_target_global_int_send", 0, self.target_system, self.target_component, frame, mask,
-                  int(round(lat * 1e7)), int(round(lon * 1e7)), alt, vn, ve, vd, 0, 0, 0, yaw or 0.0, 0)
+                  int(round(lat * 1e7)), int(round(lon * 1e7)), alt, vn, ve, vd, an, ae, ad, yaw or 0.0, 0)
 
     def goto_local(self, north: float, east: float, down: float, velocity: tuple[float, float, float] | None = None,
                    yaw: float | None = None) -> None:

@@ -88,6 +88,8 @@ def run(plan, scenario, urls: list[str], out: Path, check: bool, set_params: boo
     if len(urls) != len(plan.uavs):
         raise InputError(None, "--connect", f"{len(urls)} vehicles given, the plan has {len(plan.uavs)} UAVs "
                          f"({', '.join(plan.names)}): one --connect URL per UAV, in the plan's order")
+    if not check:
+        out.mkdir(parents=True, exist_ok=True)
     with ExitStack() as stack:
         vehicles, failed = connect_all(urls, plan.names, timeout, None if check else out, stack)
         rows = failed or preflight(plan, vehicles, scenario, PreflightOptions(home_tolerance, set_params))

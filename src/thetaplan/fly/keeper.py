@@ -34,6 +34,7 @@ class KeeperParams:
     lag_stop: float = 1.5  # d₁, m: lag at which the clock stops
     stale_s: float = 0.6  # s: a state older than this stops the clock
     lost_s: float = 3.0  # s: a vehicle not heard for this long is lost
+    max_step_s: float = 0.25  # s: the clock never jumps further in one step (a late batch of states)
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,6 @@ class FormationKeeper:
         stale = bool(np.any(ages[alive] > self.params.stale_s))
         lag = along_track_lag(slot, velocity, positions)[alive]
         self.rate = 0.0 if stale else clock_rate(lag, self.params)
-        self.tau = min(self.tau + self.rate * dt, self.reference.duration)
+        self.tau = min(self.tau + self.rate * min(dt, self.params.max_step_s), self.reference.duration)
         p, v, a = self.reference.sample(self.tau)
         return Targets(p, v * self.rate, a * self.rate**2)

@@ -27,7 +27,12 @@ class LinkedVehicle:
 
     @classmethod
     def connect(cls, url: str, name: str, timeout: float, tlog: Path | None = None) -> "LinkedVehicle":
-        return cls(Vehicle.connect(url, timeout=timeout, name=name), url, tlog)
+        vehicle = Vehicle.connect(url, timeout=timeout, name=name)
+        try:
+            return cls(vehicle, url, tlog)
+        except BaseException:
+            vehicle.close()
+            raise
 
     def close(self) -> None:
         self.vehicle.close()
@@ -96,6 +101,14 @@ class LinkedVehicle:
     def _timesync(self, msg) -> None:
         if msg.get_type() == "TIMESYNC" and msg.tc1 != 0 and msg.ts1 > 0:
             self._round_trips.append(time.monotonic_ns() * 1e-9 - msg.ts1 * 1e-9)
+
+    def heartbeat(self) -> None:
+        """A GCS HEARTBEAT now: sent by the control loop on the vehicles' clock, so a ground station whose loop stops
+        (or a SITL sped up beyond the link's once-a-second heartbeat) is seen as lost by FS_GCS_ENABLE."""
+        try:
+            self.vehicle.send("heartbeat_send", mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        except VehicleError:
+            pass
 
     def ping(self) -> None:
         """A TIMESYNC request stamped with the ground station's monotonic clock; the answer gives the round trip."""

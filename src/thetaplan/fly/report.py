@@ -116,8 +116,8 @@ def _csv(samples) -> str:
 
 
 def report_paths(out: Path, names: list[str]) -> list[Path]:
-    """The files :func:`write_report` writes (checked before the flight)."""
-    return [out / f"{name}.csv" for name in names] + [out / "report.json"]
+    """The files a flight writes into ``out``: :func:`write_report`'s and the tlogs (checked before the flight)."""
+    return [out / f"{name}.{kind}" for name in names for kind in ("csv", "tlog")] + [out / "report.json"]
 
 
 def write_report(out: Path, log: FlightLog, report: dict) -> list[Path]:

@@ -25,6 +25,7 @@ from thetaplan.simulate.trajectory import TrajectoryParams
 
 CMD_DO_CHANGE_SPEED = 178
 PHASES = ("takeoff", "gathering", "path", "arrived", "end", "abort", "landed", "lost")
+MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
 FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node (mission.mission_items)
 
 
@@ -49,7 +50,6 @@ class FlyOptions:
     settle_s: float = 2.0  # s holding the targets before the end
     takeoff_timeout_s: float = 90.0
     end_timeout_s: float = 240.0
-    wall_silence_s: float = 5.0  # s of the ground station's clock with no state from a vehicle: lost
     poll_s: float = 0.003  # s of the ground station's clock between two reads of the vehicles' states
 
 
@@ -121,34 +121,42 @@ class Flight:
         self.velocity = np.zeros((n, 3))
         self.target = self.paths[:, 0, :].copy()
         self.ages = np.zeros(n)
-        self._rel = np.full(n, np.nan)  # vehicle time since the take-off command, s
-        self._t0 = np.full(n, np.nan)
-        self._heard = np.full(n, time.monotonic())
-        self.now = 0.0
+        self._last = np.full(n, np.nan)  # each vehicle's clock in its newest state, s
+        self._base = np.full(n, np.nan)  # each vehicle's clock at the common clock's now
+        self._heard = np.full(n, time.monotonic())  # when its newest state arrived (ground station clock)
+        self._rate = np.ones(n)  # its clock's rate against the ground station's (1 for real vehicles; SITL's speed-up)
+        self.now = 0.0  # the common clock, s since the first state
 
     # --- telemetry ---------------------------------------------------------------------------------------------
 
     def poll(self) -> None:
-        """Read every vehicle's newest state: positions, the common clock (the freshest vehicle's) and link ages."""
+        """Read every vehicle's newest state; advance the common clock by the least progress of the vehicles'
+        clocks (no vehicle is ever behind it, whatever their clock rates); the age of each state."""
         wall = time.monotonic()
         for i, v in enumerate(self.vehicles):
             s: State | None = v.state()
-            if s is None:
+            if s is None or not (math.isnan(self._last[i]) or s.time_s > self._last[i]):
                 continue
-            if math.isnan(self._t0[i]):
-                self._t0[i] = s.time_s - self.now  # its clock aligned with the common clock when first heard
-            rel = s.time_s - self._t0[i]
-            if math.isnan(self._rel[i]) or rel > self._rel[i]:  # a newer state
-                self._rel[i], self._heard[i] = rel, s.received_s
-                self.position[i] = local_position(s, self.frame, float(self.homes_z[i]))
-                self.velocity[i] = local_from_ned(np.array(s.velocity_ned), self.plan.scenario.axes)
-        self.now = float(np.nanmax(self._rel)) if np.any(np.isfinite(self._rel)) else self.now
-        self.ages = np.where(np.isfinite(self._rel), self.now - self._rel, np.inf)
-        self.ages = np.maximum(self.ages, np.where(wall - self._heard > self.options.wall_silence_s, np.inf, 0.0))
+            if math.isnan(self._last[i]):
+                self._base[i] = s.time_s
+            elif s.received_s - self._heard[i] > 0.05:
+                measured = (s.time_s - self._last[i]) / (s.received_s - self._heard[i])
+                self._rate[i] = 0.8 * self._rate[i] + 0.2 * measured
+            self._last[i], self._heard[i] = s.time_s, s.received_s
+            self.position[i] = local_position(s, self.frame, float(self.homes_z[i]))
+            self.velocity[i] = local_from_ned(np.array(s.velocity_ned), self.plan.scenario.axes)
+        heard = self.alive & np.isfinite(self._last)
+        if heard.any():
+            dt = float(np.min((self._last - self._base)[heard]))
+            if dt > 0:
+                self.now += dt
+                self._base = self._base + dt
+        self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._rate, np.inf)
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
             self.log.lost.append(self.names[i])
             self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {self.options.keeper.lost_s:g} s)")
+            self._base = np.where(np.isfinite(self._last), self._last, self._base)  # the others' lead is dropped
 
     def clearance(self) -> np.ndarray:
         """Each UAV's surface clearance to the nearest obstacle now (exact), m ``(N,)``; the UAV radius included."""
@@ -210,20 +218,39 @@ class Flight:
 
     def _tick(self, each: Callable[[], None] | None = None) -> None:
         """Wait for the next control period of the vehicles' clock, poll, act, record."""
-        step_end = self.now + 1.0 / self.options.keeper.rate_hz
-        wall_start = time.monotonic()
-        while self.now < step_end and time.monotonic() - wall_start < 1.0:
+        period = 1.0 / self.options.keeper.rate_hz
+        start, wall_start = self._last.copy(), time.monotonic()
+        while time.monotonic() - wall_start < MAX_TICK_WALL_S:  # a period of the fastest vehicle's clock
             time.sleep(self.options.poll_s)
             self.poll()
+            progress = (self._last - start)[self.alive & np.isfinite(start)]
+            if progress.size and progress.max() >= period:
+                break
+        for i in np.nonzero(self.alive)[0]:  # the ground station's heartbeat, on the vehicles' clock (docs/fly.md)
+            self.vehicles[i].heartbeat()
         if int(self.now) != int(self.now - 1.0 / self.options.keeper.rate_hz):  # once a second: the round trip
             for i in np.nonzero(self.alive)[0]:
                 self.vehicles[i].ping()
+        self._watch_modes()
         if each is not None:
             each()
         self.record()
         reason = self.breach()
         if reason and self.phase not in ("abort", "end", "landed"):
             raise FlightAbort(reason)
+
+    def _watch_modes(self) -> None:
+        """A vehicle that left GUIDED on its own (its failsafe: GCS loss, fence, battery) is left to it: reported and
+        no longer commanded; the flight aborts."""
+        if self.phase not in ("takeoff", "gathering", "path", "arrived"):
+            return
+        for i in np.nonzero(self.alive)[0]:
+            state = self.vehicles[i].state()
+            if state is not None and state.mode and state.mode != "GUIDED":
+                self.alive[i] = False
+                self.log.lost.append(self.names[i])
+                self.log.event(self.now, f"{self.names[i]} switched to {state.mode} on its own (its failsafe): "
+                                         "left to it")
 
     def _gathered(self) -> bool:
         near = np.linalg.norm(self.position - self.paths[:, 0, :], axis=1) <= self.options.at_start

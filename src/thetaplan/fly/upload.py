@@ -5,14 +5,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from thetaplan.autopilot.link import fence_items
 from thetaplan.export.base import ExportOptions
-from thetaplan.export.mission import FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, Mission, MissionItem, plan_missions
+from thetaplan.export.mission import FRAME_GLOBAL, Mission, MissionItem, plan_missions
 from thetaplan.export.qgcplan import geofence
 from thetaplan.geodesy import LocalFrame
 
-CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001  # param1: the polygon's vertex count
-CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
-CMD_NAV_FENCE_CIRCLE_EXCLUSION = 5004  # param1: radius, m
 CMD_NAV_HOME = 16  # item 0 of a mission is home, a NAV_WAYPOINT the autopilot replaces with its own
 
 
@@ -26,19 +24,6 @@ class Upload:
     planned: Mission
 
 
-def fence_items(fence: dict) -> list[MissionItem]:
-    """A ``.plan`` ``geoFence`` object as MAVLink fence items (MAV_MISSION_TYPE_FENCE, frame GLOBAL)."""
-    items = []
-    for polygon in fence["polygons"]:
-        command = CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if polygon["inclusion"] else CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
-        count = float(len(polygon["polygon"]))
-        items += [MissionItem(command, FRAME_GLOBAL, (count, 0.0, 0.0, 0.0, lat, lon, 0.0)) for lat, lon in polygon["polygon"]]
-    for circle in fence["circles"]:
-        (lat, lon), radius = circle["circle"]["center"], circle["circle"]["radius"]
-        items.append(MissionItem(CMD_NAV_FENCE_CIRCLE_EXCLUSION, FRAME_GLOBAL, (float(radius), 0.0, 0.0, 0.0, lat, lon, 0.0)))
-    return items
-
-
 def uploads(plan, frame: LocalFrame, options: ExportOptions) -> list[Upload]:
     """Every UAV's mission and fence, as ``thetaplan export --format plan`` writes them."""
     inflate = plan.scenario.formation.uav_radius + options.margin
@@ -49,5 +34,3 @@ def uploads(plan, frame: LocalFrame, options: ExportOptions) -> list[Upload]:
         out.append(Upload(name, [home, *mission.items], fence_items(geofence(plan, frame, mission.flown, inflate)), mission))
     return out
 
-
-__all__ = ["FRAME_GLOBAL_RELATIVE_ALT", "Upload", "fence_items", "uploads"]

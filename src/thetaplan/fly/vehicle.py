@@ -58,6 +58,8 @@ class FlightVehicle(Protocol):
 
     def start_mission_at(self, seq: int) -> bool: ...  # AUTO from item ``seq``, acknowledged
 
+    def heartbeat(self) -> None: ...  # the ground station's HEARTBEAT (what FS_GCS_ENABLE watches)
+
     def ping(self) -> None: ...  # a TIMESYNC request: its answer measures the link's round trip
 
     def link_stats(self) -> dict: ...  # {"received", "lost", "round_trip_s"}: MAVLink sequence numbers, TIMESYNC
