@@ -126,10 +126,11 @@ class _Expect:
 class Vehicle:
     """A MAVLink vehicle: ``with Vehicle.connect("tcp:127.0.0.1:5760") as v: v.wait_ready(); v.arm()``."""
 
-    def __init__(self, connection, name: str = "vehicle", source_system: int = 255):
+    def __init__(self, connection, name: str = "vehicle", source_system: int = 255, heartbeat_period: float = 1.0):
         self.conn = connection
         self.name = name
         self.source_system = source_system
+        self.heartbeat_period = heartbeat_period  # s between GCS HEARTBEATs (shorter for a SITL sped up)
         self.target_system = 0
         self.target_component = 0
         self.latest: dict[str, object] = {}
@@ -146,7 +147,7 @@ class Vehicle:
     # --- connection --------------------------------------------------------------------------------------------
     @classmethod
     def connect(cls, url: str, timeout: float = 60.0, name: str = "vehicle", source_system: int = 255,
-                alive: Callable[[], bool] | None = None) -> Vehicle:
+                alive: Callable[[], bool] | None = None, heartbeat_period: float = 1.0) -> Vehicle:
         """Connect (pymavlink URL: ``tcp:host:port``, ``udpin:...``, a serial device ...), retrying until
         ``timeout`` while ``alive()`` (e.g. the SITL process) holds, and wait for the vehicle's HEARTBEAT."""
         deadline = time.monotonic() + timeout
@@ -159,7 +160,7 @@ class Vehicle:
                 if time.monotonic() > deadline or (alive is not None and not alive()):
                     raise VehicleError(f"{name}: cannot connect to {url}: {exc}") from exc
                 time.sleep(0.2)
-        vehicle = cls(connection, name, source_system)
+        vehicle = cls(connection, name, source_system, heartbeat_period)
         try:
             vehicle._start(max(1.0, deadline - time.monotonic()))
         except BaseException:
@@ -215,7 +216,7 @@ class Vehicle:
             listener(msg)
 
     def _beat(self) -> None:
-        while not self._closed.wait(1.0):
+        while not self._closed.wait(self.heartbeat_period):
             try:
                 self.send("heartbeat_send", mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             except OSError:

@@ -12,6 +12,7 @@ from thetaplan.autopilot.link import FENCE, MISSION, Vehicle, VehicleError, mavl
 from thetaplan.fly.vehicle import State
 
 TELEMETRY_HZ = 20.0  # GLOBAL_POSITION_INT per second of the vehicle's clock
+HEARTBEAT_PERIOD_S = 0.2  # GCS HEARTBEAT between blocking commands: FS_GCS_TIMEOUT (5 s) holds for SITL up to 25×
 
 
 class LinkedVehicle:
@@ -27,7 +28,7 @@ class LinkedVehicle:
 
     @classmethod
     def connect(cls, url: str, name: str, timeout: float, tlog: Path | None = None) -> "LinkedVehicle":
-        vehicle = Vehicle.connect(url, timeout=timeout, name=name)
+        vehicle = Vehicle.connect(url, timeout=timeout, name=name, heartbeat_period=HEARTBEAT_PERIOD_S)
         try:
             return cls(vehicle, url, tlog)
         except BaseException:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -101,6 +102,21 @@ def abort_item(end: str, path_nodes: int, passed: int) -> int:
     return FIRST_PATH_ITEM + passed + 1 if passed < last else end_item(path_nodes)
 
 
+class ClockRate:
+    """A clock's rate against the ground station's over the last ``window`` s of the latter (1 for a real vehicle,
+    the achieved speed-up for SITL, which varies with the load of the machine)."""
+
+    def __init__(self, window: float = 2.0):
+        self.window, self.samples = window, deque()
+
+    def rate(self, wall: float, clock: float) -> float:
+        self.samples.append((wall, clock))
+        while len(self.samples) > 2 and wall - self.samples[1][0] >= self.window:
+            self.samples.popleft()
+        (w0, c0) = self.samples[0]
+        return (clock - c0) / (wall - w0) if wall - w0 > 0.2 else 1.0
+
+
 class Flight:
     """The ground station's side of one flight (built by :func:`thetaplan.fly.fly`)."""
 
@@ -126,6 +142,8 @@ class Flight:
         self._heard = np.full(n, time.monotonic())  # when its newest state arrived (ground station clock)
         self._rate = np.ones(n)  # its clock's rate against the ground station's (1 for real vehicles; SITL's speed-up)
         self.now = 0.0  # the common clock, s since the first state
+        self._history = [ClockRate() for _ in range(n)]
+        self._clock_history, self._clock_rate = ClockRate(), 1.0  # the common clock's rate
 
     # --- telemetry ---------------------------------------------------------------------------------------------
 
@@ -139,10 +157,8 @@ class Flight:
                 continue
             if math.isnan(self._last[i]):
                 self._base[i] = s.time_s
-            elif s.received_s - self._heard[i] > 0.05:
-                measured = (s.time_s - self._last[i]) / (s.received_s - self._heard[i])
-                self._rate[i] = 0.8 * self._rate[i] + 0.2 * measured
             self._last[i], self._heard[i] = s.time_s, s.received_s
+            self._rate[i] = self._history[i].rate(s.received_s, s.time_s)
             self.position[i] = local_position(s, self.frame, float(self.homes_z[i]))
             self.velocity[i] = local_from_ned(np.array(s.velocity_ned), self.plan.scenario.axes)
         heard = self.alive & np.isfinite(self._last)
@@ -151,12 +167,17 @@ class Flight:
             if dt > 0:
                 self.now += dt
                 self._base = self._base + dt
+                self._clock_rate = self._clock_history.rate(wall, self.now)
         self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._rate, np.inf)
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
             self.log.lost.append(self.names[i])
             self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {self.options.keeper.lost_s:g} s)")
             self._base = np.where(np.isfinite(self._last), self._last, self._base)  # the others' lead is dropped
+
+    def now_positions(self) -> np.ndarray:
+        """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age."""
+        return self.position + self.velocity * np.where(np.isfinite(self.ages), self.ages, 0.0)[:, None]
 
     def clearance(self) -> np.ndarray:
         """Each UAV's surface clearance to the nearest obstacle now (exact), m ``(N,)``; the UAV radius included."""
@@ -168,10 +189,11 @@ class Flight:
         """Log every vehicle's sample now and refresh the live view."""
         tau = self.keeper.tau
         slot = self.reference.sample(tau)[0] if self.phase in ("path", "arrived") else self.target
-        formation = np.linalg.norm(formation_errors(self.position[self.alive], slot[self.alive]), axis=1)
+        here = self.now_positions()
+        formation = np.linalg.norm(formation_errors(here[self.alive], slot[self.alive]), axis=1)
         errors = np.full(len(self.vehicles), np.nan)
         errors[self.alive] = formation
-        tracking = np.linalg.norm(self.position - slot, axis=1)
+        tracking = np.linalg.norm(here - slot, axis=1)
         clearance = self.clearance()
         for i, samples in enumerate(self.log.samples):  # every UAV every tick: the rows line up in time
             samples.append(Sample(self.now, self.phase, tau, self.position[i].copy(), self.velocity[i].copy(),
@@ -199,7 +221,9 @@ class Flight:
         """GUIDED position + velocity + acceleration targets to every vehicle that answers."""
         axes = self.plan.scenario.axes
         geo = self.frame.to_geodetic(position)
-        v_ned, a_ned = ned_from_local(velocity, axes), ned_from_local(acceleration, axes)
+        # feed-forward in each vehicle's own time: a SITL running faster than the common clock gets it slower
+        scale = np.clip(self._clock_rate / self._rate, 0.5, 2.0)[:, None]
+        v_ned, a_ned = ned_from_local(velocity * scale, axes), ned_from_local(acceleration * scale**2, axes)
         self.target = position.copy()
         for i in np.nonzero(self.alive)[0]:
             self.vehicles[i].guided_target(float(geo[i, 0]), float(geo[i, 1]), float(geo[i, 2] - self.homes_z[i]),
@@ -287,7 +311,7 @@ class Flight:
 
         def step() -> None:
             nonlocal last
-            targets = k.step(self.now - last, self.position, self.ages, self.alive)
+            targets = k.step(self.now - last, self.now_positions(), self.ages, self.alive)
             last = self.now
             self.send_targets(targets.position, targets.velocity, targets.acceleration)
             self._note_arrivals()
