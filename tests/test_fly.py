@@ -14,10 +14,10 @@ from thetaplan.fly.params import required_parameters
 from thetaplan.fly.preflight import refusals
 from thetaplan.fly.session import Flight, FlyOptions, abort_item, end_item, run_flight
 from thetaplan.fly.upload import uploads
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import MissionSpec
 from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import parse_scenario
+from thetaplan.site.load import parse_scenario
 
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
 
@@ -26,7 +26,7 @@ DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 
 def plan(bridge):
     made = make_plan(bridge, PlannerSettings.resolve(bridge), DETOUR, np.array([10.0]), 2, 0.0, "max_iterations")
     made = made.with_mission(MissionSpec())
-    assert made.feasible and made.mission.feasible
+    assert made.feasible and made.mission_certificate.feasible
     return made
 
 

@@ -1043,15 +1043,15 @@ def fly_command(
         raise InputError(None, "--scenario", "give the site flown at (--scenario SITE): a plan is only flown "
                          "where it was certified")
     flight_plan = _read_plan_for(plan_file, scenario)
-    if flight_plan.mission is None and flight_plan.feasible:
+    if flight_plan.mission_certificate is None and flight_plan.feasible:
         flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
-    if flight_plan.mission.spec.firmware != "ardupilot":
+    if flight_plan.mission_certificate is not None and flight_plan.mission_certificate.spec.firmware != "ardupilot":
         raise InputError(plan_file, "mission.firmware", "fly flies ArduPilot Copter only (the plan's missions are "
-                         f"for {flight_plan.mission.spec.firmware})")
+                         f"for {flight_plan.mission_certificate.spec.firmware})")
     if not check:
         check_folder(out, "--out")
         check_targets(report_paths(out, flight_plan.names), "--out", inputs=(plan_file, scenario))
-    from thetaplan.scenario import load_scenario
+    from thetaplan.site.load import load_scenario
 
     code = run(flight_plan, load_scenario(scenario), connect, out, check, set_params, home_tolerance, abort_on,
                timeout, console, err_console)

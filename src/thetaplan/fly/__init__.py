@@ -18,8 +18,8 @@ from thetaplan.fly.report import flight_report
 from thetaplan.fly.session import AbortLimits, Flight, FlightLog, FlyOptions, run_flight
 from thetaplan.fly.upload import uploads
 from thetaplan.fly.vehicle import FlightVehicle
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import site_digest
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.plans import site_digest
 
 __all__ = ["AbortLimits", "Check", "FlyOptions", "PreflightOptions", "fly", "mission_options", "preflight", "upload"]
 
@@ -36,7 +36,7 @@ class PreflightOptions:
 
 def mission_options(plan) -> ExportOptions:
     """The export options of the plan's certified mission (relative altitudes)."""
-    spec = plan.mission.spec
+    spec = plan.mission_certificate.spec
     return ExportOptions(spec.end, spec.firmware, spec.rtl_alt, spec.speed, spec.margin, spec.separation_margin)
 
 

@@ -12,7 +12,7 @@ from typing import Literal
 
 from thetaplan.export.base import ExportOptions
 from thetaplan.export.qgcplan import firmware_note
-from thetaplan.planner import Plan
+from thetaplan.plans import Plan
 
 # FENCE_TYPE bits: 1 maximum altitude, 2 circle about home, 4 polygons (inclusion and exclusion), 8 minimum altitude.
 FENCE_ALT_MAX_BIT, FENCE_POLYGON_BIT = 1, 4

@@ -15,7 +15,7 @@ import numpy as np
 
 from thetaplan.fly.params import Requirement
 from thetaplan.fly.vehicle import FlightVehicle, local_position
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 
 ARDUPILOT_AUTOPILOT = 3  # MAV_AUTOPILOT_ARDUPILOTMEGA
 MULTIROTOR_TYPES = frozenset({2, 3, 4, 13, 14, 15})  # MAV_TYPE quad, coaxial, heli, hexa, octo, tricopter
@@ -39,7 +39,7 @@ def plan_checks(plan, digest: str | None, site_digest: str) -> list[Check]:
     names = plan.names
     rows = [Check("path certificate", "plan", plan.feasible,
                   "collision-free" if plan.feasible else plan.certificate.describe(names))]
-    m = plan.mission
+    m = plan.mission_certificate
     rows.append(Check("mission certificate", "plan", m is not None and m.feasible,
                       "no mission in the plan" if m is None else
                       f"end {m.spec.end}, clearance {m.clearance:.2f} m, separation {m.separation.distance:.2f} m"

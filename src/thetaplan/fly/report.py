@@ -77,7 +77,7 @@ def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str
             "max_link_age_s": _max(age),
             "link": link[n] if n < len(link) else {},
         })
-    m = plan.mission
+    m = plan.mission_certificate
     r = plan.scenario.formation.uav_radius
     min_clear = float(np.nanmin(clear)) if np.any(np.isfinite(clear)) else None
     return {

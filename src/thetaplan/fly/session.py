@@ -21,7 +21,7 @@ import numpy as np
 from thetaplan.certificate import segment_clearances
 from thetaplan.fly.keeper import FormationKeeper, FormationReference, KeeperParams, formation_errors
 from thetaplan.fly.vehicle import FlightVehicle, State, local_from_ned, local_position, ned_from_local
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 from thetaplan.simulate.trajectory import TrajectoryParams
 
 CMD_DO_CHANGE_SPEED = 178
@@ -338,7 +338,7 @@ class Flight:
     def finish(self, seq_of: Callable[[int], int], phase: str) -> None:
         """Every vehicle that answers to AUTO from its item ``seq_of(i)`` at the mission's speed; wait for landing."""
         self.phase = phase
-        speeds = self.plan.mission and _mission_speeds(self.plan)
+        speeds = self.plan.mission_certificate and _mission_speeds(self.plan)
         for i in np.nonzero(self.alive)[0]:
             v = self.vehicles[i]
             v.command_long(CMD_DO_CHANGE_SPEED, 1, float(speeds[i]), -1, 0, 0, 0, 0)
@@ -371,12 +371,12 @@ class FlightAbort(Exception):
 def _mission_speeds(plan) -> np.ndarray:
     from thetaplan.mission import uav_speeds
 
-    return uav_speeds(plan.paths, plan.mission.spec.speed)
+    return uav_speeds(plan.paths, plan.mission_certificate.spec.speed)
 
 
 def run_flight(flight: Flight) -> FlightLog:
     """Take-off to landing; an abort (Ctrl-C, a limit, a lost vehicle) brakes and takes the certified way home."""
-    log, end = flight.log, flight.plan.mission.spec.end
+    log, end = flight.log, flight.plan.mission_certificate.spec.end
     nodes = len(flight.paths[0])
     try:
         try:

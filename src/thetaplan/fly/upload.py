@@ -9,7 +9,7 @@ from thetaplan.autopilot.link import fence_items
 from thetaplan.export.base import ExportOptions
 from thetaplan.export.mission import FRAME_GLOBAL, Mission, MissionItem, plan_missions
 from thetaplan.export.qgcplan import geofence
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 
 CMD_NAV_HOME = 16  # item 0 of a mission is home, a NAV_WAYPOINT the autopilot replaces with its own
 

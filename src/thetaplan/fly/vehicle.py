@@ -9,7 +9,7 @@ from typing import Protocol, Sequence
 
 import numpy as np
 
-from thetaplan.geodesy import LocalFrame
+from thetaplan.site.geodesy import LocalFrame
 
 
 @dataclass(frozen=True)
