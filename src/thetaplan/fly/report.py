@@ -15,6 +15,7 @@ from thetaplan.certificate import clearances
 from thetaplan.fly.session import FlightLog
 from thetaplan.simulate.metrics import pair_distances
 
+AIRBORNE_M = 1.0  # m above home: every UAV at least this high counts as airborne (on the ground SITL's GPS drifts)
 CSV_COLUMNS = ("t_s", "phase", "tau_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "target_x_m",
                "target_y_m", "target_z_m", "formation_error_m", "tracking_error_m", "clearance_m", "link_age_s")
 
@@ -60,6 +61,9 @@ def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str
     clear = clearances(polylines, plan.scenario).min(axis=(1, 2)) if polylines.shape[1] > 1 else \
         np.full(len(log.names), np.nan)
     separation = float(pair_distances(positions[flying]).min()) if flying.any() and len(log.names) > 1 else None
+    homes_z = plan.scenario.ground_height(plan.paths[:, 0, :2])
+    airborne = np.all(positions[..., 2] - homes_z >= AIRBORNE_M, axis=1)
+    separation_air = float(pair_distances(positions[airborne]).min()) if airborne.any() and len(log.names) > 1 else None
     arrivals = [a for a in log.arrival if a is not None]
     uavs = []
     for n, name in enumerate(log.names):
@@ -88,6 +92,7 @@ def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str
         "formation_error_max": max((u["max_formation_error"] or 0.0) for u in uavs),
         "arrival_time_spread": float(np.ptp(arrivals)) if len(arrivals) == len(log.names) else None,
         "min_inter_uav_distance": separation,
+        "min_inter_uav_distance_airborne": separation_air,
         "min_obstacle_clearance": min_clear,
         "collision_free": bool(min_clear is not None and min_clear >= r and (separation is None or separation >= 2 * r)),
         "planned_path_duration_s": reference.duration,
