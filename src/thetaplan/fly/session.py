@@ -25,7 +25,6 @@ from thetaplan.site.geodesy import LocalFrame
 from thetaplan.simulate.trajectory import TrajectoryParams
 
 CMD_DO_CHANGE_SPEED = 178
-PHASES = ("takeoff", "gathering", "path", "arrived", "end", "abort", "landed", "lost")
 MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
 FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node (mission.mission_items)
 
@@ -231,7 +230,8 @@ class Flight:
 
     def _wait(self, done: Callable[[], bool], timeout: float, what: str,
               each: Callable[[], None] | None = None) -> None:
-        """Poll and log until ``done()`` or ``timeout`` s of the vehicles' clock pass (RuntimeError naming ``what``)."""
+        """Poll and log until ``done()``; :class:`FlightAbort` naming ``what`` after ``timeout`` s of the common clock,
+        or when a vehicle is lost before the end."""
         start = self.now
         while not done():
             if self.now - start > timeout:
@@ -338,7 +338,7 @@ class Flight:
     def finish(self, seq_of: Callable[[int], int], phase: str) -> None:
         """Every vehicle that answers to AUTO from its item ``seq_of(i)`` at the mission's speed; wait for landing."""
         self.phase = phase
-        speeds = self.plan.mission_certificate and _mission_speeds(self.plan)
+        speeds = _mission_speeds(self.plan)
         for i in np.nonzero(self.alive)[0]:
             v = self.vehicles[i]
             v.command_long(CMD_DO_CHANGE_SPEED, 1, float(speeds[i]), -1, 0, 0, 0, 0)
@@ -384,8 +384,12 @@ def run_flight(flight: Flight) -> FlightLog:
             flight.fly_path()
         except KeyboardInterrupt:
             raise FlightAbort("Ctrl-C") from None
-        flight.finish(lambda i: end_item(nodes), "end")
-        log.outcome = "completed"
+        try:
+            flight.finish(lambda i: end_item(nodes), "end")
+            log.outcome = "completed"
+        except KeyboardInterrupt:
+            log.event(flight.now, "Ctrl-C during the end: the vehicles fly their certified end on their own")
+            log.outcome = "not watched to the landing (Ctrl-C during the end)"
     except FlightAbort as why:
         log.event(flight.now, f"abort: {why}")
         log.outcome = f"aborted: {why}"
