@@ -1,10 +1,15 @@
 """``thetaplan fly`` against fake vehicles (tests/fakevehicle.py): pre-flight refusals before anything is armed, the
 formation keeper's clock law, the flight's phases and aborts. The real autopilot: tests/test_fly_sitl.py."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from fakevehicle import FakeVehicle
+from thetaplan.cli import app
 from thetaplan.errors import InputError
 from thetaplan.fly import PreflightOptions, mission_options, preflight, upload
 from thetaplan.fly.command import abort_limits
@@ -244,3 +249,48 @@ def test_an_abort_limit_stops_the_flight(plan, frame):
     flight, log = _fly(plan, frame, vehicles, limits=AbortLimits(clearance=50.0))
     assert log.outcome.startswith("aborted: uav1 clearance") and "< 50 m" in log.outcome
     assert all(("mode", "LAND") in v.commands for v in vehicles)  # before the path: straight down over home
+
+
+def test_the_report_files_of_a_fake_flight(plan, frame, tmp_path):
+    from thetaplan.fly.keeper import FormationReference
+    from thetaplan.fly.report import flight_report, report_paths, write_report
+
+    vehicles = ready(plan, frame)
+    flight, log = _fly(plan, frame, vehicles)
+    report = flight_report(plan, log, flight.reference, [v.link_stats() for v in vehicles])
+    written = write_report(tmp_path, log, report, plan, FormationReference(plan.paths))
+    assert sorted(written) == sorted(p for p in report_paths(tmp_path, plan.names) if p.suffix != ".tlog")
+    header = (tmp_path / "uav1.csv").read_text().splitlines()[0]
+    assert header.startswith("t_s,phase,tau_s,x_m,y_m,z_m") and header.endswith("clearance_m,link_age_s")
+    saved = json.loads((tmp_path / "report.json").read_text())
+    assert saved["outcome"] == "completed" and saved["planned_mission"]["min_separation"] == pytest.approx(3.0)
+    assert saved["min_inter_uav_distance_airborne"] >= 3.0 - 0.05  # the fake tracks its slots to centimetres
+
+
+# --- the command line without vehicles ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def plan_file(plan, tmp_path_factory):
+    return plan.write(tmp_path_factory.mktemp("plan") / "detour.json")
+
+
+BRIDGE = str(Path(__file__).parent.parent / "src" / "thetaplan" / "data" / "bridge.yaml")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--connect", "tcp:127.0.0.1:9"], "error: --connect: 1 vehicles given, the plan has 3 UAVs"),
+    (["--connect", "a", "--connect", "b", "--connect", "c", "--abort-on", "speed=3"], "--abort-on: unknown limit"),
+])
+def test_fly_refuses_bad_command_lines_with_one_line(plan_file, args, message):
+    result = CliRunner().invoke(app, ["fly", str(plan_file), "--scenario", BRIDGE, *args])
+    assert result.exit_code == 2 and message in result.output and "Traceback" not in result.output
+    result = CliRunner().invoke(app, ["fly", str(plan_file), "--connect", "tcp:127.0.0.1:9"])
+    assert result.exit_code == 2 and "--scenario: give the site flown at" in result.output
+
+
+def test_fly_check_refuses_vehicles_that_do_not_answer(plan_file):
+    urls = [a for port in (9, 9, 9) for a in ("--connect", f"tcp:127.0.0.1:{port}")]
+    result = CliRunner().invoke(app, ["fly", str(plan_file), "--scenario", BRIDGE, "--check", "--timeout", "1", *urls])
+    assert result.exit_code == 3
+    assert "refused: uav1: heartbeat: tcp:127.0.0.1:9:" in result.output and "nothing was armed" in result.output

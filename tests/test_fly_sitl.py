@@ -95,7 +95,7 @@ def _fly(plan, fleet, tmp_path, show=None, urls=None):
         rows = preflight(plan, vehicles, plan.scenario, PreflightOptions(set_params=True, ready_timeout=120))
         assert not refusals(rows), refusals(rows)
         assert all(r.ok for r in upload(plan, vehicles)), upload(plan, vehicles)
-        return fly(plan, vehicles, FlyOptions(), show)
+        return fly(plan, vehicles, FlyOptions(), show)[:2]
     finally:
         _close(vehicles)
 

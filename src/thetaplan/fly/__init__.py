@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from thetaplan.export.base import ExportOptions
+from thetaplan.fly.keeper import FormationReference
 from thetaplan.fly.params import required_parameters
 from thetaplan.fly.preflight import Check, plan_checks, refusals, vehicle_checks
 from thetaplan.fly.report import flight_report
@@ -70,9 +71,9 @@ def upload(plan, vehicles: list[FlightVehicle]) -> list[Check]:
 
 
 def fly(plan, vehicles: list[FlightVehicle], options: FlyOptions = FlyOptions(),
-        show: Callable[[Flight], None] | None = None) -> tuple[FlightLog, dict]:
-    """Take-off to landing (checks and upload done before); the log and the report."""
+        show: Callable[[Flight], None] | None = None) -> tuple[FlightLog, dict, FormationReference]:
+    """Take-off to landing (checks and upload done before); the log, the report and the reference flown."""
     flight = Flight(plan, vehicles, LocalFrame.of(plan.scenario), options, show)
     log = run_flight(flight)
     stats = [v.link_stats() for v in vehicles]
-    return log, flight_report(plan, log, flight.reference, stats)
+    return log, flight_report(plan, log, flight.reference, stats), flight.reference

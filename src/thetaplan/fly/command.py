@@ -104,8 +104,8 @@ def run(plan, scenario, urls: list[str], out: Path, check: bool, set_params: boo
         if check:
             return 0
         with LiveView(console) as view:
-            log, report = fly(plan, vehicles, FlyOptions(limits=limits), view)
-        written = write_report(out, log, report)
+            log, report, reference = fly(plan, vehicles, FlyOptions(limits=limits), view)
+        written = write_report(out, log, report, plan, reference)
     console.print(summary_table(report))
     for path in written:
         console.print(literal(str(path)), highlight=False)

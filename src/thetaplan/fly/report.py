@@ -13,7 +13,11 @@ from scipy.spatial import cKDTree
 from thetaplan.atomic import all_or_nothing, write_text_atomic
 from thetaplan.certificate import clearances
 from thetaplan.fly.session import FlightLog
+from thetaplan.simulate.figures import FIGURES, write_figures
+from thetaplan.simulate.link import LinkSchedule
 from thetaplan.simulate.metrics import pair_distances
+from thetaplan.simulate.run import Flight as SimFlight, SimParams
+from thetaplan.simulate.trajectory import ARRIVED, CLIMBING, IN_FORMATION
 
 AIRBORNE_M = 1.0  # m above home: every UAV at least this high counts as airborne (on the ground SITL's GPS drifts)
 CSV_COLUMNS = ("t_s", "phase", "tau_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "target_x_m",
@@ -120,17 +124,43 @@ def _csv(samples) -> str:
     return "\n".join(lines) + "\n"
 
 
+SIM_PHASES = {"takeoff": CLIMBING, "gathering": CLIMBING, "path": IN_FORMATION, "arrived": ARRIVED}
+
+
+def as_simulated_flight(plan, log: FlightLog, reference) -> SimFlight | None:
+    """The formation part of the flight (take-off to the targets) as ``simulate``'s :class:`Flight`, for its figures:
+    planned = the targets sent, flown = the positions received, at the ticks (None before two ticks)."""
+    rows = [k for k, s in enumerate(log.samples[0]) if s.phase in SIM_PHASES]
+    if len(rows) < 2:
+        return None
+    pick = lambda key: np.stack([[getattr(samples[k], key) for samples in log.samples] for k in rows])  # noqa: E731
+    flown, planned = pick("position"), pick("target")
+    if not np.all(np.isfinite(flown)):
+        return None
+    link = LinkSchedule(np.zeros((0, 0, 0), dtype=int), 0, 0, np.zeros(0))
+    times = np.array([log.samples[0][k].t for k in rows])
+    phase = np.array([SIM_PHASES[log.samples[0][k].phase] for k in rows])
+    return SimFlight(SimParams(step_hz=1.0, log_hz=1.0), reference.trajectory, plan.scenario.offsets, times, phase,
+                     planned, np.zeros_like(flown), planned, flown, pick("velocity"), flown, link, float("nan"),
+                     float("nan"), 0.0)
+
+
 def report_paths(out: Path, names: list[str]) -> list[Path]:
     """The files a flight writes into ``out``: :func:`write_report`'s and the tlogs (checked before the flight)."""
-    return [out / f"{name}.{kind}" for name in names for kind in ("csv", "tlog")] + [out / "report.json"]
+    return ([out / f"{name}.{kind}" for name in names for kind in ("csv", "tlog")] + [out / "report.json"]
+            + [out / name for name in FIGURES])
 
 
-def write_report(out: Path, log: FlightLog, report: dict) -> list[Path]:
-    """A CSV per vehicle and report.json, each atomically (the tlogs are written while flying)."""
+def write_report(out: Path, log: FlightLog, report: dict, plan=None, reference=None) -> list[Path]:
+    """A CSV per vehicle, report.json and (with ``plan`` and ``reference``) ``simulate``'s figures, each atomically
+    (the tlogs are written while flying)."""
     out.mkdir(parents=True, exist_ok=True)
+    flight = None if plan is None else as_simulated_flight(plan, log, reference)
     with all_or_nothing():
         written = [write_text_atomic(out / f"{name}.csv", _csv(samples)) for name, samples in zip(log.names, log.samples)]
         written.append(write_text_atomic(out / "report.json", json.dumps(_finite(report), indent=1, allow_nan=False) + "\n"))
+        if flight is not None:
+            written += write_figures(flight, plan.scenario, log.names, out)
     return written
 
 
