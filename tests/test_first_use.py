@@ -184,9 +184,10 @@ def test_metre_maps_keep_north_up_unmirrored(bridge):
 def test_pixel_frame_summary_uses_pixels_and_writes_no_mission(spso_plan, tmp_path):
     from pathlib import Path
 
-    from thetaplan.cli import _plan_table, certified_mission, mission_spec
+    from thetaplan.cli import _plan_table
+    from thetaplan.plans import with_certified_missions
 
-    made = certified_mission(spso_plan, mission_spec(None, None, "ardupilot"), False)
+    made = with_certified_missions(spso_plan, MissionSpec(), True)
     assert made.mission_certificate is None
     text = _table_text(_plan_table(made, "spso.yaml", Path("p.json"), 0.0))
     assert "(px horizontally, m vertically)" in text and " m/s" not in text

@@ -255,7 +255,8 @@ def check_mission_options(rtl_alt: Optional[float], margin: Optional[float]) -> 
 
 def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
                  margin: Optional[float] = None):
-    """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
+    """The mission settings of the command line (``end`` None: reverse, until
+    :func:`thetaplan.plans.with_certified_missions` chooses)."""
     from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
 
     if end is not None and end not in ENDS:
@@ -264,22 +265,6 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
     check_mission_options(rtl_alt, margin)
     return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
-
-
-def certified_mission(result, spec, chosen: bool):
-    """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
-    end certified on the site (reverse, land, rtl) is taken."""
-    import dataclasses
-
-    from thetaplan.mission import safe_ends
-    from thetaplan.units import in_pixels
-
-    if in_pixels(result.scenario):
-        return result  # not on Earth: no mission is written or flown (export refuses the site)
-    if not chosen and result.feasible:
-        safe = safe_ends(result.names, result.paths, result.scenario, spec)
-        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
-    return result.with_mission(spec)
 
 
 def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
@@ -374,8 +359,8 @@ def plan(
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
-        result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
-    result = certified_mission(result, spec, end is not None)
+        result = run_plan(site, settings, mission=spec, choose_end=end is None,
+                          progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
     target = keep if keep is not None and not result.feasible else out
     try:
         written = result.write(target)
@@ -572,6 +557,7 @@ def export(
 
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.export import ExportOptions, parse_formats, render, write_files
+    from thetaplan.plans import with_certified_missions
 
     if alt_frame not in ("relative", "terrain", "amsl"):
         raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
@@ -586,7 +572,7 @@ def export(
                         margin if margin is not None or recorded is None else recorded.margin)
     spec = dataclasses.replace(spec, alt_frame=alt_frame)  # the frame written is the frame certified
     _refuse_infeasible(result, plan_file, force)
-    result = certified_mission(result, spec, end is not None or recorded is not None)
+    result = with_certified_missions(result, spec, end is None and recorded is None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
     options = ExportOptions(**dataclasses.asdict(result.mission_certificate.spec))
     files = render(result, names, options, source=f"{plan_file}: site")
@@ -678,6 +664,7 @@ def simulate(
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
     from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.plans import with_certified_missions
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
@@ -689,7 +676,7 @@ def simulate(
     check_targets(output_paths(out), "--out", inputs=(plan_file, scenario))
     flight_plan = _read_plan_for(plan_file, scenario)
     if flight_plan.mission_certificate is None and flight_plan.feasible:  # a plan file without one: the default certified end
-        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+        flight_plan = with_certified_missions(flight_plan, mission_spec(None, None, "ardupilot"), True)
     _check_estimate(flight_estimate(flight_plan, params), max_memory)
     if not flight_plan.feasible:
         warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
@@ -1100,6 +1087,55 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
     output.print(table)
     if not cert.feasible:
         raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
+
+
+# --- fly ---
+
+
+@app.command("fly")
+@reports_input_errors
+def fly_command(
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
+    connect: Annotated[list[str], typer.Option("--connect", "-c", metavar="URL",
+                                               help="MAVLink URL of a vehicle (tcp:HOST:PORT, udp:..., a serial "
+                                                    "device), one per UAV in the plan's order.")],
+    scenario: Annotated[Optional[Path], typer.Option(
+        "--scenario", "-s", help="The site flown at: the plan must have been made for it.")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the logs and the report.")] = Path("flight"),
+    check: Annotated[bool, typer.Option("--check", help="Dry run: the pre-flight checks only, nothing uploaded "
+                                                       "or armed.")] = False,
+    set_params: Annotated[bool, typer.Option("--set-params", help="Set the parameters the flight relies on where "
+                                                                  "they differ (read back after).")] = False,
+    home_tolerance: Annotated[float, typer.Option(min=0.0, max=1000.0, help="Largest distance of a vehicle from "
+                                                  "its planned home, m.")] = 3.0,
+    abort_on: Annotated[Optional[str], typer.Option(metavar="formation=M,clearance=M,link=S",
+                                                    help="Abort the flight beyond these limits.")] = None,
+    timeout: Annotated[float, typer.Option(min=1.0, max=600.0, help="Seconds to wait for each vehicle's "
+                                           "heartbeat.")] = 30.0,
+) -> None:
+    """Fly a certified plan as one formation on ArduPilot vehicles over MAVLink: pre-flight checks, upload,
+    take-off, formation keeping along the certified trajectory, the certified end; logs and a report."""
+    from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.fly.command import report_paths, run
+
+    if scenario is None:
+        raise InputError(None, "--scenario", "give the site flown at (--scenario SITE): a plan is only flown "
+                         "where it was certified")
+    flight_plan = _read_plan_for(plan_file, scenario)
+    if flight_plan.mission_certificate is None and flight_plan.feasible:
+        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+    if flight_plan.mission_certificate is not None and flight_plan.mission_certificate.spec.firmware != "ardupilot":
+        raise InputError(plan_file, "mission.firmware", "fly flies ArduPilot Copter only (the plan's missions are "
+                         f"for {flight_plan.mission_certificate.spec.firmware})")
+    if not check:
+        check_folder(out, "--out")
+        check_targets(report_paths(out, flight_plan.names), "--out", inputs=(plan_file, scenario))
+    from thetaplan.site.load import load_scenario
+
+    code = run(flight_plan, load_scenario(scenario), connect, out, check, set_params, home_tolerance, abort_on,
+               timeout, console, err_console)
+    if code:
+        raise typer.Exit(code)
 
 
 def main() -> None:

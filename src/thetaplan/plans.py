@@ -22,12 +22,13 @@ from thetaplan.atomic import write_text_atomic
 from thetaplan.certificate import Certificate, certify
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
-from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan
+from thetaplan.mission import End, FirmwareName, MissionCertificate, MissionSpec, certify_plan, safe_ends
 from thetaplan.problem import make_cost
 from thetaplan.site.checks import validation_problem
 from thetaplan.site.load import parse_scenario
 from thetaplan.site.readers import read_mapping
 from thetaplan.site.schema import PlannerSection, Scenario, Vec3
+from thetaplan.units import in_pixels
 
 if TYPE_CHECKING:
     from thetaplan.planner import PlannerSettings
@@ -112,6 +113,19 @@ class Plan:
     def write(self, path: str | Path) -> Path:
         """Write the plan JSON atomically."""
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
+
+
+def with_certified_missions(plan: Plan, spec: MissionSpec, choose_end: bool) -> Plan:
+    """``plan`` with the certificate of the missions ``spec`` writes for it; with ``choose_end`` (no end asked for)
+    a collision-free plan gets the first end certified on its site (reverse, land, rtl; ``spec``'s end if none is).
+    The one choice of the end: :func:`thetaplan.planner.plan`, ``thetaplan export`` and ``simulate`` make it here.
+    A site in DEM pixels gets none: it is not on Earth."""
+    if in_pixels(plan.scenario):
+        return plan  # not on Earth: no mission is written or flown (export refuses the site)
+    if choose_end and plan.feasible:
+        safe = safe_ends(plan.names, plan.paths, plan.scenario, spec)
+        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
+    return plan.with_mission(spec)
 
 
 def site_digest(scenario: Scenario) -> str:

@@ -12,7 +12,8 @@ import numpy as np
 import shapely
 
 from thetaplan.errors import NotCertifiable
-from thetaplan.site.schema import Obstacle, Scenario
+from thetaplan.site.kinds import kind_of
+from thetaplan.site.schema import Scenario
 from thetaplan.site.terrain import TerrainGrid, ground_span
 
 MAX_SKIPPED = 8  # PX4: a turn whose acceptance radius spans more waypoints than this is refused
@@ -99,17 +100,18 @@ def terrain_sweeps(legs: list, grid: TerrainGrid | None, ground) -> tuple[list[S
 
 def sweep_clearances(sweeps: list[Sweep], scenario: Scenario, inflate: float) -> np.ndarray:
     """Horizontal clearance of each envelope to each obstacle whose height range grown by ``inflate`` meets the
-    envelope's: cylinders, distance to the axis minus the radius; prisms, distance to the footprint (0 if they
-    meet); ``inf`` where it passes wholly above or below: ``(S, K)``."""
+    envelope's: a kind whose footprint is a disc (a cylinder), distance to the centre minus the radius; others
+    (prisms), distance to the footprint (0 if they meet); ``inf`` where it passes wholly above or below: ``(S, K)``."""
     out = np.full((len(sweeps), len(scenario.obstacles)), np.inf)
     shapes = scenario.footprints(0.0)
+    circles = [kind_of(ob).circle(ob) for ob in scenario.obstacles]
     for s, sweep in enumerate(sweeps):
         shape = sweep.footprint
         for k, ob in enumerate(scenario.obstacles):
             if sweep.z_lo > ob.top + inflate or sweep.z_hi < ob.base - inflate:
                 continue
-            if isinstance(ob, Obstacle):  # exact for a circle
-                out[s, k] = shapely.distance(shape, shapely.Point(ob.center[:2])) - ob.radius
+            if circles[k] is not None:  # exact for a circle
+                out[s, k] = shapely.distance(shape, shapely.Point(circles[k][0])) - circles[k][1]
             else:
                 out[s, k] = shapely.distance(shape, shapes[k])
     return out
