@@ -395,7 +395,7 @@ def _feasible_plan_at(out: Path) -> Path | None:
 
 
 def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
-    from thetaplan.units import distance_unit, in_pixels, length_unit
+    from thetaplan.site.units import distance_unit, in_pixels, length_unit
 
     table = key_value_table(literal(f"thetaplan plan — {result.scenario.name} ({source})"))
     c = result.cost
@@ -1015,7 +1015,7 @@ def _validate_plan(output: Output, made, source: Path, against: str) -> None:
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
-    from thetaplan.units import distance_unit
+    from thetaplan.site.units import distance_unit
 
     clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius,
                                 distance_unit(made.scenario))

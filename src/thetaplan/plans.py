@@ -28,7 +28,7 @@ from thetaplan.site.checks import validation_problem
 from thetaplan.site.load import parse_scenario
 from thetaplan.site.readers import read_mapping
 from thetaplan.site.schema import PlannerSection, Scenario, Vec3
-from thetaplan.units import in_pixels
+from thetaplan.site.units import in_pixels
 
 if TYPE_CHECKING:
     from thetaplan.planner import PlannerSettings

@@ -2,7 +2,7 @@
 
 Each figure is a function ``plan -> Figure`` in :data:`FIGURES`; :func:`write_figures` writes them all.
 Maps are drawn with east to the right and north up, whatever the scenario's ``axes`` or frame (pixel rows, which
-run south, grow downwards: :mod:`thetaplan.units`). See docs/figures.md.
+run south, grow downwards: :mod:`thetaplan.site.units`). See docs/figures.md.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.plans import Plan
 from thetaplan.site.kinds import Prism, kind_of
 from thetaplan.site.schema import Scenario
-from thetaplan.units import axis_labels, distance_unit, length_unit, north_down
+from thetaplan.site.units import axis_labels, distance_unit, length_unit, north_down
 
 DPI = 130
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]

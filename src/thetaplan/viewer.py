@@ -20,7 +20,7 @@ from thetaplan.plans import Plan
 from thetaplan.plots import band_surfaces, distance_along, drawn_top, east_north, terrain_mesh
 from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.schema import Scenario
-from thetaplan.units import axis_labels, in_pixels, north_down
+from thetaplan.site.units import axis_labels, in_pixels, north_down
 
 FRAMES = 80
 CYLINDER_SIDES = 32

@@ -13,7 +13,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 
 from thetaplan.atomic import write_atomic  # noqa: E402
 from thetaplan.plots import east_north, uav_bands  # noqa: E402
-from thetaplan.units import axis_labels, north_down  # noqa: E402
+from thetaplan.site.units import axis_labels, north_down  # noqa: E402
 from thetaplan.simulate.metrics import closest_point_error, equal_time_error, logged  # noqa: E402
 from thetaplan.simulate.run import Flight  # noqa: E402
 from thetaplan.site.schema import Scenario  # noqa: E402
