@@ -9,6 +9,7 @@ apps (export, plots, viewer, simulate, diagnose, studies) → cli.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import thetaplan
@@ -31,6 +32,7 @@ def _runtime_nodes(tree: ast.AST):
         yield from _runtime_nodes(node)
 
 
+@functools.cache  # parsed once per test session: the tests only read it
 def import_graph() -> dict[str, set[str]]:
     """Each thetaplan module → the thetaplan modules it imports anywhere in its body (``from pkg import sub`` counts
     as importing ``pkg.sub`` when ``sub`` is a module)."""
