@@ -19,9 +19,10 @@ from thetaplan.fly.params import required_parameters
 from thetaplan.fly.preflight import refusals
 from thetaplan.fly.session import Flight, FlyOptions, abort_item, end_item, run_flight
 from thetaplan.fly.upload import uploads
-from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import MissionSpec
-from thetaplan.planner import PlannerSettings, make_plan
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.load import parse_scenario
 
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)

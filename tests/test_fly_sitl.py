@@ -26,7 +26,8 @@ from thetaplan.fly.preflight import refusals
 from thetaplan.fly.session import FlyOptions, end_item
 from thetaplan.fly.upload import uploads
 from thetaplan.mission import MissionSpec
-from thetaplan.planner import PlannerSettings, make_plan
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
 from thetaplan.site.geodesy import LocalFrame
 
 pytestmark = [needs_sitl, pytest.mark.xdist_group("fly-sitl")]

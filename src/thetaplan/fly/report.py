@@ -11,13 +11,13 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from thetaplan.atomic import all_or_nothing, write_text_atomic
-from thetaplan.certificate import clearances
 from thetaplan.fly.session import FlightLog
 from thetaplan.simulate.figures import FIGURES, write_figures
 from thetaplan.simulate.link import LinkSchedule
 from thetaplan.simulate.metrics import pair_distances
 from thetaplan.simulate.run import Flight as SimFlight, SimParams
 from thetaplan.simulate.trajectory import ARRIVED, CLIMBING, IN_FORMATION
+from thetaplan.site.validity import clearances
 
 AIRBORNE_M = 1.0  # m above home: every UAV at least this high counts as airborne (on the ground SITL's GPS drifts)
 CSV_COLUMNS = ("t_s", "phase", "tau_s", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps", "target_x_m",

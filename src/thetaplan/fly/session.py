@@ -18,11 +18,11 @@ from typing import Callable
 
 import numpy as np
 
-from thetaplan.certificate import segment_clearances
 from thetaplan.fly.keeper import FormationKeeper, FormationReference, KeeperParams, formation_errors
 from thetaplan.fly.vehicle import FlightVehicle, State, local_from_ned, local_position, ned_from_local
-from thetaplan.site.geodesy import LocalFrame
 from thetaplan.simulate.trajectory import TrajectoryParams
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.validity import segment_clearances
 
 CMD_DO_CHANGE_SPEED = 178
 MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
