@@ -1028,13 +1028,14 @@ def fly_command(
     take-off, formation keeping along the certified trajectory, the certified end; logs and a report."""
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.fly.command import report_paths, run
+    from thetaplan.plans import with_certified_missions
 
     if scenario is None:
         raise InputError(None, "--scenario", "give the site flown at (--scenario SITE): a plan is only flown "
                          "where it was certified")
     flight_plan = _read_plan_for(plan_file, scenario)
     if flight_plan.mission_certificate is None and flight_plan.feasible:
-        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+        flight_plan = with_certified_missions(flight_plan, mission_spec(None, None, "ardupilot"), True)
     if flight_plan.mission_certificate is not None and flight_plan.mission_certificate.spec.firmware != "ardupilot":
         raise InputError(plan_file, "mission.firmware", "fly flies ArduPilot Copter only (the plan's missions are "
                          f"for {flight_plan.mission_certificate.spec.firmware})")
