@@ -390,3 +390,17 @@ def test_a_hold_at_the_corner_stops_the_turn():
         items = corner()
         items[3] = (CMD_NAV_WAYPOINT, (hold, 0, 0, 0), (40, 0, 30), False)
         assert certify_missions([mission(items, home=(0, 0, 0))], site, MissionSpec(end="land")).feasible == certified
+
+
+def test_ardupilot_overshoot_outside_the_corner_is_in_the_envelope():
+    """A sibling on the other side: ArduCopter SITL swung 0.43 m outside the legs of a 90° corner at 5 m/s; a tower
+    0.8 m outside the corner (straight legs certified: 0.8 ≥ uav_radius) is refused, one 2 m outside is not."""
+    outside = np.array([1.0, -1.0]) / np.sqrt(2)
+    for gap, certified in ((0.8, False), (2.0, True)):
+        center = np.array([40.0, 0.0]) + (1 + gap) * outside  # its surface `gap` from the corner W
+        site = corner_site({"center": [*center, 0], "radius": 1, "height": 40})
+        assert np.linalg.norm(center - [40, 0]) - 1 == pytest.approx(gap)
+        if not certified:
+            assert gap - 0.43 < 0.5  # the measured swing brings the vehicle within uav_radius of it
+        cert = certify_missions([mission(corner(), home=(0, 0, 0))], site, MissionSpec(end="land"))
+        assert cert.feasible == certified, cert.describe(["u"])

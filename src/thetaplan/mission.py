@@ -122,6 +122,7 @@ class Leg:
     end: np.ndarray
     duration: float
     turn: float = 0.0  # m: at its end the firmware may turn into the next leg this far from the corner (0: it stops)
+    overshoot: float = 0.0  # m: and swing this far outside the two legs while it turns
     grounded: bool = False  # a take-off or landing leg, which touches the ground by design
     terrain: bool = False  # a piece of a terrain-following leg: z is the ground plus a linearly varying height
 
@@ -157,11 +158,12 @@ def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Fir
 Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
 TERRAIN_STEP = 2.0  # m: a terrain-following leg is flown as pieces this long at most (docs/model.md, item 4)
 # The turn at a waypoint (docs/model.md, "The turn at a waypoint"): how far from the corner the firmware may start
-# turning into the next leg, as a swept envelope. ArduPilot's S-curve corner: measured 1.6 m cut on 90°-153° corners
-# at 5 m/s (ArduCopter SITL, issue #20) = a blend over 2.26 m of each leg at most; twice that, never below
-# WPNAV_RADIUS 2 m, growing with v² (a corner at constant lateral acceleration) beyond 5 m/s.
-ARDUPILOT_TURN = 4.5  # m, the blend length d at ≤ 5 m/s
-ARDUPILOT_TURN_SPEED = 5.0  # m/s, the speed of the measurement
+# turning into the next leg, as a swept envelope. ArduPilot's S-curve corner, measured in ArduCopter SITL on 60°-150°
+# corners: the inside blend within 4.5 m of the corner on either leg at 5 and 10 m/s (cut 0.9-1.7 m), and an
+# overshoot outside the legs of 0.43 m at 5 m/s and 0.89 m at 10 m/s (0.09 s · v).
+ARDUPILOT_TURN = 4.5  # m, the blend length d, measured up to ARDUPILOT_TURN_SPEED
+ARDUPILOT_TURN_SPEED = 10.0  # m/s: above it d grows with v² (not measured: a turn at constant lateral acceleration)
+ARDUPILOT_OVERSHOOT = 0.15  # s: the envelope grows by this × v (measured 0.09 s × v, outside the corner)
 PX4_ACCEPTANCE = 10.0  # m, NAV_ACC_RAD: PX4's acceptance radius when NAV_WAYPOINT param2 is 0
 
 
@@ -170,6 +172,11 @@ def turn_distance(firmware: Firmware, speed: float, acceptance: float) -> float:
     if firmware.name == "px4":
         return acceptance if acceptance > 0 else PX4_ACCEPTANCE
     return ARDUPILOT_TURN * max(1.0, (speed / ARDUPILOT_TURN_SPEED) ** 2)
+
+
+def turn_overshoot(firmware: Firmware, speed: float) -> float:
+    """How far outside the legs the turn may swing, m (PX4: not measured, 0)."""
+    return ARDUPILOT_OVERSHOOT * speed if firmware.name == "ardupilot" else 0.0
 
 
 class _Flyer:
@@ -288,7 +295,8 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
             (flyer.follow_terrain if item.terrain else flyer.go)(item.position, label, kind)
             hold = _hold(item, firmware)
             if hold == 0:
-                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speed, item.params[1]))
+                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speed, item.params[1]),
+                                         overshoot=turn_overshoot(firmware, flyer.speed))
             flyer.hold(hold, f"hold at {where}")
             waypoints += 1
         else:  # NAV_LAND

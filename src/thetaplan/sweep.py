@@ -20,12 +20,13 @@ MAX_SKIPPED = 8  # PX4: a turn whose acceptance radius spans more waypoints than
 
 @dataclass(frozen=True)
 class Sweep:
-    """The region ``hull(points[:, :2]) × [z_lo, z_hi]`` that leg ``label`` of a UAV may sweep."""
+    """The region ``hull(points[:, :2]) grown by grow × [z_lo, z_hi]`` that leg ``label`` of a UAV may sweep."""
 
     label: str
     points: np.ndarray  # (P, 3)
     z_lo: float
     z_hi: float
+    grow: float = 0.0  # m, horizontally around the hull
 
     @property
     def footprint(self) -> shapely.Geometry:
@@ -46,7 +47,7 @@ def turn_sweeps(legs: list, firmware: str, where: str = "") -> list[Sweep]:
     """The envelope of every turn of a UAV: at the end of each leg with ``turn`` d > 0 followed by a moving leg.
 
     ArduPilot (S-curve blend of the two legs): positions W − a·u1 + b·u2 with a, b in [0, d] clipped to the legs —
-    the parallelogram on W, the point d before it, the point d after it. PX4 (acceptance radius d): the vehicle may
+    the parallelogram on W, the point d before it, the point d after it, grown by the leg's ``overshoot``. PX4 (acceptance radius d): the vehicle may
     switch to the next waypoint anywhere within d of W and then flies towards the next leg's line: the hull of the
     point d before W, W and the next waypoint, extended over every further waypoint closer than 2d (it may be
     skipped the same way)."""
@@ -61,7 +62,7 @@ def turn_sweeps(legs: list, firmware: str, where: str = "") -> list[Sweep]:
             beyond = _along(after.end, after.start, leg.turn)
             points = [before, w, beyond, before + beyond - w]
         p = np.array(points)
-        out.append(Sweep(f"turn after '{leg.label}'", p, float(p[:, 2].min()), float(p[:, 2].max())))
+        out.append(Sweep(f"turn after '{leg.label}'", p, float(p[:, 2].min()), float(p[:, 2].max()), leg.overshoot))
     return out
 
 
@@ -109,22 +110,22 @@ def sweep_clearances(sweeps: list[Sweep], scenario: Scenario, inflate: float) ->
             if sweep.z_lo > ob.top + inflate or sweep.z_hi < ob.base - inflate:
                 continue
             if isinstance(ob, Obstacle):  # exact for a circle
-                out[s, k] = shapely.distance(shape, shapely.Point(ob.center[:2])) - ob.radius
+                out[s, k] = shapely.distance(shape, shapely.Point(ob.center[:2])) - ob.radius - sweep.grow
             else:
-                out[s, k] = shapely.distance(shape, shapes[k])
+                out[s, k] = shapely.distance(shape, shapes[k]) - sweep.grow
     return out
 
 
 def sweep_heights(sweeps: list[Sweep], grid: TerrainGrid) -> np.ndarray:
     """A lower bound of each envelope's height above the ground: its lowest altitude minus the highest ground under
     its bounding box: ``(S,)``."""
-    return np.array([s.z_lo - ground_span(grid, s.points[:, :2].min(axis=0), s.points[:, :2].max(axis=0))[1]
-                     for s in sweeps])
+    return np.array([s.z_lo - ground_span(grid, s.points[:, :2].min(axis=0) - s.grow,
+                                          s.points[:, :2].max(axis=0) + s.grow)[1] for s in sweeps])
 
 
 def sweeps_outside(sweeps: list[Sweep], scenario: Scenario) -> list[str]:
     """The envelopes that leave the bounds (a box: the hull is inside when its points are, between z_lo and z_hi)."""
     tol = 1e-9
     lower, upper = scenario.bounds.lower, scenario.bounds.upper
-    return [s.label for s in sweeps if np.any(s.points[:, :2] < lower[:2] - tol) or np.any(s.points[:, :2] >
-            upper[:2] + tol) or s.z_hi > upper[2] + tol]
+    return [s.label for s in sweeps if np.any(s.points[:, :2] - s.grow < lower[:2] - tol)
+            or np.any(s.points[:, :2] + s.grow > upper[:2] + tol) or s.z_hi > upper[2] + tol]
