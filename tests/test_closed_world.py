@@ -404,3 +404,19 @@ def test_ardupilot_overshoot_outside_the_corner_is_in_the_envelope():
             assert gap - 0.43 < 0.5  # the measured swing brings the vehicle within uav_radius of it
         cert = certify_missions([mission(corner(), home=(0, 0, 0))], site, MissionSpec(end="land"))
         assert cert.feasible == certified, cert.describe(["u"])
+
+
+def test_px4_may_skip_a_waypoint_within_its_acceptance_radius():
+    """A sibling of case 5: with param2 = 15 m PX4 switches at (25, 0) for the corner (40, 0), where the next
+    waypoint (35, 3) is already within 15 m: it may head straight for (35, 40). That line passes 0.49 m from the axis
+    of a tower at (28.5, 12) (radius 1), which the straight legs pass 5.5 m or more from its surface."""
+    site = corner_site({"center": [28.5, 12, 0], "radius": 1, "height": 40})
+    assert np.hypot(35 - 25, 3 - 0) < 15
+    assert segment_point_distance((25, 0), (35, 40), (28.5, 12)) < 1 + 0.5
+    assert min(segment_point_distance(a, b, (28.5, 12)) for a, b in
+               (((0, 0), (40, 0)), ((40, 0), (35, 3)), ((35, 3), (35, 40)))) - 1 == pytest.approx(5.5)
+    items = [(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 30), False), (CMD_NAV_WAYPOINT, (0,) * 4, (0, 0, 30), False)]
+    items += [(CMD_NAV_WAYPOINT, (0, 15, 0, 0), p, False) for p in ((40, 0, 30), (35, 3, 30))]
+    items += [(CMD_NAV_WAYPOINT, (0,) * 4, (35, 40, 30), False), (CMD_NAV_LAND, (0,) * 4, (35, 40, 0), False)]
+    cert = certify_missions([mission(items, PX4, home=(0, 0, 0))], site, MissionSpec(end="land", firmware="px4"))
+    assert not cert.feasible and [c.label for c in cert.conflicts] == ["turn after 'item 2->3'"]

@@ -457,7 +457,8 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
         c = segment_clearances(p0, p1, scenario, inflate=need)  # (M, K)
         conflicts += [LegConflict(n, mission.legs[m].label, int(k), float(c[m, k])) for m, k in np.argwhere(c < need)]
         sweeps, rough = terrain_sweeps(mission.legs, scenario.terrain_grid, scenario.ground_height)
-        sweeps += turn_sweeps(mission.legs, spec.firmware, f"{mission.name}: turns")
+        sweeps += turn_sweeps(mission.legs, spec.firmware, scenario.terrain_grid, scenario.ground_height,
+                              f"{mission.name}: turns")
         relief = max(relief, rough)
         swept = sweep_clearances(sweeps, scenario, need)  # (S, K)
         conflicts += [LegConflict(n, sweeps[m].label, int(k), float(swept[m, k])) for m, k in np.argwhere(swept < need)]

@@ -33,46 +33,75 @@ class Sweep:
         return shapely.convex_hull(shapely.multipoints(self.points[:, :2]))
 
 
+@dataclass(frozen=True)
+class _Move:
+    """A leg as the vehicle flies it between two items: a terrain-following leg's pieces joined."""
+
+    label: str
+    start: np.ndarray
+    end: np.ndarray
+    turn: float
+    overshoot: float
+    terrain: bool
+
+
+def _moves(legs: list) -> list[_Move]:
+    out: list[_Move] = []
+    for leg in legs:
+        if out and leg.terrain and out[-1].terrain and out[-1].label == leg.label:
+            out[-1] = _Move(leg.label, out[-1].start, leg.end, leg.turn, leg.overshoot, True)
+        else:
+            out.append(_Move(leg.label, leg.start, leg.end, leg.turn, leg.overshoot, leg.terrain))
+    return out
+
+
 def _along(leg_start: np.ndarray, leg_end: np.ndarray, distance: float) -> np.ndarray:
     """The point ``distance`` (clipped to the leg) from ``leg_end`` back towards ``leg_start``."""
     length = float(np.linalg.norm(leg_end - leg_start))
     return leg_start.copy() if length <= distance else leg_end + (leg_start - leg_end) * (distance / length)
 
 
-def _moving(leg) -> bool:
-    return bool(np.any(leg.end != leg.start))
+def _moving(move: _Move) -> bool:
+    return bool(np.any(move.end != move.start))
 
 
-def turn_sweeps(legs: list, firmware: str, where: str = "") -> list[Sweep]:
+def turn_sweeps(legs: list, firmware: str, grid: TerrainGrid | None, ground, where: str = "") -> list[Sweep]:
     """The envelope of every turn of a UAV: at the end of each leg with ``turn`` d > 0 followed by a moving leg.
 
     ArduPilot (S-curve blend of the two legs): positions W − a·u1 + b·u2 with a, b in [0, d] clipped to the legs —
-    the parallelogram on W, the point d before it, the point d after it, grown by the leg's ``overshoot``. PX4 (acceptance radius d): the vehicle may
-    switch to the next waypoint anywhere within d of W and then flies towards the next leg's line: the hull of the
-    point d before W, W and the next waypoint, extended over every further waypoint closer than 2d (it may be
-    skipped the same way)."""
+    the parallelogram on W, the point d before it, the point d after it, grown by the leg's ``overshoot``. PX4
+    (acceptance radius d): the vehicle may switch to the next waypoint at the point A d before W and then flies
+    towards the next leg's line: the hull of A, W and the next waypoint, and of every further waypoint already
+    within d of A (reached, and skipped, at once). Next to a terrain-following leg the envelope's altitudes are its
+    heights above the ground over the ground under it."""
+    moves = _moves(legs)
     out = []
-    for i, (leg, after) in enumerate(zip(legs[:-1], legs[1:])):
-        if leg.turn <= 0 or not (_moving(leg) and _moving(after)):
+    for i, (move, after) in enumerate(zip(moves[:-1], moves[1:])):
+        if move.turn <= 0 or not (_moving(move) and _moving(after)):
             continue
-        w, before = leg.end, _along(leg.start, leg.end, leg.turn)
+        w, before = move.end, _along(move.start, move.end, move.turn)
         if firmware == "px4":
-            points = [before, w, *_skipped(legs[i + 1:], leg.turn, where)]
+            points = [before, w, *_skipped(moves[i + 1:], before, move.turn, where)]
         else:
-            beyond = _along(after.end, after.start, leg.turn)
+            beyond = _along(after.end, after.start, move.turn)
             points = [before, w, beyond, before + beyond - w]
         p = np.array(points)
-        out.append(Sweep(f"turn after '{leg.label}'", p, float(p[:, 2].min()), float(p[:, 2].max()), leg.overshoot))
+        z_lo, z_hi = float(p[:, 2].min()), float(p[:, 2].max())
+        if grid is not None and (move.terrain or after.terrain):
+            h = [float(q[2] - ground(q[:2])) for q in p]
+            lo, hi = ground_span(grid, p[:, :2].min(axis=0) - move.overshoot, p[:, :2].max(axis=0) + move.overshoot)
+            z_lo, z_hi = min(h) + lo, max(h) + hi
+        out.append(Sweep(f"turn after '{move.label}'", p, z_lo, z_hi, move.overshoot))
     return out
 
 
-def _skipped(legs: list, radius: float, where: str) -> list[np.ndarray]:
-    """The waypoints PX4 may fly towards after switching early: each next leg's end while that leg is shorter than
-    twice the acceptance radius (within it from anywhere inside the radius of the previous one)."""
+def _skipped(moves: list[_Move], switch: np.ndarray, radius: float, where: str) -> list[np.ndarray]:
+    """The waypoints PX4 may head for after switching at ``switch``: the next one, and each further one while the
+    one before it already lies within the acceptance radius of the switch point (horizontally)."""
     ends = []
-    for leg in legs[:MAX_SKIPPED]:
-        ends.append(leg.end)
-        if np.linalg.norm(leg.end - leg.start) >= 2 * radius or leg.turn <= 0:
+    for move in moves[:MAX_SKIPPED]:
+        ends.append(move.end)
+        if move.turn <= 0 or np.hypot(*(move.end[:2] - switch[:2])) > radius:
             return ends
     raise NotCertifiable(None, where, f"a PX4 acceptance radius of {radius:g} m spans more than {MAX_SKIPPED} "
                          "waypoints: the turn cannot be bounded, not certifiable; lower NAV_WAYPOINT param2 or "
