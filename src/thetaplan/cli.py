@@ -284,6 +284,9 @@ def leg_rows(table: Table, cert, names: list[str]) -> None:
     clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
     table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
                   f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    if cert.swept_clearance != float("inf"):
+        table.add_row("  turns, terrain", f"clearance {cert.swept_clearance:.2f} m of the swept envelopes "
+                      "(docs/model.md, \"The turn at a waypoint\")")
     if len(names) > 1:
         table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
                       f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
@@ -549,8 +552,9 @@ def export(
     m = result.mission_certificate
     status = "certified" if m.feasible else "NOT certified"
     apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    swept = f" ({m.swept_clearance:.2f} m in the turns)" if m.swept_clearance != float("inf") else ""
     err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
-                      f"leg{apart}", highlight=False, soft_wrap=True)
+                      f"leg{swept}{apart}", highlight=False, soft_wrap=True)
     if m.spec.end == "rtl":
         param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
             f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"

@@ -391,6 +391,7 @@ class MissionCertificate:
     band: list[tuple[int, float, float]]  # UAVs whose path legs leave the altitude band: (uav, lowest, highest) m
     durations: list[float]  # s, each UAV's mission from take-off to landing
     ground: list[tuple[int, str, float]] = field(default_factory=list)  # (uav, leg, height) too close to the terrain
+    swept_clearance: float = np.inf  # smallest surface clearance of the swept envelopes (turns, terrain legs), m
 
     @property
     def feasible(self) -> bool:
@@ -419,6 +420,7 @@ class MissionCertificate:
             **self.spec.to_dict(),
             "certified": self.feasible,
             "clearance": _finite(self.clearance),
+            "swept_clearance": _finite(self.swept_clearance),
             "required_clearance": self.required_clearance,
             "min_separation": _finite(s.distance),
             "min_separation_time_s": s.time,
@@ -446,7 +448,7 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
     and the separation of every pair over time."""
     r = scenario.formation.uav_radius
     need = r + spec.margin
-    conflicts, out, band, ground, lowest, relief = [], [], [], [], np.inf, 0.0
+    conflicts, out, band, ground, lowest, swept_lowest, relief = [], [], [], [], np.inf, np.inf, 0.0
     z_lo, z_hi = scenario.altitude.min, scenario.altitude.max
     above_ground = scenario.altitude.reference == "ground"
     for n, mission in enumerate(missions):
@@ -462,7 +464,8 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
         relief = max(relief, rough)
         swept = sweep_clearances(sweeps, scenario, need)  # (S, K)
         conflicts += [LegConflict(n, sweeps[m].label, int(k), float(swept[m, k])) for m, k in np.argwhere(swept < need)]
-        lowest = min(lowest, float(c.min()), float(swept.min(initial=np.inf)))
+        lowest = min(lowest, float(c.min()))
+        swept_lowest = min(swept_lowest, float(swept.min(initial=np.inf)))
         outside = outside_site(p0, scenario, on_ground=True) | outside_site(p1, scenario, on_ground=True)
         out += [(n, mission.legs[m].label) for m in np.flatnonzero(outside)[:1]]  # the first leg that leaves
         out += [(n, label) for label in sweeps_outside(sweeps, scenario)[:1]]
@@ -475,7 +478,7 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
     separation = min_separation([m.trajectory() for m in missions])
     required = 2 * r + spec.separation_margin + 2 * relief  # terrain pieces: z within the relief under them
     return MissionCertificate(spec, lowest, need, conflicts, out, separation, required, band,
-                              [m.duration for m in missions], ground)
+                              [m.duration for m in missions], ground, swept_lowest)
 
 
 def _ground_conflicts(n: int, mission: UavMission, sweeps: list, scenario: Scenario) -> list[tuple[int, str, float]]:
