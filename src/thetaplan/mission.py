@@ -16,12 +16,12 @@ from typing import Callable, Literal, get_args
 
 import numpy as np
 
-from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.closedworld import check_item
 from thetaplan.errors import NotCertifiable
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.separation import Approach, min_separation
 from thetaplan.site.schema import Scenario
+from thetaplan.site.validity import outside_site, segment_clearances
 from thetaplan.sweep import sweep_clearances, sweep_heights, sweeps_outside, terrain_sweeps, turn_sweeps
 
 # MAV_CMD

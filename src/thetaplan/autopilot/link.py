@@ -126,10 +126,11 @@ class _Expect:
 class Vehicle:
     """A MAVLink vehicle: ``with Vehicle.connect("tcp:127.0.0.1:5760") as v: v.wait_ready(); v.arm()``."""
 
-    def __init__(self, connection, name: str = "vehicle", source_system: int = 255):
+    def __init__(self, connection, name: str = "vehicle", source_system: int = 255, heartbeat_period: float = 1.0):
         self.conn = connection
         self.name = name
         self.source_system = source_system
+        self.heartbeat_period = heartbeat_period  # s between GCS HEARTBEATs (shorter for a SITL sped up)
         self.target_system = 0
         self.target_component = 0
         self.latest: dict[str, object] = {}
@@ -146,7 +147,7 @@ class Vehicle:
     # --- connection --------------------------------------------------------------------------------------------
     @classmethod
     def connect(cls, url: str, timeout: float = 60.0, name: str = "vehicle", source_system: int = 255,
-                alive: Callable[[], bool] | None = None) -> Vehicle:
+                alive: Callable[[], bool] | None = None, heartbeat_period: float = 1.0) -> Vehicle:
         """Connect (pymavlink URL: ``tcp:host:port``, ``udpin:...``, a serial device ...), retrying until
         ``timeout`` while ``alive()`` (e.g. the SITL process) holds, and wait for the vehicle's HEARTBEAT."""
         deadline = time.monotonic() + timeout
@@ -159,7 +160,7 @@ class Vehicle:
                 if time.monotonic() > deadline or (alive is not None and not alive()):
                     raise VehicleError(f"{name}: cannot connect to {url}: {exc}") from exc
                 time.sleep(0.2)
-        vehicle = cls(connection, name, source_system)
+        vehicle = cls(connection, name, source_system, heartbeat_period)
         try:
             vehicle._start(max(1.0, deadline - time.monotonic()))
         except BaseException:
@@ -215,7 +216,7 @@ class Vehicle:
             listener(msg)
 
     def _beat(self) -> None:
-        while not self._closed.wait(1.0):
+        while not self._closed.wait(self.heartbeat_period):
             try:
                 self.send("heartbeat_send", mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             except OSError:
@@ -465,13 +466,15 @@ class Vehicle:
         self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, altitude)
 
     def goto_global(self, lat: float, lon: float, alt: float, velocity: tuple[float, float, float] | None = None,
-                    yaw: float | None = None, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) -> None:
+                    yaw: float | None = None, frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                    acceleration: tuple[float, float, float] | None = None) -> None:
         """GUIDED position target (degrees, metres above home by default), optionally with a velocity feed-forward
-        (north, east, down m/s) and a yaw (radians)."""
-        mask = _mask(velocity is None, yaw is None)
+        (north, east, down m/s), an acceleration feed-forward (m/s², with a velocity) and a yaw (radians)."""
+        mask = _mask(velocity is None, yaw is None) & ~(IGNORE_ACCEL if acceleration is not None else 0)
         vn, ve, vd = velocity or (0.0, 0.0, 0.0)
+        an, ae, ad = acceleration or (0.0, 0.0, 0.0)
         self.send("set_position_target_global_int_send", 0, self.target_system, self.target_component, frame, mask,
-                  int(round(lat * 1e7)), int(round(lon * 1e7)), alt, vn, ve, vd, 0, 0, 0, yaw or 0.0, 0)
+                  int(round(lat * 1e7)), int(round(lon * 1e7)), alt, vn, ve, vd, an, ae, ad, yaw or 0.0, 0)
 
     def goto_local(self, north: float, east: float, down: float, velocity: tuple[float, float, float] | None = None,
                    yaw: float | None = None) -> None:

@@ -25,13 +25,13 @@ import numpy as np
 
 from thetaplan.autopilot.link import Recorder, Vehicle, read_waypoints
 from thetaplan.autopilot.sitl import Home, SitlFleet
-from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions, render
 from thetaplan.export.mission import plan_missions
-from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import CMD_NAV_WAYPOINT, UavMission
 from thetaplan.plans import Plan
 from thetaplan.separation import min_separation, positions_at
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.validity import segment_clearances
 
 AIRBORNE = 0.1  # m above home: lift-off and touchdown are where the relative altitude crosses this
 FORMATION_HZ = 10.0  # samples per second of the formation error
