@@ -420,3 +420,16 @@ def test_px4_may_skip_a_waypoint_within_its_acceptance_radius():
     items += [(CMD_NAV_WAYPOINT, (0,) * 4, (35, 40, 30), False), (CMD_NAV_LAND, (0,) * 4, (35, 40, 0), False)]
     cert = certify_missions([mission(items, PX4, home=(0, 0, 0))], site, MissionSpec(end="land", firmware="px4"))
     assert not cert.feasible and [c.label for c in cert.conflicts] == ["turn after 'item 2->3'"]
+
+
+def test_a_take_off_without_lat_lon_climbs_at_home(tmp_path, wpl):
+    """Mission Planner writes NAV_TAKEOFF with latitude and longitude 0: ArduPilot climbs where it is (home)."""
+    site, text = wpl
+    lines = text.splitlines()
+    fields = lines[2].split(TAB)
+    fields[8:10] = ["0", "0"]
+    lines[2] = TAB.join(fields)
+    path = tmp_path / "mp.waypoints"
+    path.write_text("\n".join(lines) + "\n")
+    result = validate(site, "--mission", path)
+    assert result.exit_code == 0, result.output

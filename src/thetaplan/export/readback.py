@@ -24,7 +24,7 @@ import numpy as np
 
 from thetaplan.closedworld import ABSOLUTE_FRAMES, FRAME_MISSION, RELATIVE_FRAMES, TERRAIN_FRAMES
 from thetaplan.errors import InputError, NotCertifiable
-from thetaplan.mission import FIRMWARES, Ground, Item
+from thetaplan.mission import CMD_NAV_TAKEOFF, FIRMWARES, Ground, Item
 from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.readers import parse_json, read_text
 
@@ -80,6 +80,8 @@ def _position(raw: _Raw, frame: LocalFrame, ground: Ground, home: np.ndarray, pa
               ) -> tuple[float, float, float] | None:
     """An item's position in local metres; None for an item without one (frame MISSION, lat/lon 0 or null)."""
     lat, lon, alt = raw.params[4:]
+    if raw.command == CMD_NAV_TAKEOFF and ((lat == 0 and lon == 0) or math.isnan(lat) or math.isnan(lon)):
+        lat, lon, _ = frame.to_geodetic(home)  # Mission Planner writes a take-off's lat/lon as 0: at home
     if raw.frame == FRAME_MISSION or (lat == 0 and lon == 0) or math.isnan(lat) or math.isnan(lon):
         return None
     if not (-90 <= lat <= 90 and -180 <= lon <= 180) or math.isnan(alt) or abs(alt) >= 1e5:
