@@ -223,7 +223,8 @@ PIT = (slice(8, 12), slice(0, 20))  # rows 8..11: local y 80..120 m (north-up ra
 
 
 def dem_site(tmp_path, obstacles, clearance=0.0):
-    """200 × 200 m at 20 m, a 20 m deep pit (ground 0) across it for 80 m < y < 120 m (ENU, 10 m pixels)."""
+    """200 × 200 m at 20 m, a 20 m deep pit (ground 0) across it for 80 m < y < 120 m (ENU, 10 m pixels); start
+    and target 40 m above the ground (z = 60), also written as site.yaml beside the DEM."""
     from pyproj import Transformer
 
     heights = np.full((20, 20), 20.0, dtype=np.float32)
@@ -232,12 +233,13 @@ def dem_site(tmp_path, obstacles, clearance=0.0):
                        crs="EPSG:32633", transform=Affine.translation(500_000, 4_000_200) @ Affine.scale(10, -10)) as d:
         d.write(heights, 1)
     lon, lat = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True).transform(500_000, 4_000_000)
-    return parse_scenario({
-        "name": "pit", "origin": {"lat": lat, "lon": lon, "alt": 0.0}, "axes": "ENU",
-        "bounds": {"x": [0, 200], "y": [0, 200], "z": [0, 120]}, "start": [100, 10, 60], "target": [100, 190, 60],
-        "altitude": {"min": 20, "max": 60, "reference": "ground"}, "obstacles": obstacles,
-        "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5},
-        "terrain": {"dem": "dem.tif", "clearance": clearance}}, source=tmp_path / "site.yaml")
+    data = {"name": "pit", "origin": {"lat": lat, "lon": lon, "alt": 0.0}, "axes": "ENU",
+            "bounds": {"x": [0, 200], "y": [0, 200], "z": [0, 120]}, "start": [100, 10, 40], "target": [100, 190, 40],
+            "altitude": {"min": 20, "max": 60, "reference": "ground"}, "obstacles": obstacles,
+            "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5},
+            "terrain": {"dem": "dem.tif", "clearance": clearance}}
+    (tmp_path / "site.yaml").write_text(yaml.safe_dump(data))
+    return parse_scenario(data, source=tmp_path / "site.yaml")
 
 
 def mission(items, firmware=ARDUPILOT, site=None, home=(100.0, 10.0, 20.0)):
@@ -433,3 +435,22 @@ def test_a_take_off_without_lat_lon_climbs_at_home(tmp_path, wpl):
     path.write_text("\n".join(lines) + "\n")
     result = validate(site, "--mission", path)
     assert result.exit_code == 0, result.output
+
+
+def test_cli_export_alt_frame_terrain_refuses_the_pit(tmp_path):
+    """The command line certifies the frame it writes: relative exports, terrain exits 3 naming the terrain piece
+    and the tower, terrain on PX4 exits 3 naming the frame."""
+    from thetaplan.planner import PlannerSettings, make_plan
+
+    dem_site(tmp_path, [{"center": [100, 100, 0], "radius": 3, "height": 45}])
+    site = load_scenario(tmp_path / "site.yaml")  # the scenario file, as `thetaplan plan` reads it
+    centroid = np.array([[100, 10, 60], [100, 60, 60], [100, 140, 60], [100, 190, 60]], dtype=float)
+    make_plan(site, PlannerSettings.resolve(site), centroid, np.zeros(0), 0, 0.0, "test").write(tmp_path / "p.json")
+    run = lambda *a: CliRunner().invoke(app, ["export", str(tmp_path / "p.json"), "-f", "waypoints", "--end", "land",
+                                              "-o", str(tmp_path / "out"), *a])  # noqa: E731
+    assert run().exit_code == 0
+    terrain = run("--alt-frame", "terrain")
+    assert terrain.exit_code == 3 and "following the terrain" in one_line(terrain), terrain.output
+    assert "obstacles[0]" in one_line(terrain)
+    px4 = run("--alt-frame", "terrain", "--firmware", "px4")
+    assert px4.exit_code == 3 and "PX4 refuses the frame on upload" in one_line(px4), px4.output
