@@ -454,3 +454,25 @@ def test_cli_export_alt_frame_terrain_refuses_the_pit(tmp_path):
     assert "obstacles[0]" in one_line(terrain)
     px4 = run("--alt-frame", "terrain", "--firmware", "px4")
     assert px4.exit_code == 3 and "PX4 refuses the frame on upload" in one_line(px4), px4.output
+
+
+@pytest.mark.parametrize("firmware, command, frame, params, refused", [
+    ("ardupilot", 178, 2, (2, 3, -1, 0), "DO_CHANGE_SPEED param1: 2 is not modelled"),  # climb speed (timing model)
+    ("ardupilot", 178, 2, (1, 3, -1, 1), "DO_CHANGE_SPEED param4: 1 is not modelled"),  # relative speed
+    ("ardupilot", 20, 3, (0, 0, 0, 0), None),  # AP_Mission does not read an RTL's frame
+    ("px4", 20, 3, (0, 0, 0, 0), "NAV_RETURN_TO_LAUNCH in frame 3 (GLOBAL_RELATIVE_ALT) is not certifiable on px4"),
+    ("px4", 16, 10, (0, 0, 0, 0), "NAV_WAYPOINT in frame 10 (GLOBAL_TERRAIN_ALT) is not certifiable on px4"),
+    ("px4", 16, 3, (0, 150, 0, 0), "acceptance radius 150 m is outside 0..100 m"),
+    ("px4", 183, 2, (0, 0, 0, 0), "command 183 (DO_SET_SERVO) is not certifiable on px4"),  # PX4 rejects it
+    ("ardupilot", 183, 2, (0, 0, 0, 0), None),
+    ("ardupilot", 16, 3, (70000, 0, 0, 0), "hold 70000 s is outside 0..65535 s"),
+    ("ardupilot", 177, 2, (1, 1, 0, 0), "command 177 (DO_JUMP) is not certifiable on ardupilot"),
+])
+def test_the_closed_world_table(firmware, command, frame, params, refused):
+    from thetaplan.closedworld import check_item
+
+    if refused is None:
+        check_item(command, frame, params, firmware, "item 1")
+    else:
+        with pytest.raises(NotCertifiable, match=refused.replace("(", r"\(").replace(")", r"\)")):
+            check_item(command, frame, params, firmware, "item 1")
