@@ -104,10 +104,15 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     Per point: the distance outside [z_min, z_max] of z (or of z − ground), ∞ if z − ground ≤ clearance (eq. (19)).
     """
     n, L, _ = nodes.shape
-    paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
-    points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
-    z = points[..., 2]
-    ground = band.grid.ground(points[..., :2]) if band.grid is not None else np.zeros_like(z)
+    if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
+        paths = nodes[:, None, :, 2:] + band.offsets[:, None, 2:]  # (n, N, L, 1), the same z as uav_paths'
+        z = subdivide(paths.reshape(-1, L, 1), subdivisions)[..., 0]  # (n·N, M)
+        ground = np.zeros_like(z)
+    else:
+        paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
+        points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
+        z = points[..., 2]
+        ground = band.grid.ground(points[..., :2])
     h = z - ground if band.above_ground else z
     dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
     dz = np.where(z - ground <= band.clearance, np.inf, dz)
@@ -272,6 +277,9 @@ class PathCost:
         self.table = obstacle_table(scenario, self.margin)
         self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
+        # J3 in the numba kernel's pass over the legs (flat ground, the split nodes): the heights' offsets, else none
+        fused = self.band.grid is None and altitude_nodes == "split"
+        self._fused_dz = np.ascontiguousarray(self.band.offsets[:, 2] if fused else np.zeros(0))
         if self.kernel == "numba":
             from thetaplan.kernels.cost_numba import band_sum, path_terms, prism_violation_sum as numba_prisms
 
@@ -328,8 +336,10 @@ class PathCost:
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
                 j1, v_sum, j3 = self._numba_terms(
                     nodes, self.subdivisions, self.table, self.violation_model == "exact", self.margin,
-                    self.z_min, self.z_max, PRUNE_SLACK,
+                    self._fused_dz, self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK,
                 )
+            if not len(self._fused_dz):
+                j3 = None
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
@@ -338,10 +348,9 @@ class PathCost:
             v_sum = v_sum + self._prism_sum(nodes)
         obstacles = len(self.table) + len(self.prisms)
         j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
-        if not self.band.paper:
-            j3 = self.band_sum(nodes)
-        elif j3 is None or self.altitude_nodes == "waypoints":  # the fused numba kernel sums over the split nodes
-            j3 = altitude_excess(self.altitude_points(nodes), self.z_min, self.z_max)
+        if j3 is None:  # not summed by the numba kernel's pass (numpy, terrain, J3 over the path's own nodes)
+            j3 = self.band_sum(nodes) if not self.band.paper else altitude_excess(
+                self.altitude_points(nodes), self.z_min, self.z_max)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3

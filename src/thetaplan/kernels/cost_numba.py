@@ -86,9 +86,9 @@ def _exact_leg(pts, e, table, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _excess(z, z_min, z_max):
-    """One node's term of J3 (eq. (19))."""
-    if z <= 0.0:
+def _excess(z, z_min, z_max, clearance):
+    """One point's term of J3 (eq. (19)) over flat ground (``_band_point`` with the ground at 0)."""
+    if z <= clearance:
         return math.inf
     return max(z - z_max, 0.0) + max(z_min - z, 0.0)
 
@@ -105,16 +105,22 @@ def _leg_points(pts, e, nodes, i, leg, frac):
 
 
 @njit(cache=True, error_model="numpy")
-def _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3):
-    """Paths i0 ≤ i < i1: J1 and J3 into ``j1[i]``, ``j3[i]``; their legs e = (i − i0)·(L − 1) + leg into ``legs``
-    ``(7, ≥ e)`` as rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z; and into ``pts``
-    ``(3, ≥ e, s + 1)`` their subdivision points. A leg with both ends strictly inside the band (by more than
-    rounding) adds 0 to J3."""
+def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1, j3, band):
+    """Paths i0 ≤ i < i1: J1 into ``j1[i]``; their legs e = (i − i0)·(L − 1) + leg into ``legs`` ``(7, ≥ e)`` as
+    rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z; and into ``pts``
+    ``(3, ≥ e, s + 1)`` their subdivision points.
+
+    J3 over flat ground into ``j3[i]``, summed over the paths at heights z + ``dz[u]`` (``dz`` ``(N,)``, one per UAV
+    whose band it is, or ``(1,)`` zero for the centroid; none: ``j3`` is left 0), each UAV's sum in ``band[u]``
+    in the order of ``band_sum``, so that the two give the same bits. A leg with both ends strictly inside the band
+    (by more than rounding) adds exactly 0 and is skipped."""
     L = nodes.shape[1]
-    z_low = max(z_min, 0.0) + slack * (1.0 + abs(z_min))
+    z_floor = max(z_min, clearance)
+    z_low = z_floor + slack * (1.0 + abs(z_floor))
     z_high = z_max - slack * (1.0 + abs(z_max))
     for i in range(i0, i1):
         j1[i], j3[i] = 0.0, 0.0
+        band[:] = 0.0
         for leg in range(L - 1):
             e = (i - i0) * (L - 1) + leg
             _leg_points(pts, e, nodes, i, leg, frac)
@@ -126,11 +132,15 @@ def _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3):
             legs[4, e] = 1.0 / bb if bb > 0.0 else 0.0
             legs[5, e], legs[6, e] = min(z0, z1), max(z0, z1)
             j1[i] += math.sqrt(bb + (z1 - z0) * (z1 - z0))
-            if legs[5, e] > z_low and legs[6, e] < z_high:
-                continue
-            for j in range(frac.shape[0]):
-                j3[i] += _excess(z0 + frac[j] * (z1 - z0), z_min, z_max)
-        j3[i] += _excess(nodes[i, L - 1, 2], z_min, z_max)
+            for u in range(dz.shape[0]):
+                za, zb = z0 + dz[u], z1 + dz[u]
+                if min(za, zb) > z_low and max(za, zb) < z_high:
+                    continue
+                for j in range(frac.shape[0]):
+                    band[u] += _excess(za + frac[j] * (zb - za), z_min, z_max, clearance)
+        for u in range(dz.shape[0]):
+            band[u] += _excess(nodes[i, L - 1, 2] + dz[u], z_min, z_max, clearance)
+            j3[i] += band[u]
 
 
 @njit(cache=True, error_model="numpy")
@@ -157,10 +167,11 @@ def _near(legs, count, table, k, exact, slack, keep):
 
 
 @njit(cache=True, error_model="numpy")
-def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
+def path_terms(nodes, subdivisions, table, exact, margin, dz, z_min, z_max, clearance, slack):
     """J1, Σ_l,k V_l,k and J3 of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64), each ``(n,)``.
 
-    ``table``: ``thetaplan.cost.obstacle_table`` ``(K, 10)``; ``exact``: the exact violation model, else the paper's.
+    ``table``: ``thetaplan.cost.obstacle_table`` ``(K, 10)``; ``exact``: the exact violation model, else the paper's;
+    ``dz`` ``(N,)``: the z offsets of the paths J3 is summed over on flat ground (``_legs``; empty: J3 = 0).
     """
     n, L, _ = nodes.shape
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
@@ -168,11 +179,11 @@ def path_terms(nodes, subdivisions, table, exact, margin, z_min, z_max, slack):
     per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
     size = min(n, per_block) * (L - 1)
     legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
-    keep, v = np.empty(size, dtype=np.bool_), np.empty(subdivisions)
+    keep, v, band = np.empty(size, dtype=np.bool_), np.empty(subdivisions), np.empty(dz.shape[0])
     for i0 in range(0, n, per_block):
         i1 = min(n, i0 + per_block)
         count = (i1 - i0) * (L - 1)
-        _legs(nodes, i0, i1, frac, z_min, z_max, slack, legs, pts, j1, j3)
+        _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1, j3, band)
         for k in range(table.shape[0]):
             _near(legs, count, table, k, exact, slack, keep)
             for e in range(count):
