@@ -11,7 +11,10 @@ from thetaplan.optimizers import _noted as noted_aliases
 from thetaplan.optimizers.bees import ArtificialBeeColony, fitness_value
 from thetaplan.optimizers.qpso import QPSO, QPSOParams
 from thetaplan.optimizers.spso import PAPER_SPSO, SPSO
-from thetaplan.optimizers.swarm import ThetaPSO
+from thetaplan.optimizers.base import sanitize
+from thetaplan.optimizers.swarm import ThetaPSO, swarm_step
+from thetaplan.planner import PlannerSettings, build_problem
+from thetaplan.scenario import embedded_scenario_path, load_scenario
 
 LOWER, UPPER = np.array([-1.0, 0.0, 2.0, -3.0]), np.array([1.0, 5.0, 3.0, 3.0])
 OPTIMUM = np.array([0.3, 1.0, 2.5, -2.0])
@@ -52,7 +55,8 @@ def test_names_say_what_runs_and_the_old_name_is_an_alias(caplog):
 def test_spso_first_iteration_by_hand():
     """Two particles in [0, 1]², costs 3 and 1, so gbest = particle 1 = (0.6, 0.9). Iteration 1 (w = 1, c1 = c2 =
     1.5, |v| ≤ 0.5): particle 0 draws r1, r2 per dimension, v = 1.5·r2·(g − x) (its pbest is x) → x' = x + v; it is
-    told cost 0.5, so the global best is x' at once, and particle 1 moves towards that new best."""
+    told cost 0.5, so the global best is x' at once, and particle 1 moves towards that new best: its speculative
+    move towards the old best (asked together with particle 0's) is dropped and asked again."""
     x0 = np.array([[0.2, 0.4], [0.6, 0.9]])
     opt = SPSO(np.zeros(2), np.ones(2), x0, np.random.default_rng(5), PAPER_SPSO)
     draws = np.random.default_rng(5).random((2, 2, 2))  # particle 0's r1, r2, then particle 1's
@@ -60,18 +64,66 @@ def test_spso_first_iteration_by_hand():
     opt.tell(x0, np.array([3.0, 1.0]))
     g = x0[1]
     v0 = np.clip(1.0 * 0 + 1.5 * draws[0, 0] * (x0[0] - x0[0]) + 1.5 * draws[0, 1] * (g - x0[0]), -0.5, 0.5)
-    moved0 = opt.ask()
-    np.testing.assert_allclose(moved0, [x0[0] + v0], rtol=1e-15)
-    opt.tell(moved0, np.array([0.5]))
+    moved = opt.ask()
+    assert moved.shape == (2, 2), "the rest of the sweep, towards the best as it is now"
+    np.testing.assert_allclose(moved[0], x0[0] + v0, rtol=1e-15)
+    assert opt.tell(moved, np.array([0.5, 0.1])) == 1, "particle 0 improved the global best: particle 1 is dropped"
     g = x0[0] + v0  # asynchronous: particle 1 already sees it
     v1 = np.clip(1.5 * draws[1, 0] * (x0[1] - x0[1]) + 1.5 * draws[1, 1] * (g - x0[1]), -0.5, 0.5)
     x1 = x0[1] + v1
     mirrored = (x1 < 0) | (x1 > 1)
     np.testing.assert_allclose(opt.ask(), [np.clip(x1, 0, 1)], rtol=1e-15)
+    assert opt.tell(np.clip(x1, 0, 1)[None], np.array([2.0])) == 1
     np.testing.assert_allclose(opt.velocity[1], np.where(mirrored, -v1, v1), rtol=1e-15)
-    opt.tell(np.clip(x1, 0, 1)[None], np.array([2.0]))
     assert opt.iteration == 2 and opt.inertia == pytest.approx(0.98)
     np.testing.assert_allclose(opt.best_x, x0[0] + v0)
+
+
+def one_at_a_time(objective, lower, upper, population, rng, iterations, max_evaluations=None):
+    """SPSO's published loop, literally: one particle moved, evaluated and compared with the bests at a time.
+    Returns the best point, its cost, the best after each iteration and the evaluations made."""
+    p, n = PAPER_SPSO, len(population)
+    x, v = population.copy(), np.zeros_like(population)
+    pbest, pbest_f = x.copy(), objective(x)
+    g_f, g = float(pbest_f.min()), x[np.argmin(pbest_f)].copy()
+    history, evaluations = [g_f], n
+    vmax = p.velocity_clamp * (upper - lower)
+    for k in range(1, iterations):
+        for i in range(n):
+            if max_evaluations is not None and evaluations >= max_evaluations:
+                return g, g_f, history, evaluations
+            r1, r2 = rng.random((2, 1, x.shape[1]))
+            moved, velocity = swarm_step(x[i : i + 1], v[i : i + 1], pbest[i : i + 1], g[None], r1, r2,
+                                         p.inertia * p.inertia_decay ** (k - 1), p.cognitive, p.social, vmax,
+                                         lower, upper)
+            x[i], v[i] = moved[0], velocity[0]
+            f = sanitize(objective(moved))[0]
+            evaluations += 1
+            if f < pbest_f[i]:
+                pbest[i], pbest_f[i] = x[i], f
+                if f < g_f:
+                    g_f, g = float(f), x[i].copy()
+        history.append(g_f)
+    return g, g_f, history, evaluations
+
+
+@pytest.mark.parametrize("encoding", ["spso-paper", "spso"])
+def test_spso_speculative_batches_are_the_published_loop_bit_for_bit(encoding):
+    """SPSO's own site (DEM, SPSO cost): the batched run and the one-particle loop give the same best point, cost
+    and history, exactly; and with a budget that ends mid-sweep, the same evaluations."""
+    site = load_scenario(embedded_scenario_path("christmas-island-spso"))
+    problem = build_problem(site, PlannerSettings.resolve(site, algorithm=encoding, particles=100, iterations=8))
+    population = problem.initial_population(np.random.default_rng(1), 100)
+    for budget in (None, 567):
+        calls = []
+        opt = SPSO(problem.lower, problem.upper, population, np.random.default_rng(2), PAPER_SPSO)
+        result = opt.run(lambda x: calls.append(len(x)) or problem(x), 8, max_evaluations=budget)
+        g, g_f, history, evaluations = one_at_a_time(problem, problem.lower, problem.upper, population,
+                                                     np.random.default_rng(2), 8, budget)
+        assert result.evaluations == evaluations == (800 if budget is None else budget)
+        assert len(calls) < evaluations / 10 < sum(calls), "batches, some of them partly dropped"
+        assert np.array_equal(result.x, g) and result.fun == g_f
+        assert np.array_equal(result.history, history[: len(result.history)])
 
 
 def test_qpso_first_iteration_by_hand():

@@ -65,6 +65,7 @@ class Optimizer(ABC):
     """Base of all optimisers. Subclasses set ``Params`` (a frozen dataclass) and fill in ask/tell."""
 
     Params: ClassVar[type]
+    speculative: ClassVar[bool] = False  # ask may return more points than tell takes (tell returns how many it took)
 
     def __init__(
         self,
@@ -98,8 +99,9 @@ class Optimizer(ABC):
         """The next points to evaluate, ``(m, dims)``: the whole population (m = n) or, asynchronous, fewer."""
 
     @abstractmethod
-    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
-        """Fitness ``(n,)`` of the points ``x`` returned by the last :meth:`ask`."""
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> int | None:
+        """Fitness ``(n,)`` of the points ``x`` returned by the last :meth:`ask` (or of its first n, when
+        ``speculative``); a speculative optimiser returns how many of them, from the first, it took."""
 
     def _record_best(self, x: np.ndarray, fitness: np.ndarray) -> None:
         i = int(np.argmin(fitness))
@@ -132,11 +134,13 @@ class Optimizer(ABC):
                 with deferred():  # Ctrl-C waits for the end of the batch: never inside compiled code
                     x = self.ask()
                     if max_evaluations is not None and evaluations + len(x) > max_evaluations:
-                        status = Status.MAX_EVALUATIONS
-                        break
+                        if not self.speculative or evaluations >= max_evaluations:
+                            status = Status.MAX_EVALUATIONS
+                            break
+                        x = x[: max_evaluations - evaluations]
                     fitness = sanitize(objective(x))
-                    evaluations += len(x)
-                    self.tell(x, fitness)
+                    taken = self.tell(x, fitness)
+                    evaluations += len(x) if taken is None else taken
                 while evaluations >= (len(history) + 1) * n:
                     history.append(self.best_f)
                     if callback is not None:

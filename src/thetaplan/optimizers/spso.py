@@ -9,9 +9,15 @@ zero initial velocity — the update of :func:`thetaplan.optimizers.swarm.swarm_
 **asynchronous**: the particles move one after another, each evaluated at once, and the global best is replaced as
 soon as a particle improves on it, so the next particle already follows the new best.
 
-Asynchronous ask/tell: the first :meth:`~SPSO.ask` returns the whole initial population (its evaluation does not
-depend on the order); every later one returns a single particle ``(1, dims)``, the next in the order 1..n. Run
-by :meth:`~thetaplan.optimizers.base.Optimizer.run`, an iteration is still n evaluations. The published loop
+Asynchronous ask/tell, speculatively batched: the first :meth:`~SPSO.ask` returns the whole initial population (its
+evaluation does not depend on the order); every later one returns the next particles of the sweep, i, i + 1, ... in the
+order 1..n (up to ``SPECULATION`` of them), each moved towards the global best as it is *now*. :meth:`~SPSO.tell` then takes them in order and stops
+after the first that improves on the global best: the particles after it were moved towards an old best, so they
+are dropped and the next ask moves them again. A particle's move depends only on its own state, its r1, r2 and the
+global best, so the result is the one-particle-at-a-time run's bit for bit (``tests/test_algorithms.py``), at a
+fraction of the calls (docs/performance.md); the sweep's r1, r2 are drawn at its start, in the same order from the
+same stream. Run by :meth:`~thetaplan.optimizers.base.Optimizer.run`, an iteration is still n evaluations (the
+dropped ones are not counted). The published loop
 evaluates the initial swarm and then makes ``MaxIt`` updates; here the initial evaluation counts as the first of
 ``iterations`` (as for every optimiser of the project), so 200 iterations are the initial swarm and 199 updates.
 """
@@ -38,12 +44,14 @@ class SPSOParams:
 
 
 PAPER_SPSO = SPSOParams()
+SPECULATION = 128  # particles moved per ask at most: fewer calls against fewer dropped moves (docs/performance.md)
 
 
 class SPSO(Optimizer):
-    """Asynchronous global-best PSO (SPSO's update): one particle per :meth:`ask` after the initial swarm."""
+    """Asynchronous global-best PSO (SPSO's update), its sweeps batched speculatively (see the module)."""
 
     Params = SPSOParams
+    speculative = True
 
     def __init__(self, lower, upper, population, rng, params=None):
         super().__init__(lower, upper, population, rng, params)
@@ -54,7 +62,9 @@ class SPSO(Optimizer):
         self.personal_best_f = np.full(n, np.inf)
         self.max_velocity = self.params.velocity_clamp * (self.upper - self.lower)  # (dims,)
         self.iteration = 0  # k: 0 while the initial swarm is evaluated, then 1, 2, ...
-        self.particle = 0  # i, the particle the last ask moved
+        self.particle = 0  # i, the first particle the last ask moved
+        self._draws = np.empty((n, 2, dims))  # the sweep's r1, r2 per particle
+        self._moved = self.velocity  # the velocities of the last ask's particles
 
     @property
     def inertia(self) -> float:
@@ -62,27 +72,40 @@ class SPSO(Optimizer):
         return self.params.inertia * self.params.inertia_decay ** (self.iteration - 1)
 
     def ask(self) -> np.ndarray:
+        """The initial swarm, then particles i, i + 1, ... (at most ``SPECULATION``, not past the sweep's end) moved
+        towards the global best as it is now."""
         if self.iteration == 0:
             return self.position.copy()
         i, p = self.particle, self.params
-        r1, r2 = self.rng.random((2, 1, self.position.shape[1]))
-        position, velocity = swarm_step(
-            self.position[i : i + 1], self.velocity[i : i + 1], self.personal_best[i : i + 1], self.best_x[None],
-            r1, r2, self.inertia, p.cognitive, p.social, self.max_velocity, self.lower, self.upper,
+        if i == 0:  # as n calls of random((2, 1, dims)), one per particle
+            self._draws = self.rng.random(self._draws.shape)
+        batch = slice(i, i + SPECULATION)
+        position, self._moved = swarm_step(
+            self.position[batch], self.velocity[batch], self.personal_best[batch], self.best_x[None],
+            self._draws[batch, 0], self._draws[batch, 1], self.inertia, p.cognitive, p.social, self.max_velocity,
+            self.lower, self.upper,
         )
-        self.position[i], self.velocity[i] = position[0], velocity[0]
         return position
 
-    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> int:
+        """Take the particles of the last ask in order, up to the first that improves on the global best (the
+        later ones followed an old best); return how many were taken."""
         if self.iteration == 0:
             self.personal_best_f = fitness.copy()
             self._record_best(x, fitness)
             self.iteration = 1
-            return
+            return len(x)
         i = self.particle
-        if fitness[0] < self.personal_best_f[i]:
-            self.personal_best[i], self.personal_best_f[i] = x[0], fitness[0]
-            self._record_best(x, fitness)  # the global best, at once (asynchronous)
-        self.particle = (i + 1) % len(self.position)
+        better = np.flatnonzero(fitness < self.best_f)  # f < best ≤ its personal best
+        used = int(better[0]) + 1 if len(better) else len(x)
+        taken = slice(i, i + used)
+        self.position[taken], self.velocity[taken] = x[:used], self._moved[:used]
+        improved = fitness[:used] < self.personal_best_f[taken]
+        self.personal_best[taken][improved] = x[:used][improved]
+        self.personal_best_f[taken][improved] = fitness[:used][improved]
+        if len(better):  # the global best, at once (asynchronous)
+            self.best_f, self.best_x = float(fitness[used - 1]), x[used - 1].copy()
+        self.particle = (i + used) % len(self.position)
         if self.particle == 0:
             self.iteration += 1
+        return used
