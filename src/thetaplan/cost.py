@@ -21,7 +21,7 @@ import numpy as np
 from thetaplan.formation import uav_paths
 from thetaplan.geometry import segment_axis_distance, z_slab
 from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
 )
@@ -284,6 +284,7 @@ class PathCost:
             from thetaplan.kernels.cost_numba import band_sum, path_terms, prism_violation_sum as numba_prisms
 
             self._numba_terms, self._numba_prisms, self._numba_band = path_terms, numba_prisms, band_sum
+            note_compilation(path_terms, *[band_sum] * (not fused), *[numba_prisms] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles.

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
-from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
 from thetaplan.kernels.table import CX, CY, R2, obstacle_table
 from thetaplan.scenario import Scenario
 
@@ -54,7 +54,10 @@ class SpsoCost:
         self.size = scenario.formation.uav_radius  # drone_size
         self.table = obstacle_table(scenario, 0.0)
         self.kernel = resolve_kernel(kernel)
-        if self.kernel == "numba":  # the kernel's constant arguments, built once (SPSO evaluates one particle a call)
+        if self.kernel == "numba":  # the kernel's constant arguments, built once
+            from thetaplan.kernels.cost_numba import spso_terms
+
+            note_compilation(spso_terms)
             t, grid = self.table, scenario.terrain_grid or FLAT_GROUND
             self._threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
             self._ground = (scenario.terrain_grid is not None, grid.sampling == "nearest",

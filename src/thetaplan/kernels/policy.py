@@ -7,11 +7,14 @@ optimisers' element-wise updates bit for bit), so the choice changes speed, neve
 from __future__ import annotations
 
 import functools
+import logging
 import os
 from typing import Literal, cast
 
 from thetaplan.errors import InputError
 
+_log = logging.getLogger(__name__)
+FIRST_COMPILE_S = 8  # numba's first compilation of a default plan's kernels, seconds (docs/performance.md, "Start-up")
 KERNEL_ENV = "THETAPLAN_KERNEL"  # "numpy" or "numba" forces one; unset: numba if it imports, else numpy
 Kernel = Literal["numpy", "numba"]
 KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
@@ -49,4 +52,26 @@ def twin(function):
         return function
     from thetaplan.kernels import updates_numba
 
-    return getattr(updates_numba, function.__name__)
+    compiled = getattr(updates_numba, function.__name__)
+    note_compilation(compiled)
+    return compiled
+
+
+def _cached(dispatcher) -> bool:
+    """Whether numba's on-disk cache holds machine code of ``dispatcher`` for its current source (numba's
+    cache index; True when that cannot be read, so that nothing is said)."""
+    try:
+        return bool(dispatcher.overloads) or bool(dispatcher._cache._cache_file._load_index())
+    except (AttributeError, OSError, EOFError, ValueError):
+        return True
+
+
+_said: list[bool] = []
+
+
+def note_compilation(*dispatchers) -> None:
+    """Say once per process, on the ``thetaplan`` log (stderr), that numba is about to compile, when one of
+    ``dispatchers`` has nothing cached: the first run after installing ``thetaplan[fast]`` or changing a kernel."""
+    if not _said and not all(_cached(d) for d in dispatchers):
+        _said.append(True)
+        _log.warning("compiling the kernels, once: ~%d s", FIRST_COMPILE_S)
