@@ -14,7 +14,7 @@ from thetaplan.optimizers.spso import PAPER_SPSO, SPSO
 from thetaplan.optimizers.base import sanitize
 from thetaplan.optimizers.swarm import ThetaPSO, swarm_step
 from thetaplan.planner import PlannerSettings, build_problem
-from thetaplan.scenario import embedded_scenario_path, load_scenario
+from thetaplan.site.load import embedded_scenario_path, load_scenario
 
 LOWER, UPPER = np.array([-1.0, 0.0, 2.0, -3.0]), np.array([1.0, 5.0, 3.0, 3.0])
 OPTIMUM = np.array([0.3, 1.0, 2.5, -2.0])
