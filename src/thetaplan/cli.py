@@ -17,7 +17,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
-from thetaplan.errors import InputError, Interrupted, caused_by_interrupt, literal
+from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.optimizers import REGISTRY
 
@@ -109,6 +109,8 @@ def reports_input_errors(command: Callable) -> Callable:
         first_written = len(WRITTEN)
         try:
             return command(*args, **kwargs)
+        except NotCertifiable as exc:  # a mission outside the certificate's closed world: as one that collides
+            raise fail(exc.line(), EXIT_INFEASIBLE) from None
         except InputError as exc:
             raise fail(exc.line(as_option=True)) from None
         except typer.Exit:
@@ -301,7 +303,7 @@ def plan(
     iterations: Annotated[Optional[int], typer.Option(help="Iterations (default 300).")] = None,
     subdivisions: Annotated[Optional[int], typer.Option(
         help="Segments per leg where obstacles and the altitude band are checked (default 8).")] = None,
-    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: union (paper + exact zones), paper or exact (default union).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     cost: Annotated[Optional[str], typer.Option(
@@ -535,10 +537,11 @@ def export(
                         rtl_alt if rtl_alt is not None or recorded is None or end not in (None, "rtl") else recorded.rtl_alt,
                         firmware or (recorded.firmware if recorded else "ardupilot"), speed,
                         margin if margin is not None or recorded is None else recorded.margin)
+    spec = dataclasses.replace(spec, alt_frame=alt_frame)  # the frame written is the frame certified
     _refuse_infeasible(result, plan_file, force)
     result = certified_mission(result, spec, end is not None or recorded is not None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
-    options = ExportOptions(**dataclasses.asdict(result.mission_certificate.spec), alt_frame=alt_frame)
+    options = ExportOptions(**dataclasses.asdict(result.mission_certificate.spec))
     files = render(result, names, options, source=f"{plan_file}: site")
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
@@ -711,7 +714,7 @@ def compare(
     particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
     waypoints: Annotated[Optional[int], typer.Option(min=1, help="Free waypoints v (default 10).")] = None,
     iterations: Annotated[Optional[int], typer.Option(min=1, help="Iterations (default 300).")] = None,
-    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default paper).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: union (paper + exact zones), paper or exact (default union).")] = None,
     quiet: QuietOption = False,
     as_json: JsonOption = False,
     max_memory: MaxMemoryOption = None,
@@ -721,8 +724,8 @@ def compare(
     from thetaplan.site.load import load_scenario
 
     output = Output(as_json, quiet)
-    if violation is not None and violation not in ("paper", "exact"):
-        raise InputError(None, "--violation", f"must be 'paper' or 'exact' (got {violation!r})")
+    if violation is not None and violation not in ("union", "paper", "exact"):
+        raise InputError(None, "--violation", f"must be 'union', 'paper' or 'exact' (got {violation!r})")
     stored = remembered_options(out) if resume else {}
     given = {"algorithms": algorithms, "runs": runs, "seed": seed, "particles": particles, "waypoints": waypoints,
              "iterations": iterations, "violation": violation}
@@ -872,7 +875,7 @@ def report_findings(findings, source: str) -> None:
 def validate(
     scenario: Annotated[Optional[Path], typer.Argument(help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge.")] = None,
     plan_file: Annotated[Optional[Path], typer.Option("--plan", help="Also check this plan file (against SCENARIO if given).")] = None,
-    violation: Annotated[Optional[str], typer.Option(help="Violation model: paper or exact (default: the scenario's).")] = None,
+    violation: Annotated[Optional[str], typer.Option(help="Violation model: union, paper or exact (default: the scenario's).")] = None,
     quiet: QuietOption = False,
     as_json: JsonOption = False,
     missions: Annotated[Optional[list[Path]], typer.Option("--mission", help="Certify these .waypoints/.plan missions "
