@@ -364,9 +364,9 @@ class PathCost:
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
                 (j1, v_sum, j3), *more = [self._numba_terms(
-                    nodes, self.subdivisions, z.table, z.exact, z.margin, self._fused_dz if first else self._no_dz,
+                    nodes, self.subdivisions, z.table, z.exact, z.margin, self._no_dz if k else self._fused_dz,
                     self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK,
-                ) for first, z in zip([True] + [False] * len(self.zones), self.zones)]  # union: the exact zone's Σ V
+                ) for k, z in enumerate(self.zones)]  # union: the exact zone's Σ V
                 v_sum = sum((m[1] for m in more), v_sum)  # on top of the paper's; J3 from the first pass alone
             if not len(self._fused_dz):
                 j3 = None
