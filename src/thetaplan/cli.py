@@ -13,13 +13,14 @@ from typing import Annotated, Callable, Optional
 
 import typer
 from typer.core import TyperGroup
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
 from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
-from thetaplan.formation import CRUISE_SPEED
-from thetaplan.optimizers import REGISTRY
+from thetaplan.names import ALGORITHMS, CRUISE_SPEED
+
+# Every command imports what it uses when it runs (docs/performance.md, "The whole command"): numpy, the site's
+# readers, the optimisers, numba and the plotting libraries are not loaded to parse the arguments or print --version.
 
 _UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
 
@@ -165,6 +166,8 @@ def progress_bar(total: int, description: str, output: Output | None = None) -> 
     every :data:`PROGRESS_LINE_S` seconds."""
     if not err_console.is_terminal:
         return _ProgressLines(description)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
@@ -208,7 +211,7 @@ def _check_speed(speed: float) -> None:
 
 
 AlgorithmOption = Annotated[
-    Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
+    Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(ALGORITHMS)}.", show_default=False)
 ]
 EndOption = Annotated[Optional[str], typer.Option(
     help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
@@ -699,7 +702,7 @@ def compare(
     scenario: Annotated[Optional[Path], typer.Argument(
         help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge (with --resume: the stored one).")] = None,
     algorithms: Annotated[Optional[str], typer.Option(
-        "--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}; default theta-pso+cma-polish,pso).")] = None,
+        "--algorithms", help=f"Comma-separated algorithms ({', '.join(ALGORITHMS)}; default theta-pso+cma-polish,pso).")] = None,
     runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
     seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,

@@ -18,8 +18,6 @@ from typing import Callable, Sequence
 
 import numpy as np
 import shapely
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from thetaplan.cost import CX, CY, CZ, R2, SAFE, TOP, Z_HIGH, Z_LOW, PathCost
 from thetaplan.site.polygons import PBASE, PTOP
@@ -136,6 +134,8 @@ class VisibilityGraph:
         n = len(self.points)
         order = np.tile(np.arange(1, len(self.edges) + 1, dtype=float), 2)
         rows, cols = np.r_[self.edges[:, 0], self.edges[:, 1]], np.r_[self.edges[:, 1], self.edges[:, 0]]
+        from scipy.sparse import coo_matrix  # on first use, as dijkstra below
+
         matrix = coo_matrix((order, (rows, cols)), shape=(n, n)).tocsr()  # both directions
         object.__setattr__(self, "_matrix", matrix)
         object.__setattr__(self, "_order", matrix.data.astype(int) - 1)  # csr entry → edge
@@ -144,6 +144,8 @@ class VisibilityGraph:
         """Length (by ``weights`` ``(E,)``, default the edge lengths) and nodes of the shortest start → target route;
         ``(inf, [])`` if the footprints cut the target off."""
         self._matrix.data = (self.lengths if weights is None else weights)[self._order]
+        from scipy.sparse.csgraph import dijkstra
+
         dist, pred = dijkstra(self._matrix, directed=True, indices=0, return_predecessors=True)
         if not np.isfinite(dist[1]):
             return np.inf, []

@@ -13,7 +13,6 @@ from typing import Literal
 
 import numpy as np
 import shapely
-from scipy import ndimage
 
 from thetaplan.errors import InputError
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
@@ -230,6 +229,8 @@ def _barrier(
     blocked = np.zeros(shape, dtype=bool)
     for ix, iy, inside in discs.values():
         blocked[ix, iy] |= inside
+    from scipy import ndimage  # on first use: the commands that never check a site need not load it
+
     labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3)))
     a, b = (_cell(getattr(scenario, f"{key}_point"), box_lo, cell, shape) for key in ("start", "target"))
     if labels[a] == 0 or labels[b] == 0 or labels[a] == labels[b]:

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from thetaplan.names import CRUISE_SPEED  # noqa: F401 (re-exported: the missions and the simulation read it here)
 from thetaplan.site.schema import Orientation
-
-CRUISE_SPEED = 5.0  # m/s on the longest UAV path: the default of the exported missions and of the simulation
 
 
 def centroid(positions: np.ndarray) -> np.ndarray:

@@ -19,17 +19,20 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
-from pyproj import CRS, Transformer
 
 from thetaplan.errors import InputError
 
 if TYPE_CHECKING:  # the scenario module imports this one (map files in lat/lon are projected when loaded)
+    from pyproj import CRS, Transformer
+
     from thetaplan.site.schema import Origin, Scenario
 
 
 @functools.lru_cache(maxsize=32)
 def _transformer(source: CRS, target: CRS) -> Transformer:
     """pyproj's transformer between two CRSs, made once (making one takes milliseconds; a map file needs many)."""
+    from pyproj import Transformer
+
     return Transformer.from_crs(source, target, always_xy=True)
 
 
@@ -60,6 +63,8 @@ class LocalFrame:
     def crs(self) -> CRS:
         """The local frame's horizontal CRS, (east, north) metres: the DEM's projected CRS when the site is in its grid
         metres (``grid_crs``, less ``anchor``), else azimuthal equidistant about the origin."""
+        from pyproj import CRS  # on first use: pyproj takes long to import, and most sites need no geodesy
+
         if self.grid_crs is not None:
             return CRS.from_user_input(self.grid_crs)
         return CRS.from_proj4(
@@ -69,6 +74,8 @@ class LocalFrame:
     @cached_property
     def _forward(self) -> Transformer:
         """(lon, lat) → (east, north) metres of :attr:`crs`, before the anchor is subtracted."""
+        from pyproj import Transformer
+
         return Transformer.from_crs("EPSG:4326", self.crs, always_xy=True)
 
     def _east_north(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -14,7 +14,7 @@ from pydantic import ValidationError
 from thetaplan.errors import InputError
 from thetaplan.site.checks import _bounds_problems, _geometry_problems, _terrain_problems, validation_problem
 from thetaplan.site.geodesy import LocalFrame
-from thetaplan.site.mapfiles import WGS84, MapObstacle, map_obstacles, outside_bounds
+from thetaplan.site.mapfiles import MapObstacle, map_obstacles, outside_bounds, wgs84
 from thetaplan.site.readers import read_mapping, read_text
 from thetaplan.site.schema import GeoCircle, Obstacle, Prism, Scenario
 from thetaplan.site.terrain import UNKNOWN_HEIGHT, ground_span
@@ -35,10 +35,10 @@ def _resolved(s: Scenario, source: str | Path | None, folder: Path) -> Scenario:
             raise InputError(source, f"obstacles[{k}]", "an obstacle in lat/lon needs the scenario's origin "
                              "{lat, lon, alt}")
         if isinstance(o, GeoCircle):
-            x, y = frame.project(np.array([o.lon, o.lat]), WGS84)
+            x, y = frame.project(np.array([o.lon, o.lat]), wgs84())
             ob = MapObstacle(o.name or "", o.base, o.top, center=(x, y), radius=o.radius)
         else:
-            ob = MapObstacle(o.name or "", o.base, o.top, rings=[frame.project(np.array(o.latlon)[:, ::-1], WGS84)])
+            ob = MapObstacle(o.name or "", o.base, o.top, rings=[frame.project(np.array(o.latlon)[:, ::-1], wgs84())])
         if outside_bounds(ob, (s.bounds.lower, s.bounds.upper)):
             raise InputError(source, f"obstacles[{k}]", "lies wholly outside the bounds (wrong origin, or lat and "
                              "lon swapped?)")

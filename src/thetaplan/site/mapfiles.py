@@ -8,6 +8,7 @@ problem raises :class:`InputError` naming the map file, the feature and what is 
 
 from __future__ import annotations
 
+import functools
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -16,8 +17,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
-from pyproj import CRS
-from pyproj.exceptions import CRSError
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
@@ -26,9 +25,20 @@ from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.readers import parse_json
 
 if TYPE_CHECKING:
+    from pyproj import CRS
+
     from thetaplan.site.schema import ObstacleImport
 
-WGS84 = CRS.from_epsg(4326)
+
+
+@functools.cache
+def wgs84() -> CRS:
+    """WGS84 lon/lat, made on first use (pyproj takes long to import, and most sites need no map file)."""
+    from pyproj import CRS
+
+    return CRS.from_epsg(4326)
+
+
 MAX_FEATURES = 100_000  # obstacles in one map file (docs/errors.md, "Large inputs"): beyond, refused as absurd
 FORMATS = {".geojson": "geojson", ".json": "geojson", ".kml": "kml", ".plan": "qgc"}
 
@@ -120,6 +130,9 @@ def map_obstacles(text: str, path: Path, spec: ObstacleImport, frame: LocalFrame
 
 
 def _crs(name: Any, path: Path) -> CRS:
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
     try:
         crs = CRS.from_user_input(name)
     except (CRSError, TypeError, ValueError) as exc:
@@ -224,7 +237,7 @@ def _positions(value: Any, path: Path, label: str, closed: bool, lat_first: bool
 
 def _geojson(text: str, path: Path) -> tuple[list[Feature], CRS]:
     doc = _json(text, path)
-    crs = WGS84
+    crs = wgs84()
     if isinstance(doc, dict) and isinstance(doc.get("crs"), dict):  # the 2008 GeoJSON "crs" member
         crs = _crs((doc["crs"].get("properties") or {}).get("name"), path)
     kind = doc.get("type") if isinstance(doc, dict) else None
@@ -311,7 +324,7 @@ def _kml(text: str, path: Path) -> tuple[list[Feature], CRS]:
         for j, point in enumerate(_children(placemark, "Point")):
             xy = _kml_coordinates(point, path, f"{label}.Point[{j}]", closed=False)[0]
             out.append(Feature(f"{label}.Point[{j}]", point=(xy[0], xy[1]), properties=props))
-    return out, WGS84
+    return out, wgs84()
 
 
 def _text(element: ET.Element, name: str) -> str | None:
@@ -343,7 +356,7 @@ def _qgc(text: str, path: Path) -> tuple[list[Feature], CRS]:
             continue
         ring = _positions(item.get("polygon"), path, f"{label}.polygon", closed=False, lat_first=True)
         out.append(Feature(label, rings=[ring]))  # QGC lists the vertices without repeating the first
-    return out, WGS84
+    return out, wgs84()
 
 
 _READERS = {"geojson": _geojson, "kml": _kml, "qgc": _qgc}
