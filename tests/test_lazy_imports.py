@@ -10,8 +10,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 from thetaplan.names import ALGORITHMS, CRUISE_SPEED
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -45,8 +43,7 @@ def test_a_planning_command_does_load_what_it_uses():
     assert {"numpy", "thetaplan.optimizers", "thetaplan.cost"} <= loaded
 
 
-@pytest.mark.parametrize("name", ["names"])
-def test_the_names_the_command_line_shows_are_the_librarys(name):
+def test_the_names_the_command_line_shows_are_the_librarys():
     from thetaplan.formation import CRUISE_SPEED as library_speed
     from thetaplan.optimizers import REGISTRY
 
