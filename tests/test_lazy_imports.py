@@ -1,10 +1,12 @@
-"""The command line loads what a command uses when it runs (issue 25): importing ``thetaplan.cli`` to parse the
-arguments, or printing ``--version``, loads none of the heavy libraries. Invariants, not timings: each check runs in
-a fresh interpreter, since this test process has imported everything already."""
+"""Start-up (issue 25). The command line loads what a command uses when it runs: importing ``thetaplan.cli`` to parse
+the arguments, or printing ``--version``, loads none of the heavy libraries (invariants, not timings: each check runs
+in a fresh interpreter, since this test process has imported everything already). numba's first compilation is
+announced once."""
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import subprocess
 import sys
@@ -49,3 +51,26 @@ def test_the_names_the_command_line_shows_are_the_librarys():
 
     assert ALGORITHMS == tuple(REGISTRY), "update thetaplan/names.py with the registry"
     assert CRUISE_SPEED == library_speed == 5.0
+
+
+class _Dispatcher:
+    """Stands in for a numba dispatcher: compiled in memory (``overloads``) and what its on-disk cache index holds."""
+
+    def __init__(self, in_memory: dict, on_disk: dict | None):
+        self.overloads = in_memory
+        if on_disk is not None:
+            index = type("Index", (), {"_load_index": lambda self: on_disk})()
+            self._cache = type("Cache", (), {"_cache_file": index})()
+
+
+def test_numba_compilation_is_announced_once_and_only_when_nothing_is_cached(caplog, monkeypatch):
+    from thetaplan.kernels import policy
+
+    monkeypatch.setattr(policy, "_said", [])
+    with caplog.at_level(logging.WARNING, logger="thetaplan.kernels.policy"):
+        policy.note_compilation(_Dispatcher({"sig": 1}, {}), _Dispatcher({}, {"sig": 1}))  # compiled; cached
+        policy.note_compilation(_Dispatcher({}, None))  # no cache to read (NUMBA_DISABLE_JIT, no cache): say nothing
+        assert caplog.messages == []
+        policy.note_compilation(_Dispatcher({}, {"sig": 1}), _Dispatcher({}, {}))  # the second will compile
+        policy.note_compilation(_Dispatcher({}, {}))  # and again: said once per process
+    assert caplog.messages == [f"compiling the kernels, once: ~{policy.FIRST_COMPILE_S} s"]
