@@ -30,7 +30,7 @@ def test_converges_on_a_sphere(name):
     rng = np.random.default_rng(3)
     opt = algorithm.create(LOWER, UPPER, rng.uniform(LOWER, UPPER, (20, 4)), rng)
     result = opt.run(sphere, 150)
-    assert result.evaluations == 3000 and len(result.history) == 150
+    assert result.nfev == 3000 and len(result.history) == 150
     assert result.fun < 1e-3, f"{name} ends at {result.fun} on a 4-D sphere"
     assert np.all(np.diff(result.history) <= 0)
 
@@ -120,7 +120,7 @@ def test_spso_speculative_batches_are_the_published_loop_bit_for_bit(encoding):
         result = opt.run(lambda x: calls.append(len(x)) or problem(x), 8, max_evaluations=budget)
         g, g_f, history, evaluations = one_at_a_time(problem, problem.lower, problem.upper, population,
                                                      np.random.default_rng(2), 8, budget)
-        assert result.evaluations == evaluations == (800 if budget is None else budget)
+        assert result.nfev == evaluations == (800 if budget is None else budget)
         assert len(calls) < evaluations / 10 < sum(calls), "batches, some of them partly dropped"
         assert np.array_equal(result.x, g) and result.fun == g_f
         assert np.array_equal(result.history, history[: len(result.history)])
