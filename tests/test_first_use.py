@@ -455,6 +455,12 @@ def test_help_names_the_default_algorithm_whole_and_shows_no_bool_placeholder(co
         assert "Default:" in r.stdout and "graph+theta-pso+cma-polish" in r.stdout.split()
 
 
+def test_the_default_algorithm_named_by_plan_help_is_the_planners():
+    from thetaplan.cli import DEFAULT_ALGORITHM
+
+    assert DEFAULT_ALGORITHM == PlannerSettings().algorithm
+
+
 @pytest.mark.parametrize("flag", ["resume", "force"])
 def test_benchmark_flags_come_in_pairs(flag):
     assert f"--no-{flag}" in invoke(["benchmark", "-h"]).stdout

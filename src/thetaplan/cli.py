@@ -13,13 +13,14 @@ from typing import Annotated, Callable, Optional
 
 import typer
 from typer.core import TyperGroup
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
 from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
-from thetaplan.formation import CRUISE_SPEED
-from thetaplan.optimizers import REGISTRY
+from thetaplan.names import ALGORITHMS, CRUISE_SPEED
+
+# Every command imports what it uses when it runs (docs/performance.md, "The whole command"): numpy, the site's
+# readers, the optimisers, numba and the plotting libraries are not loaded to parse the arguments or print --version.
 
 _UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
 
@@ -182,6 +183,8 @@ def progress_bar(total: int, description: str, output: Output | None = None) -> 
     every :data:`PROGRESS_LINE_S` seconds."""
     if not err_console.is_terminal:
         return _ProgressLines(description)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
@@ -228,7 +231,7 @@ DEFAULT_ALGORITHM = "graph+theta-pso+cma-polish"  # PlannerSettings.algorithm (n
 AlgorithmOption = Annotated[
     Optional[str], typer.Option("--algorithm", "-a", metavar="NAME", show_default=False, help=(
         f"Algorithm. Default: {DEFAULT_ALGORITHM} (corridor seeds, a θ-PSO swarm, a CMA-ES polish); also "
-        f"{', '.join(name for name in REGISTRY if name != DEFAULT_ALGORITHM)}."))
+        f"{', '.join(name for name in ALGORITHMS if name != DEFAULT_ALGORITHM)}."))
 ]
 EndOption = Annotated[Optional[str], typer.Option(
     help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
@@ -301,6 +304,9 @@ def leg_rows(table: Table, cert, names: list[str]) -> None:
     clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
     table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
                   f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    if cert.swept_clearance != float("inf"):
+        table.add_row("  turns, terrain", f"clearance {cert.swept_clearance:.2f} m of the swept envelopes "
+                      "(docs/model.md, \"The turn at a waypoint\")")
     if len(names) > 1:
         table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
                       f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
@@ -589,12 +595,13 @@ def _export_notes(m, uavs: int) -> list[str]:
     """What ``export`` says of the missions written: the verdict with the closest leg and approach, and for an RTL
     end the parameter to set, certified or (with ``--force``) not."""
     apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if uavs > 1 else ""
+    swept = f" ({m.swept_clearance:.2f} m in the turns)" if m.swept_clearance != float("inf") else ""
     if m.feasible:
         lines = [f"mission: end {m.spec.end} ({m.spec.firmware}), certified: clearance ≥ {m.clearance:.2f} m on every "
-                 f"leg{apart}"]
+                 f"leg{swept}{apart}"]
     else:
         lines = [f"mission: end {m.spec.end} ({m.spec.firmware}), NOT certified (--force): the closest leg's clearance "
-                 f"is {m.clearance:.2f} m (need ≥ {m.required_clearance:g} m){apart}"]
+                 f"is {m.clearance:.2f} m (need ≥ {m.required_clearance:g} m){swept}{apart}"]
     if m.spec.end == "rtl":
         param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
             f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
@@ -1117,13 +1124,14 @@ def fly_command(
     take-off, formation keeping along the certified trajectory, the certified end; logs and a report."""
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.fly.command import report_paths, run
+    from thetaplan.plans import with_certified_missions
 
     if scenario is None:
         raise InputError(None, "--scenario", "give the site flown at (--scenario SITE): a plan is only flown "
                          "where it was certified")
     flight_plan = _read_plan_for(plan_file, scenario)
     if flight_plan.mission_certificate is None and flight_plan.feasible:
-        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+        flight_plan = with_certified_missions(flight_plan, mission_spec(None, None, "ardupilot"), True)
     if flight_plan.mission_certificate is not None and flight_plan.mission_certificate.spec.firmware != "ardupilot":
         raise InputError(plan_file, "mission.firmware", "fly flies ArduPilot Copter only (the plan's missions are "
                          f"for {flight_plan.mission_certificate.spec.firmware})")

@@ -10,7 +10,7 @@ from pydantic import BaseModel, Field
 from thetaplan.site.fields import STRICT, LatLon, Latitude, Longitude, Metres, PositiveFloat
 from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.kinds.base import ObstacleKind
-from thetaplan.site.mapfiles import WGS84, MapObstacle
+from thetaplan.site.mapfiles import MapObstacle, wgs84
 
 
 class GeoCircle(BaseModel):
@@ -44,7 +44,7 @@ class GeoCircleForm(ObstacleKind):
     local = False
 
     def to_local(self, ob: GeoCircle, frame: LocalFrame) -> MapObstacle:
-        x, y = frame.project(np.array([ob.lon, ob.lat]), WGS84)
+        x, y = frame.project(np.array([ob.lon, ob.lat]), wgs84())
         return MapObstacle(ob.name or "", ob.base, ob.top, center=(x, y), radius=ob.radius)
 
 
@@ -56,4 +56,4 @@ class GeoPrismForm(ObstacleKind):
     local = False
 
     def to_local(self, ob: GeoPrism, frame: LocalFrame) -> MapObstacle:
-        return MapObstacle(ob.name or "", ob.base, ob.top, rings=[frame.project(np.array(ob.latlon)[:, ::-1], WGS84)])
+        return MapObstacle(ob.name or "", ob.base, ob.top, rings=[frame.project(np.array(ob.latlon)[:, ::-1], wgs84())])
