@@ -65,7 +65,7 @@ def test_validate_json_and_quiet(tmp_path):
     assert r.exit_code == 0
     summary = json.loads(r.stdout)
     assert summary == {"command": "validate", "source": "embedded bridge scenario", "scenario": "bridge",
-                       "violation_model": "paper", "certain": 0, "findings": []}
+                       "violation_model": "union", "certain": 0, "findings": []}
     assert invoke(["validate", "-q"]).stdout == ""
 
 

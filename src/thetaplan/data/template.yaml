@@ -50,7 +50,7 @@ planner:
   iterations: 300
   subdivisions: 8           # segments per leg where obstacles and the altitude band are checked
   weights: {length: 1.0, violation: 1000000.0, altitude: 1.0}  # β1 (length J1), β2 (obstacles J2), β3 (band J3)
-  violation: paper          # obstacle model: paper (inflated cylinders) or exact (true clearance)
+  violation: union          # obstacle model: union (paper + exact zones, certifiable), paper (the paper's inflated cylinders) or exact
   altitude_nodes: split     # J3 over the nodes of the split path (8 per leg) or over the waypoints only
   constraint: penalty       # penalty (J = β1 J1 + β2 J2 + β3 J3) or feasibility-first (colliding paths rank last)
   init: line                # first swarm: line (smooth random detours of the straight line) or uniform (the box)
