@@ -223,7 +223,8 @@ PIT = (slice(8, 12), slice(0, 20))  # rows 8..11: local y 80..120 m (north-up ra
 
 
 def dem_site(tmp_path, obstacles, clearance=0.0):
-    """200 × 200 m at 20 m, a 20 m deep pit (ground 0) across it for 80 m < y < 120 m (ENU, 10 m pixels)."""
+    """200 × 200 m at 20 m, a 20 m deep pit (ground 0) across it for 80 m < y < 120 m (ENU, 10 m pixels); start
+    and target 40 m above the ground (z = 60), also written as site.yaml beside the DEM."""
     from pyproj import Transformer
 
     heights = np.full((20, 20), 20.0, dtype=np.float32)
@@ -232,12 +233,13 @@ def dem_site(tmp_path, obstacles, clearance=0.0):
                        crs="EPSG:32633", transform=Affine.translation(500_000, 4_000_200) @ Affine.scale(10, -10)) as d:
         d.write(heights, 1)
     lon, lat = Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True).transform(500_000, 4_000_000)
-    return parse_scenario({
-        "name": "pit", "origin": {"lat": lat, "lon": lon, "alt": 0.0}, "axes": "ENU",
-        "bounds": {"x": [0, 200], "y": [0, 200], "z": [0, 120]}, "start": [100, 10, 60], "target": [100, 190, 60],
-        "altitude": {"min": 20, "max": 60, "reference": "ground"}, "obstacles": obstacles,
-        "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5},
-        "terrain": {"dem": "dem.tif", "clearance": clearance}}, source=tmp_path / "site.yaml")
+    data = {"name": "pit", "origin": {"lat": lat, "lon": lon, "alt": 0.0}, "axes": "ENU",
+            "bounds": {"x": [0, 200], "y": [0, 200], "z": [0, 120]}, "start": [100, 10, 40], "target": [100, 190, 40],
+            "altitude": {"min": 20, "max": 60, "reference": "ground"}, "obstacles": obstacles,
+            "formation": {"offsets": [[0, 0, 0]], "uav_radius": 0.5},
+            "terrain": {"dem": "dem.tif", "clearance": clearance}}
+    (tmp_path / "site.yaml").write_text(yaml.safe_dump(data))
+    return parse_scenario(data, source=tmp_path / "site.yaml")
 
 
 def mission(items, firmware=ARDUPILOT, site=None, home=(100.0, 10.0, 20.0)):
@@ -390,3 +392,87 @@ def test_a_hold_at_the_corner_stops_the_turn():
         items = corner()
         items[3] = (CMD_NAV_WAYPOINT, (hold, 0, 0, 0), (40, 0, 30), False)
         assert certify_missions([mission(items, home=(0, 0, 0))], site, MissionSpec(end="land")).feasible == certified
+
+
+def test_ardupilot_overshoot_outside_the_corner_is_in_the_envelope():
+    """A sibling on the other side: ArduCopter SITL swung 0.43 m outside the legs of a 90° corner at 5 m/s; a tower
+    0.8 m outside the corner (straight legs certified: 0.8 ≥ uav_radius) is refused, one 2 m outside is not."""
+    outside = np.array([1.0, -1.0]) / np.sqrt(2)
+    for gap, certified in ((0.8, False), (2.0, True)):
+        center = np.array([40.0, 0.0]) + (1 + gap) * outside  # its surface `gap` from the corner W
+        site = corner_site({"center": [*center, 0], "radius": 1, "height": 40})
+        assert np.linalg.norm(center - [40, 0]) - 1 == pytest.approx(gap)
+        if not certified:
+            assert gap - 0.43 < 0.5  # the measured swing brings the vehicle within uav_radius of it
+        cert = certify_missions([mission(corner(), home=(0, 0, 0))], site, MissionSpec(end="land"))
+        assert cert.feasible == certified, cert.describe(["u"])
+
+
+def test_px4_may_skip_a_waypoint_within_its_acceptance_radius():
+    """A sibling of case 5: with param2 = 15 m PX4 switches at (25, 0) for the corner (40, 0), where the next
+    waypoint (35, 3) is already within 15 m: it may head straight for (35, 40). That line passes 0.49 m from the axis
+    of a tower at (28.5, 12) (radius 1), which the straight legs pass 5.5 m or more from its surface."""
+    site = corner_site({"center": [28.5, 12, 0], "radius": 1, "height": 40})
+    assert np.hypot(35 - 25, 3 - 0) < 15
+    assert segment_point_distance((25, 0), (35, 40), (28.5, 12)) < 1 + 0.5
+    assert min(segment_point_distance(a, b, (28.5, 12)) for a, b in
+               (((0, 0), (40, 0)), ((40, 0), (35, 3)), ((35, 3), (35, 40)))) - 1 == pytest.approx(5.5)
+    items = [(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 30), False), (CMD_NAV_WAYPOINT, (0,) * 4, (0, 0, 30), False)]
+    items += [(CMD_NAV_WAYPOINT, (0, 15, 0, 0), p, False) for p in ((40, 0, 30), (35, 3, 30))]
+    items += [(CMD_NAV_WAYPOINT, (0,) * 4, (35, 40, 30), False), (CMD_NAV_LAND, (0,) * 4, (35, 40, 0), False)]
+    cert = certify_missions([mission(items, PX4, home=(0, 0, 0))], site, MissionSpec(end="land", firmware="px4"))
+    assert not cert.feasible and [c.label for c in cert.conflicts] == ["turn after 'item 2->3'"]
+
+
+def test_a_take_off_without_lat_lon_climbs_at_home(tmp_path, wpl):
+    """Mission Planner writes NAV_TAKEOFF with latitude and longitude 0: ArduPilot climbs where it is (home)."""
+    site, text = wpl
+    lines = text.splitlines()
+    fields = lines[2].split(TAB)
+    fields[8:10] = ["0", "0"]
+    lines[2] = TAB.join(fields)
+    path = tmp_path / "mp.waypoints"
+    path.write_text("\n".join(lines) + "\n")
+    result = validate(site, "--mission", path)
+    assert result.exit_code == 0, result.output
+
+
+def test_cli_export_alt_frame_terrain_refuses_the_pit(tmp_path):
+    """The command line certifies the frame it writes: relative exports, terrain exits 3 naming the terrain piece
+    and the tower, terrain on PX4 exits 3 naming the frame."""
+    from thetaplan.planner import PlannerSettings, make_plan
+
+    dem_site(tmp_path, [{"center": [100, 100, 0], "radius": 3, "height": 45}])
+    site = load_scenario(tmp_path / "site.yaml")  # the scenario file, as `thetaplan plan` reads it
+    centroid = np.array([[100, 10, 60], [100, 60, 60], [100, 140, 60], [100, 190, 60]], dtype=float)
+    make_plan(site, PlannerSettings.resolve(site), centroid, np.zeros(0), 0, 0.0, "test").write(tmp_path / "p.json")
+    run = lambda *a: CliRunner().invoke(app, ["export", str(tmp_path / "p.json"), "-f", "waypoints", "--end", "land",
+                                              "-o", str(tmp_path / "out"), *a])  # noqa: E731
+    assert run().exit_code == 0
+    terrain = run("--alt-frame", "terrain")
+    assert terrain.exit_code == 3 and "following the terrain" in one_line(terrain), terrain.output
+    assert "obstacles[0]" in one_line(terrain)
+    px4 = run("--alt-frame", "terrain", "--firmware", "px4")
+    assert px4.exit_code == 3 and "PX4 refuses the frame on upload" in one_line(px4), px4.output
+
+
+@pytest.mark.parametrize("firmware, command, frame, params, refused", [
+    ("ardupilot", 178, 2, (2, 3, -1, 0), "DO_CHANGE_SPEED param1: 2 is not modelled"),  # climb speed (timing model)
+    ("ardupilot", 178, 2, (1, 3, -1, 1), "DO_CHANGE_SPEED param4: 1 is not modelled"),  # relative speed
+    ("ardupilot", 20, 3, (0, 0, 0, 0), None),  # AP_Mission does not read an RTL's frame
+    ("px4", 20, 3, (0, 0, 0, 0), "NAV_RETURN_TO_LAUNCH in frame 3 (GLOBAL_RELATIVE_ALT) is not certifiable on px4"),
+    ("px4", 16, 10, (0, 0, 0, 0), "NAV_WAYPOINT in frame 10 (GLOBAL_TERRAIN_ALT) is not certifiable on px4"),
+    ("px4", 16, 3, (0, 150, 0, 0), "acceptance radius 150 m is outside 0..100 m"),
+    ("px4", 183, 2, (0, 0, 0, 0), "command 183 (DO_SET_SERVO) is not certifiable on px4"),  # PX4 rejects it
+    ("ardupilot", 183, 2, (0, 0, 0, 0), None),
+    ("ardupilot", 16, 3, (70000, 0, 0, 0), "hold 70000 s is outside 0..65535 s"),
+    ("ardupilot", 177, 2, (1, 1, 0, 0), "command 177 (DO_JUMP) is not certifiable on ardupilot"),
+])
+def test_the_closed_world_table(firmware, command, frame, params, refused):
+    from thetaplan.closedworld import check_item
+
+    if refused is None:
+        check_item(command, frame, params, firmware, "item 1")
+    else:
+        with pytest.raises(NotCertifiable, match=refused.replace("(", r"\(").replace(")", r"\)")):
+            check_item(command, frame, params, firmware, "item 1")

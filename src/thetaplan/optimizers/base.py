@@ -62,6 +62,7 @@ class Optimizer(ABC):
     """Base of all optimisers. Subclasses set ``Params`` (a frozen dataclass) and fill in ask/tell."""
 
     Params: ClassVar[type]
+    speculative: ClassVar[bool] = False  # ask may return more points than tell takes (tell returns how many it took)
 
     def __init__(
         self,
@@ -98,8 +99,9 @@ class Optimizer(ABC):
         """The next points to evaluate, ``(m, dims)``: the whole population (m = n) or, asynchronous, fewer."""
 
     @abstractmethod
-    def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
-        """Fitness ``(n,)`` of the points ``x`` returned by the last :meth:`ask`."""
+    def tell(self, x: np.ndarray, fitness: np.ndarray) -> int | None:
+        """Fitness ``(n,)`` of the points ``x`` returned by the last :meth:`ask` (or of its first n, when
+        ``speculative``); a speculative optimiser returns how many of them, from the first, it took."""
 
     def stop(self) -> dict[str, Any]:
         """The stop criteria met so far, by name with their limit (pycma's ``OOOptimizer.stop()``): empty while the
@@ -143,11 +145,13 @@ class Optimizer(ABC):
                 with deferred():  # Ctrl-C waits for the end of the batch: never inside compiled code
                     x = self.ask()
                     if max_evaluations is not None and self.nfev + len(x) > max_evaluations:
-                        self._refused = True
-                        continue
+                        if not self.speculative or self.nfev >= max_evaluations:
+                            self._refused = True
+                            continue
+                        x = x[: max_evaluations - self.nfev]
                     fitness = sanitize(objective(x))
-                    self.nfev += len(x)
-                    self.tell(x, fitness)
+                    taken = self.tell(x, fitness)
+                    self.nfev += len(x) if taken is None else taken
                 while self.nfev >= (len(history) + 1) * n:
                     history.append(self.best_f)
                     if callback is not None:
