@@ -1,7 +1,8 @@
-"""Issue 20 item 7: no feature of a map file disappears unseen. A KML LineString (a power line), a Model, a track, a
-bare ring, an unknown element, a Placemark with no geometry, a NetworkLink or overlay; a GeoJSON line, collection or
-multipoint; a QGC fence that is not a list or whose inclusion is not a boolean: each is refused with one line naming
-the file, the feature and what to do. An inclusion fence is checked against the bounds, not skipped."""
+"""Issue 20 item 7: no feature of a map file disappears unseen. A KML or GeoJSON line (a power line) is refused, or
+imported as a curtain to the ground when the entry gives ``line_radius``; a Model, a track, a bare ring, an unknown
+element, a Placemark with no geometry, a NetworkLink or overlay, a GeoJSON collection or multipoint, a QGC fence that
+is not a list or whose inclusion is not a boolean: each is refused with one line naming the file, the feature and
+what to do. An inclusion fence is checked against the bounds, not skipped."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ from thetaplan.site.schema import Obstacle, Prism
 
 runner = CliRunner()
 HALL = " ".join(f"{x},{y},0" for x, y in lonlat(block(60, 40, 90, 75)))
-LINE = " ".join(f"{x},{y},39" for x, y in lonlat([[10, 100], [190, 100]]))  # a power line across the site, 39 m
+LINE = " ".join(f"{x},{y},39" for x, y in lonlat([[-20, 100], [220, 100]]))  # a power line across the site, 39 m
 (PX, PY), = lonlat([[150, 50]])
 POLYGON = f"<Polygon><outerBoundaryIs><LinearRing><coordinates>{HALL}</coordinates></LinearRing></outerBoundaryIs></Polygon>"
 POINT = f"<Point><coordinates>{PX},{PY},0</coordinates></Point>"
@@ -31,9 +32,9 @@ def kml(*placemarks: str, extra: str = "") -> str:
             f'xmlns:gx="http://www.google.com/kml/ext/2.2"><Document>{marks}{extra}</Document></kml>')
 
 
-def load_kml(tmp_path, text: str):
+def load_kml(tmp_path, text: str, **entry):
     (tmp_path / "map.kml").write_text(text)
-    return load_scenario(site(tmp_path, [{"file": "map.kml", "height": "h", "radius": 2}]))
+    return load_scenario(site(tmp_path, [{"file": "map.kml", "height": "h", "radius": 2, **entry}]))
 
 
 def one_line(tmp_path, text: str, name: str) -> str:
@@ -48,7 +49,8 @@ def one_line(tmp_path, text: str, name: str) -> str:
 def test_a_kml_power_line_is_refused_not_dropped(tmp_path):
     # before: the LineString was skipped and the plan flew under the 39 m line at 28-31 m
     line = one_line(tmp_path, kml(POLYGON, f"<LineString><coordinates>{LINE}</coordinates></LineString>"), "map.kml")
-    assert "map.kml" in line and "Placemark[1].LineString" in line and "power line" in line and "Polygon" in line
+    assert "map.kml" in line and "Placemark[1].LineString[0]" in line and "power line" in line
+    assert "line_radius" in line and "curtain" in line
 
 
 @pytest.mark.parametrize("body, where, why", [
@@ -59,7 +61,7 @@ def test_a_kml_power_line_is_refused_not_dropped(tmp_path):
     ("<Cylinder><radius>4</radius></Cylinder>", "Placemark[1].Cylinder", "not an obstacle kind"),
     ("", "Placemark[1]", "has no geometry"),
     (f"<MultiGeometry>{POLYGON}<LineString><coordinates>{LINE}</coordinates></LineString></MultiGeometry>",
-     "Placemark[1].LineString", "power line"),
+     "Placemark[1].LineString[0]", "power line"),
 ])
 def test_every_kml_geometry_but_polygon_and_point_is_refused(tmp_path, body, where, why):
     with pytest.raises(InputError, match=why) as err:
@@ -83,17 +85,18 @@ def test_kml_multigeometry_polygon_and_point_both_import(tmp_path):
     assert prism.top == 20 and circle.radius == 2 and circle.height == 20
 
 
-@pytest.mark.parametrize("geometry, why", [
-    ({"type": "LineString", "coordinates": [[151.19, -33.876], [151.192, -33.875]]}, "power line"),
-    ({"type": "MultiLineString", "coordinates": [[[151.19, -33.876], [151.192, -33.875]]]}, "power line"),
-    ({"type": "GeometryCollection", "geometries": []}, "its own feature"),
-    ({"type": "MultiPoint", "coordinates": [[151.19, -33.876]]}, "its own Point"),
-    ({"type": "Cone", "coordinates": []}, "not an obstacle kind"),
+@pytest.mark.parametrize("geometry, where, why", [
+    ({"type": "LineString", "coordinates": lonlat([[10, 100], [190, 100]])}, "features[0].geometry", "line_radius"),
+    ({"type": "MultiLineString", "coordinates": [lonlat([[10, 100], [190, 100]])]},
+     "features[0].geometry.coordinates[0]", "power line"),
+    ({"type": "GeometryCollection", "geometries": []}, "features[0].geometry.type", "its own feature"),
+    ({"type": "MultiPoint", "coordinates": [[151.19, -33.876]]}, "features[0].geometry.type", "its own Point"),
+    ({"type": "Cone", "coordinates": []}, "features[0].geometry.type", "not an obstacle kind"),
 ])
-def test_every_geojson_geometry_but_polygon_and_point_is_refused(tmp_path, geometry, why):
+def test_geojson_geometries_thetaplan_cannot_import_are_refused(tmp_path, geometry, where, why):
     doc = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"h": 10}, "geometry": geometry}]}
     line = one_line(tmp_path, json.dumps(doc), "map.geojson")
-    assert "map.geojson" in line and "features[0].geometry.type" in line and why in line
+    assert "map.geojson" in line and f"{where}:" in line and why in line
 
 
 def qgc(circles, polygons) -> str:
@@ -134,3 +137,33 @@ def test_an_inclusion_fence_is_checked_against_the_bounds(tmp_path):
     line = one_line(tmp_path, qgc([circle(100, 100, 12, False)], [{"polygon": inside, "inclusion": True,
                                                                    "version": 1}]), "fence.plan")
     assert "geoFence.polygons[0]" in line and "inclusion fence" in line
+
+
+def test_a_power_line_with_line_radius_is_a_curtain_the_plan_flies_over(tmp_path):
+    # The issue's power line, 39 m high across the whole site (band 25-35 m): imported as a curtain (a prism of the
+    # line grown by line_radius = 3 m, down to the ground), the default plan crosses it above 39 m + r_Q, which is
+    # checked independently: every point of every UAV leg (sampled every 0.05 m) within 3 + r_Q m of the line
+    # horizontally is at least 39 + r_Q high.
+    import numpy as np
+    import shapely
+
+    from thetaplan.formation import uav_paths
+    from thetaplan.planner import plan
+
+    s = load_kml(tmp_path, kml(f"<LineString><coordinates>{LINE}</coordinates></LineString>"), line_radius=3)
+    (curtain,) = s.obstacles
+    assert isinstance(curtain, Prism) and curtain.base == 0 and curtain.top == 20  # property h = 20 m
+    s = load_kml(tmp_path, kml(f"<LineString><coordinates>{LINE}</coordinates></LineString>").replace(
+        "<value>20</value>", "<value>39</value>"), line_radius=3)
+    footprint = s.footprints()[0]
+    wire = shapely.LineString([[-20, 100], [220, 100]])
+    assert footprint.buffer(1e-6).contains(wire.buffer(3.0, quad_segs=256))  # holds the corridor (1 µm: projection)
+    made = plan(s, seed=0, particles=30, iterations=60)
+    assert made.feasible
+    r_q = s.formation.uav_radius
+    for path in uav_paths(made.centroid, s.offsets, s.formation.orientation):
+        for a, b in zip(path[:-1], path[1:]):
+            t = np.linspace(0.0, 1.0, max(2, int(np.linalg.norm(b - a) / 0.05) + 1))[:, None]
+            points = a + t * (b - a)
+            near = shapely.distance(shapely.points(points[:, :2]), wire) < 3.0 + r_q
+            assert np.all(points[near, 2] >= 39.0 + r_q - 1e-9)

@@ -40,6 +40,7 @@ class Feature:
 
     label: str  # where in the file, e.g. "features[3]"
     rings: list[np.ndarray] = field(default_factory=list)
+    line: np.ndarray | None = None  # a line's vertices (M, 2): a power line or cable
     point: tuple[float, float] | None = None
     radius: float | None = None
     properties: dict[str, Any] = field(default_factory=dict)
@@ -168,11 +169,28 @@ def _local(f: Feature, path: Path, spec: ObstacleImport, frame: LocalFrame, crs:
         xy = _projected(np.array([f.point]), f, path, frame, crs)[0]
         return MapObstacle(f.label, base, top, center=(float(xy[0]), float(xy[1])), radius=float(radius),
                            on_ground=on_ground)
-    rings = [_projected(r, f, path, frame, crs) for r in f.rings]
+    rings = [_projected(r, f, path, frame, crs) for r in f.rings] if f.line is None else \
+        _curtain(_projected(f.line, f, path, frame, crs), f, path, spec)
     problem = polygon_problem(rings)
     if problem:
         raise InputError(path, f.label, problem)
     return MapObstacle(f.label, base, top, rings=rings, on_ground=on_ground)
+
+
+LINE_QUAD_SEGS = 16  # a curtain's round ends and bends: 4·16 sides per full turn
+
+
+def _curtain(line: np.ndarray, f: Feature, path: Path, spec: ObstacleImport) -> list[np.ndarray]:
+    """A line's footprint in local metres: every point within ``spec.line_radius`` of it, as a polygon that holds
+    that region (shapely's buffer puts its vertices on the arcs; the radius is grown by 1/cos(π/(4·16)) so that its
+    edges lie outside them). With the feature's base and top it is a curtain down to the base, a prism."""
+    if spec.line_radius is None:
+        raise InputError(path, f.label, f"is refused: {_LINE}")
+    if len(line) < 2 or not np.any(line != line[0]):
+        raise InputError(path, f.label, "a line needs at least two distinct positions")
+    grown = spec.line_radius / np.cos(np.pi / (4 * LINE_QUAD_SEGS))
+    zone = shapely.LineString(line).buffer(grown, quad_segs=LINE_QUAD_SEGS)
+    return [np.array(zone.exterior.coords)] + [np.array(r.coords) for r in zone.interiors]
 
 
 def _projected(xy: np.ndarray, f: Feature, path: Path, frame: LocalFrame, crs: CRS) -> np.ndarray:
@@ -267,12 +285,12 @@ def _geojson(text: str, path: Path) -> tuple[list[Feature], CRS]:
     return out, crs
 
 
-_GEOMETRIES = ("Polygon", "MultiPolygon", "Point")
-_LINE = ("a line (a power line, a cable) is not an obstacle kind thetaplan models; give it as a Polygon corridor "
-         "around the line, as wide as its sag and sway, with its height, or remove it if it is not an obstacle")
+_GEOMETRIES = ("Polygon", "MultiPolygon", "Point", "LineString", "MultiLineString")
+_LINE = ("a line (a power line, a cable) has no width to be an obstacle: give line_radius: in the obstacles_from "
+         "entry (half its corridor's width, covering the wire's sag and sway) to import every line as a curtain "
+         "down to the base, or remove it if it is not an obstacle")
 _UNKNOWN = "not an obstacle kind thetaplan models; give its footprint as a Polygon with its height, or remove it"
 _UNSUPPORTED = {  # why a geometry is refused and what to do (KML and GeoJSON names)
-    "LineString": _LINE, "MultiLineString": _LINE,
     "LinearRing": "a bare ring is not a footprint; put it in a Polygon's outerBoundaryIs",
     "Model": "a 3-D model (COLLADA) is not read; give its footprint as a Polygon with its height",
     "Track": "a track is a path, not an obstacle; remove it", "MultiTrack": "a track is a path, not an obstacle; "
@@ -287,6 +305,10 @@ def _geojson_geometry(geometry: dict, props: dict, path: Path, label: str) -> li
     if kind == "Point":
         xy = _positions([coords], path, f"{label}.coordinates", closed=False)[0]
         return [Feature(label, point=(xy[0], xy[1]), properties=props)]
+    if kind in ("LineString", "MultiLineString") and isinstance(coords, list):
+        lines = [(label, coords)] if kind == "LineString" else [(f"{label}.coordinates[{j}]", c)
+                                                                for j, c in enumerate(coords)]
+        return [Feature(where, line=_positions(c, path, where, closed=False), properties=props) for where, c in lines]
     if kind == "Polygon":
         polygons = [(label, coords)]
     elif kind == "MultiPolygon" and isinstance(coords, list):
@@ -350,11 +372,11 @@ def _kml_geometries(placemark: ET.Element, path: Path, label: str) -> list[ET.El
         kind = _local_name(e)
         if kind == "MultiGeometry":
             stack[:0] = list(e)
-        elif kind in ("Polygon", "Point"):
+        elif kind in ("Polygon", "Point", "LineString"):
             out.append(e)
         else:
             raise InputError(path, f"{label}.{kind}", f"is refused: {_UNSUPPORTED.get(kind, _UNKNOWN)} (thetaplan "
-                             "reads a Placemark's Polygon and Point, also in a MultiGeometry)")
+                             "reads a Placemark's Polygon, Point and LineString, also in a MultiGeometry)")
     return out
 
 
@@ -380,6 +402,9 @@ def _kml(text: str, path: Path) -> tuple[list[Feature], CRS]:
             if not rings:
                 raise InputError(path, where, "a polygon needs its outerBoundaryIs ring")
             out.append(Feature(where, rings=rings, properties=props))
+        for j, line in enumerate(g for g in geometries if _local_name(g) == "LineString"):
+            where = f"{label}.LineString[{j}]"
+            out.append(Feature(where, line=_kml_coordinates(line, path, where, closed=False), properties=props))
         for j, point in enumerate(g for g in geometries if _local_name(g) == "Point"):
             xy = _kml_coordinates(point, path, f"{label}.Point[{j}]", closed=False)[0]
             out.append(Feature(f"{label}.Point[{j}]", point=(xy[0], xy[1]), properties=props))

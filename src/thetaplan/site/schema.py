@@ -201,6 +201,7 @@ class ObstacleImport(BaseModel):
     top: Metres | None = None
     base: Metres | Literal["ground"] = 0.0  # ground: each footprint stands on the DEM (heights above the ground)
     radius: PositiveFloat | None = None  # of point features (KML/GeoJSON Point), metres
+    line_radius: PositiveFloat | None = None  # lines (power lines): a curtain this far either side, to the ground
     crs: str | None = None  # overrides the file's CRS (GeoJSON: its "crs" member, else WGS84 lon/lat)
     outside: Literal["error", "drop"] = "error"  # a feature wholly outside the bounds
 
