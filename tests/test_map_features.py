@@ -15,7 +15,7 @@ from test_mapfiles import block, lonlat, site
 from thetaplan.cli import app
 from thetaplan.errors import InputError
 from thetaplan.site.load import load_scenario
-from thetaplan.site.schema import Obstacle, Prism
+from thetaplan.site.kinds import Cylinder, Prism
 
 runner = CliRunner()
 HALL = " ".join(f"{x},{y},0" for x, y in lonlat(block(60, 40, 90, 75)))
@@ -79,9 +79,9 @@ def test_kml_features_other_than_placemarks_are_refused(tmp_path, element):
 def test_kml_multigeometry_polygon_and_point_both_import(tmp_path):
     s = load_kml(tmp_path, kml(f"<MultiGeometry>{POLYGON}{POINT}</MultiGeometry>"))
     kinds = sorted(type(o).__name__ for o in s.obstacles)
-    assert kinds == ["Obstacle", "Prism"]
+    assert kinds == ["Cylinder", "Prism"]
     prism = next(o for o in s.obstacles if isinstance(o, Prism))
-    circle = next(o for o in s.obstacles if isinstance(o, Obstacle))
+    circle = next(o for o in s.obstacles if isinstance(o, Cylinder))
     assert prism.top == 20 and circle.radius == 2 and circle.height == 20
 
 
