@@ -21,7 +21,8 @@ runner = CliRunner()
 HALL = " ".join(f"{x},{y},0" for x, y in lonlat(block(60, 40, 90, 75)))
 LINE = " ".join(f"{x},{y},39" for x, y in lonlat([[-20, 100], [220, 100]]))  # a power line across the site, 39 m
 (PX, PY), = lonlat([[150, 50]])
-POLYGON = f"<Polygon><outerBoundaryIs><LinearRing><coordinates>{HALL}</coordinates></LinearRing></outerBoundaryIs></Polygon>"
+POLYGON = (f"<Polygon><outerBoundaryIs><LinearRing><coordinates>{HALL}</coordinates></LinearRing>"
+           "</outerBoundaryIs></Polygon>")
 POINT = f"<Point><coordinates>{PX},{PY},0</coordinates></Point>"
 
 
@@ -94,7 +95,8 @@ def test_kml_multigeometry_polygon_and_point_both_import(tmp_path):
     ({"type": "Cone", "coordinates": []}, "features[0].geometry.type", "not an obstacle kind"),
 ])
 def test_geojson_geometries_thetaplan_cannot_import_are_refused(tmp_path, geometry, where, why):
-    doc = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"h": 10}, "geometry": geometry}]}
+    doc = {"type": "FeatureCollection",
+           "features": [{"type": "Feature", "properties": {"h": 10}, "geometry": geometry}]}
     line = one_line(tmp_path, json.dumps(doc), "map.geojson")
     assert "map.geojson" in line and f"{where}:" in line and why in line
 

@@ -38,10 +38,11 @@ def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None, 
     """Horizontal radius of each obstacle's zone (V > 0) at centroid altitudes ``z`` ``(..., K)`` → ``(..., K)``.
 
     Paper model (eqs. 11-14): V > 0 iff d < r_s, d² = h² + (z − z_k)², r_s = r_Q + r_F + √(r² + z_c²), z_c =
-    min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the obstacle's
-    z range widened by r_Q + r_F, nothing outside it. Union (the default): the larger of the two. ``model``: one of
-    the cost's :attr:`~thetaplan.cost.PathCost.models`, default all of them. ``table``: obstacle rows in the cost's
-    columns, default the cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0 about their footprint).
+    min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the
+    obstacle's z range widened by r_Q + r_F, nothing outside it. Union (the default): the larger of the two.
+    ``model``: one of the cost's :attr:`~thetaplan.cost.PathCost.models`, default all of them. ``table``: obstacle
+    rows in the cost's columns, default the cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0
+    about their footprint).
     """
     t = cost.table if table is None else table
     if model is None:

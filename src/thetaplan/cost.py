@@ -124,7 +124,7 @@ class TerrainGuard:
     (its intrusion in UAV radii), 0 exactly when the segment stays more than ``clearance`` above every cell."""
 
     grid: TerrainGrid
-    offsets: np.ndarray  # (N, 3): every UAV's ΔT_n (the certificate checks all of them, whatever the band's applies_to)
+    offsets: np.ndarray  # (N, 3): every UAV's ΔT_n (the certificate checks all, whatever the band's applies_to)
     orientation: str
     clearance: float
     uav_radius: float
@@ -275,8 +275,8 @@ UNION_SLACK = 1e-6  # metres: the union model's exact zone is this much wider, s
 
 def zone_models(violation: ViolationModel) -> tuple[str, ...]:
     """The zones whose V J2 sums: ``union`` (the default) both the paper's and the exact one, so that J2 = 0 implies
-    the exact model's J2 = 0 and hence the certificate's clearance (docs/model.md, "The default model"); else the
-    one named."""
+    the exact model's J2 = 0 and hence the certificate's clearance (docs/model.md, "The default violation model");
+    else the one named."""
     return ("paper", "exact") if violation == "union" else (violation,)
 
 
@@ -323,8 +323,8 @@ class PathCost:
         self.band = Band.of(scenario, guarded=self.guard is not None)
         self.margin = safe_margin(scenario)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
-        self.zones = [Zone.of(scenario, m, self.margin + (UNION_SLACK if m == "exact" and violation == "union" else 0.0))
-                      for m in self.models]
+        slack = UNION_SLACK if violation == "union" else 0.0  # widens the union's exact zone only
+        self.zones = [Zone.of(scenario, m, self.margin + (slack if m == "exact" else 0.0)) for m in self.models]
         self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
         if self.kernel == "numba":

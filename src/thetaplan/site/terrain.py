@@ -169,7 +169,8 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     ``frame``: ``pixels`` (x = column, y = row, 1-based, as the SPSO code; the CRS is not used) or ``crs`` (local
     metres = the DEM's projected CRS minus the easting and northing of ``origin`` (lat, lon), projected with pyproj;
     no origin: the raster's lower-left corner).
-    ``axes``: ``ENU`` (x east) or ``NEU`` (x north). ``floor``: heights below it (metres) are raised to it. The CRS's axis unit converts the grid to metres (:func:`_horizontal_unit`), ``height_unit`` or the
+    ``axes``: ``ENU`` (x east) or ``NEU`` (x north). ``floor``: heights below it (metres) are raised to it.
+    The CRS's axis unit converts the grid to metres (:func:`_horizontal_unit`), ``height_unit`` or the
     CRS's vertical unit the heights (:func:`_height_unit`); a regular file, opened with the GeoTIFF driver only.
     """
     import rasterio
