@@ -14,8 +14,8 @@ from typer.testing import CliRunner
 from test_mapfiles import block, lonlat, site
 from thetaplan.cli import app
 from thetaplan.errors import InputError
-from thetaplan.site.load import load_scenario
 from thetaplan.site.kinds import Cylinder, Prism
+from thetaplan.site.load import load_scenario
 
 runner = CliRunner()
 HALL = " ".join(f"{x},{y},0" for x, y in lonlat(block(60, 40, 90, 75)))

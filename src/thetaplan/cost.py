@@ -20,7 +20,7 @@ import numpy as np
 
 from thetaplan.formation import uav_paths
 from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
 from thetaplan.site.geometry import segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
@@ -106,10 +106,15 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     Per point: the distance outside [z_min, z_max] of z (or of z − ground), ∞ if z − ground ≤ clearance (eq. (19)).
     """
     n, L, _ = nodes.shape
-    paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
-    points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
-    z = points[..., 2]
-    ground = band.grid.ground(points[..., :2]) if band.grid is not None else np.zeros_like(z)
+    if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
+        paths = nodes[:, None, :, 2:] + band.offsets[:, None, 2:]  # (n, N, L, 1), the same z as uav_paths'
+        z = subdivide(paths.reshape(-1, L, 1), subdivisions)[..., 0]  # (n·N, M)
+        ground = np.zeros_like(z)
+    else:
+        paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
+        points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
+        z = points[..., 2]
+        ground = band.grid.ground(points[..., :2])
     h = z - ground if band.above_ground else z
     dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
     dz = np.where(z - ground <= band.clearance, np.inf, dz)
@@ -327,10 +332,15 @@ class PathCost:
         self.zones = [Zone.of(scenario, m, self.margin + (slack if m == "exact" else 0.0)) for m in self.models]
         self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
+        # J3 in the numba kernel's pass over the legs (flat ground, the split nodes): the heights' offsets, else none
+        fused = self.band.grid is None and altitude_nodes == "split"
+        self._no_dz = np.zeros(0)
+        self._fused_dz = np.ascontiguousarray(self.band.offsets[:, 2]) if fused else self._no_dz
         if self.kernel == "numba":
             from thetaplan.kernels.cost_numba import band_sum, path_terms, prism_violation_sum as numba_prisms
 
             self._numba_terms, self._numba_prisms, self._numba_band = path_terms, numba_prisms, band_sum
+            note_compilation(path_terms, *[band_sum] * (not fused), *[numba_prisms] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles, summed over
@@ -383,9 +393,12 @@ class PathCost:
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
                 (j1, v_sum, j3), *more = [self._numba_terms(
-                    nodes, self.subdivisions, z.table, z.exact, z.margin, self.z_min, self.z_max, PRUNE_SLACK,
-                ) for z in self.zones]  # union: the exact zone's Σ V on top of the paper's
-                v_sum = sum((m[1] for m in more), v_sum)
+                    nodes, self.subdivisions, z.table, z.exact, z.margin, self._no_dz if k else self._fused_dz,
+                    self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK,
+                ) for k, z in enumerate(self.zones)]  # union: the exact zone's Σ V
+                v_sum = sum((m[1] for m in more), v_sum)  # on top of the paper's; J3 from the first pass alone
+            if not len(self._fused_dz):
+                j3 = None
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
@@ -397,10 +410,9 @@ class PathCost:
             v_sum = v_sum + self.guard.violation_sum(nodes, self.subdivisions)
             obstacles += 1
         j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
-        if not self.band.paper:
-            j3 = self.band_sum(nodes)
-        elif j3 is None or self.altitude_nodes == "waypoints":  # the fused numba kernel sums over the split nodes
-            j3 = altitude_excess(self.altitude_points(nodes), self.z_min, self.z_max)
+        if j3 is None:  # not summed by the numba kernel's pass (numpy, terrain, J3 over the path's own nodes)
+            j3 = self.band_sum(nodes) if not self.band.paper else altitude_excess(
+                self.altitude_points(nodes), self.z_min, self.z_max)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3
