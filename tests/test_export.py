@@ -10,7 +10,7 @@ from thetaplan.cli import app
 from thetaplan.cost import path_length
 from thetaplan.errors import InputError
 from thetaplan.export import FORMATS, ExportOptions, export, parse_formats, render
-from thetaplan.mission import uav_speeds
+from thetaplan.mission import plan_missions, uav_speeds
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import PlannerSettings, make_plan
 from thetaplan.scenario import parse_scenario
@@ -47,7 +47,7 @@ def test_all_formats_write_the_expected_files(written, detour):
     out, paths = written
     names = sorted(p.name for p in paths)
     uavs = [u.name for u in detour.uavs]
-    expected = [f"bridge-{u}.{ext}" for u in uavs for ext in ("csv", "plan", "waypoints")]
+    expected = [f"bridge-{u}.{ext}" for u in uavs for ext in ("csv", "parm", "plan", "waypoints")]
     assert names == sorted(expected + ["bridge.geojson", "bridge.kml", "bridge.kmz"])
     assert not list(out.glob(".*.tmp"))
 
@@ -58,21 +58,22 @@ def test_waypoints_load_in_pymavlink_and_match_the_paths(written, detour, bridge
     for path, uav, speed in zip(_files(written, ".waypoints"), detour.uavs, speeds):
         loader = mavwp.MAVWPLoader()
         L = len(uav.path)
-        assert loader.load(str(path)) == 1 + 1 + 1 + L + (L - 1) + 1  # the default end: the path reversed, land
+        # home, take-off, speed, the first node and a NAV_DELAY there, the rest, back (the default end), land
+        assert loader.load(str(path)) == 1 + 1 + 1 + 1 + L + (L - 1) + 1
         items = loader.wpoints
         assert [w.seq for w in items] == list(range(len(items)))
-        assert [w.command for w in items] == [16, 22, 178] + [16] * (2 * L - 1) + [21]
-        assert [w.frame for w in items] == [0, 3, 2] + [3] * (2 * L - 1) + [3]
+        assert [w.command for w in items] == [16, 22, 178, 16, 93] + [16] * (2 * L - 2) + [21]
+        assert [w.frame for w in items] == [0, 3, 2, 3, 2] + [3] * (2 * L - 2) + [3]
         assert all(w.autocontinue == 1 for w in items)
         assert [w.current for w in items] == [1] + [0] * (len(items) - 1)
         home, takeoff, change_speed = items[:3]
         np.testing.assert_allclose(frame.to_local([home.x, home.y, home.z], amsl=True), [*uav.path[0, :2], 0], atol=0.01)
         assert takeoff.z == pytest.approx(uav.path[0, 2], abs=1e-6)
         assert (change_speed.param1, change_speed.param2, change_speed.param3) == (1, pytest.approx(speed, abs=1e-6), -1)
-        geo = np.array([[w.x, w.y, w.z] for w in items[3 : 3 + L]])
+        geo = np.array([[w.x, w.y, w.z] for w in items[3:4] + items[5 : 4 + L]])
         np.testing.assert_allclose(frame.to_local(geo), uav.path, atol=0.01)
         np.testing.assert_allclose(geo[:, 2], uav.path[:, 2], atol=1e-6)
-        back = np.array([[w.x, w.y, w.z] for w in items[3 + L:]])
+        back = np.array([[w.x, w.y, w.z] for w in items[4 + L:]])
         np.testing.assert_allclose(frame.to_local(back), [*uav.path[-2::-1], [*uav.path[0, :2], 0]], atol=0.01)
 
 
@@ -132,14 +133,14 @@ def test_qgc_plan_json(written, detour, bridge):
         assert len(mission["plannedHomePosition"]) == 3
         items = mission["items"]
         L = len(uav.path)
-        assert [i["command"] for i in items] == [22, 178] + [16] * (2 * L - 1) + [21]
+        assert [i["command"] for i in items] == [22, 178, 16, 93] + [16] * (2 * L - 2) + [21]
         assert [i["doJumpId"] for i in items] == list(range(1, len(items) + 1))
         for item in items:
             assert item["type"] == "SimpleItem" and item["autoContinue"] is True
             assert len(item["params"]) == 7 and all(isinstance(p, (int, float)) for p in item["params"])
             assert item["AMSLAltAboveTerrain"] is None and item["AltitudeMode"] == 1
             assert item["Altitude"] == item["params"][6]
-        geo = np.array([i["params"][4:] for i in items[2:2 + L]])
+        geo = np.array([i["params"][4:] for i in items[2:3] + items[4:3 + L]])
         np.testing.assert_allclose(frame.to_local(geo), uav.path, atol=0.01)
         assert len(doc["geoFence"]["polygons"][0]["polygon"]) == 4
 
@@ -183,12 +184,16 @@ def test_csv_rows(written, detour):
         values = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
         np.testing.assert_allclose(values[:, 2:5], uav.path, atol=1e-4)
         assert np.array_equal(values[:, 0], np.arange(len(uav.path)))
-    # the times are those of the missions: each UAV at its exported speed, all arriving together
+    # the times are those of the missions (the firmware's S-curves): all arriving together, later than at constant
+    # speed (they accelerate from the first node and slow down at its corners), and as the mission model times them
     speeds = uav_speeds(np.stack([u.path for u in detour.uavs]), ExportOptions().speed)
     ends = [float(p.read_text().splitlines()[-1].split(",")[1]) for p in _files(written, ".csv")]
     horizontal = path_length(np.stack([u.path for u in detour.uavs])[..., :2])  # the autopilots' speed is horizontal
-    np.testing.assert_allclose(ends, horizontal / speeds, atol=1e-3)
+    assert np.all(np.array(ends) > horizontal / speeds + 1)
     assert max(speeds) == ExportOptions().speed and ends == pytest.approx([ends[0]] * len(ends), abs=1e-3)
+    flown = plan_missions(detour.names, detour.paths, ExportOptions())[0]
+    path_legs = [leg.duration for leg in flown.legs if leg.kind == "path"][: len(detour.uavs[0].path) - 1]
+    assert ends[0] == pytest.approx(sum(path_legs), abs=1e-3)
 
 
 def test_kmz_is_the_kml_zipped_as_doc_kml(written):
@@ -208,7 +213,7 @@ def test_no_origin_refuses_geographic_formats_but_csv_gives_xyz(detour):
 
 
 def test_parse_formats():
-    assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "kmz", "csv"]
+    assert parse_formats("all") == ["waypoints", "plan", "geojson", "kml", "kmz", "csv", "parm"]
     assert parse_formats("csv, kml") == ["csv", "kml"]
     with pytest.raises(InputError, match="^format: ") as info:
         parse_formats("shapefile")

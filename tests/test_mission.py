@@ -3,7 +3,7 @@ import pytest
 
 from thetaplan.mission import (
     ARDUPILOT, CMD_DO_CHANGE_SPEED, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF, CMD_NAV_WAYPOINT, PX4,
-    Item, MissionSpec, certify_missions, certify_plan, fly, mission_items, plan_missions, safe_ends, start_holds,
+    Item, MissionSpec, certify_missions, certify_plan, fly, gather_delays, mission_items, plan_missions, safe_ends,
 )
 from thetaplan.errors import InputError
 from thetaplan.formation import uav_paths
@@ -19,23 +19,15 @@ def legs_of(items, firmware=ARDUPILOT, rtl_alt=None, home=HOME):
     return fly("u", home, [Item(c, p, pos, seq) for seq, (c, p, pos) in enumerate(items, 1)], firmware, rtl_alt).legs
 
 
-def test_takeoff_waypoint_land_times_by_hand():
-    legs = legs_of([
-        (CMD_NAV_TAKEOFF, (0, 0, 0, 0), (0, 0, 30)),
-        (CMD_DO_CHANGE_SPEED, (1, 5, -1, 0), None),
-        (CMD_NAV_WAYPOINT, (4, 0, 0, 0), (0, 0, 30)),  # hold 4 s
-        (CMD_NAV_WAYPOINT, (0, 0, 0, 0), (100, 0, 30)),
-        (CMD_NAV_LAND, (0, 0, 0, 0), (100, 0, 0)),
-    ])
-    assert [leg.kind for leg in legs] == ["climb", "transit", "hold", "path", "end", "end", "end"]
-    # 30 m up at WPNAV_SPEED_UP 2.5 m/s; 100 m at 5 m/s; LAND: 20 m at 1.5 m/s to LAND_ALT_LOW, 10 m at 0.5 m/s.
-    assert [leg.duration for leg in legs] == pytest.approx([12, 0, 4, 20, 0, 20 / 1.5, 20])
-    np.testing.assert_allclose(legs[-1].end, [100, 0, 0])
-
-
 def test_a_sloped_leg_is_limited_by_the_climb_rate():
-    legs = legs_of([(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 10)), (CMD_NAV_WAYPOINT, (0,) * 4, (10, 0, 30))])
-    assert legs[-1].duration == pytest.approx(20 / 2.5)  # 10 m at 10 m/s would take 1 s; 20 m up takes 8 s
+    mission = fly("u", HOME, [Item(CMD_NAV_TAKEOFF, position=(0, 0, 10), seq=1),
+                              Item(CMD_NAV_WAYPOINT, position=(10, 0, 30), seq=2)], ARDUPILOT)
+    t, p = mission.trajectory()
+    late = t[1:] > mission.legs[0].duration
+    climb = (np.diff(p[:, 2]) / np.diff(t))[late]
+    horizontal = (np.linalg.norm(np.diff(p[:, :2], axis=0), axis=1) / np.diff(t))[late]
+    assert climb.max() == pytest.approx(2.5, abs=0.01) and horizontal.max() <= 1.25 + 0.01  # WPNAV_SPEED_UP rules
+    assert mission.legs[-1].duration > 20 / 2.5  # 20 m up takes longer than 8 s: it accelerates and brakes
 
 
 def test_ardupilot_rtl_climbs_to_rtl_alt_returns_straight_loiters_and_lands():
@@ -46,9 +38,14 @@ def test_ardupilot_rtl_climbs_to_rtl_alt_returns_straight_loiters_and_lands():
     assert [leg.label.split(": ")[1] for leg in rtl] == ["climb", "return", "loiter", "descent", "final descent"]
     np.testing.assert_allclose(rtl[1].start, [100, 0, 20])
     np.testing.assert_allclose(rtl[1].end, [0, 0, 20])
-    assert [leg.duration for leg in rtl] == pytest.approx([0, 100 / 10, 5, 10 / 1.5, 10 / 0.5])
+    # The return: 100 m at WPNAV_SPEED 10 m/s, accelerating at WPNAV_ACCEL 2.5 m/s² (jerk 1 m/s³, ramps of
+    # 0.3 s): 100/10 + 10/2.5 + 2.5/1 + 0.3 s. The landing: 10 m to LAND_ALT_LOW (up to 1.5, down to 0.5 m/s at
+    # 1 m/s²), then 10 m at 0.5 m/s (tests/test_firmware_timing.py works these by hand).
+    landing = ARDUPILOT.params.land_start + 1.5 + (10 - 1.5**2 / 2 - (1.5**2 - 0.5**2) / 2) / 1.5 + 1.0
+    assert [leg.duration for leg in rtl] == pytest.approx([0, 10 + 4 + 2.5 + 0.3, 5, landing, 10 / 0.5], abs=2e-3)
     at_40 = [leg for leg in legs_of(items, rtl_alt=40) if leg.label.startswith("RTL")]
-    assert at_40[0].end[2] == 40 and at_40[0].duration == pytest.approx(20 / 2.5)
+    # 20 m up at 2.5 m/s, accelerating at WPNAV_ACCEL_Z 1 m/s²: 20/2.5 + 2.5/1 + 1/1 + 0.3 s.
+    assert at_40[0].end[2] == 40 and at_40[0].duration == pytest.approx(8 + 2.5 + 1 + 0.3, abs=2e-3)
 
 
 def test_ardupilot_rtl_cone_limits_the_climb_near_home():
@@ -84,13 +81,13 @@ def test_closest_approach_of_two_crossing_uavs_by_hand():
     assert min_separation([a, b, late]).pair == (0, 1)
 
 
-def test_start_holds_make_the_uavs_leave_the_first_node_together(bridge):
+def test_gathering_delays_make_the_uavs_leave_the_first_node_together(bridge):
     paths = uav_paths(DETOUR, bridge.offsets)
-    holds = start_holds(paths, ARDUPILOT)
-    np.testing.assert_allclose(paths[:, 0, 2] / 2.5 + holds, 32 / 2.5)  # uav1 starts at 32 m, the others at 29 m
-    items = mission_items(paths[1], 5.0, holds[1], "reverse")
-    assert [it.command for it in items] == [22, 178] + [16] * (2 * len(DETOUR) - 1) + [21]
-    assert items[2].params[0] == pytest.approx(1.2)
+    delays = gather_delays(paths[:, 0, 2], ARDUPILOT)  # uav1 starts at 32 m, the others at 29 m
+    np.testing.assert_allclose(delays, [1.0, 1.0 + 3 / 2.5, 1.0 + 3 / 2.5])  # the same climb law, 3 m shorter
+    items = mission_items(paths[1], 5.0, delays[1], "reverse")
+    assert [it.command for it in items] == [22, 178, 16, 93] + [16] * (2 * len(DETOUR) - 2) + [21]
+    assert items[3].params[0] == pytest.approx(2.2)
 
 
 def test_bridge_rtl_at_15_m_passes_through_the_tower_and_the_pylon(bridge):
@@ -122,9 +119,11 @@ def test_heading_formation_turns_and_stays_separated(bridge):
     missions = plan_missions(["a", "b", "c"], paths, MissionSpec())
     cert = certify_missions(missions, turning, MissionSpec())
     assert cert.feasible and cert.separation.distance >= 2 * 0.5 + 1.0
-    # Every pair keeps its distance at all breakpoints of the path part, where the rigid shape holds.
+    # The timeline runs from home on the ground to touchdown, over the mission's duration.
     t, p = missions[0].trajectory()
-    assert len(t) == len(p) == len(missions[0].legs) + 1
+    assert t[0] == 0 and t[-1] == pytest.approx(missions[0].duration) and np.all(np.diff(t) > 0)
+    np.testing.assert_allclose(p[0], missions[0].home)
+    np.testing.assert_allclose(p[-1], missions[0].legs[-1].end, atol=1e-9)
 
 
 def test_a_uav_flying_into_another_is_caught(tiny):
@@ -136,4 +135,6 @@ def test_a_uav_flying_into_another_is_caught(tiny):
          (CMD_NAV_WAYPOINT, (0,) * 4, (50, 90, 25))], 1)], ARDUPILOT)
     cert = certify_missions([a, b], tiny, MissionSpec())
     assert cert.separation.distance == pytest.approx(0.0, abs=1e-9) and not cert.feasible
-    assert "a and b come 0.00 m apart at t = 18.0 s" in cert.describe(["a", "b"])  # 10 s climb + 40 m at 5 m/s
+    # 25 m up (25/2.5 + 2.5/1 + 1/5 s, and 2 s before the mission moves on), then half of the 80 m leg at 5 m/s
+    # (half of 80/5 + 0.3 + √(0.09 + 20) s)
+    assert "a and b come 0.00 m apart at t = 25.1 s" in cert.describe(["a", "b"])

@@ -109,6 +109,9 @@ def flown(rows: list[list[float]], local: Local, rtl_alt: float) -> tuple[np.nda
             if p1 > 0:
                 times.append(times[-1] + p1)
                 points.append(points[-1])
+        elif command == 93:  # NAV_DELAY: wait there
+            times.append(times[-1] + p1)
+            points.append(points[-1])
         elif command == 21:
             go([*where[:2], here[2]])
             land()

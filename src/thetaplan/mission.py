@@ -18,6 +18,8 @@ import numpy as np
 
 from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.errors import InputError
+from thetaplan.firmware.params import ArduCopterParams, PX4Params
+from thetaplan.firmware.timing import Motion, time_legs
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.scenario import Scenario
 from thetaplan.separation import Approach, min_separation
@@ -27,11 +29,15 @@ CMD_NAV_WAYPOINT = 16
 CMD_NAV_RETURN_TO_LAUNCH = 20
 CMD_NAV_LAND = 21
 CMD_NAV_TAKEOFF = 22
+CMD_NAV_DELAY = 93
 CMD_DO_CHANGE_SPEED = 178
 # DO_ commands that do not move the vehicle (servo, relay, camera, gimbal, ROI): passed over by the model.
 PASSIVE_COMMANDS = frozenset({181, 182, 183, 184, 200, 201, 202, 203, 205, 206, 214, 1000, 2000, 2001, 2003, 2004})
 COMMAND_NAMES = {CMD_NAV_WAYPOINT: "NAV_WAYPOINT", CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
-                 CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
+                 CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_NAV_DELAY: "NAV_DELAY",
+                 CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
+HOLD_MAX = 65535.0  # s: ArduPilot keeps a waypoint's hold in 16 bits (AP_Mission: cmd.p1 = (uint16_t)param1)
+GATHER_SETTLE = 1.0  # s every UAV waits at its first waypoint at least, so that all start the path at rest
 
 End = Literal["reverse", "land", "rtl"]
 ENDS: tuple[End, ...] = get_args(End)  # in the order of preference of the default end
@@ -59,16 +65,28 @@ class Firmware:
     rtl_descend_alt: float  # m: a fast descent above home stops here before the landing (none: 0; RTL_DESCEND_ALT)
     rtl_min_dist: float  # m: closer than this to home the vehicle lands where it is (none: 0; RTL_MIN_DIST)
     takeoff_to_position: bool  # does NAV_TAKEOFF fly to its lat/lon after the climb (ArduPilot Copter ignores them)
+    params: ArduCopterParams | PX4Params  # the vehicle parameters these values come from (thetaplan.firmware)
 
 
-ARDUPILOT = Firmware("ardupilot", 3, cruise_speed=10.0, climb_speed=2.5, takeoff_speed=2.5, descent_speed=1.5,
-                     land_speed=0.5,
-                     land_slow_alt=10.0, rtl_alt=15.0, rtl_climb_min=0.0, rtl_cone_slope=3.0, rtl_speed=10.0,
-                     rtl_loiter_s=5.0, rtl_descend_alt=0.0, rtl_min_dist=0.0, takeoff_to_position=False)
-PX4 = Firmware("px4", 12, cruise_speed=5.0, climb_speed=3.0, takeoff_speed=1.5, descent_speed=1.5, land_speed=0.7,
-               land_slow_alt=5.0,
-               rtl_alt=60.0, rtl_climb_min=0.0, rtl_cone_slope=0.0, rtl_speed=5.0, rtl_loiter_s=0.0,
-               rtl_descend_alt=30.0, rtl_min_dist=5.0, takeoff_to_position=True)
+def _ardupilot(p: ArduCopterParams) -> Firmware:
+    return Firmware("ardupilot", 3, cruise_speed=p.wpnav_speed, climb_speed=p.wpnav_speed_up,
+                    takeoff_speed=p.wpnav_speed_up, descent_speed=p.land_fast, land_speed=p.land_speed,
+                    land_slow_alt=p.land_alt_low, rtl_alt=p.rtl_alt, rtl_climb_min=p.rtl_climb_min,
+                    rtl_cone_slope=p.rtl_cone_slope, rtl_speed=p.rtl_speed or p.wpnav_speed,
+                    rtl_loiter_s=p.rtl_loit_time, rtl_descend_alt=0.0, rtl_min_dist=0.0, takeoff_to_position=False,
+                    params=p)
+
+
+def _px4(p: PX4Params) -> Firmware:
+    return Firmware("px4", 12, cruise_speed=p.mpc_xy_cruise, climb_speed=p.mpc_z_v_auto_up,
+                    takeoff_speed=p.mpc_tko_speed, descent_speed=p.mpc_z_v_auto_dn, land_speed=p.mpc_land_speed,
+                    land_slow_alt=p.mpc_land_alt2, rtl_alt=p.rtl_return_alt, rtl_climb_min=0.0, rtl_cone_slope=0.0,
+                    rtl_speed=p.mpc_xy_cruise, rtl_loiter_s=p.rtl_land_delay, rtl_descend_alt=p.rtl_descend_alt,
+                    rtl_min_dist=p.rtl_min_dist, takeoff_to_position=True, params=p)
+
+
+ARDUPILOT = _ardupilot(ArduCopterParams())
+PX4 = _px4(PX4Params())
 FIRMWARES = {f.name: f for f in (ARDUPILOT, PX4)}
 ARDUPILOT_CONE_MIN_SLOPE = 0.5  # RTL_MIN_CONE_SLOPE: shallower cones are ignored (ArduCopter mode_rtl.cpp)
 ARDUPILOT_CONE_MIN_CLIMB = 2.5  # m, RTL_ABS_MIN_CLIMB: the cone never limits the climb below this
@@ -117,6 +135,7 @@ class Leg:
     start: np.ndarray
     end: np.ndarray
     duration: float
+    motion: Motion = Motion()  # how the firmware flies it (the timing model's input)
 
 
 @dataclass(frozen=True)
@@ -127,9 +146,13 @@ class UavMission:
     home: np.ndarray  # (3,)
     legs: list[Leg]
     items: list[Item] = field(default_factory=list)
+    timeline: tuple[np.ndarray, np.ndarray] | None = None  # the firmware's (times, positions), when it has one
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        """Breakpoint times ``(M + 1,)`` and positions ``(M + 1, 3)``: position is linear in time between them."""
+        """Breakpoint times ``(K,)`` and positions ``(K, 3)``: position is linear in time between them (the
+        firmware timing model's samples, or the legs' ends at constant velocity)."""
+        if self.timeline is not None:
+            return self.timeline
         times = np.concatenate([[0.0], np.cumsum([leg.duration for leg in self.legs])])
         points = np.array([self.home] + [leg.end for leg in self.legs], dtype=float)
         return times, points
@@ -139,94 +162,189 @@ class UavMission:
         return float(sum(leg.duration for leg in self.legs))
 
 
-def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Firmware) -> float:
-    """Time of a straight leg: the horizontal part at ``speed``, climbs and descents within the firmware's limits
-    (ArduPilot and PX4 scale the track speed so that neither the horizontal nor the vertical limit is exceeded)."""
+def leg_duration(start: np.ndarray, end: np.ndarray, speeds: tuple[float, float, float]) -> float:
+    """Time of a straight leg at constant speed: the horizontal part at ``speeds[0]``, climbs at ``speeds[1]`` and
+    descents at ``speeds[2]`` at most (ArduPilot and PX4 scale the track speed so that neither limit is exceeded).
+    The constant-speed model of PX4's legs; ArduPilot's are retimed by :mod:`thetaplan.firmware.timing`."""
     horizontal = float(np.hypot(*(end[:2] - start[:2])))
     dz = float(end[2] - start[2])
-    return max(horizontal / speed, max(dz, 0.0) / firmware.climb_speed, max(-dz, 0.0) / firmware.descent_speed)
+    return max(horizontal / speeds[0], max(dz, 0.0) / speeds[1], max(-dz, 0.0) / speeds[2])
 
 
 Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
 
 
+def _number(value: float, where: str, what: str) -> float:
+    if not np.isfinite(value):
+        raise InputError(None, where, f"{what} is {value!r}: it must be a finite number")
+    return float(value)
+
+
 class _Flyer:
-    """The state of a vehicle while :func:`fly` steps through its items."""
+    """The state of a vehicle while :func:`fly` steps through its items: where it is and the speed limits in force
+    (horizontal, up, down, m/s)."""
 
     def __init__(self, home: np.ndarray, firmware: Firmware, ground: Ground):
         self.fw = firmware
         self.ground = ground
         self.home = home
         self.pos = home.copy()
-        self.speed = firmware.cruise_speed
+        self.speeds = (firmware.cruise_speed, firmware.climb_speed, firmware.descent_speed)
         self.legs: list[Leg] = []
 
-    def go(self, to, label: str, kind: str, speed: float | None = None, firmware: Firmware | None = None) -> None:
+    def go(self, to, label: str, kind: str, speeds: tuple[float, float, float] | None = None, mode: str = "wpnav",
+           through: bool = False) -> None:
         to = np.asarray(to, dtype=float)
-        duration = leg_duration(self.pos, to, speed or self.speed, firmware or self.fw)
-        self.legs.append(Leg(label, kind, self.pos.copy(), to, duration))
+        speeds = speeds or self.speeds
+        self.legs.append(Leg(label, kind, self.pos.copy(), to, leg_duration(self.pos, to, speeds),
+                             Motion(mode, speeds, through)))
         self.pos = to
 
     def hold(self, seconds: float, label: str) -> None:
         if seconds > 0:
-            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds)))
+            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds), Motion("hold")))
 
-    def land(self, label: str) -> None:
-        """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed."""
+    def land(self, label: str, speeds: tuple[float, float, float] | None = None) -> None:
+        """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed
+        (fast: LAND_SPEED_HIGH, or the descent limit in force; MPC_Z_V_AUTO_DN)."""
+        xy, up, down = speeds or self.speeds
+        p = self.fw.params
+        fast = p.land_speed_high if isinstance(p, ArduCopterParams) and p.land_speed_high > 0 else down
         to_z = float(self.ground(self.pos[:2]))
         slow = min(to_z + self.fw.land_slow_alt, self.pos[2])
-        self.go([*self.pos[:2], slow], f"{label}: descent", "end")
-        below = Leg(f"{label}: final descent", "end", self.pos.copy(), np.array([*self.pos[:2], to_z]),
-                    float(max(self.pos[2] - to_z, 0.0) / self.fw.land_speed))
-        self.legs.append(below)
-        self.pos = below.end
+        self.go([*self.pos[:2], slow], f"{label}: descent", "end", (xy, up, fast), mode="land")
+        self.go([*self.pos[:2], to_z], f"{label}: final descent", "end", (xy, up, self.fw.land_speed),
+                mode="land_final")
+
+    def change_speed(self, item: Item) -> bool:
+        """Apply a DO_CHANGE_SPEED as the firmware does; True if a limit changed. ArduCopter (mode_auto.cpp
+        do_change_speed, AC_WPNav): type 0/1 horizontal, 2 climb, 3 descent; speed ≤ 0 (−1: "no change") ignored,
+        a horizontal one under WPNAV_WP_SPEED_MIN ignored. PX4: type 0/1 the cruise speed. Anything else: refused."""
+        where = f"item {item.seq}"
+        kind = _number(item.params[0], where, "DO_CHANGE_SPEED's speed type (param1)")
+        speed = _number(item.params[1], where, "DO_CHANGE_SPEED's speed (param2)")
+        ardupilot = isinstance(self.fw.params, ArduCopterParams)
+        types = (0, 1, 2, 3) if ardupilot else (0, 1)
+        if kind not in types:
+            raise InputError(None, where, f"DO_CHANGE_SPEED speed type {kind:g} is not one {self.fw.name} applies "
+                             f"as modelled (types {', '.join(map(str, types))}); not certifiable")
+        if speed <= 0:
+            if ardupilot or speed == -1:
+                return False
+            raise InputError(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s: PX4's reset to the default is not "
+                             "modelled (use −1 for no change); not certifiable")
+        index, top = (0, self._top_speed()) if kind in (0, 1) else (int(kind) - 1, (10.0, 5.0)[int(kind) - 2])
+        if ardupilot and index == 0 and speed < self.fw.params.wpnav_speed_min:
+            return False  # AC_WPNav::set_speed_xy ignores it: the vehicle keeps its speed
+        if speed > top:
+            raise InputError(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s is above the {self.fw.name} limit "
+                             f"{top:g} m/s the model certifies; not certifiable")
+        speeds = list(self.speeds)
+        speeds[index] = speed
+        changed, self.speeds = tuple(speeds) != self.speeds, tuple(speeds)
+        return changed
+
+    def _top_speed(self) -> float:
+        p = self.fw.params
+        return p.wpnav_speed_max if isinstance(p, ArduCopterParams) else p.mpc_xy_vel_max
 
 
 def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
-    """Return to launch as the firmware flies it: climb, straight line home at that altitude, loiter, land."""
+    """Return to launch as the firmware flies it: climb, straight line home at that altitude, loiter, land. RTL
+    starts from the vehicle's default speeds (RTL_SPEED or WPNAV_SPEED; ArduCopter's wp_and_spline_init)."""
     fw, pos, home = flyer.fw, flyer.pos, flyer.home
+    defaults = (fw.rtl_speed, fw.climb_speed, fw.descent_speed)
     dist = float(np.hypot(*(pos[:2] - home[:2])))
     if dist < fw.rtl_min_dist:  # PX4: close to home it lands where it is
-        flyer.land(label)
+        flyer.land(label, defaults)
         return
     z = pos[2] - home[2]
     target = max(rtl_alt, z + fw.rtl_climb_min) if rtl_alt > 0 else z
     if fw.rtl_cone_slope >= ARDUPILOT_CONE_MIN_SLOPE:
         target = max(z, min(target, max(dist * fw.rtl_cone_slope, z + ARDUPILOT_CONE_MIN_CLIMB)))
     target = home[2] + max(target, z)
-    flyer.go([*pos[:2], target], f"{label}: climb", "end")
-    flyer.go([*home[:2], target], f"{label}: return", "end", fw.rtl_speed)
+    flyer.go([*pos[:2], target], f"{label}: climb", "end", defaults)
+    flyer.go([*home[:2], target], f"{label}: return", "end", defaults)
     if fw.rtl_descend_alt > 0:  # a leg even when already lower (of length 0): every UAV flies as many legs
-        flyer.go([*home[:2], min(target, home[2] + fw.rtl_descend_alt)], f"{label}: descent to RTL_DESCEND_ALT", "end")
+        flyer.go([*home[:2], min(target, home[2] + fw.rtl_descend_alt)], f"{label}: descent to RTL_DESCEND_ALT", "end",
+                 defaults)
     flyer.hold(fw.rtl_loiter_s, f"{label}: loiter")
-    flyer.land(label)
+    flyer.land(label, defaults)
+
+
+def _is_do(item: Item) -> bool:
+    return item.command in PASSIVE_COMMANDS or item.command == CMD_DO_CHANGE_SPEED
+
+
+def _next_nav(items: list[Item], i: int) -> Item | None:
+    return next((it for it in items[i + 1:] if not _is_do(it)), None)
+
+
+def _hold_seconds(item: Item, firmware: Firmware) -> float:
+    """A NAV_WAYPOINT's hold (param1) as the firmware keeps it: whole seconds in 16 bits on ArduPilot."""
+    where = f"item {item.seq}"
+    hold = _number(item.params[0], where, "NAV_WAYPOINT's hold (param1)")
+    if not 0 <= hold <= HOLD_MAX:
+        raise InputError(None, where, f"NAV_WAYPOINT hold {hold:g} s is outside 0..{HOLD_MAX:g} s")
+    return float(np.floor(hold)) if isinstance(firmware.params, ArduCopterParams) else hold
+
+
+def _delay_seconds(item: Item) -> float:
+    where = f"item {item.seq}"
+    delay = _number(item.params[0], where, "NAV_DELAY's delay (param1)")
+    if not 0 <= delay <= HOLD_MAX:
+        raise InputError(None, where, f"NAV_DELAY {delay:g} s: only a delay of 0..{HOLD_MAX:g} s is certifiable (a "
+                         "delay until a time of day, param1 −1, depends on the clock)")
+    return delay
+
+
+def _start_speed_changes(flyer: _Flyer, items: list[Item], i: int) -> None:
+    """ArduCopter runs the DO_ items after a NAV item as soon as that item starts (AP_Mission): their speed changes
+    apply to its own leg. Refused when that leg is already under way, flown into from the waypoint before without a
+    stop, because ArduCopter then re-plans it in flight (SCurve::set_speed_max), which is not modelled."""
+    for item in items[i + 1:]:
+        if not _is_do(item):
+            break
+        if item.command == CMD_DO_CHANGE_SPEED and flyer.change_speed(item) and flyer.legs \
+                and flyer.legs[-1].motion.through:
+            raise InputError(None, f"item {item.seq}", "DO_CHANGE_SPEED runs while ArduCopter is already flying "
+                             f"into item {items[i].seq} (the waypoint before it is flown through), and its re-planning "
+                             "in flight is not modelled; not certifiable: give the waypoint before it a hold of 1 s")
 
 
 def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None,
         ground: Ground | None = None) -> UavMission:
     """The legs a vehicle armed at ``home`` flies for ``items`` (landings end on ``ground``, by default flat at
-    home's height); :class:`InputError` (field ``item N``) for an item the model does not know, so that nothing
-    unmodelled is certified."""
+    home's height), timed as the firmware flies them; :class:`InputError` (field ``item N``) for an item or a
+    parameter the model does not know, so that nothing unmodelled is certified."""
     home = np.asarray(home, dtype=float)
     flyer = _Flyer(home, firmware, ground or (lambda xy: home[2]))
     rtl_alt = firmware.rtl_alt if rtl_alt is None else rtl_alt
-    airborne, waypoints = False, 0
-    for item in items:
+    ardupilot = isinstance(firmware.params, ArduCopterParams)
+    airborne, waypoints, last_wp = False, 0, 0
+    for i, item in enumerate(items):
         c, where = item.command, f"item {item.seq}"
         if c in PASSIVE_COMMANDS:
             continue
         if c == CMD_DO_CHANGE_SPEED:
-            if item.params[1] > 0:
-                flyer.speed = float(item.params[1])
+            if not ardupilot:  # PX4 applies it when the mission reaches it
+                flyer.change_speed(item)
             continue
         if c not in COMMAND_NAMES:
             raise InputError(None, where, f"command {c} is not modelled (thetaplan certifies NAV_TAKEOFF, "
-                             "NAV_WAYPOINT, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive DO_ items)")
+                             "NAV_WAYPOINT, NAV_DELAY, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive "
+                             "DO_ items)")
+        if ardupilot:
+            _start_speed_changes(flyer, items, i)
+        if c == CMD_NAV_DELAY:
+            flyer.hold(_delay_seconds(item), f"delay ({where})")
+            continue
         if c == CMD_NAV_TAKEOFF:
             if item.position is None:
                 raise InputError(None, where, "NAV_TAKEOFF has no altitude")
+            xy, up, down = flyer.speeds
             flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb",
-                     firmware=replace(firmware, climb_speed=firmware.takeoff_speed))
+                     (xy, up if ardupilot else firmware.takeoff_speed, down), mode="takeoff")
             if firmware.takeoff_to_position and np.hypot(*(np.array(item.position[:2]) - flyer.pos[:2])) > 0:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"take-off to its position ({where})", "transit")
             airborne = True
@@ -237,10 +355,13 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
         if c == CMD_NAV_WAYPOINT:
             if item.position is None:
                 raise InputError(None, where, "NAV_WAYPOINT has no position")
-            label = f"item {item.seq - 1}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
-            flyer.go(item.position, label, "path" if waypoints else "transit")
-            flyer.hold(item.params[0], f"hold at {where}")
-            waypoints += 1
+            hold = _hold_seconds(item, firmware)
+            after = _next_nav(items, i)
+            through = hold == 0 and after is not None and after.command == CMD_NAV_WAYPOINT  # a "fast" waypoint
+            label = f"item {last_wp}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
+            flyer.go(item.position, label, "path" if waypoints else "transit", through=through)
+            flyer.hold(hold, f"hold at {where}")
+            waypoints, last_wp = waypoints + 1, item.seq
         elif c == CMD_NAV_LAND:
             if item.position is not None:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"land ({where}): approach", "end")
@@ -249,7 +370,12 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
         else:
             _rtl(flyer, rtl_alt, f"RTL ({where})")
             break
-    return UavMission(name, flyer.home, flyer.legs, list(items))
+    legs, timeline = flyer.legs, None
+    if ardupilot and legs:
+        durations, times, points = time_legs(legs, home, firmware.params)
+        legs = [replace(leg, duration=float(d)) for leg, d in zip(legs, durations)]
+        timeline = (times, points)
+    return UavMission(name, flyer.home, legs, list(items), timeline)
 
 
 # --- the missions thetaplan writes for a plan ------------------------------------------------------------------------
@@ -263,20 +389,23 @@ def uav_speeds(paths: np.ndarray, speed: float) -> np.ndarray:
     return speed * lengths / longest if longest > 0 else np.full(len(paths), speed)
 
 
-def start_holds(paths: np.ndarray, firmware: Firmware) -> np.ndarray:
-    """Hold at the first waypoint per UAV, s (0.1 s steps), so that all leave it together after climbs of different
-    heights from the ground: ``(N,)``."""
-    climb = paths[:, 0, 2] / firmware.takeoff_speed
-    return np.round(climb.max() - climb, 1)
+def gather_delays(heights: np.ndarray, firmware: Firmware) -> np.ndarray:
+    """NAV_DELAY at the first waypoint per UAV, s (0.01 s steps), so that all UAVs, climbing together from the ground
+    to their first waypoints ``heights`` ``(N,)`` m above it, leave it together, each after at least GATHER_SETTLE s
+    at rest there: the take-off climbs timed by the firmware's model. ``(N,)``."""
+    climbs = np.array([fly("", [0.0, 0.0, 0.0], [Item(CMD_NAV_TAKEOFF, position=(0.0, 0.0, float(h)), seq=1)],
+                           firmware).duration for h in heights])
+    return np.round(climbs.max() - climbs + GATHER_SETTLE, 2)
 
 
-def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
+def mission_items(path: np.ndarray, speed: float, delay: float, end: End,
                   ground: tuple[float, float] = (0.0, 0.0)) -> list[Item]:
-    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path (a hold at its first node), the end;
-    ``ground``: the ground's height under the start and the target (where LAND items are)."""
+    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path's first node and a NAV_DELAY there
+    (the formation gathers), the rest of the path, the end; ``ground``: the ground's height under the start and the
+    target (where LAND items are)."""
     nodes = [tuple(map(float, p)) for p in path]
     items = [Item(CMD_NAV_TAKEOFF, position=nodes[0]), Item(CMD_DO_CHANGE_SPEED, (1.0, float(speed), -1.0, 0.0)),
-             Item(CMD_NAV_WAYPOINT, (float(hold), 0.0, 0.0, 0.0), nodes[0])]
+             Item(CMD_NAV_WAYPOINT, position=nodes[0]), Item(CMD_NAV_DELAY, (float(delay), 0.0, 0.0, 0.0))]
     items += [Item(CMD_NAV_WAYPOINT, position=p) for p in nodes[1:]]
     if end == "land":
         items.append(Item(CMD_NAV_LAND, position=(*nodes[-1][:2], ground[1])))
@@ -294,7 +423,7 @@ def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground
     start."""
     fw, ground = spec.autopilot, ground or (lambda xy: 0.0)
     heights = np.array([[float(ground(p[0, :2])), float(ground(p[-1, :2]))] for p in paths])  # (N, 2)
-    speeds, holds = uav_speeds(paths, spec.speed), start_holds(paths - heights[:, None, :1] * [0, 0, 1], fw)
+    speeds, holds = uav_speeds(paths, spec.speed), gather_delays(paths[:, 0, 2] - heights[:, 0], fw)
     return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g)), fw, spec.return_alt, ground)
             for name, path, v, h, g in zip(names, paths, speeds, holds, heights)]
 

@@ -12,7 +12,7 @@ from thetaplan.atomic import all_or_nothing, check_targets, write_atomic, write_
 from thetaplan.errors import InputError
 from thetaplan.export.base import FORMATS, ExportOptions, Format, register
 # The modules register themselves, in this order (the order of `--format all`).
-from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table  # noqa: F401, I001
+from thetaplan.export import waypoints, qgcplan, geojson, kml, csv_table, parm  # noqa: F401, I001
 from thetaplan.geodesy import LocalFrame
 from thetaplan.planner import Plan
 

@@ -1,8 +1,8 @@
 """CSV per UAV: ``seq, time_s, x_m, y_m, z_m, lat_deg, lon_deg, alt_amsl_m``.
 
 ``time_s`` is when the UAV passes the node flying its mission at the exported speed (``--speed`` on the longest path,
-the others scaled to arrive together), counted from the path's first node, as the mission model times it
-(:mod:`thetaplan.mission`: horizontal speed, climbs within the firmware's limits); x, y, z are local metres, lat and lon
+the others scaled to arrive together), counted from the path's first node, as the firmware model times it
+(:mod:`thetaplan.firmware.timing`: ArduCopter's S-curves and corners; PX4 at constant speed); x, y, z are local metres, lat and lon
 WGS84 degrees, alt = origin.alt + z (above mean sea level). Without an ``origin`` the three geographic columns are
 left out.
 """

@@ -3,7 +3,7 @@
 
 The items and what they fly are :mod:`thetaplan.mission`'s: home (absolute frame, not a mission item in ``.plan``)
 on the ground under the path's start, NAV_TAKEOFF to the UAV's first altitude, DO_CHANGE_SPEED, the UAV's path as
-NAV_WAYPOINTs (a hold at the first one so that all UAVs leave together), then the end chosen (``--end``).
+NAV_WAYPOINTs (a NAV_DELAY after the first one so that all UAVs leave together), then the end chosen (``--end``).
 Altitudes are relative to home, or by ``ExportOptions.alt_frame`` above the terrain or above sea level.
 """
 

@@ -87,19 +87,11 @@ def geofence(plan: Plan, frame: LocalFrame, flown: UavMission, inflate: float) -
 
 
 def firmware_note(options: ExportOptions) -> dict:
-    """What the certificate assumed of the vehicle: the end and the parameters to set before flight."""
-    fw = options.autopilot
-    if fw.name == "ardupilot":
-        params = {"RTL_ALT": round(options.return_alt * 100), "RTL_CLIMB_MIN": round(fw.rtl_climb_min * 100),
-                  "RTL_CONE_SLOPE": fw.rtl_cone_slope, "RTL_SPEED": 0, "WPNAV_SPEED_UP": round(fw.climb_speed * 100),
-                  "WPNAV_SPEED_DN": round(fw.descent_speed * 100), "LAND_SPEED": round(fw.land_speed * 100)}
-    else:
-        params = {"RTL_RETURN_ALT": options.return_alt, "RTL_DESCEND_ALT": fw.rtl_descend_alt, "RTL_CONE_ANG": 0,
-                  "RTL_TYPE": 0, "MPC_TKO_SPEED": fw.takeoff_speed, "MPC_Z_V_AUTO_UP": fw.climb_speed, "MPC_Z_V_AUTO_DN": fw.descent_speed,
-                  "MPC_LAND_SPEED": fw.land_speed}
-    return {"end": options.end, "firmware": fw.name, "parameters": params,
-            "note": "the mission certificate assumed these vehicle parameters (units as the firmware's); check them "
-                    "before flight"}
+    """What the certificate assumed of the vehicle: the end and the parameters to set before flight (the same as
+    the ``.parm`` file's)."""
+    return {"end": options.end, "firmware": options.autopilot.name, "parameters": options.autopilot.params.parm(options.return_alt),
+            "note": "the mission certificate assumed these vehicle parameters (units as the firmware's); set them "
+                    "before flight (the .parm file beside this one holds the same)"}
 
 
 def plan_document(plan: Plan, frame: LocalFrame, mission: Mission, options: ExportOptions = ExportOptions()) -> dict:

@@ -1,0 +1,129 @@
+"""A jerk-limited speed profile along a straight leg, rest to rest, as ArduPilot's S-curves shape it (docs/model.md).
+
+The acceleration half of a leg is a positive jerk pulse, an optional stretch at constant acceleration and a negative
+jerk pulse; each pulse's jerk rises and falls along a raised cosine over ``tj`` seconds (snap-limited) with a flat
+top at ``jerk`` in between. The deceleration half mirrors it, with a cruise between. Of all such profiles the one used
+has the highest peak speed that fits the speed, acceleration and jerk limits and half the leg's length. This is our
+own construction of the profile family ArduPilot's AP_Math/SCurve.cpp builds (it solves the same limits in closed
+form); evaluation is closed form per segment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+RISE, FLAT, FALL = 0, 1, 2  # jerk: raised cosine up to ``jerk``, constant ``jerk``, raised cosine down from it
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits along the track: speed v (m/s), acceleration a (m/s²), jerk j (m/s³), snap s (m/s⁴)."""
+
+    speed: float
+    accel: float
+    jerk: float
+    snap: float
+
+    @property
+    def tj(self) -> float:
+        """Duration of a raised-cosine jerk ramp at full jerk, s (jerk·π / (2·snap), as SCurve's calculate_path)."""
+        return self.jerk * np.pi / (2.0 * self.snap)
+
+
+def _pulse(tj: float, jerk: float, flat: float) -> list[tuple[int, float, float]]:
+    return [(RISE, tj, jerk), (FLAT, flat, jerk), (FALL, tj, jerk)]
+
+
+def _accel_phase(v: float, lim: Limits) -> list[tuple[int, float, float]]:
+    """Segments ``(kind, duration, jerk)`` taking the speed from 0 to ``v`` within ``lim``."""
+    tj0 = lim.tj
+    jerk = min(lim.jerk, lim.accel / tj0)  # a single pulse at full jerk must not exceed the acceleration limit
+    if v <= 2.0 * jerk * tj0**2:  # too small a change for a full ramp: shorter ramps at the snap limit
+        tj = (v * np.pi / (4.0 * lim.snap)) ** (1.0 / 3.0)
+        j = min(2.0 * lim.snap * tj / np.pi, jerk)
+        tj = np.sqrt(v / (2.0 * j)) if j < 2.0 * lim.snap * tj / np.pi else tj
+        return _pulse(tj, j, 0.0) + [(FLAT, 0.0, 0.0)] + _pulse(tj, -j, 0.0)
+    top = 0.5 * jerk * (-tj0 + np.sqrt(tj0**2 + 4.0 * v / jerk))  # peak acceleration without a constant part
+    if top <= lim.accel:
+        flat = top / jerk - tj0
+        return _pulse(tj0, jerk, flat) + [(FLAT, 0.0, 0.0)] + _pulse(tj0, -jerk, flat)
+    flat = lim.accel / jerk - tj0
+    hold = v / lim.accel - (tj0 + lim.accel / jerk)
+    return _pulse(tj0, jerk, flat) + [(FLAT, hold, 0.0)] + _pulse(tj0, -jerk, flat)
+
+
+def _advance(kind: int, tau, dur: float, jerk: float, a0: float, v0: float, p0: float):
+    """Acceleration, speed and distance ``tau`` s into a segment of ``dur`` s from ``(a0, v0, p0)``; a ramp's jerk
+    is ``jerk/2·(1 ∓ cos(π·tau/dur))`` (RISE: −, FALL: +)."""
+    tau = np.asarray(tau, dtype=float)
+    if kind == FLAT or dur <= 0:
+        i1, i2, i3 = jerk * tau, jerk * tau**2 / 2, jerk * tau**3 / 6
+    else:
+        b, half, s = np.pi / dur, jerk / 2, (-1.0 if kind == RISE else 1.0)
+        i1 = half * (tau + s * np.sin(b * tau) / b)
+        i2 = half * (tau**2 / 2 + s * (1 - np.cos(b * tau)) / b**2)
+        i3 = half * (tau**3 / 6 + s * (tau / b**2 - np.sin(b * tau) / b**3))
+    return a0 + i1, v0 + a0 * tau + i2, p0 + v0 * tau + a0 * tau**2 / 2 + i3
+
+
+class Profile:
+    """Speed profile of a straight leg of ``length`` m, rest to rest: ``duration``, ``accel_end`` (end of the
+    acceleration half), ``decel_start`` (start of the deceleration half), ``peak`` speed, and :meth:`at`."""
+
+    def __init__(self, length: float, lim: Limits):
+        self.length = float(length)
+        self.limits = lim
+        if self.length <= 0:
+            self.segments, self.peak = [], 0.0
+        else:
+            self.peak = self._peak_speed(lim)
+            up = _accel_phase(self.peak, lim)
+            d_up = self._distance(up)
+            cruise = (FLAT, max(self.length - 2 * d_up, 0.0) / self.peak, 0.0)
+            down = [(kind, t, -j) for kind, t, j in up]
+            self.segments = up + [cruise] + down
+        self._tabulate()
+
+    def _peak_speed(self, lim: Limits) -> float:
+        if self._distance(_accel_phase(lim.speed, lim)) <= self.length / 2:
+            return lim.speed
+        lo, hi = 0.0, lim.speed
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if self._distance(_accel_phase(mid, lim)) <= self.length / 2 else (lo, mid)
+        return lo
+
+    @staticmethod
+    def _distance(segments) -> float:
+        a = v = p = 0.0
+        for kind, t, j in segments:
+            a, v, p = (float(x) for x in _advance(kind, t, t, j, a, v, p))
+        return p
+
+    def _tabulate(self) -> None:
+        starts, states = [0.0], [(0.0, 0.0, 0.0)]
+        for kind, t, j in self.segments:
+            states.append(tuple(float(x) for x in _advance(kind, t, t, j, *states[-1])))
+            starts.append(starts[-1] + t)
+        self._starts, self._states = np.array(starts), np.array(states)
+        self.duration = float(starts[-1])
+        n = len(self.segments)
+        self.accel_end = float(starts[n // 2]) if n else 0.0  # after the acceleration half (7 segments)
+        self.decel_start = float(starts[n // 2 + 1]) if n else 0.0  # after the cruise
+
+    def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Distance along the leg (m), speed (m/s) and acceleration (m/s²) at times ``t`` (s from the leg's start;
+        clipped to [0, duration]): three arrays shaped like ``t``."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        if not self.segments:
+            return np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
+        k = np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.segments) - 1)
+        p, v, a = np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
+        for i, (kind, dur, j) in enumerate(self.segments):
+            m = k == i
+            if not m.any():
+                continue
+            a[m], v[m], p[m] = _advance(kind, t[m] - self._starts[i], dur, j, *self._states[i])
+        return np.minimum(p, self.length), v, a

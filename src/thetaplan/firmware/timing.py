@@ -1,0 +1,160 @@
+"""When a vehicle is where along its mission's legs: ArduCopter's S-curves, take-off and landing (docs/model.md).
+
+:func:`time_legs` takes the straight legs :func:`thetaplan.mission.fly` builds (each with the speed limits in force and
+whether the vehicle flies on through its end without stopping) and times them as ArduCopter flies them:
+
+- a waypoint leg is a jerk-limited S-curve from rest to rest (:mod:`thetaplan.firmware.scurve`) with the track's
+  speed and acceleration the largest within the horizontal and vertical limits (as ArduPilot's kinematic_limit);
+- at a waypoint flown through, the next leg's S-curve starts while this one decelerates and the two add up: the
+  first moment in this leg's deceleration at which the rest of it is no longer than the next leg's acceleration, and
+  at which the middle of the overlap lies within WPNAV_RADIUS of the waypoint, slower than either leg's speed, with a
+  horizontal acceleration under WPNAV_ACCEL_C and a vertical one under WPNAV_ACCEL_Z (AP_Math/SCurve.cpp's rule for
+  a fast waypoint); the waypoint counts as reached at the middle of the overlap, when the mission moves on;
+- the take-off climbs at WPNAV_SPEED_UP with WPNAV_ACCEL_Z and PSC_JERK_Z, and the mission moves on
+  ``takeoff_settle`` s after it is up; a landing starts ``land_start`` s after the vehicle is above its point (both
+  measured on SITL), descends at LAND_SPEED_HIGH (0: WPNAV_SPEED_DN), slows with WPNAV_ACCEL_Z to LAND_SPEED by
+  LAND_ALT_LOW above the ground and keeps it to touchdown.
+
+The result is each leg's duration (from the moment the previous leg's end is reached to the moment its own is) and
+the position over time, sampled every :data:`SAMPLE_DT` s, on which the separation certificate runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from thetaplan.firmware.params import ArduCopterParams
+from thetaplan.firmware.scurve import Limits, Profile
+
+SAMPLE_DT = 0.05  # s between the timeline's samples (piecewise-linear between them: < 1 mm off at 2.5 m/s²)
+SWITCH_DT = 0.0025  # s, the step at which the next leg's start is looked for (ArduCopter's 400 Hz loop)
+VERTICAL_TJ = 1e-3  # s: the vertical position controller shapes by jerk alone (no snap ramp)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How a leg is flown: ``mode`` "wpnav" (an S-curve), "takeoff", "land" (vertical, by the position controller)
+    or "hold"; ``speeds`` (horizontal, up, down, m/s) in force; ``through``: the next leg starts before this one stops."""
+
+    mode: str = "wpnav"
+    speeds: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    through: bool = False
+
+
+class _Ramp:
+    """A vertical speed law of piecewise-constant acceleration over ``length`` m from speed ``v0``: ``pieces`` are
+    ``(duration, acceleration)``."""
+
+    def __init__(self, length: float, v0: float, pieces: list[tuple[float, float]]):
+        self.length, self._pieces = length, [(max(t, 0.0), a) for t, a in pieces] or [(0.0, 0.0)]
+        starts, v, s = [0.0], [v0], [0.0]
+        for t, acc in self._pieces:
+            s.append(s[-1] + v[-1] * t + acc * t * t / 2)
+            v.append(v[-1] + acc * t)
+            starts.append(starts[-1] + t)
+        self._starts, self._v, self._s = np.array(starts), np.array(v), np.array(s)
+        self._acc = np.array([a for _, a in self._pieces])
+        self.duration = float(starts[-1])
+
+    def at(self, t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        k = np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self._pieces) - 1)
+        tau = t - self._starts[k]
+        s = self._s[k] + self._v[k] * tau + self._acc[k] * tau**2 / 2
+        return np.minimum(s, self.length), self._v[k] + self._acc[k] * tau, self._acc[k]
+
+
+def landing(length: float, fast: float, slow: float, a: float, final: bool, v0: float) -> _Ramp:
+    """A landing's descent: above LAND_ALT_LOW (``final`` False) from rest up to ``fast`` and down to ``slow`` by its
+    end; below it (``final``) at ``slow`` from ``v0`` (rest if the landing starts there) to touchdown."""
+    slow = min(slow, fast)
+    if final:
+        ramp = [] if v0 >= slow else [(slow / a, a)]
+        rest = length - (0.0 if v0 >= slow else slow**2 / (2 * a))
+        return _Ramp(length, v0, ramp + [(max(rest, 0.0) / slow, 0.0)])
+    if length <= 0:
+        return _Ramp(0.0, 0.0, [])
+    peak = min(fast, np.sqrt(a * length + slow**2 / 2))
+    cruise = (length - peak**2 / (2 * a) - (peak**2 - slow**2) / (2 * a)) / peak
+    return _Ramp(length, 0.0, [(peak / a, a), (max(cruise, 0.0), 0.0), ((peak - slow) / a, -a)])
+
+
+def track_limit(direction: np.ndarray, horizontal: float, up: float, down: float) -> float:
+    """The largest speed (or acceleration) along a unit ``direction`` whose horizontal part is ≤ ``horizontal`` and
+    whose vertical part is ≤ ``up`` climbing, ``down`` descending (ArduPilot's kinematic_limit)."""
+    h, dz = float(np.hypot(direction[0], direction[1])), float(direction[2])
+    vertical = up if dz > 0 else down
+    return min(horizontal / h if h > 1e-12 else np.inf, vertical / abs(dz) if abs(dz) > 1e-12 else np.inf)
+
+
+def _profile(leg, params: ArduCopterParams, landing_speed: bool = False):
+    """The speed law along ``leg`` and its unit direction (zero for a leg of no length); ``landing_speed``: the
+    landing's fast part before it ended at LAND_SPEED."""
+    delta = np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float)
+    length = float(np.linalg.norm(delta))
+    u = delta / length if length > 0 else np.zeros(3)
+    xy, up, down = leg.motion.speeds
+    if leg.motion.mode in ("land", "land_final"):
+        v0 = params.land_speed if leg.motion.mode == "land_final" and landing_speed else 0.0
+        return landing(length, params.land_fast, params.land_speed, params.wpnav_accel_z,
+                       leg.motion.mode == "land_final", v0), u
+    if leg.motion.mode == "takeoff":
+        lim = Limits(up, params.wpnav_accel_z, params.psc_jerk_z, params.psc_jerk_z * np.pi / (2 * VERTICAL_TJ))
+        return Profile(length, lim), u
+    speed = track_limit(u, xy, up, down) if length > 0 else 1.0
+    accel = track_limit(u, params.wpnav_accel, params.wpnav_accel_z, params.wpnav_accel_z) if length > 0 else 1.0
+    return Profile(length, Limits(speed, accel, params.wpnav_jerk, params.snap)), u
+
+
+def _next_start(this: Profile, u: np.ndarray, nxt: Profile, w: np.ndarray, params: ArduCopterParams,
+                speed_min: float) -> float:
+    """Time into ``this`` leg at which the ``nxt`` leg starts (this leg's end if never earlier): SCurve's fast
+    waypoint rule, looked for every :data:`SWITCH_DT` s of this leg's deceleration."""
+    tau = np.arange(this.decel_start, this.duration, SWITCH_DT)
+    rem = this.duration - tau
+    tau, rem = tau[rem <= nxt.accel_end], rem[rem <= nxt.accel_end]
+    if not len(tau):
+        return this.duration
+    s1, v1, a1 = this.at(tau + rem / 2)
+    s2, v2, a2 = nxt.at(rem / 2)
+    pos = (s1 - this.length)[:, None] * u + s2[:, None] * w
+    vel = v1[:, None] * u + v2[:, None] * w
+    acc = a1[:, None] * u + a2[:, None] * w
+    ok = ((np.linalg.norm(pos, axis=1) < params.wpnav_radius) & (np.linalg.norm(vel, axis=1) < speed_min)
+          & (np.hypot(acc[:, 0], acc[:, 1]) < params.wpnav_accel_c) & (np.abs(acc[:, 2]) < params.wpnav_accel_z))
+    return float(tau[np.argmax(ok)]) if ok.any() else this.duration
+
+
+def time_legs(legs: list, home: np.ndarray, params: ArduCopterParams) -> tuple[list[float], np.ndarray, np.ndarray]:
+    """Durations of ``legs`` ``(M,)`` as ArduCopter flies them, and the timeline: times ``(T,)`` and positions
+    ``(T, 3)`` (linear between samples)."""
+    pieces = []  # (start time, speed law, direction)
+    reached, t, waiting, mode_before = [], 0.0, None, ""  # waiting: (law, direction, start, speed limit) of a leg flown through
+    for leg in legs:
+        if leg.motion.mode == "hold":
+            t = max(t, reached[-1] if reached else 0.0) + leg.duration
+            reached.append(t)
+            continue
+        law, u = _profile(leg, params, bool(pieces) and pieces[-1][1].length > 0 and mode_before == "land")
+        mode_before = leg.motion.mode
+        speed_max = track_limit(u, *leg.motion.speeds) if law.length > 0 and leg.motion.mode == "wpnav" else 0.0
+        start = t + (params.land_start if leg.motion.mode == "land" else 0.0)
+        if waiting is not None:
+            prev_law, prev_u, prev_start, prev_speed = waiting
+            into = _next_start(prev_law, prev_u, law, u, params, min(prev_speed, speed_max)) if law.length > 0 \
+                else prev_law.duration
+            start = max(prev_start + into, reached[-2] if len(reached) > 1 else 0.0)
+            end_prev = prev_start + prev_law.duration
+            reached[-1] = 0.5 * (start + end_prev) if start < end_prev else end_prev
+        pieces.append((start, law, u))
+        t = start + law.duration + (params.takeoff_settle if leg.motion.mode == "takeoff" else 0.0)
+        reached.append(t)
+        waiting = (law, u, start, speed_max) if leg.motion.through and law.length > 0 else None
+    times = np.union1d(np.arange(0.0, t, SAMPLE_DT), np.array(reached + [t]))
+    points = np.tile(np.asarray(home, dtype=float), (len(times), 1))
+    for start, law, u in pieces:
+        points += law.at(times - start)[0][:, None] * u
+    bounds = np.concatenate([[0.0], reached])
+    return list(np.diff(bounds)), times, points
