@@ -10,10 +10,11 @@ from thetaplan.cli import app
 from thetaplan.cost import path_length
 from thetaplan.errors import InputError
 from thetaplan.export import FORMATS, ExportOptions, export, parse_formats, render
-from thetaplan.mission import plan_missions, uav_speeds
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import parse_scenario
+from thetaplan.mission import uav_missions, uav_speeds
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.load import parse_scenario
 
 # A hand-made centroid path around the bridge's obstacles (checked feasible in the fixture).
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
@@ -191,7 +192,7 @@ def test_csv_rows(written, detour):
     horizontal = path_length(np.stack([u.path for u in detour.uavs])[..., :2])  # the autopilots' speed is horizontal
     assert np.all(np.array(ends) > horizontal / speeds + 1)
     assert max(speeds) == ExportOptions().speed and ends == pytest.approx([ends[0]] * len(ends), abs=1e-3)
-    flown = plan_missions(detour.names, detour.paths, ExportOptions())[0]
+    flown = uav_missions(detour.names, detour.paths, ExportOptions())[0]
     path_legs = [leg.duration for leg in flown.legs if leg.kind == "path"][: len(detour.uavs[0].path) - 1]
     assert ends[0] == pytest.approx(sum(path_legs), abs=1e-3)
 

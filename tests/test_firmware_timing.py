@@ -8,7 +8,7 @@ takes L/V + tj + √(tj² + 4V/J); a vertical climb shaped by jerk alone takes L
 import numpy as np
 import pytest
 
-from thetaplan.errors import InputError
+from thetaplan.errors import InputError, NotCertifiable
 from thetaplan.firmware.params import ArduCopterParams, parm_text
 from thetaplan.firmware.scurve import Limits, Profile
 from thetaplan.mission import (
@@ -129,19 +129,22 @@ def test_a_horizontal_speed_change_that_applies_keeps_them_apart(tiny):
     assert certify_missions([a, b], tiny, MissionSpec()).separation.distance > 2
 
 
-@pytest.mark.parametrize("item, message", [
-    ((CMD_DO_CHANGE_SPEED, (1, float("inf"), -1, 0), None), "speed \\(param2\\) is inf"),
-    ((CMD_DO_CHANGE_SPEED, (1, float("nan"), -1, 0), None), "speed \\(param2\\) is nan"),
-    ((CMD_DO_CHANGE_SPEED, (float("nan"), 5, -1, 0), None), "speed type \\(param1\\) is nan"),
-    ((CMD_DO_CHANGE_SPEED, (4, 5, -1, 0), None), "speed type 4 is not one ardupilot applies"),
-    ((CMD_DO_CHANGE_SPEED, (1, 25, -1, 0), None), "above the ardupilot limit 20 m/s"),
-    ((CMD_NAV_WAYPOINT, (float("inf"), 0, 0, 0), (0, 0, 10)), "hold \\(param1\\) is inf"),
-    ((CMD_NAV_WAYPOINT, (-1, 0, 0, 0), (0, 0, 10)), "hold -1 s is outside"),
-    ((CMD_NAV_DELAY, (-1, 12, 0, 0), None), "depends on the clock"),
+@pytest.mark.parametrize("item, message, error", [
+    ((CMD_DO_CHANGE_SPEED, (1, float("inf"), -1, 0), None), "speed \\(param2\\) is inf", InputError),
+    ((CMD_DO_CHANGE_SPEED, (1, float("nan"), -1, 0), None), "speed \\(param2\\) is nan", InputError),
+    ((CMD_DO_CHANGE_SPEED, (float("nan"), 5, -1, 0), None), "speed type \\(param1\\) is nan", InputError),
+    ((CMD_NAV_WAYPOINT, (float("inf"), 0, 0, 0), (0, 0, 10)), "hold \\(param1\\) is inf", InputError),
+    ((CMD_NAV_DELAY, (float("inf"), 0, 0, 0), None), "hold \\(param1\\) is inf", InputError),
+    ((CMD_DO_CHANGE_SPEED, (4, 5, -1, 0), None), "param1: 4 is not modelled \\(only 0, 1, 2, 3\\)", NotCertifiable),
+    ((CMD_DO_CHANGE_SPEED, (1, 25, -1, 0), None), "above the ardupilot limit 20 m/s", NotCertifiable),
+    ((CMD_NAV_WAYPOINT, (-1, 0, 0, 0), (0, 0, 10)), "hold -1 s is outside", NotCertifiable),
+    ((CMD_NAV_DELAY, (-1, 12, 0, 0), None), "depends on the vehicle's clock", NotCertifiable),
 ])
-def test_speeds_holds_and_delays_the_model_cannot_certify_are_refused(item, message):
-    with pytest.raises(InputError, match=message):
+def test_speeds_holds_and_delays_the_model_cannot_certify_are_refused(item, message, error):
+    # Numbers that are not numbers are bad input (exit 2); finite values outside the model are not certifiable (3).
+    with pytest.raises(InputError, match=message) as info:
         mission([(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 10)), item, (CMD_NAV_WAYPOINT, (0,) * 4, (10, 0, 10))])
+    assert type(info.value) is error
 
 
 def test_a_speed_change_on_a_leg_already_under_way_is_refused():
@@ -161,7 +164,7 @@ def test_px4_applies_the_speed_from_the_next_leg_and_refuses_climb_types():
     legs = mission([(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 10)), (CMD_DO_CHANGE_SPEED, (1, 4, -1, 0), None),
                     (CMD_NAV_WAYPOINT, (0,) * 4, (40, 0, 10))], PX4).legs
     assert legs[-1].duration == pytest.approx(10)  # PX4 legs stay at constant speed: 40 m at 4 m/s
-    with pytest.raises(InputError, match="type 2 is not one px4 applies"):
+    with pytest.raises(NotCertifiable, match="param1: 2 is not modelled \\(only 0, 1\\)"):
         mission([(CMD_NAV_TAKEOFF, (0,) * 4, (0, 0, 10)), (CMD_DO_CHANGE_SPEED, (2, 4, -1, 0), None)], PX4)
 
 

@@ -9,9 +9,10 @@ from typer.testing import CliRunner
 
 from thetaplan.cli import app
 from thetaplan.export import export
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import PlannerSettings, make_plan
-from thetaplan.scenario import Origin
+from thetaplan.planner import PlannerSettings
+from thetaplan.plans import make_plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.schema import Origin
 
 DETOUR = np.array([[40, 8, 30], [40, 30, 30], [36, 60, 30], [45, 100, 32], [64, 108, 34]], dtype=float)
 TAB = "\t"
@@ -97,7 +98,6 @@ def test_speeds_edited_so_two_uavs_meet_are_caught(tmp_path):
                                           "(separated by spaces, not TABs?)"),
     (lambda text: text.replace(f"{TAB}1\n", "\n", 2), "line 2: has 11 TAB-separated fields"),
     (lambda text: text.replace("QGC WPL 110", "QGC WPL 100"), "line 1: expected the header 'QGC WPL 110'"),
-    (lambda text: text[: text.rindex(TAB)] + f"{TAB}0\n", "autocontinue 0"),
 ])
 def test_waypoints_that_qgroundcontrol_would_not_read_are_refused(exported, tmp_path, change, problem):
     bad = tmp_path / "bad.waypoints"
@@ -107,17 +107,28 @@ def test_waypoints_that_qgroundcontrol_would_not_read_are_refused(exported, tmp_
     assert "Traceback" not in result.output
 
 
+def test_autocontinue_0_is_not_certifiable(exported, tmp_path):
+    bad = tmp_path / "bad.waypoints"
+    text = (exported / "bridge-uav1.waypoints").read_text()
+    bad.write_text(text[: text.rindex(TAB)] + f"{TAB}0\n")
+    result = validate("--mission", bad)
+    assert result.exit_code == 3 and "autocontinue 0" in " ".join(result.output.split()), result.output
+    assert "Traceback" not in result.output
+
+
 def test_plan_survey_items_and_an_unmodelled_command_are_refused(exported, tmp_path):
     doc = json.loads((exported / "bridge-uav1.plan").read_text())
     doc["mission"]["items"][3] = {"type": "ComplexItem", "complexItemType": "survey"}
     (tmp_path / "survey.plan").write_text(json.dumps(doc))
     result = validate("--mission", tmp_path / "survey.plan")
-    assert result.exit_code == 2 and "mission.items[3]: only SimpleItems are modelled" in result.output
+    assert result.exit_code == 3 and "mission.items[3]: a ComplexItem (survey, pattern) is not certifiable" in \
+        " ".join(result.output.split())
     doc = json.loads((exported / "bridge-uav1.plan").read_text())
     doc["mission"]["items"][4]["command"] = 82  # NAV_SPLINE_WAYPOINT
     (tmp_path / "spline.plan").write_text(json.dumps(doc))
     result = validate("--mission", tmp_path / "spline.plan")
-    assert result.exit_code == 2 and "spline.plan: item 5: command 82 is not modelled" in result.output
+    assert result.exit_code == 3 and "spline.plan: item 5: command 82 (NAV_SPLINE_WAYPOINT) is not certifiable" in \
+        " ".join(result.output.split())
 
 
 @pytest.mark.parametrize("alt_frame", ["relative", "terrain", "amsl"])
@@ -126,8 +137,8 @@ def test_missions_over_terrain_read_back_as_they_were_written(alt_frame, tmp_pat
     on the ground, take-off climbs from it)."""
     from thetaplan.export import ExportOptions
     from thetaplan.export.readback import read_mission
-    from thetaplan.mission import ARDUPILOT, fly, plan_missions
-    from thetaplan.scenario import embedded_scenario_path, load_scenario
+    from thetaplan.mission import ARDUPILOT, fly, uav_missions
+    from thetaplan.site.load import embedded_scenario_path, load_scenario
 
     site = load_scenario(embedded_scenario_path("christmas-island"))
     centroid = np.linspace(site.start_point, site.target_point, 5)
@@ -137,7 +148,7 @@ def test_missions_over_terrain_read_back_as_they_were_written(alt_frame, tmp_pat
     (path,) = export(plan, ["waypoints"], tmp_path, options)
     back = read_mission(path, LocalFrame.of(site), site.ground_height)
     rebuilt = fly(back.name, back.home, back.items, ARDUPILOT, ground=site.ground_height)
-    (model,) = plan_missions(plan.names, plan.paths, options, site.ground_height)
+    (model,) = uav_missions(plan.names, plan.paths, options, site.ground_height)
     assert [leg.label for leg in rebuilt.legs] == [leg.label for leg in model.legs]
     np.testing.assert_allclose([leg.end for leg in rebuilt.legs], [leg.end for leg in model.legs], atol=0.01)
     assert rebuilt.legs[-1].end[2] == pytest.approx(site.ground_height(centroid[-1, :2]), abs=0.01)

@@ -1,9 +1,9 @@
 """The mission each UAV flies, modelled as its autopilot flies it, and its certificate (docs/model.md, "Missions").
 
 A mission is a list of MAVLink items (:class:`Item`, in local metres). :func:`fly` turns it into the straight legs
-the vehicle flies, each at constant velocity, as ArduPilot Copter or PX4 fly them (:class:`Firmware`): the take-off
+the vehicle flies, timed as ArduPilot Copter or PX4 fly them (:class:`Firmware`, :mod:`thetaplan.firmware`): the take-off
 climb at home, the transit to the first waypoint, the waypoints at the DO_CHANGE_SPEED speed, and the end — NAV_LAND
-(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`plan_missions` writes thetaplan's
+(fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`uav_missions` writes thetaplan's
 missions for a plan with the end the user chose (:data:`ENDS`); :func:`certify_missions` checks every leg of every
 UAV against the site and every pair of UAVs over time. Export, ``validate --mission`` and the simulation use the same
 legs, so what is certified is what is written and flown.
@@ -17,12 +17,14 @@ from typing import Callable, Literal, get_args
 import numpy as np
 
 from thetaplan.certificate import outside_site, segment_clearances
-from thetaplan.errors import InputError
+from thetaplan.closedworld import UINT16_MAX, check_item
+from thetaplan.errors import InputError, NotCertifiable
 from thetaplan.firmware.params import ArduCopterParams, PX4Params
 from thetaplan.firmware.timing import Motion, time_legs
 from thetaplan.formation import CRUISE_SPEED
-from thetaplan.scenario import Scenario
 from thetaplan.separation import Approach, min_separation
+from thetaplan.site.schema import Scenario
+from thetaplan.sweep import sweep_clearances, sweep_heights, sweeps_outside, terrain_sweeps, turn_sweeps
 
 # MAV_CMD
 CMD_NAV_WAYPOINT = 16
@@ -31,17 +33,16 @@ CMD_NAV_LAND = 21
 CMD_NAV_TAKEOFF = 22
 CMD_NAV_DELAY = 93
 CMD_DO_CHANGE_SPEED = 178
-# DO_ commands that do not move the vehicle (servo, relay, camera, gimbal, ROI): passed over by the model.
-PASSIVE_COMMANDS = frozenset({181, 182, 183, 184, 200, 201, 202, 203, 205, 206, 214, 1000, 2000, 2001, 2003, 2004})
 COMMAND_NAMES = {CMD_NAV_WAYPOINT: "NAV_WAYPOINT", CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
                  CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_NAV_DELAY: "NAV_DELAY",
                  CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
-HOLD_MAX = 65535.0  # s: ArduPilot keeps a waypoint's hold in 16 bits (AP_Mission: cmd.p1 = (uint16_t)param1)
+NAV_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_DELAY})
 GATHER_SETTLE = 1.0  # s every UAV waits at its first waypoint at least, so that all start the path at rest
 
 End = Literal["reverse", "land", "rtl"]
 ENDS: tuple[End, ...] = get_args(End)  # in the order of preference of the default end
 FirmwareName = Literal["ardupilot", "px4"]
+AltitudeFrame = Literal["relative", "terrain", "amsl"]
 SEPARATION_MARGIN = 1.0  # m beyond 2·uav_radius between UAVs (docs/model.md: what the timing model leaves out)
 
 
@@ -102,6 +103,7 @@ class MissionSpec:
     speed: float = CRUISE_SPEED  # m/s, cruise speed on the longest UAV path
     margin: float = 0.0  # m beyond uav_radius to every obstacle, on every leg
     separation_margin: float = SEPARATION_MARGIN  # m beyond 2·uav_radius between UAVs
+    alt_frame: AltitudeFrame = "relative"  # mission altitudes above home, above the terrain, or above sea level
 
     @property
     def autopilot(self) -> Firmware:
@@ -124,6 +126,8 @@ class Item:
     params: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)  # param1..param4
     position: tuple[float, float, float] | None = None
     seq: int = 0  # the item's number in the mission file (home is 0)
+    frame: int | None = None  # MAV_FRAME as read back from a file; None: written by thetaplan (--alt-frame)
+    terrain: bool = False  # the altitude is above the terrain: the leg to it follows the ground (ArduPilot)
 
 
 @dataclass(frozen=True)
@@ -135,6 +139,9 @@ class Leg:
     start: np.ndarray
     end: np.ndarray
     duration: float
+    turn: float = 0.0  # m: at its end the firmware may turn into the next leg this far from the corner (0: it stops)
+    grounded: bool = False  # a take-off or landing leg, which touches the ground by design
+    terrain: bool = False  # a piece of a terrain-following leg: z is the ground plus a linearly varying height
     motion: Motion = Motion()  # how the firmware flies it (the timing model's input)
 
 
@@ -172,6 +179,21 @@ def leg_duration(start: np.ndarray, end: np.ndarray, speeds: tuple[float, float,
 
 
 Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
+TERRAIN_STEP = 2.0  # m: a terrain-following leg is flown as pieces this long at most (docs/model.md, item 4)
+# The turn at a waypoint (docs/model.md, "The turn at a waypoint"): how far from the corner the firmware may start
+# turning into the next leg, as a swept envelope. ArduPilot's S-curve corner: measured 1.6 m cut on 90°-153° corners
+# at 5 m/s (ArduCopter SITL, issue #20) = a blend over 2.26 m of each leg at most; twice that, never below
+# WPNAV_RADIUS 2 m, growing with v² (a corner at constant lateral acceleration) beyond 5 m/s.
+ARDUPILOT_TURN = 4.5  # m, the blend length d at ≤ 5 m/s
+ARDUPILOT_TURN_SPEED = 5.0  # m/s, the speed of the measurement
+PX4_ACCEPTANCE = 10.0  # m, NAV_ACC_RAD: PX4's acceptance radius when NAV_WAYPOINT param2 is 0
+
+
+def turn_distance(firmware: Firmware, speed: float, acceptance: float) -> float:
+    """How far before a waypoint (and after it, for ArduPilot) the vehicle may leave the straight legs, m."""
+    if firmware.name == "px4":
+        return acceptance if acceptance > 0 else PX4_ACCEPTANCE
+    return ARDUPILOT_TURN * max(1.0, (speed / ARDUPILOT_TURN_SPEED) ** 2)
 
 
 def _number(value: float, where: str, what: str) -> float:
@@ -193,16 +215,32 @@ class _Flyer:
         self.legs: list[Leg] = []
 
     def go(self, to, label: str, kind: str, speeds: tuple[float, float, float] | None = None, mode: str = "wpnav",
-           through: bool = False) -> None:
+           through: bool = False, grounded: bool = False) -> None:
         to = np.asarray(to, dtype=float)
         speeds = speeds or self.speeds
-        self.legs.append(Leg(label, kind, self.pos.copy(), to, leg_duration(self.pos, to, speeds),
-                             Motion(mode, speeds, through)))
+        self.legs.append(Leg(label, kind, self.pos.copy(), to, leg_duration(self.pos, to, speeds), grounded=grounded,
+                             motion=Motion(mode, speeds, through)))
         self.pos = to
+
+    def follow_terrain(self, to, label: str, kind: str, through: bool = False) -> None:
+        """A leg to a waypoint above the terrain as ArduPilot flies it: the height above the ground varies linearly
+        along the leg (AC_WPNav with terrain altitudes), z follows the ground; pieces of at most TERRAIN_STEP, flown
+        through one into the next (one S-curve on the vehicle)."""
+        to = np.asarray(to, dtype=float)
+        h0, h1 = (float(p[2] - self.ground(p[:2])) for p in (self.pos, to))
+        pieces = max(1, int(np.ceil(np.hypot(*(to[:2] - self.pos[:2])) / TERRAIN_STEP)))
+        start = self.pos.copy()
+        for t in np.arange(1, pieces + 1) / pieces:
+            xy = start[:2] + t * (to[:2] - start[:2])
+            z = to[2] if t == 1 else float(self.ground(xy)) + h0 + t * (h1 - h0)
+            before = len(self.legs)
+            self.go([*xy, z], label, kind, through=through if t == 1 else True)
+            self.legs[before] = replace(self.legs[before], terrain=True)
 
     def hold(self, seconds: float, label: str) -> None:
         if seconds > 0:
-            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds), Motion("hold")))
+            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds),
+                                 motion=Motion("hold")))
 
     def land(self, label: str, speeds: tuple[float, float, float] | None = None) -> None:
         """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed
@@ -212,33 +250,30 @@ class _Flyer:
         fast = p.land_speed_high if isinstance(p, ArduCopterParams) and p.land_speed_high > 0 else down
         to_z = float(self.ground(self.pos[:2]))
         slow = min(to_z + self.fw.land_slow_alt, self.pos[2])
-        self.go([*self.pos[:2], slow], f"{label}: descent", "end", (xy, up, fast), mode="land")
+        self.go([*self.pos[:2], slow], f"{label}: descent", "end", (xy, up, fast), mode="land", grounded=True)
         self.go([*self.pos[:2], to_z], f"{label}: final descent", "end", (xy, up, self.fw.land_speed),
-                mode="land_final")
+                mode="land_final", grounded=True)
 
     def change_speed(self, item: Item) -> bool:
         """Apply a DO_CHANGE_SPEED as the firmware does; True if a limit changed. ArduCopter (mode_auto.cpp
         do_change_speed, AC_WPNav): type 0/1 horizontal, 2 climb, 3 descent; speed ≤ 0 (−1: "no change") ignored,
-        a horizontal one under WPNAV_WP_SPEED_MIN ignored. PX4: type 0/1 the cruise speed. Anything else: refused."""
+        a horizontal one under WPNAV_WP_SPEED_MIN ignored. PX4: type 0/1 the cruise speed. The types themselves are
+        the closed world's (:mod:`thetaplan.closedworld`); a speed above the firmware's range is refused."""
         where = f"item {item.seq}"
-        kind = _number(item.params[0], where, "DO_CHANGE_SPEED's speed type (param1)")
-        speed = _number(item.params[1], where, "DO_CHANGE_SPEED's speed (param2)")
+        _checked(item, self.fw)
+        kind, speed = int(item.params[0]), float(item.params[1])
         ardupilot = isinstance(self.fw.params, ArduCopterParams)
-        types = (0, 1, 2, 3) if ardupilot else (0, 1)
-        if kind not in types:
-            raise InputError(None, where, f"DO_CHANGE_SPEED speed type {kind:g} is not one {self.fw.name} applies "
-                             f"as modelled (types {', '.join(map(str, types))}); not certifiable")
         if speed <= 0:
             if ardupilot or speed == -1:
                 return False
-            raise InputError(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s: PX4's reset to the default is not "
-                             "modelled (use −1 for no change); not certifiable")
-        index, top = (0, self._top_speed()) if kind in (0, 1) else (int(kind) - 1, (10.0, 5.0)[int(kind) - 2])
+            raise NotCertifiable(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s: PX4's reset to the default is "
+                                 "not modelled; not certifiable: use −1 for no change")
+        index, top = (0, self._top_speed()) if kind in (0, 1) else (kind - 1, (10.0, 5.0)[kind - 2])
         if ardupilot and index == 0 and speed < self.fw.params.wpnav_speed_min:
             return False  # AC_WPNav::set_speed_xy ignores it: the vehicle keeps its speed
         if speed > top:
-            raise InputError(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s is above the {self.fw.name} limit "
-                             f"{top:g} m/s the model certifies; not certifiable")
+            raise NotCertifiable(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s is above the {self.fw.name} "
+                                 f"limit {top:g} m/s the model certifies; not certifiable: lower it")
         speeds = list(self.speeds)
         speeds[index] = speed
         changed, self.speeds = tuple(speeds) != self.speeds, tuple(speeds)
@@ -272,30 +307,43 @@ def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
     flyer.land(label, defaults)
 
 
+def _hold(item: Item, firmware: Firmware) -> float:
+    """NAV_WAYPOINT param1 as the firmware holds it: ArduPilot keeps whole seconds (AP_Mission's 16-bit p1); NaN
+    ("unchanged") is 0; infinity is bad input."""
+    if np.isnan(item.params[0]):
+        return 0.0
+    value = _number(item.params[0], f"item {item.seq}", "NAV_WAYPOINT's hold (param1)")
+    return float(np.floor(value)) if firmware.name == "ardupilot" else value
+
+
+def _delay(item: Item) -> float:
+    where = f"item {item.seq}"
+    delay = _number(item.params[0], where, "NAV_DELAY's delay (param1)")
+    if not 0 <= delay <= UINT16_MAX:
+        raise NotCertifiable(None, where, f"NAV_DELAY {delay:g} s: a delay until a time of day (param1 −1) depends "
+                             f"on the vehicle's clock; not certifiable: give a delay of 0..{UINT16_MAX:g} s")
+    return delay
+
+
+def _checked(item: Item, firmware: Firmware):
+    """The closed world's model of ``item`` (:func:`thetaplan.closedworld.check_item`), after the timing numbers
+    are checked to be numbers: an infinite hold or delay, a speed or speed type that is not finite, is bad input."""
+    where = f"item {item.seq}"
+    if item.command == CMD_DO_CHANGE_SPEED:
+        _number(item.params[0], where, "DO_CHANGE_SPEED's speed type (param1)")
+        _number(item.params[1], where, "DO_CHANGE_SPEED's speed (param2)")
+    elif item.command in (CMD_NAV_WAYPOINT, CMD_NAV_DELAY) and np.isinf(item.params[0]):
+        _number(item.params[0], where, f"{COMMAND_NAMES[item.command]}'s hold (param1)")
+    return check_item(item.command, item.frame, item.params, firmware.name, where)
+
+
 def _is_do(item: Item) -> bool:
-    return item.command in PASSIVE_COMMANDS or item.command == CMD_DO_CHANGE_SPEED
+    """A DO_ item (not a NAV_ one): AP_Mission runs those after the NAV item before them has started."""
+    return item.command not in NAV_COMMANDS
 
 
 def _next_nav(items: list[Item], i: int) -> Item | None:
     return next((it for it in items[i + 1:] if not _is_do(it)), None)
-
-
-def _hold_seconds(item: Item, firmware: Firmware) -> float:
-    """A NAV_WAYPOINT's hold (param1) as the firmware keeps it: whole seconds in 16 bits on ArduPilot."""
-    where = f"item {item.seq}"
-    hold = _number(item.params[0], where, "NAV_WAYPOINT's hold (param1)")
-    if not 0 <= hold <= HOLD_MAX:
-        raise InputError(None, where, f"NAV_WAYPOINT hold {hold:g} s is outside 0..{HOLD_MAX:g} s")
-    return float(np.floor(hold)) if isinstance(firmware.params, ArduCopterParams) else hold
-
-
-def _delay_seconds(item: Item) -> float:
-    where = f"item {item.seq}"
-    delay = _number(item.params[0], where, "NAV_DELAY's delay (param1)")
-    if not 0 <= delay <= HOLD_MAX:
-        raise InputError(None, where, f"NAV_DELAY {delay:g} s: only a delay of 0..{HOLD_MAX:g} s is certifiable (a "
-                         "delay until a time of day, param1 −1, depends on the clock)")
-    return delay
 
 
 def _start_speed_changes(flyer: _Flyer, items: list[Item], i: int) -> None:
@@ -307,16 +355,18 @@ def _start_speed_changes(flyer: _Flyer, items: list[Item], i: int) -> None:
             break
         if item.command == CMD_DO_CHANGE_SPEED and flyer.change_speed(item) and flyer.legs \
                 and flyer.legs[-1].motion.through:
-            raise InputError(None, f"item {item.seq}", "DO_CHANGE_SPEED runs while ArduCopter is already flying "
-                             f"into item {items[i].seq} (the waypoint before it is flown through), and its re-planning "
-                             "in flight is not modelled; not certifiable: give the waypoint before it a hold of 1 s")
+            raise NotCertifiable(None, f"item {item.seq}", "DO_CHANGE_SPEED runs while ArduCopter is already flying "
+                                 f"into item {items[i].seq} (the waypoint before it is flown through), and its "
+                                 "re-planning in flight is not modelled; not certifiable: give the waypoint before it "
+                                 "a hold of 1 s")
 
 
 def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None,
         ground: Ground | None = None) -> UavMission:
     """The legs a vehicle armed at ``home`` flies for ``items`` (landings end on ``ground``, by default flat at
-    home's height), timed as the firmware flies them; :class:`InputError` (field ``item N``) for an item or a
-    parameter the model does not know, so that nothing unmodelled is certified."""
+    home's height), timed as the firmware flies them (:mod:`thetaplan.firmware.timing`);
+    :class:`~thetaplan.errors.NotCertifiable` (field ``item N``) for an item, frame or parameter outside the closed
+    world (:mod:`thetaplan.closedworld`), so that nothing unmodelled is certified."""
     home = np.asarray(home, dtype=float)
     flyer = _Flyer(home, firmware, ground or (lambda xy: home[2]))
     rtl_alt = firmware.rtl_alt if rtl_alt is None else rtl_alt
@@ -324,51 +374,58 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
     airborne, waypoints, last_wp = False, 0, 0
     for i, item in enumerate(items):
         c, where = item.command, f"item {item.seq}"
-        if c in PASSIVE_COMMANDS:
-            continue
+        model = _checked(item, firmware)
+        if item.terrain and firmware.name != "ardupilot":
+            raise NotCertifiable(None, where, f"an altitude above the terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) is not "
+                                 f"certifiable on {firmware.name}: PX4 refuses the frame on upload "
+                                 "(mavlink_mission.cpp); use altitudes relative to home (--alt-frame relative)")
         if c == CMD_DO_CHANGE_SPEED:
-            if not ardupilot:  # PX4 applies it when the mission reaches it
+            if not ardupilot:  # PX4 applies it when the mission reaches it; ArduCopter as the NAV item before starts
                 flyer.change_speed(item)
             continue
-        if c not in COMMAND_NAMES:
-            raise InputError(None, where, f"command {c} is not modelled (thetaplan certifies NAV_TAKEOFF, "
-                             "NAV_WAYPOINT, NAV_DELAY, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive "
-                             "DO_ items)")
+        if not model.positional and c not in (CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_DELAY):
+            continue  # passive DO_ items
         if ardupilot:
             _start_speed_changes(flyer, items, i)
         if c == CMD_NAV_DELAY:
-            flyer.hold(_delay_seconds(item), f"delay ({where})")
+            flyer.hold(_delay(item), f"delay ({where})")
             continue
+        if c == CMD_NAV_RETURN_TO_LAUNCH:
+            _need_airborne(airborne, model.name, where)
+            _rtl(flyer, rtl_alt, f"RTL ({where})")
+            break
         if c == CMD_NAV_TAKEOFF:
             if item.position is None:
-                raise InputError(None, where, "NAV_TAKEOFF has no altitude")
+                raise NotCertifiable(None, where, "NAV_TAKEOFF has no altitude: not certifiable; give it one")
             xy, up, down = flyer.speeds
             flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb",
-                     (xy, up if ardupilot else firmware.takeoff_speed, down), mode="takeoff")
+                     (xy, up if ardupilot else firmware.takeoff_speed, down), mode="takeoff", grounded=not airborne)
             if firmware.takeoff_to_position and np.hypot(*(np.array(item.position[:2]) - flyer.pos[:2])) > 0:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"take-off to its position ({where})", "transit")
             airborne = True
             continue
-        if not airborne:
-            raise InputError(None, where, f"{COMMAND_NAMES[c]} comes before any NAV_TAKEOFF: a copter on the ground "
-                             "does not start a mission without one")
+        _need_airborne(airborne, model.name, where)
         if c == CMD_NAV_WAYPOINT:
             if item.position is None:
-                raise InputError(None, where, "NAV_WAYPOINT has no position")
-            hold = _hold_seconds(item, firmware)
+                raise NotCertifiable(None, where, "NAV_WAYPOINT without a position (latitude and longitude 0) flies "
+                                     "to wherever the vehicle is: not certifiable; give it its position")
+            hold = _hold(item, firmware)
             after = _next_nav(items, i)
             through = hold == 0 and after is not None and after.command == CMD_NAV_WAYPOINT  # a "fast" waypoint
             label = f"item {last_wp}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
-            flyer.go(item.position, label, "path" if waypoints else "transit", through=through)
+            kind = "path" if waypoints else "transit"
+            if item.terrain:
+                flyer.follow_terrain(item.position, label, kind, through)
+            else:
+                flyer.go(item.position, label, kind, through=through)
+            if hold == 0:
+                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speeds[0], item.params[1]))
             flyer.hold(hold, f"hold at {where}")
             waypoints, last_wp = waypoints + 1, item.seq
-        elif c == CMD_NAV_LAND:
+        else:  # NAV_LAND
             if item.position is not None:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"land ({where}): approach", "end")
             flyer.land(f"land ({where})")
-            break
-        else:
-            _rtl(flyer, rtl_alt, f"RTL ({where})")
             break
     legs, timeline = flyer.legs, None
     if ardupilot and legs:
@@ -376,6 +433,12 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
         legs = [replace(leg, duration=float(d)) for leg, d in zip(legs, durations)]
         timeline = (times, points)
     return UavMission(name, flyer.home, legs, list(items), timeline)
+
+
+def _need_airborne(airborne: bool, name: str, where: str) -> None:
+    if not airborne:
+        raise NotCertifiable(None, where, f"{name} comes before any NAV_TAKEOFF: a copter on the ground does not "
+                             "start a mission without one; put a NAV_TAKEOFF first")
 
 
 # --- the missions thetaplan writes for a plan ------------------------------------------------------------------------
@@ -399,10 +462,11 @@ def gather_delays(heights: np.ndarray, firmware: Firmware) -> np.ndarray:
 
 
 def mission_items(path: np.ndarray, speed: float, delay: float, end: End,
-                  ground: tuple[float, float] = (0.0, 0.0)) -> list[Item]:
+                  ground: tuple[float, float] = (0.0, 0.0), terrain: bool = False) -> list[Item]:
     """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path's first node and a NAV_DELAY there
     (the formation gathers), the rest of the path, the end; ``ground``: the ground's height under the start and the
-    target (where LAND items are)."""
+    target (where LAND items are); ``terrain``: the waypoints' altitudes are written above the terrain
+    (``--alt-frame terrain``), so their legs follow it."""
     nodes = [tuple(map(float, p)) for p in path]
     items = [Item(CMD_NAV_TAKEOFF, position=nodes[0]), Item(CMD_DO_CHANGE_SPEED, (1.0, float(speed), -1.0, 0.0)),
              Item(CMD_NAV_WAYPOINT, position=nodes[0]), Item(CMD_NAV_DELAY, (float(delay), 0.0, 0.0, 0.0))]
@@ -414,17 +478,20 @@ def mission_items(path: np.ndarray, speed: float, delay: float, end: End,
         items.append(Item(CMD_NAV_LAND, position=(*nodes[0][:2], ground[0])))
     else:
         items.append(Item(CMD_NAV_RETURN_TO_LAUNCH))
-    return [Item(it.command, it.params, it.position, seq) for seq, it in enumerate(items, start=1)]
+    return [Item(it.command, it.params, it.position, seq, terrain=terrain and it.command == CMD_NAV_WAYPOINT)
+            for seq, it in enumerate(items, start=1)]
 
 
-def plan_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
+def uav_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground: Ground | None = None
                   ) -> list[UavMission]:
     """The mission of every UAV path ``(N, L, 3)``, home on the ``ground`` (default flat, z = 0) below each path's
     start."""
     fw, ground = spec.autopilot, ground or (lambda xy: 0.0)
     heights = np.array([[float(ground(p[0, :2])), float(ground(p[-1, :2]))] for p in paths])  # (N, 2)
     speeds, holds = uav_speeds(paths, spec.speed), gather_delays(paths[:, 0, 2] - heights[:, 0], fw)
-    return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g)), fw, spec.return_alt, ground)
+    terrain = spec.alt_frame == "terrain"
+    return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g), terrain), fw,
+                spec.return_alt, ground)
             for name, path, v, h, g in zip(names, paths, speeds, holds, heights)]
 
 
@@ -506,10 +573,11 @@ def _how_close(clearance: float, need: float) -> str:
 
 def certify_missions(missions: list[UavMission], scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
     """Certify every leg of every mission against ``scenario`` (obstacles with uav_radius + margin, bounds; the band
-    on path legs only, reported) and the separation of every pair over time."""
+    on path legs only, reported), the swept envelopes of its turns and terrain-following legs (:mod:`thetaplan.sweep`)
+    and the separation of every pair over time."""
     r = scenario.formation.uav_radius
     need = r + spec.margin
-    conflicts, out, band, ground, lowest = [], [], [], [], np.inf
+    conflicts, out, band, ground, lowest, relief = [], [], [], [], np.inf, 0.0
     z_lo, z_hi = scenario.altitude.min, scenario.altitude.max
     above_ground = scenario.altitude.reference == "ground"
     for n, mission in enumerate(missions):
@@ -518,37 +586,51 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
         p0 = np.array([leg.start for leg in mission.legs])
         p1 = np.array([leg.end for leg in mission.legs])
         c = segment_clearances(p0, p1, scenario, inflate=need)  # (M, K)
-        lowest = min(lowest, float(c.min()))
         conflicts += [LegConflict(n, mission.legs[m].label, int(k), float(c[m, k])) for m, k in np.argwhere(c < need)]
+        sweeps, rough = terrain_sweeps(mission.legs, scenario.terrain_grid, scenario.ground_height)
+        sweeps += turn_sweeps(mission.legs, spec.firmware, f"{mission.name}: turns")
+        relief = max(relief, rough)
+        swept = sweep_clearances(sweeps, scenario, need)  # (S, K)
+        conflicts += [LegConflict(n, sweeps[m].label, int(k), float(swept[m, k])) for m, k in np.argwhere(swept < need)]
+        lowest = min(lowest, float(c.min()), float(swept.min(initial=np.inf)))
         outside = outside_site(p0, scenario, on_ground=True) | outside_site(p1, scenario, on_ground=True)
         out += [(n, mission.legs[m].label) for m in np.flatnonzero(outside)[:1]]  # the first leg that leaves
+        out += [(n, label) for label in sweeps_outside(sweeps, scenario)[:1]]
         z = [p[2] - (scenario.ground_height(p[:2]) if above_ground else 0.0)
              for leg in mission.legs if leg.kind == "path" for p in (leg.start, leg.end)]
         if z and not z_lo <= min(z) <= max(z) <= z_hi:
             band.append((n, float(min(z)), float(max(z))))
-        ground += _ground_conflicts(n, mission, scenario)
+        ground += _ground_conflicts(n, mission, sweeps, scenario)
     conflicts.sort(key=lambda x: x.clearance)
     separation = min_separation([m.trajectory() for m in missions])
-    return MissionCertificate(spec, lowest, need, conflicts, out, separation, 2 * r + spec.separation_margin, band,
+    required = 2 * r + spec.separation_margin + 2 * relief  # terrain pieces: z within the relief under them
+    return MissionCertificate(spec, lowest, need, conflicts, out, separation, required, band,
                               [m.duration for m in missions], ground)
 
 
-def _ground_conflicts(n: int, mission: UavMission, scenario: Scenario) -> list[tuple[int, str, float]]:
-    """Over a DEM, the legs of UAV ``n`` that come within ``terrain.clearance`` of the ground between their ends
-    (every cell crossed, :meth:`thetaplan.terrain.TerrainGrid.segment_clearance`). Vertical legs are left out: the
-    take-off and the landing touch the ground by design, and stand on one point (checked as the leg's end)."""
+def _ground_conflicts(n: int, mission: UavMission, sweeps: list, scenario: Scenario) -> list[tuple[int, str, float]]:
+    """Over a DEM, the legs and envelopes of UAV ``n`` that come within ``terrain.clearance`` of the ground: a
+    straight leg over every cell it crosses (:meth:`thetaplan.site.terrain.TerrainGrid.segment_clearance`), vertical
+    legs included; a terrain-following piece by its height above the ground (linear along the leg); an envelope by its
+    lowest altitude over the highest ground under it. Take-off and landing legs touch the ground by design."""
     grid = scenario.terrain_grid
     if grid is None:
         return []
     floor = scenario.terrain.clearance
-    moving = [leg for leg in mission.legs if np.hypot(*(leg.end[:2] - leg.start[:2])) > 0]
-    heights = [(leg.label, grid.segment_clearance(leg.start, leg.end)) for leg in moving]
+    heights = [(leg.label, _leg_height(leg, grid, scenario)) for leg in mission.legs if not leg.grounded]
+    heights += zip([s.label for s in sweeps], sweep_heights(sweeps, grid)) if sweeps else []
     return [(n, label, float(h)) for label, h in heights if h <= floor]
+
+
+def _leg_height(leg: Leg, grid, scenario: Scenario) -> float:
+    if leg.terrain:
+        return float(min(p[2] - scenario.ground_height(p[:2]) for p in (leg.start, leg.end)))
+    return grid.segment_clearance(leg.start, leg.end)
 
 
 def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate:
     """The certificate of the missions thetaplan writes for UAV paths ``(N, L, 3)`` under ``spec``."""
-    return certify_missions(plan_missions(names, paths, spec, scenario.ground_height), scenario, spec)
+    return certify_missions(uav_missions(names, paths, spec, scenario.ground_height), scenario, spec)
 
 
 def safe_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> list[End]:

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from thetaplan.export.base import ExportOptions, file_stem, register
 from thetaplan.firmware.params import parm_text
-from thetaplan.geodesy import LocalFrame
-from thetaplan.planner import Plan
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.plans import Plan
 
 
 def parameters(options: ExportOptions) -> dict[str, float]:
