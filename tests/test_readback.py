@@ -57,7 +57,8 @@ def test_a_waypoint_moved_into_an_obstacle_is_caught(exported, bridge, tmp_path)
                                                                                               f"{tower[1]:.8f}"]))
     result = validate(*missions(tmp_path, ".waypoints"))
     assert result.exit_code == 3, result.output
-    assert "NOT collision-free" in result.output and "bridge-uav1 leg 'item 4->5' cuts" in result.output
+    # line 5 is item 5 (after the NAV_DELAY at item 4): the leg from it to item 6 enters the tower
+    assert "NOT collision-free" in result.output and "bridge-uav1 leg 'item 5->6' cuts" in result.output
     assert "obstacles[0]" in result.output
 
 
@@ -90,7 +91,9 @@ def test_speeds_edited_so_two_uavs_meet_are_caught(tmp_path):
     write("b", [50, 10, 0], [50, 90], 5)
     met = validate(*args)
     assert met.exit_code == 3, met.output
-    assert "a and b come 0.00 m apart at t = 18.0 s" in met.output
+    # 25 m up in 12.7 s and 2 s before the mission moves on, then half of the 80 m leg at 5 m/s in 10.4 s (ArduCopter's
+    # S-curve: tests/test_firmware_timing.py)
+    assert "a and b come 0.00 m apart at t = 25.1 s" in met.output
 
 
 @pytest.mark.parametrize("change, problem", [
@@ -164,4 +167,4 @@ def test_a_px4_plan_is_read_back_with_the_px4_model(bridge, tmp_path):
     assert read_mission(paths[0], LocalFrame.of(bridge)).firmware == "px4"
     result = validate(*[a for p in paths for a in ("--mission", p)], "--rtl-alt", 38)
     assert result.exit_code == 3 and ", px4" in result.output  # RTL_RETURN_ALT 38 m: through the 40 m tower
-    assert "RTL (item 8): return' cuts" in " ".join(result.output.split())
+    assert "RTL (item 9): return' cuts" in " ".join(result.output.split())

@@ -89,23 +89,58 @@ def track_limit(direction: np.ndarray, horizontal: float, up: float, down: float
     return min(horizontal / h if h > 1e-12 else np.inf, vertical / abs(dz) if abs(dz) > 1e-12 else np.inf)
 
 
-def _profile(leg, params: ArduCopterParams, landing_speed: bool = False):
+def _profile(leg, params: ArduCopterParams, landing_speed: bool = False, delta: np.ndarray | None = None):
     """The speed law along ``leg`` and its unit direction (zero for a leg of no length); ``landing_speed``: the
-    landing's fast part before it ended at LAND_SPEED."""
-    delta = np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float)
+    landing's fast part before it ended at LAND_SPEED; ``delta``: the displacement (default end − start)."""
+    delta = np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float) if delta is None else delta
     length = float(np.linalg.norm(delta))
     u = delta / length if length > 0 else np.zeros(3)
     xy, up, down = leg.motion.speeds
-    if leg.motion.mode in ("land", "land_final"):
-        v0 = params.land_speed if leg.motion.mode == "land_final" and landing_speed else 0.0
-        return landing(length, params.land_fast, params.land_speed, params.wpnav_accel_z,
-                       leg.motion.mode == "land_final", v0), u
+    if leg.motion.mode == "land":
+        return landing(length, down, params.land_speed, params.wpnav_accel_z, False, 0.0), u
+    if leg.motion.mode == "land_final":
+        v0 = down if landing_speed else 0.0
+        return landing(length, params.land_fast, down, params.wpnav_accel_z, True, v0), u
     if leg.motion.mode == "takeoff":
         lim = Limits(up, params.wpnav_accel_z, params.psc_jerk_z, params.psc_jerk_z * np.pi / (2 * VERTICAL_TJ))
         return Profile(length, lim), u
     speed = track_limit(u, xy, up, down) if length > 0 else 1.0
     accel = track_limit(u, params.wpnav_accel, params.wpnav_accel_z, params.wpnav_accel_z) if length > 0 else 1.0
     return Profile(length, Limits(speed, accel, params.wpnav_jerk, params.snap)), u
+
+
+class _Shape:
+    """Where a leg's speed law puts the vehicle: displacement from the leg's start after ``s`` m along it, for a
+    straight leg or a polyline (the pieces of a terrain-following leg, one S-curve on the vehicle)."""
+
+    def __init__(self, points: np.ndarray):
+        self.points = points  # (P, 3), from the start
+        self.cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+        ends = [self._dir(points[1] - points[0]), self._dir(points[-1] - points[-2])] if len(points) > 1 else \
+            [np.zeros(3), np.zeros(3)]
+        self.first, self.last = ends
+
+    @staticmethod
+    def _dir(d):
+        n = float(np.linalg.norm(d))
+        return d / n if n > 0 else np.zeros(3)
+
+    def at(self, s: np.ndarray) -> np.ndarray:
+        if len(self.points) == 2:
+            return s[:, None] * self.first if self.cum[-1] > 0 else np.zeros((len(s), 3))
+        return np.stack([np.interp(s, self.cum, self.points[:, i] - self.points[0, i]) for i in range(3)], axis=1)
+
+
+def _units(legs: list) -> list[list]:
+    """Legs grouped as the vehicle flies them: each alone, except the pieces of one terrain-following leg."""
+    units: list[list] = []
+    for leg in legs:
+        if units and getattr(leg, "terrain", False) and getattr(units[-1][-1], "terrain", False) \
+                and units[-1][-1].label == leg.label and units[-1][-1].motion.through:
+            units[-1].append(leg)
+        else:
+            units.append([leg])
+    return units
 
 
 def _next_start(this: Profile, u: np.ndarray, nxt: Profile, w: np.ndarray, params: ArduCopterParams,
@@ -130,31 +165,40 @@ def _next_start(this: Profile, u: np.ndarray, nxt: Profile, w: np.ndarray, param
 def time_legs(legs: list, home: np.ndarray, params: ArduCopterParams) -> tuple[list[float], np.ndarray, np.ndarray]:
     """Durations of ``legs`` ``(M,)`` as ArduCopter flies them, and the timeline: times ``(T,)`` and positions
     ``(T, 3)`` (linear between samples)."""
-    pieces = []  # (start time, speed law, direction)
-    reached, t, waiting, mode_before = [], 0.0, None, ""  # waiting: (law, direction, start, speed limit) of a leg flown through
-    for leg in legs:
+    pieces = []  # (start time, speed law, shape)
+    reached, t, waiting, mode_before = [], 0.0, None, ""  # waiting: (law, direction, start, speed) of a leg flown through
+    for unit in _units(legs):
+        leg, last = unit[0], unit[-1]
         if leg.motion.mode == "hold":
             t = max(t, reached[-1] if reached else 0.0) + leg.duration
             reached.append(t)
             continue
-        law, u = _profile(leg, params, bool(pieces) and pieces[-1][1].length > 0 and mode_before == "land")
+        shape = _Shape(np.array([leg.start] + [p.end for p in unit], dtype=float) - np.asarray(leg.start, dtype=float))
+        chord = np.asarray(last.end, dtype=float) - np.asarray(leg.start, dtype=float)
+        along = chord / max(float(np.linalg.norm(chord)), 1e-12) * shape.cum[-1]  # the chord's limits, the path's length
+        law, u = _profile(leg, params, bool(pieces) and pieces[-1][1].length > 0 and mode_before == "land", along)
         mode_before = leg.motion.mode
         speed_max = track_limit(u, *leg.motion.speeds) if law.length > 0 and leg.motion.mode == "wpnav" else 0.0
         start = t + (params.land_start if leg.motion.mode == "land" else 0.0)
         if waiting is not None:
             prev_law, prev_u, prev_start, prev_speed = waiting
-            into = _next_start(prev_law, prev_u, law, u, params, min(prev_speed, speed_max)) if law.length > 0 \
-                else prev_law.duration
+            into = _next_start(prev_law, prev_u, law, shape.first, params, min(prev_speed, speed_max)) \
+                if law.length > 0 else prev_law.duration
             start = max(prev_start + into, reached[-2] if len(reached) > 1 else 0.0)
             end_prev = prev_start + prev_law.duration
             reached[-1] = 0.5 * (start + end_prev) if start < end_prev else end_prev
-        pieces.append((start, law, u))
+        pieces.append((start, law, shape))
+        if len(unit) > 1:  # the pieces' ends are passed when the law has covered their distance
+            grid = np.linspace(0.0, law.duration, 2001)
+            reached += list(start + np.interp(shape.cum[1:-1], law.at(grid)[0], grid))
         t = start + law.duration + (params.takeoff_settle if leg.motion.mode == "takeoff" else 0.0)
         reached.append(t)
-        waiting = (law, u, start, speed_max) if leg.motion.through and law.length > 0 else None
+        waiting = (law, shape.last, start, speed_max) if last.motion.through and law.length > 0 else None
     times = np.union1d(np.arange(0.0, t, SAMPLE_DT), np.array(reached + [t]))
     points = np.tile(np.asarray(home, dtype=float), (len(times), 1))
-    for start, law, u in pieces:
-        points += law.at(times - start)[0][:, None] * u
+    for start, law, shape in pieces:
+        a, b = np.searchsorted(times, [start, start + law.duration])
+        points[a:b] += shape.at(law.at(times[a:b] - start)[0])
+        points[b:] += shape.at(np.array([law.length]))[0]
     bounds = np.concatenate([[0.0], reached])
     return list(np.diff(bounds)), times, points
