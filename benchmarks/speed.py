@@ -9,7 +9,8 @@ violation models: reference vs numpy vs numba kernel, and their ratio; 3. the pa
 θ-PSO, same seed) with each cost, the optimiser's own overhead per iteration, and a lock-step check that the kernels
 give the reference's costs on every swarm of the run; 4. that run for each swarm algorithm (the paper's θ-PSO, the
 default θ-PSO, PSO) with the fastest kernel; 5. kernel time against particles, waypoints, subdivisions and
-obstacles (log–log, should be linear); 6. one evaluation at issue 7's size and the numba start-up latency.
+obstacles (log–log, should be linear); 6. one evaluation at issue 7's size and the numba start-up latency; 7. issue 25's table, every row as a user meets it
+(``speed_table.py``; ``--table`` for it alone).
 
 Timings are the minimum over interleaved repeats (backends take turns), so that a machine shared with other jobs
 slows all of them alike; compare the ratios, not the absolute times.
@@ -35,6 +36,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import add_out_option  # noqa: E402
 from reference_cost import ReferenceCost  # noqa: E402
+import speed_table  # noqa: E402
 
 from thetaplan.cost import PathCost  # noqa: E402
 from thetaplan.kernels.policy import KERNEL_ENV, numba_available  # noqa: E402
@@ -364,10 +366,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and a smaller sweep")
     parser.add_argument("--no-large", action="store_true", help="skip the issue-7-sized evaluation")
+    parser.add_argument("--table", action="store_true", help="only issue 25's table (speed_table.py)")
     add_out_option(parser)
     args = parser.parse_args()
     out = args.out
     reps = 10 if args.quick else 40
+    if args.table:
+        speed_table.main(2 if args.quick else 3, out)
+        return
     bridge = paper_exact(load_scenario())
     if numba_available():  # compile (or load) the kernel before anything is timed
         make_cost("numba", bridge, "paper")(np.full((2, 3, 3), 30.0))
@@ -441,6 +447,7 @@ def main() -> None:
         md.append("### Start-up (fresh process; seconds)\n\n" + table([st], list(st), "{:.2f}"))
         print("\n" + md[-1])
 
+    md.append("### Issue 25's table (`speed.py --table`)\n\n" + speed_table.main(3, out))
     (out / "speed.json").write_text(json.dumps(report, indent=1, default=str) + "\n")
     (out / "speed.md").write_text("\n".join(md))
     print(f"\nwritten: {out / 'speed.md'}, speed.json, speed_scaling.png")

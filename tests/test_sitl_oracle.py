@@ -9,10 +9,10 @@ import pytest
 
 from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
                                         model_leaving)
-from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.validity import segment_clearances
 from sitl_support import needs_sitl
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
