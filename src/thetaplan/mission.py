@@ -1,7 +1,7 @@
 """The mission each UAV flies, modelled as its autopilot flies it, and its certificate (docs/model.md, "Missions").
 
 A mission is a list of MAVLink items (:class:`Item`, in local metres). :func:`fly` turns it into the straight legs
-the vehicle flies, each at constant velocity, as ArduPilot Copter or PX4 fly them (:class:`Firmware`): the take-off
+the vehicle flies, timed as ArduPilot Copter or PX4 fly them (:class:`Firmware`, :mod:`thetaplan.firmware`): the take-off
 climb at home, the transit to the first waypoint, the waypoints at the DO_CHANGE_SPEED speed, and the end — NAV_LAND
 (fly there, descend) or NAV_RETURN_TO_LAUNCH (each firmware's RTL). :func:`uav_missions` writes thetaplan's
 missions for a plan with the end the user chose (:data:`ENDS`); :func:`certify_missions` checks every leg of every
@@ -16,8 +16,10 @@ from typing import Callable, Literal, get_args
 
 import numpy as np
 
-from thetaplan.closedworld import check_item
-from thetaplan.errors import NotCertifiable
+from thetaplan.closedworld import UINT16_MAX, check_item
+from thetaplan.errors import InputError, NotCertifiable
+from thetaplan.firmware.params import ArduCopterParams, PX4Params
+from thetaplan.firmware.timing import Motion, time_legs
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.separation import Approach, min_separation
 from thetaplan.site.schema import Scenario
@@ -29,9 +31,13 @@ CMD_NAV_WAYPOINT = 16
 CMD_NAV_RETURN_TO_LAUNCH = 20
 CMD_NAV_LAND = 21
 CMD_NAV_TAKEOFF = 22
+CMD_NAV_DELAY = 93
 CMD_DO_CHANGE_SPEED = 178
 COMMAND_NAMES = {CMD_NAV_WAYPOINT: "NAV_WAYPOINT", CMD_NAV_RETURN_TO_LAUNCH: "NAV_RETURN_TO_LAUNCH",
-                 CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
+                 CMD_NAV_LAND: "NAV_LAND", CMD_NAV_TAKEOFF: "NAV_TAKEOFF", CMD_NAV_DELAY: "NAV_DELAY",
+                 CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED"}
+NAV_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_NAV_DELAY})
+GATHER_SETTLE = 1.0  # s every UAV waits at its first waypoint at least, so that all start the path at rest
 
 End = Literal["reverse", "land", "rtl"]
 ENDS: tuple[End, ...] = get_args(End)  # in the order of preference of the default end
@@ -60,16 +66,28 @@ class Firmware:
     rtl_descend_alt: float  # m: a fast descent above home stops here before the landing (none: 0; RTL_DESCEND_ALT)
     rtl_min_dist: float  # m: closer than this to home the vehicle lands where it is (none: 0; RTL_MIN_DIST)
     takeoff_to_position: bool  # does NAV_TAKEOFF fly to its lat/lon after the climb (ArduPilot Copter ignores them)
+    params: ArduCopterParams | PX4Params  # the vehicle parameters these values come from (thetaplan.firmware)
 
 
-ARDUPILOT = Firmware("ardupilot", 3, cruise_speed=10.0, climb_speed=2.5, takeoff_speed=2.5, descent_speed=1.5,
-                     land_speed=0.5,
-                     land_slow_alt=10.0, rtl_alt=15.0, rtl_climb_min=0.0, rtl_cone_slope=3.0, rtl_speed=10.0,
-                     rtl_loiter_s=5.0, rtl_descend_alt=0.0, rtl_min_dist=0.0, takeoff_to_position=False)
-PX4 = Firmware("px4", 12, cruise_speed=5.0, climb_speed=3.0, takeoff_speed=1.5, descent_speed=1.5, land_speed=0.7,
-               land_slow_alt=5.0,
-               rtl_alt=60.0, rtl_climb_min=0.0, rtl_cone_slope=0.0, rtl_speed=5.0, rtl_loiter_s=0.0,
-               rtl_descend_alt=30.0, rtl_min_dist=5.0, takeoff_to_position=True)
+def _ardupilot(p: ArduCopterParams) -> Firmware:
+    return Firmware("ardupilot", 3, cruise_speed=p.wpnav_speed, climb_speed=p.wpnav_speed_up,
+                    takeoff_speed=p.wpnav_speed_up, descent_speed=p.land_fast, land_speed=p.land_speed,
+                    land_slow_alt=p.land_alt_low, rtl_alt=p.rtl_alt, rtl_climb_min=p.rtl_climb_min,
+                    rtl_cone_slope=p.rtl_cone_slope, rtl_speed=p.rtl_speed or p.wpnav_speed,
+                    rtl_loiter_s=p.rtl_loit_time, rtl_descend_alt=0.0, rtl_min_dist=0.0, takeoff_to_position=False,
+                    params=p)
+
+
+def _px4(p: PX4Params) -> Firmware:
+    return Firmware("px4", 12, cruise_speed=p.mpc_xy_cruise, climb_speed=p.mpc_z_v_auto_up,
+                    takeoff_speed=p.mpc_tko_speed, descent_speed=p.mpc_z_v_auto_dn, land_speed=p.mpc_land_speed,
+                    land_slow_alt=p.mpc_land_alt2, rtl_alt=p.rtl_return_alt, rtl_climb_min=0.0, rtl_cone_slope=0.0,
+                    rtl_speed=p.mpc_xy_cruise, rtl_loiter_s=p.rtl_land_delay, rtl_descend_alt=p.rtl_descend_alt,
+                    rtl_min_dist=p.rtl_min_dist, takeoff_to_position=True, params=p)
+
+
+ARDUPILOT = _ardupilot(ArduCopterParams())
+PX4 = _px4(PX4Params())
 FIRMWARES = {f.name: f for f in (ARDUPILOT, PX4)}
 ARDUPILOT_CONE_MIN_SLOPE = 0.5  # RTL_MIN_CONE_SLOPE: shallower cones are ignored (ArduCopter mode_rtl.cpp)
 ARDUPILOT_CONE_MIN_CLIMB = 2.5  # m, RTL_ABS_MIN_CLIMB: the cone never limits the climb below this
@@ -125,6 +143,7 @@ class Leg:
     overshoot: float = 0.0  # m: and swing this far outside the two legs while it turns
     grounded: bool = False  # a take-off or landing leg, which touches the ground by design
     terrain: bool = False  # a piece of a terrain-following leg: z is the ground plus a linearly varying height
+    motion: Motion = Motion()  # how the firmware flies it (the timing model's input)
 
 
 @dataclass(frozen=True)
@@ -135,9 +154,13 @@ class UavMission:
     home: np.ndarray  # (3,)
     legs: list[Leg]
     items: list[Item] = field(default_factory=list)
+    timeline: tuple[np.ndarray, np.ndarray] | None = None  # the firmware's (times, positions), when it has one
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        """Breakpoint times ``(M + 1,)`` and positions ``(M + 1, 3)``: position is linear in time between them."""
+        """Breakpoint times ``(K,)`` and positions ``(K, 3)``: position is linear in time between them (the
+        firmware timing model's samples, or the legs' ends at constant velocity)."""
+        if self.timeline is not None:
+            return self.timeline
         times = np.concatenate([[0.0], np.cumsum([leg.duration for leg in self.legs])])
         points = np.array([self.home] + [leg.end for leg in self.legs], dtype=float)
         return times, points
@@ -147,12 +170,13 @@ class UavMission:
         return float(sum(leg.duration for leg in self.legs))
 
 
-def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Firmware) -> float:
-    """Time of a straight leg: the horizontal part at ``speed``, climbs and descents within the firmware's limits
-    (ArduPilot and PX4 scale the track speed so that neither the horizontal nor the vertical limit is exceeded)."""
+def leg_duration(start: np.ndarray, end: np.ndarray, speeds: tuple[float, float, float]) -> float:
+    """Time of a straight leg at constant speed: the horizontal part at ``speeds[0]``, climbs at ``speeds[1]`` and
+    descents at ``speeds[2]`` at most (ArduPilot and PX4 scale the track speed so that neither limit is exceeded).
+    The constant-speed model of PX4's legs; ArduPilot's are retimed by :mod:`thetaplan.firmware.timing`."""
     horizontal = float(np.hypot(*(end[:2] - start[:2])))
     dz = float(end[2] - start[2])
-    return max(horizontal / speed, max(dz, 0.0) / firmware.climb_speed, max(-dz, 0.0) / firmware.descent_speed)
+    return max(horizontal / speeds[0], max(dz, 0.0) / speeds[1], max(-dz, 0.0) / speeds[2])
 
 
 Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
@@ -179,27 +203,36 @@ def turn_overshoot(firmware: Firmware, speed: float) -> float:
     return ARDUPILOT_OVERSHOOT * speed if firmware.name == "ardupilot" else 0.0
 
 
+def _number(value: float, where: str, what: str) -> float:
+    if not np.isfinite(value):
+        raise InputError(None, where, f"{what} is {value!r}: it must be a finite number")
+    return float(value)
+
+
 class _Flyer:
-    """The state of a vehicle while :func:`fly` steps through its items."""
+    """The state of a vehicle while :func:`fly` steps through its items: where it is and the speed limits in force
+    (horizontal, up, down, m/s)."""
 
     def __init__(self, home: np.ndarray, firmware: Firmware, ground: Ground):
         self.fw = firmware
         self.ground = ground
         self.home = home
         self.pos = home.copy()
-        self.speed = firmware.cruise_speed
+        self.speeds = (firmware.cruise_speed, firmware.climb_speed, firmware.descent_speed)
         self.legs: list[Leg] = []
 
-    def go(self, to, label: str, kind: str, speed: float | None = None, firmware: Firmware | None = None,
-           grounded: bool = False) -> None:
+    def go(self, to, label: str, kind: str, speeds: tuple[float, float, float] | None = None, mode: str = "wpnav",
+           through: bool = False, grounded: bool = False) -> None:
         to = np.asarray(to, dtype=float)
-        duration = leg_duration(self.pos, to, speed or self.speed, firmware or self.fw)
-        self.legs.append(Leg(label, kind, self.pos.copy(), to, duration, grounded=grounded))
+        speeds = speeds or self.speeds
+        self.legs.append(Leg(label, kind, self.pos.copy(), to, leg_duration(self.pos, to, speeds), grounded=grounded,
+                             motion=Motion(mode, speeds, through)))
         self.pos = to
 
-    def follow_terrain(self, to, label: str, kind: str) -> None:
+    def follow_terrain(self, to, label: str, kind: str, through: bool = False) -> None:
         """A leg to a waypoint above the terrain as ArduPilot flies it: the height above the ground varies linearly
-        along the leg (AC_WPNav with terrain altitudes), z follows the ground; pieces of at most TERRAIN_STEP."""
+        along the leg (AC_WPNav with terrain altitudes), z follows the ground; pieces of at most TERRAIN_STEP, flown
+        through one into the next (one S-curve on the vehicle)."""
         to = np.asarray(to, dtype=float)
         h0, h1 = (float(p[2] - self.ground(p[:2])) for p in (self.pos, to))
         pieces = max(1, int(np.ceil(np.hypot(*(to[:2] - self.pos[:2])) / TERRAIN_STEP)))
@@ -208,79 +241,172 @@ class _Flyer:
             xy = start[:2] + t * (to[:2] - start[:2])
             z = to[2] if t == 1 else float(self.ground(xy)) + h0 + t * (h1 - h0)
             before = len(self.legs)
-            self.go([*xy, z], label, kind)
+            self.go([*xy, z], label, kind, through=through if t == 1 else True)
             self.legs[before] = replace(self.legs[before], terrain=True)
 
     def hold(self, seconds: float, label: str) -> None:
         if seconds > 0:
-            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds)))
+            self.legs.append(Leg(label, "hold", self.pos.copy(), self.pos.copy(), float(seconds),
+                                 motion=Motion("hold")))
 
-    def land(self, label: str) -> None:
-        """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed."""
+    def land(self, label: str, speeds: tuple[float, float, float] | None = None) -> None:
+        """Vertical descent to the ground: fast down to the slow-landing height above it, then at the landing speed
+        (fast: LAND_SPEED_HIGH, or the descent limit in force; MPC_Z_V_AUTO_DN)."""
+        xy, up, down = speeds or self.speeds
+        p = self.fw.params
+        fast = p.land_speed_high if isinstance(p, ArduCopterParams) and p.land_speed_high > 0 else down
         to_z = float(self.ground(self.pos[:2]))
         slow = min(to_z + self.fw.land_slow_alt, self.pos[2])
-        self.go([*self.pos[:2], slow], f"{label}: descent", "end", grounded=True)
-        below = Leg(f"{label}: final descent", "end", self.pos.copy(), np.array([*self.pos[:2], to_z]),
-                    float(max(self.pos[2] - to_z, 0.0) / self.fw.land_speed), grounded=True)
-        self.legs.append(below)
-        self.pos = below.end
+        self.go([*self.pos[:2], slow], f"{label}: descent", "end", (xy, up, fast), mode="land", grounded=True)
+        self.go([*self.pos[:2], to_z], f"{label}: final descent", "end", (xy, up, self.fw.land_speed),
+                mode="land_final", grounded=True)
+
+    def change_speed(self, item: Item) -> bool:
+        """Apply a DO_CHANGE_SPEED as the firmware does; True if a limit changed. ArduCopter (mode_auto.cpp
+        do_change_speed, AC_WPNav): type 0/1 horizontal, 2 climb, 3 descent; speed ≤ 0 (−1: "no change") ignored,
+        a horizontal one under WPNAV_WP_SPEED_MIN ignored. PX4: type 0/1 the cruise speed. The types themselves are
+        the closed world's (:mod:`thetaplan.closedworld`); a speed above the firmware's range is refused."""
+        where = f"item {item.seq}"
+        _checked(item, self.fw)
+        kind, speed = int(item.params[0]), float(item.params[1])
+        ardupilot = isinstance(self.fw.params, ArduCopterParams)
+        if speed <= 0:
+            if ardupilot or speed == -1:
+                return False
+            raise NotCertifiable(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s: PX4's reset to the default is "
+                                 "not modelled; not certifiable: use −1 for no change")
+        index, top = (0, self._top_speed()) if kind in (0, 1) else (kind - 1, (10.0, 5.0)[kind - 2])
+        if ardupilot and index == 0 and speed < self.fw.params.wpnav_speed_min:
+            return False  # AC_WPNav::set_speed_xy ignores it: the vehicle keeps its speed
+        if speed > top:
+            raise NotCertifiable(None, where, f"DO_CHANGE_SPEED speed {speed:g} m/s is above the {self.fw.name} "
+                                 f"limit {top:g} m/s the model certifies; not certifiable: lower it")
+        speeds = list(self.speeds)
+        speeds[index] = speed
+        changed, self.speeds = tuple(speeds) != self.speeds, tuple(speeds)
+        return changed
+
+    def _top_speed(self) -> float:
+        p = self.fw.params
+        return p.wpnav_speed_max if isinstance(p, ArduCopterParams) else p.mpc_xy_vel_max
 
 
 def _rtl(flyer: _Flyer, rtl_alt: float, label: str) -> None:
-    """Return to launch as the firmware flies it: climb, straight line home at that altitude, loiter, land."""
+    """Return to launch as the firmware flies it: climb, straight line home at that altitude, loiter, land. RTL
+    starts from the vehicle's default speeds (RTL_SPEED or WPNAV_SPEED; ArduCopter's wp_and_spline_init)."""
     fw, pos, home = flyer.fw, flyer.pos, flyer.home
+    defaults = (fw.rtl_speed, fw.climb_speed, fw.descent_speed)
     dist = float(np.hypot(*(pos[:2] - home[:2])))
     if dist < fw.rtl_min_dist:  # PX4: close to home it lands where it is
-        flyer.land(label)
+        flyer.land(label, defaults)
         return
     z = pos[2] - home[2]
     target = max(rtl_alt, z + fw.rtl_climb_min) if rtl_alt > 0 else z
     if fw.rtl_cone_slope >= ARDUPILOT_CONE_MIN_SLOPE:
         target = max(z, min(target, max(dist * fw.rtl_cone_slope, z + ARDUPILOT_CONE_MIN_CLIMB)))
     target = home[2] + max(target, z)
-    flyer.go([*pos[:2], target], f"{label}: climb", "end")
-    flyer.go([*home[:2], target], f"{label}: return", "end", fw.rtl_speed)
+    flyer.go([*pos[:2], target], f"{label}: climb", "end", defaults)
+    flyer.go([*home[:2], target], f"{label}: return", "end", defaults)
     if fw.rtl_descend_alt > 0:  # a leg even when already lower (of length 0): every UAV flies as many legs
-        flyer.go([*home[:2], min(target, home[2] + fw.rtl_descend_alt)], f"{label}: descent to RTL_DESCEND_ALT", "end")
+        flyer.go([*home[:2], min(target, home[2] + fw.rtl_descend_alt)], f"{label}: descent to RTL_DESCEND_ALT", "end",
+                 defaults)
     flyer.hold(fw.rtl_loiter_s, f"{label}: loiter")
-    flyer.land(label)
+    flyer.land(label, defaults)
 
 
 def _hold(item: Item, firmware: Firmware) -> float:
-    """NAV_WAYPOINT param1 as the firmware holds it: ArduPilot keeps whole seconds (AP_Mission's 16-bit p1)."""
-    value = 0.0 if np.isnan(item.params[0]) else float(item.params[0])
+    """NAV_WAYPOINT param1 as the firmware holds it: ArduPilot keeps whole seconds (AP_Mission's 16-bit p1); NaN
+    ("unchanged") is 0; infinity is bad input."""
+    if np.isnan(item.params[0]):
+        return 0.0
+    value = _number(item.params[0], f"item {item.seq}", "NAV_WAYPOINT's hold (param1)")
     return float(np.floor(value)) if firmware.name == "ardupilot" else value
+
+
+def _delay(item: Item) -> float:
+    where = f"item {item.seq}"
+    delay = _number(item.params[0], where, "NAV_DELAY's delay (param1)")
+    if not 0 <= delay <= UINT16_MAX:
+        raise NotCertifiable(None, where, f"NAV_DELAY {delay:g} s: a delay until a time of day (param1 −1) depends "
+                             f"on the vehicle's clock; not certifiable: give a delay of 0..{UINT16_MAX:g} s")
+    return delay
+
+
+def _checked(item: Item, firmware: Firmware):
+    """The closed world's model of ``item`` (:func:`thetaplan.closedworld.check_item`), after the timing numbers
+    are checked to be numbers: an infinite hold or delay, a speed or speed type that is not finite, is bad input."""
+    where = f"item {item.seq}"
+    if item.command == CMD_DO_CHANGE_SPEED:
+        _number(item.params[0], where, "DO_CHANGE_SPEED's speed type (param1)")
+        _number(item.params[1], where, "DO_CHANGE_SPEED's speed (param2)")
+    elif item.command in (CMD_NAV_WAYPOINT, CMD_NAV_DELAY) and np.isinf(item.params[0]):
+        _number(item.params[0], where, f"{COMMAND_NAMES[item.command]}'s hold (param1)")
+    return check_item(item.command, item.frame, item.params, firmware.name, where)
+
+
+def _is_do(item: Item) -> bool:
+    """A DO_ item (not a NAV_ one): AP_Mission runs those after the NAV item before them has started."""
+    return item.command not in NAV_COMMANDS
+
+
+def _next_nav(items: list[Item], i: int) -> Item | None:
+    return next((it for it in items[i + 1:] if not _is_do(it)), None)
+
+
+def _start_speed_changes(flyer: _Flyer, items: list[Item], i: int) -> None:
+    """ArduCopter runs the DO_ items after a NAV item as soon as that item starts (AP_Mission): their speed changes
+    apply to its own leg. Refused when that leg is already under way, flown into from the waypoint before without a
+    stop, because ArduCopter then re-plans it in flight (SCurve::set_speed_max), which is not modelled."""
+    for item in items[i + 1:]:
+        if not _is_do(item):
+            break
+        if item.command == CMD_DO_CHANGE_SPEED and flyer.change_speed(item) and flyer.legs \
+                and flyer.legs[-1].motion.through:
+            raise NotCertifiable(None, f"item {item.seq}", "DO_CHANGE_SPEED runs while ArduCopter is already flying "
+                                 f"into item {items[i].seq} (the waypoint before it is flown through), and its "
+                                 "re-planning in flight is not modelled; not certifiable: give the waypoint before it "
+                                 "a hold of 1 s")
 
 
 def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float | None = None,
         ground: Ground | None = None) -> UavMission:
     """The legs a vehicle armed at ``home`` flies for ``items`` (landings end on ``ground``, by default flat at
-    home's height); :class:`~thetaplan.errors.NotCertifiable` (field ``item N``) for an item, frame or parameter
-    outside the closed world (:mod:`thetaplan.closedworld`), so that nothing unmodelled is certified."""
+    home's height), timed as the firmware flies them (:mod:`thetaplan.firmware.timing`);
+    :class:`~thetaplan.errors.NotCertifiable` (field ``item N``) for an item, frame or parameter outside the closed
+    world (:mod:`thetaplan.closedworld`), so that nothing unmodelled is certified."""
     home = np.asarray(home, dtype=float)
     flyer = _Flyer(home, firmware, ground or (lambda xy: home[2]))
     rtl_alt = firmware.rtl_alt if rtl_alt is None else rtl_alt
-    airborne, waypoints = False, 0
-    for item in items:
+    ardupilot = isinstance(firmware.params, ArduCopterParams)
+    airborne, waypoints, last_wp = False, 0, 0
+    for i, item in enumerate(items):
         c, where = item.command, f"item {item.seq}"
-        model = check_item(c, item.frame, item.params, firmware.name, where)
+        model = _checked(item, firmware)
         if item.terrain and firmware.name != "ardupilot":
             raise NotCertifiable(None, where, f"an altitude above the terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) is not "
                                  f"certifiable on {firmware.name}: PX4 refuses the frame on upload "
                                  "(mavlink_mission.cpp); use altitudes relative to home (--alt-frame relative)")
-        if not model.positional:
-            if c == CMD_DO_CHANGE_SPEED and item.params[1] > 0:
-                flyer.speed = float(item.params[1])
-            elif c == CMD_NAV_RETURN_TO_LAUNCH:
-                _need_airborne(airborne, model.name, where)
-                _rtl(flyer, rtl_alt, f"RTL ({where})")
-                break
+        if c == CMD_DO_CHANGE_SPEED:
+            if not ardupilot:  # PX4 applies it when the mission reaches it; ArduCopter as the NAV item before starts
+                flyer.change_speed(item)
             continue
+        if not model.positional and c not in (CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_DELAY):
+            continue  # passive DO_ items
+        if ardupilot:
+            _start_speed_changes(flyer, items, i)
+        if c == CMD_NAV_DELAY:
+            flyer.hold(_delay(item), f"delay ({where})")
+            continue
+        if c == CMD_NAV_RETURN_TO_LAUNCH:
+            _need_airborne(airborne, model.name, where)
+            _rtl(flyer, rtl_alt, f"RTL ({where})")
+            break
         if c == CMD_NAV_TAKEOFF:
             if item.position is None:
                 raise NotCertifiable(None, where, "NAV_TAKEOFF has no altitude: not certifiable; give it one")
+            xy, up, down = flyer.speeds
             flyer.go([*flyer.pos[:2], max(item.position[2], flyer.pos[2])], f"take-off ({where})", "climb",
-                     firmware=replace(firmware, climb_speed=firmware.takeoff_speed), grounded=not airborne)
+                     (xy, up if ardupilot else firmware.takeoff_speed, down), mode="takeoff", grounded=not airborne)
             if firmware.takeoff_to_position and np.hypot(*(np.array(item.position[:2]) - flyer.pos[:2])) > 0:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"take-off to its position ({where})", "transit")
             airborne = True
@@ -290,21 +416,31 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
             if item.position is None:
                 raise NotCertifiable(None, where, "NAV_WAYPOINT without a position (latitude and longitude 0) flies "
                                      "to wherever the vehicle is: not certifiable; give it its position")
-            label = f"item {item.seq - 1}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
-            kind = "path" if waypoints else "transit"
-            (flyer.follow_terrain if item.terrain else flyer.go)(item.position, label, kind)
             hold = _hold(item, firmware)
+            after = _next_nav(items, i)
+            through = hold == 0 and after is not None and after.command == CMD_NAV_WAYPOINT  # a "fast" waypoint
+            label = f"item {last_wp}->{item.seq}" if waypoints else f"transit to the first waypoint ({where})"
+            kind = "path" if waypoints else "transit"
+            if item.terrain:
+                flyer.follow_terrain(item.position, label, kind, through)
+            else:
+                flyer.go(item.position, label, kind, through=through)
             if hold == 0:
-                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speed, item.params[1]),
-                                         overshoot=turn_overshoot(firmware, flyer.speed))
+                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speeds[0], item.params[1]),
+                                         overshoot=turn_overshoot(firmware, flyer.speeds[0]))
             flyer.hold(hold, f"hold at {where}")
-            waypoints += 1
+            waypoints, last_wp = waypoints + 1, item.seq
         else:  # NAV_LAND
             if item.position is not None:
                 flyer.go([*item.position[:2], flyer.pos[2]], f"land ({where}): approach", "end")
             flyer.land(f"land ({where})")
             break
-    return UavMission(name, flyer.home, flyer.legs, list(items))
+    legs, timeline = flyer.legs, None
+    if ardupilot and legs:
+        durations, times, points = time_legs(legs, home, firmware.params)
+        legs = [replace(leg, duration=float(d)) for leg, d in zip(legs, durations)]
+        timeline = (times, points)
+    return UavMission(name, flyer.home, legs, list(items), timeline)
 
 
 def _need_airborne(airborne: bool, name: str, where: str) -> None:
@@ -324,21 +460,24 @@ def uav_speeds(paths: np.ndarray, speed: float) -> np.ndarray:
     return speed * lengths / longest if longest > 0 else np.full(len(paths), speed)
 
 
-def start_holds(paths: np.ndarray, firmware: Firmware) -> np.ndarray:
-    """Hold at the first waypoint per UAV, s (0.1 s steps), so that all leave it together after climbs of different
-    heights from the ground: ``(N,)``."""
-    climb = paths[:, 0, 2] / firmware.takeoff_speed
-    return np.round(climb.max() - climb, 1)
+def gather_delays(heights: np.ndarray, firmware: Firmware) -> np.ndarray:
+    """NAV_DELAY at the first waypoint per UAV, s (0.01 s steps), so that all UAVs, climbing together from the ground
+    to their first waypoints ``heights`` ``(N,)`` m above it, leave it together, each after at least GATHER_SETTLE s
+    at rest there: the take-off climbs timed by the firmware's model. ``(N,)``."""
+    climbs = np.array([fly("", [0.0, 0.0, 0.0], [Item(CMD_NAV_TAKEOFF, position=(0.0, 0.0, float(h)), seq=1)],
+                           firmware).duration for h in heights])
+    return np.round(climbs.max() - climbs + GATHER_SETTLE, 2)
 
 
-def mission_items(path: np.ndarray, speed: float, hold: float, end: End,
+def mission_items(path: np.ndarray, speed: float, delay: float, end: End,
                   ground: tuple[float, float] = (0.0, 0.0), terrain: bool = False) -> list[Item]:
-    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path (a hold at its first node), the end;
-    ``ground``: the ground's height under the start and the target (where LAND items are); ``terrain``: the
-    waypoints' altitudes are written above the terrain (``--alt-frame terrain``), so their legs follow it."""
+    """thetaplan's items for one UAV path ``(L, 3)``: take-off, speed, the path's first node and a NAV_DELAY there
+    (the formation gathers), the rest of the path, the end; ``ground``: the ground's height under the start and the
+    target (where LAND items are); ``terrain``: the waypoints' altitudes are written above the terrain
+    (``--alt-frame terrain``), so their legs follow it."""
     nodes = [tuple(map(float, p)) for p in path]
     items = [Item(CMD_NAV_TAKEOFF, position=nodes[0]), Item(CMD_DO_CHANGE_SPEED, (1.0, float(speed), -1.0, 0.0)),
-             Item(CMD_NAV_WAYPOINT, (float(hold), 0.0, 0.0, 0.0), nodes[0])]
+             Item(CMD_NAV_WAYPOINT, position=nodes[0]), Item(CMD_NAV_DELAY, (float(delay), 0.0, 0.0, 0.0))]
     items += [Item(CMD_NAV_WAYPOINT, position=p) for p in nodes[1:]]
     if end == "land":
         items.append(Item(CMD_NAV_LAND, position=(*nodes[-1][:2], ground[1])))
@@ -357,7 +496,7 @@ def uav_missions(names: list[str], paths: np.ndarray, spec: MissionSpec, ground:
     start."""
     fw, ground = spec.autopilot, ground or (lambda xy: 0.0)
     heights = np.array([[float(ground(p[0, :2])), float(ground(p[-1, :2]))] for p in paths])  # (N, 2)
-    speeds, holds = uav_speeds(paths, spec.speed), start_holds(paths - heights[:, None, :1] * [0, 0, 1], fw)
+    speeds, holds = uav_speeds(paths, spec.speed), gather_delays(paths[:, 0, 2] - heights[:, 0], fw)
     terrain = spec.alt_frame == "terrain"
     return [fly(name, [*path[0, :2], g[0]], mission_items(path, v, h, spec.end, tuple(g), terrain), fw,
                 spec.return_alt, ground)
