@@ -139,8 +139,10 @@ class Flight:
         self._last = np.full(n, np.nan)  # each vehicle's clock in its newest state, s
         self._base = np.full(n, np.nan)  # each vehicle's clock at the common clock's now
         self._heard = np.full(n, time.monotonic())  # when its newest state arrived (ground station clock)
+        self._rate = np.ones(n)  # its clock's rate against the ground station's (1 for real vehicles; SITL's speed-up)
         self.now = 0.0  # the common clock, s since the first state
-        self._clock_history, self._clock_rate = ClockRate(), 1.0  # the common clock's rate (SITL: its speed-up)
+        self._history = [ClockRate() for _ in range(n)]
+        self._clock_history, self._clock_rate = ClockRate(), 1.0  # the common clock's rate
 
     # --- telemetry ---------------------------------------------------------------------------------------------
 
@@ -155,6 +157,7 @@ class Flight:
             if math.isnan(self._last[i]):
                 self._base[i] = s.time_s
             self._last[i], self._heard[i] = s.time_s, s.received_s
+            self._rate[i] = self._history[i].rate(s.received_s, s.time_s)
             self.position[i] = local_position(s, self.frame, float(self.homes_z[i]))
             self.velocity[i] = local_from_ned(np.array(s.velocity_ned), self.plan.scenario.axes)
         heard = self.alive & np.isfinite(self._last)
@@ -164,19 +167,16 @@ class Flight:
                 self.now += dt
                 self._base = self._base + dt
                 self._clock_rate = self._clock_history.rate(wall, self.now)
-        self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._clock_rate, np.inf)
+        self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._rate, np.inf)
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
             self.log.lost.append(self.names[i])
-            silence = self.options.keeper.lost_s
-            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {silence:g} s)")
+            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {self.options.keeper.lost_s:g} s)")
             self._base = np.where(np.isfinite(self._last), self._last, self._base)  # the others' lead is dropped
 
     def now_positions(self) -> np.ndarray:
-        """Every UAV's position at the common clock's now: its newest state taken back by its velocity over its lead
-        (the progress of its clock beyond the common one; stalls of the ground station or of a SITL do not count)."""
-        lead = np.where(np.isfinite(self._last), self._last - self._base, 0.0)
-        return self.position - self.velocity * lead[:, None]
+        """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age."""
+        return self.position + self.velocity * np.where(np.isfinite(self.ages), self.ages, 0.0)[:, None]
 
     def clearance(self) -> np.ndarray:
         """Each UAV's surface clearance to the nearest obstacle now (exact), m ``(N,)``; the UAV radius included."""
@@ -220,7 +220,9 @@ class Flight:
         """GUIDED position + velocity + acceleration targets to every vehicle that answers."""
         axes = self.plan.scenario.axes
         geo = self.frame.to_geodetic(position)
-        v_ned, a_ned = ned_from_local(velocity, axes), ned_from_local(acceleration, axes)
+        # feed-forward in each vehicle's own time: a SITL running faster than the common clock gets it slower
+        scale = np.clip(self._clock_rate / self._rate, 0.5, 2.0)[:, None]
+        v_ned, a_ned = ned_from_local(velocity * scale, axes), ned_from_local(acceleration * scale**2, axes)
         self.target = position.copy()
         for i in np.nonzero(self.alive)[0]:
             self.vehicles[i].guided_target(float(geo[i, 0]), float(geo[i, 1]), float(geo[i, 2] - self.homes_z[i]),
