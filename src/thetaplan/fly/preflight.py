@@ -45,7 +45,8 @@ def plan_checks(plan, digest: str | None, site_digest: str) -> list[Check]:
                       f"end {m.spec.end}, clearance {m.clearance:.2f} m, separation {m.separation.distance:.2f} m"
                       if m.feasible else m.describe(names)))
     if digest is None:
-        rows.append(Check("site", "plan", False, "no --scenario SITE given: cannot check that the plan is for this site"))
+        rows.append(Check("site", "plan", False,
+                          "no --scenario SITE given: cannot check that the plan is for this site"))
     else:
         same = digest == site_digest
         rows.append(Check("site", "plan", same, f"sha256 {site_digest[:12]}" if same else

@@ -46,7 +46,7 @@ def _max(x: np.ndarray) -> float | None:
     return float(x.max()) if x.size else None
 
 
-def _closest_point_error(plan, reference, flown: np.ndarray) -> np.ndarray:
+def _closest_point_error(reference, flown: np.ndarray) -> np.ndarray:
     """The paper's error: for each planned point of the path (10 Hz of the reference), the closest flown point of the
     same UAV, ``(T, N)``."""
     taus = np.arange(0.0, reference.duration, 0.1)
@@ -60,7 +60,8 @@ def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str
     flying = np.isin(phases, ("path", "arrived", "end", "abort", "gathering", "takeoff"))
     on_path = np.isin(phases, ("path",))
     flown_path = positions[on_path] if on_path.any() else positions[:1]
-    closest = _closest_point_error(plan, reference, flown_path) if len(flown_path) > 1 else np.zeros((0, len(log.names)))
+    closest = (_closest_point_error(reference, flown_path) if len(flown_path) > 1
+               else np.zeros((0, len(log.names))))
     polylines = positions[flying].transpose(1, 0, 2) if flying.sum() > 1 else positions.transpose(1, 0, 2)
     clear = clearances(polylines, plan.scenario).min(axis=(1, 2)) if polylines.shape[1] > 1 else \
         np.full(len(log.names), np.nan)
@@ -98,7 +99,8 @@ def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str
         "min_inter_uav_distance": separation,
         "min_inter_uav_distance_airborne": separation_air,
         "min_obstacle_clearance": min_clear,
-        "collision_free": bool(min_clear is not None and min_clear >= r and (separation is None or separation >= 2 * r)),
+        "collision_free": bool(min_clear is not None and min_clear >= r
+                               and (separation is None or separation >= 2 * r)),
         "planned_path_duration_s": reference.duration,
         "flown_path_duration_s": _path_duration(times, phases),
         "planned_mission": None if m is None else {
@@ -157,8 +159,10 @@ def write_report(out: Path, log: FlightLog, report: dict, plan=None, reference=N
     out.mkdir(parents=True, exist_ok=True)
     flight = None if plan is None else as_simulated_flight(plan, log, reference)
     with all_or_nothing():
-        written = [write_text_atomic(out / f"{name}.csv", _csv(samples)) for name, samples in zip(log.names, log.samples)]
-        written.append(write_text_atomic(out / "report.json", json.dumps(_finite(report), indent=1, allow_nan=False) + "\n"))
+        written = [write_text_atomic(out / f"{name}.csv", _csv(samples))
+                   for name, samples in zip(log.names, log.samples)]
+        text = json.dumps(_finite(report), indent=1, allow_nan=False) + "\n"
+        written.append(write_text_atomic(out / "report.json", text))
         if flight is not None:
             written += write_figures(flight, plan.scenario, log.names, out)
     return written

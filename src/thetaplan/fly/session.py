@@ -171,7 +171,8 @@ class Flight:
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
             self.log.lost.append(self.names[i])
-            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {self.options.keeper.lost_s:g} s)")
+            silence = self.options.keeper.lost_s
+            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {silence:g} s)")
             self._base = np.where(np.isfinite(self._last), self._last, self._base)  # the others' lead is dropped
 
     def now_positions(self) -> np.ndarray:

@@ -31,6 +31,7 @@ def uploads(plan, frame: LocalFrame, options: ExportOptions) -> list[Upload]:
     for name, mission in plan_missions(plan, frame, options):
         lat, lon, alt = mission.home
         home = MissionItem(CMD_NAV_HOME, FRAME_GLOBAL, (0.0, 0.0, 0.0, 0.0, lat, lon, alt))
-        out.append(Upload(name, [home, *mission.items], fence_items(geofence(plan, frame, mission.flown, inflate)), mission))
+        fence = fence_items(geofence(plan, frame, mission.flown, inflate))
+        out.append(Upload(name, [home, *mission.items], fence, mission))
     return out
 
