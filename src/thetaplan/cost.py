@@ -20,7 +20,7 @@ import numpy as np
 
 from thetaplan.formation import uav_paths
 from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, resolve_kernel
+from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
 from thetaplan.site.geometry import segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
@@ -84,12 +84,14 @@ class Band:
     grid: TerrainGrid | None
 
     @classmethod
-    def of(cls, scenario: Scenario) -> "Band":
+    def of(cls, scenario: Scenario, guarded: bool = False) -> "Band":
+        """``guarded``: the terrain is J2's (:class:`TerrainGuard`), so J3 has no ∞ near the ground."""
         each = scenario.altitude.applies_to == "each"
+        clearance = -np.inf if guarded else scenario.terrain.clearance if scenario.terrain else 0.0
         return cls(
             scenario.altitude.min, scenario.altitude.max, scenario.offsets if each else np.zeros((1, 3)),
             each and scenario.formation.orientation == "heading", scenario.altitude.reference == "ground",
-            scenario.terrain.clearance if scenario.terrain else 0.0, scenario.terrain_grid,
+            clearance, scenario.terrain_grid,
         )
 
     @property
@@ -104,14 +106,43 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     Per point: the distance outside [z_min, z_max] of z (or of z − ground), ∞ if z − ground ≤ clearance (eq. (19)).
     """
     n, L, _ = nodes.shape
-    paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
-    points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
-    z = points[..., 2]
-    ground = band.grid.ground(points[..., :2]) if band.grid is not None else np.zeros_like(z)
+    if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
+        paths = nodes[:, None, :, 2:] + band.offsets[:, None, 2:]  # (n, N, L, 1), the same z as uav_paths'
+        z = subdivide(paths.reshape(-1, L, 1), subdivisions)[..., 0]  # (n·N, M)
+        ground = np.zeros_like(z)
+    else:
+        paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
+        points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
+        z = points[..., 2]
+        ground = band.grid.ground(points[..., :2])
     h = z - ground if band.above_ground else z
     dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
     dz = np.where(z - ground <= band.clearance, np.inf, dz)
     return dz.sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class TerrainGuard:
+    """The default (union) model's terrain term of J2, bounding what the certificate checks: every UAV's split
+    segment, its height above the ground bounded below by min(z_a, z_b) −
+    :meth:`~thetaplan.site.terrain.TerrainGrid.segment_top`, has V = max(clearance + UNION_SLACK − low, 0) / r_Q
+    (its intrusion in UAV radii), 0 exactly when the segment stays more than ``clearance`` above every cell."""
+
+    grid: TerrainGrid
+    offsets: np.ndarray  # (N, 3): every UAV's ΔT_n (the certificate checks all of them, whatever the band's applies_to)
+    orientation: str
+    clearance: float
+    uav_radius: float
+
+    def violation_sum(self, nodes: np.ndarray, subdivisions: int) -> np.ndarray:
+        """Σ over every UAV's split segments of V, paths ``(n, L, 3)`` → ``(n,)``."""
+        n, L, _ = nodes.shape
+        paths = uav_paths(nodes, self.offsets, self.orientation).reshape(-1, L, 3)
+        points = subdivide(paths, subdivisions)  # (n·N, M, 3)
+        a, b = points[:, :-1], points[:, 1:]
+        low = np.minimum(a[..., 2], b[..., 2]) - self.grid.segment_top(a, b)
+        v = np.maximum(self.clearance + UNION_SLACK - low, 0.0) / self.uav_radius
+        return v.reshape(n, -1).sum(axis=1)
 
 
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
@@ -291,17 +322,25 @@ class PathCost:
         self.models = zone_models(violation)
         self.subdivisions = subdivisions
         self.z_min, self.z_max = scenario.altitude.min, scenario.altitude.max
-        self.band = Band.of(scenario)
+        grid = scenario.terrain_grid
+        self.guard = TerrainGuard(grid, scenario.offsets, scenario.formation.orientation, scenario.terrain.clearance,
+                                  scenario.formation.uav_radius) if violation == "union" and grid is not None else None
+        self.band = Band.of(scenario, guarded=self.guard is not None)
         self.margin = safe_margin(scenario)  # r_Q + r_F
         self.table = obstacle_table(scenario, self.margin)
         self.zones = [Zone.of(scenario, m, self.margin + (UNION_SLACK if m == "exact" and violation == "union" else 0.0))
                       for m in self.models]
         self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
+        # J3 in the numba kernel's pass over the legs (flat ground, the split nodes): the heights' offsets, else none
+        fused = self.band.grid is None and altitude_nodes == "split"
+        self._no_dz = np.zeros(0)
+        self._fused_dz = np.ascontiguousarray(self.band.offsets[:, 2]) if fused else self._no_dz
         if self.kernel == "numba":
             from thetaplan.kernels.cost_numba import band_sum, path_terms, prism_violation_sum as numba_prisms
 
             self._numba_terms, self._numba_prisms, self._numba_band = path_terms, numba_prisms, band_sum
+            note_compilation(path_terms, *[band_sum] * (not fused), *[numba_prisms] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles, summed over
@@ -354,9 +393,12 @@ class PathCost:
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
                 (j1, v_sum, j3), *more = [self._numba_terms(
-                    nodes, self.subdivisions, z.table, z.exact, z.margin, self.z_min, self.z_max, PRUNE_SLACK,
-                ) for z in self.zones]  # union: the exact zone's Σ V on top of the paper's
-                v_sum = sum((m[1] for m in more), v_sum)
+                    nodes, self.subdivisions, z.table, z.exact, z.margin, self._no_dz if k else self._fused_dz,
+                    self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK,
+                ) for k, z in enumerate(self.zones)]  # union: the exact zone's Σ V
+                v_sum = sum((m[1] for m in more), v_sum)  # on top of the paper's; J3 from the first pass alone
+            if not len(self._fused_dz):
+                j3 = None
         else:
             j1 = path_length(nodes)
             v_sum = self.violation_sum(nodes)
@@ -364,11 +406,13 @@ class PathCost:
         if len(self.prisms):
             v_sum = v_sum + self._prism_sum(nodes)
         obstacles = len(self.table) + len(self.prisms)
+        if self.guard is not None:  # union over terrain: the ground is one more obstacle of J2
+            v_sum = v_sum + self.guard.violation_sum(nodes, self.subdivisions)
+            obstacles += 1
         j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
-        if not self.band.paper:
-            j3 = self.band_sum(nodes)
-        elif j3 is None or self.altitude_nodes == "waypoints":  # the fused numba kernel sums over the split nodes
-            j3 = altitude_excess(self.altitude_points(nodes), self.z_min, self.z_max)
+        if j3 is None:  # not summed by the numba kernel's pass (numpy, terrain, J3 over the path's own nodes)
+            j3 = self.band_sum(nodes) if not self.band.paper else altitude_excess(
+                self.altitude_points(nodes), self.z_min, self.z_max)
         w = self.weights
         with np.errstate(invalid="ignore"):
             total = w.length * j1 + w.violation * j2 + w.altitude * j3

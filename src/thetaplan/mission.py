@@ -16,12 +16,12 @@ from typing import Callable, Literal, get_args
 
 import numpy as np
 
-from thetaplan.certificate import outside_site, segment_clearances
 from thetaplan.closedworld import check_item
 from thetaplan.errors import NotCertifiable
 from thetaplan.formation import CRUISE_SPEED
 from thetaplan.separation import Approach, min_separation
 from thetaplan.site.schema import Scenario
+from thetaplan.site.validity import outside_site, segment_clearances
 from thetaplan.sweep import sweep_clearances, sweep_heights, sweeps_outside, terrain_sweeps, turn_sweeps
 
 # MAV_CMD
@@ -122,6 +122,7 @@ class Leg:
     end: np.ndarray
     duration: float
     turn: float = 0.0  # m: at its end the firmware may turn into the next leg this far from the corner (0: it stops)
+    overshoot: float = 0.0  # m: and swing this far outside the two legs while it turns
     grounded: bool = False  # a take-off or landing leg, which touches the ground by design
     terrain: bool = False  # a piece of a terrain-following leg: z is the ground plus a linearly varying height
 
@@ -157,11 +158,12 @@ def leg_duration(start: np.ndarray, end: np.ndarray, speed: float, firmware: Fir
 Ground = Callable[[np.ndarray], "np.ndarray | float"]  # local (x, y) → the ground's height there, m
 TERRAIN_STEP = 2.0  # m: a terrain-following leg is flown as pieces this long at most (docs/model.md, item 4)
 # The turn at a waypoint (docs/model.md, "The turn at a waypoint"): how far from the corner the firmware may start
-# turning into the next leg, as a swept envelope. ArduPilot's S-curve corner: measured 1.6 m cut on 90°-153° corners
-# at 5 m/s (ArduCopter SITL, issue #20) = a blend over 2.26 m of each leg at most; twice that, never below
-# WPNAV_RADIUS 2 m, growing with v² (a corner at constant lateral acceleration) beyond 5 m/s.
-ARDUPILOT_TURN = 4.5  # m, the blend length d at ≤ 5 m/s
-ARDUPILOT_TURN_SPEED = 5.0  # m/s, the speed of the measurement
+# turning into the next leg, as a swept envelope. ArduPilot's S-curve corner, measured in ArduCopter SITL on 60°-150°
+# corners: the inside blend within 4.5 m of the corner on either leg at 5 and 10 m/s (cut 0.9-1.7 m), and an
+# overshoot outside the legs of 0.43 m at 5 m/s and 0.89 m at 10 m/s (0.09 s · v).
+ARDUPILOT_TURN = 4.5  # m, the blend length d, measured up to ARDUPILOT_TURN_SPEED
+ARDUPILOT_TURN_SPEED = 10.0  # m/s: above it d grows with v² (not measured: a turn at constant lateral acceleration)
+ARDUPILOT_OVERSHOOT = 0.15  # s: the envelope grows by this × v (measured 0.09 s × v, outside the corner)
 PX4_ACCEPTANCE = 10.0  # m, NAV_ACC_RAD: PX4's acceptance radius when NAV_WAYPOINT param2 is 0
 
 
@@ -170,6 +172,11 @@ def turn_distance(firmware: Firmware, speed: float, acceptance: float) -> float:
     if firmware.name == "px4":
         return acceptance if acceptance > 0 else PX4_ACCEPTANCE
     return ARDUPILOT_TURN * max(1.0, (speed / ARDUPILOT_TURN_SPEED) ** 2)
+
+
+def turn_overshoot(firmware: Firmware, speed: float) -> float:
+    """How far outside the legs the turn may swing, m (PX4: not measured, 0)."""
+    return ARDUPILOT_OVERSHOOT * speed if firmware.name == "ardupilot" else 0.0
 
 
 class _Flyer:
@@ -288,7 +295,8 @@ def fly(name: str, home, items: list[Item], firmware: Firmware, rtl_alt: float |
             (flyer.follow_terrain if item.terrain else flyer.go)(item.position, label, kind)
             hold = _hold(item, firmware)
             if hold == 0:
-                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speed, item.params[1]))
+                flyer.legs[-1] = replace(flyer.legs[-1], turn=turn_distance(firmware, flyer.speed, item.params[1]),
+                                         overshoot=turn_overshoot(firmware, flyer.speed))
             flyer.hold(hold, f"hold at {where}")
             waypoints += 1
         else:  # NAV_LAND
@@ -383,6 +391,7 @@ class MissionCertificate:
     band: list[tuple[int, float, float]]  # UAVs whose path legs leave the altitude band: (uav, lowest, highest) m
     durations: list[float]  # s, each UAV's mission from take-off to landing
     ground: list[tuple[int, str, float]] = field(default_factory=list)  # (uav, leg, height) too close to the terrain
+    swept_clearance: float = np.inf  # smallest surface clearance of the swept envelopes (turns, terrain legs), m
 
     @property
     def feasible(self) -> bool:
@@ -411,6 +420,7 @@ class MissionCertificate:
             **self.spec.to_dict(),
             "certified": self.feasible,
             "clearance": _finite(self.clearance),
+            "swept_clearance": _finite(self.swept_clearance),
             "required_clearance": self.required_clearance,
             "min_separation": _finite(s.distance),
             "min_separation_time_s": s.time,
@@ -438,7 +448,7 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
     and the separation of every pair over time."""
     r = scenario.formation.uav_radius
     need = r + spec.margin
-    conflicts, out, band, ground, lowest, relief = [], [], [], [], np.inf, 0.0
+    conflicts, out, band, ground, lowest, swept_lowest, relief = [], [], [], [], np.inf, np.inf, 0.0
     z_lo, z_hi = scenario.altitude.min, scenario.altitude.max
     above_ground = scenario.altitude.reference == "ground"
     for n, mission in enumerate(missions):
@@ -449,11 +459,13 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
         c = segment_clearances(p0, p1, scenario, inflate=need)  # (M, K)
         conflicts += [LegConflict(n, mission.legs[m].label, int(k), float(c[m, k])) for m, k in np.argwhere(c < need)]
         sweeps, rough = terrain_sweeps(mission.legs, scenario.terrain_grid, scenario.ground_height)
-        sweeps += turn_sweeps(mission.legs, spec.firmware, f"{mission.name}: turns")
+        sweeps += turn_sweeps(mission.legs, spec.firmware, scenario.terrain_grid, scenario.ground_height,
+                              f"{mission.name}: turns")
         relief = max(relief, rough)
         swept = sweep_clearances(sweeps, scenario, need)  # (S, K)
         conflicts += [LegConflict(n, sweeps[m].label, int(k), float(swept[m, k])) for m, k in np.argwhere(swept < need)]
-        lowest = min(lowest, float(c.min()), float(swept.min(initial=np.inf)))
+        lowest = min(lowest, float(c.min()))
+        swept_lowest = min(swept_lowest, float(swept.min(initial=np.inf)))
         outside = outside_site(p0, scenario, on_ground=True) | outside_site(p1, scenario, on_ground=True)
         out += [(n, mission.legs[m].label) for m in np.flatnonzero(outside)[:1]]  # the first leg that leaves
         out += [(n, label) for label in sweeps_outside(sweeps, scenario)[:1]]
@@ -466,7 +478,7 @@ def certify_missions(missions: list[UavMission], scenario: Scenario, spec: Missi
     separation = min_separation([m.trajectory() for m in missions])
     required = 2 * r + spec.separation_margin + 2 * relief  # terrain pieces: z within the relief under them
     return MissionCertificate(spec, lowest, need, conflicts, out, separation, required, band,
-                              [m.duration for m in missions], ground)
+                              [m.duration for m in missions], ground, swept_lowest)
 
 
 def _ground_conflicts(n: int, mission: UavMission, sweeps: list, scenario: Scenario) -> list[tuple[int, str, float]]:

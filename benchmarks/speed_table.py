@@ -1,0 +1,163 @@
+"""Issue 25's table: every row as a user meets it, each as a ratio to a reference run made in the same process.
+
+    PYTHONPATH=src python benchmarks/speed.py --table     # this table alone (a few minutes on a busy machine)
+
+The yardstick is the direct NumPy translation of the paper's equations (``reference_cost.py``) running the paper's
+θ-PSO at 100 × 300 on the bridge: the issue measured it at 1,700 ms on a quiet machine. It is timed at the start and
+at the end of the table (the smaller counts). Every row's time divided by it is compared with the goal divided by
+1,700 ms, so a machine that is busy (or fast) moves both sides alike. Times are minima over ``repeats`` runs, taken
+in turns where a row has several. Command rows run a fresh process, as a user does; "default install" hides numba
+from it (``sys.modules['numba'] = None``), "[fast]" lets it import numba with the kernels in its cache, and "first
+plan" gives it an empty cache (``NUMBA_CACHE_DIR``).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from reference_cost import ReferenceCost
+
+from thetaplan.optimizers import get_algorithm
+from thetaplan.planner import PlannerSettings, plan
+from thetaplan.problem import PathProblem
+from thetaplan.site.load import embedded_scenario_path, load_scenario
+from thetaplan.site.schema import Weights
+
+ISSUE_REFERENCE_MS = 1700.0  # the yardstick's time in the issue's table (quiet machine)
+NO_NUMBA = "import sys; sys.modules['numba'] = None; "  # the default install: numba does not import
+
+
+def reference_ms(scenario) -> float:
+    """The yardstick: θ-PSO (the paper's, 100 × 300, seed 0) on the direct NumPy translation, milliseconds."""
+    problem = PathProblem(scenario, ReferenceCost(scenario, Weights(), "paper", 8), 10)
+    rng = np.random.default_rng(0)
+    optimizer = get_algorithm("theta-pso-paper").create(problem.lower, problem.upper,
+                                                        problem.initial_population(rng, 100), rng)
+    return 1e3 * optimizer.run(problem, 300).elapsed_s
+
+
+def child(code: str, env: dict[str, str]) -> float:
+    """A fresh Python process running ``code``, which prints one number: that number."""
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr)
+    return float(done.stdout.strip().splitlines()[-1])
+
+
+def command_ms(args: list[str], env: dict[str, str], prefix: str = "") -> float:
+    """Wall time of ``thetaplan ARGS`` in a fresh process, from its start to its exit, milliseconds."""
+    code = (f"import time; t = time.perf_counter(); {prefix}import sys; sys.argv = ['thetaplan', *{args!r}]\n"
+            "from thetaplan.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
+            "print(1e3 * (time.perf_counter() - t))")
+    return child(code, env)
+
+
+def optimiser_ms(site: str | None, algorithm: str | None, env: dict[str, str], prefix: str = "",
+                 warm: bool = True) -> float:
+    """The optimiser's time (``Plan.elapsed_s``) of the default plan of ``site`` in a fresh process, after one
+    warm-up plan when ``warm``, milliseconds."""
+    path = "None" if site is None else repr(str(site))
+    code = (f"{prefix}from thetaplan.planner import PlannerSettings, plan\n"
+            "from thetaplan.site.load import load_scenario\n"
+            f"s = load_scenario({path}); settings = PlannerSettings.resolve(s, algorithm={algorithm!r}, seed=0)\n"
+            + ("plan(s, settings)\n" if warm else "")
+            + "print(1e3 * plan(s, settings).elapsed_s)")
+    return child(code, env)
+
+
+def rows(repeats: int, folder: Path) -> tuple[list[dict], float]:
+    """The issue's rows, measured; and the yardstick (ms)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from city import city  # noqa: E402 (the benchmark's synthetic city)
+
+    bridge = load_scenario(None)
+    from speed import paper_exact  # noqa: E402
+
+    yardstick = [reference_ms(paper_exact(bridge))]
+    spso = embedded_scenario_path("christmas-island-spso")
+    small_city = city(34, 3, _dir(folder, "city34"), {}, dem_cells=1000)
+    big_city = city(300, 10, _dir(folder, "city300"), {}, dem_cells=1000)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    env_numba = {**env, "THETAPLAN_KERNEL": "numba"}
+    env_numpy = {k: v for k, v in env.items() if k != "THETAPLAN_KERNEL"}
+    plan_args = ["plan", "-q", "-o", str(folder / "plan.json")]
+    with tempfile.TemporaryDirectory() as empty:
+        first = command_ms(plan_args, {**env_numba, "NUMBA_CACHE_DIR": empty})  # compiles into the empty cache
+    command_ms(plan_args, env_numba)  # the kernels into the ordinary cache, if they are not there yet
+    measures: dict[str, Callable[[], float]] = {
+        "default planner, warm run with numba (library, same process)": lambda: _warm_plan(bridge),
+        "default planner, one-shot, default install (no numba), optimiser time":
+            lambda: optimiser_ms(None, None, env_numpy, NO_NUMBA, warm=False),
+        "`thetaplan plan` wall time, default install": lambda: command_ms(plan_args, env_numpy, NO_NUMBA),
+        "`thetaplan plan` wall time with `[fast]` (kernels cached)": lambda: command_ms(plan_args, env_numba),
+        "`thetaplan --version`": lambda: command_ms(["--version"], env_numba),
+        "`spso-paper` on SPSO's site at 500 × 200": lambda: optimiser_ms(spso, "spso-paper", env_numba),
+        "SPSO's site, default planner, 500 × 200": lambda: optimiser_ms(spso, None, env_numba),
+        "city-like site (34 prisms on a 1000 × 1000 DEM, 3 UAVs), default": lambda: optimiser_ms(
+            small_city, None, env_numba),
+        "`benchmarks/city.py` (300 prisms, 1000 × 1000 DEM, 10 UAVs)": lambda: optimiser_ms(big_city, None, env_numba),
+    }
+    best = {name: np.inf for name in measures}
+    for _ in range(repeats):
+        for name, measure in measures.items():
+            best[name] = min(best[name], measure())
+    best["first `plan` after installing `[fast]` (numba compiles)"] = first
+    yardstick.append(reference_ms(paper_exact(bridge)))
+    return [{"what": name, "ms": ms, "goal_ms": GOALS_MS[name]} for name, ms in best.items()], min(yardstick)
+
+
+GOALS_MS = {
+    "default planner, warm run with numba (library, same process)": 25.0,
+    "default planner, one-shot, default install (no numba), optimiser time": 150.0,
+    "`thetaplan plan` wall time, default install": 500.0,
+    "`thetaplan plan` wall time with `[fast]` (kernels cached)": 400.0,
+    "`thetaplan --version`": 100.0,
+    "first `plan` after installing `[fast]` (numba compiles)": 10_000.0,
+    "`spso-paper` on SPSO's site at 500 × 200": 1000.0,
+    "SPSO's site, default planner, 500 × 200": 200.0,
+    "city-like site (34 prisms on a 1000 × 1000 DEM, 3 UAVs), default": 500.0,
+    "`benchmarks/city.py` (300 prisms, 1000 × 1000 DEM, 10 UAVs)": 700.0,
+}
+
+
+def _warm_plan(bridge) -> float:
+    """The default plan of the bridge in this process (warm: the table's first row runs it ``repeats`` times)."""
+    plan(bridge, PlannerSettings.resolve(bridge, seed=0))
+    return 1e3 * plan(bridge, PlannerSettings.resolve(bridge, seed=0)).elapsed_s
+
+
+def _dir(folder: Path, name: str) -> Path:
+    (folder / name).mkdir(parents=True, exist_ok=True)
+    return folder / name
+
+
+def markdown(measured: list[dict], yardstick: float) -> str:
+    """The table: time, time / yardstick, the goal in the same units, met or not."""
+    lines = [f"Yardstick (direct NumPy translation, paper's θ-PSO 100 × 300 on the bridge): {yardstick:,.0f} ms "
+             f"here, {ISSUE_REFERENCE_MS:,.0f} ms in the issue; load average "
+             + " ".join(f"{x:.1f}" for x in os.getloadavg()), "",
+             "| what | here (ms) | ÷ yardstick | goal ÷ 1,700 ms | goal met |", "|---|---|---|---|---|"]
+    for row in measured:
+        ratio, goal = row["ms"] / yardstick, row["goal_ms"] / ISSUE_REFERENCE_MS
+        lines.append(f"| {row['what']} | {row['ms']:,.0f} | {ratio:.4f} | {goal:.4f} | "
+                     f"{'yes' if ratio <= goal else '**no**'} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(repeats: int, out: Path) -> str:
+    """Measure, print and write ``speed_table.md`` into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        measured, yardstick = rows(repeats, Path(tmp))
+    text = markdown(measured, yardstick) + f"\n({time.perf_counter() - t0:.0f} s in all)\n"
+    (out / "speed_table.md").write_text(text)
+    print(text)
+    return text
