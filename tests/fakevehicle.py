@@ -1,6 +1,5 @@
 """A fake ArduCopter for the unit tests of ``fly``: a point that tracks GUIDED targets, climbs, brakes, flies its
-uploaded mission from an item in AUTO and lands, on its own clock: ``speedup`` × the wall clock, like SITL's, stepped
-by ``dt``. Not a model of the autopilot: it checks the ground station's logic, the SITL tests check the real one."""
+uploaded mission from an item in AUTO and lands, on its own clock, stepped by ``dt`` at every read of its state. Not a model of the autopilot: it checks the ground station's logic, the SITL tests check the real one."""
 
 from __future__ import annotations
 
@@ -17,10 +16,8 @@ DEFAULT_PARAMS = {"RTL_ALT": 1500, "RTL_CLIMB_MIN": 0, "RTL_CONE_SLOPE": 3, "RTL
 
 
 class FakeVehicle:
-    def __init__(self, frame, home, axes="NEU", dt=0.02, gain=2.0, params=None, kill_at=None, ready=True,
-                 speedup=25.0):
-        self.frame, self.axes, self.dt, self.gain, self.speedup = frame, axes, dt, gain, speedup
-        self.started = time.monotonic()
+    def __init__(self, frame, home, axes="NEU", dt=0.05, gain=2.0, params=None, kill_at=None, ready=True):
+        self.frame, self.axes, self.dt, self.gain = frame, axes, dt, gain
         self.home = np.asarray(home, dtype=float)
         self.p = self.home.copy()
         self.v = np.zeros(3)
@@ -48,8 +45,7 @@ class FakeVehicle:
     def state(self):
         if self.kill_at is not None and self.t >= self.kill_at:
             return self._last  # stopped answering: the last state only
-        while self.t < 100.0 + (time.monotonic() - self.started) * self.speedup:
-            self._step()
+        self._step()  # one step per read: the flight's logic does not depend on how busy the machine is
         lat, lon, alt = self.frame.to_geodetic(self.p)
         self._last = State(self.t, time.monotonic(), float(lat), float(lon), float(alt - self.home[2]),
                            tuple(ned_from_local(self.v, self.axes)), self.armed, self.mode)

@@ -186,7 +186,7 @@ def test_preflight_refuses_a_plan_for_another_site_and_a_vehicle_without_a_fix(p
 
 
 def _fly(plan, frame, vehicles, **options):
-    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.002, **options))
+    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.0, **options))
     return flight, run_flight(flight)
 
 

@@ -133,12 +133,12 @@ def test_a_wrong_parameter_is_refused_or_set(plan_file, fleet):
     assert _armed([v.url for v in fleet]) == [False] * 3
 
 
-def test_a_vehicle_50_m_from_its_home_is_refused_before_arming(plan, plan_file, fleet):
+def test_a_vehicle_50_m_from_its_home_is_refused_before_arming(plan, plan_file, fleet, tmp_path):
     from thetaplan.autopilot.sitl import SitlFleet
 
     with SitlFleet([_homes(plan, np.array([50.0, 0.0, 0.0]))[1]], speedup=SPEEDUP) as far:
         urls = [fleet[0].url, far[0].url, fleet[2].url]
-        result = _cli(plan_file, urls, "--set-params")
+        result = _cli(plan_file, urls, "--set-params", "--out", str(tmp_path / "flight"))
         assert result.exit_code == 3, result.output
         assert "refused: uav2: home position: 50.0 m from its planned home (allowed 3 m)" in result.output
         assert _armed(urls) == [False] * 3
