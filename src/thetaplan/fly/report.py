@@ -108,6 +108,7 @@ def flight_report(plan, log: FlightLog, reference, link: list[dict]) -> dict[str
             "min_obstacle_clearance": float(m.clearance), "certified": m.feasible},
         "at_or_above_certified": None if m is None or min_clear is None else bool(
             min_clear >= m.clearance - 1e-9 and (separation is None or separation >= m.separation.distance - 1e-9)),
+        "clocks": log.clocks,
         "events": [{"t_s": t, "event": e} for t, e in log.events],
     }
 

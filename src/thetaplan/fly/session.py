@@ -79,6 +79,7 @@ class FlightLog:
     outcome: str = "flying"  # "completed", "aborted: ...", "lost: ..."
     lost: list[str] = field(default_factory=list)
     arrival: list[float | None] = field(default_factory=list)  # common-clock time each UAV reached its target
+    clocks: dict = field(default_factory=dict)  # how well the vehicles' clocks kept together on the path
 
     def event(self, t: float, text: str) -> None:
         self.events.append((t, text))
@@ -167,6 +168,8 @@ class Flight:
                 self.now += dt
                 self._base = self._base + dt
                 self._clock_rate = self._clock_history.rate(wall, self.now)
+                if self.phase == "path":
+                    self._note_clocks(float(np.max((self._last - self._base)[heard])))
         self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._rate, np.inf)
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
@@ -174,6 +177,15 @@ class Flight:
             silence = self.options.keeper.lost_s
             self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {silence:g} s)")
             self._base = np.where(np.isfinite(self._last), self._last, self._base)  # the others' lead is dropped
+
+    def _note_clocks(self, lead: float) -> None:
+        """The largest lead of a vehicle's clock over the common one, and the common clock's rate range (against
+        the ground station's clock): a SITL that cannot keep its speed-up shows here."""
+        c = self.log.clocks
+        c["max_lead_s"] = max(c.get("max_lead_s", 0.0), lead)
+        if len(self._clock_history.samples) > 5:
+            c["rate_min"] = min(c.get("rate_min", np.inf), self._clock_rate)
+            c["rate_max"] = max(c.get("rate_max", 0.0), self._clock_rate)
 
     def now_positions(self) -> np.ndarray:
         """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age."""
