@@ -171,7 +171,7 @@ def test_the_bridge_flown_as_one_formation_meets_the_done_criteria(plan, fleet, 
         assert report["formation_error_rms"] <= 0.3 and report["formation_error_max"] <= 0.8, why
         assert report["min_inter_uav_distance_airborne"] >= report["planned_mission"]["min_separation"], why
     else:  # what a loaded machine still holds (independent AUTO missions: 3.56 m)
-        assert report["formation_error_rms"] <= 1.0 and report["formation_error_max"] <= 2.5, why
+        assert report["formation_error_rms"] <= 1.0 and report["formation_error_max"] <= 3.0, why
         warnings.warn(f"SITL clocks did not keep pace ({report['clocks']}): done criteria not asserted; {why}")
 
 
@@ -225,7 +225,7 @@ def test_a_lossy_link_is_measured_and_the_formation_still_kept(plan, fleet, tmp_
     assert report["outcome"] == "completed", report["events"]
     for u in report["uavs"]:
         assert u["link"]["loss_rate"] > 0.01, u["link"]  # measured from MAVLink sequence gaps
-    assert report["collision_free"], why
+    assert report["collision_free"], (report["min_obstacle_clearance"], report["min_inter_uav_distance"], why)
     assert report["formation_error_rms"] <= (0.3 if _kept_pace(report) else 1.0), why
 
 

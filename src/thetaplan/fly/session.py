@@ -188,8 +188,10 @@ class Flight:
             c["rate_max"] = max(c.get("rate_max", 0.0), self._clock_rate)
 
     def now_positions(self) -> np.ndarray:
-        """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age."""
-        return self.position + self.velocity * np.where(np.isfinite(self.ages), self.ages, 0.0)[:, None]
+        """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age
+        (at most ``stale_s``: an older state stops the clock anyway, and its extrapolation means nothing)."""
+        age = np.clip(np.where(np.isfinite(self.ages), self.ages, 0.0), 0.0, self.options.keeper.stale_s)
+        return self.position + self.velocity * age[:, None]
 
     def clearance(self) -> np.ndarray:
         """Each UAV's surface clearance to the nearest obstacle now (exact), m ``(N,)``; the UAV radius included."""
