@@ -13,6 +13,7 @@ from pydantic import ValidationError
 from thetaplan.errors import InputError
 from thetaplan.site.mapfiles import polygon_problem
 from thetaplan.site.schema import _OBSTACLE_KINDS, Prism, Scenario, _rings
+from thetaplan.site.terrain import scale_problem
 
 
 def _format_loc(loc: tuple[Any, ...]) -> str:
@@ -219,6 +220,9 @@ def _terrain_problems(s: Scenario) -> list[tuple[str, str]]:
     if np.any((u < -0.5) | (u > cols - 0.5) | (v < -0.5) | (v > rows - 0.5)):
         return [("bounds", f"the bounds reach beyond the DEM {Path(s.terrain.dem).name} ({cols} × {rows} cells): "
                  "the ground there is unknown")]
+    scale = scale_problem(grid, s.bounds.lower, s.bounds.upper, Path(s.terrain.dem))
+    if scale:
+        return [("terrain.dem", scale)]
     if s.terrain.frame == "crs" and s.origin is not None and s.origin.alt != 0:
         return [("origin.alt", f"must be 0 with a DEM: z is measured from the DEM's datum (got {s.origin.alt})")]
     return []
