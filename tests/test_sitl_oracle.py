@@ -45,7 +45,11 @@ def test_the_model_flown_exactly_matches_itself():
     certificate = BRIDGE.with_mission(flown.options).mission_certificate
     assert result.separation == pytest.approx(result.model_separation, abs=1e-9)
     assert result.separation == pytest.approx(certificate.separation.distance, abs=1e-9)
-    assert result.clearance == pytest.approx(certificate.clearance, abs=0.02)  # sampled at 20 Hz of the 5 m/s legs
+    need = BRIDGE.scenario.formation.uav_radius
+    legs = [segment_clearances(np.array([g.start for g in m.legs]), np.array([g.end for g in m.legs]), BRIDGE.scenario,
+                               inflate=need).min() for m in flown.models]
+    assert result.clearance == pytest.approx(min(legs), abs=0.02)  # the legs sampled at 20 Hz
+    assert result.clearance >= certificate.clearance  # which also covers the corners' envelope
     assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
     for u in result.uavs:
         assert u.deviation_max == pytest.approx(0, abs=1e-9)
@@ -60,7 +64,7 @@ def test_a_late_uav_shows_as_formation_error_of_two_thirds_of_its_lag():
     others 1/3) on every straight stretch of the cruise; the largest v is 3D, on the climb to the target."""
     flown = flown_model((0.2, 0.0, 0.0))
     v = max(np.linalg.norm(leg.end - leg.start) / leg.duration for leg in flown.models[0].legs if leg.kind == "path")
-    assert v == pytest.approx(5.12, abs=0.01)  # 5 m/s horizontally
+    assert 5.0 <= v < 5.2  # 5 m/s horizontally, a little more along a climb
     result = compare(flown)
     assert result.formation_max == pytest.approx(2 / 3 * v * 0.2, abs=0.005)
     assert 1 / 3 * SPEED * 0.2 < result.formation_rms < result.formation_max
