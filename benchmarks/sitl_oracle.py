@@ -128,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(mine + lines[-2 if args.simulate else -1:]), file=sys.stderr)
     print("\n".join(table) + "\n\n" + "\n".join(lines))
     if args.json:
-        args.json.write_text(json.dumps(records, indent=1, default=str) + "\n")
+        args.json.write_text(json.dumps(records, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+                             + "\n")
     return 0
 
 

@@ -51,7 +51,8 @@ def test_the_model_flown_exactly_matches_itself():
     assert result.clearance == pytest.approx(min(legs), abs=0.02)  # the legs sampled at 20 Hz
     assert result.clearance >= certificate.clearance  # which also covers the corners' envelope
     assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
-    for u in result.uavs:
+    for u, path in zip(result.uavs, BRIDGE.paths):
+        assert path[:, 2].min() <= u.height < path[:, 2].min() + 0.05  # lowest node, on flat ground, sampled
         assert u.deviation_max == pytest.approx(0, abs=1e-9)
         assert u.liftoff_delay == pytest.approx(AIRBORNE / 2.5, abs=0.05)  # crosses 0.1 m climbing at 2.5 m/s
         assert u.duration == pytest.approx(u.model_duration, abs=0.05)  # the same rule, at 20 Hz and at 100 Hz
@@ -75,8 +76,10 @@ def test_flown_clearance_uses_the_certificate_geometry():
     flown = flown_model()
     track = flown.tracks[1]
     need = BRIDGE.scenario.formation.uav_radius
-    direct = segment_clearances(track.p[:-1], track.p[1:], BRIDGE.scenario, inflate=need).min()
-    assert compare(flown).uavs[1].clearance == direct
+    direct = segment_clearances(track.p[:-1], track.p[1:], BRIDGE.scenario, inflate=need).min(axis=0)
+    report = compare(flown).uavs[1]
+    assert report.obstacle_clearances.shape == (len(BRIDGE.scenario.obstacles),)
+    assert np.array_equal(report.obstacle_clearances, direct) and report.clearance == direct.min()
 
 
 SITES = [("bridge", "reverse"), ("wall", "land"), ("forest", "land")]

@@ -286,7 +286,9 @@ class UavReport:
 
     name: str
     clearance: float  # smallest surface clearance of the flown track to any obstacle, m
-    height: float  # lowest flown height above the ground between the first and the last waypoint, m
+    obstacle_clearances: np.ndarray  # (K,) the same to each obstacle, in the scenario's order
+    height: float  # lowest flown height above the ground between the first and the last waypoint, m (over a DEM
+    # exact to its cells, TerrainGrid.segment_clearance of every flown segment)
     liftoff_delay: float  # s from MISSION_START to lift-off
     duration: float  # s lift-off to touchdown, flown
     model_duration: float  # s, the same in the model
@@ -346,21 +348,30 @@ def compare(flown: Flown) -> Comparison:
 
 
 def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavReport:
-    c = segment_clearances(track.p[:-1], track.p[1:], scenario, inflate=need)
-    clearance = float(c.min()) if c.size else float("inf")
+    c = segment_clearances(track.p[:-1], track.p[1:], scenario, inflate=need)  # (S - 1, K)
+    per_obstacle = c.min(axis=0) if len(c) else np.full(len(scenario.obstacles), np.inf)
     model_arr = model_arrivals(model)
     seqs = sorted(model_arr)
     window = (track.reached.get(seqs[0], np.nan), track.reached.get(seqs[-1], np.nan))
-    inside = (track.t >= window[0]) & (track.t <= window[1])
-    height = float(np.min(track.p[inside, 2] - scenario.ground_height(track.p[inside, :2]))) if inside.any() \
-        else float("nan")
+    height = _lowest_height(track, scenario, window)
     (liftoff, touchdown), (m_liftoff, m_touchdown) = track.span(), model_span(model)
     errors = {seq: (track.reached[seq] - liftoff) - (t - m_liftoff) for seq, t in model_arr.items()
               if seq in track.reached}
     dev = _deviation(track, model, window)
-    return UavReport(track.name, clearance, height, liftoff, touchdown - liftoff, m_touchdown - m_liftoff, errors,
+    return UavReport(track.name, float(per_obstacle.min(initial=np.inf)), per_obstacle, height, liftoff, touchdown - liftoff, m_touchdown - m_liftoff, errors,
                      float(dev.max()) if dev.size else float("nan"),
                      float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz)
+
+
+def _lowest_height(track: Track, scenario, window: tuple[float, float]) -> float:
+    """Lowest height of the flown track above the ground between ``window``'s times (first and last waypoint)."""
+    inside = np.flatnonzero((track.t >= window[0]) & (track.t <= window[1]))
+    if not len(inside):
+        return float("nan")
+    grid, p = scenario.terrain_grid, track.p[inside]
+    if grid is None or len(p) < 2:
+        return float(np.min(p[:, 2] - scenario.ground_height(p[:, :2])))
+    return float(min(grid.segment_clearance(a, b) for a, b in zip(p[:-1], p[1:])))
 
 
 def _formation_error(tracks: list[Track], models: list[UavMission], cruise: tuple[float, float],
