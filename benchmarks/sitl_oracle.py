@@ -98,6 +98,11 @@ def simulate_vs_sitl(plan, end: str, flown) -> str:
     return "\n".join(lines)
 
 
+def _plain(value):
+    """JSON for numpy arrays and numbers (lists, floats), anything else as text."""
+    return value.tolist() if hasattr(value, "tolist") else str(value)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speedup", type=float, default=5.0)
@@ -128,8 +133,7 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(mine + lines[-2 if args.simulate else -1:]), file=sys.stderr)
     print("\n".join(table) + "\n\n" + "\n".join(lines))
     if args.json:
-        args.json.write_text(json.dumps(records, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
-                             + "\n")
+        args.json.write_text(json.dumps(records, indent=1, default=_plain) + "\n")
     return 0
 
 
