@@ -45,6 +45,8 @@ def test_the_model_flown_exactly_matches_itself():
     certificate = BRIDGE.with_mission(flown.options).mission_certificate
     assert result.separation == pytest.approx(result.model_separation, abs=1e-9)
     assert result.separation == pytest.approx(certificate.separation.distance, abs=1e-9)
+    assert result.separation <= result.airborne_separation  # 3.00 m also in the air: a rigid formation
+    assert result.airborne_separation == pytest.approx(3.0, abs=0.01)
     need = BRIDGE.scenario.formation.uav_radius
     legs = [segment_clearances(np.array([g.start for g in m.legs]), np.array([g.end for g in m.legs]), BRIDGE.scenario,
                                inflate=need).min() for m in flown.models]
@@ -95,6 +97,7 @@ def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     result = compare(flown)
     assert result.clearance >= result.required_clearance, result
     assert result.separation >= result.required_separation, result
+    assert result.airborne_separation >= result.required_separation, result
     for u in result.uavs:
         assert u.rate_hz >= 10
         assert len(u.arrival_errors) == len(model_arrivals(flown.models[0]))

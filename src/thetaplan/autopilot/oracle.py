@@ -321,6 +321,7 @@ class Comparison:
     formation_rms: float  # m, in cruise
     formation_max: float
     cruise: tuple[float, float]  # the cruise window, s after MISSION_START
+    airborne_separation: float  # closest approach while all UAVs are in the air (last lift-off to first touchdown)
 
     @property
     def clearance(self) -> float:
@@ -338,13 +339,22 @@ def compare(flown: Flown) -> Comparison:
     cruise, model_cruise = cruise_windows(flown.tracks, flown.models, flown.plan.paths)
     uavs = [_uav_report(track, model, scenario, need) for track, model in zip(flown.tracks, flown.models)]
     approach = min_separation([(tr.t, tr.p) for tr in flown.tracks])
+    spans = [tr.span() for tr in flown.tracks]
+    aloft = (max(lo for lo, _ in spans), min(hi for _, hi in spans))
+    airborne = min_separation([_trim(tr, *aloft) for tr in flown.tracks]) if aloft[1] > aloft[0] else approach
     model_approach = min_separation([m.trajectory() for m in flown.models])
     rms, worst = _formation_error(flown.tracks, flown.models, cruise, model_cruise)
     names = [t.name for t in flown.tracks]
     pair = (names[approach.pair[0]], names[approach.pair[1]]) if len(names) > 1 else ("", "")
     return Comparison(uavs, need, approach.distance, pair, approach.time,
                       2 * scenario.formation.uav_radius + spec.separation_margin, model_approach.distance, rms, worst,
-                      cruise)
+                      cruise, airborne.distance)
+
+
+def _trim(track: Track, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
+    """The track's polyline between times ``start`` and ``end`` (interpolated at both): ``(t, p)``."""
+    t = np.concatenate([[start], track.t[(track.t > start) & (track.t < end)], [end]])
+    return t, positions_at(track.t, track.p, t)
 
 
 def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavReport:
