@@ -114,7 +114,9 @@ def test_command_retries_without_ack_and_waits_while_in_progress():
         vehicle.command(400, 1, timeout=0.2, retries=1)  # no ACK, then only IN_PROGRESS
     assert vehicle.conn.mav.sent == [(400, 0), (400, 1)]
     vehicle = _fake([None, mavlink.MAV_RESULT_ACCEPTED])
-    vehicle.command(400, 1, timeout=0.4, retries=1)
+    vehicle.time_boot_ms = 4200  # the vehicle's clock in its last stamped message
+    ack = vehicle.command(400, 1, timeout=0.4, retries=1)
+    assert (ack.result, ack.vehicle_time_ms) == (mavlink.MAV_RESULT_ACCEPTED, 4200)
     assert vehicle.conn.mav.sent == [(400, 0), (400, 1)]
 
 

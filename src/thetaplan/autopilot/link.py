@@ -206,6 +206,7 @@ class Vehicle:
         stamp = getattr(msg, "time_boot_ms", None)
         if stamp is not None and msg.get_type() != "HEARTBEAT":
             self.time_boot_ms = stamp
+        msg.vehicle_time_ms = self.time_boot_ms  # the vehicle's clock when it sent this (the stream is in order)
         with self._lock:
             self.latest[msg.get_type()] = msg
             waiters, listeners = list(self._waiters), list(self._listeners)
@@ -255,9 +256,10 @@ class Vehicle:
             self._listeners.remove(listener)
 
     # --- commands ----------------------------------------------------------------------------------------------
-    def command(self, command: int, *params: float, timeout: float = 10.0, retries: int = 3) -> None:
-        """COMMAND_LONG with up to seven params; returns on ACCEPTED, raises CommandRejected on another result and
-        VehicleTimeout without an ACK (re-sent ``retries`` times, the confirmation field counting)."""
+    def command(self, command: int, *params: float, timeout: float = 10.0, retries: int = 3):
+        """COMMAND_LONG with up to seven params; returns the COMMAND_ACK on ACCEPTED (its ``vehicle_time_ms``: the
+        vehicle's clock when it answered), raises CommandRejected on another result and VehicleTimeout without an
+        ACK (re-sent ``retries`` times, the confirmation field counting)."""
         values = [float(p) for p in params] + [0.0] * (7 - len(params))
         what = f"{self.name}: {_command_name(command)}"
         with self.expect("COMMAND_ACK", lambda m: m.command == command) as acks:
@@ -274,7 +276,7 @@ class Vehicle:
                     continue
                 if ack.result != mavlink.MAV_RESULT_ACCEPTED:
                     raise CommandRejected(command, ack.result, self.name)
-                return
+                return ack
 
     def autopilot_info(self, timeout: float = 10.0) -> AutopilotInfo:
         """MAV_AUTOPILOT and MAV_TYPE from the HEARTBEAT, the version from AUTOPILOT_VERSION (requested)."""
@@ -456,9 +458,9 @@ class Vehicle:
         """Until the HEARTBEAT says disarmed (ArduCopter disarms itself after landing)."""
         self.wait_for("HEARTBEAT", lambda m: not m.base_mode & ARMED_FLAG, timeout, "disarmed")
 
-    def start_mission(self, first: int = 0, last: int = 0) -> None:
-        """MAV_CMD_MISSION_START (in AUTO, armed)."""
-        self.command(mavlink.MAV_CMD_MISSION_START, first, last)
+    def start_mission(self, first: int = 0, last: int = 0) -> int:
+        """MAV_CMD_MISSION_START (in AUTO, armed); returns the vehicle's ``time_boot_ms`` when it accepted."""
+        return self.command(mavlink.MAV_CMD_MISSION_START, first, last).vehicle_time_ms
 
     def takeoff(self, altitude: float) -> None:
         """MAV_CMD_NAV_TAKEOFF to ``altitude`` m above home (GUIDED, armed)."""
@@ -591,18 +593,18 @@ class Recorder:
         elif kind == "LOCAL_POSITION_NED":
             self.local_rows.append((msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
         elif kind == "MISSION_ITEM_REACHED":
-            self.events.append((self.vehicle.time_boot_ms, "reached", msg.seq))
+            self.events.append((msg.vehicle_time_ms, "reached", msg.seq))
         elif kind == "MISSION_CURRENT" and msg.seq != self._current:
             self._current = msg.seq
-            self.events.append((self.vehicle.time_boot_ms, "current", msg.seq))
+            self.events.append((msg.vehicle_time_ms, "current", msg.seq))
         elif kind == "HEARTBEAT":
             state = (msg.custom_mode, bool(msg.base_mode & ARMED_FLAG))
             if state != self._mode:
                 self._mode = state
-                self.events.append((self.vehicle.time_boot_ms, "mode",
+                self.events.append((msg.vehicle_time_ms, "mode",
                                     (mavutil.mode_mapping_acm.get(state[0], str(state[0])), state[1])))
         elif kind == "STATUSTEXT":
-            self.events.append((self.vehicle.time_boot_ms, "text", msg.text))
+            self.events.append((msg.vehicle_time_ms, "text", msg.text))
 
     def __enter__(self) -> Recorder:
         self.vehicle.add_listener(self)

@@ -166,8 +166,7 @@ def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: li
         v.set_mode("AUTO")
     starts = []
     for v in vehicles:
-        v.start_mission()
-        starts.append(v.time_boot_ms)
+        starts.append(v.start_mission())  # each vehicle's own clock at its ACK: t = 0 of its track
     say("sitl: missions started")
     budget = (settings.slack * max(durations) + 60.0) / settings.speedup + 60.0
     deadline = time.monotonic() + budget
