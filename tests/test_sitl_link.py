@@ -15,7 +15,7 @@ from thetaplan.autopilot import sitl
 from thetaplan.autopilot.link import (FENCE, CommandRejected, Recorder, Vehicle, VehicleTimeout, _item_of, fence_items,
                                       mavlink, mission_differences, read_waypoints)
 from thetaplan.export.mission import MissionItem
-from sitl_support import needs_sitl
+from sitl_support import needs_sitl, one_worker
 
 WAYPOINTS = ("QGC WPL 110\n"
              "0\t1\t0\t16\t0\t0\t0\t0\t-33.87564938\t151.19126847\t20\t1\n"
@@ -141,6 +141,7 @@ def test_recorder_logs_on_the_vehicle_clock():
 
 
 @needs_sitl
+@one_worker
 def test_one_arducopter_end_to_end(tmp_path):
     """Version, readiness, parameters, mission and fence round trips, GUIDED take-off to 5 m, LAND, disarm."""
     speedup = 5
@@ -193,6 +194,7 @@ def _gone(pid: int, timeout: float = 10.0) -> bool:
 
 
 @needs_sitl
+@one_worker
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=lambda s: s.name)
 def test_sitl_is_stopped_when_its_owner_is_terminated_interrupted_or_killed(how):
     """SIGTERM and Ctrl-C leave the ``with`` block (SITL stopped, its folder removed); SIGKILL of the owner takes

@@ -13,7 +13,7 @@ from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
-from sitl_support import needs_sitl
+from sitl_support import needs_sitl, one_worker
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from sitl_oracle import recorded_plan  # noqa: E402
@@ -88,6 +88,7 @@ SITES = [("bridge", "reverse"), ("wall", "land"), ("forest", "land")]
 
 
 @needs_sitl
+@one_worker
 @pytest.mark.parametrize("site, end", SITES)
 def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     """Every UAV of the site on its own SITL: flown clearance and closest approach at least what was certified,
