@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
-                                        model_leaving)
+                                        model_leaving, read_parm)
 from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
@@ -104,3 +104,8 @@ def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
         assert len(u.arrival_errors) == len(model_arrivals(flown.models[0]))
         assert u.deviation_max < 2.0  # corners cut within WPNAV_RADIUS (2 m)
         assert np.isfinite(u.duration)
+
+
+def test_parm_files_read_as_names_and_values():
+    text = "# thetaplan: parameters\nWPNAV_SPEED 500\nRTL_ALT,1500 # cm\n\nLAND_SPEED\t50\n"
+    assert read_parm(text) == {"WPNAV_SPEED": 500.0, "RTL_ALT": 1500.0, "LAND_SPEED": 50.0}

@@ -2,8 +2,8 @@
 certified (docs/simulation.md, "ArduCopter SITL as the oracle").
 
 :func:`fly_missions` starts one SITL per UAV at its mission's home, sets the vehicle parameters the certificate
-assumed (the ``.plan`` file's ``thetaplan.parameters``), uploads each ``.waypoints`` file exactly as exported (read
-back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn, logs every
+assumed (the ``.plan``'s ``thetaplan.parameters`` and the ``.parm`` file), uploads each ``.waypoints`` file as
+exported (read back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn, logs every
 vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed, and stops
 SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
 (:func:`thetaplan.certificate.segment_clearances`), separation of every pair over time
@@ -26,7 +26,7 @@ import numpy as np
 from thetaplan.autopilot.link import Recorder, Vehicle, read_waypoints
 from thetaplan.autopilot.sitl import Home, SitlFleet
 from thetaplan.certificate import segment_clearances
-from thetaplan.export import ExportOptions, render
+from thetaplan.export import FORMATS, ExportOptions, render
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import CMD_NAV_WAYPOINT, UavMission
@@ -91,15 +91,29 @@ class Flown:
     wall_s: float
 
 
+def read_parm(text: str) -> dict[str, float]:
+    """A ``.parm`` file (``NAME VALUE`` or ``NAME,VALUE`` per line, ``#`` comments) as ``{name: value}``."""
+    values = {}
+    for line in text.splitlines():
+        fields = line.split("#", 1)[0].replace(",", " ").split()
+        if len(fields) >= 2:
+            values[fields[0]] = float(fields[1])
+    return values
+
+
 def _mission_files(plan: Plan, options: ExportOptions) -> tuple[list[str], list[list], list[dict]]:
-    """Per UAV: its name, the items of its exported ``.waypoints`` (home first) and its ``.plan`` parameters."""
-    files = render(plan, ["waypoints", "plan"], options)
+    """Per UAV: its name, the items of its exported ``.waypoints`` (home first) and the vehicle parameters its
+    certificate assumed (the ``.plan``'s ``thetaplan.parameters``, then its ``.parm`` file where that format
+    exists)."""
+    formats = ["waypoints", "plan"] + (["parm"] if "parm" in FORMATS else [])
+    files = render(plan, formats, options)
     names, items, params = [], [], []
     for name in plan.names:
         stem = next(f for f in files if f.endswith(f"-{name}.waypoints"))[: -len(".waypoints")]
         names.append(name)
         items.append(read_waypoints(files[f"{stem}.waypoints"]))
-        params.append(json.loads(files[f"{stem}.plan"]).get("thetaplan", {}).get("parameters", {}))
+        values = json.loads(files[f"{stem}.plan"]).get("thetaplan", {}).get("parameters", {})
+        params.append({**values, **read_parm(files.get(f"{stem}.parm", ""))})
     return names, items, params
 
 
