@@ -3,9 +3,9 @@ certified (docs/simulation.md, "ArduCopter SITL as the oracle").
 
 :func:`fly_missions` starts one SITL per UAV at its mission's home, sets the vehicle parameters the certificate
 assumed (the ``.plan``'s ``thetaplan.parameters`` and the ``.parm`` file), uploads each ``.waypoints`` file as
-exported (read back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn, logs every
-vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed, and stops
-SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
+exported (read back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn,
+logs every vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed,
+and stops SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
 (:func:`thetaplan.certificate.segment_clearances`), separation of every pair over time
 (:func:`thetaplan.separation.min_separation`) — and against the mission model: arrival at each waypoint, duration,
 formation error in cruise, deviation from the modelled legs.
