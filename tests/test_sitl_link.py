@@ -33,7 +33,8 @@ def test_binary_from_environment_and_reason_when_missing(monkeypatch, tmp_path):
     missing = tmp_path / "arducopter"
     monkeypatch.setenv(sitl.ENV_BINARY, str(missing))
     assert sitl.sitl_binary() == missing
-    assert sitl.sitl_unavailable() == f"ArduCopter SITL not found at {missing} (set THETAPLAN_SITL to the arducopter binary)"
+    assert sitl.sitl_unavailable() == (f"ArduCopter SITL not found at {missing} "
+                                       "(set THETAPLAN_SITL to the arducopter binary)")
     monkeypatch.delenv(sitl.ENV_BINARY)
     assert sitl.sitl_binary() == sitl.REPO_ROOT.parent / "shared" / "sitl" / "arducopter"
 

@@ -59,8 +59,9 @@ class CommandRejected(VehicleError):
 
     def __init__(self, command: int, result: int, name: str):
         self.command, self.result = command, result
+        results = mavlink.enums["MAV_RESULT"]
         super().__init__(f"{name}: {_command_name(command)} rejected "
-                         f"({mavlink.enums['MAV_RESULT'][result].name if result in mavlink.enums['MAV_RESULT'] else result})")
+                         f"({results[result].name if result in results else result})")
 
 
 def _command_name(command: int) -> str:
@@ -512,10 +513,11 @@ def _item_of(msg) -> MissionItem:
 
 
 def mission_differences(sent: list[MissionItem], kept: list[MissionItem], mission_type: int = MISSION) -> list[str]:
-    """What the vehicle kept differently from what was sent: count, command, autocontinue (mission only); for items with a position
-    the frame, latitude and longitude (1.5e-7°) and altitude (1 cm); params 1-4 (float32) where sent non-zero — a 0
-    means "default" and ArduCopter reads back its own (NAV_LAND yaw 1, the frame of a DO_ item 0) — with 0.5 s allowed
-    on a NAV_WAYPOINT hold, which ArduCopter stores in whole seconds. The mission's item 0 (home) is not compared."""
+    """What the vehicle kept differently from what was sent: count, command, autocontinue (mission only); for items
+    with a position the frame, latitude and longitude (1.5e-7°) and altitude (1 cm); params 1-4 (float32) where sent
+    non-zero — a 0 means "default" and ArduCopter reads back its own (NAV_LAND yaw 1, the frame of a DO_ item 0) — with
+    0.5 s allowed on a NAV_WAYPOINT hold, which ArduCopter stores in whole seconds. The mission's item 0 (home) is not
+    compared."""
     if len(sent) != len(kept):
         return [f"{len(kept)} items kept, {len(sent)} sent"]
     problems = []
@@ -574,8 +576,9 @@ def read_waypoints(text: str) -> list[MissionItem]:
 
 class Recorder:
     """Telemetry log of one vehicle on its own clock: GLOBAL_POSITION_INT rows ``(time_boot_ms, lat, lon, alt AMSL,
-    relative alt, vn, ve, vd)``, LOCAL_POSITION_NED rows ``(time_boot_ms, x, y, z, vx, vy, vz)`` and events ``(time_boot_ms,
-    kind, value)`` (mission item reached, current item, mode, armed, status text). ``with Recorder(v) as rec:``."""
+    relative alt, vn, ve, vd)``, LOCAL_POSITION_NED rows ``(time_boot_ms, x, y, z, vx, vy, vz)`` and events
+    ``(time_boot_ms, kind, value)`` (mission item reached, current item, mode, armed, status text).
+    ``with Recorder(v) as rec:``."""
 
     def __init__(self, vehicle: Vehicle):
         self.vehicle = vehicle

@@ -381,7 +381,8 @@ def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavRe
     errors = {seq: (track.reached[seq] - liftoff) - (t - m_liftoff) for seq, t in model_arr.items()
               if seq in track.reached}
     dev = _deviation(track, model, window)
-    return UavReport(track.name, float(per_obstacle.min(initial=np.inf)), per_obstacle, height, liftoff, touchdown - liftoff, m_touchdown - m_liftoff, errors,
+    return UavReport(track.name, float(per_obstacle.min(initial=np.inf)), per_obstacle, height, liftoff,
+                     touchdown - liftoff, m_touchdown - m_liftoff, errors,
                      float(dev.max()) if dev.size else float("nan"),
                      float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz)
 
