@@ -60,8 +60,8 @@ def fleet_line(site: str, end: str, result) -> str:
     return (f"{site} --end {end}: closest approach flown {result.separation:.2f} m ({'/'.join(result.separation_pair)}"
             f" at {result.separation_time:.1f} s; in the air {result.airborne_separation:.2f} m; model "
             f"{result.model_separation:.2f}, need {result.required_separation:g}); formation error in cruise RMS "
-            f"{result.formation_rms:.2f} m, max "
-            f"{result.formation_max:.2f} m; cruise {result.cruise[0]:.1f}-{result.cruise[1]:.1f} s")
+            f"{result.formation_rms:.2f} m, max {result.formation_max:.2f} m; cruise {result.cruise[0]:.1f}-"
+            f"{result.cruise[1]:.1f} s; geofence breaches {sum(u.fence_breaches for u in result.uavs)}")
 
 
 def simulate_vs_sitl(plan, end: str, flown) -> str:

@@ -92,7 +92,8 @@ SITES = [("bridge", "reverse"), ("wall", "land"), ("forest", "land")]
 @pytest.mark.parametrize("site, end", SITES)
 def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     """Every UAV of the site on its own SITL: flown clearance and closest approach at least what was certified,
-    telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the modelled legs."""
+    telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the modelled legs, no breach
+    of the exported geofence."""
     plan = recorded_plan(site)
     flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=5))
     result = compare(flown)
@@ -104,6 +105,7 @@ def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
         assert len(u.arrival_errors) == len(model_arrivals(flown.models[0]))
         assert u.deviation_max < 2.0  # corners cut within WPNAV_RADIUS (2 m)
         assert np.isfinite(u.duration)
+        assert u.fence_breaches == 0  # its exported geofence, enforced by the autopilot (report only)
 
 
 def test_parm_files_read_as_names_and_values():

@@ -577,7 +577,7 @@ def read_waypoints(text: str) -> list[MissionItem]:
 class Recorder:
     """Telemetry log of one vehicle on its own clock: GLOBAL_POSITION_INT rows ``(time_boot_ms, lat, lon, alt AMSL,
     relative alt, vn, ve, vd)``, LOCAL_POSITION_NED rows ``(time_boot_ms, x, y, z, vx, vy, vz)`` and events
-    ``(time_boot_ms, kind, value)`` (mission item reached, current item, mode, armed, status text).
+    ``(time_boot_ms, kind, value)`` (mission item reached, current item, mode, armed, status text, fence breaches).
     ``with Recorder(v) as rec:``."""
 
     def __init__(self, vehicle: Vehicle):
@@ -587,6 +587,7 @@ class Recorder:
         self.events: list[tuple[int, str, object]] = []
         self._mode: tuple | None = None
         self._current: int | None = None
+        self._breaches = 0
 
     def __call__(self, msg) -> None:
         kind = msg.get_type()
@@ -608,6 +609,9 @@ class Recorder:
                                     (mavutil.mode_mapping_acm.get(state[0], str(state[0])), state[1])))
         elif kind == "STATUSTEXT":
             self.events.append((msg.vehicle_time_ms, "text", msg.text))
+        elif kind == "FENCE_STATUS" and msg.breach_count != self._breaches:
+            self._breaches = msg.breach_count
+            self.events.append((msg.vehicle_time_ms, "fence", msg.breach_count))
 
     def __enter__(self) -> Recorder:
         self.vehicle.add_listener(self)

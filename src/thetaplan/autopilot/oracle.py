@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from thetaplan.autopilot.link import Recorder, Vehicle, read_waypoints
+from thetaplan.autopilot.link import FENCE, Recorder, Vehicle, fence_items, read_waypoints
 from thetaplan.autopilot.sitl import Home, SitlFleet
 from thetaplan.certificate import segment_clearances
 from thetaplan.export import FORMATS, ExportOptions, render
@@ -35,6 +35,9 @@ from thetaplan.separation import min_separation, positions_at
 
 AIRBORNE = 0.1  # m above home: lift-off and touchdown are where the relative altitude crosses this
 FORMATION_HZ = 10.0  # samples per second of the formation error
+# The exported fence, enforced as polygons and circles (FENCE_TYPE 4; not the home-centred circle FENCE_RADIUS),
+# breaches reported only (FENCE_ACTION 0): the flight is the mission's, the breaches are measured.
+FENCE_REPORT_ONLY = {"FENCE_TYPE": 4, "FENCE_ACTION": 0, "FENCE_ENABLE": 1}
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,7 @@ class OracleSettings:
     ready_timeout: float = 120.0  # wall s for GPS, EKF and pre-arm checks
     slack: float = 2.0  # the flight may last this many times the modelled duration (+ 60 s) of vehicle time
     params: dict[str, float] = field(default_factory=dict)  # more vehicle parameters, set after the .plan's
+    fence: bool = True  # upload each UAV's geofence, enabled in report-only mode: breaches are counted, not acted on
 
 
 @dataclass
@@ -101,20 +105,21 @@ def read_parm(text: str) -> dict[str, float]:
     return values
 
 
-def _mission_files(plan: Plan, options: ExportOptions) -> tuple[list[str], list[list], list[dict]]:
-    """Per UAV: its name, the items of its exported ``.waypoints`` (home first) and the vehicle parameters its
+def _mission_files(plan: Plan, options: ExportOptions) -> tuple[list[str], list[list], list[dict], list[list]]:
+    """Per UAV: its name, the items of its exported ``.waypoints`` (home first), the vehicle parameters its
     certificate assumed (the ``.plan``'s ``thetaplan.parameters``, then its ``.parm`` file where that format
-    exists)."""
+    exists) and its ``.plan`` geofence as fence items."""
     formats = ["waypoints", "plan"] + (["parm"] if "parm" in FORMATS else [])
     files = render(plan, formats, options)
-    names, items, params = [], [], []
+    names, items, params, fences = [], [], [], []
     for name in plan.names:
         stem = next(f for f in files if f.endswith(f"-{name}.waypoints"))[: -len(".waypoints")]
         names.append(name)
         items.append(read_waypoints(files[f"{stem}.waypoints"]))
-        values = json.loads(files[f"{stem}.plan"]).get("thetaplan", {}).get("parameters", {})
-        params.append({**values, **read_parm(files.get(f"{stem}.parm", ""))})
-    return names, items, params
+        qgc = json.loads(files[f"{stem}.plan"])
+        params.append({**qgc.get("thetaplan", {}).get("parameters", {}), **read_parm(files.get(f"{stem}.parm", ""))})
+        fences.append(fence_items(qgc.get("geoFence", {})))
+    return names, items, params, fences
 
 
 def fly_missions(plan: Plan, options: ExportOptions = ExportOptions(), settings: OracleSettings = OracleSettings(),
@@ -124,13 +129,14 @@ def fly_missions(plan: Plan, options: ExportOptions = ExportOptions(), settings:
     say = log or (lambda *a: None)
     frame = LocalFrame.of(plan.scenario)
     missions = plan_missions(plan, frame, options)
-    names, items, params = _mission_files(plan, options)
+    names, items, params, fences = _mission_files(plan, options)
     homes = [Home(*m.home, 0.0) for _, m in missions]
     started = time.monotonic()
     with SitlFleet(homes, speedup=settings.speedup) as fleet:
         vehicles = [Vehicle.connect(p.url, alive=p.alive, name=n) for p, n in zip(fleet, names)]
         try:
-            recorders = _fly(vehicles, fleet, items, params, settings, [m.flown.duration for _, m in missions], say)
+            recorders = _fly(vehicles, fleet, items, params, fences, settings, [m.flown.duration for _, m in missions],
+                             say)
         finally:
             for v in vehicles:
                 v.close()
@@ -159,7 +165,7 @@ def _parallel(function, vehicles: list[Vehicle]) -> list:
     return results
 
 
-def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: list[float], say):
+def _fly(vehicles, fleet, items, params, fences, settings: OracleSettings, durations: list[float], say):
     """Prepare every vehicle, start all, wait until all disarmed: ``[(recorder, start time_boot_ms)]``."""
     def prepare(v: Vehicle) -> str:
         i = vehicles.index(v)
@@ -167,6 +173,10 @@ def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: li
         v.wait_ready(settings.ready_timeout)
         v.set_params({**params[i], **settings.params})
         v.upload_mission(items[i])
+        if settings.fence and fences[i]:
+            v.upload_mission(fences[i], FENCE)
+            v.set_params(FENCE_REPORT_ONLY)
+            v.set_message_rate("FENCE_STATUS", 2.0)
         v.stream_position(settings.telemetry_hz)
         return info.describe()
 
@@ -309,6 +319,7 @@ class UavReport:
     deviation_max: float  # m from the modelled legs, between the first and the last waypoint
     deviation_rms: float
     rate_hz: float  # telemetry samples per second of vehicle time
+    fence_breaches: int  # breaches of the UAV's exported geofence counted by the autopilot (FENCE_STATUS)
 
     @property
     def duration_error(self) -> float:
@@ -384,7 +395,8 @@ def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavRe
     return UavReport(track.name, float(per_obstacle.min(initial=np.inf)), per_obstacle, height, liftoff,
                      touchdown - liftoff, m_touchdown - m_liftoff, errors,
                      float(dev.max()) if dev.size else float("nan"),
-                     float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz)
+                     float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz,
+                     max((int(v) for _, kind, v in track.events if kind == "fence"), default=0))
 
 
 def _lowest_height(track: Track, scenario, window: tuple[float, float]) -> float:
