@@ -29,7 +29,8 @@ def model_track(model, delay: float = 0.0, hz: float = 20.0) -> Track:
     p = np.stack([np.interp(t - delay, times, points[:, i]) for i in range(3)], axis=1)
     arrivals = model_arrivals(model)
     reached = {seq: t0 + delay for seq, t0 in arrivals.items()}
-    events = [(model_leaving(model, seq) + delay, "current", seq + 1) for seq in arrivals]
+    seqs = sorted(arrivals)
+    events = [(model_leaving(model, a) + delay, "current", b) for a, b in zip(seqs, seqs[1:])]
     return Track(model.name, t, p, p[:, 2] - model.home[2], reached, events)
 
 

@@ -273,9 +273,11 @@ def model_leaving(model: UavMission, seq: int) -> float:
     return float(times[k])
 
 
-def _leaving(track: Track, seq: int) -> float:
-    """When the vehicle moved on from item ``seq`` (its MISSION_CURRENT became the next item), s."""
-    return next((t for t, kind, value in track.events if kind == "current" and value == seq + 1), np.nan)
+def _leaving(track: Track, model: UavMission, seq: int) -> float:
+    """When the vehicle moved on from item ``seq`` towards the next NAV_WAYPOINT (its MISSION_CURRENT reached that
+    item: a NAV_DELAY or a hold in between is waited out first), s."""
+    after = next(it.seq for it in model.items if it.command == CMD_NAV_WAYPOINT and it.seq > seq)
+    return next((t for t, kind, value in track.events if kind == "current" and value >= after), np.nan)
 
 
 def cruise_windows(tracks: list[Track], models: list[UavMission], paths: np.ndarray
@@ -283,7 +285,7 @@ def cruise_windows(tracks: list[Track], models: list[UavMission], paths: np.ndar
     """Cruise, flown and modelled: from the last UAV leaving its first path node to the first reaching its target
     (``paths`` ``(N, L, 3)``: the UAVs' planned paths)."""
     items = [path_items(m, path) for m, path in zip(models, paths)]
-    flown = (max(_leaving(t, a) for t, (a, _) in zip(tracks, items)),
+    flown = (max(_leaving(t, m, a) for t, m, (a, _) in zip(tracks, models, items)),
              min(t.reached.get(b, np.nan) for t, (_, b) in zip(tracks, items)))
     model = (max(model_leaving(m, a) for m, (a, _) in zip(models, items)),
              min(model_arrivals(m)[b] for m, (_, b) in zip(models, items)))
