@@ -297,10 +297,10 @@ class Vehicle:
 
     def stream_position(self, hz: float = 20.0) -> None:
         """GLOBAL_POSITION_INT and LOCAL_POSITION_NED at ``hz`` (both stamped with ``time_boot_ms``), MISSION_CURRENT
-        at 4 Hz."""
+        at 10 Hz (when the mission moves on, to 0.1 s)."""
         for message in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"):
             self.set_message_rate(message, hz)
-        self.set_message_rate("MISSION_CURRENT", 4.0)
+        self.set_message_rate("MISSION_CURRENT", 10.0)
 
     def stream_status(self, hz: float = 2.0) -> None:
         """GPS_RAW_INT, EKF_STATUS_REPORT, SYS_STATUS and EXTENDED_SYS_STATE at ``hz`` (for the readiness checks)."""
