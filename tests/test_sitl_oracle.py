@@ -9,10 +9,10 @@ import pytest
 
 from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
                                         model_leaving, read_parm)
-from thetaplan.certificate import segment_clearances
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.validity import segment_clearances
 from sitl_support import needs_sitl, one_worker
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -52,7 +52,7 @@ def test_the_model_flown_exactly_matches_itself():
     legs = [segment_clearances(np.array([g.start for g in m.legs]), np.array([g.end for g in m.legs]), BRIDGE.scenario,
                                inflate=need).min() for m in flown.models]
     assert result.clearance == pytest.approx(min(legs), abs=0.02)  # the legs sampled at 20 Hz
-    assert result.clearance >= certificate.clearance  # which also covers the corners' envelope
+    assert result.clearance >= certificate.clearance - 1e-9  # the legs (the swept corners are certified apart)
     assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
     for u, path in zip(result.uavs, BRIDGE.paths):
         assert path[:, 2].min() <= u.height < path[:, 2].min() + 0.05  # lowest node, on flat ground, sampled

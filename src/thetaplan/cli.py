@@ -13,13 +13,14 @@ from typing import Annotated, Callable, Optional
 
 import typer
 from typer.core import TyperGroup
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
 from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
-from thetaplan.formation import CRUISE_SPEED
-from thetaplan.optimizers import REGISTRY
+from thetaplan.names import ALGORITHMS, CRUISE_SPEED
+
+# Every command imports what it uses when it runs (docs/performance.md, "The whole command"): numpy, the site's
+# readers, the optimisers, numba and the plotting libraries are not loaded to parse the arguments or print --version.
 
 _UsageError = typer.BadParameter.__base__  # click's UsageError: typer vendors click, so it is reached through typer
 
@@ -165,6 +166,8 @@ def progress_bar(total: int, description: str, output: Output | None = None) -> 
     every :data:`PROGRESS_LINE_S` seconds."""
     if not err_console.is_terminal:
         return _ProgressLines(description)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
@@ -208,7 +211,7 @@ def _check_speed(speed: float) -> None:
 
 
 AlgorithmOption = Annotated[
-    Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(REGISTRY)}.", show_default=False)
+    Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(ALGORITHMS)}.", show_default=False)
 ]
 EndOption = Annotated[Optional[str], typer.Option(
     help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
@@ -227,7 +230,8 @@ MarginOption = Annotated[Optional[float], typer.Option(
 
 def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
                  margin: Optional[float] = None):
-    """The mission settings of the command line (``end`` None: reverse, until :func:`certified_mission` chooses)."""
+    """The mission settings of the command line (``end`` None: reverse, until
+    :func:`thetaplan.plans.with_certified_missions` chooses)."""
     from thetaplan.mission import ENDS, FIRMWARES, MissionSpec
 
     if end is not None and end not in ENDS:
@@ -235,19 +239,6 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
     if firmware not in FIRMWARES:
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
     return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
-
-
-def certified_mission(result, spec, chosen: bool):
-    """``result`` with the certificate of its missions; without an explicit ``--end`` (``chosen`` False) the first
-    end certified on the site (reverse, land, rtl) is taken."""
-    import dataclasses
-
-    from thetaplan.mission import safe_ends
-
-    if not chosen and result.feasible:
-        safe = safe_ends(result.names, result.paths, result.scenario, spec)
-        spec = dataclasses.replace(spec, end=safe[0]) if safe else spec
-    return result.with_mission(spec)
 
 
 def refuse_unsafe_mission(made, force: bool, where: str = "") -> None:
@@ -284,6 +275,9 @@ def leg_rows(table: Table, cert, names: list[str]) -> None:
     clearance = "—" if cert.clearance == float("inf") else f"{cert.clearance:.2f} m"
     table.add_row("  every leg", f"clearance {clearance} (need ≥ {cert.required_clearance:g} m), "
                   f"{'inside' if not cert.out_of_bounds else '[bold red]outside[/]'} the bounds")
+    if cert.swept_clearance != float("inf"):
+        table.add_row("  turns, terrain", f"clearance {cert.swept_clearance:.2f} m of the swept envelopes "
+                      "(docs/model.md, \"The turn at a waypoint\")")
     if len(names) > 1:
         table.add_row("  separation", f"{sep.distance:.2f} m between {literal(names[sep.pair[0]])} and "
                       f"{literal(names[sep.pair[1]])} at t = {sep.time:.1f} s (need ≥ {cert.required_separation:g} m)")
@@ -339,8 +333,8 @@ def plan(
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:
         task = bar.add_task(f"{settings.algorithm}", total=total, status="")
-        result = run_plan(site, settings, progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
-    result = certified_mission(result, spec, end is not None)
+        result = run_plan(site, settings, mission=spec, choose_end=end is None,
+                          progress=lambda k, best: bar.update(task, completed=k, status=f"J={best:.2f}"))
     target = keep if keep is not None and not result.feasible else out
     try:
         written = result.write(target)
@@ -525,6 +519,7 @@ def export(
 
     from thetaplan.atomic import check_folder, check_targets
     from thetaplan.export import ExportOptions, parse_formats, render, write_files
+    from thetaplan.plans import with_certified_missions
 
     if alt_frame not in ("relative", "terrain", "amsl"):
         raise InputError(None, "--alt-frame", f"must be 'relative', 'terrain' or 'amsl' (got {alt_frame!r})")
@@ -539,7 +534,7 @@ def export(
                         margin if margin is not None or recorded is None else recorded.margin)
     spec = dataclasses.replace(spec, alt_frame=alt_frame)  # the frame written is the frame certified
     _refuse_infeasible(result, plan_file, force)
-    result = certified_mission(result, spec, end is not None or recorded is not None)
+    result = with_certified_missions(result, spec, end is None and recorded is None)
     refuse_unsafe_mission(result, force, f" ({plan_file})")
     options = ExportOptions(**dataclasses.asdict(result.mission_certificate.spec))
     files = render(result, names, options, source=f"{plan_file}: site")
@@ -549,8 +544,9 @@ def export(
     m = result.mission_certificate
     status = "certified" if m.feasible else "NOT certified"
     apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    swept = f" ({m.swept_clearance:.2f} m in the turns)" if m.swept_clearance != float("inf") else ""
     err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
-                      f"leg{apart}", highlight=False, soft_wrap=True)
+                      f"leg{swept}{apart}", highlight=False, soft_wrap=True)
     if m.spec.end == "rtl":
         param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
             f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
@@ -620,6 +616,7 @@ def simulate(
 ) -> None:
     """Fly a plan in simulation (formation control over a simulated IoT link) and report planned vs flown."""
     from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.plans import with_certified_missions
     from thetaplan.simulate import simulate as run_simulation
     from thetaplan.simulate.metrics import flight_metrics
     from thetaplan.simulate.options import sim_params
@@ -631,7 +628,7 @@ def simulate(
     check_targets(output_paths(out), "--out", inputs=(plan_file, scenario))
     flight_plan = _read_plan_for(plan_file, scenario)
     if flight_plan.mission_certificate is None and flight_plan.feasible:  # a plan file without one: the default certified end
-        flight_plan = certified_mission(flight_plan, mission_spec(None, None, "ardupilot"), False)
+        flight_plan = with_certified_missions(flight_plan, mission_spec(None, None, "ardupilot"), True)
     _check_estimate(flight_estimate(flight_plan, params), max_memory)
     if not flight_plan.feasible:
         warn(f"{plan_file} is NOT collision-free as planned; simulating it anyway")
@@ -699,7 +696,7 @@ def compare(
     scenario: Annotated[Optional[Path], typer.Argument(
         help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge (with --resume: the stored one).")] = None,
     algorithms: Annotated[Optional[str], typer.Option(
-        "--algorithms", help=f"Comma-separated algorithms ({', '.join(REGISTRY)}; default theta-pso+cma-polish,pso).")] = None,
+        "--algorithms", help=f"Comma-separated algorithms ({', '.join(ALGORITHMS)}; default theta-pso+cma-polish,pso).")] = None,
     runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
     seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,
@@ -1008,6 +1005,56 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
     output.print(table)
     if not cert.feasible:
         raise fail(f"{source}: the missions are NOT collision-free: {cert.describe(names)}", EXIT_INFEASIBLE)
+
+
+# --- fly ---
+
+
+@app.command("fly")
+@reports_input_errors
+def fly_command(
+    plan_file: Annotated[Path, typer.Argument(metavar="PLAN", help="Plan JSON written by `thetaplan plan`.")],
+    connect: Annotated[list[str], typer.Option("--connect", "-c", metavar="URL",
+                                               help="MAVLink URL of a vehicle (tcp:HOST:PORT, udp:..., a serial "
+                                                    "device), one per UAV in the plan's order.")],
+    scenario: Annotated[Optional[Path], typer.Option(
+        "--scenario", "-s", help="The site flown at: the plan must have been made for it.")] = None,
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the logs and the report.")] = Path("flight"),
+    check: Annotated[bool, typer.Option("--check", help="Dry run: the pre-flight checks only, nothing uploaded "
+                                                       "or armed.")] = False,
+    set_params: Annotated[bool, typer.Option("--set-params", help="Set the parameters the flight relies on where "
+                                                                  "they differ (read back after).")] = False,
+    home_tolerance: Annotated[float, typer.Option(min=0.0, max=1000.0, help="Largest distance of a vehicle from "
+                                                  "its planned home, m.")] = 3.0,
+    abort_on: Annotated[Optional[str], typer.Option(metavar="formation=M,clearance=M,link=S",
+                                                    help="Abort the flight beyond these limits.")] = None,
+    timeout: Annotated[float, typer.Option(min=1.0, max=600.0, help="Seconds to wait for each vehicle's "
+                                           "heartbeat.")] = 30.0,
+) -> None:
+    """Fly a certified plan as one formation on ArduPilot vehicles over MAVLink: pre-flight checks, upload,
+    take-off, formation keeping along the certified trajectory, the certified end; logs and a report."""
+    from thetaplan.atomic import check_folder, check_targets
+    from thetaplan.fly.command import report_paths, run
+    from thetaplan.plans import with_certified_missions
+
+    if scenario is None:
+        raise InputError(None, "--scenario", "give the site flown at (--scenario SITE): a plan is only flown "
+                         "where it was certified")
+    flight_plan = _read_plan_for(plan_file, scenario)
+    if flight_plan.mission_certificate is None and flight_plan.feasible:
+        flight_plan = with_certified_missions(flight_plan, mission_spec(None, None, "ardupilot"), True)
+    if flight_plan.mission_certificate is not None and flight_plan.mission_certificate.spec.firmware != "ardupilot":
+        raise InputError(plan_file, "mission.firmware", "fly flies ArduPilot Copter only (the plan's missions are "
+                         f"for {flight_plan.mission_certificate.spec.firmware})")
+    if not check:
+        check_folder(out, "--out")
+        check_targets(report_paths(out, flight_plan.names), "--out", inputs=(plan_file, scenario))
+    from thetaplan.site.load import load_scenario
+
+    code = run(flight_plan, load_scenario(scenario), connect, out, check, set_params, home_tolerance, abort_on,
+               timeout, console, err_console)
+    if code:
+        raise typer.Exit(code)
 
 
 def main() -> None:

@@ -13,12 +13,12 @@ from typing import Literal
 
 import numpy as np
 import shapely
-from scipy import ndimage
 
 from thetaplan.errors import InputError
 from thetaplan.kernels.table import paper_safe_distance, safe_margin
 from thetaplan.planner import PlannerSettings, parse_planner_options
-from thetaplan.site.checks import centroid_box, inside_cylinders
+from thetaplan.site.checks import centroid_box
+from thetaplan.site.validity import obstacles_containing
 from thetaplan.site.load import load_scenario
 from thetaplan.site.schema import Scenario
 
@@ -56,7 +56,7 @@ def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.n
     union model's zone is the paper's and the exact one together."""
     margin = safe_margin(scenario)
     if violation != "paper":  # r + r_Q + r_F horizontally, from base − margin to top + margin
-        exact = inside_cylinders(scenario, p, margin)
+        exact = obstacles_containing(scenario, p, margin)
         return exact if violation == "exact" else np.union1d(exact, _safe_radius_hits(scenario, p, "paper"))
     r_safe = paper_safe_distance(scenario, p[2])
     hits = scenario.cylinder_ids[np.linalg.norm(p - scenario.centers, axis=1) < r_safe]  # d_l,k (eq. (15))
@@ -87,7 +87,7 @@ def _endpoint_findings(scenario: Scenario, violation: str) -> list[Finding]:
             if np.any(uav < lower) or np.any(uav > upper) or uav[2] <= scenario.ground_height(uav[:2]):
                 out.append(Finding("certain", f"formation.offsets[{n}]", f"UAV {n + 1} would be at {_xyz(uav)} at "
                                    f"the {key}, outside the bounds or at/below ground"))
-            for k in inside_cylinders(scenario, uav, r_q):
+            for k in obstacles_containing(scenario, uav, r_q):
                 out.append(Finding("certain", key, f"UAV {n + 1} would be at {_xyz(uav)} at the {key}, within "
                                    f"uav_radius {r_q:g} m of obstacles[{k}]: no plan can pass the certificate"))
         for k in _safe_radius_hits(scenario, p, violation):
@@ -230,6 +230,8 @@ def _barrier(
     blocked = np.zeros(shape, dtype=bool)
     for ix, iy, inside in discs.values():
         blocked[ix, iy] |= inside
+    from scipy import ndimage  # on first use: the commands that never check a site need not load it
+
     labels, _ = ndimage.label(~blocked, structure=np.ones((3, 3)))
     a, b = (_cell(getattr(scenario, f"{key}_point"), box_lo, cell, shape) for key in ("start", "target"))
     if labels[a] == 0 or labels[b] == 0 or labels[a] == labels[b]:

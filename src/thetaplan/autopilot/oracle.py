@@ -6,7 +6,7 @@ assumed (the ``.plan``'s ``thetaplan.parameters`` and the ``.parm`` file), uploa
 exported (read back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn,
 logs every vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed,
 and stops SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
-(:func:`thetaplan.certificate.segment_clearances`), separation of every pair over time
+(:func:`thetaplan.site.validity.segment_clearances`), separation of every pair over time
 (:func:`thetaplan.separation.min_separation`) — and against the mission model: arrival at each waypoint, duration,
 formation error in cruise, deviation from the modelled legs.
 
@@ -25,13 +25,13 @@ import numpy as np
 
 from thetaplan.autopilot.link import FENCE, Recorder, Vehicle, fence_items, read_waypoints
 from thetaplan.autopilot.sitl import Home, SitlFleet
-from thetaplan.certificate import segment_clearances
 from thetaplan.export import FORMATS, ExportOptions, render
 from thetaplan.export.mission import plan_missions
-from thetaplan.site.geodesy import LocalFrame
 from thetaplan.mission import CMD_NAV_WAYPOINT, UavMission
 from thetaplan.plans import Plan
 from thetaplan.separation import min_separation, positions_at
+from thetaplan.site.geodesy import LocalFrame
+from thetaplan.site.validity import segment_clearances
 
 AIRBORNE = 0.1  # m above home: lift-off and touchdown are where the relative altitude crosses this
 FORMATION_HZ = 10.0  # samples per second of the formation error
