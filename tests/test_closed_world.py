@@ -457,7 +457,7 @@ def test_cli_export_alt_frame_terrain_refuses_the_pit(tmp_path):
 
 
 @pytest.mark.parametrize("firmware, command, frame, params, refused", [
-    ("ardupilot", 178, 2, (2, 3, -1, 0), "DO_CHANGE_SPEED param1: 2 is not modelled"),  # climb speed (timing model)
+    ("ardupilot", 178, 2, (2, 3, -1, 0), None),  # climb speed: ArduCopter applies it, the timing model too
     ("ardupilot", 178, 2, (1, 3, -1, 1), "DO_CHANGE_SPEED param4: 1 is not modelled"),  # relative speed
     ("ardupilot", 20, 3, (0, 0, 0, 0), None),  # AP_Mission does not read an RTL's frame
     ("px4", 20, 3, (0, 0, 0, 0), "NAV_RETURN_TO_LAUNCH in frame 3 (GLOBAL_RELATIVE_ALT) is not certifiable on px4"),

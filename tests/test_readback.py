@@ -57,7 +57,8 @@ def test_a_waypoint_moved_into_an_obstacle_is_caught(exported, bridge, tmp_path)
                                                                                               f"{tower[1]:.8f}"]))
     result = validate(*missions(tmp_path, ".waypoints"))
     assert result.exit_code == 3, result.output
-    assert "NOT collision-free" in result.output and "bridge-uav1 leg 'item 4->5' cuts" in result.output
+    # item 4 is the NAV_DELAY at the first waypoint: the leg flown is 3 -> 5
+    assert "NOT collision-free" in result.output and "bridge-uav1 leg 'item 3->5' cuts" in result.output
     assert "obstacles[0]" in result.output
 
 

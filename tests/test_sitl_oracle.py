@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
-                                        model_leaving, read_parm)
+                                        model_leaving, path_items, read_parm)
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
+from thetaplan.separation import positions_at
 from thetaplan.site.validity import segment_clearances
 from sitl_support import needs_sitl, one_worker
 
@@ -64,13 +65,15 @@ def test_the_model_flown_exactly_matches_itself():
 
 
 def test_a_late_uav_shows_as_formation_error_of_two_thirds_of_its_lag():
-    """uav1 0.2 s late at speed v: 0.2 v behind, so 2/3 of it from its place relative to the centroid of three (the
-    others 1/3) on every straight stretch of the cruise; the largest v is 3D, on the climb to the target."""
+    """uav1 0.2 s late: where it is, it should have been 0.2 s earlier, d(t) = |q1(t) - q1(t - 0.2)| behind; relative
+    to the centroid of three that is 2/3 d(t) (the others 1/3 d(t)); at up to 5 m/s d is up to about 1 m."""
     flown = flown_model((0.2, 0.0, 0.0))
-    v = max(np.linalg.norm(leg.end - leg.start) / leg.duration for leg in flown.models[0].legs if leg.kind == "path")
-    assert 5.0 <= v < 5.2  # 5 m/s horizontally, a little more along a climb
     result = compare(flown)
-    assert result.formation_max == pytest.approx(2 / 3 * v * 0.2, abs=0.005)
+    t = np.arange(result.cruise[0], result.cruise[1], 0.1)  # the formation error's samples
+    lag = np.linalg.norm(positions_at(*flown.models[0].trajectory(), t)
+                         - positions_at(*flown.models[0].trajectory(), t - 0.2), axis=1)
+    assert 0.9 < lag.max() < 1.1  # 5 m/s horizontally, a little more along a climb
+    assert result.formation_max == pytest.approx(2 / 3 * lag.max(), abs=0.005)
     assert 1 / 3 * SPEED * 0.2 < result.formation_rms < result.formation_max
     assert result.uavs[0].worst_arrival < 0.06  # its own clock starts at its lift-off: on time
 
@@ -94,7 +97,9 @@ SITES = [("bridge", "reverse"), ("wall", "land"), ("forest", "land")]
 def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     """Every UAV of the site on its own SITL: flown clearance and closest approach at least what was certified,
     telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the modelled legs, no breach
-    of the exported geofence."""
+    of the exported geofence; the firmware timing model's duration within 5 % and its arrival times on the path
+    (after the first node, to the target) within 1 s. Not asserted, because they do not hold (docs/simulation.md):
+    arrivals at the first node and after the reversal at the target, and the formation error in cruise."""
     plan = recorded_plan(site)
     flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=5))
     result = compare(flown)
@@ -107,6 +112,11 @@ def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
         assert u.deviation_max < 2.0  # corners cut within WPNAV_RADIUS (2 m)
         assert np.isfinite(u.duration)
         assert u.fence_breaches == 0  # its exported geofence, enforced by the autopilot (report only)
+    for u, model, path in zip(result.uavs, flown.models, plan.paths):
+        assert abs(u.duration_error) <= 0.05, (u.name, u.duration, u.model_duration)
+        first, target = path_items(model, path)
+        outbound = {seq: e for seq, e in u.arrival_errors.items() if first < seq <= target}
+        assert len(outbound) == len(path) - 1 and max(map(abs, outbound.values())) <= 1.0, (u.name, outbound)
 
 
 def test_parm_files_read_as_names_and_values():

@@ -73,6 +73,9 @@ PX4_POSITION_FRAMES = ABSOLUTE_FRAMES | RELATIVE_FRAMES  # mavlink_mission.cpp: 
 AP_ANY_FRAME = KNOWN_FRAMES  # AP_Mission does not read the frame of an item without a location
 PX4_MISSION_FRAME = frozenset({FRAME_MISSION})  # mavlink_mission.cpp: DO_ items and RTL only in MAV_FRAME_MISSION
 SPEED_RULES = (one_of(0, 1), ignored, ignored, zero)  # type airspeed/ground speed; speed (the timing model); relative 0
+# ArduCopter also applies type 2 (climb) and 3 (descent) speeds (mode_auto.cpp do_change_speed; thetaplan.mission)
+AP_SPEED_RULES = (one_of(0, 1, 2, 3), ignored, ignored, zero)
+DELAY_RULES = (ignored, ignored, ignored, ignored)  # param1 the delay, checked by the timing model (thetaplan.mission)
 _IGNORE4 = (ignored,) * 4
 
 # Passive DO_ items (relay, servo, camera, gimbal, ROI): they do not move the vehicle.
@@ -88,7 +91,8 @@ ARDUPILOT_COMMANDS = {
     20: Command("NAV_RETURN_TO_LAUNCH", AP_ANY_FRAME, _IGNORE4, False),
     21: Command("NAV_LAND", AP_POSITION_FRAMES | {FRAME_MISSION}, (ignored, zero, ignored, ignored), True),
     22: Command("NAV_TAKEOFF", AP_POSITION_FRAMES, _IGNORE4, True),
-    178: Command("DO_CHANGE_SPEED", AP_ANY_FRAME, SPEED_RULES, False),
+    93: Command("NAV_DELAY", AP_ANY_FRAME, DELAY_RULES, False),
+    178: Command("DO_CHANGE_SPEED", AP_ANY_FRAME, AP_SPEED_RULES, False),
     **{c: Command(n, AP_ANY_FRAME, _IGNORE4, False) for c, n in AP_PASSIVE.items()},
 }
 PX4_COMMANDS = {
@@ -96,6 +100,7 @@ PX4_COMMANDS = {
     20: Command("NAV_RETURN_TO_LAUNCH", PX4_MISSION_FRAME, _IGNORE4, False),
     21: Command("NAV_LAND", PX4_POSITION_FRAMES, (ignored, zero, ignored, ignored), True),
     22: Command("NAV_TAKEOFF", PX4_POSITION_FRAMES, _IGNORE4, True),
+    93: Command("NAV_DELAY", PX4_MISSION_FRAME, DELAY_RULES, False),
     178: Command("DO_CHANGE_SPEED", PX4_MISSION_FRAME, SPEED_RULES, False),
     **{c: Command(n, PX4_MISSION_FRAME, _IGNORE4, False) for c, n in PX4_PASSIVE.items()},
 }
@@ -125,7 +130,8 @@ def check_item(command: int, frame: int | None, params: tuple[float, float, floa
     if model is None:
         raise NotCertifiable(None, where, f"{command_name(command)} is not certifiable on {firmware}: the certificate "
                              "does not model what it makes the vehicle do (it models NAV_TAKEOFF, NAV_WAYPOINT, "
-                             "NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive DO_ items: docs/model.md); "
+                             "NAV_DELAY, NAV_LAND, NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED and passive DO_ items: "
+                             "docs/model.md); "
                              "replace it by NAV_WAYPOINTs")
     if frame is not None and frame not in model.frames:
         allowed = ", ".join(str(f) for f in sorted(model.frames))
