@@ -59,8 +59,9 @@ class CommandRejected(VehicleError):
 
     def __init__(self, command: int, result: int, name: str):
         self.command, self.result = command, result
+        results = mavlink.enums["MAV_RESULT"]
         super().__init__(f"{name}: {_command_name(command)} rejected "
-                         f"({mavlink.enums['MAV_RESULT'][result].name if result in mavlink.enums['MAV_RESULT'] else result})")
+                         f"({results[result].name if result in results else result})")
 
 
 def _command_name(command: int) -> str:
@@ -207,6 +208,7 @@ class Vehicle:
         stamp = getattr(msg, "time_boot_ms", None)
         if stamp is not None and msg.get_type() != "HEARTBEAT":
             self.time_boot_ms = stamp
+        msg.vehicle_time_ms = self.time_boot_ms  # the vehicle's clock when it sent this (the stream is in order)
         with self._lock:
             self.latest[msg.get_type()] = msg
             waiters, listeners = list(self._waiters), list(self._listeners)
@@ -256,9 +258,10 @@ class Vehicle:
             self._listeners.remove(listener)
 
     # --- commands ----------------------------------------------------------------------------------------------
-    def command(self, command: int, *params: float, timeout: float = 10.0, retries: int = 3) -> None:
-        """COMMAND_LONG with up to seven params; returns on ACCEPTED, raises CommandRejected on another result and
-        VehicleTimeout without an ACK (re-sent ``retries`` times, the confirmation field counting)."""
+    def command(self, command: int, *params: float, timeout: float = 10.0, retries: int = 3):
+        """COMMAND_LONG with up to seven params; returns the COMMAND_ACK on ACCEPTED (its ``vehicle_time_ms``: the
+        vehicle's clock when it answered), raises CommandRejected on another result and VehicleTimeout without an
+        ACK (re-sent ``retries`` times, the confirmation field counting)."""
         values = [float(p) for p in params] + [0.0] * (7 - len(params))
         what = f"{self.name}: {_command_name(command)}"
         with self.expect("COMMAND_ACK", lambda m: m.command == command) as acks:
@@ -275,7 +278,7 @@ class Vehicle:
                     continue
                 if ack.result != mavlink.MAV_RESULT_ACCEPTED:
                     raise CommandRejected(command, ack.result, self.name)
-                return
+                return ack
 
     def autopilot_info(self, timeout: float = 10.0) -> AutopilotInfo:
         """MAV_AUTOPILOT and MAV_TYPE from the HEARTBEAT, the version from AUTOPILOT_VERSION (requested)."""
@@ -295,10 +298,10 @@ class Vehicle:
 
     def stream_position(self, hz: float = 20.0) -> None:
         """GLOBAL_POSITION_INT and LOCAL_POSITION_NED at ``hz`` (both stamped with ``time_boot_ms``), MISSION_CURRENT
-        at 4 Hz."""
+        at 10 Hz (when the mission moves on, to 0.1 s)."""
         for message in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"):
             self.set_message_rate(message, hz)
-        self.set_message_rate("MISSION_CURRENT", 4.0)
+        self.set_message_rate("MISSION_CURRENT", 10.0)
 
     def stream_status(self, hz: float = 2.0) -> None:
         """GPS_RAW_INT, EKF_STATUS_REPORT, SYS_STATUS and EXTENDED_SYS_STATE at ``hz`` (for the readiness checks)."""
@@ -457,9 +460,9 @@ class Vehicle:
         """Until the HEARTBEAT says disarmed (ArduCopter disarms itself after landing)."""
         self.wait_for("HEARTBEAT", lambda m: not m.base_mode & ARMED_FLAG, timeout, "disarmed")
 
-    def start_mission(self, first: int = 0, last: int = 0) -> None:
-        """MAV_CMD_MISSION_START (in AUTO, armed)."""
-        self.command(mavlink.MAV_CMD_MISSION_START, first, last)
+    def start_mission(self, first: int = 0, last: int = 0) -> int:
+        """MAV_CMD_MISSION_START (in AUTO, armed); returns the vehicle's ``time_boot_ms`` when it accepted."""
+        return self.command(mavlink.MAV_CMD_MISSION_START, first, last).vehicle_time_ms
 
     def takeoff(self, altitude: float) -> None:
         """MAV_CMD_NAV_TAKEOFF to ``altitude`` m above home (GUIDED, armed)."""
@@ -513,10 +516,11 @@ def _item_of(msg) -> MissionItem:
 
 
 def mission_differences(sent: list[MissionItem], kept: list[MissionItem], mission_type: int = MISSION) -> list[str]:
-    """What the vehicle kept differently from what was sent: count, command, autocontinue (mission only); for items with a position
-    the frame, latitude and longitude (1.5e-7°) and altitude (1 cm); params 1-4 (float32) where sent non-zero — a 0
-    means "default" and ArduCopter reads back its own (NAV_LAND yaw 1, the frame of a DO_ item 0) — with 0.5 s allowed
-    on a NAV_WAYPOINT hold, which ArduCopter stores in whole seconds. The mission's item 0 (home) is not compared."""
+    """What the vehicle kept differently from what was sent: count, command, autocontinue (mission only); for items
+    with a position the frame, latitude and longitude (1.5e-7°) and altitude (1 cm); params 1-4 (float32) where sent
+    non-zero — a 0 means "default" and ArduCopter reads back its own (NAV_LAND yaw 1, the frame of a DO_ item 0) — with
+    0.5 s allowed on a NAV_WAYPOINT hold, which ArduCopter stores in whole seconds. The mission's item 0 (home) is not
+    compared."""
     if len(sent) != len(kept):
         return [f"{len(kept)} items kept, {len(sent)} sent"]
     problems = []
@@ -575,8 +579,9 @@ def read_waypoints(text: str) -> list[MissionItem]:
 
 class Recorder:
     """Telemetry log of one vehicle on its own clock: GLOBAL_POSITION_INT rows ``(time_boot_ms, lat, lon, alt AMSL,
-    relative alt, vn, ve, vd)``, LOCAL_POSITION_NED rows ``(time_boot_ms, x, y, z, vx, vy, vz)`` and events ``(time_boot_ms,
-    kind, value)`` (mission item reached, current item, mode, armed, status text). ``with Recorder(v) as rec:``."""
+    relative alt, vn, ve, vd)``, LOCAL_POSITION_NED rows ``(time_boot_ms, x, y, z, vx, vy, vz)`` and events
+    ``(time_boot_ms, kind, value)`` (mission item reached, current item, mode, armed, status text, fence breaches).
+    ``with Recorder(v) as rec:``."""
 
     def __init__(self, vehicle: Vehicle):
         self.vehicle = vehicle
@@ -585,6 +590,7 @@ class Recorder:
         self.events: list[tuple[int, str, object]] = []
         self._mode: tuple | None = None
         self._current: int | None = None
+        self._breaches = 0
 
     def __call__(self, msg) -> None:
         kind = msg.get_type()
@@ -594,18 +600,21 @@ class Recorder:
         elif kind == "LOCAL_POSITION_NED":
             self.local_rows.append((msg.time_boot_ms, msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz))
         elif kind == "MISSION_ITEM_REACHED":
-            self.events.append((self.vehicle.time_boot_ms, "reached", msg.seq))
+            self.events.append((msg.vehicle_time_ms, "reached", msg.seq))
         elif kind == "MISSION_CURRENT" and msg.seq != self._current:
             self._current = msg.seq
-            self.events.append((self.vehicle.time_boot_ms, "current", msg.seq))
+            self.events.append((msg.vehicle_time_ms, "current", msg.seq))
         elif kind == "HEARTBEAT":
             state = (msg.custom_mode, bool(msg.base_mode & ARMED_FLAG))
             if state != self._mode:
                 self._mode = state
-                self.events.append((self.vehicle.time_boot_ms, "mode",
+                self.events.append((msg.vehicle_time_ms, "mode",
                                     (mavutil.mode_mapping_acm.get(state[0], str(state[0])), state[1])))
         elif kind == "STATUSTEXT":
-            self.events.append((self.vehicle.time_boot_ms, "text", msg.text))
+            self.events.append((msg.vehicle_time_ms, "text", msg.text))
+        elif kind == "FENCE_STATUS" and msg.breach_count != self._breaches:
+            self._breaches = msg.breach_count
+            self.events.append((msg.vehicle_time_ms, "fence", msg.breach_count))
 
     def __enter__(self) -> Recorder:
         self.vehicle.add_listener(self)
