@@ -154,7 +154,7 @@ def test_nothing_below_the_cli_imports_it():
 
 # docs/architecture.md, "Layers": module-name prefixes by layer, bottom up (a prefix covers a package's modules).
 LAYERS = [
-    ("base", ["errors", "atomic", "interrupts", "encoding", "spherical", "separation"]),
+    ("base", ["errors", "atomic", "interrupts", "encoding", "spherical", "separation", "names"]),
     ("site", ["site"]),
     ("model", ["formation", "kernels"]),
     ("cost", ["cost", "cost_spso"]),
