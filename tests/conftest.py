@@ -4,6 +4,16 @@ import pytest
 from thetaplan.site.load import load_scenario, parse_scenario
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _no_compilation_note():
+    """numba's "compiling the kernels, once" line goes to stderr in whichever test first meets an empty cache (a
+    fresh CI clone): counted as said, so that the commands' one-line stderr checks do not depend on the cache
+    (tests/test_lazy_imports.py checks the note itself)."""
+    from thetaplan.kernels import policy
+
+    policy._said.append(True)
+
+
 @pytest.fixture(scope="session")
 def bridge():
     return load_scenario()
