@@ -58,9 +58,10 @@ def rows(site: str, end: str, result, band: str) -> list[str]:
 
 def fleet_line(site: str, end: str, result) -> str:
     return (f"{site} --end {end}: closest approach flown {result.separation:.2f} m ({'/'.join(result.separation_pair)}"
-            f" at {result.separation_time:.1f} s; model {result.model_separation:.2f}, need "
-            f"{result.required_separation:g}); formation error in cruise RMS {result.formation_rms:.2f} m, max "
-            f"{result.formation_max:.2f} m; cruise {result.cruise[0]:.1f}-{result.cruise[1]:.1f} s")
+            f" at {result.separation_time:.1f} s; in the air {result.airborne_separation:.2f} m; model "
+            f"{result.model_separation:.2f}, need {result.required_separation:g}); formation error in cruise RMS "
+            f"{result.formation_rms:.2f} m, max {result.formation_max:.2f} m; cruise {result.cruise[0]:.1f}-"
+            f"{result.cruise[1]:.1f} s; geofence breaches {sum(u.fence_breaches for u in result.uavs)}")
 
 
 def simulate_vs_sitl(plan, end: str, flown) -> str:
@@ -98,6 +99,11 @@ def simulate_vs_sitl(plan, end: str, flown) -> str:
     return "\n".join(lines)
 
 
+def _plain(value):
+    """JSON for numpy arrays and numbers (lists, floats), anything else as text."""
+    return value.tolist() if hasattr(value, "tolist") else str(value)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--speedup", type=float, default=5.0)
@@ -128,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(mine + lines[-2 if args.simulate else -1:]), file=sys.stderr)
     print("\n".join(table) + "\n\n" + "\n".join(lines))
     if args.json:
-        args.json.write_text(json.dumps(records, indent=1, default=str) + "\n")
+        args.json.write_text(json.dumps(records, indent=1, default=_plain) + "\n")
     return 0
 
 

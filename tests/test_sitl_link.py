@@ -15,7 +15,7 @@ from thetaplan.autopilot import sitl
 from thetaplan.autopilot.link import (FENCE, CommandRejected, Recorder, Vehicle, VehicleTimeout, _item_of, fence_items,
                                       mavlink, mission_differences, read_waypoints)
 from thetaplan.export.mission import MissionItem
-from sitl_support import needs_sitl
+from sitl_support import needs_sitl, one_worker
 
 WAYPOINTS = ("QGC WPL 110\n"
              "0\t1\t0\t16\t0\t0\t0\t0\t-33.87564938\t151.19126847\t20\t1\n"
@@ -33,7 +33,8 @@ def test_binary_from_environment_and_reason_when_missing(monkeypatch, tmp_path):
     missing = tmp_path / "arducopter"
     monkeypatch.setenv(sitl.ENV_BINARY, str(missing))
     assert sitl.sitl_binary() == missing
-    assert sitl.sitl_unavailable() == f"ArduCopter SITL not found at {missing} (set THETAPLAN_SITL to the arducopter binary)"
+    assert sitl.sitl_unavailable() == (f"ArduCopter SITL not found at {missing} "
+                                       "(set THETAPLAN_SITL to the arducopter binary)")
     monkeypatch.delenv(sitl.ENV_BINARY)
     assert sitl.sitl_binary() == sitl.REPO_ROOT.parent / "shared" / "sitl" / "arducopter"
 
@@ -114,7 +115,9 @@ def test_command_retries_without_ack_and_waits_while_in_progress():
         vehicle.command(400, 1, timeout=0.2, retries=1)  # no ACK, then only IN_PROGRESS
     assert vehicle.conn.mav.sent == [(400, 0), (400, 1)]
     vehicle = _fake([None, mavlink.MAV_RESULT_ACCEPTED])
-    vehicle.command(400, 1, timeout=0.4, retries=1)
+    vehicle.time_boot_ms = 4200  # the vehicle's clock in its last stamped message
+    ack = vehicle.command(400, 1, timeout=0.4, retries=1)
+    assert (ack.result, ack.vehicle_time_ms) == (mavlink.MAV_RESULT_ACCEPTED, 4200)
     assert vehicle.conn.mav.sent == [(400, 0), (400, 1)]
 
 
@@ -139,6 +142,7 @@ def test_recorder_logs_on_the_vehicle_clock():
 
 
 @needs_sitl
+@one_worker
 def test_one_arducopter_end_to_end(tmp_path):
     """Version, readiness, parameters, mission and fence round trips, GUIDED take-off to 5 m, LAND, disarm."""
     speedup = 5
@@ -191,6 +195,7 @@ def _gone(pid: int, timeout: float = 10.0) -> bool:
 
 
 @needs_sitl
+@one_worker
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=lambda s: s.name)
 def test_sitl_is_stopped_when_its_owner_is_terminated_interrupted_or_killed(how):
     """SIGTERM and Ctrl-C leave the ``with`` block (SITL stopped, its folder removed); SIGKILL of the owner takes
