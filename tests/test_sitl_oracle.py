@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
-                                        model_leaving, path_items, read_parm)
+from thetaplan.autopilot.oracle import (Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
+                                        model_leaving, model_span, path_items, read_parm)
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
@@ -20,7 +20,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from sitl_oracle import recorded_plan  # noqa: E402
 
 BRIDGE = recorded_plan("bridge")
-SPEED = 5.0
 
 
 def model_track(model, delay: float = 0.0, hz: float = 20.0) -> Track:
@@ -55,10 +54,10 @@ def test_the_model_flown_exactly_matches_itself():
     assert result.clearance == pytest.approx(min(legs), abs=0.02)  # the legs sampled at 20 Hz
     assert result.clearance >= certificate.clearance - 1e-9  # the legs (the swept corners are certified apart)
     assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
-    for u, path in zip(result.uavs, BRIDGE.paths):
+    for u, path, model in zip(result.uavs, BRIDGE.paths, flown.models):
         assert path[:, 2].min() <= u.height < path[:, 2].min() + 0.05  # lowest node, on flat ground, sampled
         assert u.deviation_max == pytest.approx(0, abs=1e-9)
-        assert u.liftoff_delay == pytest.approx(AIRBORNE / 2.5, abs=0.05)  # crosses 0.1 m climbing at 2.5 m/s
+        assert u.liftoff_delay == pytest.approx(model_span(model)[0], abs=0.05)  # the same rule, 20 Hz vs 100 Hz
         assert u.duration == pytest.approx(u.model_duration, abs=0.05)  # the same rule, at 20 Hz and at 100 Hz
         assert len(u.arrival_errors) == 23 and u.worst_arrival < 0.06  # 12 out, 11 back; lift-off 0.04 s late
         assert u.rate_hz == pytest.approx(20)
@@ -74,7 +73,8 @@ def test_a_late_uav_shows_as_formation_error_of_two_thirds_of_its_lag():
                          - positions_at(*flown.models[0].trajectory(), t - 0.2), axis=1)
     assert 0.9 < lag.max() < 1.1  # 5 m/s horizontally, a little more along a climb
     assert result.formation_max == pytest.approx(2 / 3 * lag.max(), abs=0.005)
-    assert 1 / 3 * SPEED * 0.2 < result.formation_rms < result.formation_max
+    # RMS over the three UAVs and the samples: (2/3)² + 2 (1/3)² = 2/3 of lag², over 3
+    assert result.formation_rms == pytest.approx(np.sqrt(2 / 9 * np.mean(lag ** 2)), abs=0.005)
     assert result.uavs[0].worst_arrival < 0.06  # its own clock starts at its lift-off: on time
 
 
