@@ -25,6 +25,7 @@ from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.validity import segment_clearances
 
 CMD_DO_CHANGE_SPEED = 178
+SILENCE_S = 10.0  # s of the ground station's clock without a state from any vehicle: its own link is down
 MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
 FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node (mission.mission_items)
 
@@ -142,6 +143,7 @@ class Flight:
         self._heard = np.full(n, time.monotonic())  # when its newest state arrived (ground station clock)
         self._rate = np.ones(n)  # its clock's rate against the ground station's (1 for real vehicles; SITL's speed-up)
         self.now = 0.0  # the common clock, s since the first state
+        self.silent_s = 0.0
         self._history = [ClockRate() for _ in range(n)]
         self._clock_history, self._clock_rate = ClockRate(), 1.0  # the common clock's rate
 
@@ -170,7 +172,11 @@ class Flight:
                 self._clock_rate = self._clock_history.rate(wall, self.now)
                 if self.phase == "path":
                     self._note_clocks(float(np.max((self._last - self._base)[heard])))
-        self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._rate, np.inf)
+        # ages against the freshest vehicle's state, not the wall clock: a ground station not scheduled for a second
+        # (a busy machine) hears every vehicle late and loses none; one vehicle silent among others ages
+        freshest = float(np.max(self._heard[heard])) if heard.any() else wall
+        self.ages = np.where(np.isfinite(self._last), (freshest - self._heard) * self._rate, np.inf)
+        self.silent_s = wall - freshest  # nothing heard from any vehicle for this long (ground station's clock)
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
             self.log.lost.append(self.names[i])
@@ -251,6 +257,8 @@ class Flight:
         while not done():
             if self.now - start > timeout:
                 raise FlightAbort(f"{what}: not done within {timeout:g} s")
+            if self.silent_s > SILENCE_S:
+                raise FlightAbort(f"no vehicle heard for {SILENCE_S:g} s: the ground station's link is down")
             if self.phase not in ("abort", "end") and not self.alive.all():
                 raise FlightAbort(f"{', '.join(self.log.lost)} lost during {self.phase}")
             self._tick(each)
