@@ -47,9 +47,9 @@ def test_a_planning_command_does_load_what_it_uses():
 
 def test_the_names_the_command_line_shows_are_the_librarys():
     from thetaplan.formation import CRUISE_SPEED as library_speed
-    from thetaplan.optimizers import REGISTRY
+    from thetaplan.pipelines import pipeline_names
 
-    assert ALGORITHMS == tuple(REGISTRY), "update thetaplan/names.py with the registry"
+    assert ALGORITHMS == tuple(pipeline_names()), "update thetaplan/names.py with the registries"
     assert CRUISE_SPEED == library_speed == 5.0
 
 

@@ -36,9 +36,10 @@ from thetaplan.experiments import (
     Backend, Comparison, Experiment, RunRecord, RunSpec, finite_json, run_compare, run_one, run_seed,
 )
 from thetaplan.encoding import HALF_PI
-from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm
+from thetaplan.optimizers import DEFAULT_PIPELINE
 from thetaplan.optimizers.peers import require
 from thetaplan.optimizers.swarm import PAPER_THETA_PSO, PSOParams
+from thetaplan.pipelines import PIPELINES, get_pipeline
 from thetaplan.planner import PlannerSettings
 from thetaplan.site.schema import Scenario
 
@@ -61,6 +62,8 @@ SEARCH_SPACES: dict[str, dict[str, tuple[float, float]]] = {  # (low, high); an 
     "cma-es": {"sigma0": (0.02, 0.5)},
     "pyswarms": {"inertia": (0.4, 0.9), "cognitive": (0.5, 2.5), "social": (0.5, 2.5)},
 }
+SEARCH_SPACES.update({name: SEARCH_SPACES[p.optimizer] for name, p in PIPELINES.items()  # a seeded variant: X's
+                      if name not in SEARCH_SPACES and p.optimizer in SEARCH_SPACES})
 PUBLISHED_INIT = {"spso-paper": "uniform"}  # SPSO's code starts from uniform points in its spherical box
 TUNING_STREAM = 1  # tuning seeds come from SeedSequence([seed, TUNING_STREAM]); held-out ones from SeedSequence(seed)
 ECDF_TARGETS = tuple(10.0 ** np.linspace(-3, -1, 9))  # relative excess over the best known cost
@@ -83,7 +86,7 @@ class Protocol:
     def __post_init__(self) -> None:
         for name in self.algorithms:
             try:
-                get_algorithm(name)
+                get_pipeline(name)
             except InputError as exc:
                 raise InputError.for_argument("algorithms", exc.problem) from None
             if name not in SEARCH_SPACES:
@@ -157,7 +160,7 @@ def tune(scenarios: Sequence[Scenario], protocol: Protocol, backend: Backend,
             sampler = optuna.samplers.TPESampler(seed=protocol.seed + 1000 * s_index + a_index,
                                                  n_startup_trials=max(1, protocol.trials // 2))
             study = optuna.create_study(direction="minimize", sampler=sampler)
-            defaults = get_algorithm(name).params
+            defaults = get_pipeline(name).algorithm.params
             spaces[scenario.name, name] = SEARCH_SPACES[name]
             study.enqueue_trial(_start_point(SEARCH_SPACES[name], defaults))
             studies[scenario.name, name] = (scenario, study, defaults)

@@ -375,6 +375,9 @@ def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z
     return float(low), float(high)
 
 
+CRUISE_ALTITUDES = 3  # cruise altitudes :func:`seed_paths` tries per route: the band's floor, middle and ceiling
+
+
 @dataclass(frozen=True)
 class Corridors:
     """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
@@ -382,6 +385,7 @@ class Corridors:
     bound: LowerBound | None  # None: no bound computed, ``note`` says why
     seeds: list[np.ndarray]  # (v + 2, 3) each, shortest route first
     note: str = ""
+    evaluations: int = 0  # cost evaluations the stage made (each route at each tried cruise altitude)
 
 
 def find_corridors(problem, routes: int = 4) -> Corridors:
@@ -413,7 +417,8 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
                        graph.points[nodes] if nodes else np.zeros((0, 2)))
     if not nodes:
         return Corridors(bound, [])
-    return Corridors(bound, seed_paths(problem, graph, radii, distinct_routes(graph, routes)))
+    chosen = distinct_routes(graph, routes)
+    return Corridors(bound, seed_paths(problem, graph, radii, chosen), evaluations=CRUISE_ALTITUDES * len(chosen))
 
 
 def cruise_band(cost: PathCost) -> tuple[float, float]:
@@ -458,7 +463,7 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
             paths.append(np.column_stack([to_waypoints(merged, v), profile]))
     if not routes:
         return []
-    paths = np.array(paths).reshape(3, len(routes), v + 2, 3)  # at three altitudes
+    paths = np.array(paths).reshape(CRUISE_ALTITUDES, len(routes), v + 2, 3)
     paths[..., :2] = np.clip(paths[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
     return list(paths[np.argmin(fitness, axis=0), np.arange(paths.shape[1])])

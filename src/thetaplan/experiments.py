@@ -34,7 +34,7 @@ import numpy as np
 
 from thetaplan.atomic import write_atomic, write_text_atomic
 from thetaplan.errors import InputError, Interrupted, caused_by_interrupt
-from thetaplan.optimizers import get_algorithm
+from thetaplan.pipelines import get_pipeline
 from thetaplan.planner import PlannerSettings, plan, run_seed
 from thetaplan.plans import make_plan
 from thetaplan.report import (
@@ -86,7 +86,7 @@ class Experiment:
             raise InputError.for_argument("runs", f"must be in [1, {MAX_RUNS:,}] (got {runs})")
         for name in algorithms:
             try:
-                get_algorithm(name)
+                get_pipeline(name)
             except InputError as exc:
                 raise InputError.for_argument("algorithms", exc.problem) from None
         try:

@@ -6,10 +6,16 @@ CMA-ES polish and the polish's share of the iterations, ``polish_share``), and t
 optimised plan fails the certificate. Every registered algorithm is a pipeline of its own name (the optimiser alone);
 :func:`register_pipeline` adds composed ones (nevergrad's ``Chaining(...).set_name(..., register=True)``). The
 planner and the benchmarks run the registered pipeline itself.
+
+Every registered optimiser X that starts from the points it is given (``starts_from_population``) over the box
+encoding the corridor seeds are in has a seeded variant ``graph+X`` (:func:`register_seeded_variants`): the graph
+stage, then X with its registered hyper-parameters, so that a study separates the seeding from the optimiser
+(docs/benchmark.md). The graph stage's cost evaluations are part of each run's ``nfev``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
 
@@ -17,6 +23,7 @@ import numpy as np
 
 from thetaplan.corridors import Corridors
 from thetaplan.encoding import nodes_to_particles
+from thetaplan.errors import InputError
 from thetaplan.optimizers import REGISTRY, Algorithm, OptimizeResult, get_algorithm
 from thetaplan.problem import PathProblem
 
@@ -68,7 +75,10 @@ class Pipeline:
         if self.seeds is not None and corridors is not None:
             self.seeds.apply(population, corridors, problem, rng)
         optimizer = self.algorithm.create(problem.lower, problem.upper, population, rng, settings.params)
-        return optimizer.run(problem, settings.iterations, callback=callback)
+        result = optimizer.run(problem, settings.iterations, callback=callback)
+        if self.seeds is None or corridors is None:
+            return result
+        return dataclasses.replace(result, nfev=result.nfev + corridors.evaluations)  # the graph stage's J too
 
 
 PIPELINES: dict[str, Pipeline] = {}
@@ -84,13 +94,39 @@ def register_pipeline(pipeline: Pipeline) -> Pipeline:
     return pipeline
 
 
+def pipeline_names() -> list[str]:
+    """Every name ``--algorithm`` takes: the registered optimisers, then the composed pipelines, in registration
+    order."""
+    return [*REGISTRY, *(name for name in PIPELINES if name not in REGISTRY)]
+
+
 def get_pipeline(name: str) -> Pipeline:
     """The pipeline called ``name``: a registered one, else the registered optimiser of that name alone;
     :class:`InputError` naming the known algorithms otherwise."""
     if name in PIPELINES:
         return PIPELINES[name]
-    return Pipeline(name, get_algorithm(name).name)
+    try:
+        return Pipeline(name, get_algorithm(name).name)
+    except InputError:
+        raise InputError(None, "algorithm", f"unknown algorithm {name!r} (known: {', '.join(pipeline_names())})") \
+            from None
+
+
+def seedable(algorithm: Algorithm) -> bool:
+    """Whether the graph stage can seed ``algorithm``: its points are the box's (the seeds' encoding) and its
+    optimiser starts from the given population."""
+    return algorithm.encoding == "box" and algorithm.optimizer.starts_from_population
+
+
+def register_seeded_variants(seeds: CorridorSeeds = CorridorSeeds()) -> list[Pipeline]:
+    """``graph+X`` for every :func:`seedable` registered X that is no pipeline itself and whose variant's name is
+    not taken (``graph+theta-pso+cma-polish`` is the default, a finer polish): ``seeds``, then X."""
+    taken = {*REGISTRY, *PIPELINES}
+    return [register_pipeline(Pipeline(f"graph+{name}", name, seeds=seeds))
+            for name, algorithm in list(REGISTRY.items())
+            if seedable(algorithm) and name not in PIPELINES and f"graph+{name}" not in taken]
 
 
 DEFAULT = "graph+theta-pso+cma-polish"
 register_pipeline(Pipeline(DEFAULT, DEFAULT, seeds=CorridorSeeds(), fallback=True))
+register_seeded_variants()

@@ -18,7 +18,6 @@ from thetaplan import plans
 from thetaplan.corridors import Corridors, find_corridors
 from thetaplan.cost import DEFAULT_SUBDIVISIONS
 from thetaplan.errors import InputError
-from thetaplan.optimizers import get_algorithm
 from thetaplan.pipelines import get_pipeline
 from thetaplan.mission import MissionSpec
 from thetaplan.plans import Plan, finite_or_none, make_plan, with_certified_missions
@@ -69,7 +68,7 @@ class PlannerSettings:
         raw_params = section.pop("params", None)
         values = {**section, **{k: v for k, v in overrides.items() if v is not None}}
         settings = dataclasses.replace(cls(), **values)
-        algorithm = get_algorithm(settings.algorithm)
+        algorithm = get_pipeline(settings.algorithm).algorithm
         if not isinstance(settings.params, type(algorithm.params)):
             settings = dataclasses.replace(settings, params=algorithm.make_params(raw_params))
         given = "particles" if overrides.get("particles") is not None else "planner.particles"
@@ -81,7 +80,7 @@ def _check_section(planner: PlannerSection) -> None:
     """A scenario's ``planner`` section names a registered algorithm, only parameters it has, and a population
     it can run with."""
     try:
-        algorithm = get_algorithm(PlannerSettings.algorithm if planner.algorithm is None else planner.algorithm)
+        algorithm = get_pipeline(PlannerSettings.algorithm if planner.algorithm is None else planner.algorithm).algorithm
         params = algorithm.make_params(planner.params)
         if planner.particles is not None:
             algorithm.check_population(planner.particles, params, field="planner.particles")
@@ -100,7 +99,7 @@ def parse_planner_options(values: dict[str, Any]) -> PlannerSection:
         raise InputError.for_argument(field, problem) from None
     if section.algorithm is not None:
         try:
-            get_algorithm(section.algorithm)
+            get_pipeline(section.algorithm)
         except InputError as exc:
             raise InputError.for_argument("algorithm", exc.problem) from None
     return section
@@ -109,7 +108,7 @@ def parse_planner_options(values: dict[str, Any]) -> PlannerSection:
 def build_problem(scenario: Scenario, settings: PlannerSettings) -> PathProblem:
     """The optimiser's view of ``scenario`` under ``settings``, in the encoding its algorithm needs."""
     cost = make_cost(scenario, settings)
-    encoding = get_algorithm(settings.algorithm).encoding
+    encoding = get_pipeline(settings.algorithm).algorithm.encoding
     common = dict(init=settings.init, constraint=settings.constraint)
     if encoding == "box":
         return PathProblem(scenario, cost, settings.waypoints, **common)

@@ -63,6 +63,7 @@ class Optimizer(ABC):
 
     Params: ClassVar[type]
     speculative: ClassVar[bool] = False  # ask may return more points than tell takes (tell returns how many it took)
+    starts_from_population: ClassVar[bool] = True  # the initial points are its first ones (False: only their spread)
 
     def __init__(
         self,

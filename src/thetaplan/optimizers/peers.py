@@ -231,6 +231,7 @@ class CMAES(Optimizer):
     """pycma's CMA-ES in box-normalised coordinates, λ = the population size, native ask/tell."""
 
     Params = CMAESParams
+    starts_from_population = False  # its mean and σ0 only: seeded rows would just move the mean
 
     @classmethod
     def min_population(cls, params) -> int:
