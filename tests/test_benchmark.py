@@ -8,13 +8,13 @@ import pytest
 from typer.testing import CliRunner
 
 from thetaplan.benchmark import (
-    SEARCH_SPACES, Protocol, ecdf_points, held_out_seeds, hitting_evaluations, like_for_like_settings,
-    run_benchmark, tuning_seeds,
+    SEARCH_SPACES, Protocol, ecdf_points, held_out_seeds, hitting_evaluations, like_for_like_settings, omnibus,
+    run_benchmark, share_interval, tuning_seeds,
 )
 from thetaplan.cli import app
 from thetaplan.errors import InputError
 from thetaplan.experiments import Experiment, InProcess
-from thetaplan.optimizers import REGISTRY
+from thetaplan.pipelines import get_pipeline, pipeline_names
 from thetaplan.report import without_timings
 
 pytest.importorskip("optuna", reason="the benchmark needs the bench extra")
@@ -25,11 +25,12 @@ runner = CliRunner()
 
 def test_every_registered_algorithm_has_a_search_space_of_its_own_parameters():
     for name, space in SEARCH_SPACES.items():
-        params = REGISTRY[name].params
+        params = get_pipeline(name).algorithm.params
         assert set(space) <= set(vars(params)), name
         for key, (low, high) in space.items():
             assert low < high and isinstance(getattr(params, key), (int, float))
-    assert set(REGISTRY) <= set(SEARCH_SPACES)
+    assert set(pipeline_names()) <= set(SEARCH_SPACES)
+    assert SEARCH_SPACES["graph+ga"] == SEARCH_SPACES["ga"], "a seeded variant is tuned as its optimiser"
 
 
 def test_protocol_refuses_what_it_cannot_run():
@@ -85,7 +86,7 @@ def test_tiny_benchmark_end_to_end_and_resume(bridge, tmp_path):
         assert len(t["trials"]) == 2 and t["value"] <= t["default_value"], "the defaults are the first trial"
     assert {r.algorithm for r in result.comparisons["bridge"].records} == set(TINY.algorithms)
     stats = result.stats["all scenarios"]
-    assert stats["friedman"]["test"] == "friedman" and 0 <= stats["friedman"]["p"] <= 1
+    assert stats["omnibus"]["test"] == "friedman" and 0 <= stats["omnibus"]["p"] <= 1
     assert [t["b"] for t in stats["holm"]] == ["qpso", "theta-pso-paper"]
     assert all(t["p_holm"] >= t["p"] for t in stats["holm"]), "Holm only raises p-values"
     first = json.loads((tmp_path / "benchmark.json").read_text())
@@ -112,3 +113,27 @@ def test_cli_on_a_dask_tcp_scheduler_gives_the_in_process_result(bridge, tmp_pat
 def test_cli_bad_setting_is_one_line():
     result = runner.invoke(app, ["benchmark", "--set", "colour=red", "--out", "/tmp/never-written"])
     assert result.exit_code == 2 and result.stderr.count("\n") == 1 and "--set: expected KEY=VALUE" in result.stderr
+
+
+def test_two_algorithms_get_the_unpaired_test_with_its_reason():
+    """Hand-worked: 3 runs each, every run of a below every run of b: U = 0, exact two-sided p = 2 / C(6, 3) = 0.1;
+    pooled ranks 1-3 and 4-6. autorank's paired Wilcoxon would have paired run i of a with run i of b."""
+    import pandas as pd
+
+    result = omnibus(pd.DataFrame({"a": [1.0, 3.0, 2.0], "b": [6.0, 4.0, 5.0]}))
+    assert result["test"] == "mann-whitney-u" and "unpaired" in result["why"] and result["cd"] is None
+    assert result["p"] == pytest.approx(0.1)
+    assert result["mean_ranks"] == {"a": 2.0, "b": 5.0}
+    middle = omnibus(pd.DataFrame({"a": [1.0, 4.0], "b": [2.0, 3.0]}))
+    assert middle["p"] == pytest.approx(1.0), "ranks of a: 1, 4, U = 2 = n1 n2 / 2: the most central value"
+
+
+def test_mode_share_interval_is_clopper_pearson():
+    """0 of 10: the exact upper limit solves (1 - p)^10 = 0.025, p = 1 - 0.025^(1/10) = 0.30850; k and n - k give
+    mirrored intervals; the issue's 18/30 good-mode share: its interval holds 0.6 and is wide (about 0.41-0.77)."""
+    assert share_interval(0, 10) == (0.0, pytest.approx(1 - 0.025 ** 0.1))
+    low, high = share_interval(18, 30)
+    mirrored = share_interval(12, 30)
+    assert (low, high) == (pytest.approx(1 - mirrored[1]), pytest.approx(1 - mirrored[0]))
+    assert 0.40 < low < 0.42 and 0.76 < high < 0.78
+    assert share_interval(0, 0) == (0.0, 1.0)

@@ -8,8 +8,10 @@
 2. **Held-out runs.** Per scenario, a compare (:mod:`thetaplan.experiments`: its seeds, workers, Dask and resume) of
    ``runs`` seeds per algorithm with the tuned hyper-parameters, at the same budget (particles × iterations).
 3. **Results.** Cost-vs-evaluations curves (median and IQR, log axes), runtime ECDFs to cost targets (COCO style:
-   the share of (run, target) pairs reached within a number of evaluations), a final-cost table, a Friedman test
-   with a Nemenyi critical difference (autorank, its diagram too) and two-sided Mann–Whitney U tests of the first
+   the share of (run, target) pairs reached within a number of evaluations), a final-cost table with the share of
+   runs within 1 % of the best known and its Clopper–Pearson interval (the mode share of a bimodal result), a
+   Friedman test with a Nemenyi critical difference (autorank, its diagram too; with two algorithms, whose runs are
+   unpaired, a Mann–Whitney U test instead: :func:`omnibus`) and two-sided Mann–Whitney U tests of the first
    algorithm against each other one, Holm-corrected (scipy, statsmodels).
 
 The "like-for-like" experiment (:func:`like_for_like`) is apart: θ-PSO and PSO as in the paper, at the paper's
@@ -43,7 +45,7 @@ from thetaplan.pipelines import PIPELINES, get_pipeline
 from thetaplan.planner import PlannerSettings
 from thetaplan.site.schema import Scenario
 
-BENCHMARK_FORMAT = "thetaplan-benchmark/1"
+BENCHMARK_FORMAT = "thetaplan-benchmark/2"  # 2: statistics[scope]["omnibus"] (was "friedman"), its "why"
 DEFAULT_PLANNER = "graph+theta-pso+cma-polish"  # the planner's default (thetaplan.planner.PlannerSettings)
 DEFAULT_ALGORITHMS = (DEFAULT_PLANNER, DEFAULT_PIPELINE, "theta-pso-paper", "pso", "spso-paper", "spso", "qpso", "ga",
                       "abc", "de", "cma-es")
@@ -213,14 +215,16 @@ def ecdf_points(records: Iterable[RunRecord], best: float, particles: int) -> np
 
 
 def final_table(by_scenario: dict[str, Comparison]) -> list[dict[str, Any]]:
-    """One row per scenario and algorithm: the summary's cost statistics and feasible runs."""
+    """One row per scenario and algorithm: the summary's cost statistics, feasible runs, and the share of runs within
+    1 % of the best known (the good mode where results are bimodal) with its 95 % Clopper–Pearson interval."""
     rows = []
     for scenario, comparison in by_scenario.items():
         for name, a in comparison.summary["algorithms"].items():
             c = a["cost"]
             rows.append({"scenario": scenario, "algorithm": name, "median": c["median"], "q1": c["q1"], "q3": c["q3"],
                          "min": c["min"], "max": c["max"], "feasible": a["feasible"], "runs": a["runs"],
-                         "reached_1pc": a["iterations_to_best"]["reached"]})
+                         "reached_1pc": a["iterations_to_best"]["reached"],
+                         "reached_1pc_ci": share_interval(a["iterations_to_best"]["reached"], a["runs"])})
     return rows
 
 
@@ -238,16 +242,49 @@ def cost_frame(comparisons: Iterable[Comparison]) -> Any:
     return pd.concat(frames)
 
 
+def omnibus(frame: Any) -> dict[str, Any]:
+    """The test over every algorithm (column) of ``frame``, with ``why`` it is the one that ran: with three or more,
+    autorank's non-parametric path (:func:`friedman`); with two, :func:`mann_whitney`, since the algorithms' runs
+    come from independent seeds and are not pairs (autorank would run a paired Wilcoxon signed-rank test)."""
+    return mann_whitney(frame) if frame.shape[1] == 2 else friedman(frame)
+
+
 def friedman(frame: Any) -> dict[str, Any]:
-    """autorank's non-parametric path: Friedman test, Nemenyi critical difference, mean ranks (best: lowest cost);
-    with two algorithms autorank's paired Wilcoxon signed-rank test instead."""
+    """autorank's non-parametric path: Friedman test, Nemenyi critical difference, mean ranks (best: lowest cost)
+    within each (scenario, run index) block."""
     autorank = require("autorank", "benchmark")
     with contextlib.redirect_stdout(io.StringIO()):  # autorank prints its choice of test
         result = autorank.autorank(frame.clip(upper=1e300), alpha=0.05, verbose=False, order="ascending",
                                    force_mode="nonparametric")
     ranks = result.rankdf["meanrank"].to_dict()
     return {"test": result.omnibus, "p": float(result.pvalue), "cd": _float_or_none(result.cd),
-            "mean_ranks": {k: float(v) for k, v in ranks.items()}, "result": result}
+            "mean_ranks": {k: float(v) for k, v in ranks.items()}, "result": result,
+            "why": f"{frame.shape[1]} algorithms: Friedman's rank test over the (scenario, run index) blocks, "
+                   "Nemenyi's critical difference"}
+
+
+def mann_whitney(frame: Any) -> dict[str, Any]:
+    """Two-sided Mann–Whitney U of the two columns of ``frame`` as independent samples (scipy); ``mean_ranks``:
+    each column's mean rank in the pooled sample (1 = lowest cost), no critical difference."""
+    from scipy.stats import mannwhitneyu, rankdata
+
+    a, b = (frame[c].dropna().clip(upper=1e300).to_numpy() for c in frame.columns)
+    ranks = rankdata(np.concatenate([a, b]))
+    return {"test": "mann-whitney-u", "p": float(mannwhitneyu(a, b, alternative="two-sided").pvalue), "cd": None,
+            "mean_ranks": {frame.columns[0]: float(ranks[: len(a)].mean()), frame.columns[1]: float(ranks[len(a):].mean())},
+            "why": "2 algorithms whose runs have independent seeds (unpaired): two-sided Mann–Whitney U, not "
+                   "autorank's paired Wilcoxon signed-rank test"}
+
+
+def share_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Clopper–Pearson (exact binomial) interval of the share ``k``/``n`` (scipy), e.g. of the runs in the
+    good mode of a bimodal result; (0, 1) for no runs."""
+    from scipy.stats import binomtest
+
+    if n == 0:
+        return 0.0, 1.0
+    ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="exact")
+    return float(ci.low), float(ci.high)
 
 
 def _float_or_none(value: Any) -> float | None:
@@ -366,17 +403,19 @@ def report_markdown(protocol: Protocol, tuning: dict[str, Any], rows: list[dict[
             params = ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else f"{k} = {v}" for k, v in t["params"].items())
             lines.append(f"| {scenario} | {name} | {_g(t['default_value'])} | {_g(t['value'])} | {params} |")
     lines += ["", "## Final cost on the held-out seeds", "",
-              "| Scenario | Algorithm | Median | IQR | Min | Max | Collision-free | Within 1 % of best |",
+              "| Scenario | Algorithm | Median | IQR | Min | Max | Collision-free | Within 1 % of best (95 % CI) |",
               "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['scenario']} | {r['algorithm']} | {r['median']:.2f} | {r['q1']:.2f}–{r['q3']:.2f} | "
-                     f"{r['min']:.2f} | {r['max']:.2f} | {r['feasible']}/{r['runs']} | {r['reached_1pc']}/{r['runs']} |")
+                     f"{r['min']:.2f} | {r['max']:.2f} | {r['feasible']}/{r['runs']} | {r['reached_1pc']}/{r['runs']} "
+                     f"({r['reached_1pc_ci'][0]:.2f}–{r['reached_1pc_ci'][1]:.2f}) |")
     lines += ["", "## Statistics", ""]
     for scope, s in stats.items():
-        f = s["friedman"]
+        f = s["omnibus"]
         ranks = ", ".join(f"{k} {v:.2f}" for k, v in sorted(f["mean_ranks"].items(), key=lambda kv: kv[1]))
-        lines += [f"### {scope}", "", f"{f['test']}: p = {f['p']:.3g}; Nemenyi critical difference "
-                  f"{_g(f['cd'])} ranks; mean ranks (1 = lowest cost): {ranks}.", "",
+        cd = "" if f["cd"] is None else f"Nemenyi critical difference {_g(f['cd'])} ranks; "
+        lines += [f"### {scope}", "", f"{f['test']} ({f['why']}): p = {f['p']:.3g}; {cd}"
+                  f"mean ranks (1 = lowest cost): {ranks}.", "",
                   f"Two-sided Mann–Whitney U, {protocol.algorithms[0]} against each, Holm-corrected:", "",
                   "| Against | Median (first) | Median (other) | p | p (Holm) | Different at 5 % |",
                   "|---|---:|---:|---:|---:|---|"]
@@ -443,16 +482,16 @@ def _analyse(protocol: Protocol, tuning: dict[str, Any], comparisons: dict[str, 
     stats = {}
     for scope, group in scopes.items():
         frame = cost_frame(group)
-        stats[scope] = {"friedman": friedman(frame), "holm": holm_against(frame, reference)}
+        stats[scope] = {"omnibus": omnibus(frame), "holm": holm_against(frame, reference)}
     rows = final_table(comparisons)
     written = [
         write_atomic(out / "curves.png", lambda tmp: curves_figure(comparisons, protocol, tmp)),
         write_atomic(out / "ecdf.png", lambda tmp: ecdf_figure(comparisons, protocol, tmp)),
     ]
-    overall = stats["all scenarios"]["friedman"]
-    if overall["test"] == "friedman":  # with two algorithms autorank runs a Wilcoxon test and draws no diagram
+    overall = stats["all scenarios"]["omnibus"]
+    if overall["test"] == "friedman":  # a critical-difference diagram needs Friedman's ranks
         written.append(write_atomic(out / "cd.png", lambda tmp: cd_figure(overall["result"], tmp)))
-    plain = {scope: {"friedman": {k: v for k, v in s["friedman"].items() if k != "result"}, "holm": s["holm"]}
+    plain = {scope: {"omnibus": {k: v for k, v in s["omnibus"].items() if k != "result"}, "holm": s["holm"]}
              for scope, s in stats.items()}
     written += [
         write_text_atomic(out / "benchmark.md", report_markdown(protocol, tuning, rows, plain)),

@@ -846,9 +846,10 @@ def benchmark(
         if like_for_like:
             bench.like_for_like(bench.load_scenarios([])[0], out / "like-for-like", lambda: make_backend(workers, dask),
                                 runs=runs, seed=seed)
-    overall = result.stats["all scenarios"]["friedman"]
+    overall = result.stats["all scenarios"]["omnibus"]
     ranks = ", ".join(f"{k} {v:.2f}" for k, v in sorted(overall["mean_ranks"].items(), key=lambda kv: kv[1]))
-    console.print(f"Friedman p = {overall['p']:.3g}; mean ranks (1 = lowest cost): {ranks}", highlight=False)
+    console.print(f"{overall['test']} p = {overall['p']:.3g} ({overall['why']}); mean ranks (1 = lowest cost): {ranks}",
+                  highlight=False)
     console.print(f"wall time {time.perf_counter() - t0:.1f} s; written:", highlight=False)
     _print_paths(result.written)
 
