@@ -106,3 +106,13 @@ def test_spherical_problem_over_terrain_keeps_nodes_in_the_band_above_the_ground
     paths = problem.nodes(problem.initial_population(np.random.default_rng(1), 5))
     np.testing.assert_allclose(problem.nodes(problem.frame.to_particles(paths)), paths, atol=1e-9,
                                err_msg="decoded (clipped) paths are a fixed point of encode → decode")
+
+
+def test_r_max_on_terrain_is_spsos_from_the_heights_above_ground():
+    """SPSO's code: r_max = 2‖target − start‖ / v with both ends 150 m above the ground on Christmas Island, so
+    Δz = 0: 2·hypot(600, 700) / 10 = 184.3909 (absolute altitudes, 366.9 m at the start, would give 184.67)."""
+    from thetaplan.site.load import embedded_scenario_path, load_scenario
+
+    site = load_scenario(embedded_scenario_path("christmas-island-spso"))
+    problem = build_problem(site, PlannerSettings.resolve(site, algorithm="spso-paper"))
+    assert problem.upper[0] == pytest.approx(2 * math.hypot(600, 700) / 10, rel=1e-12)

@@ -49,10 +49,16 @@ class SphericalFrame:
         d = self.target - self.start
         return float(np.arctan2(d[1], d[0]))
 
+    def relative_span(self) -> np.ndarray:
+        """target − start ``(3,)`` with each end's z above the ground beneath it, as SPSO's code gives them (its
+        r_max = 2‖target − start‖ / v is 184.39 on Christmas Island; absolute altitudes would give 184.67)."""
+        heights = [float(p[2] - self.ground(p[:2])) for p in (self.start, self.target)]
+        return np.array([*(self.target[:2] - self.start[:2]), heights[1] - heights[0]])
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper corner ``(3v,)`` of the particles' box, in the layout r..., ψ..., φ..."""
         v, phi0 = self.nodes, self.azimuth0
-        r_max = 2.0 * float(np.linalg.norm(self.target - self.start)) / v
+        r_max = 2.0 * float(np.linalg.norm(self.relative_span())) / v
         lower = np.repeat([0.0, -QUARTER_PI, phi0 - QUARTER_PI], v)
         upper = np.repeat([r_max, QUARTER_PI, phi0 + QUARTER_PI], v)
         return lower, upper
