@@ -16,7 +16,7 @@ def test_plan_writes_the_plan_file(tmp_path):
     data = json.loads(out.read_text())
     assert PLAN_KEYS <= data.keys()
     assert r.exit_code == (0 if data["feasible"] else 3), r.output
-    assert data["scenario"] == "bridge" and data["evaluations"] == 400
+    assert data["scenario"] == "bridge" and data["evaluations"] == 400 + 9  # with the graph stage's 3 × 3
     assert [u["name"] for u in data["uavs"]] == ["uav1", "uav2", "uav3"]
     assert all(len(u["path"]) == len(data["centroid"]) for u in data["uavs"])
     assert "cost J" in r.output and "feasible" in r.output and "lower bound" in r.output
