@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from thetaplan.autopilot.oracle import (AIRBORNE, Flown, OracleSettings, Track, compare, fly_missions, model_arrivals,
-                                        model_leaving)
+                                        model_leaving, path_items, read_parm)
 from thetaplan.export import ExportOptions
 from thetaplan.export.mission import plan_missions
 from thetaplan.site.geodesy import LocalFrame
+from thetaplan.separation import positions_at
 from thetaplan.site.validity import segment_clearances
-from sitl_support import needs_sitl
+from sitl_support import needs_sitl, one_worker
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from sitl_oracle import recorded_plan  # noqa: E402
@@ -29,7 +30,8 @@ def model_track(model, delay: float = 0.0, hz: float = 20.0) -> Track:
     p = np.stack([np.interp(t - delay, times, points[:, i]) for i in range(3)], axis=1)
     arrivals = model_arrivals(model)
     reached = {seq: t0 + delay for seq, t0 in arrivals.items()}
-    events = [(model_leaving(model, seq) + delay, "current", seq + 1) for seq in arrivals]
+    seqs = sorted(arrivals)
+    events = [(model_leaving(model, a) + delay, "current", b) for a, b in zip(seqs, seqs[1:])]
     return Track(model.name, t, p, p[:, 2] - model.home[2], reached, events)
 
 
@@ -45,9 +47,16 @@ def test_the_model_flown_exactly_matches_itself():
     certificate = BRIDGE.with_mission(flown.options).mission_certificate
     assert result.separation == pytest.approx(result.model_separation, abs=1e-9)
     assert result.separation == pytest.approx(certificate.separation.distance, abs=1e-9)
-    assert result.clearance == pytest.approx(certificate.clearance, abs=0.02)  # sampled at 20 Hz of the 5 m/s legs
+    assert result.separation <= result.airborne_separation  # 3.00 m also in the air: a rigid formation
+    assert result.airborne_separation == pytest.approx(3.0, abs=0.01)
+    need = BRIDGE.scenario.formation.uav_radius
+    legs = [segment_clearances(np.array([g.start for g in m.legs]), np.array([g.end for g in m.legs]), BRIDGE.scenario,
+                               inflate=need).min() for m in flown.models]
+    assert result.clearance == pytest.approx(min(legs), abs=0.02)  # the legs sampled at 20 Hz
+    assert result.clearance >= certificate.clearance - 1e-9  # the legs (the swept corners are certified apart)
     assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
-    for u in result.uavs:
+    for u, path in zip(result.uavs, BRIDGE.paths):
+        assert path[:, 2].min() <= u.height < path[:, 2].min() + 0.05  # lowest node, on flat ground, sampled
         assert u.deviation_max == pytest.approx(0, abs=1e-9)
         assert u.liftoff_delay == pytest.approx(AIRBORNE / 2.5, abs=0.05)  # crosses 0.1 m climbing at 2.5 m/s
         assert u.duration == pytest.approx(u.model_duration, abs=0.05)  # the same rule, at 20 Hz and at 100 Hz
@@ -56,13 +65,15 @@ def test_the_model_flown_exactly_matches_itself():
 
 
 def test_a_late_uav_shows_as_formation_error_of_two_thirds_of_its_lag():
-    """uav1 0.2 s late at speed v: 0.2 v behind, so 2/3 of it from its place relative to the centroid of three (the
-    others 1/3) on every straight stretch of the cruise; the largest v is 3D, on the climb to the target."""
+    """uav1 0.2 s late: where it is, it should have been 0.2 s earlier, d(t) = |q1(t) - q1(t - 0.2)| behind; relative
+    to the centroid of three that is 2/3 d(t) (the others 1/3 d(t)); at up to 5 m/s d is up to about 1 m."""
     flown = flown_model((0.2, 0.0, 0.0))
-    v = max(np.linalg.norm(leg.end - leg.start) / leg.duration for leg in flown.models[0].legs if leg.kind == "path")
-    assert v == pytest.approx(5.12, abs=0.01)  # 5 m/s horizontally
     result = compare(flown)
-    assert result.formation_max == pytest.approx(2 / 3 * v * 0.2, abs=0.005)
+    t = np.arange(result.cruise[0], result.cruise[1], 0.1)  # the formation error's samples
+    lag = np.linalg.norm(positions_at(*flown.models[0].trajectory(), t)
+                         - positions_at(*flown.models[0].trajectory(), t - 0.2), axis=1)
+    assert 0.9 < lag.max() < 1.1  # 5 m/s horizontally, a little more along a climb
+    assert result.formation_max == pytest.approx(2 / 3 * lag.max(), abs=0.005)
     assert 1 / 3 * SPEED * 0.2 < result.formation_rms < result.formation_max
     assert result.uavs[0].worst_arrival < 0.06  # its own clock starts at its lift-off: on time
 
@@ -71,25 +82,43 @@ def test_flown_clearance_uses_the_certificate_geometry():
     flown = flown_model()
     track = flown.tracks[1]
     need = BRIDGE.scenario.formation.uav_radius
-    direct = segment_clearances(track.p[:-1], track.p[1:], BRIDGE.scenario, inflate=need).min()
-    assert compare(flown).uavs[1].clearance == direct
+    direct = segment_clearances(track.p[:-1], track.p[1:], BRIDGE.scenario, inflate=need).min(axis=0)
+    report = compare(flown).uavs[1]
+    assert report.obstacle_clearances.shape == (len(BRIDGE.scenario.obstacles),)
+    assert np.array_equal(report.obstacle_clearances, direct) and report.clearance == direct.min()
 
 
 SITES = [("bridge", "reverse"), ("wall", "land"), ("forest", "land")]
 
 
 @needs_sitl
+@one_worker
 @pytest.mark.parametrize("site, end", SITES)
 def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     """Every UAV of the site on its own SITL: flown clearance and closest approach at least what was certified,
-    telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the modelled legs."""
+    telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the modelled legs, no breach
+    of the exported geofence; the firmware timing model's duration within 5 % and its arrival times on the path
+    (after the first node, to the target) within 1 s. Not asserted, because they do not hold (docs/simulation.md):
+    arrivals at the first node and after the reversal at the target, and the formation error in cruise."""
     plan = recorded_plan(site)
     flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=5))
     result = compare(flown)
     assert result.clearance >= result.required_clearance, result
     assert result.separation >= result.required_separation, result
+    assert result.airborne_separation >= result.required_separation, result
     for u in result.uavs:
         assert u.rate_hz >= 10
         assert len(u.arrival_errors) == len(model_arrivals(flown.models[0]))
         assert u.deviation_max < 2.0  # corners cut within WPNAV_RADIUS (2 m)
         assert np.isfinite(u.duration)
+        assert u.fence_breaches == 0  # its exported geofence, enforced by the autopilot (report only)
+    for u, model, path in zip(result.uavs, flown.models, plan.paths):
+        assert abs(u.duration_error) <= 0.05, (u.name, u.duration, u.model_duration)
+        first, target = path_items(model, path)
+        outbound = {seq: e for seq, e in u.arrival_errors.items() if first < seq <= target}
+        assert len(outbound) == len(path) - 1 and max(map(abs, outbound.values())) <= 1.0, (u.name, outbound)
+
+
+def test_parm_files_read_as_names_and_values():
+    text = "# thetaplan: parameters\nWPNAV_SPEED 500\nRTL_ALT,1500 # cm\n\nLAND_SPEED\t50\n"
+    assert read_parm(text) == {"WPNAV_SPEED": 500.0, "RTL_ALT": 1500.0, "LAND_SPEED": 50.0}
