@@ -7,12 +7,13 @@ import time
 
 import numpy as np
 
+from thetaplan.export.base import ExportOptions
+from thetaplan.export.qgcplan import firmware_note
 from thetaplan.fly.vehicle import State, local_from_ned, ned_from_local
 
-DEFAULT_PARAMS = {"RTL_ALT": 1500, "RTL_CLIMB_MIN": 0, "RTL_CONE_SLOPE": 3, "RTL_SPEED": 0, "WPNAV_SPEED_UP": 250,
-                  "WPNAV_SPEED_DN": 150, "LAND_SPEED": 50, "WPNAV_SPEED": 1000, "WPNAV_RADIUS": 200,
-                  "FENCE_ENABLE": 0, "FENCE_TYPE": 7, "FENCE_ACTION": 1, "FENCE_ALT_MAX": 100, "FS_GCS_ENABLE": 0,
-                  "FS_GCS_TIMEOUT": 5}
+# ArduCopter's defaults: those the certificate assumes (as export notes them), the fence and GCS failsafe off
+DEFAULT_PARAMS = {**firmware_note(ExportOptions())["parameters"], "FENCE_ENABLE": 0, "FENCE_TYPE": 7,
+                  "FENCE_ACTION": 1, "FENCE_ALT_MAX": 100, "FS_GCS_ENABLE": 0, "FS_GCS_TIMEOUT": 5}
 
 
 class FakeVehicle:

@@ -49,7 +49,7 @@ def required_parameters(plan: Plan, options: ExportOptions) -> list[Requirement]
     reqs = [Requirement(name, float(value), "mission certificate") for name, value in note.items()]
     homes = plan.scenario.ground_height(plan.paths[:, 0, :2])  # the ground under each start: the vehicles' homes
     top = float(plan.scenario.bounds.upper[2] - max(homes))  # FENCE_ALT_MAX is above home
-    reqs += [
+    more = [
         Requirement("WPNAV_SPEED", round(options.speed * 100), "mission speed (limit)", "at_least"),
         Requirement("WPNAV_RADIUS", WPNAV_RADIUS_CM, "mission certificate (corners)"),
         Requirement("FENCE_ENABLE", 1, "geofence"),
@@ -59,4 +59,4 @@ def required_parameters(plan: Plan, options: ExportOptions) -> list[Requirement]
         Requirement("FS_GCS_ENABLE", FS_GCS_SMART_RTL_OR_LAND, "ground station lost: SmartRTL or land"),
         Requirement("FS_GCS_TIMEOUT", FS_GCS_TIMEOUT_S, "ground station lost after"),
     ]
-    return reqs
+    return reqs + [r for r in more if r.name not in note]  # the certificate's own value first

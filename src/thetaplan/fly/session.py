@@ -27,7 +27,6 @@ from thetaplan.site.validity import segment_clearances
 CMD_DO_CHANGE_SPEED = 178
 SILENCE_S = 10.0  # s of the ground station's clock without a state from any vehicle: its own link is down
 MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
-FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node (mission.mission_items)
 
 
 @dataclass(frozen=True)
@@ -86,9 +85,18 @@ class FlightLog:
         self.events.append((t, text))
 
 
-def end_item(path_nodes: int) -> int:
-    """The first item of the certified end in thetaplan's mission for a path of ``path_nodes`` nodes."""
-    return FIRST_PATH_ITEM + path_nodes
+def _waypoint_items(end: str, path_nodes: int) -> list[int]:
+    """The item numbers of the NAV_WAYPOINTs of thetaplan's mission (``mission.mission_items``, home is 0): the path's
+    nodes 0..L-1 first, then (``reverse``) the retrace of nodes L-2..0."""
+    from thetaplan.mission import CMD_NAV_WAYPOINT, mission_items
+
+    items = mission_items(np.zeros((path_nodes, 3)), 1.0, 0.0, end)
+    return [it.seq for it in items if it.command == CMD_NAV_WAYPOINT]
+
+
+def end_item(path_nodes: int, end: str = "reverse") -> int:
+    """The first item of the certified end: the one after the target's waypoint."""
+    return _waypoint_items(end, path_nodes)[path_nodes - 1] + 1
 
 
 def abort_item(end: str, path_nodes: int, passed: int) -> int:
@@ -97,10 +105,10 @@ def abort_item(end: str, path_nodes: int, passed: int) -> int:
     ``reverse``: the retrace item of node ``passed`` (back along the leg it is on, then the certified way home);
     ``land`` and ``rtl`` certify no way back: on along the certified path to the next node, then the certified end.
     """
-    last = path_nodes - 1
+    seqs, last = _waypoint_items(end, path_nodes), path_nodes - 1
     if end == "reverse":
-        return end_item(path_nodes) + (last - 1 - min(passed, last - 1))
-    return FIRST_PATH_ITEM + passed + 1 if passed < last else end_item(path_nodes)
+        return seqs[path_nodes + (last - 1 - min(passed, last - 1))]
+    return seqs[passed + 1] if passed < last else end_item(path_nodes, end)
 
 
 class ClockRate:
@@ -408,7 +416,7 @@ def run_flight(flight: Flight) -> FlightLog:
         except KeyboardInterrupt:
             raise FlightAbort("Ctrl-C") from None
         try:
-            flight.finish(lambda i: end_item(nodes), "end")
+            flight.finish(lambda i: end_item(nodes, end), "end")
             log.outcome = "completed"
         except KeyboardInterrupt:
             log.event(flight.now, "Ctrl-C during the end: the vehicles fly their certified end on their own")
