@@ -108,6 +108,9 @@ def test_cli_on_a_dask_tcp_scheduler_gives_the_in_process_result(bridge, tmp_pat
     assert remote.exit_code == 0, remote.output
     a, b = (json.loads((tmp_path / d / "benchmark.json").read_text()) for d in "ab")
     assert without_timings(a) == without_timings(b)
+    overall = a["statistics"]["all scenarios"]["omnibus"]
+    assert overall["test"] == "mann-whitney-u" and "unpaired" in overall["why"], "two algorithms: runs are not pairs"
+    assert "mann-whitney-u p =" in local.output
 
 
 def test_cli_bad_setting_is_one_line():
