@@ -31,8 +31,25 @@ class _OneLineUsageErrors(TyperGroup):
     def invoke(self, ctx):
         try:
             return super().invoke(ctx)
+        except typer.BadParameter as exc:
+            raise fail(_bad_parameter_line(exc)) from None
         except _UsageError as exc:
             raise fail(exc.format_message()) from None
+
+
+def _bad_parameter_line(exc: typer.BadParameter) -> str:
+    """An option's value that typer refused, in the one-line form of every other bad value (docs/errors.md):
+    ``--runs: input should be greater than or equal to 1 (got 0)``."""
+    from pydantic import ValidationError
+
+    cause = exc.__cause__
+    if exc.param is None or not isinstance(cause, ValidationError) or not cause.errors():
+        return exc.format_message()
+    error = cause.errors()[0]
+    name = max(exc.param.opts, key=len) if exc.param.opts else exc.param.human_readable_name
+    message, value = error["msg"][:1].lower() + error["msg"][1:], error["input"]
+    number = isinstance(value, str) and value.lstrip("-").replace(".", "", 1).isdigit()
+    return f"{name}: {message} (got {value if number or not isinstance(value, str) else repr(value)})"
 
 
 app = typer.Typer(
@@ -58,7 +75,7 @@ def _print_version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: Annotated[bool, typer.Option("--version", "-V", is_eager=True, callback=_print_version,
+    version: Annotated[bool, typer.Option("--version", "-V", metavar="", is_eager=True, callback=_print_version,
                                           help="Print the version and exit.")] = False,
 ) -> None:
     """Plan, export, show and simulate UAV formation paths with angle-encoded PSO."""
@@ -210,8 +227,11 @@ def _check_speed(speed: float) -> None:
         raise InputError(None, "--speed", f"must be a finite number in [0.1, 30] m/s (got {speed})")
 
 
+DEFAULT_ALGORITHM = "graph+theta-pso+cma-polish"  # PlannerSettings.algorithm (not imported: the planner is heavy)
 AlgorithmOption = Annotated[
-    Optional[str], typer.Option("--algorithm", "-a", help=f"Algorithm: {', '.join(ALGORITHMS)}.", show_default=False)
+    Optional[str], typer.Option("--algorithm", "-a", metavar="NAME", show_default=False, help=(
+        f"Algorithm. Default: {DEFAULT_ALGORITHM} (corridor seeds, a θ-PSO swarm, a CMA-ES polish); also "
+        f"{', '.join(name for name in ALGORITHMS if name != DEFAULT_ALGORITHM)}."))
 ]
 EndOption = Annotated[Optional[str], typer.Option(
     help="End of each mission: reverse (fly the path back, land at home), land (at the target) or rtl "
@@ -219,13 +239,21 @@ EndOption = Annotated[Optional[str], typer.Option(
          "site.",
     show_default=False)]
 RtlAltOption = Annotated[Optional[float], typer.Option(
-    "--rtl-alt", min=0.0, max=10_000.0, help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
+    "--rtl-alt", metavar="M", help="RTL altitude above home, m (default: the firmware's, 15 m ArduPilot, "
     "60 m PX4).", show_default=False)]
 FirmwareOption = Annotated[str, typer.Option(help="Autopilot the missions are modelled for: ardupilot or px4.")]
 MarginOption = Annotated[Optional[float], typer.Option(
-    min=0.0, max=1000.0, help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
+    metavar="M", help="Extra clearance to every obstacle on every leg beyond uav_radius, m, for what the "
     "mission model leaves out (wind drift, corner cutting). Default: the plan's (on export), else 0.",
     show_default=False)]
+
+
+def check_mission_options(rtl_alt: Optional[float], margin: Optional[float]) -> None:
+    """``--rtl-alt`` in [0, 10 000] m and ``--margin`` in [0, 1000] m (checked here rather than by typer, whose
+    range text would crowd the help)."""
+    for name, value, high in (("--rtl-alt", rtl_alt, 10_000.0), ("--margin", margin, 1000.0)):
+        if value is not None and not 0.0 <= value <= high:
+            raise InputError(None, name, f"input should be between 0 and {high:,.0f} m (got {value:g})")
 
 
 def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, speed: float = CRUISE_SPEED,
@@ -238,6 +266,7 @@ def mission_spec(end: Optional[str], rtl_alt: Optional[float], firmware: str, sp
         raise InputError(None, "--end", f"must be one of {', '.join(ENDS)} (got {end!r})")
     if firmware not in FIRMWARES:
         raise InputError(None, "--firmware", f"must be one of {', '.join(FIRMWARES)} (got {firmware!r})")
+    check_mission_options(rtl_alt, margin)
     return MissionSpec(end=end or "reverse", firmware=firmware, rtl_alt=rtl_alt, speed=speed, margin=margin or 0.0)
 
 
@@ -298,6 +327,8 @@ def plan(
     subdivisions: Annotated[Optional[int], typer.Option(
         help="Segments per leg where obstacles and the altitude band are checked (default 8).")] = None,
     violation: Annotated[Optional[str], typer.Option(help="Violation model: union (paper + exact zones), paper or exact (default union).")] = None,
+    constraint: Annotated[Optional[str], typer.Option(
+        help="Constraint handling: penalty or feasibility-first (default penalty).")] = None,
     restarts: Annotated[Optional[int], typer.Option(
         help="Independent runs, seeds spawned from --seed; the plan is the best collision-free one (default 1).")] = None,
     cost: Annotated[Optional[str], typer.Option(
@@ -308,7 +339,7 @@ def plan(
     end: EndOption = None,
     rtl_alt: RtlAltOption = None,
     firmware: FirmwareOption = "ardupilot",
-    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help=(
         "Keep a plan or an --end that is not certified: write it even over a collision-free --out."))] = False,
     max_memory: MaxMemoryOption = None,
 ) -> None:
@@ -320,7 +351,8 @@ def plan(
     output = Output(as_json, quiet)
     site, settings, findings = prepare(
         scenario, algorithm=algorithm, seed=seed, particles=particles, waypoints=waypoints,
-        iterations=iterations, subdivisions=subdivisions, violation=violation, restarts=restarts, cost=cost,
+        iterations=iterations, subdivisions=subdivisions, violation=violation, constraint=constraint,
+        restarts=restarts, cost=cost,
     )
     spec = mission_spec(end, rtl_alt, firmware)
     check_target(out, inputs=(scenario,))
@@ -369,6 +401,8 @@ def _feasible_plan_at(out: Path) -> Path | None:
 
 
 def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
+    from thetaplan.site.units import distance_unit, in_pixels, length_unit
+
     table = key_value_table(literal(f"thetaplan plan — {result.scenario.name} ({source})"))
     c = result.cost
     s = result.settings
@@ -379,23 +413,29 @@ def _plan_table(result, source: str, written: Path, wall_s: float) -> Table:
         kept = runs[result.extra["kept_run"]]
         table.add_row("restarts", f"best of {len(runs)} runs (costs {costs}): run seed {kept['seed']}")
     table.add_row("cost J", f"{c['total']:.3f}")
-    table.add_row("  length J1", f"{c['length']:.3f} m")
+    table.add_row("  length J1", f"{c['length']:.3f} {length_unit(result.scenario)}")
     table.add_row("  violation J2", f"{c['violation']:.3g}  ({'spso threats' if s.cost == 'spso' else s.violation + ' model'})")
     table.add_row("  altitude J3", f"{c['altitude']:.3f}")
     if "smoothness" in c:
         table.add_row("  smoothness J4", f"{c['smoothness']:.3f}  (spso cost)")
     band = result.certificate.band
-    table.add_row("altitude band", "every UAV inside it" if not band else f"[yellow]{len(band)} excursions[/], the "
-                  f"largest {max(b.excess for b in band):.2f} m ({result.uavs[band[0].uav].name} {band[0].where})")
-    table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius))
+    worst = max(band, key=lambda b: b.excess) if band else None
+    table.add_row("altitude band", "every UAV inside it" if worst is None else f"[yellow]{len(band)} excursions[/], "
+                  f"the largest {worst.excess:.2f} m ({literal(result.uavs[worst.uav].name)} {worst.where})")
+    table.add_row("clearance", _clearance_text(result.certificate.clearance, result.scenario.formation.uav_radius,
+                                               distance_unit(result.scenario)))
     verdict = "[green]yes — collision-free by the exact certificate[/]" if result.feasible else "[bold red]NO[/]"
     table.add_row("feasible", verdict)
     if "bound" in result.extra:
-        table.add_row("optimality", f"length {c['length']:.2f} m, {result.extra['bound']['summary']}")
+        table.add_row("optimality", f"length {c['length']:.2f} {length_unit(result.scenario)}, "
+                      f"{result.extra['bound']['summary']}")
     if "fallback" in result.extra:
         table.add_row("fallback", result.extra["fallback"])
     if result.mission_certificate is not None:
         mission_rows(table, result.mission_certificate, result.names)
+    elif in_pixels(result.scenario):
+        table.add_row("mission", "none: the site is in DEM pixels, not placed on Earth, so it cannot be exported or "
+                      "flown (its metre twin can)")
     table.add_row("converged", f"iteration {result.iterations_to_converge} (within 0.1 % of the final best)")
     table.add_row("evaluations", f"{result.evaluations}")
     table.add_row("time", f"{result.elapsed_s:.2f} s optimiser, {wall_s:.2f} s in all")
@@ -425,7 +465,7 @@ def _plan_json(result, source: str, written: Path, wall_s: float) -> dict:
 @reports_input_errors
 def init(
     folder: Annotated[Path, typer.Argument(metavar="[DIR]", help="Folder to write site.yaml into (default: here).")] = Path("."),
-    force: Annotated[bool, typer.Option("--force/--no-force", help="Overwrite an existing site.yaml.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Overwrite an existing site.yaml.")] = False,
 ) -> None:
     """Write a commented template scenario (the bridge) as DIR/site.yaml, to edit into your own site."""
     from importlib.resources import files
@@ -439,16 +479,19 @@ def init(
     check_target(target, "DIR")
     text = files("thetaplan").joinpath("data", "template.yaml").read_text(encoding="utf-8")
     written = write_text_atomic(target, text)
-    console.print(str(written), markup=False, highlight=False, soft_wrap=True)
-    err_console.print(f"next: thetaplan validate {written} && thetaplan plan {written}", markup=False, highlight=False,
+    say(str(written))
+    err_console.print(literal(f"next: thetaplan validate {written} && thetaplan plan {written}"), highlight=False,
                       soft_wrap=True)
 
 
-def _clearance_text(clearance: float, uav_radius: float) -> str:
-    """The certificate's clearance in words; infinite means that no obstacle is at any altitude a UAV flies."""
+def _clearance_text(clearance: float, uav_radius: float, unit: str = "m") -> str:
+    """The certificate's clearance in words: the horizontal distance to the nearest obstacle side at the heights
+    flown (a roof flown over more than uav_radius above does not count, as in
+    :func:`thetaplan.certificate.segment_clearances`); infinite: no obstacle at any altitude a UAV flies."""
     if math.isinf(clearance):
-        return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} m)"
-    return f"{clearance:.2f} m to the nearest obstacle surface (need ≥ {uav_radius:g} m)"
+        return f"no obstacle at the altitudes flown (need ≥ {uav_radius:g} {unit})"
+    return (f"{clearance:.2f} {unit} horizontally to the nearest obstacle side at the heights flown (need ≥ "
+            f"{uav_radius:g} {unit}; roofs flown over do not count)")
 
 
 # --- export ---
@@ -478,9 +521,9 @@ def _read_plan_for(plan_file: Path, scenario: Optional[Path]):
 
     result = read_plan(plan_file)
     if scenario is not None:
-        from thetaplan.site.load import load_scenario
+        from thetaplan.site.load import load_scenario, named_scenario_path
 
-        check_plan_matches(result, load_scenario(scenario), plan_file)
+        check_plan_matches(result, load_scenario(named_scenario_path(scenario)), plan_file)
     return result
 
 
@@ -493,7 +536,8 @@ def _note_own_site(plan_file: Path, scenario: Optional[Path]) -> None:
 
 
 ScenarioOption = Annotated[Optional[Path], typer.Option(
-    "--scenario", "-s", help="The scenario the plan was made for: check that the plan's site is this one.")]
+    "--scenario", "-s", help="The scenario the plan was made for (a file, or the name of an embedded one: bridge, "
+    "christmas-island, christmas-island-spso): check that the plan's site is this one.")]
 
 
 @app.command()
@@ -508,7 +552,7 @@ def export(
     firmware: Annotated[Optional[str], typer.Option(help="Autopilot: ardupilot or px4 (default: the plan's, else "
                                                         "ardupilot).", show_default=False)] = None,
     margin: MarginOption = None,
-    force: Annotated[bool, typer.Option("--force/--no-force", help="Export even a plan or an end that is not collision-free.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Export even a plan or an end that is not collision-free.")] = False,
     alt_frame: Annotated[str, typer.Option(
         help="Mission altitudes: relative (above home), terrain (MAV_FRAME_GLOBAL_TERRAIN_ALT) or amsl.")] = "relative",
     scenario: ScenarioOption = None,
@@ -541,19 +585,30 @@ def export(
     check_targets([out / name for name in files], "--out", inputs=(plan_file, scenario))
     _print_paths(write_files(files, out))
     _note_own_site(plan_file, scenario)
-    m = result.mission_certificate
-    status = "certified" if m.feasible else "NOT certified"
-    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if len(result.uavs) > 1 else ""
+    for line in _export_notes(result.mission_certificate, len(result.uavs)):
+        err_console.print(line, highlight=False, soft_wrap=True)
+    if not result.feasible:
+        err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
+
+
+def _export_notes(m, uavs: int) -> list[str]:
+    """What ``export`` says of the missions written: the verdict with the closest leg and approach, and for an RTL
+    end the parameter to set, certified or (with ``--force``) not."""
+    apart = f", UAVs ≥ {m.separation.distance:.2f} m apart over time" if uavs > 1 else ""
     swept = f" ({m.swept_clearance:.2f} m in the turns)" if m.swept_clearance != float("inf") else ""
-    err_console.print(f"mission: end {m.spec.end} ({m.spec.firmware}), {status}: clearance {m.clearance:.2f} m on every "
-                      f"leg{swept}{apart}", highlight=False, soft_wrap=True)
+    if m.feasible:
+        lines = [f"mission: end {m.spec.end} ({m.spec.firmware}), certified: clearance ≥ {m.clearance:.2f} m on every "
+                 f"leg{swept}{apart}"]
+    else:
+        lines = [f"mission: end {m.spec.end} ({m.spec.firmware}), NOT certified (--force): the closest leg's clearance "
+                 f"is {m.clearance:.2f} m (need ≥ {m.required_clearance:g} m){swept}{apart}"]
     if m.spec.end == "rtl":
         param = f"RTL_ALT = {round(m.spec.return_alt * 100)} cm" if m.spec.firmware == "ardupilot" else \
             f"RTL_RETURN_ALT = {m.spec.return_alt:g} m"
-        err_console.print(f"mission: set {param} on every vehicle (the RTL was certified at that altitude)",
-                          highlight=False, soft_wrap=True)
-    if not result.feasible:
-        err_console.print("[bold red]warning:[/] exported a plan that is NOT collision-free (--force)")
+        why = "the RTL was certified at that altitude" if m.feasible else \
+            "the altitude modelled; the RTL is NOT certified there"
+        lines.append(f"mission: set {param} on every vehicle ({why})")
+    return lines
 
 
 # --- show ---
@@ -641,12 +696,23 @@ def simulate(
     _print_simulation_summary(metrics, out, written)
     _note_own_site(plan_file, scenario)
     if not metrics["collision_free"]:
-        raise fail(f"the flown paths are NOT collision-free (clearance {metrics['min_obstacle_clearance']:.2f} m, "
-                   f"closest UAVs {metrics['min_inter_uav_distance']:.2f} m); see {out / 'metrics.json'}",
-                   EXIT_INFEASIBLE)
+        raise fail(f"the flown paths break the plan's spacing rule ({_flown_spacing(metrics)}); see "
+                   f"{out / 'metrics.json'}", EXIT_INFEASIBLE)
     if not metrics["completed"]:
         raise fail(f"the simulated flight did not complete: not every UAV reached its target; see "
                    f"{out / 'metrics.json'}", EXIT_INFEASIBLE)
+
+
+def _fmt(value: float | None, spec: str = ".2f") -> str:
+    return "—" if value is None else format(value, spec)
+
+
+def _flown_spacing(m: dict) -> str:
+    """The flown clearance and separation against the plan's spacing rule, in words."""
+    text = f"clearance {_fmt(m['min_obstacle_clearance'])} m ≥ {m['required_clearance']:g} m"
+    if m["min_inter_uav_distance"] is not None:
+        text += f", closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {m['required_separation']:g} m"
+    return text
 
 
 def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
@@ -655,30 +721,36 @@ def _print_simulation_summary(m: dict, out: Path, written: list[Path]) -> None:
         ["UAV", "tracking error RMS m", "tracking error max m", "closest-point error RMS m", "clearance m",
          "arrival s", "distance m"],
     )
-    fmt = lambda v, spec=".2f": "—" if v is None else format(v, spec)  # noqa: E731
     for u in m["uavs"]:
-        per_uav.add_row(literal(u["name"]), fmt(u["rms_tracking_error"]), fmt(u["max_tracking_error"]),
-                        fmt(u["rms_closest_point_error"]), fmt(u["min_obstacle_clearance"]), fmt(u["arrival_time"], ".1f"),
-                        fmt(u["distance"], ".1f"))
+        per_uav.add_row(literal(u["name"]), _fmt(u["rms_tracking_error"]), _fmt(u["max_tracking_error"]),
+                        _fmt(u["rms_closest_point_error"]), _fmt(u["min_obstacle_clearance"]), _fmt(u["arrival_time"], ".1f"),
+                        _fmt(u["distance"], ".1f"))
     console.print(per_uav)
     table = key_value_table()
     verdict = "[green]yes[/]" if m["collision_free"] else "[bold red]NO[/]"
-    table.add_row("collision-free", f"{verdict} (clearance {fmt(m['min_obstacle_clearance'])} m ≥ {m['uav_radius']} m, "
-                  f"closest UAVs {m['min_inter_uav_distance']:.2f} m ≥ {2 * m['uav_radius']} m)")
+    table.add_row("collision-free", f"{verdict} ({_flown_spacing(m)}: the plan's rule)")
     table.add_row("tracking error", f"RMS ≤ {m['max_rms_tracking_error']:.2f} m, max "
                   f"{max(u['max_tracking_error'] for u in m['uavs']):.2f} m (flown vs planned at equal time)")
-    table.add_row("formation shape", f"max {fmt(m['formation_shape_error_max'])} m, RMS {fmt(m['formation_shape_error_rms'])} m")
-    table.add_row("arrival", f"spread {fmt(m['arrival_time_spread'])} s, flight time {fmt(m['flight_time'], '.1f')} s"
-                  + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    if m["formation_shape_error_max"] is not None:
+        table.add_row("formation shape", f"max {_fmt(m['formation_shape_error_max'])} m, "
+                      f"RMS {_fmt(m['formation_shape_error_rms'])} m")
     planned = m.get("planned_mission")
+    mission = "" if planned is None else f" (the plan's mission model: {_fmt(m['planned_flight_time'], '.1f')} s)"
+    table.add_row("flight time", f"{_fmt(m['flight_time'], '.1f')} s take-off to "
+                  f"{'landing' if m['whole_mission'] else 'arrival'}{mission}"
+                  + ("" if m["completed"] else " [bold red](not every UAV arrived)[/]"))
+    if m["arrival_time_spread"] is not None and len(m["uavs"]) > 1:
+        table.add_row("arrival", f"spread {m['arrival_time_spread']:.2f} s")
     if planned is not None:
-        table.add_row("mission", f"take-off to landing, end {planned['end']}: "
-                      f"{'landed' if m['landed'] else '[bold red]not landed[/]'}; closest UAVs certified "
-                      f"{fmt(planned['min_separation'])} m, flown {m['min_inter_uav_distance']:.2f} m; clearance certified "
-                      f"{fmt(planned['min_obstacle_clearance'])} m, flown {fmt(m['min_obstacle_clearance'])} m")
+        closest = "" if planned["min_separation"] is None else (
+            f"; closest UAVs certified {_fmt(planned['min_separation'])} m, flown {_fmt(m['min_inter_uav_distance'])} m")
+        table.add_row("mission", f"end {planned['end']}: {'landed' if m['landed'] else '[bold red]not landed[/]'}"
+                      f"{closest}; clearance certified {_fmt(planned['min_obstacle_clearance'])} m, flown "
+                      f"{_fmt(m['min_obstacle_clearance'])} m")
     link = m["link"]
-    table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {fmt(link['mean_delay_s'], '.3f')} s, "
-                  f"mean state age {fmt(link['mean_state_age_s'], '.3f')} s")
+    if len(m["uavs"]) > 1:
+        table.add_row("link", f"loss {link['loss_rate']:.1%}, mean delay {_fmt(link['mean_delay_s'], '.3f')} s, "
+                      f"mean state age {_fmt(link['mean_state_age_s'], '.3f')} s")
     table.add_row("time", f"{m['elapsed_s']:.1f} s simulation")
     table.add_row("written", literal(", ".join(p.name for p in written) + f" in {out}"))
     console.print(table)
@@ -696,16 +768,17 @@ def compare(
     scenario: Annotated[Optional[Path], typer.Argument(
         help="Scenario file (YAML, TOML, JSON). Default: the embedded bridge (with --resume: the stored one).")] = None,
     algorithms: Annotated[Optional[str], typer.Option(
-        "--algorithms", help=f"Comma-separated algorithms ({', '.join(ALGORITHMS)}; default theta-pso+cma-polish,pso).")] = None,
+        "--algorithms", metavar="NAMES", help="Comma-separated algorithms (default: theta-pso+cma-polish and pso; "
+        "the names: thetaplan plan -h).")] = None,
     runs: Annotated[Optional[int], typer.Option(min=1, help="Seeded runs per algorithm (default 30).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for summary.json, runs.csv, table2.md, convergence.png.")] = Path("compare"),
     seed: Annotated[Optional[int], typer.Option(min=0, help="Root seed; every run's seed is spawned from it (default 0).")] = None,
-    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process); never more than the runs or the cores.", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume/--no-resume", help=(
+    resume: Annotated[bool, typer.Option("--resume/--no-resume", metavar="", help=(
         "Keep the finished runs in --out and do the rest, with the stored settings; an option that changes "
         "them needs --force."))] = False,
-    force: Annotated[bool, typer.Option("--force/--no-force", help=(
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help=(
         "Overwrite a compare already in --out; with --resume, accept changed settings and redo the runs they "
         "change."))] = False,
     particles: Annotated[Optional[int], typer.Option(min=1, help="Swarm size N (default 100).")] = None,
@@ -717,7 +790,7 @@ def compare(
     max_memory: MaxMemoryOption = None,
 ) -> None:
     """Run many seeded plans of several algorithms with one budget and compare them (the paper's Table 2)."""
-    from thetaplan.experiments import Experiment, make_backend, remembered_options, run_compare
+    from thetaplan.experiments import Experiment, make_backend, remembered_options, run_compare, worker_count
     from thetaplan.site.load import load_scenario
 
     output = Output(as_json, quiet)
@@ -735,6 +808,10 @@ def compare(
         names = [a.strip() for a in names.split(",") if a.strip()]
     experiment = Experiment.resolve(site, names, options.pop("runs"), options.pop("seed"), **options)
     _check_compare_estimate(experiment, workers, dask, max_memory)
+    tasks = experiment.runs * len(names)
+    if dask is None and workers is not None and worker_count(workers, tasks) < workers:
+        warn(f"--workers {workers}: starting {worker_count(workers, tasks)} worker process(es), one per run at most "
+             f"({tasks}) and at most one per core ({os.cpu_count() or 1})")
     t0 = time.perf_counter()
     total = experiment.runs * len(names)
     with progress_bar(total, "runs", output) as bar:
@@ -744,7 +821,8 @@ def compare(
             status = "" if record is None else f"{record.algorithm} #{record.index}: J={record.cost:.2f}"
             bar.update(task, completed=finished, status=status)
 
-        result = run_compare(experiment, out, make_backend(workers, dask), resume=resume, force=force, progress=show)
+        result = run_compare(experiment, out, make_backend(workers, dask, tasks), resume=resume, force=force,
+                             progress=show)
     wall_s = time.perf_counter() - t0
     _print_compare(output, result.summary, result.written, wall_s)
     output.emit({"command": "compare", **result.summary, "written": [str(p) for p in result.written], "wall_s": wall_s})
@@ -754,10 +832,11 @@ def _check_compare_estimate(experiment, workers: Optional[int], dask: Optional[s
     """Every local worker holds one run at a time: memory is the largest run's times the local workers; time is
     the sum of the runs spread over them."""
     import dataclasses
-    import os
+
+    from thetaplan.experiments import worker_count
 
     estimates = [_plan_estimate(experiment.scenario, s) for s in experiment.settings]
-    local = 1 if dask is not None and dask != "local" else min(workers or os.cpu_count() or 1, experiment.runs * len(estimates))
+    local = 1 if dask is not None and dask != "local" else worker_count(workers, experiment.runs * len(estimates))
     largest = max(estimates, key=lambda b: b.bytes)
     seconds = sum(b.seconds for b in estimates) * experiment.runs / local
     _check_estimate(dataclasses.replace(largest, what=f"the compare ({local} worker(s))", bytes=largest.bytes * local,
@@ -809,20 +888,20 @@ def _print_compare(output: Output, summary: dict, written: list[Path], wall_s: f
 @reports_input_errors
 def benchmark(
     scenarios: Annotated[Optional[list[str]], typer.Argument(help="Scenario files; a name of an embedded scenario (bridge, christmas-island-spso) is that one (default: bridge).", show_default=False)] = None,
-    algorithms: Annotated[Optional[str], typer.Option("--algorithms", help="Comma-separated algorithms; the first is tested against the others (default: all of docs/benchmark.md).", show_default=False)] = None,
+    algorithms: Annotated[Optional[str], typer.Option("--algorithms", metavar="NAMES", help="Comma-separated algorithms; the first is tested against the others (default: every algorithm of the study).", show_default=False)] = None,
     particles: Annotated[int, typer.Option(min=4, help="Population of every algorithm.")] = 30,
     iterations: Annotated[int, typer.Option(min=2, help="Iterations: the budget is particles × iterations evaluations.")] = 100,
-    runs: Annotated[int, typer.Option(min=5, help="Held-out seeds per algorithm and scenario.")] = 30,
+    runs: Annotated[int, typer.Option(help="Held-out seeds per algorithm and scenario (at least 5).")] = 30,
     trials: Annotated[int, typer.Option(min=1, help="Tuning trials per algorithm and scenario (optuna).")] = 8,
     tuning_seeds: Annotated[int, typer.Option(min=1, help="Runs per tuning trial (seeds apart from the held-out ones).")] = 3,
-    like_for_like: Annotated[bool, typer.Option("--like-for-like/--no-like-for-like", help="Also θ-PSO vs PSO at equal hyper-parameters on the bridge, 100 × 300.")] = True,
+    like_for_like: Annotated[bool, typer.Option("--like-for-like/--no-like-for-like", metavar="", help="Also θ-PSO vs PSO at equal hyper-parameters on the bridge, 100 × 300.")] = True,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="KEY=VALUE planner setting for every run, e.g. violation=exact.", show_default=False)] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the report, figures and each scenario's compare.")] = Path("benchmark"),
     seed: Annotated[int, typer.Option(min=0, help="Root seed of tuning and held-out seeds.")] = 0,
-    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process).", show_default=False)] = None,
+    workers: Annotated[Optional[int], typer.Option(min=1, help="Worker processes (default: all cores; 1: in this process); never more than the runs or the cores.", show_default=False)] = None,
     dask: Annotated[Optional[str], typer.Option(help="Run on Dask: 'local' (a LocalCluster) or tcp://HOST:PORT.", show_default=False)] = None,
-    resume: Annotated[bool, typer.Option("--resume", help="Keep the tuning and finished runs in --out and do the rest.")] = False,
-    force: Annotated[bool, typer.Option("--force", help="Overwrite a benchmark already in --out.")] = False,
+    resume: Annotated[bool, typer.Option("--resume/--no-resume", metavar="", help="Keep the tuning and finished runs in --out and do the rest.")] = False,
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Overwrite a benchmark already in --out.")] = False,
 ) -> None:
     """Tune every algorithm alike, run held-out seeds at one budget, and test the differences (docs/benchmark.md)."""
     from thetaplan import benchmark as bench
@@ -857,6 +936,9 @@ def benchmark(
 # --- validate ---
 
 
+WARNINGS_SHOWN = 10  # doubtful findings printed one a line before the rest are counted
+
+
 def report_findings(findings, source: str) -> None:
     """Stop with exit 2 on a certain finding; print each doubtful one as a warning line on stderr."""
     from thetaplan.diagnose import refusal
@@ -864,8 +946,11 @@ def report_findings(findings, source: str) -> None:
     error = refusal(findings, source)
     if error is not None:
         raise error
-    for f in findings:
+    for f in findings[:WARNINGS_SHOWN]:
         warn(f"{source}: {f.field}: {f.problem}")
+    if len(findings) > WARNINGS_SHOWN:
+        warn(f"{source}: and {len(findings) - WARNINGS_SHOWN} more doubtful findings (thetaplan validate --json "
+             "lists them all)")
 
 
 @app.command()
@@ -890,6 +975,7 @@ def validate(
     from thetaplan.plans import check_plan_matches
 
     if missions:
+        check_mission_options(rtl_alt, margin)
         return _validate_missions(Output(as_json, quiet), scenario, missions, firmware, rtl_alt, margin or 0.0)
     output = Output(as_json, quiet)
     summary: dict = {"command": "validate"}
@@ -937,7 +1023,10 @@ def _validate_plan(output: Output, made, source: Path, against: str) -> None:
     if not made.feasible:
         raise fail(f"{source}: the plan is NOT collision-free: {made.certificate.describe([u.name for u in made.uavs])}",
                    EXIT_INFEASIBLE)
-    clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius)
+    from thetaplan.site.units import distance_unit
+
+    clearance = _clearance_text(made.certificate.clearance, made.scenario.formation.uav_radius,
+                                distance_unit(made.scenario))
     output.print(literal(f"{source}: plan for {made.scenario.name!r} is consistent and collision-free ({clearance}), "
                          f"certified {against}"), highlight=False, soft_wrap=True)
     if made.mission_certificate is not None:
