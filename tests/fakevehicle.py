@@ -13,7 +13,9 @@ from thetaplan.fly.vehicle import State, local_from_ned, ned_from_local
 DEFAULT_PARAMS = {"RTL_ALT": 1500, "RTL_CLIMB_MIN": 0, "RTL_CONE_SLOPE": 3, "RTL_SPEED": 0, "WPNAV_SPEED_UP": 250,
                   "WPNAV_SPEED_DN": 150, "LAND_SPEED": 50, "WPNAV_SPEED": 1000, "WPNAV_RADIUS": 200,
                   "FENCE_ENABLE": 0, "FENCE_TYPE": 7, "FENCE_ACTION": 1, "FENCE_ALT_MAX": 100, "FS_GCS_ENABLE": 0,
-                  "FS_GCS_TIMEOUT": 5}
+                  "FS_GCS_TIMEOUT": 5, "WPNAV_ACCEL": 250, "WPNAV_ACCEL_C": 0, "WPNAV_ACCEL_Z": 100, "WPNAV_JERK": 1,
+                  "ATC_INPUT_TC": 0.15, "PSC_JERK_Z": 5, "LAND_SPEED_HIGH": 0, "LAND_ALT_LOW": 1000,
+                  "RTL_LOIT_TIME": 5000, "RTL_ALT_FINAL": 0}  # the firmware timing model's (thetaplan.firmware.params)
 
 
 class FakeVehicle:

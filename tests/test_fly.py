@@ -17,7 +17,7 @@ from thetaplan.fly.keeper import (FormationKeeper, FormationReference, KeeperPar
                                   formation_errors)
 from thetaplan.fly.params import required_parameters
 from thetaplan.fly.preflight import refusals
-from thetaplan.fly.session import Flight, FlyOptions, abort_item, end_item, run_flight
+from thetaplan.fly.session import Flight, FlyOptions, abort_item, end_item, node_item, run_flight
 from thetaplan.fly.upload import uploads
 from thetaplan.mission import MissionSpec
 from thetaplan.planner import PlannerSettings
@@ -110,16 +110,17 @@ def test_reference_starts_and_ends_at_rest_on_the_plan(plan):
 
 
 def test_abort_items_of_a_five_node_path():
-    # items: 1 take-off, 2 speed, 3..7 the nodes 0..4 (7 the target), 8..11 the retrace of nodes 3..0, 12 land
-    assert end_item(5) == 8
-    assert [abort_item("reverse", 5, k) for k in range(5)] == [11, 10, 9, 8, 8]
-    assert [abort_item("land", 5, k) for k in range(5)] == [4, 5, 6, 7, 8]
+    # items: 1 take-off, 2 speed, 3 node 0, 4 the NAV_DELAY, 5..8 the nodes 1..4 (8 the target), 9..12 the retrace
+    # of nodes 3..0, 13 land
+    assert end_item(5) == 9
+    assert [abort_item("reverse", 5, k) for k in range(5)] == [12, 11, 10, 9, 9]
+    assert [abort_item("land", 5, k) for k in range(5)] == [5, 6, 7, 8, 9]
 
 
 def test_uploaded_mission_and_fence(plan, frame):
     u = uploads(plan, frame, mission_options(plan))[0]
-    assert [it.command for it in u.mission] == [16, 22, 178] + [16] * 5 + [16] * 4 + [21]
-    assert u.mission[end_item(5)].params[4:6] == u.mission[3 + 3].params[4:6]  # the retrace starts at node 3
+    assert [it.command for it in u.mission] == [16, 22, 178, 16, 93] + [16] * 4 + [16] * 4 + [21]
+    assert u.mission[end_item(5)].params[4:6] == u.mission[node_item(3)].params[4:6]  # the retrace starts at node 3
     commands = [it.command for it in u.fence]
     assert commands[:4] == [5001] * 4 and all(it.params[0] == 4 for it in u.fence[:4])  # the site's rectangle
     assert set(commands[4:]) == {5004}  # the obstacles uav1 keeps clear of, as exclusion circles

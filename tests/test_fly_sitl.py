@@ -240,4 +240,4 @@ def test_a_vehicle_killed_mid_flight_is_reported_and_the_others_brought_home(pla
     assert [s[-1].phase for s in log.samples] == ["landed"] * 3
     for i in (0, 2):
         assert np.linalg.norm(log.samples[i][-1].position[:2] - plan.paths[i, 0, :2]) < 1.0
-    assert end_item(5) == 8
+    assert end_item(5) == 9

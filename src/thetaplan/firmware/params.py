@@ -52,13 +52,17 @@ class ArduCopterParams:
         """Descent speed of a landing above LAND_ALT_LOW, m/s."""
         return self.land_speed_high if self.land_speed_high > 0 else self.wpnav_speed_dn
 
+    def _accel_c_parm(self) -> float:
+        """WPNAV_ACCEL_C as the vehicle stores it: 0 (its default) when it is 2 × WPNAV_ACCEL."""
+        return 0.0 if self.wpnav_accel_c == 2 * self.wpnav_accel else self.wpnav_accel_c * CM
+
     def parm(self, rtl_alt: float | None = None) -> dict[str, float]:
         """The parameters by their ArduCopter names and units (cm, cm/s, cm/s², ms)."""
         alt = self.rtl_alt if rtl_alt is None else rtl_alt
         return {
             "WPNAV_SPEED": self.wpnav_speed * CM, "WPNAV_RADIUS": self.wpnav_radius * CM,
             "WPNAV_SPEED_UP": self.wpnav_speed_up * CM, "WPNAV_SPEED_DN": self.wpnav_speed_dn * CM,
-            "WPNAV_ACCEL": self.wpnav_accel * CM, "WPNAV_ACCEL_C": self.wpnav_accel_c * CM,
+            "WPNAV_ACCEL": self.wpnav_accel * CM, "WPNAV_ACCEL_C": self._accel_c_parm(),
             "WPNAV_ACCEL_Z": self.wpnav_accel_z * CM, "WPNAV_JERK": self.wpnav_jerk,
             "ATC_INPUT_TC": self.atc_input_tc, "PSC_JERK_Z": self.psc_jerk_z,
             "LAND_SPEED": self.land_speed * CM, "LAND_SPEED_HIGH": self.land_speed_high * CM,

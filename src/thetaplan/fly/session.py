@@ -26,7 +26,8 @@ from thetaplan.site.validity import segment_clearances
 
 CMD_DO_CHANGE_SPEED = 178
 MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
-FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node (mission.mission_items)
+FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node, 4 NAV_DELAY (the formation
+# gathers), 5... the other nodes (mission.mission_items)
 
 
 @dataclass(frozen=True)
@@ -84,9 +85,14 @@ class FlightLog:
         self.events.append((t, text))
 
 
+def node_item(k: int) -> int:
+    """The mission item of path node ``k`` in thetaplan's mission (the NAV_DELAY follows node 0)."""
+    return FIRST_PATH_ITEM if k == 0 else FIRST_PATH_ITEM + 1 + k
+
+
 def end_item(path_nodes: int) -> int:
     """The first item of the certified end in thetaplan's mission for a path of ``path_nodes`` nodes."""
-    return FIRST_PATH_ITEM + path_nodes
+    return node_item(path_nodes - 1) + 1
 
 
 def abort_item(end: str, path_nodes: int, passed: int) -> int:
@@ -98,7 +104,7 @@ def abort_item(end: str, path_nodes: int, passed: int) -> int:
     last = path_nodes - 1
     if end == "reverse":
         return end_item(path_nodes) + (last - 1 - min(passed, last - 1))
-    return FIRST_PATH_ITEM + passed + 1 if passed < last else end_item(path_nodes)
+    return node_item(passed + 1) if passed < last else end_item(path_nodes)
 
 
 class ClockRate:
