@@ -212,3 +212,35 @@ def test_sitl_is_stopped_when_its_owner_is_terminated_interrupted_or_killed(how)
     finally:
         owner.kill()
         owner.wait()
+
+
+class _FakeMissionMav:
+    """A vehicle taking a 2-item upload that repeats its request for item 0 and refuses the late answer to it
+    (MAV_MISSION_INVALID_SEQUENCE), as ArduCopter does on a loaded machine, then accepts."""
+
+    def __init__(self, vehicle):
+        self.vehicle, self.items = vehicle, []
+
+    def _say(self, msg):
+        self.vehicle._dispatch(msg)
+
+    def mission_count_send(self, system, component, count, mission_type):
+        self._say(mavlink.MAVLink_mission_request_int_message(255, 0, 0, mission_type))
+        self._say(mavlink.MAVLink_mission_request_int_message(255, 0, 0, mission_type))  # repeated
+
+    def send(self, msg):
+        self.items.append(msg.seq)
+        if self.items == [0]:
+            self._say(mavlink.MAVLink_mission_request_int_message(255, 0, 1, 0))
+        elif self.items == [0, 0]:  # the late answer to the repeated request
+            self._say(mavlink.MAVLink_mission_ack_message(255, 0, mavlink.MAV_MISSION_INVALID_SEQUENCE, 0))
+        elif msg.seq == 1:
+            self._say(mavlink.MAVLink_mission_ack_message(255, 0, mavlink.MAV_MISSION_ACCEPTED, 0))
+
+
+def test_upload_goes_on_past_a_refused_late_answer():
+    vehicle = Vehicle(None)
+    vehicle.conn = type("Conn", (), {})()
+    vehicle.conn.mav = _FakeMissionMav(vehicle)
+    vehicle.upload_mission(read_waypoints(WAYPOINTS)[:2], verify=False, timeout=1.0)
+    assert vehicle.conn.mav.items == [0, 0, 1]  # item 0 twice (both requests answered), item 1, accepted

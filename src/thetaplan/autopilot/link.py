@@ -385,6 +385,8 @@ class Vehicle:
             while True:
                 msg = answers.get(timeout, what)
                 if msg.get_type() == "MISSION_ACK":
+                    if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                        continue  # an answer to a request it had already repeated: ArduPilot goes on asking
                     if msg.type != mavlink.MAV_MISSION_ACCEPTED:
                         raise VehicleError(f"{what}: refused ({mavlink.enums['MAV_MISSION_RESULT'][msg.type].name})")
                     break
