@@ -16,6 +16,7 @@ the clearance of straight segments over the surface from below, exactly: it visi
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -175,7 +176,7 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     """
     import rasterio
     from pyproj import CRS
-    from rasterio.errors import RasterioIOError
+    from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
     field = "terrain.dem"
     if not path.exists():
@@ -183,13 +184,15 @@ def read_dem(path: Path, frame: str, origin: tuple[float, float] | None, axes: s
     if not path.is_file():  # a folder, FIFO or device: rasterio could block on it or read forever
         raise InputError(source, field, f"DEM file {str(path)!r} is not a regular file")
     try:
-        with rasterio.open(path, driver="GTiff") as dem:  # no VRT (or other driver) behind a .tif name
-            if dem.width * dem.height > MAX_DEM_CELLS:
-                raise InputError(source, field, f"{path.name} has {dem.width:,} × {dem.height:,} cells, at most "
-                                 f"{MAX_DEM_CELLS:,}: crop or resample it to the site")
-            heights = dem.read(1, masked=True).astype(np.float64)
-            transform, rows = dem.transform, dem.height
-            crs = CRS.from_wkt(dem.crs.to_wkt()) if dem.crs is not None else None  # pyproj's: axes and units
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)  # a missing CRS is our own one-line error below
+            with rasterio.open(path, driver="GTiff") as dem:  # no VRT (or other driver) behind a .tif name
+                if dem.width * dem.height > MAX_DEM_CELLS:
+                    raise InputError(source, field, f"{path.name} has {dem.width:,} × {dem.height:,} cells, at most "
+                                     f"{MAX_DEM_CELLS:,}: crop or resample it to the site")
+                heights = dem.read(1, masked=True).astype(np.float64)
+                transform, rows = dem.transform, dem.height
+                crs = CRS.from_wkt(dem.crs.to_wkt()) if dem.crs is not None else None  # pyproj's: axes and units
     except (RasterioIOError, ValueError) as exc:
         raise InputError(source, field, f"{path.name} is not a readable raster (only GeoTIFF is read; convert a "
                          f"VRT or other raster with gdal_translate -of GTiff): {str(exc)[:80]}") from None
