@@ -1,6 +1,5 @@
 """A fake ArduCopter for the unit tests of ``fly``: a point that tracks GUIDED targets, climbs, brakes, flies its
-uploaded mission from an item in AUTO and lands, on its own clock: ``speedup`` × the wall clock, like SITL's, stepped
-by ``dt``. Not a model of the autopilot: it checks the ground station's logic, the SITL tests check the real one."""
+uploaded mission from an item in AUTO and lands, on its own clock, stepped by ``dt`` at every read of its state. Not a model of the autopilot: it checks the ground station's logic, the SITL tests check the real one."""
 
 from __future__ import annotations
 
@@ -8,21 +7,18 @@ import time
 
 import numpy as np
 
+from thetaplan.export.base import ExportOptions
+from thetaplan.export.qgcplan import firmware_note
 from thetaplan.fly.vehicle import State, local_from_ned, ned_from_local
 
-DEFAULT_PARAMS = {"RTL_ALT": 1500, "RTL_CLIMB_MIN": 0, "RTL_CONE_SLOPE": 3, "RTL_SPEED": 0, "WPNAV_SPEED_UP": 250,
-                  "WPNAV_SPEED_DN": 150, "LAND_SPEED": 50, "WPNAV_SPEED": 1000, "WPNAV_RADIUS": 200,
-                  "FENCE_ENABLE": 0, "FENCE_TYPE": 7, "FENCE_ACTION": 1, "FENCE_ALT_MAX": 100, "FS_GCS_ENABLE": 0,
-                  "FS_GCS_TIMEOUT": 5, "WPNAV_ACCEL": 250, "WPNAV_ACCEL_C": 0, "WPNAV_ACCEL_Z": 100, "WPNAV_JERK": 1,
-                  "ATC_INPUT_TC": 0.15, "PSC_JERK_Z": 5, "LAND_SPEED_HIGH": 0, "LAND_ALT_LOW": 1000,
-                  "RTL_LOIT_TIME": 5000, "RTL_ALT_FINAL": 0}  # the firmware timing model's (thetaplan.firmware.params)
+# ArduCopter's defaults: those the certificate assumes (as export notes them), the fence and GCS failsafe off
+DEFAULT_PARAMS = {**firmware_note(ExportOptions())["parameters"], "FENCE_ENABLE": 0, "FENCE_TYPE": 7,
+                  "FENCE_ACTION": 1, "FENCE_ALT_MAX": 100, "FS_GCS_ENABLE": 0, "FS_GCS_TIMEOUT": 5}
 
 
 class FakeVehicle:
-    def __init__(self, frame, home, axes="NEU", dt=0.02, gain=2.0, params=None, kill_at=None, ready=True,
-                 speedup=25.0):
-        self.frame, self.axes, self.dt, self.gain, self.speedup = frame, axes, dt, gain, speedup
-        self.started = time.monotonic()
+    def __init__(self, frame, home, axes="NEU", dt=0.05, gain=2.0, params=None, kill_at=None, ready=True):
+        self.frame, self.axes, self.dt, self.gain = frame, axes, dt, gain
         self.home = np.asarray(home, dtype=float)
         self.p = self.home.copy()
         self.v = np.zeros(3)
@@ -50,8 +46,7 @@ class FakeVehicle:
     def state(self):
         if self.kill_at is not None and self.t >= self.kill_at:
             return self._last  # stopped answering: the last state only
-        while self.t < 100.0 + (time.monotonic() - self.started) * self.speedup:
-            self._step()
+        self._step()  # one step per read: the flight's logic does not depend on how busy the machine is
         lat, lon, alt = self.frame.to_geodetic(self.p)
         self._last = State(self.t, time.monotonic(), float(lat), float(lon), float(alt - self.home[2]),
                            tuple(ned_from_local(self.v, self.axes)), self.armed, self.mode)

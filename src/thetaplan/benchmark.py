@@ -8,8 +8,10 @@
 2. **Held-out runs.** Per scenario, a compare (:mod:`thetaplan.experiments`: its seeds, workers, Dask and resume) of
    ``runs`` seeds per algorithm with the tuned hyper-parameters, at the same budget (particles × iterations).
 3. **Results.** Cost-vs-evaluations curves (median and IQR, log axes), runtime ECDFs to cost targets (COCO style:
-   the share of (run, target) pairs reached within a number of evaluations), a final-cost table, a Friedman test
-   with a Nemenyi critical difference (autorank, its diagram too) and two-sided Mann–Whitney U tests of the first
+   the share of (run, target) pairs reached within a number of evaluations), a final-cost table with the share of
+   runs within 1 % of the best known and its Clopper–Pearson interval (the mode share of a bimodal result), a
+   Friedman test with a Nemenyi critical difference (autorank, its diagram too; with two algorithms, whose runs are
+   unpaired, a Mann–Whitney U test instead: :func:`omnibus`) and two-sided Mann–Whitney U tests of the first
    algorithm against each other one, Holm-corrected (scipy, statsmodels).
 
 The "like-for-like" experiment (:func:`like_for_like`) is apart: θ-PSO and PSO as in the paper, at the paper's
@@ -36,13 +38,14 @@ from thetaplan.experiments import (
     Backend, Comparison, Experiment, RunRecord, RunSpec, finite_json, run_compare, run_one, run_seed,
 )
 from thetaplan.encoding import HALF_PI
-from thetaplan.optimizers import DEFAULT_PIPELINE, get_algorithm
+from thetaplan.optimizers import DEFAULT_PIPELINE
 from thetaplan.optimizers.peers import require
 from thetaplan.optimizers.swarm import PAPER_THETA_PSO, PSOParams
+from thetaplan.pipelines import PIPELINES, get_pipeline
 from thetaplan.planner import PlannerSettings
 from thetaplan.site.schema import Scenario
 
-BENCHMARK_FORMAT = "thetaplan-benchmark/1"
+BENCHMARK_FORMAT = "thetaplan-benchmark/2"  # 2: statistics[scope]["omnibus"] (was "friedman"), its "why"
 DEFAULT_PLANNER = "graph+theta-pso+cma-polish"  # the planner's default (thetaplan.planner.PlannerSettings)
 DEFAULT_ALGORITHMS = (DEFAULT_PLANNER, DEFAULT_PIPELINE, "theta-pso-paper", "pso", "spso-paper", "spso", "qpso", "ga",
                       "abc", "de", "cma-es")
@@ -61,10 +64,16 @@ SEARCH_SPACES: dict[str, dict[str, tuple[float, float]]] = {  # (low, high); an 
     "cma-es": {"sigma0": (0.02, 0.5)},
     "pyswarms": {"inertia": (0.4, 0.9), "cognitive": (0.5, 2.5), "social": (0.5, 2.5)},
 }
+SEARCH_SPACES.update({name: SEARCH_SPACES[p.optimizer] for name, p in PIPELINES.items()  # a seeded variant: X's
+                      if name not in SEARCH_SPACES and p.optimizer in SEARCH_SPACES})
 PUBLISHED_INIT = {"spso-paper": "uniform"}  # SPSO's code starts from uniform points in its spherical box
 TUNING_STREAM = 1  # tuning seeds come from SeedSequence([seed, TUNING_STREAM]); held-out ones from SeedSequence(seed)
 ECDF_TARGETS = tuple(10.0 ** np.linspace(-3, -1, 9))  # relative excess over the best known cost
 HOLM_ALPHA = 0.05
+
+
+RUNS_REASON = (": with 4 held-out seeds a two-sided Mann–Whitney p is never below 2/70 ≈ 0.029, too weak to survive "
+               "the Holm correction over the pairs")
 
 
 @dataclass(frozen=True)
@@ -83,7 +92,7 @@ class Protocol:
     def __post_init__(self) -> None:
         for name in self.algorithms:
             try:
-                get_algorithm(name)
+                get_pipeline(name)
             except InputError as exc:
                 raise InputError.for_argument("algorithms", exc.problem) from None
             if name not in SEARCH_SPACES:
@@ -93,7 +102,8 @@ class Protocol:
             raise InputError.for_argument("algorithms", "an algorithm is given more than once")
         for key, low in (("runs", 5), ("trials", 1), ("tuning_seeds", 1), ("particles", 4), ("iterations", 2)):
             if getattr(self, key) < low:
-                raise InputError.for_argument(key, f"must be at least {low}")
+                raise InputError.for_argument(key, f"must be at least {low} (got {getattr(self, key)})"
+                                              + (RUNS_REASON if key == "runs" else ""))
 
     def settings(self, scenario: Scenario, algorithm: str, params: dict[str, Any] | None = None,
                  seed: int | None = None) -> PlannerSettings:
@@ -157,7 +167,7 @@ def tune(scenarios: Sequence[Scenario], protocol: Protocol, backend: Backend,
             sampler = optuna.samplers.TPESampler(seed=protocol.seed + 1000 * s_index + a_index,
                                                  n_startup_trials=max(1, protocol.trials // 2))
             study = optuna.create_study(direction="minimize", sampler=sampler)
-            defaults = get_algorithm(name).params
+            defaults = get_pipeline(name).algorithm.params
             spaces[scenario.name, name] = SEARCH_SPACES[name]
             study.enqueue_trial(_start_point(SEARCH_SPACES[name], defaults))
             studies[scenario.name, name] = (scenario, study, defaults)
@@ -210,14 +220,16 @@ def ecdf_points(records: Iterable[RunRecord], best: float, particles: int) -> np
 
 
 def final_table(by_scenario: dict[str, Comparison]) -> list[dict[str, Any]]:
-    """One row per scenario and algorithm: the summary's cost statistics and feasible runs."""
+    """One row per scenario and algorithm: the summary's cost statistics, feasible runs, and the share of runs within
+    1 % of the best known (the good mode where results are bimodal) with its 95 % Clopper–Pearson interval."""
     rows = []
     for scenario, comparison in by_scenario.items():
         for name, a in comparison.summary["algorithms"].items():
             c = a["cost"]
             rows.append({"scenario": scenario, "algorithm": name, "median": c["median"], "q1": c["q1"], "q3": c["q3"],
                          "min": c["min"], "max": c["max"], "feasible": a["feasible"], "runs": a["runs"],
-                         "reached_1pc": a["iterations_to_best"]["reached"]})
+                         "reached_1pc": a["iterations_to_best"]["reached"],
+                         "reached_1pc_ci": share_interval(a["iterations_to_best"]["reached"], a["runs"])})
     return rows
 
 
@@ -235,16 +247,49 @@ def cost_frame(comparisons: Iterable[Comparison]) -> Any:
     return pd.concat(frames)
 
 
+def omnibus(frame: Any) -> dict[str, Any]:
+    """The test over every algorithm (column) of ``frame``, with ``why`` it is the one that ran: with three or more,
+    autorank's non-parametric path (:func:`friedman`); with two, :func:`mann_whitney`, since the algorithms' runs
+    come from independent seeds and are not pairs (autorank would run a paired Wilcoxon signed-rank test)."""
+    return mann_whitney(frame) if frame.shape[1] == 2 else friedman(frame)
+
+
 def friedman(frame: Any) -> dict[str, Any]:
-    """autorank's non-parametric path: Friedman test, Nemenyi critical difference, mean ranks (best: lowest cost);
-    with two algorithms autorank's paired Wilcoxon signed-rank test instead."""
+    """autorank's non-parametric path: Friedman test, Nemenyi critical difference, mean ranks (best: lowest cost)
+    within each (scenario, run index) block."""
     autorank = require("autorank", "benchmark")
     with contextlib.redirect_stdout(io.StringIO()):  # autorank prints its choice of test
         result = autorank.autorank(frame.clip(upper=1e300), alpha=0.05, verbose=False, order="ascending",
                                    force_mode="nonparametric")
     ranks = result.rankdf["meanrank"].to_dict()
     return {"test": result.omnibus, "p": float(result.pvalue), "cd": _float_or_none(result.cd),
-            "mean_ranks": {k: float(v) for k, v in ranks.items()}, "result": result}
+            "mean_ranks": {k: float(v) for k, v in ranks.items()}, "result": result,
+            "why": f"{frame.shape[1]} algorithms: Friedman's rank test over the (scenario, run index) blocks, "
+                   "Nemenyi's critical difference"}
+
+
+def mann_whitney(frame: Any) -> dict[str, Any]:
+    """Two-sided Mann–Whitney U of the two columns of ``frame`` as independent samples (scipy); ``mean_ranks``:
+    each column's mean rank in the pooled sample (1 = lowest cost), no critical difference."""
+    from scipy.stats import mannwhitneyu, rankdata
+
+    a, b = (frame[c].dropna().clip(upper=1e300).to_numpy() for c in frame.columns)
+    ranks = rankdata(np.concatenate([a, b]))
+    return {"test": "mann-whitney-u", "p": float(mannwhitneyu(a, b, alternative="two-sided").pvalue), "cd": None,
+            "mean_ranks": {frame.columns[0]: float(ranks[: len(a)].mean()), frame.columns[1]: float(ranks[len(a):].mean())},
+            "why": "2 algorithms whose runs have independent seeds (unpaired): two-sided Mann–Whitney U, not "
+                   "autorank's paired Wilcoxon signed-rank test"}
+
+
+def share_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Clopper–Pearson (exact binomial) interval of the share ``k``/``n`` (scipy), e.g. of the runs in the
+    good mode of a bimodal result; (0, 1) for no runs."""
+    from scipy.stats import binomtest
+
+    if n == 0:
+        return 0.0, 1.0
+    ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="exact")
+    return float(ci.low), float(ci.high)
 
 
 def _float_or_none(value: Any) -> float | None:
@@ -363,17 +408,19 @@ def report_markdown(protocol: Protocol, tuning: dict[str, Any], rows: list[dict[
             params = ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else f"{k} = {v}" for k, v in t["params"].items())
             lines.append(f"| {scenario} | {name} | {_g(t['default_value'])} | {_g(t['value'])} | {params} |")
     lines += ["", "## Final cost on the held-out seeds", "",
-              "| Scenario | Algorithm | Median | IQR | Min | Max | Collision-free | Within 1 % of best |",
+              "| Scenario | Algorithm | Median | IQR | Min | Max | Collision-free | Within 1 % of best (95 % CI) |",
               "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['scenario']} | {r['algorithm']} | {r['median']:.2f} | {r['q1']:.2f}–{r['q3']:.2f} | "
-                     f"{r['min']:.2f} | {r['max']:.2f} | {r['feasible']}/{r['runs']} | {r['reached_1pc']}/{r['runs']} |")
+                     f"{r['min']:.2f} | {r['max']:.2f} | {r['feasible']}/{r['runs']} | {r['reached_1pc']}/{r['runs']} "
+                     f"({r['reached_1pc_ci'][0]:.2f}–{r['reached_1pc_ci'][1]:.2f}) |")
     lines += ["", "## Statistics", ""]
     for scope, s in stats.items():
-        f = s["friedman"]
+        f = s["omnibus"]
         ranks = ", ".join(f"{k} {v:.2f}" for k, v in sorted(f["mean_ranks"].items(), key=lambda kv: kv[1]))
-        lines += [f"### {scope}", "", f"{f['test']}: p = {f['p']:.3g}; Nemenyi critical difference "
-                  f"{_g(f['cd'])} ranks; mean ranks (1 = lowest cost): {ranks}.", "",
+        cd = "" if f["cd"] is None else f"Nemenyi critical difference {_g(f['cd'])} ranks; "
+        lines += [f"### {scope}", "", f"{f['test']} ({f['why']}): p = {f['p']:.3g}; {cd}"
+                  f"mean ranks (1 = lowest cost): {ranks}.", "",
                   f"Two-sided Mann–Whitney U, {protocol.algorithms[0]} against each, Holm-corrected:", "",
                   "| Against | Median (first) | Median (other) | p | p (Holm) | Different at 5 % |",
                   "|---|---:|---:|---:|---:|---|"]
@@ -440,16 +487,16 @@ def _analyse(protocol: Protocol, tuning: dict[str, Any], comparisons: dict[str, 
     stats = {}
     for scope, group in scopes.items():
         frame = cost_frame(group)
-        stats[scope] = {"friedman": friedman(frame), "holm": holm_against(frame, reference)}
+        stats[scope] = {"omnibus": omnibus(frame), "holm": holm_against(frame, reference)}
     rows = final_table(comparisons)
     written = [
         write_atomic(out / "curves.png", lambda tmp: curves_figure(comparisons, protocol, tmp)),
         write_atomic(out / "ecdf.png", lambda tmp: ecdf_figure(comparisons, protocol, tmp)),
     ]
-    overall = stats["all scenarios"]["friedman"]
-    if overall["test"] == "friedman":  # with two algorithms autorank runs a Wilcoxon test and draws no diagram
+    overall = stats["all scenarios"]["omnibus"]
+    if overall["test"] == "friedman":  # a critical-difference diagram needs Friedman's ranks
         written.append(write_atomic(out / "cd.png", lambda tmp: cd_figure(overall["result"], tmp)))
-    plain = {scope: {"friedman": {k: v for k, v in s["friedman"].items() if k != "result"}, "holm": s["holm"]}
+    plain = {scope: {"omnibus": {k: v for k, v in s["omnibus"].items() if k != "result"}, "holm": s["holm"]}
              for scope, s in stats.items()}
     written += [
         write_text_atomic(out / "benchmark.md", report_markdown(protocol, tuning, rows, plain)),
@@ -490,13 +537,9 @@ def like_for_like(scenario: Scenario, out: str | Path, backend_factory: Callable
 def load_scenarios(paths: Sequence[str]) -> list[Scenario]:
     """Scenario files; a name that is no file but an embedded scenario (``bridge``, ``christmas-island-spso``) is
     that one; none given: the bridge."""
-    from thetaplan.site.load import embedded_scenario_path, load_scenario
+    from thetaplan.site.load import load_scenario, named_scenario_path
 
-    def path(p: str) -> str | Path:
-        embedded = embedded_scenario_path(p)
-        return embedded if not Path(p).exists() and "/" not in p and embedded.exists() else p
-
-    return [load_scenario(path(p)) for p in (paths or ["bridge"])]
+    return [load_scenario(named_scenario_path(p)) for p in (paths or ["bridge"])]
 
 
 def parse_overrides(pairs: Sequence[str]) -> dict[str, Any]:

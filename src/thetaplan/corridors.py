@@ -36,10 +36,11 @@ def zone_radius(cost: PathCost, z: np.ndarray, table: np.ndarray | None = None, 
     """Horizontal radius of each obstacle's zone (V > 0) at centroid altitudes ``z`` ``(..., K)`` → ``(..., K)``.
 
     Paper model (eqs. 11-14): V > 0 iff d < r_s, d² = h² + (z − z_k)², r_s = r_Q + r_F + √(r² + z_c²), z_c =
-    min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the obstacle's
-    z range widened by r_Q + r_F, nothing outside it. Union (the default): the larger of the two. ``model``: one of
-    the cost's :attr:`~thetaplan.cost.PathCost.models`, default all of them. ``table``: obstacle rows in the cost's
-    columns, default the cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0 about their footprint).
+    min(z, top) − z_k, so the zone is h < √(r_s² − (z − z_k)²). Exact model: h < r + r_Q + r_F inside the
+    obstacle's z range widened by r_Q + r_F, nothing outside it. Union (the default): the larger of the two.
+    ``model``: one of the cost's :attr:`~thetaplan.cost.PathCost.models`, default all of them. ``table``: obstacle
+    rows in the cost's columns, default the cylinders' (:func:`prism_rows` gives prisms as cylinders of radius 0
+    about their footprint).
     """
     t = cost.table if table is None else table
     if model is None:
@@ -351,7 +352,10 @@ class LowerBound:
     def describe(self, length: float, nodes: np.ndarray, violation: float) -> str:
         """The optimality gap of a path in words: "within 0.6 % of the lower bound 109.6 m", or why not."""
         if not np.isfinite(self.length):
-            return "no route around the footprints: no finite bound"
+            return (f"no lower bound: at z {self.z_range[0]:g}-{self.z_range[1]:g} m the obstacles' zones (each "
+                    f"obstacle grown by the violation model's safe distance) join into a wall across the bounds "
+                    f"between start and target, so every path there enters a zone (this plan's J2 = "
+                    f"{violation:.2g}); a plan can still be collision-free, as the exact certificate decides")
         if not self.covers(nodes, violation):
             why = "has more violation" if violation > self.violation_limit else "leaves the altitudes"
             return (f"lower bound {self.length:.2f} m for paths within z {self.z_range[0]:g}-{self.z_range[1]:g} m "
@@ -375,6 +379,9 @@ def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z
     return float(low), float(high)
 
 
+CRUISE_ALTITUDES = 3  # cruise altitudes :func:`seed_paths` tries per route: the band's floor, middle and ceiling
+
+
 @dataclass(frozen=True)
 class Corridors:
     """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
@@ -382,6 +389,7 @@ class Corridors:
     bound: LowerBound | None  # None: no bound computed, ``note`` says why
     seeds: list[np.ndarray]  # (v + 2, 3) each, shortest route first
     note: str = ""
+    evaluations: int = 0  # cost evaluations the stage made (each route at each tried cruise altitude)
 
 
 def find_corridors(problem, routes: int = 4) -> Corridors:
@@ -413,7 +421,8 @@ def find_corridors(problem, routes: int = 4) -> Corridors:
                        graph.points[nodes] if nodes else np.zeros((0, 2)))
     if not nodes:
         return Corridors(bound, [])
-    return Corridors(bound, seed_paths(problem, graph, radii, distinct_routes(graph, routes)))
+    chosen = distinct_routes(graph, routes)
+    return Corridors(bound, seed_paths(problem, graph, radii, chosen), evaluations=CRUISE_ALTITUDES * len(chosen))
 
 
 def cruise_band(cost: PathCost) -> tuple[float, float]:
@@ -458,7 +467,7 @@ def seed_paths(problem, graph: VisibilityGraph, radii: np.ndarray, routes: list[
             paths.append(np.column_stack([to_waypoints(merged, v), profile]))
     if not routes:
         return []
-    paths = np.array(paths).reshape(3, len(routes), v + 2, 3)  # at three altitudes
+    paths = np.array(paths).reshape(CRUISE_ALTITUDES, len(routes), v + 2, 3)
     paths[..., :2] = np.clip(paths[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
     return list(paths[np.argmin(fitness, axis=0), np.arange(paths.shape[1])])

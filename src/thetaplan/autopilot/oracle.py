@@ -2,11 +2,11 @@
 certified (docs/simulation.md, "ArduCopter SITL as the oracle").
 
 :func:`fly_missions` starts one SITL per UAV at its mission's home, sets the vehicle parameters the certificate
-assumed (the ``.plan`` file's ``thetaplan.parameters``), uploads each ``.waypoints`` file exactly as exported (read
-back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn, logs every
-vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed, and stops
-SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
-(:func:`thetaplan.certificate.segment_clearances`), separation of every pair over time
+assumed (the ``.plan``'s ``thetaplan.parameters`` and the ``.parm`` file), uploads each ``.waypoints`` file as
+exported (read back and verified), arms all in GUIDED, switches all to AUTO and sends MISSION_START to each in turn,
+logs every vehicle's position on its own clock (``time_boot_ms``, simulated time) until all have landed and disarmed,
+and stops SITL. :func:`compare` measures the flown tracks with the project's own exact functions — obstacle clearance
+(:func:`thetaplan.site.validity.segment_clearances`), separation of every pair over time
 (:func:`thetaplan.separation.min_separation`) — and against the mission model: arrival at each waypoint, duration,
 formation error in cruise, deviation from the modelled legs.
 
@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from thetaplan.autopilot.link import Recorder, Vehicle, read_waypoints
+from thetaplan.autopilot.link import FENCE, Recorder, Vehicle, fence_items, read_waypoints
 from thetaplan.autopilot.sitl import Home, SitlFleet
-from thetaplan.export import ExportOptions, render
+from thetaplan.export import FORMATS, ExportOptions, render
 from thetaplan.export.mission import plan_missions
 from thetaplan.mission import CMD_NAV_WAYPOINT, UavMission
 from thetaplan.plans import Plan
@@ -35,6 +35,9 @@ from thetaplan.site.validity import segment_clearances
 
 AIRBORNE = 0.1  # m above home: lift-off and touchdown are where the relative altitude crosses this
 FORMATION_HZ = 10.0  # samples per second of the formation error
+# The exported fence, enforced as polygons and circles (FENCE_TYPE 4; not the home-centred circle FENCE_RADIUS),
+# breaches reported only (FENCE_ACTION 0): the flight is the mission's, the breaches are measured.
+FENCE_REPORT_ONLY = {"FENCE_TYPE": 4, "FENCE_ACTION": 0, "FENCE_ENABLE": 1}
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,7 @@ class OracleSettings:
     ready_timeout: float = 120.0  # wall s for GPS, EKF and pre-arm checks
     slack: float = 2.0  # the flight may last this many times the modelled duration (+ 60 s) of vehicle time
     params: dict[str, float] = field(default_factory=dict)  # more vehicle parameters, set after the .plan's
+    fence: bool = True  # upload each UAV's geofence, enabled in report-only mode: breaches are counted, not acted on
 
 
 @dataclass
@@ -91,16 +95,31 @@ class Flown:
     wall_s: float
 
 
-def _mission_files(plan: Plan, options: ExportOptions) -> tuple[list[str], list[list], list[dict]]:
-    """Per UAV: its name, the items of its exported ``.waypoints`` (home first) and its ``.plan`` parameters."""
-    files = render(plan, ["waypoints", "plan"], options)
-    names, items, params = [], [], []
+def read_parm(text: str) -> dict[str, float]:
+    """A ``.parm`` file (``NAME VALUE`` or ``NAME,VALUE`` per line, ``#`` comments) as ``{name: value}``."""
+    values = {}
+    for line in text.splitlines():
+        fields = line.split("#", 1)[0].replace(",", " ").split()
+        if len(fields) >= 2:
+            values[fields[0]] = float(fields[1])
+    return values
+
+
+def _mission_files(plan: Plan, options: ExportOptions) -> tuple[list[str], list[list], list[dict], list[list]]:
+    """Per UAV: its name, the items of its exported ``.waypoints`` (home first), the vehicle parameters its
+    certificate assumed (the ``.plan``'s ``thetaplan.parameters``, then its ``.parm`` file where that format
+    exists) and its ``.plan`` geofence as fence items."""
+    formats = ["waypoints", "plan"] + (["parm"] if "parm" in FORMATS else [])
+    files = render(plan, formats, options)
+    names, items, params, fences = [], [], [], []
     for name in plan.names:
         stem = next(f for f in files if f.endswith(f"-{name}.waypoints"))[: -len(".waypoints")]
         names.append(name)
         items.append(read_waypoints(files[f"{stem}.waypoints"]))
-        params.append(json.loads(files[f"{stem}.plan"]).get("thetaplan", {}).get("parameters", {}))
-    return names, items, params
+        qgc = json.loads(files[f"{stem}.plan"])
+        params.append({**qgc.get("thetaplan", {}).get("parameters", {}), **read_parm(files.get(f"{stem}.parm", ""))})
+        fences.append(fence_items(qgc.get("geoFence", {})))
+    return names, items, params, fences
 
 
 def fly_missions(plan: Plan, options: ExportOptions = ExportOptions(), settings: OracleSettings = OracleSettings(),
@@ -110,13 +129,14 @@ def fly_missions(plan: Plan, options: ExportOptions = ExportOptions(), settings:
     say = log or (lambda *a: None)
     frame = LocalFrame.of(plan.scenario)
     missions = plan_missions(plan, frame, options)
-    names, items, params = _mission_files(plan, options)
+    names, items, params, fences = _mission_files(plan, options)
     homes = [Home(*m.home, 0.0) for _, m in missions]
     started = time.monotonic()
     with SitlFleet(homes, speedup=settings.speedup) as fleet:
         vehicles = [Vehicle.connect(p.url, alive=p.alive, name=n) for p, n in zip(fleet, names)]
         try:
-            recorders = _fly(vehicles, fleet, items, params, settings, [m.flown.duration for _, m in missions], say)
+            recorders = _fly(vehicles, fleet, items, params, fences, settings, [m.flown.duration for _, m in missions],
+                             say)
         finally:
             for v in vehicles:
                 v.close()
@@ -145,7 +165,7 @@ def _parallel(function, vehicles: list[Vehicle]) -> list:
     return results
 
 
-def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: list[float], say):
+def _fly(vehicles, fleet, items, params, fences, settings: OracleSettings, durations: list[float], say):
     """Prepare every vehicle, start all, wait until all disarmed: ``[(recorder, start time_boot_ms)]``."""
     def prepare(v: Vehicle) -> str:
         i = vehicles.index(v)
@@ -153,6 +173,10 @@ def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: li
         v.wait_ready(settings.ready_timeout)
         v.set_params({**params[i], **settings.params})
         v.upload_mission(items[i])
+        if settings.fence and fences[i]:
+            v.upload_mission(fences[i], FENCE)
+            v.set_params(FENCE_REPORT_ONLY)
+            v.set_message_rate("FENCE_STATUS", 2.0)
         v.stream_position(settings.telemetry_hz)
         return info.describe()
 
@@ -166,8 +190,7 @@ def _fly(vehicles, fleet, items, params, settings: OracleSettings, durations: li
         v.set_mode("AUTO")
     starts = []
     for v in vehicles:
-        v.start_mission()
-        starts.append(v.time_boot_ms)
+        starts.append(v.start_mission())  # each vehicle's own clock at its ACK: t = 0 of its track
     say("sitl: missions started")
     budget = (settings.slack * max(durations) + 60.0) / settings.speedup + 60.0
     deadline = time.monotonic() + budget
@@ -250,9 +273,11 @@ def model_leaving(model: UavMission, seq: int) -> float:
     return float(times[k])
 
 
-def _leaving(track: Track, seq: int) -> float:
-    """When the vehicle moved on from item ``seq`` (its MISSION_CURRENT became the next item), s."""
-    return next((t for t, kind, value in track.events if kind == "current" and value == seq + 1), np.nan)
+def _leaving(track: Track, model: UavMission, seq: int) -> float:
+    """When the vehicle moved on from item ``seq`` towards the next NAV_WAYPOINT (its MISSION_CURRENT reached that
+    item: a NAV_DELAY or a hold in between is waited out first), s."""
+    after = next(it.seq for it in model.items if it.command == CMD_NAV_WAYPOINT and it.seq > seq)
+    return next((t for t, kind, value in track.events if kind == "current" and value >= after), np.nan)
 
 
 def cruise_windows(tracks: list[Track], models: list[UavMission], paths: np.ndarray
@@ -260,7 +285,7 @@ def cruise_windows(tracks: list[Track], models: list[UavMission], paths: np.ndar
     """Cruise, flown and modelled: from the last UAV leaving its first path node to the first reaching its target
     (``paths`` ``(N, L, 3)``: the UAVs' planned paths)."""
     items = [path_items(m, path) for m, path in zip(models, paths)]
-    flown = (max(_leaving(t, a) for t, (a, _) in zip(tracks, items)),
+    flown = (max(_leaving(t, m, a) for t, m, (a, _) in zip(tracks, models, items)),
              min(t.reached.get(b, np.nan) for t, (_, b) in zip(tracks, items)))
     model = (max(model_leaving(m, a) for m, (a, _) in zip(models, items)),
              min(model_arrivals(m)[b] for m, (_, b) in zip(models, items)))
@@ -286,7 +311,9 @@ class UavReport:
 
     name: str
     clearance: float  # smallest surface clearance of the flown track to any obstacle, m
-    height: float  # lowest flown height above the ground between the first and the last waypoint, m
+    obstacle_clearances: np.ndarray  # (K,) the same to each obstacle, in the scenario's order
+    height: float  # lowest flown height above the ground between the first and the last waypoint, m (over a DEM
+    # exact to its cells, TerrainGrid.segment_clearance of every flown segment)
     liftoff_delay: float  # s from MISSION_START to lift-off
     duration: float  # s lift-off to touchdown, flown
     model_duration: float  # s, the same in the model
@@ -294,6 +321,7 @@ class UavReport:
     deviation_max: float  # m from the modelled legs, between the first and the last waypoint
     deviation_rms: float
     rate_hz: float  # telemetry samples per second of vehicle time
+    fence_breaches: int  # breaches of the UAV's exported geofence counted by the autopilot (FENCE_STATUS)
 
     @property
     def duration_error(self) -> float:
@@ -319,6 +347,7 @@ class Comparison:
     formation_rms: float  # m, in cruise
     formation_max: float
     cruise: tuple[float, float]  # the cruise window, s after MISSION_START
+    airborne_separation: float  # closest approach while all UAVs are in the air (last lift-off to first touchdown)
 
     @property
     def clearance(self) -> float:
@@ -336,31 +365,51 @@ def compare(flown: Flown) -> Comparison:
     cruise, model_cruise = cruise_windows(flown.tracks, flown.models, flown.plan.paths)
     uavs = [_uav_report(track, model, scenario, need) for track, model in zip(flown.tracks, flown.models)]
     approach = min_separation([(tr.t, tr.p) for tr in flown.tracks])
+    spans = [tr.span() for tr in flown.tracks]
+    aloft = (max(lo for lo, _ in spans), min(hi for _, hi in spans))
+    airborne = min_separation([_trim(tr, *aloft) for tr in flown.tracks]) if aloft[1] > aloft[0] else approach
     model_approach = min_separation([m.trajectory() for m in flown.models])
     rms, worst = _formation_error(flown.tracks, flown.models, cruise, model_cruise)
     names = [t.name for t in flown.tracks]
     pair = (names[approach.pair[0]], names[approach.pair[1]]) if len(names) > 1 else ("", "")
     return Comparison(uavs, need, approach.distance, pair, approach.time,
                       2 * scenario.formation.uav_radius + spec.separation_margin, model_approach.distance, rms, worst,
-                      cruise)
+                      cruise, airborne.distance)
+
+
+def _trim(track: Track, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
+    """The track's polyline between times ``start`` and ``end`` (interpolated at both): ``(t, p)``."""
+    t = np.concatenate([[start], track.t[(track.t > start) & (track.t < end)], [end]])
+    return t, positions_at(track.t, track.p, t)
 
 
 def _uav_report(track: Track, model: UavMission, scenario, need: float) -> UavReport:
-    c = segment_clearances(track.p[:-1], track.p[1:], scenario, inflate=need)
-    clearance = float(c.min()) if c.size else float("inf")
+    c = segment_clearances(track.p[:-1], track.p[1:], scenario, inflate=need)  # (S - 1, K)
+    per_obstacle = c.min(axis=0) if len(c) else np.full(len(scenario.obstacles), np.inf)
     model_arr = model_arrivals(model)
     seqs = sorted(model_arr)
     window = (track.reached.get(seqs[0], np.nan), track.reached.get(seqs[-1], np.nan))
-    inside = (track.t >= window[0]) & (track.t <= window[1])
-    height = float(np.min(track.p[inside, 2] - scenario.ground_height(track.p[inside, :2]))) if inside.any() \
-        else float("nan")
+    height = _lowest_height(track, scenario, window)
     (liftoff, touchdown), (m_liftoff, m_touchdown) = track.span(), model_span(model)
     errors = {seq: (track.reached[seq] - liftoff) - (t - m_liftoff) for seq, t in model_arr.items()
               if seq in track.reached}
     dev = _deviation(track, model, window)
-    return UavReport(track.name, clearance, height, liftoff, touchdown - liftoff, m_touchdown - m_liftoff, errors,
+    return UavReport(track.name, float(per_obstacle.min(initial=np.inf)), per_obstacle, height, liftoff,
+                     touchdown - liftoff, m_touchdown - m_liftoff, errors,
                      float(dev.max()) if dev.size else float("nan"),
-                     float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz)
+                     float(np.sqrt(np.mean(dev ** 2))) if dev.size else float("nan"), track.rate_hz,
+                     max((int(v) for _, kind, v in track.events if kind == "fence"), default=0))
+
+
+def _lowest_height(track: Track, scenario, window: tuple[float, float]) -> float:
+    """Lowest height of the flown track above the ground between ``window``'s times (first and last waypoint)."""
+    inside = np.flatnonzero((track.t >= window[0]) & (track.t <= window[1]))
+    if not len(inside):
+        return float("nan")
+    grid, p = scenario.terrain_grid, track.p[inside]
+    if grid is None or len(p) < 2:
+        return float(np.min(p[:, 2] - scenario.ground_height(p[:, :2])))
+    return float(min(grid.segment_clearance(a, b) for a, b in zip(p[:-1], p[1:])))
 
 
 def _formation_error(tracks: list[Track], models: list[UavMission], cruise: tuple[float, float],

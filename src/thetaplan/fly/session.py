@@ -25,9 +25,8 @@ from thetaplan.site.geodesy import LocalFrame
 from thetaplan.site.validity import segment_clearances
 
 CMD_DO_CHANGE_SPEED = 178
+SILENCE_S = 10.0  # s of the ground station's clock without a state from any vehicle: its own link is down
 MAX_TICK_WALL_S = 0.5  # s of the ground station's clock: a control period never lasts longer, whatever the vehicles say
-FIRST_PATH_ITEM = 3  # items: 1 NAV_TAKEOFF, 2 DO_CHANGE_SPEED, 3 the start node, 4 NAV_DELAY (the formation
-# gathers), 5... the other nodes (mission.mission_items)
 
 
 @dataclass(frozen=True)
@@ -80,19 +79,24 @@ class FlightLog:
     outcome: str = "flying"  # "completed", "aborted: ...", "lost: ..."
     lost: list[str] = field(default_factory=list)
     arrival: list[float | None] = field(default_factory=list)  # common-clock time each UAV reached its target
+    clocks: dict = field(default_factory=dict)  # how well the vehicles' clocks kept together on the path
 
     def event(self, t: float, text: str) -> None:
         self.events.append((t, text))
 
 
-def node_item(k: int) -> int:
-    """The mission item of path node ``k`` in thetaplan's mission (the NAV_DELAY follows node 0)."""
-    return FIRST_PATH_ITEM if k == 0 else FIRST_PATH_ITEM + 1 + k
+def _waypoint_items(end: str, path_nodes: int) -> list[int]:
+    """The item numbers of the NAV_WAYPOINTs of thetaplan's mission (``mission.mission_items``, home is 0): the path's
+    nodes 0..L-1 first, then (``reverse``) the retrace of nodes L-2..0."""
+    from thetaplan.mission import CMD_NAV_WAYPOINT, mission_items
+
+    items = mission_items(np.zeros((path_nodes, 3)), 1.0, 0.0, end)
+    return [it.seq for it in items if it.command == CMD_NAV_WAYPOINT]
 
 
-def end_item(path_nodes: int) -> int:
-    """The first item of the certified end in thetaplan's mission for a path of ``path_nodes`` nodes."""
-    return node_item(path_nodes - 1) + 1
+def end_item(path_nodes: int, end: str = "reverse") -> int:
+    """The first item of the certified end: the one after the target's waypoint."""
+    return _waypoint_items(end, path_nodes)[path_nodes - 1] + 1
 
 
 def abort_item(end: str, path_nodes: int, passed: int) -> int:
@@ -101,10 +105,10 @@ def abort_item(end: str, path_nodes: int, passed: int) -> int:
     ``reverse``: the retrace item of node ``passed`` (back along the leg it is on, then the certified way home);
     ``land`` and ``rtl`` certify no way back: on along the certified path to the next node, then the certified end.
     """
-    last = path_nodes - 1
+    seqs, last = _waypoint_items(end, path_nodes), path_nodes - 1
     if end == "reverse":
-        return end_item(path_nodes) + (last - 1 - min(passed, last - 1))
-    return node_item(passed + 1) if passed < last else end_item(path_nodes)
+        return seqs[path_nodes + (last - 1 - min(passed, last - 1))]
+    return seqs[passed + 1] if passed < last else end_item(path_nodes, end)
 
 
 class ClockRate:
@@ -147,6 +151,7 @@ class Flight:
         self._heard = np.full(n, time.monotonic())  # when its newest state arrived (ground station clock)
         self._rate = np.ones(n)  # its clock's rate against the ground station's (1 for real vehicles; SITL's speed-up)
         self.now = 0.0  # the common clock, s since the first state
+        self.silent_s = 0.0
         self._history = [ClockRate() for _ in range(n)]
         self._clock_history, self._clock_rate = ClockRate(), 1.0  # the common clock's rate
 
@@ -173,16 +178,34 @@ class Flight:
                 self.now += dt
                 self._base = self._base + dt
                 self._clock_rate = self._clock_history.rate(wall, self.now)
-        self.ages = np.where(np.isfinite(self._last), (wall - self._heard) * self._rate, np.inf)
+                if self.phase == "path":
+                    self._note_clocks(float(np.max((self._last - self._base)[heard])))
+        # ages against the freshest vehicle's state, not the wall clock: a ground station not scheduled for a second
+        # (a busy machine) hears every vehicle late and loses none; one vehicle silent among others ages
+        freshest = float(np.max(self._heard[heard])) if heard.any() else wall
+        self.ages = np.where(np.isfinite(self._last), (freshest - self._heard) * self._rate, np.inf)
+        self.silent_s = wall - freshest  # nothing heard from any vehicle for this long (ground station's clock)
         for i in np.nonzero(self.alive & (self.ages > self.options.keeper.lost_s))[0]:
             self.alive[i] = False
             self.log.lost.append(self.names[i])
-            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {self.options.keeper.lost_s:g} s)")
+            silence = self.options.keeper.lost_s
+            self.log.event(self.now, f"{self.names[i]} stopped answering (no state for {silence:g} s)")
             self._base = np.where(np.isfinite(self._last), self._last, self._base)  # the others' lead is dropped
 
+    def _note_clocks(self, lead: float) -> None:
+        """The largest lead of a vehicle's clock over the common one, and the common clock's rate range (against
+        the ground station's clock): a SITL that cannot keep its speed-up shows here."""
+        c = self.log.clocks
+        c["max_lead_s"] = max(c.get("max_lead_s", 0.0), lead)
+        if len(self._clock_history.samples) > 5:
+            c["rate_min"] = min(c.get("rate_min", np.inf), self._clock_rate)
+            c["rate_max"] = max(c.get("rate_max", 0.0), self._clock_rate)
+
     def now_positions(self) -> np.ndarray:
-        """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age."""
-        return self.position + self.velocity * np.where(np.isfinite(self.ages), self.ages, 0.0)[:, None]
+        """Every UAV's position at the common clock's now: its newest state moved on by its velocity over its age
+        (at most ``stale_s``: an older state stops the clock anyway, and its extrapolation means nothing)."""
+        age = np.clip(np.where(np.isfinite(self.ages), self.ages, 0.0), 0.0, self.options.keeper.stale_s)
+        return self.position + self.velocity * age[:, None]
 
     def clearance(self) -> np.ndarray:
         """Each UAV's surface clearance to the nearest obstacle now (exact), m ``(N,)``; the UAV radius included."""
@@ -242,6 +265,8 @@ class Flight:
         while not done():
             if self.now - start > timeout:
                 raise FlightAbort(f"{what}: not done within {timeout:g} s")
+            if self.silent_s > SILENCE_S:
+                raise FlightAbort(f"no vehicle heard for {SILENCE_S:g} s: the ground station's link is down")
             if self.phase not in ("abort", "end") and not self.alive.all():
                 raise FlightAbort(f"{', '.join(self.log.lost)} lost during {self.phase}")
             self._tick(each)
@@ -391,7 +416,7 @@ def run_flight(flight: Flight) -> FlightLog:
         except KeyboardInterrupt:
             raise FlightAbort("Ctrl-C") from None
         try:
-            flight.finish(lambda i: end_item(nodes), "end")
+            flight.finish(lambda i: end_item(nodes, end), "end")
             log.outcome = "completed"
         except KeyboardInterrupt:
             log.event(flight.now, "Ctrl-C during the end: the vehicles fly their certified end on their own")
