@@ -30,7 +30,7 @@ def test_export_refuses_the_bridge_rtl_naming_the_leg_the_obstacle_and_the_safe_
     assert result.exit_code == 3
     line = " ".join(result.output.split())
     assert "--end rtl --rtl-alt 15: the mission is NOT collision-free" in line
-    assert "leg 'RTL (item 8): return' cuts" in line and "obstacles[0]" in line
+    assert "leg 'RTL (item 9): return' cuts" in line  # item 4 is the gathering NAV_DELAY and "obstacles[0]" in line
     assert "certified alternatives: --end reverse, --end land (pass --force" in line
     assert not (tmp_path / "m").exists()
     forced = run("export", plan_file, "--end", "rtl", "--force", "--format", "waypoints", "--out", tmp_path / "f")

@@ -113,6 +113,10 @@ class Profile:
         self.accel_end = float(starts[n // 2]) if n else 0.0  # after the acceleration half (7 segments)
         self.decel_start = float(starts[n // 2 + 1]) if n else 0.0  # after the cruise
 
+    def curved(self) -> list[tuple[float, float]]:
+        """The windows (s from the start) where the speed changes: the acceleration and the deceleration halves."""
+        return [(0.0, self.accel_end), (self.decel_start, self.duration)] if self.segments else []
+
     def at(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Distance along the leg (m), speed (m/s) and acceleration (m/s²) at times ``t`` (s from the leg's start;
         clipped to [0, duration]): three arrays shaped like ``t``."""

@@ -65,6 +65,10 @@ class _Ramp:
         s = self._s[k] + self._v[k] * tau + self._acc[k] * tau**2 / 2
         return np.minimum(s, self.length), self._v[k] + self._acc[k] * tau, self._acc[k]
 
+    def curved(self) -> list[tuple[float, float]]:
+        """The windows (s from the start) where the speed changes: the pieces of non-zero acceleration."""
+        return [(float(self._starts[i]), float(self._starts[i + 1])) for i in np.flatnonzero(self._acc)]
+
 
 def landing(length: float, fast: float, slow: float, a: float, final: bool, v0: float) -> _Ramp:
     """A landing's descent: above LAND_ALT_LOW (``final`` False) from rest up to ``fast`` and down to ``slow`` by its
@@ -194,7 +198,7 @@ def time_legs(legs: list, home: np.ndarray, params: ArduCopterParams) -> tuple[l
         t = start + law.duration + (params.takeoff_settle if leg.motion.mode == "takeoff" else 0.0)
         reached.append(t)
         waiting = (law, shape.last, start, speed_max) if last.motion.through and law.length > 0 else None
-    times = np.union1d(np.arange(0.0, t, SAMPLE_DT), np.array(reached + [t]))
+    times = _sample_times(pieces, reached + [0.0, t])
     points = np.tile(np.asarray(home, dtype=float), (len(times), 1))
     for start, law, shape in pieces:
         a, b = np.searchsorted(times, [start, start + law.duration])
@@ -202,3 +206,13 @@ def time_legs(legs: list, home: np.ndarray, params: ArduCopterParams) -> tuple[l
         points[b:] += shape.at(np.array([law.length]))[0]
     bounds = np.concatenate([[0.0], reached])
     return list(np.diff(bounds)), times, points
+
+
+def _sample_times(pieces: list, breakpoints: list[float]) -> np.ndarray:
+    """The timeline's times ``(T,)``: every :data:`SAMPLE_DT` s where a speed law changes speed, and only the
+    breakpoints where every vehicle motion is at constant velocity (linear in time there: no sample needed), so that
+    a long cruise costs two samples, not one per 0.05 s."""
+    windows = [(start + w0, start + w1) for start, law, _ in pieces for w0, w1 in law.curved()]
+    ends = [(start, start + law.duration) for start, law, _ in pieces]
+    dense = [np.arange(t0, t1, SAMPLE_DT) for t0, t1 in windows]
+    return np.unique(np.concatenate([np.asarray(breakpoints, dtype=float), np.ravel(windows + ends), *dense]))
