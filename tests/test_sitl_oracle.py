@@ -53,10 +53,11 @@ def test_the_model_flown_exactly_matches_itself():
                                inflate=need).min() for m in flown.models]
     assert result.clearance == pytest.approx(min(legs), abs=0.02)  # the legs sampled at 20 Hz
     assert result.clearance >= certificate.clearance - 1e-9  # the legs (the swept corners are certified apart)
-    assert result.formation_rms == pytest.approx(0, abs=1e-9) and result.formation_max == pytest.approx(0, abs=1e-9)
+    # 0 up to rounding (the timeline is linear between sparse samples in cruise, interpolated at 20 Hz): < 1 µm
+    assert result.formation_rms == pytest.approx(0, abs=1e-6) and result.formation_max == pytest.approx(0, abs=1e-6)
     for u, path, model in zip(result.uavs, BRIDGE.paths, flown.models):
         assert path[:, 2].min() <= u.height < path[:, 2].min() + 0.05  # lowest node, on flat ground, sampled
-        assert u.deviation_max == pytest.approx(0, abs=1e-9)
+        assert u.deviation_max == pytest.approx(0, abs=1e-6)
         assert u.liftoff_delay == pytest.approx(model_span(model)[0], abs=0.05)  # the same rule, 20 Hz vs 100 Hz
         assert u.duration == pytest.approx(u.model_duration, abs=0.05)  # the same rule, at 20 Hz and at 100 Hz
         assert len(u.arrival_errors) == 23 and u.worst_arrival < 0.06  # 12 out, 11 back; lift-off 0.04 s late
