@@ -187,7 +187,8 @@ def test_preflight_refuses_a_plan_for_another_site_and_a_vehicle_without_a_fix(p
 
 
 def _fly(plan, frame, vehicles, **options):
-    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.0, **options))
+    # a 2 ms pause per tick keeps the fakes near 25x wall time: a state read late on a busy machine ages them little
+    flight = Flight(plan, vehicles, frame, FlyOptions(poll_s=0.002, **options))
     return flight, run_flight(flight)
 
 
