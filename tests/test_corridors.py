@@ -409,3 +409,24 @@ def test_a_gap_narrower_than_the_zones_is_seeded_by_the_least_penalty_corridor()
     assert terms.violation[0] == 0 and terms.altitude[0] > 0
     result = plan(site, particles=30, iterations=40)
     assert result.feasible and 70 < crossing(result.centroid, 50.0)[0] < 80
+
+
+def test_a_seed_whose_refinement_clears_the_zones_is_not_dived(monkeypatch):
+    # On the bridge the third route's seed pays J2 (β2·J2 ≈ 9.5 of J ≈ 150) and its refinement clears it (J2 = 0),
+    # so dive_path is not tried: the seeds are those that trying it gave (its chain was not cheaper), for 4,236
+    # evaluations instead of 7,357 (3 routes × 3 altitudes + 3 refinements of 1,409; the dive cost 3,121).
+    from thetaplan.site.load import load_scenario
+    problem = problem_of(load_scenario(None))
+    dived, original = [], corridors_module.dive_path
+
+    def counting(problem, path, view):
+        dived.append(path)
+        return original(problem, path, view)
+
+    monkeypatch.setattr(corridors_module, "dive_path", counting)
+    corridors = find_corridors(problem)
+    assert dived == [] and corridors.evaluations == 9 + 3 * 1409
+    monkeypatch.setattr(corridors_module, "DIVE_SHARE", -1.0)  # every seed pays "too much": each is dived
+    forced = find_corridors(problem)
+    assert len(dived) == 3 and forced.evaluations > corridors.evaluations
+    assert all(np.array_equal(a, b) for a, b in zip(forced.seeds, corridors.seeds))

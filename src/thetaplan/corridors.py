@@ -462,26 +462,32 @@ DIVE_SHARE = 1e-3  # refined: a seed whose β2·J2 is above this share of its J 
 
 
 def refined(problem, seeds: list[np.ndarray], view: RouteView, dive: bool = False) -> tuple[list[np.ndarray], int]:
-    """Each seed path improved in its corridor by :func:`refine_path` (``FLAT_REFINE_PASSES``; started also from
-    :func:`dive_path`'s chain with ``dive``): the cheapest of the seed and its refinements whose J2 is no larger than
-    the seed's (so that a cost that weighs J2 lightly cannot trade the seed's clearance for length), cheapest first;
-    and the cost evaluations made (in paths)."""
+    """Each seed path improved in its corridor by :func:`refine_path` (``FLAT_REFINE_PASSES``), and also from
+    :func:`dive_path`'s chain with ``dive`` or where both the seed and its refinement pay J2 above ``DIVE_SHARE``
+    of J (a refinement that clears the zones needs no dive): the cheapest of the seed and its refinements whose J2 is
+    no larger than the seed's (so that a cost that weighs J2 lightly cannot trade the seed's clearance for length),
+    cheapest first; and the cost evaluations made (in paths)."""
     cost, out, evaluations = problem.cost, [], 0
     for path in seeds:
-        starts = [path]
-        terms = cost.terms(path[None])
-        if dive or cost.weights.violation * terms.violation[0] > DIVE_SHARE * terms.total[0]:
-            dived, count = dive_path(problem, path, view)
-            starts, evaluations = starts + [dived] * (dived is not path), evaluations + count
-        tried = [path]
-        for start in starts:
-            better, count = refine_path(problem, start, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
-            tried.append(better)
-            evaluations += count
+        better, evaluations = _refined_once(problem, path, view, evaluations)
+        tried = [path, better]
         terms = cost.terms(np.array(tried))
+        if dive or np.all(cost.weights.violation * terms.violation > DIVE_SHARE * terms.total):
+            dived, count = dive_path(problem, path, view)
+            evaluations += count
+            if dived is not path:
+                better, evaluations = _refined_once(problem, dived, view, evaluations)
+                tried.append(better)
+                terms = cost.terms(np.array(tried))
         allowed = terms.violation <= terms.violation[0]
         out.append(tried[int(np.argmin(np.where(allowed, terms.total, np.inf)))])
     return sorted(out, key=lambda p: float(cost(p[None])[0])), evaluations
+
+
+def _refined_once(problem, path: np.ndarray, view: RouteView, evaluations: int) -> tuple[np.ndarray, int]:
+    """:func:`refine_path` of ``path`` with ``FLAT_REFINE_PASSES``, and ``evaluations`` plus its count."""
+    better, count = refine_path(problem, path, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
+    return better, evaluations + count
 
 
 def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.ndarray], int]:
