@@ -25,9 +25,9 @@ from sitl_oracle import recorded_plan  # noqa: E402
 BRIDGE = recorded_plan("bridge")
 
 
-def model_track(model, delay: float = 0.0, hz: float = 20.0, release: bool = False) -> Track:
+def model_track(model, delay: float = 0.0, hz: float = 20.0, release: bool = False, lag: float = 0.0) -> Track:
     """The model's own trajectory sampled like telemetry, everything ``delay`` s late (on the ground meanwhile);
-    ``release``: released from the gathering when the model's gathering delay ends."""
+    ``release``: released from the gathering when the model's gathering delay ends, stamped ``lag`` s before."""
     times, points = model.trajectory()
     t = np.arange(0.0, times[-1] + delay + 1.0, 1.0 / hz)
     p = np.stack([np.interp(t - delay, times, points[:, i]) for i in range(3)], axis=1)
@@ -35,14 +35,15 @@ def model_track(model, delay: float = 0.0, hz: float = 20.0, release: bool = Fal
     reached = {seq: t0 + delay for seq, t0 in arrivals.items()}
     seqs = sorted(arrivals)
     events = [(model_leaving(model, a) + delay, "current", b) for a, b in zip(seqs, seqs[1:])]
-    stamp = model.item_times()[gathering_item(model.items)] + delay if release else float("nan")
+    stamp = model.item_times()[gathering_item(model.items)] + delay - lag if release else float("nan")
     return Track(model.name, t, p, p[:, 2] - model.home[2], reached, events, release=stamp)
 
 
-def flown_model(delays=(0.0, 0.0, 0.0), release: bool = False) -> Flown:
+def flown_model(delays=(0.0, 0.0, 0.0), release: bool = False, lags=(0.0, 0.0, 0.0)) -> Flown:
     options = ExportOptions(end="reverse")
     models = [m.flown for _, m in plan_missions(BRIDGE, LocalFrame.of(BRIDGE.scenario), options)]
-    return Flown(BRIDGE, options, models, [model_track(m, d, release=release) for m, d in zip(models, delays)],
+    return Flown(BRIDGE, options, models,
+                 [model_track(m, d, release=release, lag=g) for m, d, g in zip(models, delays, lags)],
                  OracleSettings(), 0.0)
 
 
@@ -98,6 +99,18 @@ def test_a_release_puts_the_fleet_on_one_clock():
         assert len(u.arrival_errors) == 23 and u.worst_arrival < 0.06  # from the lift-off, then from the release
         assert u.duration == pytest.approx(u.model_duration, abs=0.05)  # held exactly the delay: nothing taken off
     assert compare(flown_model(delays)).formation_max > 1.0
+
+
+def test_the_fleet_is_aligned_at_its_departures_and_the_release_lags_are_reported():
+    """SITL on a busy host starts a vehicle's motion up to ~0.14 s after its release's TIMESYNC stamp, unequally:
+    here the stamps are 0.14, 0 and 0.05 s early. Aligned at the departures (0.3 m from the gathering) the flight
+    is the model's again; the lags are reported, the same for all but for those offsets (the S-curve's first 0.3 m
+    take the same time for every UAV)."""
+    result = compare(flown_model((0.7, 0.0, 0.3), release=True, lags=(0.14, 0.0, 0.05)))
+    assert result.formation_rms == pytest.approx(0, abs=1e-3) and result.formation_max == pytest.approx(0, abs=2e-3)
+    lags = np.array(result.release_lags)
+    assert lags - lags[1] == pytest.approx([0.14, 0.0, 0.05], abs=1e-3)
+    assert 0.5 < lags[1] < 3.0  # the first 0.3 m of a start from rest, jerk-limited
 
 
 def test_the_released_mission_differs_from_the_exported_one_only_in_its_gathering_delay():
@@ -180,6 +193,7 @@ def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     assert result.separation >= result.required_separation, result
     assert result.airborne_separation >= result.required_separation, result
     assert result.formation_rms <= 0.5 and result.formation_max <= 1.0, (result.formation_rms, result.formation_max)
+    assert np.ptp(result.release_lags) <= 0.5, result.release_lags  # SITL's start after the stamp, unequal by load
     for u, model in zip(result.uavs, flown.models):
         assert u.rate_hz >= 10
         assert len(u.arrival_errors) == len(model_arrivals(model))  # every waypoint reached

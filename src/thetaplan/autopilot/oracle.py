@@ -13,8 +13,8 @@ formation error in cruise, deviation from the modelled legs.
 
 Time: each vehicle's track starts at its own MISSION_START (t = 0), stamped on its clock by a TIMESYNC sent right
 behind the command (:func:`stamped_command`). SITL processes run on separate clocks; for the fleet's measures
-(separation, formation) released tracks are put on one clock by making their releases simultaneous
-(:func:`fleet_clock`), unreleased ones are compared from their MISSION_STARTs.
+(separation, formation) released tracks are put on one clock by making their departures from the gathering
+simultaneous (:func:`fleet_clock`), unreleased ones are compared from their MISSION_STARTs.
 """
 
 from __future__ import annotations
@@ -413,6 +413,7 @@ class Comparison:
     formation_max: float
     cruise: tuple[float, float]  # the cruise window, s after MISSION_START
     airborne_separation: float  # closest approach while all UAVs are in the air (last lift-off to first touchdown)
+    release_lags: list[float] = field(default_factory=list)  # s, each released UAV's departure after its stamp
 
     @property
     def clearance(self) -> float:
@@ -440,20 +441,46 @@ def compare(flown: Flown) -> Comparison:
     pair = (names[approach.pair[0]], names[approach.pair[1]]) if len(names) > 1 else ("", "")
     return Comparison(uavs, need, approach.distance, pair, approach.time,
                       2 * scenario.formation.uav_radius + spec.separation_margin, model_approach.distance, rms, worst,
-                      cruise, airborne.distance)
+                      cruise, airborne.distance, release_lags(flown.tracks))
+
+
+DEPARTURE_M = 0.3  # m from its place at the release: a released vehicle has left its gathering (fleet_clock)
 
 
 def fleet_clock(tracks: list[Track]) -> list[Track]:
     """The tracks on one clock for the fleet's measures (separation, cruise, formation). Each SITL runs its own
     simulated clock, each track from its own MISSION_START; a release happened at one instant for all, so released
-    tracks are shifted to make their releases simultaneous (at the latest one's time since its MISSION_START).
-    Without a release they stay as they are (their MISSION_STARTs taken as simultaneous)."""
+    tracks are shifted to make their departures from the gathering simultaneous (at the latest one's time since its
+    MISSION_START; :func:`departure`). Not the releases' TIMESYNC stamps: SITL on a loaded host starts a vehicle's
+    motion up to 0.14 s of its own simulated time after the stamp, unequally (docs/simulation.md), which alone made
+    the formation error in cruise 0.24 m RMS on a quiet host and 0.43-0.57 m on a busy one. Without a release they
+    stay as they are (their MISSION_STARTs taken as simultaneous)."""
     if not tracks or not all(np.isfinite(tr.release) for tr in tracks):
         return tracks
-    ref = max(tr.release for tr in tracks)
-    return [replace(tr, t=tr.t + (ref - tr.release), reached={k: v + ref - tr.release for k, v in tr.reached.items()},
-                    events=[(t + ref - tr.release, kind, v) for t, kind, v in tr.events], release=ref)
-            for tr in tracks]
+    starts = [departure(tr) for tr in tracks]
+    ref = max(starts)
+    return [replace(tr, t=tr.t + (ref - start), reached={k: v + ref - start for k, v in tr.reached.items()},
+                    events=[(t + ref - start, kind, v) for t, kind, v in tr.events], release=tr.release + ref - start)
+            for tr, start in zip(tracks, starts)]
+
+
+def departure(track: Track) -> float:
+    """When a released ``track`` is first ``DEPARTURE_M`` from where it was at its release (linear between
+    samples), s on its clock; its release time if it never gets that far."""
+    at = positions_at(track.t, track.p, np.array([track.release]))[0]
+    far = np.linalg.norm(track.p - at, axis=1) - DEPARTURE_M
+    after = np.flatnonzero((track.t > track.release) & (far >= 0.0))
+    if not len(after):
+        return track.release
+    i = int(after[0])
+    if i == 0 or track.t[i - 1] < track.release:
+        return float(track.t[i])
+    return float(track.t[i - 1] + (track.t[i] - track.t[i - 1]) * -far[i - 1] / (far[i] - far[i - 1]))
+
+
+def release_lags(tracks: list[Track]) -> list[float]:
+    """Each released track's departure (:func:`departure`) after its release's TIMESYNC stamp, s."""
+    return [departure(tr) - tr.release for tr in tracks if np.isfinite(tr.release)]
 
 
 def _trim(track: Track, start: float, end: float) -> tuple[np.ndarray, np.ndarray]:
