@@ -172,9 +172,12 @@ def test_flown_clearance_uses_the_certificate_geometry():
     assert np.array_equal(report.obstacle_clearances, direct) and report.clearance == direct.min()
 
 
-# The bridge with its default end, and each other end on the two shortest benchmark sites (about 3 min of SITL at
-# --speedup 5 on a quiet machine; benchmarks/sitl_oracle.py flies every site with every certified end).
-SITES = [("bridge", "reverse"), ("wall", "land"), ("wall", "rtl"), ("forest", "land")]
+# The bridge with its default end, and each other end once on the two shortest benchmark sites (about 80 s of SITL
+# at --speedup 10 on a quiet machine: the criteria measured as at 5, e.g. the bridge's formation 0.079 / 0.213 m
+# against 0.078 / 0.217 m, durations within 0.8 % at both; benchmarks/sitl_oracle.py flies every site with every
+# certified end; wall-land was dropped from CI in session 9, forest-land covers the end `land`).
+SITES = [("bridge", "reverse"), ("wall", "rtl"), ("forest", "land")]
+SPEEDUP = 10
 
 
 @needs_sitl
@@ -187,7 +190,7 @@ def test_missions_flown_on_arducopter_keep_their_certificate(site, end):
     1.0 m max — and telemetry >= 10 Hz of simulated time, every waypoint reached, the track within 2 m of the
     modelled legs, no breach of the exported geofence."""
     plan = recorded_plan(site)
-    flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=5))
+    flown = fly_missions(plan, ExportOptions(end=end), OracleSettings(speedup=SPEEDUP))
     result = compare(flown)
     assert result.clearance >= result.required_clearance, result
     assert result.separation >= result.required_separation, result
