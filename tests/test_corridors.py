@@ -409,3 +409,53 @@ def test_a_gap_narrower_than_the_zones_is_seeded_by_the_least_penalty_corridor()
     assert terms.violation[0] == 0 and terms.altitude[0] > 0
     result = plan(site, particles=30, iterations=40)
     assert result.feasible and 70 < crossing(result.centroid, 50.0)[0] < 80
+
+
+THIN_WALL = [{"polygon": [[0, 48], [45, 48], [45, 52], [0, 52]], "top": 80},
+             {"polygon": [[53, 48], [100, 48], [100, 52], [53, 52]], "top": 80}]  # a gap x ∈ [45, 53], never overflown
+
+
+def thin_wall_problem(**site):
+    # the box's floor is the band's (10): no dive under the zones; 4 segments a leg
+    site = tiny_site(**{"bounds": {"x": [0, 100], "y": [0, 100], "z": [10, 50]}, "start": [51.4, 20, 10],
+                        "target": [51.4, 80, 10], "obstacles": THIN_WALL, **site})
+    return site, problem_of(site, subdivisions=4)
+
+
+def test_a_stretched_leg_pays_for_a_thin_zone_once():
+    # one leg (51.4, 20) → (51.4, 80) at z = 10, 1.6 m from the gap's right corner (outside the exact zone, m = 1.5;
+    # 6.4 m from the left one, outside its paper zone √(m² + 2·m·z) = 5.68 m): its 4 segments end at y = 35, 50, 65,
+    # so the two either side of y = 50 both come within the right prism's zone, each V = 1 − √(1.6² + 10²)/11.5.
+    # A segment clears the zone with both ends 5.45 m beyond the wall's faces (y ≤ 42.55, ≥ 57.45): 15 m of
+    # stretch at one end (25 % of the leg, the least of the tried ones that works) leaves one segment paying
+    _, problem = thin_wall_problem()
+    start, target = problem.start, problem.target
+    path = np.array([start + [0, 1e-3 * k, 0] for k in range(10)] + [target - [0, 1e-3, 0], target])
+    v = 1 - math.sqrt(1.6**2 + 10**2) / 11.5
+    pairs = (problem.waypoints + 1) * 4 * 2  # segments × prisms
+    assert problem.cost.terms(path[None]).violation[0] * pairs == pytest.approx(2 * v, rel=1e-9)
+    out, evaluations = corridors_module.stretched(problem, path)
+    terms = problem.cost.terms(out[None])
+    assert terms.violation[0] * pairs == pytest.approx(v, rel=1e-9) and terms.altitude[0] == 0
+    assert terms.length[0] == pytest.approx(60 + 2 * 15, abs=0.01)  # 15 m out along the leg and back
+    assert np.allclose(out[:, 0], 51.4) and evaluations == 1 + 11 * 9 * 9  # 11 legs of nonzero length
+    assert corridors_module.stretched(problem, out)[0] is out  # nothing cheaper: kept as it is
+
+
+def test_least_penalty_seeds_stretch_a_leg_across_a_thin_wall(monkeypatch):
+    # the gap (8 m) is shut at every altitude of the box by the paper's zones (5.68 m at z = 10); without the stretch
+    # the cheapest seed climbs the band to the box's ceiling (J 1506.5, J3 240); with it, one long leg from behind the
+    # start (y < 20) through the gap pays the zone once (J 1124.8, J3 0), and the plan from it is collision-free
+    site, problem = thin_wall_problem()
+    corridors = find_corridors(problem)
+    seed = corridors.seeds[0]
+    assert corridors.bound.length == np.inf
+    k = int(np.argmax(np.linalg.norm(np.diff(seed[:, :2], axis=0), axis=1)))
+    assert seed[k, 1] < 20 and seed[k + 1, 1] > 57.45 and 45 < crossing(seed, 50.0)[0] < 53
+    cost = float(problem.cost(seed[None])[0])
+    monkeypatch.setattr(corridors_module, "stretched", lambda problem, path: (path, 0))
+    unstretched = float(problem.cost(find_corridors(problem).seeds[0][None])[0])
+    assert cost == pytest.approx(1124.80, abs=0.01) and unstretched == pytest.approx(1506.55, abs=0.01)
+    monkeypatch.undo()
+    result = plan(site, particles=30, iterations=40, subdivisions=4)
+    assert result.feasible and 45 < crossing(result.centroid, 50.0)[0] < 53 and result.cost["total"] <= cost
