@@ -488,7 +488,8 @@ def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.
     """Seed paths ``(v + 2, 3)`` of up to ``routes`` corridors when no route is clear of the zones: routes on a grid
     whose edges cost their share of J (:func:`grid_routes`, so a route through a zone pays its violation), each at
     the cruise altitude of :func:`cruise_band`'s floor, middle and ceiling where J is lowest, then refined
-    (:func:`refine_path`); cheapest first. Also the cost evaluations made (in paths)."""
+    (:func:`refined`, with the dive), each with its stretched variant (:func:`with_stretched`); cheapest first. Also
+    the cost evaluations made (in paths)."""
     cost, v = problem.cost, problem.waypoints
     box = (problem.box_lower[::v], problem.box_upper[::v])
     band = cruise_band(cost)
@@ -502,16 +503,22 @@ def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
     seeds = list(paths[np.argmin(fitness, axis=0), np.arange(len(plane))])
     seeds, count = refined(problem, seeds, view, dive=True)
-    out = list(seeds)
+    seeds, more = with_stretched(problem, seeds, view)
+    return seeds, count + more + paths.shape[0] * paths.shape[1] + -(-legs // (v + 1))
+
+
+def with_stretched(problem, seeds: list[np.ndarray], view: RouteView) -> tuple[list[np.ndarray], int]:
+    """``seeds`` and beside each the cheaper path :func:`stretched` finds, if any, refined by one pass of
+    :func:`refine_path`: cheapest first; and the cost evaluations made (in paths)."""
+    out, count = list(seeds), 0
     for path in seeds:
         stretch, extra = stretched(problem, path)
-        if stretch is not path:
-            stretch, more = refine_path(problem, stretch, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
-            out.append(stretch)
-            extra += more
         count += extra
-    out.sort(key=lambda p: float(problem.cost(p[None])[0]))
-    return out, count + paths.shape[0] * paths.shape[1] + -(-legs // (v + 1))
+        if stretch is not path:
+            stretch, extra = refine_path(problem, stretch, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
+            out.append(stretch)
+            count += extra
+    return sorted(out, key=lambda p: float(problem.cost(p[None])[0])), count
 
 
 STRETCH_STEPS = 9  # stretched: extensions tried at each end of a leg, from 0 ...
@@ -537,6 +544,7 @@ def stretched(problem, path: np.ndarray) -> tuple[np.ndarray, int]:
     paths[rows, k + 1] = path[k + 1] + out_b[:, None] * leg
     inner = paths[:, 1:-1]
     inner[..., :2] = np.clip(inner[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
+    inner[..., 2] = np.clip(inner[..., 2], problem.lower[2 * v], problem.upper[2 * v])
     fitness = problem.cost(np.concatenate([path[None], paths]))
     i = int(np.argmin(fitness[1:]))
     return (paths[i] if fitness[1 + i] < fitness[0] else path), len(fitness)
