@@ -494,7 +494,8 @@ def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.
     """Seed paths ``(v + 2, 3)`` of up to ``routes`` corridors when no route is clear of the zones: routes on a grid
     whose edges cost their share of J (:func:`grid_routes`, so a route through a zone pays its violation), each at
     the cruise altitude of :func:`cruise_band`'s floor, middle and ceiling where J is lowest, then refined
-    (:func:`refine_path`); cheapest first. Also the cost evaluations made (in paths)."""
+    (:func:`refined`, with the dive), each with its stretched variant (:func:`with_stretched`); cheapest first. Also
+    the cost evaluations made (in paths)."""
     cost, v = problem.cost, problem.waypoints
     box = (problem.box_lower[::v], problem.box_upper[::v])
     band = cruise_band(cost)
@@ -508,7 +509,51 @@ def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.
     fitness = cost(paths.reshape(-1, v + 2, 3)).reshape(paths.shape[:2])
     seeds = list(paths[np.argmin(fitness, axis=0), np.arange(len(plane))])
     seeds, count = refined(problem, seeds, view, dive=True)
-    return seeds, count + paths.shape[0] * paths.shape[1] + -(-legs // (v + 1))
+    seeds, more = with_stretched(problem, seeds, view)
+    return seeds, count + more + paths.shape[0] * paths.shape[1] + -(-legs // (v + 1))
+
+
+def with_stretched(problem, seeds: list[np.ndarray], view: RouteView) -> tuple[list[np.ndarray], int]:
+    """``seeds`` and beside each the cheaper path :func:`stretched` finds, if any, refined by one pass of
+    :func:`refine_path`: cheapest first; and the cost evaluations made (in paths)."""
+    out, count = list(seeds), 0
+    for path in seeds:
+        stretch, extra = stretched(problem, path)
+        count += extra
+        if stretch is not path:
+            stretch, extra = refine_path(problem, stretch, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
+            out.append(stretch)
+            count += extra
+    return sorted(out, key=lambda p: float(problem.cost(p[None])[0])), count
+
+
+STRETCH_STEPS = 9  # stretched: extensions tried at each end of a leg, from 0 ...
+STRETCH_MOST = 0.4  # ... to this share of the leg's length
+
+
+def stretched(problem, path: np.ndarray) -> tuple[np.ndarray, int]:
+    """``path`` ``(v + 2, 3)`` with one leg stretched along its own line beyond both ends (each end moved out by 0 to
+    ``STRETCH_MOST`` of the leg in ``STRETCH_STEPS`` steps, start and target staying, within the box): the cheapest
+    by J over every leg and stretch if it is cheaper than ``path``; also the paths evaluated. Why: J2 takes V once
+    per segment, at its point nearest the obstacle, and a leg has ``subdivisions`` segments whatever its length, so
+    on a leg long enough that the segment crossing a thin zone has both ends outside it the zone is paid once,
+    where a shorter leg pays on every segment within reach (docs/bound.md, "No route clear of the zones")."""
+    v = problem.waypoints
+    e = np.linspace(0.0, STRETCH_MOST, STRETCH_STEPS)
+    legs = np.flatnonzero(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1) > 0.0)
+    k = np.repeat(legs, len(e) ** 2)  # (P,) the leg each candidate stretches
+    out_a = np.tile(np.repeat(e, len(e)), len(legs)) * (k > 0)  # the start cannot move
+    out_b = np.tile(np.tile(e, len(e)), len(legs)) * (k + 2 < len(path))  # nor the target
+    paths = np.repeat(path[None], len(k), axis=0)
+    rows, leg = np.arange(len(k)), path[k + 1] - path[k]
+    paths[rows, k] = path[k] - out_a[:, None] * leg
+    paths[rows, k + 1] = path[k + 1] + out_b[:, None] * leg
+    inner = paths[:, 1:-1]
+    inner[..., :2] = np.clip(inner[..., :2], problem.lower[[0, v]], problem.upper[[0, v]])  # inside the box
+    inner[..., 2] = np.clip(inner[..., 2], problem.lower[2 * v], problem.upper[2 * v])
+    fitness = problem.cost(np.concatenate([path[None], paths]))
+    i = int(np.argmin(fitness[1:]))
+    return (paths[i] if fitness[1 + i] < fitness[0] else path), len(fitness)
 
 
 DIVE_POINTS = 32  # dive_path: points along the path the nodes choose from
