@@ -66,6 +66,19 @@ def test_a_one_shot_plan_keeps_numpy_only_when_short(monkeypatch):
     monkeypatch.setenv(policy.KERNEL_ENV, "numba")  # a user's choice stands
     policy.prefer_numpy_for_one_run(0.0)
     assert os.environ[policy.KERNEL_ENV] == "numba"
+    monkeypatch.delenv(policy.KERNEL_ENV)
+    policy.prefer_numpy_for_one_run(0.0, heavy_graph_stage=True)  # short, but a graph stage of seconds in NumPy
+    assert policy.KERNEL_ENV not in os.environ
+
+
+def test_the_graph_stage_is_heavy_over_terrain_and_with_prisms(bridge):
+    from thetaplan.kernels.policy import heavy_graph_stage
+    from thetaplan.site.load import load_scenario
+
+    street = load_scenario(Path(__file__).parent / "data" / "street.yaml")  # three polygon prisms
+    assert not heavy_graph_stage(bridge) and heavy_graph_stage(street)
+    from thetaplan.site.load import embedded_scenario_path
+    assert heavy_graph_stage(load_scenario(embedded_scenario_path("christmas-island-spso")))  # SPSO's DEM
 
 
 def test_a_planning_command_does_load_what_it_uses():

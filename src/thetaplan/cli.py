@@ -369,9 +369,9 @@ def plan(
     report_findings(findings, _scenario_source(scenario))
     estimate = _plan_estimate(site, settings)
     _check_estimate(estimate, max_memory)
-    from thetaplan.kernels.policy import prefer_numpy_for_one_run
+    from thetaplan.kernels.policy import heavy_graph_stage, prefer_numpy_for_one_run
 
-    prefer_numpy_for_one_run(estimate.seconds)  # this process plans once: numba's start-up may not pay
+    prefer_numpy_for_one_run(estimate.seconds, heavy_graph_stage(site))  # one plan: numba's start-up may not pay
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:

@@ -50,13 +50,22 @@ def resolve_kernel(kernel: str | None = None) -> Kernel:
     return cast(Kernel, choice)
 
 
-def prefer_numpy_for_one_run(estimated_s: float) -> None:
-    """In a process that runs one plan estimated at ``estimated_s`` seconds (:mod:`thetaplan.estimate`) and exits:
-    choose NumPy for its kernels, without importing numba, when the plan is shorter than numba's start-up makes
-    worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`), unless ``$THETAPLAN_KERNEL`` already chooses. The numbers do not
-    change (the kernels are twins), only when the process ends."""
-    if estimated_s < ONE_SHOT_NUMPY_BELOW_S:
+def prefer_numpy_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> None:
+    """In a process that runs one plan estimated at ``estimated_s`` seconds (:mod:`thetaplan.estimate`, the
+    optimiser's) and exits: choose NumPy for its kernels, without importing numba, when the plan is shorter than
+    numba's start-up makes worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`) and its graph stage is light (not
+    ``heavy_graph_stage``: :func:`heavy_graph_stage`), unless ``$THETAPLAN_KERNEL`` already chooses. The numbers
+    do not change (the kernels are twins), only when the process ends."""
+    if estimated_s < ONE_SHOT_NUMPY_BELOW_S and not heavy_graph_stage:
         os.environ.setdefault(KERNEL_ENV, "numpy")
+
+
+def heavy_graph_stage(scenario) -> bool:
+    """Whether the graph stage's cost evaluations (thousands of one-leg paths, :mod:`thetaplan.corridors`) may
+    take seconds in NumPy on ``scenario``: over terrain or with prisms, whose cost is per polygon edge (a KML power
+    line's curtain of 66 edges: 25.9 s of CPU in NumPy against 1.5 s with numba); cylinders alone, at most ~0.4 s
+    (the bridge 0.07 s)."""
+    return scenario.terrain is not None or bool(scenario.prism_polygons)
 
 
 def twin(function):
