@@ -160,3 +160,24 @@ def test_python_and_the_cli_write_the_same_plan_file(bridge, tmp_path):
     assert python == cli and "mission" in cli
     if cli["feasible"]:
         assert cli["mission"]["certified"], "a collision-free plan gets a certified end"
+
+
+def test_the_graph_stage_is_made_once_per_scenario_and_problem(bridge, monkeypatch):
+    # plan() of one scenario object with seeds 0 and 1 runs find_corridors once (it draws no random numbers); other
+    # waypoints, or another scenario object of the same file, run it again; each plan is the one a cold cache gives
+    import thetaplan.planner as planner_module
+
+    calls, original = [], planner_module.find_corridors
+    monkeypatch.setattr(planner_module, "find_corridors", lambda problem, seeds: calls.append(seeds) or
+                        original(problem, seeds=seeds))
+    monkeypatch.setattr(planner_module, "_graph_stages", {})
+    small = dict(particles=20, iterations=10, mission=None)
+    first, second = plan(bridge, seed=0, **small), plan(bridge, seed=1, **small)
+    assert len(calls) == 1 and first.evaluations == second.evaluations
+    plan(bridge, seed=0, waypoints=6, **small)
+    other = parse_scenario(bridge.model_dump(mode="json"))
+    plan(other, seed=1, **small)
+    assert len(calls) == 3
+    monkeypatch.setattr(planner_module, "_graph_stages", {})
+    cold = plan(bridge, seed=1, **small)
+    assert np.array_equal(cold.centroid, second.centroid) and cold.cost == second.cost

@@ -152,7 +152,7 @@ def plan(
     settings = settings or PlannerSettings.resolve(scenario, **overrides)
     problem = build_problem(scenario, settings)
     pipeline = get_pipeline(settings.algorithm)
-    corridors = find_corridors(problem, seeds=pipeline.seeds is not None)  # the bound always, seeds if used
+    corridors = graph_stage(scenario, settings, problem, seeds=pipeline.seeds is not None)
     runs = []
     for r, seed in enumerate(run_seeds(settings)):
         done = r * settings.iterations
@@ -173,6 +173,28 @@ def plan(
         chosen = fallback_to_corridor(chosen, corridors)
     chosen = with_bound(chosen, corridors)
     return chosen if mission is None else with_certified_missions(chosen, mission, choose_end)
+
+
+GRAPH_STAGES_KEPT = 8  # graph_stage: the last results kept in this process
+_graph_stages: dict[tuple, tuple[Scenario, Corridors]] = {}
+
+
+def graph_stage(scenario: Scenario, settings: PlannerSettings, problem: PathProblem, seeds: bool) -> Corridors:
+    """:func:`~thetaplan.corridors.find_corridors` of ``problem`` (the bound always, the seeds if ``seeds``), once
+    per scenario object and the settings that build the problem: the stage draws no random numbers, so the plans
+    of many seeds of one site (a study's runs, a test's seeds) share it, its evaluations counted in each. The
+    scenario is frozen (its DEM read once), and kept with the result so that its ``id`` is not reused."""
+    key = (id(scenario), settings.waypoints, settings.subdivisions, settings.weights, settings.violation,
+           settings.cost, settings.altitude_nodes, settings.constraint, settings.init,
+           get_pipeline(settings.algorithm).algorithm.encoding,
+           getattr(problem.cost, "kernel", None), seeds)
+    if key in _graph_stages:
+        return _graph_stages[key][1]
+    corridors = find_corridors(problem, seeds=seeds)
+    while len(_graph_stages) >= GRAPH_STAGES_KEPT:
+        del _graph_stages[next(iter(_graph_stages))]
+    _graph_stages[key] = (scenario, corridors)
+    return corridors
 
 
 def fallback_to_corridor(chosen: Plan, corridors: Corridors) -> Plan:
