@@ -174,6 +174,8 @@ def test_the_graph_stage_is_made_once_per_scenario_and_problem(bridge, monkeypat
     small = dict(particles=20, iterations=10, mission=None)
     first, second = plan(bridge, seed=0, **small), plan(bridge, seed=1, **small)
     assert len(calls) == 1 and first.evaluations == second.evaluations
+    (_, shared), = planner_module._graph_stages.values()
+    assert shared.seeds and not any(path.flags.writeable for path in shared.seeds)  # shared, so read-only
     plan(bridge, seed=0, waypoints=6, **small)
     other = parse_scenario(bridge.model_dump(mode="json"))
     plan(other, seed=1, **small)

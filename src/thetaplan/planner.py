@@ -183,7 +183,8 @@ def graph_stage(scenario: Scenario, settings: PlannerSettings, problem: PathProb
     """:func:`~thetaplan.corridors.find_corridors` of ``problem`` (the bound always, the seeds if ``seeds``), once
     per scenario object and the settings that build the problem: the stage draws no random numbers, so the plans
     of many seeds of one site (a study's runs, a test's seeds) share it, its evaluations counted in each. The
-    scenario is frozen (its DEM read once), and kept with the result so that its ``id`` is not reused."""
+    scenario is frozen (its DEM read once), and kept with the result so that its ``id`` is not reused; the seed
+    paths are made read-only."""
     key = (id(scenario), settings.waypoints, settings.subdivisions, settings.weights, settings.violation,
            settings.cost, settings.altitude_nodes, settings.constraint, settings.init,
            get_pipeline(settings.algorithm).algorithm.encoding,
@@ -191,6 +192,8 @@ def graph_stage(scenario: Scenario, settings: PlannerSettings, problem: PathProb
     if key in _graph_stages:
         return _graph_stages[key][1]
     corridors = find_corridors(problem, seeds=seeds)
+    for path in corridors.seeds:  # shared by later plans: nobody may change them in place
+        path.setflags(write=False)
     while len(_graph_stages) >= GRAPH_STAGES_KEPT:
         del _graph_stages[next(iter(_graph_stages))]
     _graph_stages[key] = (scenario, corridors)
