@@ -347,9 +347,15 @@ def to_waypoints(route: np.ndarray, waypoints: int) -> np.ndarray:
         leg = np.repeat(np.arange(len(legs)), pieces)
         frac = (np.arange(len(leg)) - np.repeat(np.cumsum(pieces) - pieces, pieces)) / pieces[leg]
         return np.concatenate([route[leg] + frac[:, None] * (route[leg + 1] - route[leg]), route[-1:]])
-    along = np.concatenate([[0.0], np.cumsum(legs)])
-    s = np.linspace(0.0, along[-1], waypoints + 2)
-    return np.stack([np.interp(s, along, route[:, 0]), np.interp(s, along, route[:, 1])], axis=1)
+    return points_along(route, waypoints + 2)
+
+
+def points_along(path: np.ndarray, count: int) -> np.ndarray:
+    """``count`` points ``(count, 2)`` at equal steps of arc length along the horizontal polyline of ``path``
+    ``(m, 2 or 3)``, both ends included."""
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1))])
+    t = np.linspace(0.0, along[-1], count)
+    return np.stack([np.interp(t, along, path[:, 0]), np.interp(t, along, path[:, 1])], axis=1)
 
 
 @dataclass(frozen=True)
@@ -469,25 +475,24 @@ def refined(problem, seeds: list[np.ndarray], view: RouteView, dive: bool = Fals
     cheapest first; and the cost evaluations made (in paths)."""
     cost, out, evaluations = problem.cost, [], 0
     for path in seeds:
-        better, evaluations = _refined_once(problem, path, view, evaluations)
-        tried = [path, better]
+        better, count = refined_once(problem, path, view)
+        tried, evaluations = [path, better], evaluations + count
         terms = cost.terms(np.array(tried))
         if dive or np.all(cost.weights.violation * terms.violation > DIVE_SHARE * terms.total):
             dived, count = dive_path(problem, path, view)
             evaluations += count
             if dived is not path:
-                better, evaluations = _refined_once(problem, dived, view, evaluations)
-                tried.append(better)
+                better, count = refined_once(problem, dived, view)
+                tried, evaluations = tried + [better], evaluations + count
                 terms = cost.terms(np.array(tried))
         allowed = terms.violation <= terms.violation[0]
         out.append(tried[int(np.argmin(np.where(allowed, terms.total, np.inf)))])
     return sorted(out, key=lambda p: float(cost(p[None])[0])), evaluations
 
 
-def _refined_once(problem, path: np.ndarray, view: RouteView, evaluations: int) -> tuple[np.ndarray, int]:
-    """:func:`refine_path` of ``path`` with ``FLAT_REFINE_PASSES``, and ``evaluations`` plus its count."""
-    better, count = refine_path(problem, path, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
-    return better, evaluations + count
+def refined_once(problem, path: np.ndarray, view: RouteView) -> tuple[np.ndarray, int]:
+    """:func:`refine_path` of a flat site's seed ``path``: ``FLAT_REFINE_PASSES`` passes exactly; and its count."""
+    return refine_path(problem, path, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
 
 
 def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.ndarray], int]:
@@ -514,14 +519,14 @@ def least_penalty_seeds(problem, view: RouteView, routes: int) -> tuple[list[np.
 
 
 def with_stretched(problem, seeds: list[np.ndarray], view: RouteView) -> tuple[list[np.ndarray], int]:
-    """``seeds`` and beside each the cheaper path :func:`stretched` finds, if any, refined by one pass of
-    :func:`refine_path`: cheapest first; and the cost evaluations made (in paths)."""
+    """``seeds`` and beside each the cheaper path :func:`stretched` finds, if any, refined (:func:`refined_once`):
+    cheapest first; and the cost evaluations made (in paths)."""
     out, count = list(seeds), 0
     for path in seeds:
         stretch, extra = stretched(problem, path)
         count += extra
         if stretch is not path:
-            stretch, extra = refine_path(problem, stretch, view, FLAT_REFINE_PASSES, FLAT_REFINE_PASSES)
+            stretch, extra = refined_once(problem, stretch, view)
             out.append(stretch)
             count += extra
     return sorted(out, key=lambda p: float(problem.cost(p[None])[0])), count
@@ -569,10 +574,7 @@ def dive_path(problem, path: np.ndarray, view: RouteView) -> tuple[np.ndarray, i
     what tops out in the band, and pays J3 there only. Kept if it is cheaper than ``path``; also the legs evaluated
     (in paths)."""
     v = problem.waypoints
-    legs = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
-    along = np.concatenate([[0.0], np.cumsum(legs)])
-    t = np.linspace(0.0, along[-1], DIVE_POINTS)
-    xy = np.stack([np.interp(t, along, path[:, 0]), np.interp(t, along, path[:, 1])], axis=1)
+    xy = points_along(path, DIVE_POINTS)
     low, high = problem.box_lower[2 * v], problem.box_upper[2 * v]
     levels = np.unique(np.clip(np.r_[np.linspace(low, view.band[1], DIVE_LEVELS),
                                      np.linspace(view.band[1], high, DIVE_ABOVE + 1)[1:]], low, high))
@@ -962,10 +964,7 @@ def _resampled(problem, path: np.ndarray, view: RouteView) -> tuple[np.ndarray, 
     the target and the others take longer legs), the cheapest chain by the cost's leg and node terms
     (:func:`_clear_chain`); and the legs evaluated."""
     v = problem.waypoints
-    legs = np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1)
-    along = np.concatenate([[0.0], np.cumsum(legs)])
-    t = np.linspace(0.0, along[-1], RESAMPLE_POINTS)
-    xy = np.stack([np.interp(t, along, path[:, 0]), np.interp(t, along, path[:, 1])], axis=1)
+    xy = points_along(path, RESAMPLE_POINTS)
     z = band_heights(problem, xy, view, np.array([0.5]))[:, 0]
     z[[0, -1]] = path[[0, -1], 2]
     points = np.column_stack([xy, z])  # (M, 3)

@@ -696,14 +696,18 @@ def certify_plan(names: list[str], paths: np.ndarray, scenario: Scenario, spec: 
 
 def safe_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> list[End]:
     """The ends (in :data:`ENDS` order) whose missions are certified, other settings as in ``spec``."""
-    return [e for e in ENDS if certify_plan(names, paths, scenario, replace(spec, end=e)).feasible]
+    return [cert.spec.end for cert in _certified_ends(names, paths, scenario, spec)]
 
 
 def first_safe_end(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec) -> MissionCertificate | None:
     """The certificate of the first end (in :data:`ENDS` order) whose missions are certified, other settings as in
     ``spec``; None if none is. ``safe_ends(...)[0]``'s certificate, without certifying the ends after it."""
+    return next(_certified_ends(names, paths, scenario, spec), None)
+
+
+def _certified_ends(names: list[str], paths: np.ndarray, scenario: Scenario, spec: MissionSpec):
+    """The feasible certificates of the ends in :data:`ENDS` order, each made when asked for."""
     for end in ENDS:
         cert = certify_plan(names, paths, scenario, replace(spec, end=end))
         if cert.feasible:
-            return cert
-    return None
+            yield cert
