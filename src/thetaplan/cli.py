@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import gc
 import math
 import os
 import sys
@@ -11,7 +12,12 @@ import time
 from pathlib import Path
 from typing import Annotated, Callable, Optional
 
-import typer
+# A command's imports leave ~85,000 objects that live until it exits, and CPython's default thresholds (700, 10, 10)
+# walk them again and again: 130 collections, 0.03 s of the bridge's `thetaplan plan`. Young collections 300× rarer
+# (mypy does the same) still catch the reference cycles of a long command (docs/performance.md).
+gc.set_threshold(200_000, 10, 10)
+
+import typer  # noqa: E402 (after the collector's thresholds)
 from typer.core import TyperGroup
 from rich.table import Table
 

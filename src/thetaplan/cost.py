@@ -342,6 +342,9 @@ class PathCost:
         self.table = obstacle_table(scenario, self.margin)
         slack = UNION_SLACK if violation == "union" else 0.0  # widens the union's exact zone only
         self.zones = [Zone.of(scenario, m, self.margin + (slack if m == "exact" else 0.0)) for m in self.models]
+        self._zone_tables = np.ascontiguousarray([z.table for z in self.zones], dtype=np.float64)  # (Z, K, 10)
+        self._zone_exact = np.array([z.exact for z in self.zones])
+        self._zone_margins = np.array([z.margin for z in self.zones], dtype=np.float64)
         self.prisms = prism_table(scenario)
         self.kernel = resolve_kernel(kernel)
         # J3 in the numba kernel's pass over the legs (flat ground, the split nodes): the heights' offsets, else none
@@ -408,11 +411,10 @@ class PathCost:
         if self.kernel == "numba":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
-                (j1, v_sum, j3), *more = [self._numba_terms(
-                    nodes, self.subdivisions, z.table, z.exact, z.margin, self._no_dz if k else self._fused_dz,
+                j1, v_sum, j3 = self._numba_terms(
+                    nodes, self.subdivisions, self._zone_tables, self._zone_exact, self._zone_margins, self._fused_dz,
                     self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK,
-                ) for k, z in enumerate(self.zones)]  # union: the exact zone's Σ V
-                v_sum = sum((m[1] for m in more), v_sum)  # on top of the paper's; J3 from the first pass alone
+                )  # union: the paper zone's Σ V, then the exact zone's added
             if not len(self._fused_dz):
                 j3 = None
         else:

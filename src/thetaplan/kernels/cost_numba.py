@@ -167,15 +167,19 @@ def _near(legs, count, table, k, exact, slack, keep):
 
 
 @njit(cache=True, error_model="numpy")
-def path_terms(nodes, subdivisions, table, exact, margin, dz, z_min, z_max, clearance, slack):
-    """J1, Σ_l,k V_l,k and J3 of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64), each ``(n,)``.
+def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, clearance, slack):
+    """J1, Σ_l,k V_l,k summed over the zones, and J3 of paths ``nodes`` ``(n, L, 3)`` (C-contiguous float64), each
+    ``(n,)``.
 
-    ``table``: ``thetaplan.cost.obstacle_table`` ``(K, 10)``; ``exact``: the exact violation model, else the paper's;
+    ``tables`` ``(Z, K, 10)``: each zone's ``thetaplan.cost.obstacle_table``, ``exact`` ``(Z,)`` whether it is the
+    exact violation model (else the paper's), ``margins`` ``(Z,)`` its margin; the legs are laid out once for all
+    zones, and each zone's Σ V is summed apart and added in zone order (as the numpy kernel adds them).
     ``dz`` ``(N,)``: the z offsets of the paths J3 is summed over on flat ground (``_legs``; empty: J3 = 0).
     """
     n, L, _ = nodes.shape
+    zones, obstacles = tables.shape[0], tables.shape[1]
     frac = np.arange(subdivisions) / subdivisions  # as thetaplan.cost.subdivide
-    j1, v_sum, j3 = np.empty(n), np.zeros(n), np.empty(n)
+    j1, j3, zone_sum = np.empty(n), np.empty(n), np.zeros((zones, n))
     per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
     size = min(n, per_block) * (L - 1)
     legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
@@ -184,15 +188,20 @@ def path_terms(nodes, subdivisions, table, exact, margin, dz, z_min, z_max, clea
         i1 = min(n, i0 + per_block)
         count = (i1 - i0) * (L - 1)
         _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1, j3, band)
-        for k in range(table.shape[0]):
-            _near(legs, count, table, k, exact, slack, keep)
-            for e in range(count):
-                if keep[e]:
-                    i = i0 + e // (L - 1)
-                    if exact:
-                        v_sum[i] += _exact_leg(pts, e, table, k)
-                    else:
-                        v_sum[i] += _paper_leg(pts, e, table, k, margin, v)
+        for z in range(zones):
+            table, total = tables[z], zone_sum[z]
+            for k in range(obstacles):
+                _near(legs, count, table, k, exact[z], slack, keep)
+                for e in range(count):
+                    if keep[e]:
+                        i = i0 + e // (L - 1)
+                        if exact[z]:
+                            total[i] += _exact_leg(pts, e, table, k)
+                        else:
+                            total[i] += _paper_leg(pts, e, table, k, margins[z], v)
+    v_sum = zone_sum[0].copy()
+    for z in range(1, zones):
+        v_sum += zone_sum[z]
     return j1, v_sum, j3
 
 
