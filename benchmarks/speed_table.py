@@ -39,6 +39,9 @@ from thetaplan.site.schema import Weights
 
 ISSUE_REFERENCE_MS = 1700.0  # the yardstick's time in the issue's table (quiet machine)
 NO_NUMBA = "import sys; sys.modules['numba'] = None; "  # the default install: numba does not import
+# The one-shot optimiser row is the optimiser of `thetaplan plan`, whose process is set up by thetaplan.runtime
+# (the collector's and malloc's thresholds) before anything loads; the library alone leaves a user's process as it is.
+AS_THE_COMMAND = "from thetaplan.runtime import tune_process; tune_process(); "
 
 
 Times = tuple[float, float]  # (wall, CPU) milliseconds
@@ -117,7 +120,7 @@ def rows(repeats: int, folder: Path) -> tuple[list[dict], Times]:
     measures: dict[str, Callable[[], Times]] = {
         "default planner, warm run with numba (library, same process)": lambda: _warm_plan(bridge),
         "default planner, one-shot, default install (no numba), optimiser time":
-            lambda: optimiser_ms(None, None, env_user, NO_NUMBA, warm=False),
+            lambda: optimiser_ms(None, None, env_user, NO_NUMBA + AS_THE_COMMAND, warm=False),
         "`thetaplan plan` wall time, default install": lambda: command_ms(plan_args, env_user, NO_NUMBA),
         "`thetaplan plan` wall time with `[fast]` (kernels cached)": lambda: command_ms(plan_args, env_user),
         "`thetaplan --version`": lambda: command_ms(["--version"], env_numba),

@@ -166,7 +166,7 @@ LAYERS = [
     ("planner", ["planner", "pipelines"]),
     ("apps", ["export", "plots", "viewer", "simulate", "autopilot", "fly", "diagnose", "experiments", "benchmark", "suites", "report",
               "estimate"]),
-    ("cli", ["cli", "cli_output", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
+    ("cli", ["cli", "cli_output", "runtime", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
 ]
 
 

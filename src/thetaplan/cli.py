@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import gc
 import math
 import os
 import sys
@@ -12,12 +11,11 @@ import time
 from pathlib import Path
 from typing import Annotated, Callable, Optional
 
-# A command's imports leave ~85,000 objects that live until it exits, and CPython's default thresholds (700, 10, 10)
-# walk them again and again: 130 collections, 0.03 s of the bridge's `thetaplan plan`. Young collections 300× rarer
-# (mypy does the same) still catch the reference cycles of a long command (docs/performance.md).
-gc.set_threshold(200_000, 10, 10)
+from thetaplan.runtime import tune_process
 
-import typer  # noqa: E402 (after the collector's thresholds)
+tune_process()  # the collector's and the allocator's thresholds, before the libraries load (thetaplan.runtime)
+
+import typer  # noqa: E402 (after tune_process)
 from typer.core import TyperGroup
 from rich.table import Table
 

@@ -21,7 +21,7 @@ import numpy as np
 from thetaplan.formation import uav_paths
 from thetaplan.interrupts import deferred
 from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
-from thetaplan.site.geometry import segment_axis_distance, z_slab
+from thetaplan.site.geometry import fill_where, segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
 )
@@ -66,8 +66,7 @@ def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarra
     """
     z = points[..., -1]
     dz = np.maximum(z - z_max, 0.0) + np.maximum(z_min - z, 0.0)
-    dz = np.where(z <= 0.0, np.inf, dz)
-    return dz.sum(axis=1)
+    return fill_where(dz, z <= 0.0, np.inf).sum(axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,9 +106,8 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     """
     n, L, _ = nodes.shape
     if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
-        paths = nodes[:, None, :, 2:] + band.offsets[:, None, 2:]  # (n, N, L, 1), the same z as uav_paths'
-        z = subdivide(paths.reshape(-1, L, 1), subdivisions)[..., 0]  # (n·N, M)
-        h = above = z  # the ground is 0: z − 0 is z, bit for bit
+        z = (nodes[:, None, :, 2] + band.offsets[:, None, 2]).reshape(-1, L)  # (n·N, L), the same z as uav_paths'
+        h = above = _subdivided_heights(z, subdivisions)  # the ground is 0: z − 0 is z, bit for bit
     else:
         paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
         points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
@@ -117,8 +115,21 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
         above = z - band.grid.ground(points[..., :2])
         h = above if band.above_ground else z
     dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
-    dz = np.where(above <= band.clearance, np.inf, dz)
-    return dz.sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+    return fill_where(dz, above <= band.clearance, np.inf).sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+
+
+def _subdivided_heights(z: np.ndarray, subdivisions: int) -> np.ndarray:
+    """:func:`subdivide` of paths' heights alone, ``(R, L)`` → ``(R, (L − 1)·s + 1)``: the same numbers, one
+    fraction at a time over all legs (numpy's arithmetic on a trailing axis of 1 or s copies through buffers)."""
+    rows, L = z.shape
+    start, rise = z[:, :-1], z[:, 1:] - z[:, :-1]
+    points = np.empty((rows, L - 1, subdivisions))
+    for j, f in enumerate(np.arange(subdivisions) / subdivisions):
+        points[:, :, j] = start + f * rise
+    out = np.empty((rows, (L - 1) * subdivisions + 1))
+    out[:, :-1] = points.reshape(rows, -1)
+    out[:, -1] = z[:, -1]
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,15 +158,28 @@ class TerrainGuard:
 
 def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
     """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``.
-    (``table`` may carry leading axes that broadcast with the legs'.)"""
+    (``table`` may carry leading axes that broadcast with the legs'.)
+
+    The legs' Δx, Δy are spread over the obstacles once (:func:`_spread`), so that the arithmetic runs on arrays of
+    one shape: a numpy operation that broadcasts one operand copies it through buffers, ~5× the work of the
+    operation itself (measured: 8 of this function's 15 operations did, 90 % of its instructions)."""
     ax = table[..., CX] - p0[..., 0:1]
     ay = table[..., CY] - p0[..., 1:2]
-    bx, by = legs[..., 0:1], legs[..., 1:2]
+    bx, by = _spread(legs[..., 0:1], ax.shape), _spread(legs[..., 1:2], ax.shape)
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(bb > 0, np.clip((ax * bx + ay * by) / bb, 0.0, 1.0), 0.0)
+        t = fill_where(np.clip((ax * bx + ay * by) / bb, 0.0, 1.0), ~(bb > 0), 0.0)
     hx, hy = ax - t * bx, ay - t * by
     return hx * hx + hy * hy
+
+
+def _spread(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """``a`` broadcast to ``shape`` as a contiguous array of its own (``a`` itself if it has that shape)."""
+    if a.shape == shape:
+        return a
+    full = np.empty(shape)
+    np.copyto(full, a)
+    return full
 
 
 def _split_legs(p0: np.ndarray, legs: np.ndarray, p1: np.ndarray, subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
@@ -185,8 +209,10 @@ def _prune_paper(h2, z_a, z_b, table):
 
 def _prune_exact(h2, z_a, z_b, table):
     """Exact model: V = 0 on the whole leg if it passes farther than r + m from the axis or wholly above/below."""
-    z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, Z_LOW]) + np.abs(table[:, Z_HIGH]))
     far = h2 > (1.0 + PRUNE_SLACK) * table[:, SAFE] ** 2
+    if far.all():  # the usual case late in a run, the swarm clear of the exact zones: no height test needed
+        return far
+    z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, Z_LOW]) + np.abs(table[:, Z_HIGH]))
     below = np.maximum(z_a, z_b) < table[:, Z_LOW] - z_slack
     above = np.minimum(z_a, z_b) > table[:, Z_HIGH] + z_slack
     return far | below | above
@@ -199,7 +225,7 @@ def nearest_on_segment(a, b, obstacle):
     ax, ay = obstacle[..., CX] - a[..., 0], obstacle[..., CY] - a[..., 1]
     dd = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(dd > 0, np.clip((ax * d[..., 0] + ay * d[..., 1]) / dd, 0.0, 1.0), 0.5)
+        t = fill_where(np.clip((ax * d[..., 0] + ay * d[..., 1]) / dd, 0.0, 1.0), ~(dd > 0), 0.5)
     return a + t[..., None] * d
 
 
@@ -377,6 +403,8 @@ class PathCost:
         legs = p1 - p0
         prune = _prune_exact if zone.exact else _prune_paper
         i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.table))
+        if not len(i):  # no pair within reach: Σ V = 0 (the same zeros, without the passes over empty arrays)
+            return np.zeros(len(nodes))
         points, ends = _split_legs(p0[i, leg], legs[i, leg], p1[i, leg], self.subdivisions)
         pairs = _exact_pairs if zone.exact else _paper_pairs
         v = pairs(points, ends, zone.table[k][:, None, :], zone.margin)  # (S, s)

@@ -7,14 +7,27 @@ import numpy as np
 FLAT_DZ = 1e-12  # metres: a segment rising less than this is treated as horizontal
 
 
+def fill_where(values: np.ndarray, mask: np.ndarray, fill: float) -> np.ndarray:
+    """``np.where(mask, fill, values)`` in place in ``values`` (an array of the result's shape that the caller owns),
+    ``mask`` broadcasting to it. numpy's ``where`` with a scalar operand copies all three operands through its
+    buffers (~half of the cost kernel's instructions, measured); the masked positions are rare here (vertical legs,
+    the ground), so this writes only those, and nothing when there are none."""
+    if not np.any(mask):
+        return values
+    if np.ndim(values) == 0:  # a scalar result: nothing to write into
+        return np.where(mask, fill, values)
+    values[np.broadcast_to(mask, values.shape)] = fill
+    return values
+
+
 def z_slab(p0: np.ndarray, p1: np.ndarray, z_low, z_high) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The part of segments ``p0 → p1`` ``(..., 3)`` with z in [z_low, z_high]: its ends' parameters t0, t1 along the
     segment and whether it is not empty, each ``(...)`` (a segment rising less than :data:`FLAT_DZ` counts as level)."""
     z0, dz = p0[..., 2], p1[..., 2] - p0[..., 2]
     flat = np.abs(dz) < FLAT_DZ
     with np.errstate(divide="ignore", invalid="ignore"):
-        ta = np.where(flat, -np.inf, (z_low - z0) / dz)
-        tb = np.where(flat, np.inf, (z_high - z0) / dz)
+        ta = fill_where((z_low - z0) / dz, flat, -np.inf)
+        tb = fill_where((z_high - z0) / dz, flat, np.inf)
     t0 = np.maximum(np.minimum(ta, tb), 0.0)
     t1 = np.minimum(np.maximum(ta, tb), 1.0)
     return t0, t1, np.where(flat, (z0 >= z_low) & (z0 <= z_high), t0 <= t1)
@@ -36,10 +49,9 @@ def segment_axis_distance(
     bx, by = d[..., 0], d[..., 1]
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_star = np.where(bb > 0, -(ax * bx + ay * by) / bb, 0.0)
+        t_star = fill_where(-(ax * bx + ay * by) / bb, ~(bb > 0), 0.0)
     t = np.clip(t_star, t0, np.maximum(t0, t1))
-    dist = np.hypot(ax + t * bx, ay + t * by)
-    return np.where(inside, dist, np.inf)
+    return fill_where(np.hypot(ax + t * bx, ay + t * by), ~inside, np.inf)
 
 
 def axis_distance(

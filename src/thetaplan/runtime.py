@@ -1,0 +1,38 @@
+"""How a ``thetaplan`` command sets up its own process, before the libraries load (docs/performance.md).
+
+A command is a short-lived process that builds many objects once and then runs the same numpy arithmetic on arrays of
+the same few sizes hundreds of times. CPython's and glibc's defaults are tuned for the opposite, and cost it time:
+
+- the cyclic collector walks the ~85,000 objects the imports leave, again and again: 130 collections, ~0.03 s of the
+  bridge's ``thetaplan plan``; young collections 300× rarer (mypy does the same) still catch the cycles of a long
+  command;
+- glibc's malloc gives a freed block of more than 128 KB back to the kernel (``munmap``, or trimming the heap's
+  top), so the next array of that size is new memory again, zeroed page by page: 35,000 page faults and ~0.06 s of
+  kernel time in the bridge's NumPy run (300 evaluations with temporaries of 90–210 KB). Thresholds of 64 MB keep
+  such blocks for reuse; a command's memory then stays at its peak until it exits.
+"""
+
+from __future__ import annotations
+
+import gc
+import sys
+
+GC_THRESHOLDS = (200_000, 10, 10)  # CPython's default: (700, 10, 10)
+MALLOC_KEEP_BYTES = 64 << 20  # glibc M_TRIM_THRESHOLD and M_MMAP_THRESHOLD (default 128 KB, adjusted upwards)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+
+
+def tune_process() -> None:
+    """Set the collector's thresholds and, on Linux with glibc, malloc's: once, at the start of a command."""
+    gc.set_threshold(*GC_THRESHOLDS)
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt  # absent from musl and other C libraries: nothing to tune there
+    except (OSError, AttributeError):
+        return
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    mallopt(_M_TRIM_THRESHOLD, MALLOC_KEEP_BYTES)
+    mallopt(_M_MMAP_THRESHOLD, MALLOC_KEEP_BYTES)
