@@ -65,8 +65,7 @@ def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarra
     ``points``: ``(n, m + 1, 3)``, or their heights alone ``(n, m + 1, 1)`` → ``(n,)``.
     """
     z = points[..., -1]
-    dz = np.maximum(z - z_max, 0.0) + np.maximum(z_min - z, 0.0)
-    return fill_where(dz, z <= 0.0, np.inf).sum(axis=1)
+    return fill_where(band_distance(z, z_min, z_max), z <= 0.0, np.inf).sum(axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,8 +113,18 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
         z = points[..., 2]
         above = z - band.grid.ground(points[..., :2])
         h = above if band.above_ground else z
-    dz = np.maximum(h - band.z_max, 0.0) + np.maximum(band.z_min - h, 0.0)
+    dz = band_distance(h, band.z_min, band.z_max)
     return fill_where(dz, above <= band.clearance, np.inf).sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+
+
+def band_distance(h: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
+    """max(h − z_max, 0) + max(z_min − h, 0), elementwise (eq. (19)'s distance outside the band). For a band
+    (z_min ≤ z_max) at most one term is positive, so it is max(h − z_max, z_min − h, 0), the same numbers in three
+    passes instead of five (numpy's maximum with a scalar takes ~3× the instructions of one between arrays)."""
+    if z_min > z_max:
+        return np.maximum(h - z_max, 0.0) + np.maximum(z_min - h, 0.0)
+    out = np.maximum(h - z_max, z_min - h)
+    return np.maximum(out, 0.0, out=out)
 
 
 def _subdivided_heights(z: np.ndarray, subdivisions: int) -> np.ndarray:

@@ -71,6 +71,15 @@ def _advance(kind: int, tau, dur: float, jerk: float, a0: float, v0: float, p0: 
     return a0 + i1, v0 + a0 * tau + i2, p0 + v0 * tau + a0 * tau**2 / 2 + i3
 
 
+def _ramp_constants(kind: int, dur: float, jerk: float) -> tuple[float, ...]:
+    """b = π/dur, jerk/2, the sign and b², b³ of a ramp as :func:`_advance` computes them (zeros for a flat
+    segment): :meth:`Profile.at` applies them to all its times at once, with the same numbers."""
+    if kind == FLAT or dur <= 0:
+        return (0.0,) * 5
+    b, half, s = np.pi / dur, jerk / 2, (-1.0 if kind == RISE else 1.0)
+    return b, half, s, b**2, b**3
+
+
 def _distance(segments) -> float:
     """Distance covered by ``segments`` ``(kind, duration, jerk)`` from rest."""
     a = v = p = 0.0
@@ -119,6 +128,10 @@ class Profile:
             states.append(_advance(kind, float(t), t, j, *states[-1], math))
             starts.append(starts[-1] + t)
         self._starts, self._states = np.array(starts), np.array(states)
+        self._flat = np.array([kind == FLAT or t <= 0 for kind, t, _ in self.segments], dtype=bool)
+        self._jerk = np.array([j for _, _, j in self.segments], dtype=float)
+        # a ramp's constants b = π/dur, jerk/2, the sign, b², b³, computed as _advance computes them (same types)
+        self._ramp = np.array([_ramp_constants(kind, t, j) for kind, t, j in self.segments], dtype=float).reshape(-1, 5)
         self.duration = float(starts[-1])
         n = len(self.segments)
         self.accel_end = float(starts[n // 2]) if n else 0.0  # after the acceleration half (7 segments)
@@ -134,11 +147,20 @@ class Profile:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         if not self.segments:
             return np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
+        shape, t = t.shape, t.ravel()
         k = np.clip(np.searchsorted(self._starts, t, side="right") - 1, 0, len(self.segments) - 1)
-        p, v, a = np.zeros_like(t), np.zeros_like(t), np.zeros_like(t)
-        for i, (kind, dur, j) in enumerate(self.segments):
-            m = k == i
-            if not m.any():
-                continue
-            a[m], v[m], p[m] = _advance(kind, t[m] - self._starts[i], dur, j, *self._states[i])
+        tau = t - self._starts[k]
+        a0, v0, p0 = self._states[k].T
+        i1, i2, i3 = np.empty_like(t), np.empty_like(t), np.empty_like(t)
+        flat = self._flat[k]  # each time's segment, the operations of _advance on it, all segments at once
+        jerk, tf = self._jerk[k[flat]], tau[flat]
+        i1[flat], i2[flat], i3[flat] = jerk * tf, jerk * tf**2 / 2, jerk * tf**3 / 6
+        ramp = ~flat
+        b, half, sign, b2, b3 = self._ramp[k[ramp]].T
+        tr = tau[ramp]
+        i1[ramp] = half * (tr + sign * np.sin(b * tr) / b)
+        i2[ramp] = half * (tr**2 / 2 + sign * (1 - np.cos(b * tr)) / b2)
+        i3[ramp] = half * (tr**3 / 6 + sign * (tr / b2 - np.sin(b * tr) / b3))
+        a, v, p = a0 + i1, v0 + a0 * tau + i2, p0 + v0 * tau + a0 * tau**2 / 2 + i3
+        p, v, a = p.reshape(shape), v.reshape(shape), a.reshape(shape)
         return np.minimum(p, self.length), v, a
