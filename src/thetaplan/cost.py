@@ -14,7 +14,9 @@ same in arrays and gives the same numbers (docs/performance.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import functools
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -165,15 +167,17 @@ class TerrainGuard:
         return v.reshape(n, -1).sum(axis=1)
 
 
-def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray) -> np.ndarray:
+def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray, axes=None) -> np.ndarray:
     """Squared horizontal distance from every leg ``p0 + t·leg`` (t ∈ [0, 1]) to every axis: ``(..., K)``.
-    (``table`` may carry leading axes that broadcast with the legs'.)
+    (``table`` may carry leading axes that broadcast with the legs'; ``axes``: its CX and CY columns already spread
+    to the result's shape, :meth:`PruneBounds.spread`.)
 
     The legs' Δx, Δy are spread over the obstacles once (:func:`_spread`), so that the arithmetic runs on arrays of
     one shape: a numpy operation that broadcasts one operand copies it through buffers, ~5× the work of the
     operation itself (measured: 8 of this function's 15 operations did, 90 % of its instructions)."""
-    ax = table[..., CX] - p0[..., 0:1]
-    ay = table[..., CY] - p0[..., 1:2]
+    cx, cy = axes if axes is not None else (table[..., CX], table[..., CY])
+    ax = cx - p0[..., 0:1]
+    ay = cy - p0[..., 1:2]
     bx, by = _spread(legs[..., 0:1], ax.shape), _spread(legs[..., 1:2], ax.shape)
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -203,28 +207,64 @@ def _split_legs(p0: np.ndarray, legs: np.ndarray, p1: np.ndarray, subdivisions: 
     return starts.transpose(1, 2, 0), ends.transpose(1, 2, 0)
 
 
-def _prune_paper(h2, z_a, z_b, table):
+def _prune_paper(h2, z_a, z_b, c: "PruneBounds"):
     """Paper model: V = 0 on the whole leg.
 
     With h the horizontal and d the 3D distance of a point of the leg, d² ≥ h² + z_c² (z_c = min(z, top) − z_k), so
     d < r_s = m + √(r² + z_c²) needs h² < r² + m² + 2m·√(r² + z_c²), and |z_c| is largest at one of the leg's ends.
     """
-    zc_a = np.minimum(z_a, table[:, TOP]) - table[:, CZ]
-    zc_b = np.minimum(z_b, table[:, TOP]) - table[:, CZ]
-    q = h2 - table[:, REACH2]
-    reach = table[:, FOUR_M2] * (table[:, R2] + np.maximum(zc_a * zc_a, zc_b * zc_b))
-    return (q > PRUNE_SLACK * table[:, REACH2]) & (q * q > (1.0 + PRUNE_SLACK) * reach)
+    zc_a = np.minimum(z_a, c.top) - c.cz
+    zc_b = np.minimum(z_b, c.top) - c.cz
+    q = h2 - c.reach2
+    reach = c.four_m2 * (c.r2 + np.maximum(zc_a * zc_a, zc_b * zc_b))
+    return (q > c.slack_reach2) & (q * q > (1.0 + PRUNE_SLACK) * reach)
 
 
-def _prune_exact(h2, z_a, z_b, table):
+def _prune_exact(h2, z_a, z_b, c: "PruneBounds"):
     """Exact model: V = 0 on the whole leg if it passes farther than r + m from the axis or wholly above/below."""
-    far = h2 > (1.0 + PRUNE_SLACK) * table[:, SAFE] ** 2
+    far = h2 > c.safe2
     if far.all():  # the usual case late in a run, the swarm clear of the exact zones: no height test needed
         return far
-    z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, Z_LOW]) + np.abs(table[:, Z_HIGH]))
-    below = np.maximum(z_a, z_b) < table[:, Z_LOW] - z_slack
-    above = np.minimum(z_a, z_b) > table[:, Z_HIGH] + z_slack
+    below = np.maximum(z_a, z_b) < c.z_low
+    above = np.minimum(z_a, z_b) > c.z_high
     return far | below | above
+
+
+@dataclass(frozen=True)
+class PruneBounds:
+    """A zone's constants of :func:`_prune_paper` and :func:`_prune_exact` (and its axes), each ``(K,)``, or spread
+    over an array of legs × obstacles (:meth:`spread`)."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    top: np.ndarray
+    cz: np.ndarray
+    reach2: np.ndarray  # r² + m²
+    slack_reach2: np.ndarray  # PRUNE_SLACK·(r² + m²)
+    r2: np.ndarray
+    four_m2: np.ndarray
+    safe2: np.ndarray  # (1 + PRUNE_SLACK)·(r + m)²
+    z_low: np.ndarray  # the exact zone's floor, less the rounding slack
+    z_high: np.ndarray  # and its top, plus it
+
+    @classmethod
+    def of(cls, table: np.ndarray) -> "PruneBounds":
+        z_slack = PRUNE_SLACK * (1.0 + np.abs(table[:, Z_LOW]) + np.abs(table[:, Z_HIGH]))
+        return cls(table[:, CX], table[:, CY], table[:, TOP], table[:, CZ], table[:, REACH2],
+                   PRUNE_SLACK * table[:, REACH2], table[:, R2], table[:, FOUR_M2],
+                   (1.0 + PRUNE_SLACK) * table[:, SAFE] ** 2, table[:, Z_LOW] - z_slack, table[:, Z_HIGH] + z_slack)
+
+    def spread(self, shape: tuple[int, ...], names: tuple[str, ...]) -> "PruneBounds":
+        """The constants ``names`` as contiguous arrays of ``shape`` ``(n, L − 1, K)``, the same numbers: numpy copies
+        a broadcast ``(K,)`` operand through buffers, ~5× the instructions of an operation on arrays of one shape
+        (the paper zone's prune: 1.46 → 0.73 M instructions per bridge evaluation). Only those a model uses on every
+        evaluation: each spread array is one more in the cache."""
+        return dataclasses.replace(self, **{n: np.ascontiguousarray(np.broadcast_to(getattr(self, n), shape))
+                                            for n in names})
+
+
+SPREAD = {False: ("cx", "cy", "top", "cz", "reach2", "slack_reach2", "r2", "four_m2"),  # the paper zone's prune
+          True: ("cx", "cy", "safe2")}  # the exact zone's (its height tests are rare: the swarm is clear of the zone)
 
 
 def nearest_on_segment(a, b, obstacle):
@@ -339,10 +379,32 @@ class Zone:
     exact: bool
     margin: float  # r_Q + r_F (+ UNION_SLACK for the union's exact zone)
     table: np.ndarray  # (K, 10): obstacle_table(scenario, margin)
+    _spread: dict = field(default_factory=dict, repr=False)  # by shape: PruneBounds.spread, None if seen once
 
     @classmethod
     def of(cls, scenario: Scenario, model: str, margin: float) -> "Zone":
         return cls(model == "exact", margin, obstacle_table(scenario, margin))
+
+    @functools.cached_property
+    def constants(self) -> PruneBounds:
+        """The prune's constants, each ``(K,)``."""
+        return PruneBounds.of(self.table)
+
+    def bounds(self, shape: tuple[int, ...]) -> PruneBounds:
+        """The prune's constants for an array of legs × obstacles of ``shape`` ``(n, L − 1, K)``: spread to it from
+        the second evaluation of that shape on (a run evaluates swarms of one size; a one-off shape, as the graph
+        stage's, would pay more for spreading than it saves), else :attr:`constants`. The same numbers either way."""
+        if shape in self._spread:
+            if self._spread[shape] is None:
+                self._spread[shape] = self.constants.spread(shape, SPREAD[self.exact])
+            return self._spread[shape]
+        while len(self._spread) >= SPREAD_KEPT:
+            self._spread.pop(next(iter(self._spread)), None)
+        self._spread[shape] = None
+        return self.constants
+
+
+SPREAD_KEPT = 4  # Zone.bounds: the shapes remembered (their spread constants: ≤ 11 arrays of a chunk's size each)
 
 
 FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
@@ -404,14 +466,16 @@ class PathCost:
         """Σ V of one chunk of paths over the zones; the legs' axis distances, the same for every zone (their
         tables share the axes), computed once."""
         p0, legs = nodes[:, :-1, :], np.diff(nodes, axis=1)
-        h2 = leg_axis_distance2(p0, legs, self.table)  # (n, L − 1, K)
+        shape = (*legs.shape[:2], len(self.table))
+        first = self.zones[0].bounds(shape)
+        h2 = leg_axis_distance2(p0, legs, self.table, axes=(first.cx, first.cy))  # (n, L − 1, K)
         return sum(self._violation_sum(nodes, z, h2) for z in self.zones)
 
     def _violation_sum(self, nodes: np.ndarray, zone: Zone, h2: np.ndarray) -> np.ndarray:
         p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
         legs = p1 - p0
         prune = _prune_exact if zone.exact else _prune_paper
-        i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.table))
+        i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.bounds(h2.shape)))
         if not len(i):  # no pair within reach: Σ V = 0 (the same zeros, without the passes over empty arrays)
             return np.zeros(len(nodes))
         points, ends = _split_legs(p0[i, leg], legs[i, leg], p1[i, leg], self.subdivisions)
