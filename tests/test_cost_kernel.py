@@ -134,6 +134,20 @@ def test_numpy_kernel_in_chunks_gives_the_same_costs(monkeypatch):
     assert_terms_close(cost.terms(nodes), whole, rtol=1e-13)
 
 
+@pytest.mark.parametrize("model", ["paper", "exact", "union"])
+def test_the_spread_prune_constants_give_the_same_costs_bit_for_bit(model):
+    # The first evaluation of a shape prunes with the (K,) constants, later ones with them spread over the legs ×
+    # obstacles array (cost.Zone.bounds): the same numbers, on the edge cases of random_case.
+    scenario, nodes = random_case(14)
+    cost = PathCost(scenario, Weights(), model, 8, kernel="numpy")
+    first, second, third = (cost.terms(nodes) for _ in range(3))
+    zone = cost.zones[0]
+    spread = zone.bounds((len(nodes), nodes.shape[1] - 1, len(cost.table)))
+    assert spread.cx.shape == (len(nodes), nodes.shape[1] - 1, len(cost.table)) and zone.constants.cx.ndim == 1
+    for later in (second, third):
+        assert np.array_equal(later.total, first.total) and np.array_equal(later.violation, first.violation)
+
+
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_paper_zone_edge_by_hand(kernel):
     # A horizontal leg at z = 10, h from the axis of the cylinder (r = 4, base z 0, top 20), m = r_Q + r_F = 1.5:

@@ -172,13 +172,13 @@ def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray, axes
     (``table`` may carry leading axes that broadcast with the legs'; ``axes``: its CX and CY columns already spread
     to the result's shape, :meth:`PruneBounds.spread`.)
 
-    The legs' Δx, Δy are spread over the obstacles once (:func:`_spread`), so that the arithmetic runs on arrays of
+    The legs' Δx, Δy are spread over the obstacles once (:func:`_full`), so that the arithmetic runs on arrays of
     one shape: a numpy operation that broadcasts one operand copies it through buffers, ~5× the work of the
     operation itself (measured: 8 of this function's 15 operations did, 90 % of its instructions)."""
     cx, cy = axes if axes is not None else (table[..., CX], table[..., CY])
     ax = cx - p0[..., 0:1]
     ay = cy - p0[..., 1:2]
-    bx, by = _spread(legs[..., 0:1], ax.shape), _spread(legs[..., 1:2], ax.shape)
+    bx, by = _full(legs[..., 0:1], ax.shape), _full(legs[..., 1:2], ax.shape)
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
         t = fill_where(np.clip((ax * bx + ay * by) / bb, 0.0, 1.0), ~(bb > 0), 0.0)
@@ -186,7 +186,7 @@ def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray, axes
     return hx * hx + hy * hy
 
 
-def _spread(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+def _full(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """``a`` broadcast to ``shape`` as a contiguous array of its own (``a`` itself if it has that shape)."""
     if a.shape == shape:
         return a
@@ -263,8 +263,10 @@ class PruneBounds:
                                             for n in names})
 
 
-SPREAD = {False: ("cx", "cy", "top", "cz", "reach2", "slack_reach2", "r2", "four_m2"),  # the paper zone's prune
-          True: ("cx", "cy", "safe2")}  # the exact zone's (its height tests are rare: the swarm is clear of the zone)
+SPREAD_CONSTANTS = {  # by the zone's ``exact``: what its prune uses on every evaluation
+    False: ("cx", "cy", "top", "cz", "reach2", "slack_reach2", "r2", "four_m2"),
+    True: ("cx", "cy", "safe2"),  # (its height tests are rare: late in a run the swarm is clear of the zone)
+}
 
 
 def nearest_on_segment(a, b, obstacle):
@@ -379,7 +381,7 @@ class Zone:
     exact: bool
     margin: float  # r_Q + r_F (+ UNION_SLACK for the union's exact zone)
     table: np.ndarray  # (K, 10): obstacle_table(scenario, margin)
-    _spread: dict = field(default_factory=dict, repr=False)  # by shape: PruneBounds.spread, None if seen once
+    _spread_by_shape: dict = field(default_factory=dict, repr=False)  # PruneBounds.spread, or None if seen once
 
     @classmethod
     def of(cls, scenario: Scenario, model: str, margin: float) -> "Zone":
@@ -394,17 +396,20 @@ class Zone:
         """The prune's constants for an array of legs × obstacles of ``shape`` ``(n, L − 1, K)``: spread to it from
         the second evaluation of that shape on (a run evaluates swarms of one size; a one-off shape, as the graph
         stage's, would pay more for spreading than it saves), else :attr:`constants`. The same numbers either way."""
-        if shape in self._spread:
-            if self._spread[shape] is None:
-                self._spread[shape] = self.constants.spread(shape, SPREAD[self.exact])
-            return self._spread[shape]
-        while len(self._spread) >= SPREAD_KEPT:
-            self._spread.pop(next(iter(self._spread)), None)
-        self._spread[shape] = None
-        return self.constants
+        kept = self._spread_by_shape
+        bounds = kept.get(shape, _UNSEEN)
+        if bounds is _UNSEEN:
+            while len(kept) >= SPREAD_KEPT:
+                kept.pop(next(iter(kept), None), None)
+            kept[shape] = None
+            return self.constants
+        if bounds is None:
+            bounds = kept[shape] = self.constants.spread(shape, SPREAD_CONSTANTS[self.exact])
+        return bounds
 
 
-SPREAD_KEPT = 4  # Zone.bounds: the shapes remembered (their spread constants: ≤ 11 arrays of a chunk's size each)
+_UNSEEN = object()
+SPREAD_KEPT = 4  # Zone.bounds: the shapes remembered (their spread constants: ≤ 8 arrays of a chunk's size each)
 
 
 FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kernel's placeholder for flat ground
