@@ -269,32 +269,33 @@ SPREAD_CONSTANTS = {  # by the zone's ``exact``: what its prune uses on every ev
 }
 
 
-def nearest_on_segment(a, b, obstacle):
-    """The point of each segment ``a → b`` ``(..., 3)`` horizontally nearest the obstacle's axis (the midpoint of a
-    vertical segment), ``(..., 3)``; ``obstacle`` holds table rows ``(..., 10)``."""
+def nearest_on_segment(a, b, cx, cy):
+    """The point of each segment ``a → b`` ``(..., 3)`` horizontally nearest the axis at ``cx``, ``cy`` (the midpoint
+    of a vertical segment), as its three coordinates, each ``(...)``."""
     d = b - a
-    ax, ay = obstacle[..., CX] - a[..., 0], obstacle[..., CY] - a[..., 1]
+    ax, ay = cx - a[..., 0], cy - a[..., 1]
     dd = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
     with np.errstate(divide="ignore", invalid="ignore"):
         t = fill_where(np.clip((ax * d[..., 0] + ay * d[..., 1]) / dd, 0.0, 1.0), ~(dd > 0), 0.5)
-    return a + t[..., None] * d
+    return a[..., 0] + t * d[..., 0], a[..., 1] + t * d[..., 1], a[..., 2] + t * d[..., 2]
 
 
-def _paper_pairs(a, b, obstacle, margin):
-    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 1, 10)``) (eqs. (12)-(16)),
-    evaluated at the segment's point nearest the axis (the paper: its midpoint; see docs/model.md)."""
-    p = nearest_on_segment(a, b, obstacle)
-    d = np.sqrt(
-        (p[..., 0] - obstacle[..., CX]) ** 2 + (p[..., 1] - obstacle[..., CY]) ** 2
-        + (p[..., 2] - obstacle[..., CZ]) ** 2
-    )  # d_l,k (eq. (15))
-    zc = np.minimum(p[..., 2], obstacle[..., TOP]) - obstacle[..., CZ]
-    r_safe = margin + np.sqrt(obstacle[..., R2] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. (12)-(13))
+def _paper_pairs(a, b, rows, margin):
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 10)``) (eqs. (12)-(16)),
+    evaluated at the segment's point nearest the axis (the paper: its midpoint; see docs/model.md). The axis and
+    base, used twice each, are spread over the segments (:func:`_full`)."""
+    cx, cy, cz = (_full(rows[:, c, None], a.shape[:2]) for c in (CX, CY, CZ))
+    px, py, pz = nearest_on_segment(a, b, cx, cy)
+    d = np.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)  # d_l,k (eq. (15))
+    zc = np.minimum(pz, rows[:, TOP, None]) - cz
+    r_safe = margin + np.sqrt(rows[:, R2, None] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. (12)-(13))
     return np.maximum(1.0 - d / r_safe, 0.0)
 
 
-def _exact_pairs(a, b, obstacle, margin):
-    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each, by the horizontal axis distance."""
+def _exact_pairs(a, b, rows, margin):
+    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 10)``), by the horizontal
+    axis distance."""
+    obstacle = rows[:, None, :]
     rho = segment_axis_distance(a, b, obstacle[..., CX:CY + 1], obstacle[..., Z_LOW], obstacle[..., Z_HIGH])
     return np.maximum(1.0 - rho / obstacle[..., SAFE], 0.0)
 
@@ -485,7 +486,7 @@ class PathCost:
             return np.zeros(len(nodes))
         points, ends = _split_legs(p0[i, leg], legs[i, leg], p1[i, leg], self.subdivisions)
         pairs = _exact_pairs if zone.exact else _paper_pairs
-        v = pairs(points, ends, zone.table[k][:, None, :], zone.margin)  # (S, s)
+        v = pairs(points, ends, zone.table[k], zone.margin)  # (S, s)
         return np.bincount(i, weights=v.sum(axis=1), minlength=len(nodes))
 
     def band_sum(self, nodes: np.ndarray) -> np.ndarray:
