@@ -186,6 +186,12 @@ def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray, axes
     return hx * hx + hy * hy
 
 
+def nonzero(mask: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``np.nonzero(mask)``, the same indices in the same order, by the flat indices: ~4× faster on a legs × obstacles
+    mask (7 against 27 µs for 100 × 11 × 10), 600 calls in a default run."""
+    return np.unravel_index(np.flatnonzero(mask), mask.shape)
+
+
 def _full(a: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """``a`` broadcast to ``shape`` as a contiguous array of its own (``a`` itself if it has that shape)."""
     if a.shape == shape:
@@ -348,7 +354,7 @@ def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
     p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
     legs = p1 - p0
     h2 = leg_axis_distance2(p0, legs, prisms.table)  # PX, PY are the columns CX, CY: (n, L − 1, K_p)
-    i, leg, j = np.nonzero(~_prune_prisms(h2, p0[..., 2:3], p1[..., 2:3], prisms.table, margin, exact))
+    i, leg, j = nonzero(~_prune_prisms(h2, p0[..., 2:3], p1[..., 2:3], prisms.table, margin, exact))
     frac = np.arange(subdivisions) / subdivisions
     total = np.zeros(len(nodes))
     step = max(1, _CHUNK_ELEMENTS // (subdivisions * prisms.padded.shape[1]))
@@ -358,7 +364,7 @@ def prism_violation_sum(nodes, subdivisions, prisms: PrismTable, margin, exact):
         ends = np.concatenate([points[:, 1:], p1[ic, lc][:, None, :]], axis=1)
         rows = prisms.table[jc][:, None, None, :]  # (S, 1, 1, 5): the same bound for each segment of a kept leg
         h2 = leg_axis_distance2(points, ends - points, rows)[..., 0]  # (S, s)
-        pair, seg = np.nonzero(~_prune_prisms(h2, points[..., 2], ends[..., 2], rows[..., 0, :], margin, exact))
+        pair, seg = nonzero(~_prune_prisms(h2, points[..., 2], ends[..., 2], rows[..., 0, :], margin, exact))
         v = _prism_pairs(points[pair, seg][:, None], ends[pair, seg][:, None], rows[pair, 0],
                          prisms.padded[jc[pair]][:, None], margin, exact)  # (M, 1)
         total += np.bincount(ic[pair], weights=v[:, 0], minlength=len(nodes))
@@ -481,7 +487,7 @@ class PathCost:
         p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
         legs = p1 - p0
         prune = _prune_exact if zone.exact else _prune_paper
-        i, leg, k = np.nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.bounds(h2.shape)))
+        i, leg, k = nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.bounds(h2.shape)))
         if not len(i):  # no pair within reach: Σ V = 0 (the same zeros, without the passes over empty arrays)
             return np.zeros(len(nodes))
         points, ends = _split_legs(p0[i, leg], legs[i, leg], p1[i, leg], self.subdivisions)

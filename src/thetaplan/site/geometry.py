@@ -12,7 +12,7 @@ def fill_where(values: np.ndarray, mask: np.ndarray, fill: float) -> np.ndarray:
     ``mask`` broadcasting to it. numpy's ``where`` with a scalar operand copies all three operands through its
     buffers (~half of the cost kernel's instructions, measured); the masked positions are rare here (vertical legs,
     the ground), so this writes only those, and nothing when there are none."""
-    if not np.any(mask):
+    if not (mask.any() if isinstance(mask, np.ndarray) else np.any(mask)):  # the method: no fromnumeric wrapper
         return values
     if np.ndim(values) == 0:  # a scalar result: nothing to write into
         return np.where(mask, fill, values)
