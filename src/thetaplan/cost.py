@@ -58,7 +58,8 @@ def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
 
 def path_length(nodes: np.ndarray) -> np.ndarray:
     """J1: the sum of leg lengths (eqs. (10)-(11)). ``(n, L, 3)`` → ``(n,)``."""
-    return np.linalg.norm(np.diff(nodes, axis=1), axis=2).sum(axis=1)
+    legs = nodes[:, 1:] - nodes[:, :-1]  # np.diff's numbers
+    return np.sqrt(np.add.reduce(legs * legs, axis=2)).sum(axis=1)  # np.linalg.norm's operations, without its wrapper
 
 
 def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
@@ -181,7 +182,7 @@ def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray, axes
     bx, by = _full(legs[..., 0:1], ax.shape), _full(legs[..., 1:2], ax.shape)
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = fill_where(np.clip((ax * bx + ay * by) / bb, 0.0, 1.0), ~(bb > 0), 0.0)
+        t = fill_where(((ax * bx + ay * by) / bb).clip(0.0, 1.0), ~(bb > 0), 0.0)
     hx, hy = ax - t * bx, ay - t * by
     return hx * hx + hy * hy
 
@@ -282,7 +283,7 @@ def nearest_on_segment(a, b, cx, cy):
     ax, ay = cx - a[..., 0], cy - a[..., 1]
     dd = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = fill_where(np.clip((ax * d[..., 0] + ay * d[..., 1]) / dd, 0.0, 1.0), ~(dd > 0), 0.5)
+        t = fill_where(((ax * d[..., 0] + ay * d[..., 1]) / dd).clip(0.0, 1.0), ~(dd > 0), 0.5)
     return a[..., 0] + t * d[..., 0], a[..., 1] + t * d[..., 1], a[..., 2] + t * d[..., 2]
 
 
@@ -477,7 +478,7 @@ class PathCost:
     def _chunk_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ V of one chunk of paths over the zones; the legs' axis distances, the same for every zone (their
         tables share the axes), computed once."""
-        p0, legs = nodes[:, :-1, :], np.diff(nodes, axis=1)
+        p0, legs = nodes[:, :-1, :], nodes[:, 1:, :] - nodes[:, :-1, :]  # np.diff's numbers, without its wrapper
         shape = (*legs.shape[:2], len(self.table))
         first = self.zones[0].bounds(shape)
         h2 = leg_axis_distance2(p0, legs, self.table, axes=(first.cx, first.cy))  # (n, L − 1, K)
