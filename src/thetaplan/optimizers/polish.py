@@ -48,9 +48,10 @@ def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np
     """λ points from the steps σ·A·z ``(p, n)``: u = m + step for the p rows, then m − step for the first λ − p
     (mirrored), clipped to [0, 1]; returns u and x = lower + u·span, both ``(λ, n)``.
     :func:`thetaplan.kernels.updates_numba.polish_batch` does the same operations, fused."""
-    if lam > len(step):
-        step = np.concatenate([step, -step[: lam - len(step)]])
-    u = step + mean
+    p = len(step)
+    u = np.empty((lam, step.shape[1]))
+    np.add(step, mean, out=u[:p])
+    np.subtract(mean, step[: lam - p], out=u[p:])  # m − s, which is (−s) + m exactly
     u = np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)
     x = u * span
     x += lower
