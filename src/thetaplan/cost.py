@@ -48,12 +48,19 @@ class CostTerms:
 
 
 def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
-    """Split every leg into ``subdivisions`` equal segments: ``(n, L, d)`` → ``(n, (L − 1)·s + 1, d)``."""
+    """Split every leg into ``subdivisions`` equal segments: ``(n, L, d)`` → ``(n, (L − 1)·s + 1, d)``.
+
+    Point j of a leg a → b is a + (j/s)·(b − a), computed one fraction at a time over all legs: numpy's arithmetic
+    broadcasting the fractions against a trailing axis of d (1 for heights alone) copies through buffers."""
     n, L, d = nodes.shape
-    frac = np.arange(subdivisions) / subdivisions
-    legs = np.diff(nodes, axis=1)
-    points = nodes[:, :-1, None, :] + frac[None, None, :, None] * legs[:, :, None, :]
-    return np.concatenate([points.reshape(n, (L - 1) * subdivisions, d), nodes[:, -1:, :]], axis=1)
+    start, legs = nodes[:, :-1], nodes[:, 1:] - nodes[:, :-1]
+    points = np.empty((n, L - 1, subdivisions, d))
+    for j, f in enumerate(np.arange(subdivisions) / subdivisions):
+        points[:, :, j] = start + f * legs
+    out = np.empty((n, (L - 1) * subdivisions + 1, d))
+    out[:, :-1] = points.reshape(n, (L - 1) * subdivisions, d)
+    out[:, -1] = nodes[:, -1]
+    return out
 
 
 def path_length(nodes: np.ndarray) -> np.ndarray:
@@ -108,8 +115,8 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     """
     n, L, _ = nodes.shape
     if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
-        z = (nodes[:, None, :, 2] + band.offsets[:, None, 2]).reshape(-1, L)  # (n·N, L), the same z as uav_paths'
-        h = above = _subdivided_heights(z, subdivisions)  # the ground is 0: z − 0 is z, bit for bit
+        z = nodes[:, None, :, 2:] + band.offsets[:, None, 2:]  # (n, N, L, 1), the same z as uav_paths'
+        h = above = subdivide(z.reshape(-1, L, 1), subdivisions)[..., 0]  # the ground is 0: z − 0 is z, bit for bit
     else:
         paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
         points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
@@ -128,20 +135,6 @@ def band_distance(h: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
         return np.maximum(h - z_max, 0.0) + np.maximum(z_min - h, 0.0)
     out = np.maximum(h - z_max, z_min - h)
     return np.maximum(out, 0.0, out=out)
-
-
-def _subdivided_heights(z: np.ndarray, subdivisions: int) -> np.ndarray:
-    """:func:`subdivide` of paths' heights alone, ``(R, L)`` → ``(R, (L − 1)·s + 1)``: the same numbers, one
-    fraction at a time over all legs (numpy's arithmetic on a trailing axis of 1 or s copies through buffers)."""
-    rows, L = z.shape
-    start, rise = z[:, :-1], z[:, 1:] - z[:, :-1]
-    points = np.empty((rows, L - 1, subdivisions))
-    for j, f in enumerate(np.arange(subdivisions) / subdivisions):
-        points[:, :, j] = start + f * rise
-    out = np.empty((rows, (L - 1) * subdivisions + 1))
-    out[:, :-1] = points.reshape(rows, -1)
-    out[:, -1] = z[:, -1]
-    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -62,22 +62,36 @@ def _advance(kind: int, tau, dur: float, jerk: float, a0: float, v0: float, p0: 
     (a float) with ``lib`` math (the profile's construction: some 400 calls a leg, where NumPy's overhead on a
     scalar was most of a plan's certification time)."""
     if kind == FLAT or dur <= 0:
-        i1, i2, i3 = jerk * tau, jerk * tau**2 / 2, jerk * tau**3 / 6
+        integrals = _flat_integrals(tau, jerk)
     else:
-        b, half, s = np.pi / dur, jerk / 2, (-1.0 if kind == RISE else 1.0)
-        i1 = half * (tau + s * lib.sin(b * tau) / b)
-        i2 = half * (tau**2 / 2 + s * (1 - lib.cos(b * tau)) / b**2)
-        i3 = half * (tau**3 / 6 + s * (tau / b**2 - lib.sin(b * tau) / b**3))
-    return a0 + i1, v0 + a0 * tau + i2, p0 + v0 * tau + a0 * tau**2 / 2 + i3
+        integrals = _ramp_integrals(tau, *_ramp_constants(kind, dur, jerk), lib)
+    return _state(tau, a0, v0, p0, *integrals)
 
 
 def _ramp_constants(kind: int, dur: float, jerk: float) -> tuple[float, ...]:
-    """b = π/dur, jerk/2, the sign and b², b³ of a ramp as :func:`_advance` computes them (zeros for a flat
-    segment): :meth:`Profile.at` applies them to all its times at once, with the same numbers."""
+    """A ramp's b = π/dur, jerk/2, sign (RISE: −1, FALL: +1), b² and b³; zeros for a flat segment (:meth:`Profile.at`
+    gathers them per time)."""
     if kind == FLAT or dur <= 0:
         return (0.0,) * 5
-    b, half, s = np.pi / dur, jerk / 2, (-1.0 if kind == RISE else 1.0)
-    return b, half, s, b**2, b**3
+    b = np.pi / dur
+    return b, jerk / 2, (-1.0 if kind == RISE else 1.0), b**2, b**3
+
+
+def _flat_integrals(tau, jerk):
+    """The first three integrals of a constant jerk over ``tau``."""
+    return jerk * tau, jerk * tau**2 / 2, jerk * tau**3 / 6
+
+
+def _ramp_integrals(tau, b, half, s, b2, b3, lib=np):
+    """The first three integrals of a raised-cosine jerk ramp over ``tau`` (:func:`_ramp_constants`)."""
+    return (half * (tau + s * lib.sin(b * tau) / b),
+            half * (tau**2 / 2 + s * (1 - lib.cos(b * tau)) / b2),
+            half * (tau**3 / 6 + s * (tau / b2 - lib.sin(b * tau) / b3)))
+
+
+def _state(tau, a0, v0, p0, i1, i2, i3):
+    """Acceleration, speed and distance ``tau`` s on from ``(a0, v0, p0)``, given the jerk's integrals."""
+    return a0 + i1, v0 + a0 * tau + i2, p0 + v0 * tau + a0 * tau**2 / 2 + i3
 
 
 def _distance(segments) -> float:
@@ -130,7 +144,6 @@ class Profile:
         self._starts, self._states = np.array(starts), np.array(states)
         self._flat = np.array([kind == FLAT or t <= 0 for kind, t, _ in self.segments], dtype=bool)
         self._jerk = np.array([j for _, _, j in self.segments], dtype=float)
-        # a ramp's constants b = π/dur, jerk/2, the sign, b², b³, computed as _advance computes them (same types)
         self._ramp = np.array([_ramp_constants(kind, t, j) for kind, t, j in self.segments], dtype=float).reshape(-1, 5)
         self.duration = float(starts[-1])
         n = len(self.segments)
@@ -152,15 +165,9 @@ class Profile:
         tau = t - self._starts[k]
         a0, v0, p0 = self._states[k].T
         i1, i2, i3 = np.empty_like(t), np.empty_like(t), np.empty_like(t)
-        flat = self._flat[k]  # each time's segment, the operations of _advance on it, all segments at once
-        jerk, tf = self._jerk[k[flat]], tau[flat]
-        i1[flat], i2[flat], i3[flat] = jerk * tf, jerk * tf**2 / 2, jerk * tf**3 / 6
-        ramp = ~flat
-        b, half, sign, b2, b3 = self._ramp[k[ramp]].T
-        tr = tau[ramp]
-        i1[ramp] = half * (tr + sign * np.sin(b * tr) / b)
-        i2[ramp] = half * (tr**2 / 2 + sign * (1 - np.cos(b * tr)) / b2)
-        i3[ramp] = half * (tr**3 / 6 + sign * (tr / b2 - np.sin(b * tr) / b3))
-        a, v, p = a0 + i1, v0 + a0 * tau + i2, p0 + v0 * tau + a0 * tau**2 / 2 + i3
+        flat, ramp = self._flat[k], ~self._flat[k]  # each time's segment: _advance's operations, all at once
+        i1[flat], i2[flat], i3[flat] = _flat_integrals(tau[flat], self._jerk[k[flat]])
+        i1[ramp], i2[ramp], i3[ramp] = _ramp_integrals(tau[ramp], *self._ramp[k[ramp]].T)
+        a, v, p = _state(tau, a0, v0, p0, i1, i2, i3)
         p, v, a = p.reshape(shape), v.reshape(shape), a.reshape(shape)
         return np.minimum(p, self.length), v, a
