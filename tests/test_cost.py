@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import segment, tiny_site
-from thetaplan.cost import PathCost, subdivide
+from thetaplan.cost import Band, PathCost, band_excess, subdivide
 from thetaplan.kernels.policy import numba_available
 from thetaplan.site.load import parse_scenario
 from thetaplan.site.schema import Weights
@@ -80,6 +80,26 @@ def test_the_band_applies_to_each_uav_or_to_the_centroid():
     assert cost(each).terms(s).altitude[0] == pytest.approx(4.0)
     assert cost(centroid).terms(s).altitude[0] == 0.0
     assert cost(each).terms(segment([10, 10, 2.5], [10, 30, 11])).altitude[0] == math.inf  # lower UAV at −0.5
+
+
+def test_j3_skips_only_legs_that_add_exact_zeros(bridge):
+    # Bridge heights around its band 28..32 for its three UAVs (Δz +2, −1, −1): legs inside, across, on the
+    # edges (z + Δz = 28 or 32 exactly, and 28 + 1e-9), below the ground, NaN. J3 summed leg by leg, skipping the
+    # legs strictly inside, equals the full per-point sum over the split path to rounding, with the same ∞ and NaN.
+    rng = np.random.default_rng(4)
+    choices = np.array([29.5, 29.0, 30.0, 26.0, 33.0, 29.0 + 1e-9, 30.0 - 1e-9, 34.0, -1.5, np.nan])
+    nodes = np.concatenate([rng.uniform(0, 100, (400, 12, 2)), rng.choice(choices, (400, 12, 1))], axis=2)
+    nodes[:200, :, 2] = rng.uniform(28.5, 31.0, (200, 12))  # mostly inside: the skip's usual case
+    band = Band.of(bridge)
+    z = subdivide((nodes[:, None, :, 2:] + band.offsets[:, None, 2:]).reshape(-1, 12, 1), 8)  # (1200, 89, 1)
+    with np.errstate(invalid="ignore"):
+        each = np.maximum(z - 32.0, 0.0) + np.maximum(28.0 - z, 0.0)
+        expected = np.where(z <= 0.0, np.inf, each).reshape(400, -1).sum(axis=1)
+        got = band_excess(nodes, band, 8)
+    np.testing.assert_allclose(got, expected, rtol=1e-13, atol=0.0)
+    assert np.array_equal(np.isnan(got), np.isnan(expected)) and np.isinf(got).sum() == np.isinf(expected).sum() > 0
+    inside = rng.uniform(29.0 + 1e-6, 30.0 - 1e-6, (5, 12))  # every UAV strictly inside on every leg: exact 0
+    assert np.array_equal(band_excess(np.dstack([nodes[:5, :, :2], inside]), band, 8), np.zeros(5))
 
 
 def test_at_or_below_ground_is_infinite(tiny):

@@ -102,6 +102,12 @@ class Band:
             clearance, scenario.terrain_grid,
         )
 
+    def inner(self, slack: float) -> tuple[float, float]:
+        """Heights strictly between which a point adds exactly 0 to J3 over flat ground, less a relative ``slack``
+        for the rounding of a split leg's points (the numba kernel's ``_legs`` computes the same two numbers)."""
+        floor = max(self.z_min, self.clearance)
+        return floor + slack * (1.0 + abs(floor)), self.z_max - slack * (1.0 + abs(self.z_max))
+
     @property
     def paper(self) -> bool:
         """The paper's code: the centroid alone over flat ground (the kernels' fused J3, :func:`altitude_excess`)."""
@@ -115,16 +121,45 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     """
     n, L, _ = nodes.shape
     if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
-        z = nodes[:, None, :, 2:] + band.offsets[:, None, 2:]  # (n, N, L, 1), the same z as uav_paths'
-        h = above = subdivide(z.reshape(-1, L, 1), subdivisions)[..., 0]  # the ground is 0: z − 0 is z, bit for bit
-    else:
-        paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
-        points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
-        z = points[..., 2]
-        above = z - band.grid.ground(points[..., :2])
-        h = above if band.above_ground else z
-    dz = band_distance(h, band.z_min, band.z_max)
-    return fill_where(dz, above <= band.clearance, np.inf).sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+        z = nodes[:, None, :, 2] + band.offsets[:, None, 2]  # (n, N, L), the same z as uav_paths'
+        return _flat_band_excess(z.reshape(-1, L), band, subdivisions).reshape(n, len(band.offsets)).sum(axis=1)
+    paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
+    points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
+    z = points[..., 2]
+    above = z - band.grid.ground(points[..., :2])
+    h = above if band.above_ground else z
+    excess = fill_where(band_distance(h, band.z_min, band.z_max), above <= band.clearance, np.inf)
+    return excess.sum(axis=1).reshape(n, len(band.offsets)).sum(axis=1)
+
+
+def _flat_band_excess(z: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
+    """J3 over flat ground of paths of heights ``z`` ``(R, L)``, every leg split into ``subdivisions``: ``(R,)``,
+    summed leg by leg (each leg's s points, then the legs in order, then the last node).
+
+    A leg whose two ends lie strictly inside the band, by more than rounding (:meth:`Band.inner`), adds exactly 0
+    and is skipped (three quarters of the legs late in a bridge run), as in the numba kernel (``_legs``)."""
+    R, L = z.shape
+    z_low, z_high = band.inner(PRUNE_SLACK)
+    inside = z > z_low
+    inside &= z < z_high
+    split = inside[:, :-1] & inside[:, 1:]
+    np.logical_not(split, out=split)  # the legs with an end on, outside or near the band's edges
+    leg = split.reshape(-1).nonzero()[0]  # flat (row, leg) of the legs to split
+    row = leg // (L - 1)
+    first = leg + row  # their first node in z's flat order
+    flat = z.reshape(-1)
+    a = flat.take(first)
+    step = flat.take(first + 1)
+    step -= a
+    points = np.multiply.outer(step, np.arange(subdivisions) / subdivisions)  # (M, s): as subdivide, a + f·(b − a)
+    points += a[:, None]
+    per_leg = _flat_excess(points, band).sum(axis=1)
+    return np.bincount(row, weights=per_leg, minlength=R) + _flat_excess(z[:, -1], band)
+
+
+def _flat_excess(h: np.ndarray, band: Band) -> np.ndarray:
+    """Eq. (19)'s term of heights ``h`` over flat ground: the distance outside the band, ∞ at or below clearance."""
+    return fill_where(band_distance(h, band.z_min, band.z_max), h <= band.clearance, np.inf)
 
 
 def band_distance(h: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
