@@ -12,9 +12,10 @@ process's is the kernel's, page faults of its large temporaries, which a grown h
 yardstick depended on what ran before it. Every row's time divided by it is compared with the goal divided by
 1,700 ms, so a machine that is busy (or fast) moves both sides alike. Times are minima over ``repeats`` runs, taken
 in turns where a row has several. Command rows run a fresh process, as a user does; "default install" hides numba
-from it (``sys.modules['numba'] = None``), "[fast]" lets it import numba with the kernels in its cache (and
-``THETAPLAN_KERNEL`` unset, as a user has it: the one-shot policy of ``kernels/policy.py`` decides), and "first
-plan" gives it an empty cache (``NUMBA_CACHE_DIR``) with numba forced. Each row also gives its CPU time (see
+from it (``sys.modules['numba'] = None``), "[fast]" has numba and its kernels cached, as ``thetaplan compile``
+leaves them (the ahead-of-time build, ``kernels/aot.py``, in a folder of this run; ``THETAPLAN_KERNEL`` unset, as a
+user has it: the one-shot policy of ``kernels/policy.py`` decides), and "first plan" gives it an empty cache
+(``NUMBA_CACHE_DIR``) with numba forced. Each row also gives its CPU time (see
 :func:`markdown`).
 """
 
@@ -117,12 +118,14 @@ def rows(repeats: int, folder: Path) -> tuple[list[dict], Times]:
         # numba forced: on the bridge the one-shot policy would keep NumPy and compile nothing (kernels/policy.py)
         first = command_ms(plan_args, {**env_numba, "NUMBA_CACHE_DIR": empty})  # compiles into the empty cache
     command_ms(plan_args, env_numba)  # the kernels into the ordinary cache, if they are not there yet
+    env_fast = {**env_user, "THETAPLAN_AOT_DIR": str(folder / "aot")}
+    command_ms(["compile"], env_fast)  # `thetaplan compile`, once after installing [fast] (kernels/aot.py)
     measures: dict[str, Callable[[], Times]] = {
         "default planner, warm run with numba (library, same process)": lambda: _warm_plan(bridge),
         "default planner, one-shot, default install (no numba), optimiser time":
             lambda: optimiser_ms(None, None, env_user, NO_NUMBA + AS_THE_COMMAND, warm=False),
         "`thetaplan plan` wall time, default install": lambda: command_ms(plan_args, env_user, NO_NUMBA),
-        "`thetaplan plan` wall time with `[fast]` (kernels cached)": lambda: command_ms(plan_args, env_user),
+        "`thetaplan plan` wall time with `[fast]` (kernels cached)": lambda: command_ms(plan_args, env_fast),
         "`thetaplan --version`": lambda: command_ms(["--version"], env_numba),
         "`spso-paper` on SPSO's site at 500 × 200": lambda: optimiser_ms(spso, "spso-paper", env_numba),
         "SPSO's site, default planner, 500 × 200": lambda: optimiser_ms(spso, None, env_numba),

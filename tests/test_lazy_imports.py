@@ -55,19 +55,20 @@ def test_a_short_plan_loads_neither_numba_nor_scipys_packages(tmp_path):
     assert json.loads(out.read_text())["feasible"] is True
 
 
-def test_a_one_shot_plan_keeps_numpy_only_when_short(monkeypatch):
-    from thetaplan.kernels import policy
+def test_a_one_shot_plan_keeps_numpy_only_when_short(monkeypatch, tmp_path):
+    from thetaplan.kernels import aot, policy
 
     monkeypatch.delenv(policy.KERNEL_ENV, raising=False)
-    policy.prefer_numpy_for_one_run(policy.ONE_SHOT_NUMPY_BELOW_S * 2)  # long: numba (when installed) pays
+    monkeypatch.setenv(aot.AOT_DIR_ENV, str(tmp_path))  # nothing built ahead of time here
+    policy.choose_for_one_run(policy.ONE_SHOT_NUMPY_BELOW_S * 2)  # long: numba (when installed) pays
     assert policy.KERNEL_ENV not in os.environ
-    policy.prefer_numpy_for_one_run(policy.ONE_SHOT_NUMPY_BELOW_S / 2)
+    policy.choose_for_one_run(policy.ONE_SHOT_NUMPY_BELOW_S / 2)
     assert os.environ[policy.KERNEL_ENV] == "numpy" and policy.resolve_kernel() == "numpy"
     monkeypatch.setenv(policy.KERNEL_ENV, "numba")  # a user's choice stands
-    policy.prefer_numpy_for_one_run(0.0)
+    policy.choose_for_one_run(0.0)
     assert os.environ[policy.KERNEL_ENV] == "numba"
     monkeypatch.delenv(policy.KERNEL_ENV)
-    policy.prefer_numpy_for_one_run(0.0, heavy_graph_stage=True)  # short, but a graph stage of seconds in NumPy
+    policy.choose_for_one_run(0.0, heavy_graph_stage=True)  # short, but a graph stage of seconds in NumPy
     assert policy.KERNEL_ENV not in os.environ
 
 

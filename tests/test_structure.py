@@ -86,7 +86,7 @@ def test_the_cycle_finder_finds_a_planted_cycle():
 def test_the_graph_sees_function_level_imports():
     graph = import_graph()
     assert "thetaplan.planner" in graph["thetaplan.cli"]  # cli imports the planner inside its commands
-    assert "thetaplan.kernels.cost_numba" in graph["thetaplan.cost"]  # imported only when numba runs
+    assert "thetaplan.kernels.cost_numba" in graph["thetaplan.kernels.policy"]  # imported only when numba runs
 
 
 def test_the_package_has_no_import_cycle():

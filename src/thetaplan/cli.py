@@ -373,9 +373,9 @@ def plan(
     report_findings(findings, _scenario_source(scenario))
     estimate = _plan_estimate(site, settings)
     _check_estimate(estimate, max_memory)
-    from thetaplan.kernels.policy import heavy_graph_stage, prefer_numpy_for_one_run
+    from thetaplan.kernels.policy import choose_for_one_run, heavy_graph_stage
 
-    prefer_numpy_for_one_run(estimate.seconds, heavy_graph_stage(site))  # one plan: numba's start-up may not pay
+    choose_for_one_run(estimate.seconds, heavy_graph_stage(site))  # one plan: numba's start-up may not pay
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:
@@ -497,6 +497,30 @@ def init(
     say(str(written))
     err_console.print(literal(f"next: thetaplan validate {written} && thetaplan plan {written}"), highlight=False,
                       soft_wrap=True)
+
+
+# --- compile ---
+
+
+@app.command("compile")
+@reports_input_errors
+def compile_kernels(
+    force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Build again even if built.")] = False,
+) -> None:
+    """Compile numba's cost kernels ahead of time (thetaplan[fast], a C compiler): a plan then starts them in a
+    millisecond instead of numba's ~0.7 s, with the same results bit for bit. Prints the module's path."""
+    from thetaplan.kernels import aot
+
+    path = aot.module_path()
+    if path is None:
+        raise InputError(None, "compile", "the kernels are compiled by numba: pip install 'thetaplan[fast]'")
+    if force or aot.load() is None:
+        err_console.print(f"compiling the kernels ahead of time, once: ~{aot.BUILD_S} s", highlight=False)
+        try:
+            path = aot.build()
+        except Exception as exc:  # numba's or the C compiler's failure: one line, nothing left half-built
+            raise fail(f"compile: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}", 1) from None
+    say(str(path))
 
 
 def _clearance_text(clearance: float, uav_radius: float, unit: str = "m") -> str:

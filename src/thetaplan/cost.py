@@ -22,7 +22,7 @@ import numpy as np
 
 from thetaplan.formation import uav_paths
 from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
+from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, note_compilation, resolve_kernel
 from thetaplan.site.geometry import fill_where, segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
@@ -454,7 +454,8 @@ FLAT_GROUND = TerrainGrid(np.zeros((1, 1)), np.zeros((2, 3)))  # the numba kerne
 class PathCost:
     """The cost of centroid paths in one scenario. Knows the paper's equations, nothing of optimisers.
 
-    ``kernel``: ``"numpy"`` or ``"numba"``; None picks one by :func:`resolve_kernel`. Both give the same costs.
+    ``kernel``: ``"numpy"``, ``"numba"`` or ``"aot"``; None picks one by :func:`resolve_kernel`. All give the same
+    costs.
     """
 
     def __init__(
@@ -489,11 +490,11 @@ class PathCost:
         fused = self.band.grid is None and altitude_nodes == "split"
         self._no_dz = np.zeros(0)
         self._fused_dz = np.ascontiguousarray(self.band.offsets[:, 2]) if fused else self._no_dz
-        if self.kernel == "numba":
-            from thetaplan.kernels.cost_numba import band_sum, path_terms, prism_violation_sum as numba_prisms
-
-            self._numba_terms, self._numba_prisms, self._numba_band = path_terms, numba_prisms, band_sum
-            note_compilation(path_terms, *[band_sum] * (not fused), *[numba_prisms] * bool(len(self.prisms)))
+        if self.kernel != "numpy":
+            k = compiled_cost_kernels(self.kernel)
+            self._numba_terms, self._numba_prisms, self._numba_band = k.path_terms, k.prism_violation_sum, k.band_sum
+            if self.kernel == "numba":
+                note_compilation(k.path_terms, *[k.band_sum] * (not fused), *[k.prism_violation_sum] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles, summed over
@@ -551,7 +552,7 @@ class PathCost:
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All cost terms of paths ``(n, L, 3)``."""
         n, L, _ = nodes.shape
-        if self.kernel == "numba":
+        if self.kernel != "numpy":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
                 j1, v_sum, j3 = self._numba_terms(
@@ -585,7 +586,7 @@ class PathCost:
         return sum(self._prism_zone_sum(nodes, z) for z in self.zones)
 
     def _prism_zone_sum(self, nodes: np.ndarray, zone: Zone) -> np.ndarray:
-        if self.kernel == "numba":
+        if self.kernel != "numpy":
             p = self.prisms
             with deferred():  # as for the cylinders' kernel
                 return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,

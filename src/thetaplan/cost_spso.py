@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
-from thetaplan.kernels.policy import Kernel, note_compilation, resolve_kernel
+from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, note_compilation, resolve_kernel
 from thetaplan.kernels.table import CX, CY, R2, obstacle_table
 from thetaplan.site.schema import Scenario
 
@@ -43,8 +43,9 @@ class SpsoWeights:
 class SpsoCost:
     """The SPSO cost of centroid paths in one scenario: ``(n, L, 3)`` nodes (absolute z) → ``(n,)``.
 
-    ``kernel``: ``"numpy"`` (the methods below) or ``"numba"`` (``thetaplan.kernels.cost_numba.spso_terms``, one loop);
-    None picks one by :func:`thetaplan.cost.resolve_kernel`. Both give the same costs.
+    ``kernel``: ``"numpy"`` (the methods below), ``"numba"`` (``thetaplan.kernels.cost_numba.spso_terms``, one loop)
+    or ``"aot"`` (the same, compiled ahead of time); None picks one by :func:`thetaplan.cost.resolve_kernel`. All give
+    the same costs.
     """
 
     def __init__(self, scenario: Scenario, weights: SpsoWeights = SpsoWeights(), kernel: Kernel | None = None):
@@ -54,10 +55,10 @@ class SpsoCost:
         self.size = scenario.formation.uav_radius  # drone_size
         self.table = obstacle_table(scenario, 0.0)
         self.kernel = resolve_kernel(kernel)
-        if self.kernel == "numba":  # the kernel's constant arguments, built once
-            from thetaplan.kernels.cost_numba import spso_terms
-
-            note_compilation(spso_terms)
+        if self.kernel != "numpy":  # the kernel's constant arguments, built once
+            self._spso_terms = compiled_cost_kernels(self.kernel).spso_terms
+            if self.kernel == "numba":
+                note_compilation(self._spso_terms)
             t, grid = self.table, scenario.terrain_grid or FLAT_GROUND
             self._threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
             self._ground = (scenario.terrain_grid is not None, grid.sampling == "nearest",
@@ -102,10 +103,8 @@ class SpsoCost:
         return (np.where(turning > w.turning_max, turning, 0.0) + np.where(change > w.climb_max, change, 0.0)).sum(1)
 
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
-        from thetaplan.kernels.cost_numba import spso_terms
-
         w = self.weights
-        return spso_terms(
+        return self._spso_terms(
             np.ascontiguousarray(nodes, dtype=np.float64), self._threats, self.size, w.danger * self.size,
             0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max, w.climb_max,
             *self._ground,
@@ -113,7 +112,7 @@ class SpsoCost:
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All terms of paths ``(n, L, 3)``; ``smoothness`` is J4."""
-        if self.kernel == "numba":
+        if self.kernel != "numpy":
             j1, j2, j3, j4 = self._numba_terms(nodes)
         else:
             j1, j2 = path_length(nodes), self.threat_cost(nodes)

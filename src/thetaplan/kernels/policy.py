@@ -1,7 +1,9 @@
 """Which kernels run: compiled (numba, ``thetaplan[fast]``) or NumPy — one policy for the cost and the optimisers.
 
 Every compiled function has a NumPy twin that gives the same numbers (the cost kernels to rounding, the
-optimisers' element-wise updates bit for bit), so the choice changes speed, never results.
+optimisers' element-wise updates bit for bit), so the choice changes speed, never results. ``aot`` is numba's cost
+kernels compiled ahead of time (:mod:`thetaplan.kernels.aot`, ``thetaplan compile``): the same machine code's
+results, bit for bit, without numba's start-up; the optimisers' updates then run as their NumPy twins.
 """
 
 from __future__ import annotations
@@ -9,15 +11,17 @@ from __future__ import annotations
 import functools
 import logging
 import os
+from types import ModuleType
 from typing import Literal, cast
 
 from thetaplan.errors import InputError
+from thetaplan.kernels import aot
 
 _log = logging.getLogger(__name__)
 FIRST_COMPILE_S = 8  # numba's first compilation of a default plan's kernels, seconds (docs/performance.md, "Start-up")
-KERNEL_ENV = "THETAPLAN_KERNEL"  # "numpy" or "numba" forces one; unset: numba if it imports, else numpy
-Kernel = Literal["numpy", "numba"]
-KERNELS: tuple[Kernel, ...] = ("numpy", "numba")
+KERNEL_ENV = "THETAPLAN_KERNEL"  # "numpy", "numba" or "aot" forces one; unset: numba if it imports, else numpy
+Kernel = Literal["numpy", "numba", "aot"]
+KERNELS: tuple[Kernel, ...] = ("numpy", "numba", "aot")
 # A process that plans once and exits (``thetaplan plan``) pays numba's start-up, ~0.25 s to import it and load the
 # cached kernels, for a run that numba makes ~1 estimated second shorter per estimated second (estimate.py's model,
 # which assumes numba: the bridge's default plan, estimated 0.19 s, took 0.25-0.46 s with NumPy, 0.05-0.06 s with
@@ -38,8 +42,8 @@ def numba_available() -> bool:
 def resolve_kernel(kernel: str | None = None) -> Kernel:
     """``kernel``, else ``$THETAPLAN_KERNEL``, else ``numba`` when it is installed, else ``numpy``.
 
-    An unknown name, or ``numba`` asked for without numba installed, raises :class:`InputError` naming ``kernel``
-    or the environment variable.
+    An unknown name, ``numba`` asked for without numba installed, or ``aot`` before ``thetaplan compile`` built it
+    for this installation, raises :class:`InputError` naming ``kernel`` or the environment variable.
     """
     choice = kernel or os.environ.get(KERNEL_ENV) or ("numba" if numba_available() else "numpy")
     source = "kernel" if kernel else KERNEL_ENV
@@ -47,17 +51,34 @@ def resolve_kernel(kernel: str | None = None) -> Kernel:
         raise InputError(None, source, f"unknown kernel {choice!r} (expected one of {', '.join(KERNELS)})")
     if choice == "numba" and not numba_available():
         raise InputError(None, source, "the numba kernel needs numba: pip install 'thetaplan[fast]'")
+    if choice == "aot" and aot.load() is None:
+        raise InputError(None, source, "the aot kernel is not built for this installation: run thetaplan compile "
+                                       "(with thetaplan[fast])")
     return cast(Kernel, choice)
 
 
-def prefer_numpy_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> None:
+def compiled_cost_kernels(kernel: Kernel) -> ModuleType:
+    """The module whose ``path_terms``, ``band_sum``, ``prism_violation_sum`` and ``spso_terms`` are ``kernel``'s:
+    :mod:`thetaplan.kernels.cost_numba` (``numba``) or the ahead-of-time build of it (``aot``)."""
+    if kernel == "aot":
+        return cast(ModuleType, aot.load())
+    from thetaplan.kernels import cost_numba
+
+    return cost_numba
+
+
+def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> None:
     """In a process that runs one plan estimated at ``estimated_s`` seconds (:mod:`thetaplan.estimate`, the
-    optimiser's) and exits: choose NumPy for its kernels, without importing numba, when the plan is shorter than
-    numba's start-up makes worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`) and its graph stage is light (not
-    ``heavy_graph_stage``: :func:`heavy_graph_stage`), unless ``$THETAPLAN_KERNEL`` already chooses. The numbers
-    do not change (the kernels are twins), only when the process ends."""
-    if estimated_s < ONE_SHOT_NUMPY_BELOW_S and not heavy_graph_stage:
-        os.environ.setdefault(KERNEL_ENV, "numpy")
+    optimiser's) and exits, unless ``$THETAPLAN_KERNEL`` already chooses: the ``aot`` kernels when they are built
+    (no start-up to pay); else NumPy, without importing numba, when the plan is shorter than numba's start-up makes
+    worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`) and its graph stage is light (not ``heavy_graph_stage``:
+    :func:`heavy_graph_stage`). The numbers do not change (the kernels are twins), only when the process ends."""
+    if KERNEL_ENV in os.environ:
+        return
+    if aot.load() is not None:
+        os.environ[KERNEL_ENV] = "aot"
+    elif estimated_s < ONE_SHOT_NUMPY_BELOW_S and not heavy_graph_stage:
+        os.environ[KERNEL_ENV] = "numpy"
 
 
 def heavy_graph_stage(scenario) -> bool:

@@ -1,0 +1,113 @@
+"""numba's cost kernels compiled ahead of time (``thetaplan compile``, :mod:`thetaplan.kernels.aot`): the JIT
+kernels' costs bit for bit on every obstacle kind, the same plan, and a one-shot ``thetaplan plan`` that uses them
+without importing numba. One build (~12 s) for the module, on one worker."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from test_cost_kernel import city, random_case
+from test_terrain import slope_heights, terrain_site, write_dem
+from thetaplan.cli import app
+from thetaplan.cost import PathCost
+from thetaplan.cost_spso import SpsoCost
+from thetaplan.errors import InputError
+from thetaplan.kernels import aot, policy
+from thetaplan.kernels.policy import numba_available, resolve_kernel
+from thetaplan.planner import PlannerSettings, plan
+from thetaplan.site.load import embedded_scenario_path, load_scenario
+
+pytestmark = [
+    pytest.mark.skipif(not numba_available(), reason="the ahead-of-time kernels are numba's: no numba"),
+    pytest.mark.skipif(shutil.which("cc") is None, reason="numba's ahead-of-time compiler needs a C compiler"),
+    pytest.mark.xdist_group("aot"),  # one build, on one worker
+]
+SRC = Path(__file__).resolve().parents[1] / "src"
+TERMS = ("length", "violation", "altitude", "total")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built(tmp_path_factory):
+    """The module built into a folder of this test run, and ``$THETAPLAN_AOT_DIR`` naming it."""
+    folder = tmp_path_factory.mktemp("aot")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv(aot.AOT_DIR_ENV, str(folder))
+        mp.delenv(policy.KERNEL_ENV, raising=False)
+        yield aot.build()
+
+
+def same_terms(a, b):
+    return all(np.array_equal(getattr(a, t), getattr(b, t), equal_nan=True) for t in TERMS)
+
+
+@pytest.mark.parametrize("model", ["paper", "exact", "union"])
+def test_aot_costs_are_the_jit_kernels_bit_for_bit(model, tmp_path):
+    bridge = load_scenario(None)
+    rng = np.random.default_rng(8)
+    cases = [random_case(seed) for seed in (20, 21)] + [city(4)]
+    cases.append((bridge, rng.uniform([0, 0, 25], [101, 141, 36], (50, 12, 3))))
+    slope = terrain_site(write_dem(tmp_path / "slope.tif", slope_heights()))
+    cases.append((slope, rng.uniform([0, 0, 0], [100, 100, 60], (40, 7, 3))))
+    for scenario, nodes in cases:
+        with np.errstate(all="ignore"):
+            compiled = PathCost(scenario, violation=model, kernel="aot").terms(nodes)
+            jit = PathCost(scenario, violation=model, kernel="numba").terms(nodes)
+        assert same_terms(compiled, jit), scenario.name
+
+
+def test_aot_spso_cost_is_the_jit_kernels_bit_for_bit():
+    scenario = load_scenario(embedded_scenario_path("christmas-island-spso"))
+    nodes = np.random.default_rng(2).uniform([0, 0, 50], [1000, 1000, 400], (30, 8, 3))
+    a, b = SpsoCost(scenario, kernel="aot").terms(nodes), SpsoCost(scenario, kernel="numba").terms(nodes)
+    assert same_terms(a, b) and np.array_equal(a.smoothness, b.smoothness)
+
+
+def test_a_plan_with_aot_kernels_is_the_numba_plan(monkeypatch):
+    bridge = load_scenario(None)
+    made = {}
+    for kernel in ("aot", "numba"):
+        monkeypatch.setenv(policy.KERNEL_ENV, kernel)
+        made[kernel] = plan(bridge, PlannerSettings.resolve(bridge, seed=3, iterations=40), mission=None)
+    assert made["aot"].cost == made["numba"].cost
+    assert np.array_equal(made["aot"].centroid, made["numba"].centroid)
+
+
+def test_a_one_shot_plan_uses_them_without_importing_numba(tmp_path):
+    out = tmp_path / "plan.json"
+    probe = ("import sys, os, json\nsys.argv = ['thetaplan', 'plan', '-q', '-o', %r]\nfrom thetaplan.cli import main\n"
+             "try:\n    main()\nexcept SystemExit:\n    pass\n"
+             "print(json.dumps([os.environ.get('THETAPLAN_KERNEL'), 'numba' in sys.modules]))") % str(out)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
+    assert json.loads(done.stdout.strip().splitlines()[-1]) == ["aot", False]
+    assert json.loads(out.read_text())["feasible"] is True
+
+
+def test_unbuilt_or_stale_kernels_are_never_loaded(monkeypatch, tmp_path, built):
+    monkeypatch.setenv(aot.AOT_DIR_ENV, str(tmp_path))  # nothing built here
+    assert aot.load() is None
+    with pytest.raises(InputError, match="kernel: the aot kernel is not built for this installation: run thetaplan compile"):
+        resolve_kernel("aot")
+    policy.choose_for_one_run(0.0)
+    assert os.environ.get(policy.KERNEL_ENV) == "numpy"  # short: NumPy, as without the build
+    # the key covers the kernels' sources and the machine: another CPU (or source) is another module
+    monkeypatch.setattr(aot, "_cpu", lambda: b"another cpu")
+    assert aot.key.__wrapped__() != aot.key()
+    assert built.parent.name == f"aot-{aot.key()}"
+
+
+def test_compile_prints_the_module_and_builds_it_once(built):
+    mtime = built.stat().st_mtime_ns
+    result = CliRunner().invoke(app, ["compile"])
+    assert result.exit_code == 0, result.output
+    assert result.output.strip().splitlines()[-1] == str(built)
+    assert built.stat().st_mtime_ns == mtime  # found, not rebuilt
