@@ -22,6 +22,20 @@ def bridge_graph_evaluations() -> int:
     return find_corridors(build_problem(bridge, PlannerSettings.resolve(bridge))).evaluations
 
 
+def test_the_script_builds_only_the_command_it_runs():
+    from thetaplan import cli
+
+    every = [c.callback.__name__ for c in app.registered_commands]
+    with cli._only_the_command(["plan"]):
+        assert [c.callback.__name__ for c in app.registered_commands] == ["plan"]
+    with cli._only_the_command(["fly"]):  # registered under another name than its function's
+        assert [c.callback.__name__ for c in app.registered_commands] == ["fly_command"]
+    for first in ([], ["--help"], ["plna"]):  # help and typos need every command
+        with cli._only_the_command(first):
+            assert [c.callback.__name__ for c in app.registered_commands] == every
+    assert [c.callback.__name__ for c in app.registered_commands] == every and len(every) == 10
+
+
 def test_plan_writes_the_plan_file(tmp_path):
     out = tmp_path / "plan.json"
     r = runner.invoke(app, ["plan", "--particles", "20", "--iterations", "20", "--seed", "1", "--out", str(out)])

@@ -18,6 +18,13 @@ def test_importing_the_command_line_sets_the_collector_thresholds():
     assert _python("import gc, thetaplan.cli; print(*gc.get_threshold())") == " ".join(map(str, GC_THRESHOLDS))
 
 
+def test_a_command_loads_no_pydantic_plugin_unless_told_to(monkeypatch):
+    monkeypatch.delenv("PYDANTIC_DISABLE_PLUGINS", raising=False)
+    assert _python("import os, thetaplan.cli; print(os.environ['PYDANTIC_DISABLE_PLUGINS'])") == "__all__"
+    monkeypatch.setenv("PYDANTIC_DISABLE_PLUGINS", "some_plugin")  # a user's setting stands
+    assert _python("import os, thetaplan.cli; print(os.environ['PYDANTIC_DISABLE_PLUGINS'])") == "some_plugin"
+
+
 # 200 rounds of three arrays of 200-240 KB, made and freed: glibc gives each back to the kernel (munmap or a trimmed
 # heap), so the next is fresh memory, faulted in page by page (~130 pages a round); tuned, the blocks are reused.
 _ROUNDS = """

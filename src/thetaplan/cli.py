@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -17,6 +18,7 @@ tune_process()  # the collector's and the allocator's thresholds, before the lib
 
 import typer  # noqa: E402 (after tune_process)
 from typer.core import TyperGroup
+from typer.main import get_command_name
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
@@ -507,8 +509,9 @@ def init(
 def compile_kernels(
     force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Build again even if built.")] = False,
 ) -> None:
-    """Compile numba's cost kernels ahead of time (thetaplan[fast], a C compiler): a plan then starts them in a
-    millisecond instead of numba's ~0.7 s, with the same results bit for bit. Prints the module's path."""
+    """Compile numba's cost kernels ahead of time (needs numba, the fast extra, and a C compiler): a plan then
+    starts them in a millisecond instead of numba's ~0.7 s, with the same results bit for bit. Prints the module's
+    path."""
     from thetaplan.kernels import aot
 
     path = aot.module_path()
@@ -1221,6 +1224,20 @@ def fly_command(
         raise typer.Exit(code)
 
 
+@contextlib.contextmanager
+def _only_the_command(first: list[str]):
+    """The app with only the command named by ``first`` (the first argument) registered, when it names one: typer
+    builds every registered command's options (their annotations, ~2 ms a command) before it parses any; the others
+    are put back afterwards. Anything else (``--help``, a typo) keeps them all."""
+    commands = app.registered_commands
+    named = [c for c in commands if first and (c.name or get_command_name(c.callback.__name__)) == first[0]]
+    app.registered_commands = named or commands
+    try:
+        yield
+    finally:
+        app.registered_commands = commands
+
+
 def main() -> None:
     """Entry point of the ``thetaplan`` script."""
     from thetaplan.interrupts import install
@@ -1230,7 +1247,8 @@ def main() -> None:
         _say_version()
         sys.exit(0)
     try:
-        code = app(standalone_mode=False)  # typer would turn a Ctrl-C outside a command into a silent exit 130
+        with _only_the_command(sys.argv[1:2]):
+            code = app(standalone_mode=False)  # typer would turn a Ctrl-C outside a command into a silent exit 130
     except _UsageError.__base__ as exc:  # click's ClickException outside a command, e.g. an unknown option
         if not exc.format_message().strip():  # no arguments: typer has printed the help
             sys.exit(exc.exit_code)

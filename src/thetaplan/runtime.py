@@ -9,12 +9,15 @@ the same few sizes hundreds of times. CPython's and glibc's defaults are tuned f
 - glibc's malloc gives a freed block of more than 128 KB back to the kernel (``munmap``, or trimming the heap's
   top), so the next array of that size is new memory again, zeroed page by page: 35,000 page faults and ~0.06 s of
   kernel time in the bridge's NumPy run (300 evaluations with temporaries of 90–210 KB). Thresholds of 64 MB keep
-  such blocks for reuse; a command's memory then stays at its peak until it exits.
+  such blocks for reuse; a command's memory then stays at its peak until it exits;
+- pydantic looks for plugins in every installed distribution's entry points when it builds the site schema's first
+  validator (~7 ms): a command validates its own files and loads none (``PYDANTIC_DISABLE_PLUGINS``, unless set).
 """
 
 from __future__ import annotations
 
 import gc
+import os
 import sys
 
 GC_THRESHOLDS = (200_000, 10, 10)  # CPython's default: (700, 10, 10)
@@ -23,8 +26,10 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (mal
 
 
 def tune_process() -> None:
-    """Set the collector's thresholds and, on Linux with glibc, malloc's: once, at the start of a command."""
+    """Set the collector's thresholds, pydantic's plugins off and, on Linux with glibc, malloc's thresholds: once,
+    at the start of a command."""
     gc.set_threshold(*GC_THRESHOLDS)
+    os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
     if not sys.platform.startswith("linux"):
         return
     import ctypes
