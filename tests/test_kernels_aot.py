@@ -105,6 +105,14 @@ def test_unbuilt_or_stale_kernels_are_never_loaded(monkeypatch, tmp_path, built)
     assert built.parent.name == f"aot-{aot.key()}"
 
 
+def test_a_read_only_package_keeps_the_module_in_the_users_cache(monkeypatch, tmp_path):
+    monkeypatch.delenv(aot.AOT_DIR_ENV)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    own = Path(aot.__file__).parent / "__pycache__"
+    monkeypatch.setattr(aot.os, "access", lambda path, mode: Path(path) not in (own, own.parent))
+    assert aot.folder() == tmp_path / "thetaplan"
+
+
 def test_compile_prints_the_module_and_builds_it_once(built):
     mtime = built.stat().st_mtime_ns
     result = CliRunner().invoke(app, ["compile"])

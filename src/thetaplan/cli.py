@@ -83,7 +83,7 @@ def _print_version(value: bool) -> None:
         raise typer.Exit()
 
 
-VERSION_ARGUMENTS = (["--version"], ["-V"])  # main() answers these before typer builds its 20 commands (~15 ms)
+VERSION_ARGUMENTS = (["--version"], ["-V"])  # main() answers these before typer builds any command (~15 ms)
 
 
 @app.callback()

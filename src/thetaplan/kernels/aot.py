@@ -24,7 +24,7 @@ import warnings
 from pathlib import Path
 from types import ModuleType
 
-AOT_DIR_ENV = "THETAPLAN_AOT_DIR"  # where the built module is kept (default: the package's kernels/__pycache__)
+AOT_DIR_ENV = "THETAPLAN_AOT_DIR"  # where the built module is kept (default: :func:`folder`)
 MODULE = "thetaplan_kernels_aot"
 _ANY2, _ANY1 = "f8[:, :]", "f8[:]"
 # Each exported kernel and its one signature: the dtypes and layouts PathCost and SpsoCost pass (C-contiguous paths
@@ -69,8 +69,14 @@ def key() -> str | None:
 
 
 def folder() -> Path:
-    """Where the modules are kept: ``$THETAPLAN_AOT_DIR``, else ``kernels/__pycache__`` in the package."""
-    return Path(os.environ.get(AOT_DIR_ENV) or Path(__file__).parent / "__pycache__")
+    """Where the modules are kept: ``$THETAPLAN_AOT_DIR``, else ``kernels/__pycache__`` in the package (as numba's
+    cache), else, when the package's folder is read-only, ``thetaplan`` in the user's cache folder."""
+    if os.environ.get(AOT_DIR_ENV):
+        return Path(os.environ[AOT_DIR_ENV])
+    own = Path(__file__).parent / "__pycache__"
+    if os.access(own if own.exists() else own.parent, os.W_OK):
+        return own
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "thetaplan"
 
 
 def module_path() -> Path | None:
