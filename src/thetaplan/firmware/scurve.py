@@ -84,9 +84,11 @@ def _flat_integrals(tau, jerk):
 
 def _ramp_integrals(tau, b, half, s, b2, b3, lib=np):
     """The first three integrals of a raised-cosine jerk ramp over ``tau`` (:func:`_ramp_constants`)."""
-    return (half * (tau + s * lib.sin(b * tau) / b),
-            half * (tau**2 / 2 + s * (1 - lib.cos(b * tau)) / b2),
-            half * (tau**3 / 6 + s * (tau / b2 - lib.sin(b * tau) / b3)))
+    bt = b * tau
+    sine = lib.sin(bt)
+    return (half * (tau + s * sine / b),
+            half * (tau**2 / 2 + s * (1 - lib.cos(bt)) / b2),
+            half * (tau**3 / 6 + s * (tau / b2 - sine / b3)))
 
 
 def _state(tau, a0, v0, p0, i1, i2, i3):
