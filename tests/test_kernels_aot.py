@@ -5,6 +5,7 @@ without importing numba. One build (~12 s) for the module, on one worker."""
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import subprocess
@@ -92,13 +93,20 @@ def test_a_one_shot_plan_uses_them_without_importing_numba(tmp_path):
     assert json.loads(out.read_text())["feasible"] is True
 
 
-def test_unbuilt_or_stale_kernels_are_never_loaded(monkeypatch, tmp_path, built):
+def test_unbuilt_or_stale_kernels_are_never_loaded(monkeypatch, tmp_path, built, caplog):
     monkeypatch.setenv(aot.AOT_DIR_ENV, str(tmp_path))  # nothing built here
     assert aot.load() is None
     with pytest.raises(InputError, match="kernel: the aot kernel is not built for this installation: run thetaplan compile"):
         resolve_kernel("aot")
     policy.choose_for_one_run(0.0)
     assert os.environ.get(policy.KERNEL_ENV) == "numpy"  # short: NumPy, as without the build
+    assert not aot.outdated()
+    (tmp_path / "aot-0123456789abcdef0123").mkdir()  # built before a kernel source, a version or the CPU changed
+    monkeypatch.delenv(policy.KERNEL_ENV)
+    with caplog.at_level(logging.WARNING, logger="thetaplan.kernels.policy"):
+        policy.choose_for_one_run(0.0)
+    assert caplog.messages == ["the kernels compiled ahead of time are for another version or machine: run "
+                               "thetaplan compile"]
     # the key covers the kernels' sources and the machine: another CPU (or source) is another module
     monkeypatch.setattr(aot, "_cpu", lambda: b"another cpu")
     assert aot.key.__wrapped__() != aot.key()
@@ -111,6 +119,15 @@ def test_a_read_only_package_keeps_the_module_in_the_users_cache(monkeypatch, tm
     own = Path(aot.__file__).parent / "__pycache__"
     monkeypatch.setattr(aot.os, "access", lambda path, mode: Path(path) not in (own, own.parent))
     assert aot.folder() == tmp_path / "thetaplan"
+
+
+def test_a_build_removes_the_builds_for_other_keys(monkeypatch, tmp_path):
+    monkeypatch.setenv(aot.AOT_DIR_ENV, str(tmp_path))
+    stale = tmp_path / "aot-0123456789abcdef0123"
+    stale.mkdir()
+    (stale / "old.so").write_bytes(b"")
+    path = aot.build()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.parent.name] and aot.load() is not None
 
 
 def test_compile_prints_the_module_and_builds_it_once(built):

@@ -17,6 +17,7 @@ import importlib.machinery
 import importlib.util
 import os
 import platform
+import shutil
 import sys
 import sysconfig
 import tempfile
@@ -100,6 +101,18 @@ def _import(path: Path) -> ModuleType:
     return module
 
 
+def outdated() -> bool:
+    """Whether the folder holds a module built for another key only: a kernel source, a version or the CPU changed
+    since ``thetaplan compile`` ran."""
+    path = module_path()
+    if path is None or path.exists():
+        return False
+    try:
+        return any(other.is_dir() for other in folder().glob("aot-*"))
+    except OSError:
+        return False
+
+
 def build() -> Path:
     """Compile :data:`EXPORTS` into the module for :func:`key` (in a temporary folder beside it, then one rename:
     a half-built module is never found) and return its path. Needs numba and a C compiler; ~:data:`BUILD_S` s."""
@@ -120,4 +133,7 @@ def build() -> Path:
                 cc.export(name, signature)(getattr(cost_numba, name).py_func)
             cc.compile()
             os.replace(Path(tmp) / path.name, path)
+    for other in path.parent.parent.glob("aot-*"):  # the builds for other keys: never loaded again
+        if other != path.parent:
+            shutil.rmtree(other, ignore_errors=True)
     return path

@@ -77,7 +77,10 @@ def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> N
         return
     if aot.load() is not None:
         os.environ[KERNEL_ENV] = "aot"
-    elif estimated_s < ONE_SHOT_NUMPY_BELOW_S and not heavy_graph_stage:
+        return
+    if aot.outdated():
+        _log.warning("the kernels compiled ahead of time are for another version or machine: run thetaplan compile")
+    if estimated_s < ONE_SHOT_NUMPY_BELOW_S and not heavy_graph_stage:
         os.environ[KERNEL_ENV] = "numpy"
 
 
