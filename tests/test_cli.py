@@ -82,3 +82,13 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path):
     assert r.exit_code == 2
     assert "Traceback" not in r.output and str(site) in r.output and "invalid YAML" in r.output
     assert not out.exists()
+
+
+def test_compile_without_numba_says_what_to_install(monkeypatch):
+    from thetaplan.kernels import aot
+
+    monkeypatch.setattr(aot, "key", lambda: None)  # as without numba installed
+    result = runner.invoke(app, ["compile"])
+    assert result.exit_code == 2
+    assert result.output.strip() == ("error: compile: the kernels are compiled by numba: pip install "
+                                     "'thetaplan[fast]'")
