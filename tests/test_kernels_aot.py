@@ -121,13 +121,17 @@ def test_a_read_only_package_keeps_the_module_in_the_users_cache(monkeypatch, tm
     assert aot.folder() == tmp_path / "thetaplan"
 
 
-def test_a_build_removes_the_builds_for_other_keys(monkeypatch, tmp_path):
-    monkeypatch.setenv(aot.AOT_DIR_ENV, str(tmp_path))
-    stale = tmp_path / "aot-0123456789abcdef0123"
-    stale.mkdir()
-    (stale / "old.so").write_bytes(b"")
-    path = aot.build()
-    assert sorted(p.name for p in tmp_path.iterdir()) == [path.parent.name] and aot.load() is not None
+def test_a_build_removes_the_builds_for_other_keys(tmp_path):
+    ours = tmp_path / "aot-aaaaaaaaaaaaaaaaaaaa" / "module.so"
+    ours.parent.mkdir()
+    ours.write_bytes(b"")
+    for stale in ("aot-0123456789abcdef0123", "aot-ffffffffffffffffffff"):
+        (tmp_path / stale).mkdir()
+        (tmp_path / stale / "old.so").write_bytes(b"")
+    (tmp_path / "other-file").write_bytes(b"")  # not a build: left alone
+    aot.remove_other_builds(ours)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["aot-aaaaaaaaaaaaaaaaaaaa", "other-file"]
+    assert ours.exists()
 
 
 def test_compile_prints_the_module_and_builds_it_once(built):

@@ -133,7 +133,12 @@ def build() -> Path:
                 cc.export(name, signature)(getattr(cost_numba, name).py_func)
             cc.compile()
             os.replace(Path(tmp) / path.name, path)
-    for other in path.parent.parent.glob("aot-*"):  # the builds for other keys: never loaded again
+    remove_other_builds(path)
+    return path
+
+
+def remove_other_builds(path: Path) -> None:
+    """Delete the builds beside ``path``'s for other keys: they are never loaded again."""
+    for other in path.parent.parent.glob("aot-*"):
         if other != path.parent:
             shutil.rmtree(other, ignore_errors=True)
-    return path
