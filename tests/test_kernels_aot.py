@@ -101,6 +101,8 @@ def test_unbuilt_or_stale_kernels_are_never_loaded(monkeypatch, tmp_path, built,
     policy.choose_for_one_run(0.0)
     assert os.environ.get(policy.KERNEL_ENV) == "numpy"  # short: NumPy, as without the build
     assert not aot.outdated()
+    (tmp_path / f"aot-{aot.key()}").mkdir()  # our own key's folder, empty: not built, and not outdated either
+    assert not aot.outdated() and aot.load() is None
     (tmp_path / "aot-0123456789abcdef0123").mkdir()  # built before a kernel source, a version or the CPU changed
     monkeypatch.delenv(policy.KERNEL_ENV)
     with caplog.at_level(logging.WARNING, logger="thetaplan.kernels.policy"):
@@ -140,3 +142,13 @@ def test_compile_prints_the_module_and_builds_it_once(built):
     assert result.exit_code == 0, result.output
     assert result.output.strip().splitlines()[-1] == str(built)
     assert built.stat().st_mtime_ns == mtime  # found, not rebuilt
+
+
+def test_compile_into_a_folder_it_cannot_write_is_an_input_error(monkeypatch, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    monkeypatch.setenv(aot.AOT_DIR_ENV, str(blocker / "kernels"))
+    result = CliRunner().invoke(app, ["compile"])
+    assert result.exit_code == 2
+    assert result.output.strip().startswith(f"error: {aot.AOT_DIR_ENV}: cannot keep the compiled kernels in "
+                                            f"{blocker / 'kernels'}: ")

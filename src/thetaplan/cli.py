@@ -518,6 +518,17 @@ def compile_kernels(
     if path is None:
         raise InputError(None, "compile", "the kernels are compiled by numba: pip install 'thetaplan[fast]'")
     if force or aot.load() is None:
+        folder = aot.folder()
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            writable = os.access(folder, os.W_OK)
+        except OSError as exc:
+            writable, why = False, exc.strerror or type(exc).__name__
+        else:
+            why = "not writable"
+        if not writable:
+            field = aot.AOT_DIR_ENV if os.environ.get(aot.AOT_DIR_ENV) else "compile"
+            raise InputError(None, field, f"cannot keep the compiled kernels in {folder}: {why}")
         err_console.print(f"compiling the kernels ahead of time, once: ~{aot.BUILD_S} s", highlight=False)
         try:
             path = aot.build()

@@ -108,14 +108,15 @@ def outdated() -> bool:
     if path is None or path.exists():
         return False
     try:
-        return any(other.is_dir() for other in folder().glob("aot-*"))
+        return any(other.is_dir() and other != path.parent for other in folder().glob("aot-*"))
     except OSError:
         return False
 
 
 def build() -> Path:
-    """Compile :data:`EXPORTS` into the module for :func:`key` (in a temporary folder beside it, then one rename:
-    a half-built module is never found) and return its path. Needs numba and a C compiler; ~:data:`BUILD_S` s."""
+    """Compile :data:`EXPORTS` into the module for :func:`key` (in a temporary folder of :func:`folder`, which must
+    exist, then one rename: a half-built module is never found) and return its path. Needs numba and a C compiler;
+    ~:data:`BUILD_S` s."""
     path = module_path()
     if path is None:
         raise RuntimeError("the ahead-of-time kernels need numba: pip install 'thetaplan[fast]'")
@@ -125,13 +126,13 @@ def build() -> Path:
 
         from thetaplan.kernels import cost_numba
 
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+        with tempfile.TemporaryDirectory(dir=path.parent.parent, prefix="building-") as tmp:
             cc = CC(MODULE)
             cc.output_dir, cc.target_cpu, cc.verbose = tmp, "host", False
             for name, signature in EXPORTS.items():
                 cc.export(name, signature)(getattr(cost_numba, name).py_func)
             cc.compile()
+            path.parent.mkdir(exist_ok=True)
             os.replace(Path(tmp) / path.name, path)
     remove_other_builds(path)
     return path
