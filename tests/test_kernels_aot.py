@@ -117,10 +117,11 @@ def test_unbuilt_or_stale_kernels_are_never_loaded(monkeypatch, tmp_path, built,
 
 def test_a_read_only_package_keeps_the_module_in_the_users_cache(monkeypatch, tmp_path):
     monkeypatch.delenv(aot.AOT_DIR_ENV)
+    monkeypatch.delenv("THETAPLAN_CACHE", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     own = Path(aot.__file__).parent / "__pycache__"
     monkeypatch.setattr(aot.os, "access", lambda path, mode: Path(path) not in (own, own.parent))
-    assert aot.folder() == tmp_path / "thetaplan"
+    assert aot.folder() == tmp_path / "thetaplan" / "kernels"
 
 
 def test_a_build_removes_the_builds_for_other_keys(tmp_path):

@@ -25,6 +25,8 @@ import warnings
 from pathlib import Path
 from types import ModuleType
 
+from thetaplan.folders import user_cache
+
 AOT_DIR_ENV = "THETAPLAN_AOT_DIR"  # where the built module is kept (default: :func:`folder`)
 MODULE = "thetaplan_kernels_aot"
 _ANY2, _ANY1 = "f8[:, :]", "f8[:]"
@@ -71,13 +73,13 @@ def key() -> str | None:
 
 def folder() -> Path:
     """Where the modules are kept: ``$THETAPLAN_AOT_DIR``, else ``kernels/__pycache__`` in the package (as numba's
-    cache), else, when the package's folder is read-only, ``thetaplan`` in the user's cache folder."""
+    cache), else, when the package's folder is read-only, ``kernels/`` in the user's cache folder."""
     if os.environ.get(AOT_DIR_ENV):
         return Path(os.environ[AOT_DIR_ENV])
     own = Path(__file__).parent / "__pycache__"
     if os.access(own if own.exists() else own.parent, os.W_OK):
         return own
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "thetaplan"
+    return user_cache() / "kernels"
 
 
 def module_path() -> Path | None:

@@ -30,7 +30,6 @@ docs/sites.md ("Generated families") gives the ranges and the choices.
 
 from __future__ import annotations
 
-import os
 import warnings
 import zlib
 from collections import deque
@@ -41,6 +40,7 @@ from typing import Any, Callable
 import numpy as np
 
 from thetaplan.errors import InputError
+from thetaplan.folders import user_cache
 from thetaplan.site.load import embedded_scenario_path, parse_scenario
 from thetaplan.site.readers import read_mapping
 from thetaplan.site.schema import Scenario
@@ -81,9 +81,8 @@ def get_family(name: str) -> Family:
 
 
 def default_folder() -> Path:
-    """Where generated DEMs go unless told: ``$THETAPLAN_CACHE`` or ``~/.cache/thetaplan``, then ``sites/``."""
-    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "thetaplan"
-    return Path(os.environ.get("THETAPLAN_CACHE") or cache) / "sites"
+    """Where generated DEMs go unless told: ``sites/`` in :func:`thetaplan.folders.user_cache`."""
+    return user_cache() / "sites"
 
 
 def instance_name(family: str, index: int) -> str:
