@@ -120,6 +120,9 @@ def rows(repeats: int, folder: Path) -> tuple[list[dict], Times]:
     command_ms(plan_args, env_numba)  # the kernels into the ordinary cache, if they are not there yet
     env_fast = {**env_user, "THETAPLAN_AOT_DIR": str(folder / "aot")}
     command_ms(["compile"], env_fast)  # `thetaplan compile`, once after installing [fast] (kernels/aot.py)
+    if not any((folder / "aot").glob("aot-*/*")):
+        print("warning: thetaplan compile built nothing (no C compiler?): the [fast] row runs without the kernels "
+              "compiled ahead of time", file=sys.stderr)
     measures: dict[str, Callable[[], Times]] = {
         "default planner, warm run with numba (library, same process)": lambda: _warm_plan(bridge),
         "default planner, one-shot, default install (no numba), optimiser time":
