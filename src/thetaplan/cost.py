@@ -152,7 +152,7 @@ def _flat_band_excess(z: np.ndarray, band: Band, subdivisions: int) -> np.ndarra
     step = flat.take(first + 1)
     step -= a
     points = np.multiply.outer(step, np.arange(subdivisions) / subdivisions)  # (M, s): as subdivide, a + f·(b − a)
-    points += a[:, None]
+    points += a[:, None]  # (not _split_legs: its ends, unused here, cost J3 a tenth more)
     per_leg = _flat_excess(points, band).sum(axis=1)
     return np.bincount(row, weights=per_leg, minlength=R) + _flat_excess(z[:, -1], band)
 
@@ -494,7 +494,8 @@ class PathCost:
             k = compiled_cost_kernels(self.kernel)
             self._numba_terms, self._numba_prisms, self._numba_band = k.path_terms, k.prism_violation_sum, k.band_sum
             if self.kernel == "numba":
-                note_compilation(k.path_terms, *[k.band_sum] * (not fused), *[k.prism_violation_sum] * bool(len(self.prisms)))
+                note_compilation(k.path_terms, *[k.band_sum] * (not fused),
+                                 *[k.prism_violation_sum] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ over segments and obstacles of V_l,k (eq. (16)) by the numpy kernel, in chunks of particles, summed over

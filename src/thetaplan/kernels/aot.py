@@ -40,7 +40,7 @@ EXPORTS = {
     "spso_terms": f"UniTuple(f8[::1], 4)(f8[:, :, ::1], {_ANY2}, f8, f8, f8, b1, f8, f8, b1, b1, {_ANY2}, {_ANY2}, "
                   f"{_ANY1})",
 }
-BUILD_S = 15  # the build's time on a 2-core machine, seconds (docs/performance.md, "Ahead of time")
+BUILD_S = 15  # the build's time on a 2-core machine, seconds (11-12 s measured: docs/performance.md, "Fifth pass")
 _SOURCES = ("kernels/cost_numba.py", "kernels/table.py", "site/geometry.py", "site/polygons.py")  # baked in
 
 
@@ -66,7 +66,7 @@ def key() -> str | None:
     digest = hashlib.sha256()
     for part in (*(package / s for s in _SOURCES), Path(spec.origin).parent / "_version.py"):
         digest.update(part.read_bytes() if part.exists() else b"?")
-    digest.update(f"{numpy.__version__}|{sys.version}|{sysconfig.get_config_var('EXT_SUFFIX')}".encode())
+    digest.update(f"{numpy.__version__}|{sys.version}".encode())  # (the module's file name carries the ABI)
     digest.update(_cpu())
     return digest.hexdigest()[:20]
 
