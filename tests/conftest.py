@@ -1,5 +1,14 @@
+import os
+
 import numpy as np
 import pytest
+
+from thetaplan.kernels.policy import THREADS_ENV
+
+# The cost kernel on one thread in the tests and the commands they start: two xdist workers already fill the two
+# cores, and kernel threads waiting on a busy core would slow the SITL flights' timing (tests/test_cost_kernel.py
+# runs the threaded kernel on purpose).
+os.environ.setdefault(THREADS_ENV, "1")
 
 from thetaplan.site.load import load_scenario, parse_scenario
 

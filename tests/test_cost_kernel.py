@@ -12,7 +12,7 @@ from thetaplan import cost as cost_module
 from thetaplan.cost import PathCost
 from thetaplan.errors import InputError
 from thetaplan.kernels import policy
-from thetaplan.kernels.policy import KERNEL_ENV, numba_available, resolve_kernel
+from thetaplan.kernels.policy import KERNEL_ENV, PATHS_PER_THREAD, THREADS_ENV, numba_available, resolve_kernel
 from thetaplan.site.load import parse_scenario
 from thetaplan.site.schema import Weights
 
@@ -192,6 +192,77 @@ def test_kernel_choice(monkeypatch):
     assert resolve_kernel() == "numpy"
     with pytest.raises(InputError, match="kernel: the numba kernel needs numba"):
         resolve_kernel("numba")
+
+
+def test_cost_threads(monkeypatch):
+    """One thread per PATHS_PER_THREAD paths, at most THETAPLAN_THREADS (else numba's count); one off the main thread
+    and in a forked child; a setting that is no positive whole number is an input error naming the variable."""
+    import threading
+
+    p = PATHS_PER_THREAD
+    monkeypatch.setattr(policy, "_numba_threads", lambda: 2)
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    assert [policy.cost_threads(n) for n in (1, 2 * p - 1, 2 * p, 100 * p)] == [1, 1, 2, 2]
+    monkeypatch.setenv(THREADS_ENV, "3")
+    assert [policy.cost_threads(n) for n in (2 * p, 3 * p, 100 * p)] == [2, 3, 3]
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(policy.cost_threads(100 * p)))
+    worker.start()
+    worker.join()
+    assert seen == [1]
+    monkeypatch.setattr(policy, "_forked", [True])
+    assert policy.cost_threads(100 * p) == 1
+    monkeypatch.setattr(policy, "_forked", [])
+    for bad in ("0", "two", "-2", ""):
+        monkeypatch.setenv(THREADS_ENV, bad)
+        with pytest.raises(InputError, match="THETAPLAN_THREADS: expected a positive whole number of threads"):
+            policy.cost_threads(100 * p)
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+@pytest.mark.parametrize("model", ["paper", "exact", "union"])
+@pytest.mark.parametrize("threads", [2, 3, 7])
+def test_the_threaded_kernel_gives_the_serial_kernel_s_bits(threads, model, monkeypatch):
+    """Paths split in ``threads`` slices (uneven: 130 paths) give every term the serial kernel's bits."""
+    scenario = random_case(14)[0]
+    nodes = edge_swarm(scenario, np.random.default_rng(14), n=130, legs=7)
+    cost = PathCost(scenario, Weights(), model, 8, kernel="numba")
+    monkeypatch.setenv(THREADS_ENV, "1")
+    serial = cost.terms(nodes)
+    monkeypatch.setenv(THREADS_ENV, str(threads))
+    monkeypatch.setattr(policy, "PATHS_PER_THREAD", 1)
+    assert policy.cost_threads(len(nodes)) == threads
+    threaded = cost.terms(nodes)
+    for name in TERMS:
+        np.testing.assert_array_equal(getattr(threaded, name), getattr(serial, name), err_msg=name)
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_a_child_forked_after_threaded_kernels_runs_them_on_one_thread(monkeypatch):
+    """GNU OpenMP's pool does not survive a fork: numba ends a forked child that starts a parallel region. After
+    threaded calls here, a forked child computes the same costs (on one thread) and exits normally."""
+    import os
+    import signal
+    import time
+
+    scenario, nodes = random_case(15)
+    nodes = np.concatenate([nodes] * 3)
+    cost = PathCost(scenario, Weights(), "paper", 8, kernel="numba")
+    monkeypatch.setenv(THREADS_ENV, "2")
+    monkeypatch.setattr(policy, "PATHS_PER_THREAD", 1)
+    expected = cost.terms(nodes).total  # on two threads: the pool is running
+    pid = os.fork()
+    if pid == 0:  # the child: never back into pytest
+        ok = policy.cost_threads(len(nodes)) == 1 and np.array_equal(cost.terms(nodes).total, expected)
+        os._exit(0 if ok else 3)
+    deadline = time.monotonic() + 60
+    while (done := os.waitpid(pid, os.WNOHANG))[0] == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if done[0] == 0:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        pytest.fail("the forked child hung")
+    assert os.waitstatus_to_exitcode(done[1]) == 0
 
 
 @pytest.mark.parametrize("model, h_edge, z", [("paper", math.sqrt(18.25 + 3 * math.sqrt(116)), 10.0),

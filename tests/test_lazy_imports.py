@@ -12,6 +12,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from thetaplan.names import ALGORITHMS, CRUISE_SPEED
 
 SRC = Path(__file__).resolve().parents[1] / "src"
@@ -70,6 +72,30 @@ def test_a_one_shot_plan_keeps_numpy_only_when_short(monkeypatch, tmp_path):
     monkeypatch.delenv(policy.KERNEL_ENV)
     policy.choose_for_one_run(0.0, heavy_graph_stage=True)  # short, but a graph stage of seconds in NumPy
     assert policy.KERNEL_ENV not in os.environ
+
+
+def test_a_one_shot_plan_with_numba_compiles_no_threaded_kernel(monkeypatch):
+    """numba takes ~2.6 s more to compile the threaded kernel than the serial one: a one-shot plan runs on one thread
+    unless it is compiled already (or THETAPLAN_THREADS says otherwise); with NumPy there is nothing to choose."""
+    from thetaplan.kernels import policy
+
+    if not policy.numba_available():
+        pytest.skip("no numba")
+    from thetaplan.kernels import cost_numba
+
+    monkeypatch.setenv(policy.KERNEL_ENV, "numba")
+    monkeypatch.delenv(policy.THREADS_ENV, raising=False)
+    monkeypatch.setattr(policy, "_cached", lambda dispatcher: False)
+    policy.choose_for_one_run(10.0)
+    assert os.environ[policy.THREADS_ENV] == "1"
+    monkeypatch.delenv(policy.THREADS_ENV)
+    monkeypatch.setattr(policy, "_cached", lambda dispatcher: dispatcher is cost_numba.path_terms_threads)
+    policy.choose_for_one_run(10.0)
+    assert policy.THREADS_ENV not in os.environ
+    monkeypatch.setenv(policy.KERNEL_ENV, "numpy")
+    monkeypatch.setattr(policy, "_cached", lambda dispatcher: False)
+    policy.choose_for_one_run(10.0)
+    assert policy.THREADS_ENV not in os.environ
 
 
 def test_the_graph_stage_is_heavy_over_terrain_and_with_prisms(bridge):

@@ -9,7 +9,7 @@ import pytest
 
 from thetaplan.errors import InputError
 from thetaplan.optimizers import REGISTRY, get_algorithm
-from thetaplan.optimizers.polish import LocalSearch, PolishParams
+from thetaplan.optimizers.polish import LocalSearch, PolishParams, polish_steps
 from thetaplan.optimizers.swarm import PAPER_THETA_PSO, ThetaPSO, ThetaPSOParams
 
 LOWER, UPPER = np.array([-1.0, 0.0, 2.0, -3.0]), np.array([1.0, 5.0, 3.0, 3.0])
@@ -146,21 +146,44 @@ def test_mirrored_polish_samples_pairs_and_selects_within_them(lam):
     assert np.all(np.diff(fitness[ranked]) >= 0)
 
 
+def _assert_whitened_by_the_draws(opt: LocalSearch) -> None:
+    """A batch inside the box: each ranked step y = ±A·z is whitened by its own ±z (A·(±z) = y: checked forwards,
+    since A⁻¹ of a factor with a floored eigenvalue amplifies rounding)."""
+    x = opt.ask()
+    assert np.all(np.isfinite(x)) and np.all(x >= LOWER) and np.all(x <= UPPER)
+    y, white, inside = polish_steps(opt._u, opt._ranked(shifted_sphere(x)), opt.mean, opt.sigma, opt._z)
+    assert inside
+    np.testing.assert_allclose(white @ opt._factor.T, y, rtol=0, atol=1e-12)
+
+
 def test_polish_samples_with_the_cholesky_factor_of_c():
-    """After some generations C = A Aᵀ with A lower triangular and A⁻¹ its inverse; an indefinite C (rounding)
-    falls back to A = B·D with the eigenvalues floored, so sampling and whitening still work."""
+    """After some generations C = A Aᵀ with A lower triangular, and the draws whiten the steps; an indefinite C
+    (rounding) falls back to A = B·D with the eigenvalues floored, so sampling and whitening still work."""
     opt = LocalSearch(LOWER, UPPER, np.repeat(((LOWER + UPPER) / 2)[None], 8, axis=0), np.random.default_rng(2),
                       PolishParams(step=0.1))
     opt.run(shifted_sphere, 20)
     np.testing.assert_array_equal(opt._factor, np.tril(opt._factor))
     np.testing.assert_allclose(opt._factor @ opt._factor.T, opt.cov, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(opt._inverse @ opt._factor, np.eye(4), atol=1e-9)
+    _assert_whitened_by_the_draws(opt)
     opt.cov = np.diag([1.0, 2.0, 3.0, -1e-17])
     opt._factorise()
     np.testing.assert_allclose(opt._factor @ opt._factor.T, np.diag([1.0, 2.0, 3.0, 1e-20]), atol=1e-15)
-    np.testing.assert_allclose(opt._inverse @ opt._factor, np.eye(4), atol=1e-9)
+    _assert_whitened_by_the_draws(opt)
+
+
+def test_a_batch_clipped_to_the_box_is_whitened_by_solving_for_its_steps():
+    """From the box's corner half the points are clipped, so a step is not ±A·z: p_σ is updated with A⁻¹ y of the
+    clipped steps (eq. 43), solved, as an unclipped batch would have it by its draws."""
+    opt = LocalSearch(LOWER, UPPER, np.repeat(LOWER[None], 8, axis=0), np.random.default_rng(5),
+                      PolishParams(step=0.1))
     x = opt.ask()
-    assert np.all(np.isfinite(x)) and np.all(x >= LOWER) and np.all(x <= UPPER)
+    fitness = shifted_sphere(x)
+    y, _, inside = polish_steps(opt._u, opt._ranked(fitness), opt.mean, opt.sigma, opt._z)
+    assert not inside
+    k, path_sigma = opt.k, opt.path_sigma.copy()
+    expected = (1 - k.c_sigma) * path_sigma + k.sigma_gain * (k.weights[: k.mu] @ np.linalg.solve(opt._factor, y.T).T[: k.mu])
+    opt.tell(x, fitness)
+    np.testing.assert_allclose(opt.path_sigma, expected, rtol=1e-12)
 
 
 def test_theta_pso_switches_to_polish_for_the_last_share():

@@ -10,7 +10,7 @@ from thetaplan.kernels.policy import KERNEL_ENV, numba_available, twin
 from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
-from thetaplan.optimizers.polish import polish_batch
+from thetaplan.optimizers.polish import polish_batch, polish_steps
 from thetaplan.optimizers.swarm import swarm_step
 from thetaplan.problem import PathProblem
 
@@ -56,6 +56,27 @@ def test_polish_batch_twins_agree_bit_for_bit(lam):
     np.testing.assert_array_equal(fused_x, x)
     assert u.shape == (lam, 6)
     assert np.any(u == 0.0) or np.any(u == 1.0) or lam == 1
+
+
+@pytest.mark.parametrize("lam, clipped", [(8, False), (7, False), (8, True)])
+def test_polish_steps_twins_agree_bit_for_bit(lam, clipped):
+    """Ranked rows from both halves of the batch (mirrors included; odd λ: one short), a batch inside the box and
+    one with a point on its boundary."""
+    from thetaplan.kernels import updates_numba
+
+    rng = np.random.default_rng(lam)
+    p = (lam + 1) // 2
+    u, z = rng.uniform(0.1, 0.9, (lam, 6)), rng.normal(size=(p, 6))
+    if clipped:
+        u[lam - 1, 2] = 1.0
+    rows = rng.permutation(lam)[:p]
+    mean, sigma = rng.random(6), 0.03
+    y, white, inside = polish_steps(u, rows, mean, sigma, z)
+    fused_y, fused_white, fused_inside = updates_numba.polish_steps(u, rows, mean, sigma, z)
+    np.testing.assert_array_equal(fused_y, y)
+    np.testing.assert_array_equal(fused_white, white)
+    assert fused_inside == inside == (not clipped)
+    np.testing.assert_array_equal(white, np.where((rows >= p)[:, None], -z[rows % p], z[rows % p]))
 
 
 def test_decode_sine_twins_agree_bit_for_bit():

@@ -22,7 +22,7 @@ import numpy as np
 
 from thetaplan.formation import uav_paths
 from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, note_compilation, resolve_kernel
+from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, cost_threads, note_compilation, resolve_kernel
 from thetaplan.site.geometry import fill_where, segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
@@ -493,8 +493,9 @@ class PathCost:
         if self.kernel != "numpy":
             k = compiled_cost_kernels(self.kernel)
             self._numba_terms, self._numba_prisms, self._numba_band = k.path_terms, k.prism_violation_sum, k.band_sum
+            self._threaded_terms = getattr(k, "path_terms_threads", None)  # numba's (not in the ahead-of-time build)
             if self.kernel == "numba":
-                note_compilation(k.path_terms, *[k.band_sum] * (not fused),
+                note_compilation(k.path_terms, k.path_terms_threads, *[k.band_sum] * (not fused),
                                  *[k.prism_violation_sum] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
@@ -555,11 +556,12 @@ class PathCost:
         n, L, _ = nodes.shape
         if self.kernel != "numpy":
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
+            args = (nodes, self.subdivisions, self._zone_tables, self._zone_exact, self._zone_margins, self._fused_dz,
+                    self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK)
+            threads = cost_threads(n) if self.kernel == "numba" else 1
             with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
-                j1, v_sum, j3 = self._numba_terms(
-                    nodes, self.subdivisions, self._zone_tables, self._zone_exact, self._zone_margins, self._fused_dz,
-                    self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK,
-                )  # union: the paper zone's Σ V, then the exact zone's added
+                # union: the paper zone's Σ V, then the exact zone's added; on several threads, the same bits
+                j1, v_sum, j3 = self._numba_terms(*args) if threads == 1 else self._threaded_terms(*args, threads)
             if not len(self._fused_dz):
                 j3 = None
         else:

@@ -34,6 +34,7 @@ import numpy as np
 
 from thetaplan.atomic import all_or_nothing, write_atomic, write_text_atomic
 from thetaplan.errors import InputError, Interrupted, caused_by_interrupt
+from thetaplan.kernels.policy import THREADS_ENV
 from thetaplan.pipelines import get_pipeline
 from thetaplan.planner import PlannerSettings, plan, run_seed
 from thetaplan.plans import make_plan
@@ -259,7 +260,8 @@ class ProcessPool(Backend):
     """A local pool of worker processes (forkserver: safe beside the progress bar's thread).
 
     Workers ignore SIGINT and die with their parent (:func:`_die_with_parent`): on Ctrl-C, SIGTERM or any error this
-    process terminates them at once, and if it is killed outright they go too, so none outlives the command.
+    process terminates them at once, and if it is killed outright they go too, so none outlives the command. Each
+    runs the cost kernel on one thread (``THETAPLAN_THREADS``, unless set): the pool already fills the cores.
     """
 
     def __init__(self, workers: int):
@@ -268,7 +270,7 @@ class ProcessPool(Backend):
     def __enter__(self):
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload([__name__])
-        self.pool = context.Pool(self.workers, initializer=_die_with_parent, initargs=(os.getpid(),))
+        self.pool = context.Pool(self.workers, initializer=_start_worker, initargs=(os.getpid(),))
         return self
 
     def __exit__(self, *exc):
@@ -283,6 +285,13 @@ class ProcessPool(Backend):
 
 
 PARENT_POLL_S = 0.5  # how often a worker checks that the command that started it is still there
+
+
+def _start_worker(parent: int) -> None:
+    """Worker initializer: the cost kernel on one thread unless ``THETAPLAN_THREADS`` says otherwise, then
+    :func:`_die_with_parent`."""
+    os.environ.setdefault(THREADS_ENV, "1")
+    _die_with_parent(parent)
 
 
 def _die_with_parent(parent: int) -> None:

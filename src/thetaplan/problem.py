@@ -13,6 +13,7 @@ import numpy as np
 from thetaplan.cost import CostTerms, PathCost
 from thetaplan.encoding import particles_to_nodes
 from thetaplan.errors import InputError
+from thetaplan.kernels.policy import twin
 from thetaplan.site.checks import centroid_box
 from thetaplan.site.schema import Constraint, Initialisation, Scenario
 from thetaplan.spherical import SphericalFrame, flat_ground
@@ -58,6 +59,7 @@ class PathProblem:
         self.box_lower = np.repeat(box_low, waypoints)  # (3v,), the waypoints' box
         self.box_upper = np.repeat(box_high, waypoints)
         self.lower, self.upper = self.box_lower, self.box_upper  # the particles' box (a subclass may differ)
+        self._to_nodes = twin(particles_to_nodes)
 
     @property
     def dims(self) -> int:
@@ -65,7 +67,7 @@ class PathProblem:
 
     def nodes(self, x: np.ndarray) -> np.ndarray:
         """Particles ``(n, 3v)`` → centroid paths ``(n, v + 2, 3)``."""
-        return particles_to_nodes(x, self.start, self.target)
+        return self._to_nodes(x, self.start, self.target)
 
     def terms(self, x: np.ndarray) -> CostTerms:
         """Cost terms of particles ``(n, 3v)``, each ``(n,)``."""

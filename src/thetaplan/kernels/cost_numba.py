@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from thetaplan.kernels.table import CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW
 from thetaplan.site.geometry import FLAT_DZ
@@ -183,7 +183,9 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
     per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
     size = min(n, per_block) * (L - 1)
     legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
-    keep, v, band = np.empty(size, dtype=np.bool_), np.empty(subdivisions), np.empty(dz.shape[0])
+    words = (size + 7) // 8  # keep read 8 flags at a time: most legs are pruned for most obstacles
+    keep, v, band = np.zeros(8 * words, dtype=np.bool_), np.empty(subdivisions), np.empty(dz.shape[0])
+    packed = keep.view(np.uint64)  # a word is 0 when its 8 legs are all pruned (flags past count: never read)
     for i0 in range(0, n, per_block):
         i1 = min(n, i0 + per_block)
         count = (i1 - i0) * (L - 1)
@@ -192,8 +194,12 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
             table, total = tables[z], zone_sum[z]
             for k in range(obstacles):
                 _near(legs, count, table, k, exact[z], slack, keep)
-                for e in range(count):
-                    if keep[e]:
+                for w in range((count + 7) // 8):
+                    if packed[w] == 0:
+                        continue
+                    for e in range(8 * w, min(8 * w + 8, count)):
+                        if not keep[e]:
+                            continue
                         i = i0 + e // (L - 1)
                         if exact[z]:
                             total[i] += _exact_leg(pts, e, table, k)
@@ -204,6 +210,20 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
         v_sum += zone_sum[z]
     return j1, v_sum, j3
 
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def path_terms_threads(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, clearance, slack, chunks):
+    """:func:`path_terms` of ``chunks`` consecutive slices of the paths, one per thread of numba's pool: each path's
+    arithmetic is :func:`path_terms`'s, so the terms are the same bits. Not in the ahead-of-time build (numba.pycc
+    compiles no parallel code)."""
+    n = nodes.shape[0]
+    j1, v_sum, j3 = np.empty(n), np.empty(n), np.empty(n)
+    for c in prange(chunks):
+        i0, i1 = c * n // chunks, (c + 1) * n // chunks
+        a, b, d = path_terms(nodes[i0:i1], subdivisions, tables, exact, margins, dz, z_min, z_max, clearance, slack)
+        j1[i0:i1], v_sum[i0:i1], j3[i0:i1] = a, b, d
+    return j1, v_sum, j3
 
 # ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)
 

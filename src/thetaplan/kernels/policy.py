@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import threading
 from types import ModuleType
 from typing import Literal, cast
 
@@ -20,6 +21,10 @@ from thetaplan.kernels import aot
 _log = logging.getLogger(__name__)
 FIRST_COMPILE_S = 8  # numba's first compilation of a default plan's kernels, seconds (docs/performance.md, "Start-up")
 KERNEL_ENV = "THETAPLAN_KERNEL"  # "numpy", "numba" or "aot" forces one; unset: numba if it imports, else numpy
+THREADS_ENV = "THETAPLAN_THREADS"  # threads of one numba cost-kernel call; unset: numba's, at most the usable cores
+# A thread's share of a swarm below which handing it over costs more than it saves: the bridge's swarm of 100 paths
+# takes 69 µs on one thread, 38-40 µs on two (docs/performance.md, "Sixth pass")
+PATHS_PER_THREAD = 32
 Kernel = Literal["numpy", "numba", "aot"]
 KERNELS: tuple[Kernel, ...] = ("numpy", "numba", "aot")
 # A process that plans once and exits (``thetaplan plan``) pays numba's start-up, ~0.25 s to import it and load the
@@ -67,14 +72,66 @@ def compiled_cost_kernels(kernel: Kernel) -> ModuleType:
     return cost_numba
 
 
+_forked: list[bool] = []
+os.register_at_fork(after_in_child=lambda: _forked.append(True))
+
+
+def cost_threads(paths: int) -> int:
+    """How many threads one call of the numba cost kernel over ``paths`` paths runs on (1: the serial kernel):
+    ``$THETAPLAN_THREADS``, else numba's thread count, at most the cores this process may use, and at most one per
+    :data:`PATHS_PER_THREAD` paths. Always 1 off the main thread and in a forked child: numba's thread pool is
+    not safe there under every threading layer (workqueue: one caller at a time; GNU OpenMP: not after a fork).
+    The terms are the same bits on any number of threads."""
+    if _forked or threading.current_thread() is not threading.main_thread() or paths < 2 * PATHS_PER_THREAD:
+        return 1
+    return max(1, min(_thread_setting(), paths // PATHS_PER_THREAD))
+
+
+def _thread_setting() -> int:
+    """``$THETAPLAN_THREADS`` (a positive integer, else :class:`InputError` naming it), else :func:`_numba_threads`."""
+    value = os.environ.get(THREADS_ENV)
+    if value is None:
+        return _numba_threads()
+    if not value.strip().isdigit() or int(value) < 1:
+        raise InputError(None, THREADS_ENV, f"expected a positive whole number of threads, got {value!r}")
+    return int(value)
+
+
+@functools.cache
+def _numba_threads() -> int:
+    """numba's thread count (``NUMBA_NUM_THREADS``) bounded by the cores this process may use (its affinity); 1
+    under numba's ``workqueue`` layer, its fallback without OpenMP or TBB, whose hand-over made the bridge's swarm
+    four times slower (290 against 77 µs)."""
+    import numba
+
+    threads = numba.get_num_threads()  # starts the pool, so that the layer is known
+    if numba.threading_layer() == "workqueue":
+        return 1
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # no affinity on this system
+        cores = os.cpu_count() or 1
+    return min(threads, cores)
+
+
 def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> None:
     """In a process that runs one plan estimated at ``estimated_s`` seconds (:mod:`thetaplan.estimate`, the
     optimiser's) and exits, unless ``$THETAPLAN_KERNEL`` already chooses: the ``aot`` kernels when they are built
     (no start-up to pay); else NumPy, without importing numba, when the plan is shorter than numba's start-up makes
     worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`) and its graph stage is light (not ``heavy_graph_stage``:
-    :func:`heavy_graph_stage`). The numbers do not change (the kernels are twins), only when the process ends."""
-    if KERNEL_ENV in os.environ:
-        return
+    :func:`heavy_graph_stage`). With numba, the threaded kernel only if it is compiled already (numba takes ~2.6 s
+    more to compile it, more than it saves on one plan). The numbers do not change (the kernels are twins), only
+    when the process ends."""
+    if KERNEL_ENV not in os.environ:
+        _choose_kernel_for_one_run(estimated_s, heavy_graph_stage)
+    if THREADS_ENV not in os.environ and resolve_kernel() == "numba":
+        from thetaplan.kernels import cost_numba
+
+        if not _cached(cost_numba.path_terms_threads):
+            os.environ[THREADS_ENV] = "1"
+
+
+def _choose_kernel_for_one_run(estimated_s: float, heavy_graph_stage: bool) -> None:
     if aot.load() is not None:
         os.environ[KERNEL_ENV] = "aot"
         return

@@ -48,6 +48,23 @@ def polish_batch(step, mean, span, lower, lam):
 
 
 @njit(cache=True, error_model="numpy")
+def polish_steps(u, rows, mean, sigma, z):
+    """:func:`thetaplan.optimizers.polish.polish_steps`."""
+    p, n = z.shape
+    y, white = np.empty((len(rows), n)), np.empty((len(rows), n))
+    for r in range(len(rows)):
+        i = rows[r]
+        for j in range(n):
+            y[r, j] = (u[i, j] - mean[j]) / sigma
+            white[r, j] = z[i, j] if i < p else -z[i - p, j]
+    inside = True
+    for i in range(u.shape[0]):
+        for j in range(n):
+            inside = inside and u[i, j] > 0.0 and u[i, j] < 1.0
+    return y, white, inside
+
+
+@njit(cache=True, error_model="numpy")
 def decode_sine(sine, lower, upper):
     """:func:`thetaplan.encoding.decode_sine`."""
     x = np.empty_like(sine)
@@ -56,3 +73,18 @@ def decode_sine(sine, lower, upper):
             v = ((upper[j] - lower[j]) * sine[i, j] + upper[j] + lower[j]) * 0.5
             x[i, j] = min(max(v, lower[j]), upper[j])
     return x
+
+
+@njit(cache=True, error_model="numpy")
+def particles_to_nodes(x, start, target):
+    """:func:`thetaplan.encoding.particles_to_nodes`."""
+    n, dims = x.shape
+    v = dims // 3
+    nodes = np.empty((n, v + 2, 3))
+    for i in range(n):
+        for c in range(3):
+            nodes[i, 0, c] = start[c]
+            for j in range(v):
+                nodes[i, j + 1, c] = x[i, c * v + j]
+            nodes[i, v + 1, c] = target[c]
+    return nodes

@@ -11,10 +11,11 @@ Why not pycma: the core package must not depend on the benchmark extra, and pycm
 (bound handling per solution) costs more than the whole vectorised swarm evaluation. The update is the standard
 (μ/μ_w, λ)-CMA-ES with cumulative step-size adaptation (Hansen, "The CMA Evolution Strategy: A Tutorial",
 arXiv:1604.00772, Table 1 defaults) in its Cholesky form (Krause, Arbonès, Igel, "CMA-ES with Optimal Covariance
-Update and Storage Complexity", NeurIPS 2016): C = A Aᵀ with A lower triangular, offspring y = A z, and A⁻¹
-wherever the tutorial uses C^(-1/2) (eqs. 43 and 46); both whiten a step alike, ‖A⁻¹ y‖ = ‖C^(-1/2) y‖. A is
-refactorised from C each generation: for 30 dimensions a Cholesky factor and its inverse cost a fraction of the
-eigendecomposition that C^(-1/2) needs.
+Update and Storage Complexity", NeurIPS 2016): C = A Aᵀ with A lower triangular and offspring y = A z,
+and A⁻¹ wherever the tutorial uses C^(-1/2) (eqs. 43 and 46); both whiten a step alike, ‖A⁻¹ y‖ = ‖C^(-1/2) y‖.
+A step that was not clipped is whitened by its own draw, A⁻¹(±A z) = ±z, so no inverse is formed; a batch with a
+point on the box's boundary solves A w = y for its steps. A is refactorised from C each generation: for 30
+dimensions a Cholesky factor costs a fraction of the eigendecomposition that C^(-1/2) needs.
 
 Mirrored sampling with pairwise selection (Auger, Brockhoff, Hansen, "Mirrored sampling in evolution strategies
 with weighted recombination", GECCO 2011), on by default: a batch of λ points is m ± σ·A·z_i for p = ⌈λ/2⌉ draws
@@ -56,6 +57,20 @@ def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np
     x = u * span
     x += lower
     return u, x
+
+
+def polish_steps(u: np.ndarray, rows: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
+    """The steps y = (u − m)/σ of the batch rows ``rows`` ``(p,)`` of ``u`` ``(λ, n)``, their draws ±z (row i < p
+    is m + σ·A·z_i, row p + i its mirror m − σ·A·z_i; ``z`` ``(p, n)``), both ``(p, n)``, and whether every point of
+    the batch lies strictly inside the box (else a clipped step is not ±A·z).
+    :func:`thetaplan.kernels.updates_numba.polish_steps` does the same operations, fused."""
+    p = len(z)
+    y = u[rows]
+    y -= mean
+    y /= sigma
+    white = z[rows % p]
+    np.negative(white, out=white, where=(rows >= p)[:, None])
+    return y, white, bool(u.min() > 0.0 and u.max() < 1.0)
 
 
 @dataclass(frozen=True)
@@ -136,15 +151,16 @@ class LocalSearch(Optimizer):
         self.path_c = np.zeros(n)  # p_c
         self.generation = 0
         self._factor = np.eye(n)  # A, (n, n), with C = A Aᵀ
-        self._inverse = np.eye(n)  # A⁻¹, (n, n)
-        self._u = np.empty((0, n))
-        self._batch = twin(polish_batch)
+        self._u = np.empty((0, n))  # the last batch, box-normalised, (λ, n)
+        self._z = np.empty((0, n))  # its draws z, (p, n)
+        self._batch, self._steps = twin(polish_batch), twin(polish_steps)
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
         and m − σ·A·z_i for the rest."""
         lam, n = self.population.shape
-        step = self.rng.standard_normal((self.directions, n)) @ (self.sigma * self._factor).T  # σ·A·z, (p, n)
+        self._z = self.rng.standard_normal((self.directions, n))
+        step = self._z @ (self.sigma * self._factor).T  # σ·A·z, (p, n)
         self._u, x = self._batch(step, self.mean, self.span, self.lower, lam)
         return x
 
@@ -152,14 +168,14 @@ class LocalSearch(Optimizer):
         """Move the mean, adapt σ and C (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
         k = self.k
         self._record_best(x, fitness)
-        y = self._u[self._ranked(fitness)]  # (p, n), best first
-        y -= self.mean
-        y /= self.sigma
+        y, white, inside = self._steps(self._u, self._ranked(fitness), self.mean, self.sigma, self._z)  # best first
+        if not inside:  # a point was clipped to the box: its step is not ±A·z
+            white = np.linalg.solve(self._factor, y.T).T  # A⁻¹ y
         y_w = k.weights[: k.mu] @ y[: k.mu]  # ⟨y⟩_w, (n,)
         self.mean = self.mean + self.sigma * y_w
         self.generation += 1
-        h_sigma = self._update_paths(y_w)
-        self._update_covariance(y, h_sigma)
+        h_sigma = self._update_paths(y_w, k.weights[: k.mu] @ white[: k.mu])
+        self._update_covariance(y, white[k.mu :], h_sigma)
         self._factorise()
 
     def _ranked(self, fitness: np.ndarray) -> np.ndarray:
@@ -175,38 +191,37 @@ class LocalSearch(Optimizer):
         better = self._pair_rows + p * take_minus
         return better[np.argsort(np.minimum(plus, minus), kind="stable")]
 
-    def _update_paths(self, y_w: np.ndarray) -> float:
-        """p_σ and σ (eqs. 43-44), then p_c (eq. 45); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
+    def _update_paths(self, y_w: np.ndarray, white_w: np.ndarray) -> float:
+        """p_σ from ``white_w`` = A⁻¹⟨y⟩_w and σ (eqs. 43-44), then p_c from ⟨y⟩_w (eq. 45); returns h_σ, 0 or 1
+        (p_c stalls while p_σ is long)."""
         k = self.k
-        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + k.sigma_gain * (self._inverse @ y_w)
+        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + k.sigma_gain * white_w
         norm = math.sqrt(self.path_sigma @ self.path_sigma)  # ‖p_σ‖; scalar maths without numpy's overhead
         self.sigma *= math.exp(k.c_sigma / k.d_sigma * (norm / k.chi_n - 1))
         h_sigma = float(norm / math.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
         self.path_c = (1 - k.c_c) * self.path_c + h_sigma * k.c_gain * y_w
         return h_sigma
 
-    def _update_covariance(self, y: np.ndarray, h_sigma: float) -> None:
+    def _update_covariance(self, y: np.ndarray, white_worse: np.ndarray, h_sigma: float) -> None:
         """C from the rank-one (p_c) and the rank-μ update of the steps ``y`` ``(p, n)``, best first (eqs. 46-47),
-        as one product: C ← decay·C + Σ_i c_μ w_i y_i y_iᵀ + c_1 p_c p_cᵀ."""
+        as one product: C ← decay·C + Σ_i c_μ w_i y_i y_iᵀ + c_1 p_c p_cᵀ; ``white_worse``: A⁻¹ y of the steps
+        with negative weights, ``(p − μ, n)``."""
         k = self.k
         rows = np.concatenate([y, self.path_c[None]])  # (p + 1, n)
         w = k.update_weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ (eq. 46)
-        whitened = y[k.mu:] @ self._inverse.T
-        w[k.mu : -1] *= y.shape[1] / np.maximum(np.einsum("ij,ij->i", whitened, whitened), 1e-300)
+        w[k.mu : -1] *= y.shape[1] / np.maximum(np.einsum("ij,ij->i", white_worse, white_worse), 1e-300)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
         self.cov *= decay
         self.cov += (rows.T * w) @ rows
 
     def _factorise(self) -> None:
-        """A = cholesky(C), lower, and A⁻¹ (numpy.linalg: LAPACK potrf, then an inverse); should rounding leave C
-        indefinite, A = B·D from C = B D² Bᵀ with D floored, and A⁻¹ = D⁻¹Bᵀ. Both read C's lower triangle only
-        (potrf with uplo L, eigh's default), so C's rounding asymmetry does not matter."""
+        """A = cholesky(C), lower (numpy.linalg: LAPACK potrf); should rounding leave C indefinite, A = B·D from
+        C = B D² Bᵀ with D floored. Both read C's lower triangle only (potrf with uplo L, eigh's default), so C's
+        rounding asymmetry does not matter."""
         try:
-            factor = np.linalg.cholesky(self.cov)
-            self._factor, self._inverse = factor, np.linalg.inv(factor)
+            self._factor = np.linalg.cholesky(self.cov)
             return
         except np.linalg.LinAlgError:  # C is not positive definite
             pass
         eigval, eigvec = np.linalg.eigh(self.cov)
-        d = np.sqrt(np.maximum(eigval, 1e-20))
-        self._factor, self._inverse = eigvec * d, (eigvec / d).T
+        self._factor = eigvec * np.sqrt(np.maximum(eigval, 1e-20))

@@ -13,7 +13,6 @@ size, so the evaluation budget is unchanged. The study behind the defaults is in
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +31,7 @@ class SwarmState:
     velocity: np.ndarray  # Δθ_i or v_i, (n, dims)
     personal_best: np.ndarray  # Λ_i or p_i, (n, dims)
     personal_best_f: np.ndarray  # (n,)
-    iteration: int  # k
+    iteration: int  # k: the swarm's iterations (the polish's generations, which leave the swarm as it is, not counted)
 
 
 @dataclass(frozen=True)
@@ -186,7 +185,6 @@ class _Swarm(Optimizer):
         if self.polisher is not None:
             self.polisher.tell(x, fitness)
             self.best_x, self.best_f = self.polisher.best_x, self.polisher.best_f  # it started from this run's best
-            self.state = dataclasses.replace(s, iteration=s.iteration + 1)
             return
         better = fitness < s.personal_best_f
         personal_best = np.where(better[:, None], s.position, s.personal_best)
