@@ -3,7 +3,8 @@
 The same arithmetic as the numpy kernel in :mod:`thetaplan.cost`: every leg is tested against every obstacle with
 the same exact bound (a loop the compiler vectorises), and only the leg–obstacle pairs that may interact are split
 into segments and evaluated. Memory: 3·(s + 1) + 7 numbers for each of a block of legs (``_BLOCK_LEGS``) and the
-results. Compiled once and cached on disk (``cache=True``).
+results. Compiled once and cached on disk (``cache=True``). :func:`path_terms_threads` runs a swarm on several
+threads, a slice of paths each (``thetaplan.kernels.policy.cost_threads`` says how many).
 """
 
 from __future__ import annotations
@@ -211,7 +212,6 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
     return j1, v_sum, j3
 
 
-
 @njit(cache=True, parallel=True, error_model="numpy")
 def path_terms_threads(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, clearance, slack, chunks):
     """:func:`path_terms` of ``chunks`` consecutive slices of the paths, one per thread of numba's pool: each path's
@@ -224,6 +224,7 @@ def path_terms_threads(nodes, subdivisions, tables, exact, margins, dz, z_min, z
         a, b, d = path_terms(nodes[i0:i1], subdivisions, tables, exact, margins, dz, z_min, z_max, clearance, slack)
         j1[i0:i1], v_sum[i0:i1], j3[i0:i1] = a, b, d
     return j1, v_sum, j3
+
 
 # ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)
 
