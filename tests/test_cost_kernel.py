@@ -194,6 +194,41 @@ def test_kernel_choice(monkeypatch):
         resolve_kernel("numba")
 
 
+@pytest.mark.parametrize("model", ["paper", "exact", "union"])
+@pytest.mark.parametrize("seed", range(4))
+def test_the_swarm_prune_drops_only_pairs_every_path_prunes(seed, model, monkeypatch):
+    """Swarms about one path of the edge cases (through an axis, at the zones' heights, vertical, zero-length; spread
+    from 0 to 3 m, one with a NaN): every pair outside cost.swarm_candidates is pruned by every path's own test, and
+    the numpy kernel's terms are the bits of the kernel without it."""
+    scenario, nodes = random_case(seed)
+    rng = np.random.default_rng(seed)
+    cost = PathCost(scenario, Weights(), model, 8, kernel="numpy")
+    used = 0
+    for centre in range(0, 14, 3):
+        for spread in (0.0, 1e-9, 0.05, 0.5, 3.0):
+            swarm = nodes[centre][None] + rng.normal(0, spread, (40, *nodes.shape[1:]))
+            if spread == 0.5:
+                swarm[7, 2, 1] = np.nan
+            candidates = cost_module.swarm_candidates(swarm, cost.zones)
+            if candidates is not None:
+                used += 1
+                leg, k, any_near = candidates
+                near = np.zeros((swarm.shape[1] - 1, len(cost.table)), dtype=bool)
+                near[leg, k] = True
+                h2 = cost_module.leg_axis_distance2(swarm[:, :-1], swarm[:, 1:] - swarm[:, :-1], cost.table)
+                for zone, zone_near in zip(cost.zones, any_near):
+                    kept = ~cost_module._prune(zone)(h2, swarm[:, :-1, 2:3], swarm[:, 1:, 2:3], zone.constants)
+                    assert not kept[:, ~near].any() and (zone_near or not kept.any())
+            with np.errstate(invalid="ignore"):
+                pruned_first = cost.terms(swarm)
+                monkeypatch.setattr(cost_module, "SWARM_PRUNE_PATHS", 10**9)
+                full = cost.terms(swarm)
+                monkeypatch.setattr(cost_module, "SWARM_PRUNE_PATHS", 16)
+            for name in TERMS:
+                np.testing.assert_array_equal(getattr(pruned_first, name), getattr(full, name), err_msg=name)
+    assert used >= 8, "the swarm prune was hardly exercised"
+
+
 def test_cost_threads(monkeypatch):
     """One thread per PATHS_PER_THREAD paths, at most THETAPLAN_THREADS (else numba's count); one off the main thread
     and in a forked child; a setting that is no positive whole number is an input error naming the variable."""

@@ -207,7 +207,12 @@ def leg_axis_distance2(p0: np.ndarray, legs: np.ndarray, table: np.ndarray, axes
     cx, cy = axes if axes is not None else (table[..., CX], table[..., CY])
     ax = cx - p0[..., 0:1]
     ay = cy - p0[..., 1:2]
-    bx, by = _full(legs[..., 0:1], ax.shape), _full(legs[..., 1:2], ax.shape)
+    return _axis_distance2(ax, ay, _full(legs[..., 0:1], ax.shape), _full(legs[..., 1:2], ax.shape))
+
+
+def _axis_distance2(ax: np.ndarray, ay: np.ndarray, bx: np.ndarray, by: np.ndarray) -> np.ndarray:
+    """Squared horizontal distance from legs of step (``bx``, ``by``) to axes at (``ax``, ``ay``) from their start,
+    all of one shape: element by element, so that any selection of pairs gets the same bits."""
     bb = bx * bx + by * by
     with np.errstate(divide="ignore", invalid="ignore"):
         t = fill_where(((ax * bx + ay * by) / bb).clip(0.0, 1.0), ~(bb > 0), 0.0)
@@ -265,6 +270,52 @@ def _prune_exact(h2, z_a, z_b, c: "PruneBounds"):
     return far | below | above
 
 
+def _prune(zone: "Zone"):
+    return _prune_exact if zone.exact else _prune_paper
+
+
+SWARM_PRUNE_PATHS = 16  # the numpy kernel tries swarm_candidates on chunks of at least this many paths
+SWARM_PRUNE_SHARE = 0.5  # and uses them when at most this share of the legs × obstacles pairs are left
+SWARM_PRUNE_MARGIN = 1e-6  # relative and in m²: a pair pruned for the swarm is this far beyond every path's test
+
+
+def swarm_candidates(nodes: np.ndarray, zones: list["Zone"]) -> tuple[np.ndarray, np.ndarray, list[bool]] | None:
+    """The pairs (leg l, obstacle k) that some path of ``nodes`` ``(n, L, 3)`` may keep in some zone, as index arrays
+    ``(C,)`` in (l, k) order, and for each zone whether it may keep any; None when the pairs are more than
+    :data:`SWARM_PRUNE_SHARE` of all.
+
+    Every path's leg l lies in the box of all paths' nodes l and l + 1, so its horizontal distance to an axis is at
+    least the box's, and its heights lie in the box's; a pair whose box passes :func:`_prune_paper`'s or
+    :func:`_prune_exact`'s test at the largest |z_c| (or height) of the box, by :data:`SWARM_PRUNE_MARGIN` more than
+    rounding could take back, is pruned for every path. A NaN or infinite coordinate prunes nothing here. A swarm
+    late in a run (a polish batch about one point) leaves ~12 % of the bridge's pairs."""
+    low_node, high_node = nodes.min(axis=0), nodes.max(axis=0)  # (L, 3)
+    low, high = np.minimum(low_node[:-1], low_node[1:]), np.maximum(high_node[:-1], high_node[1:])  # (L − 1, 3)
+    c = zones[0].constants  # the zones' tables share the axes
+    dx = np.maximum(np.maximum(low[:, 0:1] - c.cx, c.cx - high[:, 0:1]), 0.0)  # (L − 1, K)
+    dy = np.maximum(np.maximum(low[:, 1:2] - c.cy, c.cy - high[:, 1:2]), 0.0)
+    d2 = dx * dx
+    d2 += dy * dy
+    low_z, high_z = low[:, 2:3], high[:, 2:3]
+    near, any_near = None, []
+    for zone in zones:
+        c = zone.constants
+        if zone.exact:
+            pruned = (d2 > zone.swarm_limit) | (high_z < c.z_low) | (low_z > c.z_high)
+        else:  # h² above reach2 + max(slack·reach2, √((1 + slack)·4m²(r² + z_c²))) passes both of the paper's tests
+            zc_low, zc_high = np.minimum(low_z, c.top) - c.cz, np.minimum(high_z, c.top) - c.cz
+            reach = np.maximum(zc_low * zc_low, zc_high * zc_high)
+            reach += c.r2
+            reach *= zone.swarm_limit  # (1 + slack)·4m²
+            pruned = d2 > np.maximum(c.slack_reach2, np.sqrt(reach), out=reach) * (1.0 + SWARM_PRUNE_MARGIN) + (
+                zone.swarm_offset)
+        any_near.append(not pruned.all())
+        near = ~pruned if near is None else near | ~pruned
+    if near.sum() > SWARM_PRUNE_SHARE * near.size:
+        return None
+    return (*np.nonzero(near), any_near)
+
+
 @dataclass(frozen=True)
 class PruneBounds:
     """A zone's constants of :func:`_prune_paper` and :func:`_prune_exact` (and its axes), each ``(K,)``, or spread
@@ -289,6 +340,10 @@ class PruneBounds:
                    PRUNE_SLACK * table[:, REACH2], table[:, R2], table[:, FOUR_M2],
                    (1.0 + PRUNE_SLACK) * table[:, SAFE] ** 2, table[:, Z_LOW] - z_slack, table[:, Z_HIGH] + z_slack)
 
+    def take(self, k: np.ndarray, names: tuple[str, ...]) -> "PruneBounds":
+        """The constants ``names`` of obstacles ``k`` ``(C,)``, one per pair (the others as they are)."""
+        return dataclasses.replace(self, **{n: getattr(self, n)[k] for n in names})
+
     def spread(self, shape: tuple[int, ...], names: tuple[str, ...]) -> "PruneBounds":
         """The constants ``names`` as contiguous arrays of ``shape`` ``(n, L − 1, K)``, the same numbers: numpy copies
         a broadcast ``(K,)`` operand through buffers, ~5× the instructions of an operation on arrays of one shape
@@ -298,6 +353,10 @@ class PruneBounds:
                                             for n in names})
 
 
+PAIR_CONSTANTS = {  # by the zone's ``exact``: what its prune reads (PruneBounds.take)
+    False: ("top", "cz", "reach2", "slack_reach2", "r2", "four_m2"),
+    True: ("safe2", "z_low", "z_high"),
+}
 SPREAD_CONSTANTS = {  # by the zone's ``exact``: what its prune uses on every evaluation
     False: ("cx", "cy", "top", "cz", "reach2", "slack_reach2", "r2", "four_m2"),
     True: ("cx", "cy", "safe2"),  # (its height tests are rare: late in a run the swarm is clear of the zone)
@@ -428,6 +487,19 @@ class Zone:
         """The prune's constants, each ``(K,)``."""
         return PruneBounds.of(self.table)
 
+    @functools.cached_property
+    def swarm_limit(self) -> np.ndarray:
+        """:func:`swarm_candidates`' constant, ``(K,)``: the exact zone's d² limit; the paper zone's (1 + slack)·4m²."""
+        c = self.constants
+        if self.exact:
+            return c.safe2 * (1.0 + SWARM_PRUNE_MARGIN) + SWARM_PRUNE_MARGIN
+        return (1.0 + PRUNE_SLACK) * c.four_m2
+
+    @functools.cached_property
+    def swarm_offset(self) -> np.ndarray:
+        """The paper zone's reach2·(1 + margin) + margin, ``(K,)`` (:func:`swarm_candidates`)."""
+        return self.constants.reach2 * (1.0 + SWARM_PRUNE_MARGIN) + SWARM_PRUNE_MARGIN
+
     def bounds(self, shape: tuple[int, ...]) -> PruneBounds:
         """The prune's constants for an array of legs × obstacles of ``shape`` ``(n, L − 1, K)``: spread to it from
         the second evaluation of that shape on (a run evaluates swarms of one size; a one-off shape, as the graph
@@ -508,17 +580,40 @@ class PathCost:
 
     def _chunk_sum(self, nodes: np.ndarray) -> np.ndarray:
         """Σ V of one chunk of paths over the zones; the legs' axis distances, the same for every zone (their
-        tables share the axes), computed once."""
+        tables share the axes), computed once: for the pairs of legs and obstacles that :func:`swarm_candidates`
+        leaves, when it leaves few, else for all."""
         p0, legs = nodes[:, :-1, :], nodes[:, 1:, :] - nodes[:, :-1, :]  # np.diff's numbers, without its wrapper
+        z_a, z_b = nodes[:, :-1, 2:3], nodes[:, 1:, 2:3]
+        candidates = swarm_candidates(nodes, self.zones) if len(nodes) >= SWARM_PRUNE_PATHS else None
+        if candidates is not None:
+            return self._candidate_sum(nodes, p0, legs, candidates)
         shape = (*legs.shape[:2], len(self.table))
         first = self.zones[0].bounds(shape)
         h2 = leg_axis_distance2(p0, legs, self.table, axes=(first.cx, first.cy))  # (n, L − 1, K)
-        return sum(self._violation_sum(nodes, z, h2) for z in self.zones)
+        return sum(self._violation_sum(nodes, z, ~_prune(z)(h2, z_a, z_b, z.bounds(shape))) for z in self.zones)
 
-    def _violation_sum(self, nodes: np.ndarray, zone: Zone, h2: np.ndarray) -> np.ndarray:
-        p0, p1 = nodes[:, :-1, :], nodes[:, 1:, :]
-        prune = _prune_exact if zone.exact else _prune_paper
-        i, leg, k = nonzero(~prune(h2, p0[..., 2:3], p1[..., 2:3], zone.bounds(h2.shape)))
+    def _candidate_sum(self, nodes: np.ndarray, p0: np.ndarray, legs: np.ndarray, candidates) -> np.ndarray:
+        """:meth:`_chunk_sum` with every path's pair pruned but for the candidates (leg, obstacle) ``(C,)`` each of
+        :func:`swarm_candidates`: their axis distances and prune tests ``(n, C)`` are those of the full arrays,
+        element by element, and the pairs kept are found in the full (n, L − 1, K) order, so the sum is the same
+        bits. A zone that keeps no candidate adds zeros."""
+        leg, k, any_near = candidates
+        ax = self.table[k, CX] - p0[:, leg, 0]
+        ay = self.table[k, CY] - p0[:, leg, 1]
+        h2 = _axis_distance2(ax, ay, legs[:, leg, 0], legs[:, leg, 1])  # (n, C)
+        z_a, z_b = nodes[:, leg, 2], nodes[:, leg + 1, 2]
+        shape = (len(nodes), nodes.shape[1] - 1, len(self.table))
+        total = np.zeros(len(nodes))
+        for zone, near in zip(self.zones, any_near):
+            if near:
+                kept = np.zeros(shape, dtype=bool)
+                kept[:, leg, k] = ~_prune(zone)(h2, z_a, z_b, zone.constants.take(k, PAIR_CONSTANTS[zone.exact]))
+                total = total + self._violation_sum(nodes, zone, kept)
+        return total
+
+    def _violation_sum(self, nodes: np.ndarray, zone: Zone, kept: np.ndarray) -> np.ndarray:
+        """Σ V of ``zone`` over the pairs ``kept`` ``(n, L − 1, K)``, each path's in (leg, obstacle) order."""
+        i, leg, k = nonzero(kept)
         if not len(i):  # no pair within reach: Σ V = 0 (the same zeros, without the passes over empty arrays)
             return np.zeros(len(nodes))
         flat, first = nodes.reshape(-1, 3), i * nodes.shape[1] + leg  # each kept leg's first node, by one index
