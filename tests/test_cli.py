@@ -48,6 +48,17 @@ def test_plan_writes_the_plan_file(tmp_path):
     assert "cost J" in r.output and "feasible" in r.output and "lower bound" in r.output
 
 
+def test_a_bad_thread_count_is_one_line_exit_2_and_nothing_written(tmp_path, monkeypatch):
+    """THETAPLAN_THREADS is checked before planning, whichever kernel the plan would run (here NumPy)."""
+    monkeypatch.setenv("THETAPLAN_KERNEL", "numpy")
+    monkeypatch.setenv("THETAPLAN_THREADS", "two")
+    out = tmp_path / "plan.json"
+    r = runner.invoke(app, ["plan", "--particles", "20", "--iterations", "5", "--out", str(out)])
+    assert r.exit_code == 2 and not out.exists()
+    assert r.output.strip() == ("error: THETAPLAN_THREADS: expected a positive whole number of "
+                                                 "threads, got 'two'")
+
+
 def test_plan_on_spsos_pixel_site_reports_its_bound_and_no_mission(tmp_path):
     # a site in DEM pixels flies no mission (plans.with_certified_missions): the plan is written, exit 0, no traceback;
     # the terrain corridor stage gives the bound of the SPSO cost's length term (docs/bound.md)

@@ -120,11 +120,13 @@ def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> N
     (no start-up to pay); else NumPy, without importing numba, when the plan is shorter than numba's start-up makes
     worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`) and its graph stage is light (not ``heavy_graph_stage``:
     :func:`heavy_graph_stage`). With numba, the threaded kernel only if it is compiled already (numba takes ~2.6 s
-    more to compile it, more than it saves on one plan). The numbers do not change (the kernels are twins), only
-    when the process ends."""
+    more to compile it, more than it saves on one plan); a bad ``$THETAPLAN_THREADS`` is an input error whichever
+    kernel runs. The numbers do not change (the kernels are twins), only when the process ends."""
     if KERNEL_ENV not in os.environ:
         _choose_kernel_for_one_run(estimated_s, heavy_graph_stage)
-    if THREADS_ENV not in os.environ and resolve_kernel() == "numba":
+    if THREADS_ENV in os.environ:
+        _thread_setting()  # checked
+    elif resolve_kernel() == "numba":
         from thetaplan.kernels import cost_numba
 
         if not _cached(cost_numba.path_terms_threads):
