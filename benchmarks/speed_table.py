@@ -100,8 +100,8 @@ def optimiser_ms(site: str | None, algorithm: str | None, env: dict[str, str], p
     return child(code, env)
 
 
-def rows(repeats: int, folder: Path) -> tuple[list[dict], Times]:
-    """The issue's rows, measured; and the yardstick (ms of wall and CPU time)."""
+def rows(repeats: int, folder: Path) -> tuple[list[dict], list[Times]]:
+    """The issue's rows, measured; and the yardstick's runs (ms of wall and CPU time: before, halfway and after)."""
     sys.path.insert(0, str(Path(__file__).parent))
     from city import city  # noqa: E402 (the benchmark's synthetic city)
 
@@ -145,7 +145,7 @@ def rows(repeats: int, folder: Path) -> tuple[list[dict], Times]:
     best["first `plan` after installing `[fast]` (numba compiles)"] = first
     yardstick.append(yardstick_ms(env))
     return ([{"what": name, "ms": ms, "cpu_ms": cpu, "goal_ms": GOALS_MS[name]} for name, (ms, cpu) in best.items()],
-            tuple(np.min(yardstick, axis=0)))
+            yardstick)
 
 
 GOALS_MS = {
@@ -176,14 +176,16 @@ def _dir(folder: Path, name: str) -> Path:
     return folder / name
 
 
-def markdown(measured: list[dict], yardstick: Times) -> str:
+def markdown(measured: list[dict], yardsticks: list[Times]) -> str:
     """The table: wall time ÷ the yardstick's against the goal in the same units, met or not; and each row's CPU
     time, for how much of its wall time was waiting on a busy machine (a fresh process reading ~550 modules waits
     far more than the yardstick's NumPy loop). Not a ratio to the yardstick's CPU time: about half of that is
     the kernel's (page faults of its large temporaries), and it varied 0.7-2.0 s between processes at equal load."""
-    wall, cpu = yardstick
+    wall, cpu = np.min(yardsticks, axis=0)
+    runs = ", ".join(f"{w:,.0f}" for w, _ in yardsticks)
     lines = [f"Yardstick (direct NumPy translation of the exact model, paper's θ-PSO 100 × 300 on the bridge): "
-             f"{wall:,.0f} ms here ({cpu:,.0f} ms CPU), {ISSUE_REFERENCE_MS:,.0f} ms in the issue; load average "
+             f"{wall:,.0f} ms here ({cpu:,.0f} ms CPU; the fastest of its runs, {runs} ms), "
+             f"{ISSUE_REFERENCE_MS:,.0f} ms in the issue; load average "
              + " ".join(f"{x:.1f}" for x in os.getloadavg()), "",
              "| what | here (ms) | ÷ yardstick | goal ÷ 1,700 ms | goal met | CPU (ms) |", "|---|---|---|---|---|---|"]
     for row in measured:
@@ -198,8 +200,8 @@ def main(repeats: int, out: Path) -> str:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        measured, yardstick = rows(repeats, Path(tmp))
-    text = markdown(measured, yardstick) + f"\n({time.perf_counter() - t0:.0f} s in all)\n"
+        measured, yardsticks = rows(repeats, Path(tmp))
+    text = markdown(measured, yardsticks) + f"\n({time.perf_counter() - t0:.0f} s in all)\n"
     (out / "speed_table.md").write_text(text)
     print(text)
     return text
