@@ -1,6 +1,6 @@
 """numba's cost kernels compiled ahead of time (``thetaplan compile``, :mod:`thetaplan.kernels.aot`): the JIT
-kernels' costs bit for bit on every obstacle kind, the same plan, and a one-shot ``thetaplan plan`` that uses them
-without importing numba. One build (~12 s) for the module, on one worker."""
+kernels' costs bit for bit on every obstacle kind, the optimisers' twins bit for bit, the same plan, and a one-shot
+``thetaplan plan`` that uses them without importing numba. One build (~12 s) for the module, on one worker."""
 
 from __future__ import annotations
 
@@ -70,6 +70,35 @@ def test_aot_spso_cost_is_the_jit_kernels_bit_for_bit():
     nodes = np.random.default_rng(2).uniform([0, 0, 50], [1000, 1000, 400], (30, 8, 3))
     a, b = SpsoCost(scenario, kernel="aot").terms(nodes), SpsoCost(scenario, kernel="numba").terms(nodes)
     assert same_terms(a, b) and np.array_equal(a.smoothness, b.smoothness)
+
+
+def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
+    """Every compiled twin of kernels/updates_numba.py is in the module (policy.twin takes it from there under
+    ``aot``), and gives its NumPy twin's bits, strided inputs included."""
+    from numba.core.registry import CPUDispatcher
+
+    from test_updates_numba import swarm_inputs
+    from thetaplan.encoding import decode_sine, particles_to_nodes
+    from thetaplan.kernels import updates_numba
+    from thetaplan.optimizers.polish import polish_batch, polish_steps
+    from thetaplan.optimizers.swarm import swarm_step
+
+    twins = {name for name, f in vars(updates_numba).items() if isinstance(f, CPUDispatcher)}
+    assert twins == set(aot.UPDATE_EXPORTS)
+    module, rng = aot.load(), np.random.default_rng(4)
+    u, z = rng.uniform(0.1, 0.9, (9, 6)), rng.normal(size=(5, 6))
+    wide = rng.uniform(-1, 1, (12, 18))
+    cases = {
+        swarm_step: swarm_inputs(rng),
+        polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6), 9),
+        polish_steps: (u, rng.permutation(9)[:5], rng.random(6), 0.03, z),
+        decode_sine: (wide[:, ::2], -np.ones(9), np.ones(9) * 3),
+        particles_to_nodes: (wide[::2], np.array([1.0, 2, 3]), np.array([4.0, 5, 6])),
+    }
+    for function, args in cases.items():
+        expected, got = function(*args), getattr(module, function.__name__)(*args)
+        for a, b in zip(expected if isinstance(expected, tuple) else [expected], got if isinstance(got, tuple) else [got]):
+            assert np.array_equal(a, b), function.__name__
 
 
 def test_a_plan_with_aot_kernels_is_the_numba_plan(monkeypatch):

@@ -1,7 +1,8 @@
 """numba's cost kernels compiled ahead of time (``thetaplan compile``, with ``thetaplan[fast]``): a process that
 plans once starts them in ~1 ms instead of numba's ~0.7 s (its import, then loading the cached machine code).
 
-:func:`build` compiles the functions of :mod:`thetaplan.kernels.cost_numba` named in :data:`EXPORTS` with numba's
+:func:`build` compiles the functions of :mod:`thetaplan.kernels.cost_numba` named in :data:`EXPORTS`, and the
+optimisers' compiled twins of :mod:`thetaplan.kernels.updates_numba` named in :data:`UPDATE_EXPORTS`, with numba's
 ahead-of-time compiler (``numba.pycc``, for this machine's CPU) into one extension module, which needs neither numba
 nor a compiler to run; :func:`load` imports it without importing numba. The module is filed under a key of
 everything that fixes its machine code: the kernel sources, numba's and numpy's versions, Python's, the CPU's name
@@ -40,8 +41,19 @@ EXPORTS = {
     "spso_terms": f"UniTuple(f8[::1], 4)(f8[:, :, ::1], {_ANY2}, f8, f8, f8, b1, f8, f8, b1, b1, {_ANY2}, {_ANY2}, "
                   f"{_ANY1})",
 }
+# The optimisers' twins (thetaplan.kernels.policy.twin), with the layouts the optimisers pass them (any).
+UPDATE_EXPORTS = {
+    "swarm_step": f"UniTuple(f8[:, ::1], 2)({', '.join([_ANY2] * 6)}, f8, f8, f8, {_ANY1}, {_ANY1}, {_ANY1})",
+    "polish_batch": f"UniTuple(f8[:, ::1], 2)({_ANY2}, {_ANY1}, {_ANY1}, {_ANY1}, i8)",
+    "polish_steps": f"Tuple((f8[:, ::1], f8[:, ::1], b1))({_ANY2}, i8[:], {_ANY1}, f8, {_ANY2})",
+    "decode_sine": f"f8[:, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
+    "particles_to_nodes": f"f8[:, :, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
+}
 BUILD_S = 15  # the build's time on a 2-core machine, seconds (11-12 s measured: docs/performance.md, "Fifth pass")
-_SOURCES = ("kernels/cost_numba.py", "kernels/table.py", "site/geometry.py", "site/polygons.py")  # baked in
+# what the module's machine code and contents come from: the kernels, the files whose constants they bake in, and
+# this one (its exports and signatures)
+_SOURCES = ("kernels/cost_numba.py", "kernels/updates_numba.py", "kernels/table.py", "site/geometry.py",
+            "site/polygons.py", "kernels/aot.py")
 
 
 def _cpu() -> bytes:
@@ -126,13 +138,14 @@ def build() -> Path:
         warnings.simplefilter("ignore")  # numba.pycc's pending deprecation: the module it builds does not change
         from numba.pycc import CC
 
-        from thetaplan.kernels import cost_numba
+        from thetaplan.kernels import cost_numba, updates_numba
 
         with tempfile.TemporaryDirectory(dir=path.parent.parent, prefix="building-") as tmp:
             cc = CC(MODULE)
             cc.output_dir, cc.target_cpu, cc.verbose = tmp, "host", False
-            for name, signature in EXPORTS.items():
-                cc.export(name, signature)(getattr(cost_numba, name).py_func)
+            for module, exports in ((cost_numba, EXPORTS), (updates_numba, UPDATE_EXPORTS)):
+                for name, signature in exports.items():
+                    cc.export(name, signature)(getattr(module, name).py_func)
             cc.compile()
             path.parent.mkdir(exist_ok=True)
             os.replace(Path(tmp) / path.name, path)

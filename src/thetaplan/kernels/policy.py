@@ -3,7 +3,7 @@
 Every compiled function has a NumPy twin that gives the same numbers (the cost kernels to rounding, the
 optimisers' element-wise updates bit for bit), so the choice changes speed, never results. ``aot`` is numba's cost
 kernels compiled ahead of time (:mod:`thetaplan.kernels.aot`, ``thetaplan compile``): the same machine code's
-results, bit for bit, without numba's start-up; the optimisers' updates then run as their NumPy twins.
+results, bit for bit, without numba's start-up, the optimisers' compiled twins included.
 """
 
 from __future__ import annotations
@@ -153,8 +153,12 @@ def heavy_graph_stage(scenario) -> bool:
 
 def twin(function):
     """``function``'s compiled twin, the function of the same name in :mod:`thetaplan.kernels.updates_numba`, when
-    :func:`resolve_kernel` picks numba; else ``function`` itself. Both give the same numbers."""
-    if resolve_kernel() != "numba":
+    :func:`resolve_kernel` picks numba (or its ahead-of-time build, ``aot``); else ``function`` itself. All give the
+    same numbers."""
+    kernel = resolve_kernel()
+    if kernel == "aot":
+        return getattr(aot.load(), function.__name__)
+    if kernel != "numba":
         return function
     from thetaplan.kernels import updates_numba
 
