@@ -73,7 +73,8 @@ def compiled_cost_kernels(kernel: Kernel) -> ModuleType:
 
 
 _forked: list[bool] = []
-os.register_at_fork(after_in_child=lambda: _forked.append(True))
+if hasattr(os, "register_at_fork"):  # POSIX (where a process can fork)
+    os.register_at_fork(after_in_child=lambda: _forked.append(True))
 
 
 def cost_threads(paths: int) -> int:
