@@ -509,9 +509,9 @@ def init(
 def compile_kernels(
     force: Annotated[bool, typer.Option("--force/--no-force", metavar="", help="Build again even if built.")] = False,
 ) -> None:
-    """Compile numba's cost kernels ahead of time (needs numba, the fast extra, and a C compiler): a plan then
-    starts them in a millisecond instead of numba's ~0.7 s, with the same results bit for bit. Prints the module's
-    path."""
+    """Compile numba's kernels (the cost's and the optimisers' updates) ahead of time (needs numba, the fast extra,
+    and a C compiler): a plan then starts them in a millisecond instead of numba's ~0.7 s, with the same results bit
+    for bit. Prints the module's path."""
     from thetaplan.kernels import aot
 
     path = aot.module_path()

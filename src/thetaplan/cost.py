@@ -299,16 +299,15 @@ def swarm_candidates(nodes: np.ndarray, zones: list["Zone"]) -> tuple[np.ndarray
     low_z, high_z = low[:, 2:3], high[:, 2:3]
     near, any_near = None, []
     for zone in zones:
-        c = zone.constants
+        c, (first, second) = zone.constants, zone.swarm_bounds
         if zone.exact:
-            pruned = (d2 > zone.swarm_limit) | (high_z < c.z_low) | (low_z > c.z_high)
+            pruned = (d2 > first) | (high_z < c.z_low) | (low_z > c.z_high)
         else:  # h² above reach2 + max(slack·reach2, √((1 + slack)·4m²(r² + z_c²))) passes both of the paper's tests
             zc_low, zc_high = np.minimum(low_z, c.top) - c.cz, np.minimum(high_z, c.top) - c.cz
             reach = np.maximum(zc_low * zc_low, zc_high * zc_high)
             reach += c.r2
-            reach *= zone.swarm_limit  # (1 + slack)·4m²
-            pruned = d2 > np.maximum(c.slack_reach2, np.sqrt(reach), out=reach) * (1.0 + SWARM_PRUNE_MARGIN) + (
-                zone.swarm_offset)
+            reach *= first
+            pruned = d2 > np.maximum(c.slack_reach2, np.sqrt(reach), out=reach) * (1.0 + SWARM_PRUNE_MARGIN) + second
         any_near.append(not pruned.all())
         near = ~pruned if near is None else near | ~pruned
     if near.sum() > SWARM_PRUNE_SHARE * near.size:
@@ -488,17 +487,13 @@ class Zone:
         return PruneBounds.of(self.table)
 
     @functools.cached_property
-    def swarm_limit(self) -> np.ndarray:
-        """:func:`swarm_candidates`' constant, ``(K,)``: the exact zone's d² limit; the paper zone's (1 + slack)·4m²."""
-        c = self.constants
+    def swarm_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`swarm_candidates`' constants of this zone, each ``(K,)``: the exact zone's d² limit (and zeros);
+        the paper zone's factor (1 + slack)·4m² of r² + z_c² and its offset reach2·(1 + margin) + margin."""
+        c, m = self.constants, SWARM_PRUNE_MARGIN
         if self.exact:
-            return c.safe2 * (1.0 + SWARM_PRUNE_MARGIN) + SWARM_PRUNE_MARGIN
-        return (1.0 + PRUNE_SLACK) * c.four_m2
-
-    @functools.cached_property
-    def swarm_offset(self) -> np.ndarray:
-        """The paper zone's reach2·(1 + margin) + margin, ``(K,)`` (:func:`swarm_candidates`)."""
-        return self.constants.reach2 * (1.0 + SWARM_PRUNE_MARGIN) + SWARM_PRUNE_MARGIN
+            return c.safe2 * (1.0 + m) + m, np.zeros_like(c.safe2)
+        return (1.0 + PRUNE_SLACK) * c.four_m2, c.reach2 * (1.0 + m) + m
 
     def bounds(self, shape: tuple[int, ...]) -> PruneBounds:
         """The prune's constants for an array of legs × obstacles of ``shape`` ``(n, L − 1, K)``: spread to it from
@@ -583,10 +578,10 @@ class PathCost:
         tables share the axes), computed once: for the pairs of legs and obstacles that :func:`swarm_candidates`
         leaves, when it leaves few, else for all."""
         p0, legs = nodes[:, :-1, :], nodes[:, 1:, :] - nodes[:, :-1, :]  # np.diff's numbers, without its wrapper
-        z_a, z_b = nodes[:, :-1, 2:3], nodes[:, 1:, 2:3]
         candidates = swarm_candidates(nodes, self.zones) if len(nodes) >= SWARM_PRUNE_PATHS else None
         if candidates is not None:
             return self._candidate_sum(nodes, p0, legs, candidates)
+        z_a, z_b = nodes[:, :-1, 2:3], nodes[:, 1:, 2:3]
         shape = (*legs.shape[:2], len(self.table))
         first = self.zones[0].bounds(shape)
         h2 = leg_axis_distance2(p0, legs, self.table, axes=(first.cx, first.cy))  # (n, L − 1, K)

@@ -128,7 +128,7 @@ def outdated() -> bool:
 
 
 def build() -> Path:
-    """Compile :data:`EXPORTS` into the module for :func:`key` (in a temporary folder of :func:`folder`, which must
+    """Compile :data:`EXPORTS` and :data:`UPDATE_EXPORTS` into the module for :func:`key` (in a temporary folder of :func:`folder`, which must
     exist, then one rename: a half-built module is never found) and return its path. Needs numba and a C compiler;
     ~:data:`BUILD_S` s."""
     path = module_path()
