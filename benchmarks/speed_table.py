@@ -11,7 +11,9 @@ done other work first it took 2.5× less time (0.67 s of CPU against 1.5-2.0 s a
 process's is the kernel's, page faults of its large temporaries, which a grown heap spares), so the in-process
 yardstick depended on what ran before it. Every row's time divided by it is compared with the goal divided by
 1,700 ms, so a machine that is busy (or fast) moves both sides alike. Times are minima over ``repeats`` runs, taken
-in turns where a row has several. Command rows run a fresh process, as a user does; "default install" hides numba
+in turns where a row has several. Command rows run a fresh process, as a user does, timed from outside: from
+starting the interpreter to its exit, both included (the sixth pass and earlier timed them inside the process, which
+left out the ~10 ms start and an exit that took 0.09 s; see docs/performance.md); "default install" hides numba
 from it (``sys.modules['numba'] = None``), "[fast]" has numba and its kernels cached, as ``thetaplan compile``
 leaves them (the ahead-of-time build, ``kernels/aot.py``, in a folder of this run; ``THETAPLAN_KERNEL`` unset, as a
 user has it: the one-shot policy of ``kernels/policy.py`` decides), and "first plan" gives it an empty cache
@@ -22,6 +24,7 @@ user has it: the one-shot policy of ``kernels/policy.py`` decides), and "first p
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -78,12 +81,16 @@ def child(code: str, env: dict[str, str]) -> Times:
 
 
 def command_ms(args: list[str], env: dict[str, str], prefix: str = "") -> Times:
-    """Wall time of ``thetaplan ARGS`` in a fresh process, from its start to its exit, and the process's CPU time
-    (the interpreter's start included), milliseconds."""
-    code = (f"import time; t = time.perf_counter(); {prefix}import sys; sys.argv = ['thetaplan', *{args!r}]\n"
-            "from thetaplan.cli import main\ntry:\n    main()\nexcept SystemExit:\n    pass\n"
-            "print(1e3 * (time.perf_counter() - t), 1e3 * time.process_time())")
-    return child(code, env)
+    """Wall time of ``thetaplan ARGS`` in a fresh process as a user waits for it, from starting the interpreter to
+    its exit, and the process's CPU time, milliseconds."""
+    code = f"{prefix}import sys; sys.argv = ['thetaplan', *{args!r}]\nfrom thetaplan.cli import main\nmain()"
+    before, start = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    wall, after = time.perf_counter() - start, resource.getrusage(resource.RUSAGE_CHILDREN)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr)
+    cpu = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return 1e3 * wall, 1e3 * cpu
 
 
 def optimiser_ms(site: str | None, algorithm: str | None, env: dict[str, str], prefix: str = "",

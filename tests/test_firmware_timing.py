@@ -5,6 +5,8 @@ long enough to cruise at V, when the jerk J (with ramps of tj) limits the accele
 takes L/V + tj + √(tj² + 4V/J); a vertical climb shaped by jerk alone takes L/V + V/A + A/J.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -45,6 +47,32 @@ def test_profile_by_hand_and_its_invariants():
     np.testing.assert_allclose(np.gradient(s, t), v, atol=2e-3)  # speed is the derivative of distance
     short = Profile(10.0, lim)  # too short to reach 5 m/s: the peak is whatever fits half the leg
     assert short.peak < 5 and short.at(short.duration / 2)[0] == pytest.approx(5.0)
+
+
+def test_a_timeline_reads_a_legs_law_only_inside_it_with_the_same_numbers():
+    """Timeline._evaluate computes a law's closed form inside (0, duration) only and copies its ends elsewhere;
+    _next_start looks at the first SWITCH_FIRST steps, then the rest: both must give what evaluating every time
+    gives, bit for bit."""
+    from thetaplan.firmware import timing
+
+    lim = Limits(5.0, P.wpnav_accel, P.wpnav_jerk, P.snap)
+    for law in (Profile(40.0, lim), Profile(0.0, lim), timing.landing(20.0, 1.5, 0.5, 1.0, False, 0.0)):
+        tau = np.concatenate([np.linspace(-3.0, law.duration + 3.0, 997), [0.0, law.duration]])
+        for got, whole in zip(timing._law_at(law, tau), law.at(tau)):
+            assert np.array_equal(got, whole)
+    this, nxt = Profile(30.0, lim), Profile(12.0, lim)
+    u, w = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    tau = np.arange(this.decel_start, this.duration, timing.SWITCH_DT)
+    rem = this.duration - tau
+    tau, rem = tau[rem <= nxt.accel_end], rem[rem <= nxt.accel_end]
+    assert len(tau) > 4 * timing.SWITCH_FIRST
+    # the first step, a later one (after the first look), never (nothing is slower than 0 m/s)
+    for radius, slowest, first in ((2.0, 5.0, 0), (0.5, 5.0, 393), (2.0, 0.0, None)):
+        params = dataclasses.replace(P, wpnav_radius=radius)
+        ok = timing._fast_waypoint(this, u, nxt, w, params, slowest, tau, rem)
+        assert (np.argmax(ok) if ok.any() else None) == first
+        expected = this.duration if first is None else float(tau[first])
+        assert timing._next_start(this, u, nxt, w, params, slowest) == expected
 
 
 def test_takeoff_waypoint_land_times_by_hand():

@@ -11,7 +11,11 @@ the same few sizes hundreds of times. CPython's and glibc's defaults are tuned f
   kernel time in the bridge's NumPy run (300 evaluations with temporaries of 90–210 KB). Thresholds of 64 MB keep
   such blocks for reuse; a command's memory then stays at its peak until it exits;
 - pydantic looks for plugins in every installed distribution's entry points when it builds the site schema's first
-  validator (~7 ms): a command validates its own files and loads none (``PYDANTIC_DISABLE_PLUGINS``, unless set).
+  validator (~7 ms): a command validates its own files and loads none (``PYDANTIC_DISABLE_PLUGINS``, unless set);
+- the interpreter's exit runs full collections over those objects (~40 ms each on this machine, 0.09 s of the
+  bridge's ``thetaplan plan`` after its work was done): :func:`before_exit` freezes them instead, memory the
+  operating system takes back whole. Objects then left in unreachable cycles are not finalised: a command closes
+  its files and connections itself (context managers, :mod:`thetaplan.atomic`), and ``atexit`` handlers still run.
 """
 
 from __future__ import annotations
@@ -41,3 +45,9 @@ def tune_process() -> None:
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     mallopt(_M_TRIM_THRESHOLD, MALLOC_KEEP_BYTES)
     mallopt(_M_MMAP_THRESHOLD, MALLOC_KEEP_BYTES)
+
+
+def before_exit() -> None:
+    """Freeze the collector's objects (``gc.freeze``) so that the interpreter's exit does not walk them: once, as a
+    command returns."""
+    gc.freeze()

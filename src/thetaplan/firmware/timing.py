@@ -36,6 +36,7 @@ from thetaplan.firmware.scurve import Limits, Profile
 
 SAMPLE_DT = 0.05  # s between the timeline's samples (piecewise-linear between them: < 1 mm off at 2.5 m/s²)
 SWITCH_DT = 0.0025  # s, the step at which the next leg's start is looked for (ArduCopter's 400 Hz loop)
+SWITCH_FIRST = 16  # _next_start's first look: this many steps
 VERTICAL_TJ = 1e-3  # s: the vertical position controller shapes by jerk alone (no snap ramp)
 REVERSAL = float(np.cos(np.radians(170.0)))  # a blend between legs whose directions' cosine is below this reverses
 
@@ -173,7 +174,7 @@ class Timeline:
         p = np.tile(np.asarray(self.home, dtype=float), (len(t), 1))
         v, a = np.zeros_like(p), np.zeros_like(p)
         for start, law, shape in self.pieces:
-            s, speed, acc = law.at(t - start)
+            s, speed, acc = _law_at(law, t - start)
             p += shape.at(s)
             if rates:
                 moving = (t >= start) & (t < start + law.duration)
@@ -181,6 +182,22 @@ class Timeline:
                 v[moving] += speed[moving, None] * u
                 a[moving] += acc[moving, None] * u
         return p, v, a
+
+
+def _law_at(law, tau: np.ndarray) -> list[np.ndarray]:
+    """``law.at(tau)`` for times ``tau`` ``(T,)``, its closed form evaluated only inside the law's (0, duration):
+    at() clips a time before or after to an end, whose numbers are computed once (the same numbers: at() works
+    element by element). Each piece of a timeline spans seconds of a mission's minutes."""
+    inside = (tau > 0.0) & (tau < law.duration)
+    if inside.all():
+        return law.at(tau)
+    out = [np.empty(len(tau)) for _ in range(3)]
+    after = tau >= law.duration
+    for values, ends, middle in zip(out, law.at(np.array([0.0, law.duration])), law.at(tau[inside])):
+        values[:] = ends[0]
+        values[after] = ends[1]
+        values[inside] = middle
+    return out
 
 
 def _units(legs: list) -> list[list]:
@@ -198,20 +215,30 @@ def _units(legs: list) -> list[list]:
 def _next_start(this: Profile, u: np.ndarray, nxt: Profile, w: np.ndarray, params: ArduCopterParams,
                 speed_min: float) -> float:
     """Time into ``this`` leg at which the ``nxt`` leg starts (this leg's end if never earlier): SCurve's fast
-    waypoint rule, looked for every :data:`SWITCH_DT` s of this leg's deceleration."""
+    waypoint rule, looked for every :data:`SWITCH_DT` s of this leg's deceleration, in the first
+    :data:`SWITCH_FIRST` steps and then in the rest (the rule holds at once at almost every waypoint: the bridge's
+    missions, 62 of 63; each step's numbers are the same either way)."""
     tau = np.arange(this.decel_start, this.duration, SWITCH_DT)
     rem = this.duration - tau
     tau, rem = tau[rem <= nxt.accel_end], rem[rem <= nxt.accel_end]
-    if not len(tau):
-        return this.duration
+    for steps in (slice(0, SWITCH_FIRST), slice(SWITCH_FIRST, None)):
+        ok = _fast_waypoint(this, u, nxt, w, params, speed_min, tau[steps], rem[steps])
+        if ok.any():
+            return float(tau[steps][np.argmax(ok)])
+    return this.duration
+
+
+def _fast_waypoint(this: Profile, u: np.ndarray, nxt: Profile, w: np.ndarray, params: ArduCopterParams,
+                   speed_min: float, tau: np.ndarray, rem: np.ndarray) -> np.ndarray:
+    """Whether the next leg may start at each time ``tau`` ``(S,)`` into this one, ``rem`` before its end: the
+    middle of the overlap near the waypoint, slow, and accelerating within limits."""
     s1, v1, a1 = this.at(tau + rem / 2)
     s2, v2, a2 = nxt.at(rem / 2)
     pos = (s1 - this.length)[:, None] * u + s2[:, None] * w
     vel = v1[:, None] * u + v2[:, None] * w
     acc = a1[:, None] * u + a2[:, None] * w
-    ok = ((np.linalg.norm(pos, axis=1) < params.wpnav_radius) & (np.linalg.norm(vel, axis=1) < speed_min)
-          & (np.hypot(acc[:, 0], acc[:, 1]) < params.wpnav_accel_c) & (np.abs(acc[:, 2]) < params.wpnav_accel_z))
-    return float(tau[np.argmax(ok)]) if ok.any() else this.duration
+    return ((np.linalg.norm(pos, axis=1) < params.wpnav_radius) & (np.linalg.norm(vel, axis=1) < speed_min)
+            & (np.hypot(acc[:, 0], acc[:, 1]) < params.wpnav_accel_c) & (np.abs(acc[:, 2]) < params.wpnav_accel_z))
 
 
 def time_legs(legs: list, home: np.ndarray, params: ArduCopterParams) -> tuple[list[float], Timeline]:
