@@ -44,3 +44,35 @@ def test_tuned_malloc_reuses_freed_arrays_instead_of_faulting_in_new_pages():
     default = int(_python(_ROUNDS.format(tune="")))
     assert tuned <= 50, f"{tuned} page faults with the thresholds set (measured: 2)"
     assert default >= 5000, f"{default} page faults with glibc's defaults (measured: 25,822): the test shows nothing"
+
+
+_BLAS = """
+import thetaplan.cli, numpy, threadpoolctl
+from thetaplan.runtime import blas_pinned
+print(blas_pinned(), *sorted({p["num_threads"] for p in threadpoolctl.threadpool_info() if p["user_api"] == "blas"}))
+"""
+
+
+def test_a_command_starts_blas_on_one_thread_unless_told_otherwise(monkeypatch):
+    for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    assert _python(_BLAS) == "True 1"  # so Optimizer.run need not limit it
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")  # a user's setting stands, and a run limits BLAS itself
+    assert _python(_BLAS).split()[0] == "False"
+
+
+def test_the_library_alone_leaves_blas_as_it_is_and_a_run_limits_it():
+    code = ("import numpy as np, threadpoolctl\nfrom thetaplan.runtime import blas_pinned\n"
+            "from thetaplan.optimizers.base import _one_blas_thread\n"
+            "with _one_blas_thread():\n"
+            "    inside = {p['num_threads'] for p in threadpoolctl.threadpool_info() if p['user_api'] == 'blas'}\n"
+            "print(blas_pinned(), *inside)")
+    assert _python(code) == "False 1"
+
+
+def test_a_command_exits_without_walking_its_objects():
+    code = ("import gc, sys; sys.argv = ['thetaplan', 'validate']\nimport atexit\n"
+            "atexit.register(lambda: print(gc.get_freeze_count() > 10000, file=sys.stderr))\n"
+            "from thetaplan.cli import main\nmain()")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stderr.strip() == "True", done.stderr

@@ -156,7 +156,7 @@ def test_nothing_below_the_cli_imports_it():
 
 # docs/architecture.md, "Layers": module-name prefixes by layer, bottom up (a prefix covers a package's modules).
 LAYERS = [
-    ("base", ["errors", "atomic", "interrupts", "encoding", "spherical", "separation", "names", "folders"]),
+    ("base", ["errors", "atomic", "interrupts", "runtime", "encoding", "spherical", "separation", "names", "folders"]),
     ("site", ["site"]),
     ("model", ["formation", "kernels"]),
     ("cost", ["cost", "cost_spso"]),
@@ -166,7 +166,7 @@ LAYERS = [
     ("planner", ["planner", "pipelines"]),
     ("apps", ["export", "plots", "viewer", "simulate", "autopilot", "fly", "diagnose", "experiments", "benchmark", "suites", "report",
               "estimate"]),
-    ("cli", ["cli", "cli_output", "runtime", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
+    ("cli", ["cli", "cli_output", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
 ]
 
 

@@ -12,6 +12,10 @@ the same few sizes hundreds of times. CPython's and glibc's defaults are tuned f
   such blocks for reuse; a command's memory then stays at its peak until it exits;
 - pydantic looks for plugins in every installed distribution's entry points when it builds the site schema's first
   validator (~7 ms): a command validates its own files and loads none (``PYDANTIC_DISABLE_PLUGINS``, unless set);
+- numpy's BLAS starts a thread per core, which on a command's small matrices (the polish's 30 × 30) only adds
+  hand-over latency (20× on a 30 × 30 eigendecomposition here): one thread (``OPENBLAS_NUM_THREADS`` and
+  ``MKL_NUM_THREADS``, unless set) from the start, so that an optimiser's run need not limit it with threadpoolctl
+  (~5 ms to load it and look the libraries up, :func:`blas_pinned`);
 - the interpreter's exit runs full collections over those objects (~40 ms each on this machine, 0.09 s of the
   bridge's ``thetaplan plan`` after its work was done): :func:`before_exit` freezes them instead, memory the
   operating system takes back whole. Objects then left in unreachable cycles are not finalised: a command closes
@@ -27,13 +31,25 @@ import sys
 GC_THRESHOLDS = (200_000, 10, 10)  # CPython's default: (700, 10, 10)
 MALLOC_KEEP_BYTES = 64 << 20  # glibc M_TRIM_THRESHOLD and M_MMAP_THRESHOLD (default 128 KB, adjusted upwards)
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+BLAS_THREADS_ENV = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")  # read when numpy loads its BLAS
+_blas_pinned = False
+
+
+def blas_pinned() -> bool:
+    """Whether this process's BLAS runs on one thread from the start: :func:`tune_process` set it before numpy
+    loaded (and nobody asked for more)."""
+    return _blas_pinned
 
 
 def tune_process() -> None:
-    """Set the collector's thresholds, pydantic's plugins off and, on Linux with glibc, malloc's thresholds: once,
-    at the start of a command."""
+    """Set the collector's thresholds, pydantic's plugins off, BLAS to one thread and, on Linux with glibc, malloc's
+    thresholds: once, at the start of a command."""
+    global _blas_pinned
     gc.set_threshold(*GC_THRESHOLDS)
     os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
+    for name in BLAS_THREADS_ENV:
+        os.environ.setdefault(name, "1")
+    _blas_pinned = "numpy" not in sys.modules and all(os.environ[name] == "1" for name in BLAS_THREADS_ENV)
     if not sys.platform.startswith("linux"):
         return
     import ctypes

@@ -7,6 +7,7 @@ when :meth:`Optimizer.stop` names a reason (pycma's ``OOOptimizer.stop()``).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
 from abc import ABC, abstractmethod
@@ -15,9 +16,9 @@ from enum import Enum
 from typing import Any, Callable, ClassVar
 
 import numpy as np
-from threadpoolctl import ThreadpoolController
 
 from thetaplan.interrupts import deferred
+from thetaplan.runtime import blas_pinned
 
 Objective = Callable[[np.ndarray], np.ndarray]  # (n, dims) -> (n,)
 
@@ -51,10 +52,18 @@ def sanitize(fitness: np.ndarray) -> np.ndarray:
     return np.where(np.isnan(f), np.inf, f)
 
 
+def _one_blas_thread():
+    """A context in which BLAS runs on one thread: threadpoolctl's limit, or nothing to do in a process whose BLAS
+    started on one (:func:`thetaplan.runtime.blas_pinned`: a ``thetaplan`` command)."""
+    return contextlib.nullcontext() if blas_pinned() else _blas_threads().limit(limits=1, user_api="blas")
+
+
 @functools.cache
-def _blas_threads() -> ThreadpoolController:
+def _blas_threads():
     """The BLAS thread pools loaded by the first run (numpy's), looked up once per process: the lookup takes about
     1 ms, 2 % of a paper-sized run."""
+    from threadpoolctl import ThreadpoolController
+
     return ThreadpoolController()
 
 
@@ -139,7 +148,7 @@ class Optimizer(ABC):
         self.nfev, self._limits, self._refused = 0, (iterations, max_evaluations), False
         # The optimisers' linear algebra is small (3v × 3v matrices in the polish): BLAS threads only add hand-over
         # latency (20× on a 30 × 30 eigendecomposition here), so a run keeps BLAS to one thread.
-        with _blas_threads().limit(limits=1, user_api="blas"):
+        with _one_blas_thread():
             n = len(self.population)
             self.set_budget(iterations if max_evaluations is None else min(iterations, max_evaluations // n))
             while not (reasons := self.stop()):
