@@ -362,25 +362,32 @@ SPREAD_CONSTANTS = {  # by the zone's ``exact``: what its prune uses on every ev
 }
 
 
-def nearest_on_segment(a, b, cx, cy):
-    """The point of each segment ``a → b`` ``(..., 3)`` horizontally nearest the axis at ``cx``, ``cy`` (the midpoint
-    of a vertical segment), as its three coordinates, each ``(...)``."""
-    d = b - a
-    ax, ay = cx - a[..., 0], cy - a[..., 1]
-    dd = d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]
+def _paper_pairs(a, step, rows, margin, subdivisions):
+    """V of the ``subdivisions`` segments of legs ``a → a + step`` ``(S, 3)``, split as :func:`subdivide` splits
+    them, against one obstacle each (table rows ``(S, 10)``) (eqs. (12)-(16)): ``(S, s)``, evaluated at each
+    segment's point nearest the axis (the paper: its midpoint; see docs/model.md). The segments lie on their leg's
+    line, so that point is the leg's nearest point (parameter T along the leg) clipped into the segment's share
+    [j/s, (j + 1)/s] of it, a vertical leg's segments their midpoints; positions are taken from the axis's base
+    (a segment-by-segment projection gives the same points to rounding, with a division per segment instead of
+    per leg). ``thetaplan.kernels.cost_numba._paper_leg`` does the same operations."""
+    s = subdivisions
+    ox, oy, oz = a[:, 0] - rows[:, CX], a[:, 1] - rows[:, CY], a[:, 2] - rows[:, CZ]  # the leg's start, from the base
+    dx, dy, dz = step[:, 0], step[:, 1], step[:, 2]
+    dd = dx * dx + dy * dy
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = fill_where(((ax * d[..., 0] + ay * d[..., 1]) / dd).clip(0.0, 1.0), ~(dd > 0), 0.5)
-    return a[..., 0] + t * d[..., 0], a[..., 1] + t * d[..., 1], a[..., 2] + t * d[..., 2]
-
-
-def _paper_pairs(a, b, rows, margin):
-    """V of segments ``a → b`` ``(S, s, 3)`` against one obstacle each (table rows ``(S, 10)``) (eqs. (12)-(16)),
-    evaluated at the segment's point nearest the axis (the paper: its midpoint; see docs/model.md). The axis and
-    base, used twice each, are spread over the segments (:func:`_full`)."""
-    cx, cy, cz = (_full(rows[:, c, None], a.shape[:2]) for c in (CX, CY, CZ))
-    px, py, pz = nearest_on_segment(a, b, cx, cy)
-    d = np.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)  # d_l,k (eq. (15))
-    zc = np.minimum(pz, rows[:, TOP, None]) - cz
+        scaled = fill_where(-(ox * dx + oy * dy) * s / dd, ~(dd > 0), np.nan)  # s·T
+    piece = np.arange(s, dtype=float)
+    u = np.subtract.outer(scaled, piece)  # (S, s): T in each segment's own parameter, s·T − j
+    u = np.clip(u, 0.0, 1.0, out=u)
+    u = fill_where(u, np.isnan(u), 0.5)  # a vertical leg
+    u += piece
+    u *= 1.0 / s  # the leg's parameter of each segment's nearest point, (j + t_j)/s
+    px, py, pz = u * dx[:, None], u * dy[:, None], u * dz[:, None]
+    px += ox[:, None]
+    py += oy[:, None]
+    pz += oz[:, None]  # the point's height above the base
+    d = np.sqrt(px * px + py * py + pz * pz)  # d_l,k (eq. (15))
+    zc = np.minimum(pz, (rows[:, TOP] - rows[:, CZ])[:, None])
     r_safe = margin + np.sqrt(rows[:, R2, None] + zc * zc)  # r_s,k = r_Q + r_F + d_s,k (eqs. (12)-(13))
     return np.maximum(1.0 - d / r_safe, 0.0)
 
@@ -613,9 +620,10 @@ class PathCost:
             return np.zeros(len(nodes))
         flat, first = nodes.reshape(-1, 3), i * nodes.shape[1] + leg  # each kept leg's first node, by one index
         a, b = flat.take(first, axis=0), flat.take(first + 1, axis=0)  # (2.4× faster than nodes[i, leg])
-        points, ends = _split_legs(a, b - a, b, self.subdivisions)
-        pairs = _exact_pairs if zone.exact else _paper_pairs
-        v = pairs(points, ends, zone.table[k], zone.margin)  # (S, s)
+        if zone.exact:
+            v = _exact_pairs(*_split_legs(a, b - a, b, self.subdivisions), zone.table[k], zone.margin)  # (S, s)
+        else:
+            v = _paper_pairs(a, b - a, zone.table[k], zone.margin, self.subdivisions)
         return np.bincount(i, weights=v.sum(axis=1), minlength=len(nodes))
 
     def band_sum(self, nodes: np.ndarray) -> np.ndarray:

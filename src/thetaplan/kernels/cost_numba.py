@@ -30,21 +30,25 @@ _BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay i
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _paper_leg(pts, e, table, k, margin, v):
-    """Σ over leg e's segments of V (eqs. (12)-(16)) at each segment's point nearest the axis (as
-    ``thetaplan.cost.nearest_on_segment``); ``pts`` ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)`` scratch.
-    Branch-free, so that the compiler vectorises it."""
+    """Σ over leg e's segments of V (eqs. (12)-(16)) at each segment's point nearest the axis, the leg's nearest
+    point clipped into the segment, the same operations as ``thetaplan.cost._paper_pairs``; ``pts``
+    ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)`` scratch. Branch-free, so that the compiler vectorises it."""
     cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
-    for j in range(v.shape[0]):
-        x0, y0, z0 = pts[0, e, j], pts[1, e, j], pts[2, e, j]
-        dx, dy, dz = pts[0, e, j + 1] - x0, pts[1, e, j + 1] - y0, pts[2, e, j + 1] - z0
-        dd = dx * dx + dy * dy
-        t = min(max(((cx - x0) * dx + (cy - y0) * dy) / dd, 0.0), 1.0) if dd > 0.0 else 0.5
-        px, py, pz = x0 + t * dx, y0 + t * dy, z0 + t * dz
-        d = math.sqrt((px - cx) * (px - cx) + (py - cy) * (py - cy) + (pz - cz) * (pz - cz))  # d_l,k (eq. (15))
-        zc = min(pz, top) - cz
+    s = v.shape[0]
+    ox, oy, oz = pts[0, e, 0] - cx, pts[1, e, 0] - cy, pts[2, e, 0] - cz  # the leg's start, from the base
+    dx, dy, dz = pts[0, e, s] - pts[0, e, 0], pts[1, e, s] - pts[1, e, 0], pts[2, e, s] - pts[2, e, 0]
+    dd = dx * dx + dy * dy
+    vertical = not dd > 0.0
+    scaled = 0.0 if vertical else -(ox * dx + oy * dy) * s / dd  # s·T, T the leg's nearest parameter
+    inv, ztop = 1.0 / s, top - cz
+    for j in range(s):
+        u = ((0.5 if vertical else min(max(scaled - j, 0.0), 1.0)) + j) * inv
+        px, py, pz = u * dx + ox, u * dy + oy, u * dz + oz
+        d = math.sqrt(px * px + py * py + pz * pz)  # d_l,k (eq. (15))
+        zc = min(pz, ztop)
         v[j] = max(1.0 - d / (margin + math.sqrt(r2 + zc * zc)), 0.0)  # r_s = r_Q + r_F + d_s (eqs. (12)-(13))
     total = 0.0
-    for j in range(v.shape[0]):
+    for j in range(s):
         total += v[j]
     return total
 
