@@ -83,7 +83,7 @@ def child(code: str, env: dict[str, str]) -> Times:
 def command_ms(args: list[str], env: dict[str, str], prefix: str = "") -> Times:
     """Wall time of ``thetaplan ARGS`` in a fresh process as a user waits for it, from starting the interpreter to
     its exit, and the process's CPU time, milliseconds."""
-    code = f"{prefix}import sys; sys.argv = ['thetaplan', *{args!r}]\nfrom thetaplan.cli import main\nmain()"
+    code = f"{prefix}import sys; sys.argv = ['thetaplan', *{args!r}]\nfrom thetaplan.entry import main\nmain()"
     before, start = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     wall, after = time.perf_counter() - start, resource.getrusage(resource.RUSAGE_CHILDREN)

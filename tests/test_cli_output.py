@@ -2,6 +2,8 @@
 
 import json
 import re
+import tomllib
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -24,6 +26,8 @@ def invoke(args, **env):
 def test_version():
     r = invoke(["--version"])
     assert r.exit_code == 0 and r.stdout.strip() == f"thetaplan {thetaplan.__version__}"
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text(encoding="utf-8"))
+    assert thetaplan.__version__ == pyproject["project"]["version"]  # thetaplan.version repeats pyproject's
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -40,6 +40,18 @@ def test_version_and_help_load_no_heavy_library():
     assert loaded_after(run.format("--help")) == set()
 
 
+def test_the_script_answers_version_before_the_command_lines_libraries_load():
+    """The ``thetaplan`` script (thetaplan.entry) prints the version without typer or rich (~70 ms of imports)."""
+    probe = ("import sys\nsys.argv = ['thetaplan', '-V']\nfrom thetaplan.entry import main\ntry:\n    main()\n"
+             "except SystemExit as exit:\n    print(exit.code, sorted({m.split('.')[0] for m in sys.modules} & "
+             "{'typer', 'rich', 'thetaplan'}))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
+    from thetaplan import __version__
+
+    assert done.stdout.splitlines() == [f"thetaplan {__version__}", "0 ['thetaplan']"]
+
+
 def test_a_short_plan_loads_neither_numba_nor_scipys_packages(tmp_path):
     """``thetaplan plan`` on the bridge (estimated 0.19 s: NumPy finishes before numba would have loaded) imports no
     numba, and of scipy only the polish's LAPACK module (not scipy.linalg, .sparse or .ndimage: 0.1-0.2 s each in a

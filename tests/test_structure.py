@@ -151,12 +151,12 @@ def test_no_module_outside_site_dispatches_on_obstacle_kinds():
 def test_nothing_below_the_cli_imports_it():
     graph = import_graph()
     users = sorted(name for name, targets in graph.items() if "thetaplan.cli" in targets)
-    assert users == ["thetaplan.__main__"], users
+    assert users == ["thetaplan.__main__", "thetaplan.entry"], users
 
 
 # docs/architecture.md, "Layers": module-name prefixes by layer, bottom up (a prefix covers a package's modules).
 LAYERS = [
-    ("base", ["errors", "atomic", "interrupts", "runtime", "encoding", "spherical", "separation", "names", "folders"]),
+    ("base", ["errors", "atomic", "interrupts", "runtime", "version", "encoding", "spherical", "separation", "names", "folders"]),
     ("site", ["site"]),
     ("model", ["formation", "kernels"]),
     ("cost", ["cost", "cost_spso"]),
@@ -166,7 +166,7 @@ LAYERS = [
     ("planner", ["planner", "pipelines"]),
     ("apps", ["export", "plots", "viewer", "simulate", "autopilot", "fly", "diagnose", "experiments", "benchmark", "suites", "report",
               "estimate"]),
-    ("cli", ["cli", "cli_output", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
+    ("cli", ["cli", "cli_output", "entry", "__main__", ""]),  # "": the package's own __init__ (lazy names only)
 ]
 
 

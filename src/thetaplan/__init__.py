@@ -5,8 +5,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__version__ = "0.1.0"
-__all__ = ["InputError", "Plan", "PlannerSettings", "Scenario", "load_scenario", "plan", "read_plan"]
+from thetaplan.version import __version__
+__all__ = ["__version__", "InputError", "Plan", "PlannerSettings", "Scenario", "load_scenario", "plan", "read_plan"]
 
 # Imported on first use (PEP 562), so that ``python -m thetaplan`` can handle a Ctrl-C while numpy and numba load.
 _HOME = {"InputError": "errors", "Plan": "plans", "PlannerSettings": "planner", "plan": "planner",

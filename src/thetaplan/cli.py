@@ -22,6 +22,7 @@ from typer.main import get_command_name
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
+from thetaplan.version import answer_version, say_version
 from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
 from thetaplan.names import ALGORITHMS, CRUISE_SPEED
 
@@ -71,19 +72,10 @@ console = make_console()
 err_console = make_console(stderr=True)
 
 
-def _say_version() -> None:
-    from thetaplan import __version__
-
-    console.print(f"thetaplan {__version__}", highlight=False)
-
-
 def _print_version(value: bool) -> None:
     if value:
-        _say_version()
+        say_version()
         raise typer.Exit()
-
-
-VERSION_ARGUMENTS = (["--version"], ["-V"])  # main() answers these before typer builds any command (~15 ms)
 
 
 @app.callback()
@@ -1250,12 +1242,11 @@ def _only_the_command(first: list[str]):
 
 
 def main() -> None:
-    """Entry point of the ``thetaplan`` script."""
+    """The command line (:func:`thetaplan.entry.main` calls it for the ``thetaplan`` script)."""
     from thetaplan.interrupts import install
 
     install()  # SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt, held while compiled code runs
-    if sys.argv[1:] in VERSION_ARGUMENTS:
-        _say_version()
+    if answer_version():  # before typer builds any command (~15 ms); the script answers before importing this module
         sys.exit(0)
     try:
         with _only_the_command(sys.argv[1:2]):
