@@ -15,7 +15,7 @@ from badfiles import bridge_data, write
 from thetaplan.certificate import certify
 from thetaplan.cli import app
 from thetaplan.cost import PathCost
-from thetaplan.diagnose import _dilated, certain, connected_region, diagnose
+from thetaplan.diagnose import FreeRuns, _dilated, certain, connected_region, diagnose
 from thetaplan.formation import uav_paths
 from thetaplan.planner import PlannerSettings
 from thetaplan.site.load import load_scenario, parse_scenario
@@ -236,4 +236,7 @@ def test_the_wall_checks_region_is_scipys_8_connected_label(rows, cols, share, s
     want = labels == labels[start] if labels[start] else np.zeros_like(free)
     region = connected_region(free, start)
     assert np.array_equal(region, want)
+    goal = (int(rng.integers(rows)), int(rng.integers(cols)))  # the wall check's early stop at the target
+    runs = FreeRuns(free)
+    assert (runs.run_of(goal) >= 0 and runs.reached(start, goal=goal)[runs.run_of(goal)]) == bool(want[goal])
     assert np.array_equal(_dilated(region), ndimage.binary_dilation(want, structure=np.ones((3, 3))))

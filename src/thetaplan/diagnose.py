@@ -240,49 +240,79 @@ def _barrier(
     for ix, iy, inside in discs.values():
         blocked[ix, iy] |= inside
     a, b = (_cell(getattr(scenario, f"{key}_point"), box_lo, cell, shape) for key in ("start", "target"))
-    region = connected_region(~blocked, a)
-    if blocked[a] or blocked[b] or region[b]:
+    if blocked[a] or blocked[b]:
         return []  # an endpoint inside a disc is the endpoint check's finding
-    edge = _dilated(region) & blocked
+    runs = FreeRuns(~blocked)
+    if runs.reached(a, goal=b)[runs.run_of(b)]:
+        return []  # the target is reached: no wall (the search stopped there)
+    edge = _dilated(runs.mask(runs.reached(a))) & blocked
     return sorted(k for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside))
 
 
 def connected_region(free: np.ndarray, seed: tuple[int, int]) -> np.ndarray:
     """The cells of ``free`` ``(X, Y)`` connected to ``seed`` through free cells that touch by a side or a corner
-    (8-connectivity), as a mask ``(X, Y)``; all False if ``seed`` is not free. A search over each column's runs of
-    free cells (some thousands on the wall check's grid, where a cell-by-cell search would visit 10⁵ cells; and
-    scipy.ndimage, which did this, costs 0.1-0.2 s to import): a run touches the runs of the next column that
+    (8-connectivity), as a mask ``(X, Y)``; all False if ``seed`` is not free (:class:`FreeRuns`)."""
+    runs = FreeRuns(free)
+    return runs.mask(runs.reached(seed))
+
+
+class FreeRuns:
+    """The runs of free cells of each column of a grid ``(X, Y)``, searched for connection (8-connectivity): a
+    search over some thousands of runs on the wall check's grid, where a cell-by-cell search would visit 10⁵ cells
+    (and scipy.ndimage, which did this, costs 0.1-0.2 s to import). A run touches the runs of the next column that
     start at or before its end and end at or after its start, a contiguous range of them."""
-    width = free.shape[1] + 2
-    padded = np.zeros((free.shape[0], width), dtype=np.int8)
-    padded[:, 1:-1] = free
-    steps = np.diff(padded, axis=1)
-    column, low = np.nonzero(steps == 1)  # run r covers cells [low, high) of its column, runs in column order
-    high = np.nonzero(steps == -1)[1]
-    starts, ends = column * width + low, column * width + high  # both increasing
-    region = np.zeros(free.shape, dtype=bool)
-    x0, y0 = seed
-    first = int(np.searchsorted(starts, x0 * width + y0, side="right")) - 1
-    if first < 0 or column[first] != x0 or high[first] <= y0:
-        return region
-    touching = [(np.searchsorted(ends, (column + side) * width + low).tolist(),
-                 (np.searchsorted(starts, (column + side) * width + high, side="right") - 1).tolist())
-                for side in (-1, 1)]  # per run, the first and last run it touches in the column before / after
-    seen = np.zeros(len(column), dtype=bool)
-    seen[first] = True
-    todo = [first]
-    while todo:
-        r = todo.pop()
-        for lo, hi in touching:
-            for j in range(lo[r], hi[r] + 1):
-                if not seen[j]:
-                    seen[j] = True
-                    todo.append(j)
-    marks = np.zeros((free.shape[0], width), dtype=np.int32)  # +1 where a reached run starts, −1 where it ends
-    np.add.at(marks, (column[seen], low[seen]), 1)
-    np.add.at(marks, (column[seen], high[seen]), -1)
-    region[:] = np.cumsum(marks, axis=1)[:, :-2] > 0
-    return region
+
+    def __init__(self, free: np.ndarray):
+        self.shape, width = free.shape, free.shape[1] + 2
+        padded = np.zeros((free.shape[0], width), dtype=np.int8)
+        padded[:, 1:-1] = free
+        steps = np.diff(padded, axis=1)
+        self.column, self.low = np.nonzero(steps == 1)  # run r covers cells [low, high) of its column, in order
+        self.high = np.nonzero(steps == -1)[1]
+        self._width = width
+        self._starts, self._ends = self.column * width + self.low, self.column * width + self.high  # increasing
+        self._touching = None
+
+    def run_of(self, cell: tuple[int, int]) -> int:
+        """The run holding ``cell``, or −1 if the cell is not free."""
+        x, y = cell
+        r = int(np.searchsorted(self._starts, x * self._width + y, side="right")) - 1
+        return r if r >= 0 and self.column[r] == x and self.high[r] > y else -1
+
+    def reached(self, seed: tuple[int, int], goal: tuple[int, int] | None = None) -> np.ndarray:
+        """Which runs ``(R,)`` connect to ``seed``'s (none if it is not free); with ``goal``, the search stops as
+        soon as the goal's run is among them (some others then remain unmarked)."""
+        seen = np.zeros(len(self.column), dtype=bool)
+        first, target = self.run_of(seed), -1 if goal is None else self.run_of(goal)
+        if first < 0:
+            return seen
+        touching = self._neighbours()
+        seen[first] = True
+        todo = [first]
+        while todo and not (target >= 0 and seen[target]):
+            r = todo.pop()
+            for lo, hi in touching:
+                for j in range(lo[r], hi[r] + 1):
+                    if not seen[j]:
+                        seen[j] = True
+                        todo.append(j)
+        return seen
+
+    def _neighbours(self) -> list[tuple[list[int], list[int]]]:
+        """Per run, the first and last run it touches in the column before and in the column after."""
+        if self._touching is None:
+            column, w = self.column, self._width
+            self._touching = [(np.searchsorted(self._ends, (column + side) * w + self.low).tolist(),
+                               (np.searchsorted(self._starts, (column + side) * w + self.high, side="right") - 1).tolist())
+                              for side in (-1, 1)]
+        return self._touching
+
+    def mask(self, seen: np.ndarray) -> np.ndarray:
+        """The cells of the runs ``seen`` ``(R,)`` as a mask of the grid."""
+        marks = np.zeros((self.shape[0], self._width), dtype=np.int32)  # +1 where a run starts, −1 where it ends
+        np.add.at(marks, (self.column[seen], self.low[seen]), 1)
+        np.add.at(marks, (self.column[seen], self.high[seen]), -1)
+        return np.cumsum(marks, axis=1)[:, :-2] > 0
 
 
 def _dilated(mask: np.ndarray) -> np.ndarray:
