@@ -131,19 +131,20 @@ def terrain_sweeps(legs: list, grid: TerrainGrid | None, ground) -> tuple[list[S
 def sweep_clearances(sweeps: list[Sweep], scenario: Scenario, inflate: float) -> np.ndarray:
     """Horizontal clearance of each envelope to each obstacle whose height range grown by ``inflate`` meets the
     envelope's: a kind whose footprint is a disc (a cylinder), distance to the centre minus the radius; others
-    (prisms), distance to the footprint (0 if they meet); ``inf`` where it passes wholly above or below: ``(S, K)``."""
+    (prisms), distance to the footprint (0 if they meet); ``inf`` where it passes wholly above or below: ``(S, K)``.
+    One shapely call per envelope over the obstacles it meets."""
     out = np.full((len(sweeps), len(scenario.obstacles)), np.inf)
-    shapes = scenario.footprints(0.0)
     circles = [kind_of(ob).circle(ob) for ob in scenario.obstacles]
+    shapes = scenario.footprints(0.0) if any(c is None for c in circles) else []
+    targets = np.array([shapely.Point(c[0]) if c is not None else shapes[k] for k, c in enumerate(circles)],
+                       dtype=object)  # a disc's centre (exact for a circle), or the footprint
+    radius = np.array([c[1] if c is not None else 0.0 for c in circles], dtype=float)
+    top = np.array([ob.top for ob in scenario.obstacles], dtype=float) + inflate
+    base = np.array([ob.base for ob in scenario.obstacles], dtype=float) - inflate
     for s, sweep in enumerate(sweeps):
-        shape = sweep.footprint
-        for k, ob in enumerate(scenario.obstacles):
-            if sweep.z_lo > ob.top + inflate or sweep.z_hi < ob.base - inflate:
-                continue
-            if circles[k] is not None:  # exact for a circle
-                out[s, k] = shapely.distance(shape, shapely.Point(circles[k][0])) - circles[k][1] - sweep.grow
-            else:
-                out[s, k] = shapely.distance(shape, shapes[k]) - sweep.grow
+        meets = np.flatnonzero(~((sweep.z_lo > top) | (sweep.z_hi < base)))
+        if len(meets):
+            out[s, meets] = shapely.distance(sweep.footprint, targets[meets]) - radius[meets] - sweep.grow
     return out
 
 
