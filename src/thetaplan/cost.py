@@ -597,25 +597,27 @@ class PathCost:
     def _candidate_sum(self, nodes: np.ndarray, p0: np.ndarray, legs: np.ndarray, candidates) -> np.ndarray:
         """:meth:`_chunk_sum` with every path's pair pruned but for the candidates (leg, obstacle) ``(C,)`` each of
         :func:`swarm_candidates`: their axis distances and prune tests ``(n, C)`` are those of the full arrays,
-        element by element, and the pairs kept are found in the full (n, L − 1, K) order, so the sum is the same
-        bits. A zone that keeps no candidate adds zeros."""
+        element by element, and the pairs kept are read in the full (n, L − 1, K) order (the candidates are in
+        (leg, obstacle) order, so row by row the (n, C) mask is), so the sum is the same bits. A zone that keeps no
+        candidate adds zeros."""
         leg, k, any_near = candidates
         ax = self.table[k, CX] - p0[:, leg, 0]
         ay = self.table[k, CY] - p0[:, leg, 1]
         h2 = _axis_distance2(ax, ay, legs[:, leg, 0], legs[:, leg, 1])  # (n, C)
         z_a, z_b = nodes[:, leg, 2], nodes[:, leg + 1, 2]
-        shape = (len(nodes), nodes.shape[1] - 1, len(self.table))
         total = np.zeros(len(nodes))
         for zone, near in zip(self.zones, any_near):
             if near:
-                kept = np.zeros(shape, dtype=bool)
-                kept[:, leg, k] = ~_prune(zone)(h2, z_a, z_b, zone.constants.take(k, PAIR_CONSTANTS[zone.exact]))
-                total = total + self._violation_sum(nodes, zone, kept)
+                i, c = nonzero(~_prune(zone)(h2, z_a, z_b, zone.constants.take(k, PAIR_CONSTANTS[zone.exact])))
+                total = total + self._pair_sum(nodes, zone, i, leg[c], k[c])  # (i, c) order is (i, leg, k) order
         return total
 
     def _violation_sum(self, nodes: np.ndarray, zone: Zone, kept: np.ndarray) -> np.ndarray:
         """Σ V of ``zone`` over the pairs ``kept`` ``(n, L − 1, K)``, each path's in (leg, obstacle) order."""
-        i, leg, k = nonzero(kept)
+        return self._pair_sum(nodes, zone, *nonzero(kept))
+
+    def _pair_sum(self, nodes: np.ndarray, zone: Zone, i: np.ndarray, leg: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """Σ V of ``zone`` over the pairs (path i, leg, obstacle k) ``(S,)`` each, by path, in the order given."""
         if not len(i):  # no pair within reach: Σ V = 0 (the same zeros, without the passes over empty arrays)
             return np.zeros(len(nodes))
         flat, first = nodes.reshape(-1, 3), i * nodes.shape[1] + leg  # each kept leg's first node, by one index
