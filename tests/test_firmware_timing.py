@@ -75,6 +75,22 @@ def test_a_timeline_reads_a_legs_law_only_inside_it_with_the_same_numbers():
         assert timing._next_start(this, u, nxt, w, params, slowest) == expected
 
 
+def test_a_timelines_samples_are_its_states_positions_bit_for_bit():
+    """Timeline.points evaluates each piece over its own window of the (increasing) sample times; state() every
+    piece at every time: the same positions, to the bit (blended corners, a hold, the landing's ramps)."""
+    timeline = mission([
+        (CMD_NAV_TAKEOFF, (0, 0, 0, 0), (0, 0, 20)),
+        (CMD_NAV_WAYPOINT, (0, 0, 0, 0), (40, 0, 20)),
+        (CMD_NAV_WAYPOINT, (0, 0, 0, 0), (40, 30, 25)),  # flown through: blended with the next leg
+        (CMD_NAV_WAYPOINT, (2, 0, 0, 0), (0, 30, 25)),  # a hold
+        (CMD_NAV_WAYPOINT, (0, 0, 0, 0), (0, 0, 20)),
+        (CMD_NAV_LAND, (0, 0, 0, 0), (0, 0, 0)),
+    ]).timeline
+    assert len(timeline.pieces) >= 5 and np.all(np.diff(timeline.times) > 0)
+    assert np.array_equal(timeline.points, timeline.state(timeline.times)[0])
+    assert np.array_equal(np.signbit(timeline.points), np.signbit(timeline.state(timeline.times)[0]))
+
+
 def test_takeoff_waypoint_land_times_by_hand():
     legs = mission([
         (CMD_NAV_TAKEOFF, (0, 0, 0, 0), (0, 0, 30)),

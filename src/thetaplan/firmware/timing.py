@@ -163,24 +163,32 @@ class Timeline:
 
     @cached_property
     def points(self) -> np.ndarray:
-        return self._evaluate(self.times, rates=False)[0]
+        """The positions at :attr:`times` (increasing) ``(T, 3)``: :meth:`state`'s numbers, each piece's law
+        evaluated over its own window of times only, the times after it adding its end's displacement (and those
+        before it, none: its start's is zero). A piece spans seconds of a mission's minutes."""
+        t = self.times
+        p = np.tile(np.asarray(self.home, dtype=float), (len(t), 1))
+        for start, law, shape in self.pieces:
+            tau = t - start  # increasing
+            first, after = np.searchsorted(tau, 0.0, side="right"), np.searchsorted(tau, law.duration, side="left")
+            moved = shape.at(law.at(np.append(tau[first:after], law.duration))[0])  # the window's, then the end's
+            p[first:after] += moved[:-1]
+            p[after:] += moved[-1]
+        return p
 
     def state(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at times ``t (T,)`` (any order), each ``(T, 3)``: at rest at home
         before the take-off and where the mission ends after it."""
-        return self._evaluate(np.asarray(t, dtype=float), rates=True)
-
-    def _evaluate(self, t: np.ndarray, rates: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t = np.asarray(t, dtype=float)
         p = np.tile(np.asarray(self.home, dtype=float), (len(t), 1))
         v, a = np.zeros_like(p), np.zeros_like(p)
         for start, law, shape in self.pieces:
             s, speed, acc = _law_at(law, t - start)
             p += shape.at(s)
-            if rates:
-                moving = (t >= start) & (t < start + law.duration)
-                u = shape.direction(s[moving])
-                v[moving] += speed[moving, None] * u
-                a[moving] += acc[moving, None] * u
+            moving = (t >= start) & (t < start + law.duration)
+            u = shape.direction(s[moving])
+            v[moving] += speed[moving, None] * u
+            a[moving] += acc[moving, None] * u
         return p, v, a
 
 
