@@ -100,6 +100,14 @@ def test_j3_skips_only_legs_that_add_exact_zeros(bridge):
     assert np.array_equal(np.isnan(got), np.isnan(expected)) and np.isinf(got).sum() == np.isinf(expected).sum() > 0
     inside = rng.uniform(29.0 + 1e-6, 30.0 - 1e-6, (5, 12))  # every UAV strictly inside on every leg: exact 0
     assert np.array_equal(band_excess(np.dstack([nodes[:5, :, :2], inside]), band, 8), np.zeros(5))
+    # Every UAV inside the closed band, edges included (centroid 29..30 puts them at 28..29 and 31..32): the
+    # band's floor and top are within a factor 2, so every split point lies between its leg's ends (Sterbenz) and
+    # adds exactly 0, as Band.closed_inside assumes when it skips these legs.
+    closed = rng.choice(np.r_[29.0, 30.0, np.nextafter(29.0, 30.0), rng.uniform(29.0, 30.0, 7)], (50, 12))
+    uav_z = subdivide((closed[:, None, :, None] + band.offsets[:, None, 2:]).reshape(-1, 12, 1), 8)
+    assert uav_z.min() == 28.0 and uav_z.max() == 32.0
+    assert np.all(np.maximum(uav_z - 32.0, 28.0 - uav_z) <= 0.0)  # no point outside, after rounding
+    assert np.array_equal(band_excess(np.dstack([nodes[:50, :, :2], closed]), band, 8), np.zeros(50))
 
 
 def test_at_or_below_ground_is_infinite(tiny):

@@ -108,6 +108,23 @@ class Band:
         floor = max(self.z_min, self.clearance)
         return floor + slack * (1.0 + abs(floor)), self.z_max - slack * (1.0 + abs(self.z_max))
 
+    def closed_inside(self, z: np.ndarray) -> np.ndarray:
+        """Whether each height of ``z`` is one of a leg's ends whose every split point adds exactly 0 to J3 when the
+        other end is one too (flat ground). If the band's lowest height and its top are within a factor 2 (0 <
+        floor, z_max ≤ 2·floor), two such ends' difference is exact (Sterbenz) and a + f·(b − a), f ∈ [0, 1), lies
+        between them after rounding: the closed band [floor, z_max] (above the clearance) is exact. Otherwise the
+        ends must lie inside it by more than rounding (:meth:`inner`)."""
+        floor = max(self.z_min, self.clearance)
+        if 0.0 < floor and self.z_max <= 2.0 * floor:
+            inside = z >= self.z_min
+            inside &= z <= self.z_max
+            inside &= z > self.clearance
+            return inside
+        z_low, z_high = self.inner(PRUNE_SLACK)
+        inside = z > z_low
+        inside &= z < z_high
+        return inside
+
     @property
     def paper(self) -> bool:
         """The paper's code: the centroid alone over flat ground (the kernels' fused J3, :func:`altitude_excess`)."""
@@ -136,12 +153,11 @@ def _flat_band_excess(z: np.ndarray, band: Band, subdivisions: int) -> np.ndarra
     """J3 over flat ground of paths of heights ``z`` ``(R, L)``, every leg split into ``subdivisions``: ``(R,)``,
     summed leg by leg (each leg's s points, then the legs in order, then the last node).
 
-    A leg whose two ends lie strictly inside the band, by more than rounding (:meth:`Band.inner`), adds exactly 0
-    and is skipped (three quarters of the legs late in a bridge run), as in the numba kernel (``_legs``)."""
+    A leg whose two ends lie inside the band (:meth:`Band.closed_inside`) adds exactly 0 and is skipped (three
+    quarters of the legs late in a bridge run; the numba kernel's ``_legs`` skips those strictly inside by more than
+    rounding, :meth:`Band.inner`, and adds the others' zeros: the same sums)."""
     R, L = z.shape
-    z_low, z_high = band.inner(PRUNE_SLACK)
-    inside = z > z_low
-    inside &= z < z_high
+    inside = band.closed_inside(z)
     split = inside[:, :-1] & inside[:, 1:]
     np.logical_not(split, out=split)  # the legs with an end on, outside or near the band's edges
     leg = split.reshape(-1).nonzero()[0]  # flat (row, leg) of the legs to split

@@ -117,12 +117,14 @@ def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1
 
     J3 over flat ground into ``j3[i]``, summed over the paths at heights z + ``dz[u]`` (``dz`` ``(N,)``, one per UAV
     whose band it is, or ``(1,)`` zero for the centroid; none: ``j3`` is left 0), each UAV's sum in ``band[u]``
-    in the order of ``band_sum``, so that the two give the same bits. A leg with both ends strictly inside the band
-    (by more than rounding) adds exactly 0 and is skipped."""
+    in the order of ``band_sum``, so that the two give the same bits. A leg with both ends inside the band adds
+    exactly 0 and is skipped (``thetaplan.cost.Band.closed_inside``: the closed band when its floor and top are
+    within a factor 2, else strictly inside by more than rounding)."""
     L = nodes.shape[1]
     z_floor = max(z_min, clearance)
     z_low = z_floor + slack * (1.0 + abs(z_floor))
     z_high = z_max - slack * (1.0 + abs(z_max))
+    closed = 0.0 < z_floor and z_max <= 2.0 * z_floor  # two ends' difference is exact: split points lie between them
     for i in range(i0, i1):
         j1[i], j3[i] = 0.0, 0.0
         band[:] = 0.0
@@ -139,7 +141,8 @@ def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1
             j1[i] += math.sqrt(bb + (z1 - z0) * (z1 - z0))
             for u in range(dz.shape[0]):
                 za, zb = z0 + dz[u], z1 + dz[u]
-                if min(za, zb) > z_low and max(za, zb) < z_high:
+                lo, hi = min(za, zb), max(za, zb)
+                if (lo >= z_min and lo > clearance and hi <= z_max) if closed else (lo > z_low and hi < z_high):
                     continue
                 for j in range(frac.shape[0]):
                     band[u] += _excess(za + frac[j] * (zb - za), z_min, z_max, clearance)
