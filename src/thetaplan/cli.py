@@ -22,9 +22,9 @@ from typer.main import get_command_name
 from rich.table import Table
 
 from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
-from thetaplan.version import answer_version, say_version
 from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
 from thetaplan.names import ALGORITHMS, CRUISE_SPEED
+from thetaplan.version import answer_version, say_version
 
 # Every command imports what it uses when it runs (docs/performance.md, "The whole command"): numpy, the site's
 # readers, the optimisers, numba and the plotting libraries are not loaded to parse the arguments or print --version.

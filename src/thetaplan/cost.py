@@ -154,8 +154,7 @@ def _flat_band_excess(z: np.ndarray, band: Band, subdivisions: int) -> np.ndarra
     summed leg by leg (each leg's s points, then the legs in order, then the last node).
 
     A leg whose two ends lie inside the band (:meth:`Band.closed_inside`) adds exactly 0 and is skipped (three
-    quarters of the legs late in a bridge run; the numba kernel's ``_legs`` skips those strictly inside by more than
-    rounding, :meth:`Band.inner`, and adds the others' zeros: the same sums)."""
+    quarters of the legs late in a bridge run), as in the numba kernel (``_legs``)."""
     R, L = z.shape
     inside = band.closed_inside(z)
     split = inside[:, :-1] & inside[:, 1:]
