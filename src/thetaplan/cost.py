@@ -607,7 +607,7 @@ class PathCost:
         shape = (*legs.shape[:2], len(self.table))
         first = self.zones[0].bounds(shape)
         h2 = leg_axis_distance2(p0, legs, self.table, axes=(first.cx, first.cy))  # (n, L − 1, K)
-        return sum(self._violation_sum(nodes, z, ~_prune(z)(h2, z_a, z_b, z.bounds(shape))) for z in self.zones)
+        return sum(self._pair_sum(nodes, z, *nonzero(~_prune(z)(h2, z_a, z_b, z.bounds(shape)))) for z in self.zones)
 
     def _candidate_sum(self, nodes: np.ndarray, p0: np.ndarray, legs: np.ndarray, candidates) -> np.ndarray:
         """:meth:`_chunk_sum` with every path's pair pruned but for the candidates (leg, obstacle) ``(C,)`` each of
@@ -627,12 +627,9 @@ class PathCost:
                 total = total + self._pair_sum(nodes, zone, i, leg[c], k[c])  # (i, c) order is (i, leg, k) order
         return total
 
-    def _violation_sum(self, nodes: np.ndarray, zone: Zone, kept: np.ndarray) -> np.ndarray:
-        """Σ V of ``zone`` over the pairs ``kept`` ``(n, L − 1, K)``, each path's in (leg, obstacle) order."""
-        return self._pair_sum(nodes, zone, *nonzero(kept))
-
     def _pair_sum(self, nodes: np.ndarray, zone: Zone, i: np.ndarray, leg: np.ndarray, k: np.ndarray) -> np.ndarray:
-        """Σ V of ``zone`` over the pairs (path i, leg, obstacle k) ``(S,)`` each, by path, in the order given."""
+        """Σ V of ``zone`` over the pairs (path i, leg, obstacle k) ``(S,)`` each, by path, in the order given (the
+        kept pairs of a full (n, L − 1, K) mask are its ``nonzero``, in (leg, obstacle) order for each path)."""
         if not len(i):  # no pair within reach: Σ V = 0 (the same zeros, without the passes over empty arrays)
             return np.zeros(len(nodes))
         flat, first = nodes.reshape(-1, 3), i * nodes.shape[1] + leg  # each kept leg's first node, by one index

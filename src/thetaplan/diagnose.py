@@ -8,6 +8,7 @@ warns and goes on. The checks and their soundness are listed in docs/errors.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Literal
 
@@ -243,9 +244,10 @@ def _barrier(
     if blocked[a] or blocked[b]:
         return []  # an endpoint inside a disc is the endpoint check's finding
     runs = FreeRuns(~blocked)
-    if runs.reached(a, goal=b)[runs.run_of(b)]:
+    seen = runs.reached(a, goal=b)
+    if seen[runs.run_of(b)]:
         return []  # the target is reached: no wall (the search stopped there)
-    edge = _dilated(runs.mask(runs.reached(a))) & blocked
+    edge = _dilated(runs.mask(seen)) & blocked  # (not reached: the search went through every run it could)
     return sorted(k for k, (ix, iy, inside) in discs.items() if np.any(edge[ix, iy] & inside))
 
 
@@ -271,7 +273,6 @@ class FreeRuns:
         self.high = np.nonzero(steps == -1)[1]
         self._width = width
         self._starts, self._ends = self.column * width + self.low, self.column * width + self.high  # increasing
-        self._touching = None
 
     def run_of(self, cell: tuple[int, int]) -> int:
         """The run holding ``cell``, or −1 if the cell is not free."""
@@ -286,7 +287,7 @@ class FreeRuns:
         first, target = self.run_of(seed), -1 if goal is None else self.run_of(goal)
         if first < 0:
             return seen
-        touching = self._neighbours()
+        touching = self._neighbours
         seen[first] = True
         todo = [first]
         while todo and not (target >= 0 and seen[target]):
@@ -298,14 +299,13 @@ class FreeRuns:
                         todo.append(j)
         return seen
 
+    @cached_property
     def _neighbours(self) -> list[tuple[list[int], list[int]]]:
         """Per run, the first and last run it touches in the column before and in the column after."""
-        if self._touching is None:
-            column, w = self.column, self._width
-            self._touching = [(np.searchsorted(self._ends, (column + side) * w + self.low).tolist(),
-                               (np.searchsorted(self._starts, (column + side) * w + self.high, side="right") - 1).tolist())
-                              for side in (-1, 1)]
-        return self._touching
+        column, w = self.column, self._width
+        return [(np.searchsorted(self._ends, (column + side) * w + self.low).tolist(),
+                 (np.searchsorted(self._starts, (column + side) * w + self.high, side="right") - 1).tolist())
+                for side in (-1, 1)]
 
     def mask(self, seen: np.ndarray) -> np.ndarray:
         """The cells of the runs ``seen`` ``(R,)`` as a mask of the grid."""
