@@ -110,6 +110,23 @@ def test_numba_equals_numpy(seed, model):
     assert np.isinf(a.altitude).any() and (a.violation > 0).any() and (a.violation == 0).any()  # cases exercised
 
 
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_the_compiled_weighting_is_numpy_s_bits():
+    """J2 and J of the compiled kernels' last loop are NumPy's operations in NumPy's order: the same bits, with
+    infinities (J3 under the clearance) and a zero weight on one (0·∞ = NaN in both)."""
+    from thetaplan.kernels.cost_numba import weighted_terms
+
+    rng = np.random.default_rng(4)
+    j1, v_sum, j3 = rng.uniform(50, 200, 64), rng.exponential(1.0, 64), rng.exponential(0.5, 64)
+    v_sum[::5], j3[::7] = 0.0, np.inf
+    for weights in ((1.0, 100.0, 10.0), (0.37, 1e3, 0.0)):
+        j2, total = weighted_terms(j1, v_sum, j3, 88 * 10, *weights)
+        np.testing.assert_array_equal(j2, v_sum / 880)
+        with np.errstate(invalid="ignore"):
+            np.testing.assert_array_equal(total, weights[0] * j1 + weights[1] * (v_sum / 880) + weights[2] * j3)
+    assert np.isnan(total[::7]).all() and np.isfinite(total[1:7]).all()
+
+
 def assert_batch_equals_loop(scenario, nodes, model, kernel):
     """``(n, L, 3)`` → ``(n,)`` of one call equals n calls of one path each (scipy's test_vectorized)."""
     cost = PathCost(scenario, Weights(), model, 8, kernel=kernel)

@@ -171,6 +171,26 @@ def test_polish_samples_with_the_cholesky_factor_of_c():
     _assert_whitened_by_the_draws(opt)
 
 
+@pytest.mark.parametrize("block", [1, 3])
+def test_the_polish_draws_ahead_the_numbers_it_would_draw_each_generation(block, monkeypatch):
+    """Draws made DRAW_BLOCK generations at a time (as many as the budget leaves) are the generator's numbers in
+    its order: the run is the same with one generation's draws at a time, and a run to its budget leaves the
+    generator where one draw per generation would."""
+    from thetaplan.optimizers import polish
+
+    def run():
+        rng = np.random.default_rng(9)
+        opt = LocalSearch(LOWER, UPPER, np.repeat(((LOWER + UPPER) / 2)[None], 9, axis=0), rng, PolishParams(0.05))
+        return opt.run(shifted_sphere, 40), rng.random()
+
+    (default, after) = run()
+    monkeypatch.setattr(polish, "DRAW_BLOCK", block)
+    (blocked, after_blocked) = run()
+    np.testing.assert_array_equal(default.x, blocked.x)
+    np.testing.assert_array_equal(default.history, blocked.history)
+    assert after == after_blocked
+
+
 def test_a_batch_clipped_to_the_box_is_whitened_by_solving_for_its_steps():
     """From the box's corner half the points are clipped, so a step is not ±A·z: p_σ is updated with A⁻¹ y of the
     clipped steps (eq. 43), solved, as an unclipped batch would have it by its draws."""
@@ -270,3 +290,13 @@ def test_create_uses_the_registered_hyper_parameters():
     assert make("theta-pso-paper").params == PAPER_THETA_PSO
     assert make("theta-pso").params == ThetaPSOParams()
     assert make("theta-pso", params=PAPER_THETA_PSO).params == PAPER_THETA_PSO
+
+
+def test_sanitize_makes_nan_the_worst_fitness_and_keeps_every_other_value():
+    from thetaplan.optimizers.base import sanitize
+
+    f = np.array([np.nan, -np.inf, -0.0, 0.0, 2.5, np.inf, -np.nan])
+    got = sanitize(f)
+    np.testing.assert_array_equal(got, [np.inf, -np.inf, 0.0, 0.0, 2.5, np.inf, np.inf])
+    assert np.signbit(got[2]) and not np.signbit(got[3]) and np.isnan(f[0]), "-0.0 kept, the input left as it is"
+    assert sanitize([1, 2]).dtype == float

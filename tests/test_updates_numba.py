@@ -10,7 +10,8 @@ from thetaplan.kernels.policy import KERNEL_ENV, numba_available, twin
 from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
-from thetaplan.optimizers.polish import polish_batch, polish_steps
+from thetaplan.optimizers.polish import (covariance_rows, pair_ranks, polish_batch, polish_steps, scaled_sum,
+                                         standard_normals)
 from thetaplan.optimizers.swarm import swarm_step
 from thetaplan.problem import PathProblem
 
@@ -77,6 +78,64 @@ def test_polish_steps_twins_agree_bit_for_bit(lam, clipped):
     np.testing.assert_array_equal(fused_white, white)
     assert fused_inside == inside == (not clipped)
     np.testing.assert_array_equal(white, np.where((rows >= p)[:, None], -z[rows % p], z[rows % p]))
+
+
+@pytest.mark.parametrize("lam", [10, 9, 4])
+def test_pair_ranks_twins_agree_bit_for_bit(lam):
+    """Ties (within a pair, between pairs, ±0), infinities and an odd λ (the last draw has no mirror): the same rows
+    in the same order, each the better of its pair, best first."""
+    from thetaplan.kernels import updates_numba
+
+    p = (lam + 1) // 2
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        fitness = rng.choice([0.0, -0.0, 1.0, 2.5, 2.5, np.inf, rng.random()], size=lam)
+        ranks = pair_ranks(fitness, p)
+        np.testing.assert_array_equal(updates_numba.pair_ranks(fitness, p), ranks)
+        assert sorted(ranks % p) == list(range(p))
+        best = np.minimum(fitness[:p], np.append(fitness[p:], np.inf)[:p])
+        assert np.array_equal(fitness[ranks], np.sort(best)) and ranks.dtype == np.int64
+
+
+def test_covariance_rows_twins_agree_bit_for_bit():
+    """The weighted rows in the same (Fortran) order as NumPy's ``rows.T * w``, so that the product after them
+    is the same BLAS call; a zero norm is floored."""
+    from thetaplan.kernels import updates_numba
+
+    rng = np.random.default_rng(3)
+    y, path_c, weights = rng.normal(size=(6, 5)), rng.normal(size=5), rng.normal(size=7)
+    norms2 = np.array([2.0, 0.0, 0.3])
+    for fused, expected in zip(updates_numba.covariance_rows(y, path_c, norms2, weights, 3),
+                               covariance_rows(y, path_c, norms2, weights, 3)):
+        np.testing.assert_array_equal(fused, expected)
+        assert fused.flags.f_contiguous == expected.flags.f_contiguous
+    weighted, rows = covariance_rows(y, path_c, norms2, weights, 3)
+    np.testing.assert_array_equal(rows[-1], path_c)
+    assert weighted[0, 4] == y[4, 0] * (weights[4] * (5 / 1e-300))  # row 4: the second negative weight, floored
+
+
+def test_standard_normals_twins_draw_the_same_numbers():
+    """numba's Generator runs numpy's ziggurat on the same bit generator: the same numbers, tails and wedges
+    included (4.5 million draws reach |z| > 5), and the generator left in the same state."""
+    from thetaplan.kernels import updates_numba
+
+    ours, theirs = np.random.default_rng(12), np.random.default_rng(12)
+    for rows in (1, 7, 1500):
+        for _ in range(2):
+            np.testing.assert_array_equal(updates_numba.standard_normals(ours, rows, 30),
+                                          standard_normals(theirs, rows, 30))
+    big = updates_numba.standard_normals(ours, 150_000, 30)
+    np.testing.assert_array_equal(big, standard_normals(theirs, 150_000, 30))
+    assert np.abs(big).max() > 5 and ours.bit_generator.state == theirs.bit_generator.state
+
+
+def test_scaled_sum_twins_agree_bit_for_bit():
+    from thetaplan.kernels import updates_numba
+
+    rng = np.random.default_rng(8)
+    x, y = rng.normal(size=30), rng.normal(size=30)
+    np.testing.assert_array_equal(updates_numba.scaled_sum(0.7, x, 1.3e-3, y), scaled_sum(0.7, x, 1.3e-3, y))
+    np.testing.assert_array_equal(scaled_sum(1.0, x, 0.0, y), x)
 
 
 def test_decode_sine_twins_agree_bit_for_bit():

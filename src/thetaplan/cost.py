@@ -582,9 +582,10 @@ class PathCost:
         if self.kernel != "numpy":
             k = compiled_cost_kernels(self.kernel)
             self._numba_terms, self._numba_prisms, self._numba_band = k.path_terms, k.prism_violation_sum, k.band_sum
+            self._numba_weighted = k.weighted_terms
             self._threaded_terms = getattr(k, "path_terms_threads", None)  # numba's (not in the ahead-of-time build)
             if self.kernel == "numba":
-                note_compilation(k.path_terms, k.path_terms_threads, *[k.band_sum] * (not fused),
+                note_compilation(k.path_terms, k.path_terms_threads, k.weighted_terms, *[k.band_sum] * (not fused),
                                  *[k.prism_violation_sum] * bool(len(self.prisms)))
 
     def violation_sum(self, nodes: np.ndarray) -> np.ndarray:
@@ -686,13 +687,16 @@ class PathCost:
         if self.guard is not None:  # union over terrain: the ground is one more obstacle of J2
             v_sum = v_sum + self.guard.violation_sum(nodes, self.subdivisions)
             obstacles += 1
-        j2 = v_sum / ((L - 1) * self.subdivisions * obstacles)  # mean over segments and obstacles (eqs. (17)-(18))
         if j3 is None:  # not summed by the numba kernel's pass (numpy, terrain, J3 over the path's own nodes)
             j3 = self.band_sum(nodes) if not self.band.paper else altitude_excess(
                 self.altitude_points(nodes), self.z_min, self.z_max)
-        w = self.weights
+        w, share = self.weights, (L - 1) * self.subdivisions * obstacles  # J2: the mean over segments and obstacles
+        if self.kernel != "numpy":  # the same operations, one compiled loop
+            j2, total = self._numba_weighted(j1, v_sum, j3, share, w.length, w.violation, w.altitude)
+            return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
+        j2 = v_sum / share  # eqs. (17)-(18)
         with np.errstate(invalid="ignore"):
-            total = w.length * j1 + w.violation * j2 + w.altitude * j3
+            total = w.length * j1 + w.violation * j2 + w.altitude * j3  # eq. (9)
         return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
 
     def _prism_sum(self, nodes: np.ndarray) -> np.ndarray:

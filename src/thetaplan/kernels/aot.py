@@ -36,16 +36,22 @@ _ANY2, _ANY1 = "f8[:, :]", "f8[:]"
 EXPORTS = {
     "path_terms": "Tuple((f8[::1], f8[::1], f8[::1]))(f8[:, :, ::1], i8, f8[:, :, ::1], b1[::1], f8[::1], f8[::1], "
                   "f8, f8, f8, f8)",
+    "weighted_terms": f"UniTuple(f8[::1], 2)({_ANY1}, {_ANY1}, {_ANY1}, i8, f8, f8, f8)",
     "band_sum": f"f8[::1](f8[:, :, ::1], i8, f8[:, ::1], b1, f8, f8, b1, f8, b1, b1, {_ANY2}, {_ANY2}, {_ANY1})",
     "prism_violation_sum": f"f8[::1](f8[:, :, ::1], i8, {_ANY2}, {_ANY2}, i8[:], b1, f8, f8)",
     "spso_terms": f"UniTuple(f8[::1], 4)(f8[:, :, ::1], {_ANY2}, f8, f8, f8, b1, f8, f8, b1, b1, {_ANY2}, {_ANY2}, "
                   f"{_ANY1})",
 }
-# The optimisers' twins (thetaplan.kernels.policy.twin), with the layouts the optimisers pass them (any).
+# The optimisers' twins (thetaplan.kernels.policy.twin), with the layouts the optimisers pass them (any); not the
+# polish's standard_normals, which takes a numpy Generator (numba.pycc has no type for it): NumPy draws there.
+NOT_AHEAD = frozenset({"standard_normals"})
 UPDATE_EXPORTS = {
     "swarm_step": f"UniTuple(f8[:, ::1], 2)({', '.join([_ANY2] * 6)}, f8, f8, f8, {_ANY1}, {_ANY1}, {_ANY1})",
     "polish_batch": f"UniTuple(f8[:, ::1], 2)({_ANY2}, {_ANY1}, {_ANY1}, {_ANY1}, i8)",
     "polish_steps": f"Tuple((f8[:, ::1], f8[:, ::1], b1))({_ANY2}, i8[:], {_ANY1}, f8, {_ANY2})",
+    "scaled_sum": f"f8[::1](f8, {_ANY1}, f8, {_ANY1})",
+    "pair_ranks": f"i8[::1]({_ANY1}, i8)",
+    "covariance_rows": f"Tuple((f8[::1, :], f8[:, ::1]))({_ANY2}, {_ANY1}, {_ANY1}, {_ANY1}, i8)",
     "decode_sine": f"f8[:, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
     "particles_to_nodes": f"f8[:, :, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
 }

@@ -25,18 +25,20 @@ if (CX, CY, CZ, TOP, R2, REACH2, FOUR_M2, Z_LOW, Z_HIGH, SAFE) != tuple(range(10
 if (PX, PY, PR, PBASE, PTOP) != tuple(range(5)):
     raise ImportError("thetaplan.kernels.cost_numba: the prism table changed; update the check and this file")
 
-_BLOCK_LEGS = 2048  # legs held at a time: their 34 numbers each (0.5 MB) stay in cache across the obstacles
+_BLOCK_LEGS = 2048  # legs held at a time: their 7 numbers each (0.1 MB) stay in cache across the obstacles
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _paper_leg(pts, e, table, k, margin, v):
-    """Σ over leg e's segments of V (eqs. (12)-(16)) at each segment's point nearest the axis, the leg's nearest
-    point clipped into the segment, the same operations as ``thetaplan.cost._paper_pairs``; ``pts``
-    ``(3, legs, s + 1)`` the legs' points, ``v`` ``(s,)`` scratch. Branch-free, so that the compiler vectorises it."""
+def _paper_leg(nodes, i, leg, frac, table, k, margin, v):
+    """Σ over the segments of path i's leg ``leg`` of V (eqs. (12)-(16)) at each segment's point nearest the axis,
+    the leg's nearest point clipped into the segment, the same operations as ``thetaplan.cost._paper_pairs``, from
+    the leg's first and last split points (:func:`_leg_points`' numbers); ``v`` ``(s,)`` scratch. Branch-free, so
+    that the compiler vectorises it."""
     cx, cy, cz, top, r2 = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP], table[k, R2]
     s = v.shape[0]
-    ox, oy, oz = pts[0, e, 0] - cx, pts[1, e, 0] - cy, pts[2, e, 0] - cz  # the leg's start, from the base
-    dx, dy, dz = pts[0, e, s] - pts[0, e, 0], pts[1, e, s] - pts[1, e, 0], pts[2, e, s] - pts[2, e, 0]
+    (x0, y0, z0), (x1, y1, z1) = _leg_end(nodes, i, leg, frac, 0), _leg_end(nodes, i, leg, frac, 1)
+    ox, oy, oz = x0 - cx, y0 - cy, z0 - cz  # the leg's start, from the base
+    dx, dy, dz = x1 - x0, y1 - y0, z1 - z0
     dd = dx * dx + dy * dy
     vertical = not dd > 0.0
     scaled = 0.0 if vertical else -(ox * dx + oy * dy) * s / dd  # s·T, T the leg's nearest parameter
@@ -76,12 +78,12 @@ def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _exact_leg(pts, e, table, k):
-    """Σ over leg e's segments of V by the horizontal axis distance; ``pts`` ``(3, legs, s + 1)``."""
+def _exact_leg(pts, table, k):
+    """Σ over a leg's segments of V by the horizontal axis distance; ``pts`` ``(3, s + 1)`` its split points."""
     total = 0.0
-    for j in range(pts.shape[2] - 1):
+    for j in range(pts.shape[1] - 1):
         rho = _axis_distance(
-            pts[0, e, j], pts[1, e, j], pts[2, e, j], pts[0, e, j + 1], pts[1, e, j + 1], pts[2, e, j + 1],
+            pts[0, j], pts[1, j], pts[2, j], pts[0, j + 1], pts[1, j + 1], pts[2, j + 1],
             table[k, CX], table[k, CY], table[k, Z_LOW], table[k, Z_HIGH],
         )
         v = 1.0 - rho / table[k, SAFE]
@@ -99,21 +101,33 @@ def _excess(z, z_min, z_max, clearance):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _leg_points(pts, e, nodes, i, leg, frac):
-    """Leg e's s + 1 subdivision points into ``pts[:, e]``, computed as ``thetaplan.cost.subdivide`` does."""
+def _leg_points(pts, nodes, i, leg, frac):
+    """The s + 1 split points of path i's leg ``leg`` into ``pts`` ``(3, s + 1)``, computed as
+    ``thetaplan.cost.subdivide`` does."""
     s = frac.shape[0]
     for c in range(3):
         a, b = nodes[i, leg, c], nodes[i, leg + 1, c]
         for j in range(s):
-            pts[c, e, j] = a + frac[j] * (b - a)
-        pts[c, e, s] = b
+            pts[c, j] = a + frac[j] * (b - a)
+        pts[c, s] = b
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _leg_end(nodes, i, leg, frac, end):
+    """Path i's leg's first (``end`` 0) or last split point (:func:`_leg_points`' numbers: a + 0·(b − a), b)."""
+    if end:
+        return nodes[i, leg + 1, 0], nodes[i, leg + 1, 1], nodes[i, leg + 1, 2]
+    f = frac[0]
+    x0, y0, z0 = nodes[i, leg, 0], nodes[i, leg, 1], nodes[i, leg, 2]
+    return (x0 + f * (nodes[i, leg + 1, 0] - x0), y0 + f * (nodes[i, leg + 1, 1] - y0),
+            z0 + f * (nodes[i, leg + 1, 2] - z0))
 
 
 @njit(cache=True, error_model="numpy")
-def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1, j3, band):
+def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, j1, j3, band):
     """Paths i0 ≤ i < i1: J1 into ``j1[i]``; their legs e = (i − i0)·(L − 1) + leg into ``legs`` ``(7, ≥ e)`` as
-    rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z; and into ``pts``
-    ``(3, ≥ e, s + 1)`` their subdivision points.
+    rows x0, y0, Δx, Δy, 1/(Δx² + Δy²) (0 for a vertical leg), lower and upper z (the split points of the few legs
+    an obstacle keeps are computed where they are used).
 
     J3 over flat ground into ``j3[i]``, summed over the paths at heights z + ``dz[u]`` (``dz`` ``(N,)``, one per UAV
     whose band it is, or ``(1,)`` zero for the centroid; none: ``j3`` is left 0), each UAV's sum in ``band[u]``
@@ -130,7 +144,6 @@ def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1
         band[:] = 0.0
         for leg in range(L - 1):
             e = (i - i0) * (L - 1) + leg
-            _leg_points(pts, e, nodes, i, leg, frac)
             bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
             by = nodes[i, leg + 1, 1] - nodes[i, leg, 1]
             z0, z1 = nodes[i, leg, 2], nodes[i, leg + 1, 2]
@@ -190,14 +203,14 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
     j1, j3, zone_sum = np.empty(n), np.empty(n), np.zeros((zones, n))
     per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
     size = min(n, per_block) * (L - 1)
-    legs, pts = np.empty((7, size)), np.empty((3, size, subdivisions + 1))
+    legs, pts = np.empty((7, size)), np.empty((3, subdivisions + 1))
     words = (size + 7) // 8  # keep read 8 flags at a time: most legs are pruned for most obstacles
     keep, v, band = np.zeros(8 * words, dtype=np.bool_), np.empty(subdivisions), np.empty(dz.shape[0])
     packed = keep.view(np.uint64)  # a word is 0 when its 8 legs are all pruned (flags past count: never read)
     for i0 in range(0, n, per_block):
         i1 = min(n, i0 + per_block)
         count = (i1 - i0) * (L - 1)
-        _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, pts, j1, j3, band)
+        _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, j1, j3, band)
         for z in range(zones):
             table, total = tables[z], zone_sum[z]
             for k in range(obstacles):
@@ -208,11 +221,12 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
                     for e in range(8 * w, min(8 * w + 8, count)):
                         if not keep[e]:
                             continue
-                        i = i0 + e // (L - 1)
+                        i, leg = i0 + e // (L - 1), e % (L - 1)
                         if exact[z]:
-                            total[i] += _exact_leg(pts, e, table, k)
+                            _leg_points(pts, nodes, i, leg, frac)
+                            total[i] += _exact_leg(pts, table, k)
                         else:
-                            total[i] += _paper_leg(pts, e, table, k, margins[z], v)
+                            total[i] += _paper_leg(nodes, i, leg, frac, table, k, margins[z], v)
     v_sum = zone_sum[0].copy()
     for z in range(1, zones):
         v_sum += zone_sum[z]
@@ -231,6 +245,19 @@ def path_terms_threads(nodes, subdivisions, tables, exact, margins, dz, z_min, z
         a, b, d = path_terms(nodes[i0:i1], subdivisions, tables, exact, margins, dz, z_min, z_max, clearance, slack)
         j1[i0:i1], v_sum[i0:i1], j3[i0:i1] = a, b, d
     return j1, v_sum, j3
+
+
+@njit(cache=True, error_model="numpy")
+def weighted_terms(j1, v_sum, j3, share, length, violation, altitude):
+    """J2 = Σ V / ``share`` (segments × obstacles, eqs. (17)-(18)) and J = β1·J1 + β2·J2 + β3·J3 (eq. (9)) of the
+    terms ``(n,)``, each element by the NumPy operations of ``thetaplan.cost.PathCost.terms`` in their order (the
+    same bits); returns (J2, J)."""
+    n = j1.shape[0]
+    j2, total = np.empty(n), np.empty(n)
+    for i in range(n):
+        j2[i] = v_sum[i] / share
+        total[i] = length * j1[i] + violation * j2[i] + altitude * j3[i]
+    return j2, total
 
 
 # ------------------------------------------------------------------ polygon prisms (thetaplan.cost, prism_*)

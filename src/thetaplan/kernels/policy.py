@@ -154,11 +154,11 @@ def heavy_graph_stage(scenario) -> bool:
 
 def twin(function):
     """``function``'s compiled twin, the function of the same name in :mod:`thetaplan.kernels.updates_numba`, when
-    :func:`resolve_kernel` picks numba (or its ahead-of-time build, ``aot``); else ``function`` itself. All give the
-    same numbers."""
+    :func:`resolve_kernel` picks numba (or its ahead-of-time build, ``aot``, where it is built: not
+    :data:`thetaplan.kernels.aot.NOT_AHEAD`); else ``function`` itself. All give the same numbers."""
     kernel = resolve_kernel()
     if kernel == "aot":
-        return getattr(aot.load(), function.__name__)
+        return function if function.__name__ in aot.NOT_AHEAD else getattr(aot.load(), function.__name__)
     if kernel != "numba":
         return function
     from thetaplan.kernels import updates_numba

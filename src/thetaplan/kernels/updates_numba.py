@@ -2,7 +2,8 @@
 
 Each function does the floating-point operations of its twin, on each element, in the same order, so the results
 are identical (tests/test_updates_numba.py checks it): the twin's dozen array passes, each a NumPy call of a few
-microseconds on a 100 × 30 swarm, become one loop. Random numbers, sorting and matrix products stay in NumPy.
+microseconds on a 100 × 30 swarm, become one loop. Matrix products and the swarm's uniform draws stay in NumPy;
+the polish's normal draws are numba's ``Generator``, which runs numpy's algorithm on the same bit generator.
 """
 
 from __future__ import annotations
@@ -45,6 +46,48 @@ def polish_batch(step, mean, span, lower, lam):
             u[i, j] = v
             x[i, j] = v * span[j] + lower[j]
     return u, x
+
+
+@njit(cache=True, error_model="numpy")
+def pair_ranks(fitness, p):
+    """:func:`thetaplan.optimizers.polish.pair_ranks`."""
+    better, key = np.empty(p, np.int64), np.empty(p)
+    for i in range(p):
+        minus = fitness[p + i] if p + i < fitness.shape[0] else np.inf
+        better[i] = i + p if minus < fitness[i] else i
+        key[i] = min(fitness[i], minus)
+    return better[np.argsort(key, kind="mergesort")]
+
+
+@njit(cache=True, error_model="numpy")
+def covariance_rows(y, path_c, norms2, update_weights, mu):
+    """:func:`thetaplan.optimizers.polish.covariance_rows`."""
+    p, n = y.shape
+    rows, weighted = np.empty((p + 1, n)), np.empty((p + 1, n))
+    for r in range(p + 1):
+        w = update_weights[r]
+        if mu <= r < p:
+            w *= n / max(norms2[r - mu], 1e-300)
+        for j in range(n):
+            rows[r, j] = y[r, j] if r < p else path_c[j]
+            weighted[r, j] = rows[r, j] * w
+    return weighted.T, rows
+
+
+@njit(cache=True, error_model="numpy")
+def scaled_sum(a, x, b, y):
+    """:func:`thetaplan.optimizers.polish.scaled_sum`."""
+    out = np.empty(x.shape[0])
+    for j in range(x.shape[0]):
+        out[j] = a * x[j] + b * y[j]
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def standard_normals(rng, rows, n):
+    """:func:`thetaplan.optimizers.polish.standard_normals` (numba's ``Generator``: numpy's ziggurat on the same bit
+    generator)."""
+    return rng.standard_normal((rows, n))
 
 
 @njit(cache=True, error_model="numpy")

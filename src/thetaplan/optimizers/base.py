@@ -47,9 +47,8 @@ class OptimizeResult:
 
 
 def sanitize(fitness: np.ndarray) -> np.ndarray:
-    """NaN fitness is the worst value there is: +inf."""
-    f = np.asarray(fitness, dtype=float)
-    return np.where(np.isnan(f), np.inf, f)
+    """NaN fitness is the worst value there is: +inf (``fmin`` ignores a NaN; every other value is its own)."""
+    return np.fmin(np.asarray(fitness, dtype=float), np.inf)
 
 
 def _one_blas_thread():

@@ -59,6 +59,42 @@ def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np
     return u, x
 
 
+def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
+    """The better row of each mirrored pair (i, p + i) of a batch's fitness ``(λ,)`` (no NaN: ``run`` sanitises
+    it), best first ``(p,)``: pairwise selection; for odd λ the last draw has no mirror.
+    :func:`thetaplan.kernels.updates_numba.pair_ranks` does the same operations, fused."""
+    plus, minus = fitness[:p], fitness[p:]  # f(m ± σAz_i); minus is one short when λ is odd
+    if len(minus) < p:
+        minus = np.append(minus, np.inf)
+    better = np.arange(p) + p * (minus < plus)
+    return better[np.argsort(np.minimum(plus, minus), kind="stable")]
+
+
+def covariance_rows(y: np.ndarray, path_c: np.ndarray, norms2: np.ndarray, update_weights: np.ndarray, mu: int):
+    """The rows of C's update, ``rows`` = [y; p_c] ``(p + 1, n)``, and ``rows.T·w`` ``(n, p + 1)``: w the update's
+    weights ``(p + 1,)`` (c_μ w_i, then c_1), those of the negative ones scaled by n/‖A⁻¹ y_i‖² (eq. 46; ``norms2``
+    ``(p − μ,)``); returns (rows.T·w, rows). :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same
+    operations, fused (its first array in the same Fortran order)."""
+    rows = np.concatenate([y, path_c[None]])
+    w = update_weights.copy()
+    w[mu:-1] *= y.shape[1] / np.maximum(norms2, 1e-300)
+    return rows.T * w, rows
+
+
+def scaled_sum(a: float, x: np.ndarray, b: float, y: np.ndarray) -> np.ndarray:
+    """a·x + b·y of vectors ``(n,)`` (an evolution path's update, eqs. 43 and 45).
+    :func:`thetaplan.kernels.updates_numba.scaled_sum` does the same operations, fused."""
+    return a * x + b * y
+
+
+def standard_normals(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
+    """``rows × n`` standard normal draws of ``rng`` ``(rows, n)``, in the generator's order (so a block of many
+    generations' draws holds the numbers of one draw per generation).
+    :func:`thetaplan.kernels.updates_numba.standard_normals` draws the same numbers: numba runs numpy's ziggurat on
+    the same bit generator, in a third of the time per number (but ~7 µs a call to take the generator in)."""
+    return rng.standard_normal((rows, n))
+
+
 def polish_steps(u: np.ndarray, rows: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
     """The steps y = (u − m)/σ of the batch rows ``rows`` ``(p,)`` of ``u`` ``(λ, n)``, their draws ±z (row i < p
     is m + σ·A·z_i, row p + i its mirror m − σ·A·z_i; ``z`` ``(p, n)``), both ``(p, n)``, and whether every point of
@@ -122,6 +158,7 @@ class _Constants:
 
 
 MIN_POPULATION = 4  # the polish's λ: mirrored pairs and a rank-μ update need a few samples
+DRAW_BLOCK = 32  # generations whose draws z are made at once, when the budget leaves that many
 
 
 class LocalSearch(Optimizer):
@@ -141,7 +178,6 @@ class LocalSearch(Optimizer):
             self.best_x = np.clip(np.asarray(centre, dtype=float), self.lower, self.upper)
         self.directions = (lam + 1) // 2 if self.params.mirrored else lam  # z's drawn per batch
         self.k = _Constants.of(n, self.directions, self.params.active)
-        self._pair_rows = np.arange(self.directions)
         self.span = self.upper - self.lower
         self.best_f = float(centre_fitness)
         self.mean = (self.best_x - self.lower) / self.span  # m, (n,)
@@ -153,16 +189,32 @@ class LocalSearch(Optimizer):
         self._factor = np.eye(n)  # A, (n, n), with C = A Aᵀ
         self._u = np.empty((0, n))  # the last batch, box-normalised, (λ, n)
         self._z = np.empty((0, n))  # its draws z, (p, n)
-        self._batch, self._steps = twin(polish_batch), twin(polish_steps)
+        self._drawn = np.empty((0, self.directions, n))  # draws made ahead, one (p, n) block a generation
+        self._drawn_from = 0  # the generation of self._drawn[0]
+        self._batch, self._steps, self._normals = twin(polish_batch), twin(polish_steps), twin(standard_normals)
+        self._pair_ranks, self._covariance_rows, self._scaled_sum = (twin(pair_ranks), twin(covariance_rows),
+                                                                     twin(scaled_sum))
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
         and m − σ·A·z_i for the rest."""
         lam, n = self.population.shape
-        self._z = self.rng.standard_normal((self.directions, n))
+        self._z = self._draws()
         step = self._z @ (self.sigma * self._factor).T  # σ·A·z, (p, n)
         self._u, x = self._batch(step, self.mean, self.span, self.lower, lam)
         return x
+
+    def _draws(self) -> np.ndarray:
+        """This generation's z ``(p, n)``: the generator's next p·n normal draws, made ahead for as many generations
+        as the budget leaves, at most :data:`DRAW_BLOCK` (one at a time without a budget). The same numbers as one
+        draw per generation; a run stopped before its budget leaves the generator further on."""
+        g = self.generation - self._drawn_from
+        if g >= len(self._drawn):
+            left = 1 if self.budget is None else self.budget - self.generation
+            blocks, (p, n) = min(DRAW_BLOCK, max(1, left)), self._drawn.shape[1:]
+            self._drawn = self._normals(self.rng, blocks * p, n).reshape(blocks, p, n)
+            self._drawn_from, g = self.generation, 0
+        return self._drawn[g]
 
     def tell(self, x: np.ndarray, fitness: np.ndarray) -> None:
         """Move the mean, adapt σ and C (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
@@ -183,23 +235,17 @@ class LocalSearch(Optimizer):
         point of each pair (pairwise selection)."""
         if not self.params.mirrored:
             return np.argsort(fitness, kind="stable")
-        p = self.directions
-        plus, minus = fitness[:p], fitness[p:]  # f(m ± σAz_i); minus is one short when λ is odd
-        if len(minus) < p:
-            minus = np.append(minus, np.inf)
-        take_minus = minus < plus
-        better = self._pair_rows + p * take_minus
-        return better[np.argsort(np.minimum(plus, minus), kind="stable")]
+        return self._pair_ranks(fitness, self.directions)
 
     def _update_paths(self, y_w: np.ndarray, white_w: np.ndarray) -> float:
         """p_σ from ``white_w`` = A⁻¹⟨y⟩_w and σ (eqs. 43-44), then p_c from ⟨y⟩_w (eq. 45); returns h_σ, 0 or 1
         (p_c stalls while p_σ is long)."""
         k = self.k
-        self.path_sigma = (1 - k.c_sigma) * self.path_sigma + k.sigma_gain * white_w
+        self.path_sigma = self._scaled_sum(1 - k.c_sigma, self.path_sigma, k.sigma_gain, white_w)
         norm = math.sqrt(self.path_sigma @ self.path_sigma)  # ‖p_σ‖; scalar maths without numpy's overhead
         self.sigma *= math.exp(k.c_sigma / k.d_sigma * (norm / k.chi_n - 1))
         h_sigma = float(norm / math.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
-        self.path_c = (1 - k.c_c) * self.path_c + h_sigma * k.c_gain * y_w
+        self.path_c = self._scaled_sum(1 - k.c_c, self.path_c, h_sigma * k.c_gain, y_w)
         return h_sigma
 
     def _update_covariance(self, y: np.ndarray, white_worse: np.ndarray, h_sigma: float) -> None:
@@ -207,12 +253,11 @@ class LocalSearch(Optimizer):
         as one product: C ← decay·C + Σ_i c_μ w_i y_i y_iᵀ + c_1 p_c p_cᵀ; ``white_worse``: A⁻¹ y of the steps
         with negative weights, ``(p − μ, n)``."""
         k = self.k
-        rows = np.concatenate([y, self.path_c[None]])  # (p + 1, n)
-        w = k.update_weights.copy()  # negative weights act on steps normalised by ‖A⁻¹ y‖ (eq. 46)
-        w[k.mu : -1] *= y.shape[1] / np.maximum(np.einsum("ij,ij->i", white_worse, white_worse), 1e-300)
+        norms2 = np.einsum("ij,ij->i", white_worse, white_worse)  # ‖A⁻¹ y‖², the negative weights' steps (eq. 46)
+        weighted, rows = self._covariance_rows(y, self.path_c, norms2, k.update_weights, k.mu)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
         self.cov *= decay
-        self.cov += (rows.T * w) @ rows
+        self.cov += weighted @ rows
 
     def _factorise(self) -> None:
         """A = cholesky(C), lower (numpy.linalg: LAPACK potrf); should rounding leave C indefinite, A = B·D from

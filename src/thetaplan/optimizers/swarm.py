@@ -162,6 +162,7 @@ class _Swarm(Optimizer):
             centre = np.repeat(self.best_x[None], len(s.position), axis=0)
             params = PolishParams(step=self.params.polish_step, mirrored=self.params.polish_mirrored)
             self.polisher = LocalSearch(self.lower, self.upper, centre, self.rng, params, centre_fitness=self.best_f)
+            self.polisher.set_budget(self.budget - s.iteration)  # its generations: the rest of the run's iterations
         if self.polisher is not None:
             return self.polisher.ask()
         if s.iteration == 0:
