@@ -80,7 +80,8 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
     from test_updates_numba import swarm_inputs
     from thetaplan.encoding import decode_sine, particles_to_nodes
     from thetaplan.kernels import updates_numba
-    from thetaplan.optimizers.polish import covariance_rows, pair_ranks, polish_batch, polish_steps, scaled_sum
+    from thetaplan.optimizers.polish import (covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps,
+                                             selected_steps)
     from thetaplan.optimizers.swarm import swarm_step
 
     twins = {name for name, f in vars(updates_numba).items() if isinstance(f, CPUDispatcher)}
@@ -93,8 +94,9 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
         polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6), 9),
         polish_steps: (u, rng.permutation(9)[:5], rng.random(6), 0.03, z),
         pair_ranks: (rng.choice([1.0, 2.0, np.inf], 9), 5),
-        covariance_rows: (wide[:5, ::3], rng.random(6), rng.random(2), rng.random(6), 3),
-        scaled_sum: (0.3, wide[0, ::3], 0.9, wide[1, ::3]),
+        selected_steps: (u, rng.choice([1.0, 2.0, np.inf], 9), rng.random(6), 0.03, z),
+        moved_mean: (wide[0, ::3], 0.2, wide[1, ::3], wide[2, ::3], 0.7, 0.4, wide[3, ::3]),
+        covariance_rows: (wide[:5, ::3], rng.random(6), 0.8, 0.1, wide[5, ::3], rng.random(2), rng.random(6), 3),
         decode_sine: (wide[:, ::2], -np.ones(9), np.ones(9) * 3),
         particles_to_nodes: (wide[::2], np.array([1.0, 2, 3]), np.array([4.0, 5, 6])),
     }

@@ -9,7 +9,7 @@ import pytest
 
 from thetaplan.errors import InputError
 from thetaplan.optimizers import REGISTRY, get_algorithm
-from thetaplan.optimizers.polish import LocalSearch, PolishParams, polish_steps
+from thetaplan.optimizers.polish import LocalSearch, PolishParams, pair_ranks, polish_steps
 from thetaplan.optimizers.swarm import PAPER_THETA_PSO, ThetaPSO, ThetaPSOParams
 
 LOWER, UPPER = np.array([-1.0, 0.0, 2.0, -3.0]), np.array([1.0, 5.0, 3.0, 3.0])
@@ -140,7 +140,7 @@ def test_mirrored_polish_samples_pairs_and_selects_within_them(lam):
     pair_sums = opt._u[: lam - p] + opt._u[p:]
     np.testing.assert_allclose(pair_sums, np.broadcast_to(2 * opt.mean, pair_sums.shape), rtol=0, atol=1e-14)
     fitness = np.array([5.0, 1.0, 7.0, 2.0, 6.0, 3.0, 0.5, 4.0][:lam])  # pairs (0, p), (1, p + 1), ...
-    ranked = opt._ranked(fitness)
+    ranked = pair_ranks(fitness, p)
     better = [i if i + p >= lam or fitness[i] <= fitness[i + p] else i + p for i in range(p)]
     assert sorted(ranked.tolist()) == sorted(better)
     assert np.all(np.diff(fitness[ranked]) >= 0)
@@ -151,7 +151,8 @@ def _assert_whitened_by_the_draws(opt: LocalSearch) -> None:
     since A⁻¹ of a factor with a floored eigenvalue amplifies rounding)."""
     x = opt.ask()
     assert np.all(np.isfinite(x)) and np.all(x >= LOWER) and np.all(x <= UPPER)
-    y, white, inside = polish_steps(opt._u, opt._ranked(shifted_sphere(x)), opt.mean, opt.sigma, opt._z)
+    y, white, inside = polish_steps(opt._u, pair_ranks(shifted_sphere(x), opt.directions), opt.mean, opt.sigma,
+                                    opt._z)
     assert inside
     np.testing.assert_allclose(white @ opt._factor.T, y, rtol=0, atol=1e-12)
 
@@ -198,7 +199,7 @@ def test_a_batch_clipped_to_the_box_is_whitened_by_solving_for_its_steps():
                       PolishParams(step=0.1))
     x = opt.ask()
     fitness = shifted_sphere(x)
-    y, _, inside = polish_steps(opt._u, opt._ranked(fitness), opt.mean, opt.sigma, opt._z)
+    y, _, inside = polish_steps(opt._u, pair_ranks(fitness, opt.directions), opt.mean, opt.sigma, opt._z)
     assert not inside
     k, path_sigma = opt.k, opt.path_sigma.copy()
     expected = (1 - k.c_sigma) * path_sigma + k.sigma_gain * (k.weights[: k.mu] @ np.linalg.solve(opt._factor, y.T).T[: k.mu])

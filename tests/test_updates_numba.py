@@ -10,8 +10,8 @@ from thetaplan.kernels.policy import KERNEL_ENV, numba_available, twin
 from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
-from thetaplan.optimizers.polish import (covariance_rows, pair_ranks, polish_batch, polish_steps, scaled_sum,
-                                         standard_normals)
+from thetaplan.optimizers.polish import (covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps,
+                                         selected_steps, standard_normals)
 from thetaplan.optimizers.swarm import swarm_step
 from thetaplan.problem import PathProblem
 
@@ -98,20 +98,35 @@ def test_pair_ranks_twins_agree_bit_for_bit(lam):
 
 
 def test_covariance_rows_twins_agree_bit_for_bit():
-    """The weighted rows in the same (Fortran) order as NumPy's ``rows.T * w``, so that the product after them
-    is the same BLAS call; a zero norm is floored."""
+    """p_c first, then the weighted rows in the same (Fortran) order as NumPy's ``rows.T * w``, so that the product
+    after them is the same BLAS call; a zero norm is floored."""
     from thetaplan.kernels import updates_numba
 
     rng = np.random.default_rng(3)
-    y, path_c, weights = rng.normal(size=(6, 5)), rng.normal(size=5), rng.normal(size=7)
+    y, path_c, y_w, weights = rng.normal(size=(6, 5)), rng.normal(size=5), rng.normal(size=5), rng.normal(size=7)
     norms2 = np.array([2.0, 0.0, 0.3])
-    for fused, expected in zip(updates_numba.covariance_rows(y, path_c, norms2, weights, 3),
-                               covariance_rows(y, path_c, norms2, weights, 3)):
+    args = (y, path_c, 0.9, 0.07, y_w, norms2, weights, 3)
+    for fused, expected in zip(updates_numba.covariance_rows(*args), covariance_rows(*args)):
         np.testing.assert_array_equal(fused, expected)
         assert fused.flags.f_contiguous == expected.flags.f_contiguous
-    weighted, rows = covariance_rows(y, path_c, norms2, weights, 3)
-    np.testing.assert_array_equal(rows[-1], path_c)
+    moved_path, weighted, rows = covariance_rows(*args)
+    np.testing.assert_array_equal(rows[-1], moved_path)
+    np.testing.assert_array_equal(moved_path, 0.9 * path_c + 0.07 * y_w)
     assert weighted[0, 4] == y[4, 0] * (weights[4] * (5 / 1e-300))  # row 4: the second negative weight, floored
+
+
+def test_selected_steps_and_the_moved_mean_twins_agree_bit_for_bit():
+    from thetaplan.kernels import updates_numba
+
+    rng = np.random.default_rng(8)
+    u, z, fitness = rng.uniform(0.1, 0.9, (9, 6)), rng.normal(size=(5, 6)), rng.choice([1.0, 2.0, np.inf], 9)
+    for fused, expected in zip(updates_numba.selected_steps(u, fitness, u[0], 0.02, z),
+                               selected_steps(u, fitness, u[0], 0.02, z)):
+        np.testing.assert_array_equal(fused, expected)
+    x, y, path, white = rng.normal(size=(4, 30))
+    for fused, expected in zip(updates_numba.moved_mean(x, 0.3, y, path, 0.7, 1.3e-3, white),
+                               moved_mean(x, 0.3, y, path, 0.7, 1.3e-3, white)):
+        np.testing.assert_array_equal(fused, expected)
 
 
 def test_standard_normals_twins_draw_the_same_numbers():
@@ -127,15 +142,6 @@ def test_standard_normals_twins_draw_the_same_numbers():
     big = updates_numba.standard_normals(ours, 150_000, 30)
     np.testing.assert_array_equal(big, standard_normals(theirs, 150_000, 30))
     assert np.abs(big).max() > 5 and ours.bit_generator.state == theirs.bit_generator.state
-
-
-def test_scaled_sum_twins_agree_bit_for_bit():
-    from thetaplan.kernels import updates_numba
-
-    rng = np.random.default_rng(8)
-    x, y = rng.normal(size=30), rng.normal(size=30)
-    np.testing.assert_array_equal(updates_numba.scaled_sum(0.7, x, 1.3e-3, y), scaled_sum(0.7, x, 1.3e-3, y))
-    np.testing.assert_array_equal(scaled_sum(1.0, x, 0.0, y), x)
 
 
 def test_decode_sine_twins_agree_bit_for_bit():

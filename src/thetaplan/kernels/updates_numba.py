@@ -60,27 +60,37 @@ def pair_ranks(fitness, p):
 
 
 @njit(cache=True, error_model="numpy")
-def covariance_rows(y, path_c, norms2, update_weights, mu):
+def selected_steps(u, fitness, mean, sigma, z):
+    """:func:`thetaplan.optimizers.polish.selected_steps`."""
+    return polish_steps(u, pair_ranks(fitness, z.shape[0]), mean, sigma, z)
+
+
+@njit(cache=True, error_model="numpy")
+def moved_mean(mean, sigma, y_w, path_sigma, decay, gain, white_w):
+    """:func:`thetaplan.optimizers.polish.moved_mean`."""
+    n = mean.shape[0]
+    moved, path = np.empty(n), np.empty(n)
+    for j in range(n):
+        moved[j] = mean[j] + sigma * y_w[j]
+        path[j] = decay * path_sigma[j] + gain * white_w[j]
+    return moved, path
+
+
+@njit(cache=True, error_model="numpy")
+def covariance_rows(y, path_c, decay, gain, y_w, norms2, update_weights, mu):
     """:func:`thetaplan.optimizers.polish.covariance_rows`."""
     p, n = y.shape
-    rows, weighted = np.empty((p + 1, n)), np.empty((p + 1, n))
+    path, rows, weighted = np.empty(n), np.empty((p + 1, n)), np.empty((p + 1, n))
+    for j in range(n):
+        path[j] = decay * path_c[j] + gain * y_w[j]
     for r in range(p + 1):
         w = update_weights[r]
         if mu <= r < p:
             w *= n / max(norms2[r - mu], 1e-300)
         for j in range(n):
-            rows[r, j] = y[r, j] if r < p else path_c[j]
+            rows[r, j] = y[r, j] if r < p else path[j]
             weighted[r, j] = rows[r, j] * w
-    return weighted.T, rows
-
-
-@njit(cache=True, error_model="numpy")
-def scaled_sum(a, x, b, y):
-    """:func:`thetaplan.optimizers.polish.scaled_sum`."""
-    out = np.empty(x.shape[0])
-    for j in range(x.shape[0]):
-        out[j] = a * x[j] + b * y[j]
-    return out
+    return path, weighted.T, rows
 
 
 @njit(cache=True, error_model="numpy")

@@ -70,21 +70,31 @@ def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
     return better[np.argsort(np.minimum(plus, minus), kind="stable")]
 
 
-def covariance_rows(y: np.ndarray, path_c: np.ndarray, norms2: np.ndarray, update_weights: np.ndarray, mu: int):
-    """The rows of C's update, ``rows`` = [y; p_c] ``(p + 1, n)``, and ``rows.T·w`` ``(n, p + 1)``: w the update's
-    weights ``(p + 1,)`` (c_μ w_i, then c_1), those of the negative ones scaled by n/‖A⁻¹ y_i‖² (eq. 46; ``norms2``
-    ``(p − μ,)``); returns (rows.T·w, rows). :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same
-    operations, fused (its first array in the same Fortran order)."""
+def selected_steps(u: np.ndarray, fitness: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
+    """:func:`polish_steps` of the rows :func:`pair_ranks` selects from a mirrored batch's ``fitness`` ``(λ,)``.
+    :func:`thetaplan.kernels.updates_numba.selected_steps` does the same operations, fused."""
+    return polish_steps(u, pair_ranks(fitness, len(z)), mean, sigma, z)
+
+
+def moved_mean(mean: np.ndarray, sigma: float, y_w: np.ndarray, path_sigma: np.ndarray, decay: float, gain: float,
+               white_w: np.ndarray):
+    """The new mean m + σ·⟨y⟩_w (eq. 41) and p_σ ← decay·p_σ + gain·A⁻¹⟨y⟩_w (eq. 43), vectors ``(n,)``.
+    :func:`thetaplan.kernels.updates_numba.moved_mean` does the same operations, fused."""
+    return mean + sigma * y_w, decay * path_sigma + gain * white_w
+
+
+def covariance_rows(y: np.ndarray, path_c: np.ndarray, decay: float, gain: float, y_w: np.ndarray,
+                    norms2: np.ndarray, update_weights: np.ndarray, mu: int):
+    """p_c ← decay·p_c + gain·⟨y⟩_w (eq. 45), then the rows of C's update, ``rows`` = [y; p_c] ``(p + 1, n)``, and
+    ``rows.T·w`` ``(n, p + 1)``: w the update's weights ``(p + 1,)`` (c_μ w_i, then c_1), those of the negative ones
+    scaled by n/‖A⁻¹ y_i‖² (eq. 46; ``norms2`` ``(p − μ,)``); returns (p_c, rows.T·w, rows).
+    :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same operations, fused (its second array in
+    the same Fortran order)."""
+    path_c = decay * path_c + gain * y_w
     rows = np.concatenate([y, path_c[None]])
     w = update_weights.copy()
     w[mu:-1] *= y.shape[1] / np.maximum(norms2, 1e-300)
-    return rows.T * w, rows
-
-
-def scaled_sum(a: float, x: np.ndarray, b: float, y: np.ndarray) -> np.ndarray:
-    """a·x + b·y of vectors ``(n,)`` (an evolution path's update, eqs. 43 and 45).
-    :func:`thetaplan.kernels.updates_numba.scaled_sum` does the same operations, fused."""
-    return a * x + b * y
+    return path_c, rows.T * w, rows
 
 
 def standard_normals(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
@@ -114,6 +124,7 @@ class _Constants:
     """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1 and eq. 53)."""
 
     weights: np.ndarray  # w_i, (λ,): μ = λ/2 positive ones summing to 1, then the (active) negative ones
+    positive_weights: np.ndarray  # the first μ, (μ,)
     weights_sum: float  # Σ w_i
     update_weights: np.ndarray  # (λ + 1,): c_μ w_i, then c_1 for p_c (the one product of _update_covariance)
     mu: int  # μ
@@ -148,7 +159,7 @@ class _Constants:
         c_c = (4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n)
         chi_n = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
         return cls(
-            weights=weights, weights_sum=weights.sum(), update_weights=np.append(c_mu * weights, c_1), mu=mu,
+            weights=weights, positive_weights=weights[:mu].copy(), weights_sum=weights.sum(), update_weights=np.append(c_mu * weights, c_1), mu=mu,
             mu_eff=mu_eff, c_sigma=c_sigma,
             d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
             c_c=c_c, c_1=c_1, c_mu=c_mu, chi_n=chi_n,
@@ -192,8 +203,8 @@ class LocalSearch(Optimizer):
         self._drawn = np.empty((0, self.directions, n))  # draws made ahead, one (p, n) block a generation
         self._drawn_from = 0  # the generation of self._drawn[0]
         self._batch, self._steps, self._normals = twin(polish_batch), twin(polish_steps), twin(standard_normals)
-        self._pair_ranks, self._covariance_rows, self._scaled_sum = (twin(pair_ranks), twin(covariance_rows),
-                                                                     twin(scaled_sum))
+        self._selected_steps, self._moved_mean, self._covariance_rows = (
+            twin(selected_steps), twin(moved_mean), twin(covariance_rows))
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
@@ -220,41 +231,39 @@ class LocalSearch(Optimizer):
         """Move the mean, adapt σ and C (tutorial eqs. 41-47, active update eq. 46); the best never worsens."""
         k = self.k
         self._record_best(x, fitness)
-        y, white, inside = self._steps(self._u, self._ranked(fitness), self.mean, self.sigma, self._z)  # best first
+        y, white, inside = self._ranked_steps(fitness)  # best first
         if not inside:  # a point was clipped to the box: its step is not ±A·z
             white = np.linalg.solve(self._factor, y.T).T  # A⁻¹ y
-        y_w = k.weights[: k.mu] @ y[: k.mu]  # ⟨y⟩_w, (n,)
-        self.mean = self.mean + self.sigma * y_w
+        y_w = k.positive_weights @ y[: k.mu]  # ⟨y⟩_w, (n,)
+        self.mean, self.path_sigma = self._moved_mean(self.mean, self.sigma, y_w, self.path_sigma, 1 - k.c_sigma,
+                                                      k.sigma_gain, k.positive_weights @ white[: k.mu])
         self.generation += 1
-        h_sigma = self._update_paths(y_w, k.weights[: k.mu] @ white[: k.mu])
-        self._update_covariance(y, white[k.mu :], h_sigma)
+        h_sigma = self._adapt_step()
+        self._update_covariance(y, y_w, white[k.mu :], h_sigma)
         self._factorise()
 
-    def _ranked(self, fitness: np.ndarray) -> np.ndarray:
-        """Rows of the last batch that enter the update, best first ``(p,)``: all λ, or, mirrored, the better
-        point of each pair (pairwise selection)."""
+    def _ranked_steps(self, fitness: np.ndarray):
+        """:func:`polish_steps` of the rows of the last batch that enter the update, best first: all λ, or,
+        mirrored, the better point of each pair (pairwise selection, :func:`selected_steps`)."""
         if not self.params.mirrored:
-            return np.argsort(fitness, kind="stable")
-        return self._pair_ranks(fitness, self.directions)
+            return self._steps(self._u, np.argsort(fitness, kind="stable"), self.mean, self.sigma, self._z)
+        return self._selected_steps(self._u, fitness, self.mean, self.sigma, self._z)
 
-    def _update_paths(self, y_w: np.ndarray, white_w: np.ndarray) -> float:
-        """p_σ from ``white_w`` = A⁻¹⟨y⟩_w and σ (eqs. 43-44), then p_c from ⟨y⟩_w (eq. 45); returns h_σ, 0 or 1
-        (p_c stalls while p_σ is long)."""
+    def _adapt_step(self) -> float:
+        """σ from ‖p_σ‖ (eq. 44); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
         k = self.k
-        self.path_sigma = self._scaled_sum(1 - k.c_sigma, self.path_sigma, k.sigma_gain, white_w)
         norm = math.sqrt(self.path_sigma @ self.path_sigma)  # ‖p_σ‖; scalar maths without numpy's overhead
         self.sigma *= math.exp(k.c_sigma / k.d_sigma * (norm / k.chi_n - 1))
-        h_sigma = float(norm / math.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
-        self.path_c = self._scaled_sum(1 - k.c_c, self.path_c, h_sigma * k.c_gain, y_w)
-        return h_sigma
+        return float(norm / math.sqrt(1 - (1 - k.c_sigma) ** (2 * self.generation)) < k.h_threshold)
 
-    def _update_covariance(self, y: np.ndarray, white_worse: np.ndarray, h_sigma: float) -> None:
-        """C from the rank-one (p_c) and the rank-μ update of the steps ``y`` ``(p, n)``, best first (eqs. 46-47),
-        as one product: C ← decay·C + Σ_i c_μ w_i y_i y_iᵀ + c_1 p_c p_cᵀ; ``white_worse``: A⁻¹ y of the steps
-        with negative weights, ``(p − μ, n)``."""
+    def _update_covariance(self, y: np.ndarray, y_w: np.ndarray, white_worse: np.ndarray, h_sigma: float) -> None:
+        """p_c from ⟨y⟩_w ``y_w`` (eq. 45), then C from the rank-one (p_c) and the rank-μ update of the steps ``y``
+        ``(p, n)``, best first (eqs. 46-47), as one product: C ← decay·C + Σ_i c_μ w_i y_i y_iᵀ + c_1 p_c p_cᵀ;
+        ``white_worse``: A⁻¹ y of the steps with negative weights, ``(p − μ, n)``."""
         k = self.k
         norms2 = np.einsum("ij,ij->i", white_worse, white_worse)  # ‖A⁻¹ y‖², the negative weights' steps (eq. 46)
-        weighted, rows = self._covariance_rows(y, self.path_c, norms2, k.update_weights, k.mu)
+        self.path_c, weighted, rows = self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w, norms2,
+                                                            k.update_weights, k.mu)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
         self.cov *= decay
         self.cov += weighted @ rows
