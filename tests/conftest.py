@@ -23,6 +23,22 @@ def _no_compilation_note():
     policy._said.append(True)
 
 
+@pytest.fixture
+def flying_alone():
+    """The machine's one SITL flight lock, held for the test: two fleets flying at once (the fly tests' and the
+    oracle's, on the two xdist workers) starve each other's SITL loops on two cores, and a flight whose criterion is
+    the formation under a lossy link then aborts on its 0.8 m limit (seen at 0.80 m). A lock file beside the SITL
+    instance locks, so that it holds across the workers."""
+    import fcntl
+
+    from thetaplan.autopilot.sitl import LOCK_DIR
+
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    with open(LOCK_DIR / "flight.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
 @pytest.fixture(scope="session")
 def bridge():
     return load_scenario()

@@ -6,4 +6,9 @@ from thetaplan.autopilot.sitl import sitl_unavailable
 
 REASON = sitl_unavailable()
 needs_sitl = pytest.mark.skipif(REASON is not None, reason=REASON or "")
-one_worker = pytest.mark.xdist_group("sitl-oracle")  # under --dist loadgroup: these fleets one after another
+
+
+def one_worker(test):
+    """Under ``--dist loadgroup`` these fleets fly one after another on one worker, and never while the fly tests'
+    lossy-link flight flies (the ``flying_alone`` lock of conftest.py)."""
+    return pytest.mark.usefixtures("flying_alone")(pytest.mark.xdist_group("sitl-oracle")(test))

@@ -233,7 +233,7 @@ class _LossyProxy:
         self.server.close()
 
 
-def test_a_lossy_link_is_measured_and_the_formation_still_kept(plan, fleet, tmp_path):
+def test_a_lossy_link_is_measured_and_the_formation_still_kept(plan, fleet, tmp_path, flying_alone):
     proxies = [_LossyProxy(v.port, seed=i) for i, v in enumerate(fleet)]
 
     def lossy(flight):  # from the take-off on: 3 % of the 64-byte chunks, some 5 % of the MAVLink messages
