@@ -80,11 +80,10 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
     from test_updates_numba import swarm_inputs
     from thetaplan.encoding import decode_sine, particles_to_nodes
     from thetaplan.kernels import updates_numba
-    from thetaplan.optimizers.polish import (covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps,
-                                             selected_steps)
+    from thetaplan.optimizers.polish import covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps
     from thetaplan.optimizers.swarm import swarm_step
 
-    twins = {name for name, f in vars(updates_numba).items() if isinstance(f, CPUDispatcher)}
+    twins = {name for name, f in vars(updates_numba).items() if isinstance(f, CPUDispatcher) and name[0] != "_"}
     assert twins == set(aot.UPDATE_EXPORTS) | aot.NOT_AHEAD and not aot.NOT_AHEAD & set(aot.UPDATE_EXPORTS)
     module, rng = aot.load(), np.random.default_rng(4)
     u, z = rng.uniform(0.1, 0.9, (9, 6)), rng.normal(size=(5, 6))
@@ -94,7 +93,6 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
         polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6), 9),
         polish_steps: (u, rng.permutation(9)[:5], rng.random(6), 0.03, z),
         pair_ranks: (rng.choice([1.0, 2.0, np.inf], 9), 5),
-        selected_steps: (u, rng.choice([1.0, 2.0, np.inf], 9), rng.random(6), 0.03, z),
         moved_mean: (wide[0, ::3], 0.2, wide[1, ::3], wide[2, ::3], 0.7, 0.4, wide[3, ::3]),
         covariance_rows: (wide[:5, ::3], rng.random(6), 0.8, 0.1, wide[5, ::3], rng.random(2), rng.random(6), 3),
         decode_sine: (wide[:, ::2], -np.ones(9), np.ones(9) * 3),

@@ -11,7 +11,7 @@ from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
 from thetaplan.optimizers.polish import (covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps,
-                                         selected_steps, standard_normals)
+                                         standard_normals)
 from thetaplan.optimizers.swarm import swarm_step
 from thetaplan.problem import PathProblem
 
@@ -80,7 +80,7 @@ def test_polish_steps_twins_agree_bit_for_bit(lam, clipped):
     np.testing.assert_array_equal(white, np.where((rows >= p)[:, None], -z[rows % p], z[rows % p]))
 
 
-@pytest.mark.parametrize("lam", [10, 9, 4])
+@pytest.mark.parametrize("lam", [10, 9, 4, 1, 2, 33, 200, 513])
 def test_pair_ranks_twins_agree_bit_for_bit(lam):
     """Ties (within a pair, between pairs, ±0), infinities and an odd λ (the last draw has no mirror): the same rows
     in the same order, each the better of its pair, best first."""
@@ -115,15 +115,10 @@ def test_covariance_rows_twins_agree_bit_for_bit():
     assert weighted[0, 4] == y[4, 0] * (weights[4] * (5 / 1e-300))  # row 4: the second negative weight, floored
 
 
-def test_selected_steps_and_the_moved_mean_twins_agree_bit_for_bit():
+def test_the_moved_mean_twins_agree_bit_for_bit():
     from thetaplan.kernels import updates_numba
 
-    rng = np.random.default_rng(8)
-    u, z, fitness = rng.uniform(0.1, 0.9, (9, 6)), rng.normal(size=(5, 6)), rng.choice([1.0, 2.0, np.inf], 9)
-    for fused, expected in zip(updates_numba.selected_steps(u, fitness, u[0], 0.02, z),
-                               selected_steps(u, fitness, u[0], 0.02, z)):
-        np.testing.assert_array_equal(fused, expected)
-    x, y, path, white = rng.normal(size=(4, 30))
+    x, y, path, white = np.random.default_rng(8).normal(size=(4, 30))
     for fused, expected in zip(updates_numba.moved_mean(x, 0.3, y, path, 0.7, 1.3e-3, white),
                                moved_mean(x, 0.3, y, path, 0.7, 1.3e-3, white)):
         np.testing.assert_array_equal(fused, expected)

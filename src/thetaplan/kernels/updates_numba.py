@@ -56,13 +56,31 @@ def pair_ranks(fitness, p):
         minus = fitness[p + i] if p + i < fitness.shape[0] else np.inf
         better[i] = i + p if minus < fitness[i] else i
         key[i] = min(fitness[i], minus)
-    return better[np.argsort(key, kind="mergesort")]
+    order = _stable_order(key)
+    for k in range(p):
+        order[k] = better[order[k]]
+    return order
 
 
 @njit(cache=True, error_model="numpy")
-def selected_steps(u, fitness, mean, sigma, z):
-    """:func:`thetaplan.optimizers.polish.selected_steps`."""
-    return polish_steps(u, pair_ranks(fitness, z.shape[0]), mean, sigma, z)
+def _stable_order(key):
+    """The stable ascending order of ``key`` ``(p,)`` (no NaN), NumPy's ``argsort(kind="stable")``: a bottom-up
+    merge sort that takes the left run's index on ties (numba's own stable argsort takes 1.4 s more to compile)."""
+    p = key.shape[0]
+    order, spare = np.arange(p), np.empty(p, np.int64)
+    width = 1
+    while width < p:
+        for lo in range(0, p, 2 * width):
+            mid, hi = min(lo + width, p), min(lo + 2 * width, p)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                if i < mid and (j >= hi or key[order[i]] <= key[order[j]]):
+                    spare[k], i = order[i], i + 1
+                else:
+                    spare[k], j = order[j], j + 1
+        order, spare = spare, order
+        width *= 2
+    return order
 
 
 @njit(cache=True, error_model="numpy")

@@ -70,12 +70,6 @@ def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
     return better[np.argsort(np.minimum(plus, minus), kind="stable")]
 
 
-def selected_steps(u: np.ndarray, fitness: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
-    """:func:`polish_steps` of the rows :func:`pair_ranks` selects from a mirrored batch's ``fitness`` ``(λ,)``.
-    :func:`thetaplan.kernels.updates_numba.selected_steps` does the same operations, fused."""
-    return polish_steps(u, pair_ranks(fitness, len(z)), mean, sigma, z)
-
-
 def moved_mean(mean: np.ndarray, sigma: float, y_w: np.ndarray, path_sigma: np.ndarray, decay: float, gain: float,
                white_w: np.ndarray):
     """The new mean m + σ·⟨y⟩_w (eq. 41) and p_σ ← decay·p_σ + gain·A⁻¹⟨y⟩_w (eq. 43), vectors ``(n,)``.
@@ -203,8 +197,8 @@ class LocalSearch(Optimizer):
         self._drawn = np.empty((0, self.directions, n))  # draws made ahead, one (p, n) block a generation
         self._drawn_from = 0  # the generation of self._drawn[0]
         self._batch, self._steps, self._normals = twin(polish_batch), twin(polish_steps), twin(standard_normals)
-        self._selected_steps, self._moved_mean, self._covariance_rows = (
-            twin(selected_steps), twin(moved_mean), twin(covariance_rows))
+        self._pair_ranks, self._moved_mean, self._covariance_rows = (
+            twin(pair_ranks), twin(moved_mean), twin(covariance_rows))
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
@@ -244,10 +238,10 @@ class LocalSearch(Optimizer):
 
     def _ranked_steps(self, fitness: np.ndarray):
         """:func:`polish_steps` of the rows of the last batch that enter the update, best first: all λ, or,
-        mirrored, the better point of each pair (pairwise selection, :func:`selected_steps`)."""
-        if not self.params.mirrored:
-            return self._steps(self._u, np.argsort(fitness, kind="stable"), self.mean, self.sigma, self._z)
-        return self._selected_steps(self._u, fitness, self.mean, self.sigma, self._z)
+        mirrored, the better point of each pair (pairwise selection, :func:`pair_ranks`)."""
+        ranked = self._pair_ranks(fitness, self.directions) if self.params.mirrored else np.argsort(fitness,
+                                                                                                    kind="stable")
+        return self._steps(self._u, ranked, self.mean, self.sigma, self._z)
 
     def _adapt_step(self) -> float:
         """σ from ‖p_σ‖ (eq. 44); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
