@@ -169,13 +169,21 @@ GOALS_MS = {
 }
 
 
+WARM_PLANS = 5  # _warm_plan: the warm plans timed after its warm-up one (the fastest counts)
+
+
 def _warm_plan(bridge) -> Times:
-    """The default plan of the bridge in this process (warm: the table's first row runs it ``repeats`` times)."""
+    """The default plan of the bridge in this process, warm: after one plan, the fastest of :data:`WARM_PLANS` (a
+    ~30 ms run on a shared host is hit by other machines' bursts far more often than the yardstick's ~2 s, so one
+    plan per repeat measured the bursts; before the eighth pass the row timed that one)."""
     settings = PlannerSettings.resolve(bridge, seed=0)
     plan(bridge, settings, mission=None)
-    cpu = time.process_time()
-    made = plan(bridge, settings, mission=None)
-    return 1e3 * made.elapsed_s, 1e3 * (time.process_time() - cpu)
+    best = (np.inf, np.inf)
+    for _ in range(WARM_PLANS):
+        cpu = time.process_time()
+        made = plan(bridge, settings, mission=None)
+        best = min(best, (1e3 * made.elapsed_s, 1e3 * (time.process_time() - cpu)))
+    return best
 
 
 def _dir(folder: Path, name: str) -> Path:
