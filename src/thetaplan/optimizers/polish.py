@@ -153,7 +153,8 @@ class _Constants:
         c_c = (4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n)
         chi_n = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
         return cls(
-            weights=weights, positive_weights=weights[:mu].copy(), weights_sum=weights.sum(), update_weights=np.append(c_mu * weights, c_1), mu=mu,
+            weights=weights, positive_weights=weights[:mu].copy(), weights_sum=weights.sum(),
+            update_weights=np.append(c_mu * weights, c_1), mu=mu,
             mu_eff=mu_eff, c_sigma=c_sigma,
             d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
             c_c=c_c, c_1=c_1, c_mu=c_mu, chi_n=chi_n,
@@ -239,8 +240,10 @@ class LocalSearch(Optimizer):
     def _ranked_steps(self, fitness: np.ndarray):
         """:func:`polish_steps` of the rows of the last batch that enter the update, best first: all λ, or,
         mirrored, the better point of each pair (pairwise selection, :func:`pair_ranks`)."""
-        ranked = self._pair_ranks(fitness, self.directions) if self.params.mirrored else np.argsort(fitness,
-                                                                                                    kind="stable")
+        if self.params.mirrored:
+            ranked = self._pair_ranks(fitness, self.directions)
+        else:
+            ranked = np.argsort(fitness, kind="stable")
         return self._steps(self._u, ranked, self.mean, self.sigma, self._z)
 
     def _adapt_step(self) -> float:
@@ -256,8 +259,8 @@ class LocalSearch(Optimizer):
         ``white_worse``: A⁻¹ y of the steps with negative weights, ``(p − μ, n)``."""
         k = self.k
         norms2 = np.einsum("ij,ij->i", white_worse, white_worse)  # ‖A⁻¹ y‖², the negative weights' steps (eq. 46)
-        self.path_c, weighted, rows = self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w, norms2,
-                                                            k.update_weights, k.mu)
+        self.path_c, weighted, rows = self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w,
+                                                            norms2, k.update_weights, k.mu)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
         self.cov *= decay
         self.cov += weighted @ rows
