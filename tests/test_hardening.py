@@ -252,6 +252,8 @@ def test_progress_lines_without_a_terminal(tmp_path, monkeypatch):
     r = invoke("plan", "--out", tmp_path / "p.json", *FAST)
     assert r.exit_code in (0, 3)
     assert "planning: graph+theta-pso+cma-polish 1/2 J=" in r.stderr and "planning: graph+theta-pso+cma-polish 2/2 J=" in r.stderr
+    quiet = invoke("plan", "--out", tmp_path / "q.json", "--quiet", *FAST)
+    assert quiet.exit_code in (0, 3) and "planning:" not in quiet.stderr  # --quiet: no summary, no progress
 
 
 # --- 12, 17. parsers: bounded YAML, duplicate keys ----------------------------------------------------------------

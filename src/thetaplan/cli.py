@@ -10,7 +10,7 @@ import os
 import sys
 import time
 from pathlib import Path
-from typing import Annotated, Callable, Optional
+from typing import TYPE_CHECKING, Annotated, Callable, Optional
 
 from thetaplan.runtime import before_exit, tune_process
 
@@ -19,12 +19,13 @@ tune_process()  # the collector's and the allocator's thresholds, before the lib
 import typer  # noqa: E402 (after tune_process)
 from typer.core import TyperGroup
 from typer.main import get_command_name
-from rich.table import Table
-
-from thetaplan.cli_output import JsonOption, Output, QuietOption, key_value_table, make_console, numeric_table
+from thetaplan.cli_output import JsonOption, LazyConsole, Output, QuietOption, key_value_table, numeric_table
 from thetaplan.errors import InputError, Interrupted, NotCertifiable, caused_by_interrupt, literal
 from thetaplan.names import ALGORITHMS, CRUISE_SPEED
 from thetaplan.version import answer_version, say_version
+
+if TYPE_CHECKING:
+    from rich.table import Table
 
 # Every command imports what it uses when it runs (docs/performance.md, "The whole command"): numpy, the site's
 # readers, the optimisers, numba and the plotting libraries are not loaded to parse the arguments or print --version.
@@ -68,8 +69,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-console = make_console()
-err_console = make_console(stderr=True)
+console = LazyConsole()  # made (and rich loaded) when something is printed
+err_console = LazyConsole(stderr=True)
 
 
 def _print_version(value: bool) -> None:
@@ -153,10 +154,11 @@ PROGRESS_LINE_S = 10.0  # without a terminal, a progress line every this many se
 
 
 class _ProgressLines:
-    """What :func:`progress_bar` gives when stderr is not a terminal: a plain line now and then, never a bar."""
+    """What :func:`progress_bar` gives when stderr is not a terminal: a plain line now and then, never a bar (and
+    none when ``quiet``)."""
 
-    def __init__(self, description: str):
-        self.description, self.tasks, self.t0 = description, {}, time.monotonic()
+    def __init__(self, description: str, quiet: bool = False):
+        self.description, self.tasks, self.t0, self.quiet = description, {}, time.monotonic(), quiet
         self.last = self.t0
 
     def __enter__(self):
@@ -176,7 +178,7 @@ class _ProgressLines:
             if value is not None:
                 state[i] = value
         now = time.monotonic()
-        if now - self.last >= PROGRESS_LINE_S:
+        if not self.quiet and now - self.last >= PROGRESS_LINE_S:
             self.last = now
             name, total_, done, status_ = state
             err_console.print(literal(f"{self.description}: {name} {done}/{total_} {status_} "
@@ -184,8 +186,10 @@ class _ProgressLines:
 
 
 def progress_bar(total: int, description: str, output: Output | None = None) -> Progress | _ProgressLines:
-    """A rich progress bar when stderr is a terminal (hidden with ``--quiet``/``--json``); else a plain progress line
-    every :data:`PROGRESS_LINE_S` seconds."""
+    """A rich progress bar when stderr is a terminal (hidden with ``--json``); else a plain progress line every
+    :data:`PROGRESS_LINE_S` seconds; nothing with ``--quiet`` (no summary and no progress: rich is not loaded)."""
+    if output is not None and output.quiet:
+        return _ProgressLines(description, quiet=True)
     if not err_console.is_terminal:
         return _ProgressLines(description)
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -382,7 +386,8 @@ def plan(
     except OSError as exc:
         raise fail(f"{target}: cannot write the plan: {exc.strerror or exc}", 1) from None
     wall_s = time.perf_counter() - t0
-    output.print(_plan_table(result, _scenario_source(scenario), written, wall_s))
+    if output.human:
+        output.print(_plan_table(result, _scenario_source(scenario), written, wall_s))
     output.emit(_plan_json(result, _scenario_source(scenario), written, wall_s))
     if not result.feasible:
         kept = f"; {out}, a collision-free plan, is kept (--force replaces it)" if target != out else ""
@@ -1086,6 +1091,8 @@ def _findings_table(findings, source: str, violation: str):
     """The findings as a table (or one line when there are none)."""
     if not findings:
         return literal(f"{source}: no findings ({violation} violation model)")
+    from rich.table import Table
+
     table = Table(title=literal(f"thetaplan validate — {source} ({violation} violation model)"))
     table.add_column("severity", no_wrap=True)
     table.add_column("field", overflow="fold")
@@ -1160,6 +1167,8 @@ def _validate_missions(output: Output, scenario: Optional[Path], files: list[Pat
     output.emit({"command": "validate", "source": source, "missions": [str(f) for f in files], "firmware": spec.firmware,
                  "feasible": cert.feasible, "clearance": cert.clearance,
                  "separation": cert.separation.distance if len(flown) > 1 else None})
+    from rich.table import Table
+
     table = Table(title=literal(f"thetaplan validate — {len(files)} mission(s) on {site.name} ({source}), {spec.firmware}"),
                   show_header=False, box=None)
     table.add_column(style="bold")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import unicodedata
 from pathlib import Path
 
-from rich.markup import escape
-
 
 def printable(text: object) -> str:
     """``text`` with every control or format character (terminal escapes, bidi overrides, NUL, ...) written as its
@@ -17,6 +15,8 @@ def printable(text: object) -> str:
 def literal(text: object) -> str:
     """User-supplied text ready for rich: control characters escaped (:func:`printable`) and markup such as ``[/]``
     or ``[link=...]`` escaped, so it is shown as written. Use it for every user string a message or table shows."""
+    from rich.markup import escape  # rich loads when something is shown (``plan --quiet`` shows nothing)
+
     return escape(printable(text))
 
 
