@@ -197,7 +197,7 @@ def progress_bar(total: int, description: str, output: Output | None = None) -> 
     return Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("{task.fields[status]}"), TimeElapsedColumn(),
-        console=err_console, disable=output is not None and not output.human, transient=False,
+        console=err_console.made(), disable=output is not None and not output.human, transient=False,
     )
 
 
@@ -1231,7 +1231,7 @@ def fly_command(
     from thetaplan.site.load import load_scenario
 
     code = run(flight_plan, load_scenario(scenario), connect, out, check, set_params, home_tolerance, abort_on,
-               timeout, console, err_console)
+               timeout, console.made(), err_console.made())
     if code:
         raise typer.Exit(code)
 

@@ -38,10 +38,15 @@ class LazyConsole:
         self._stderr = stderr
         self._console: "Console | None" = None
 
-    def __getattr__(self, name: str) -> Any:
+    def made(self) -> "Console":
+        """The console itself (made now if not yet), for what rich keeps a console in (a progress bar, a live
+        view)."""
         if self._console is None:
             self._console = make_console(self._stderr)
-        return getattr(self._console, name)
+        return self._console
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.made(), name)
 
 
 @dataclass
