@@ -693,10 +693,10 @@ class PathCost:
         w, share = self.weights, (L - 1) * self.subdivisions * obstacles  # J2: the mean over segments and obstacles
         if self.kernel != "numpy":  # the same operations, one compiled loop
             j2, total = self._numba_weighted(j1, v_sum, j3, share, w.length, w.violation, w.altitude)
-            return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
-        j2 = v_sum / share  # eqs. (17)-(18)
-        with np.errstate(invalid="ignore"):
-            total = w.length * j1 + w.violation * j2 + w.altitude * j3  # eq. (9)
+        else:
+            j2 = v_sum / share  # eqs. (17)-(18)
+            with np.errstate(invalid="ignore"):
+                total = w.length * j1 + w.violation * j2 + w.altitude * j3  # eq. (9)
         return CostTerms(length=j1, violation=j2, altitude=j3, total=total)
 
     def _prism_sum(self, nodes: np.ndarray) -> np.ndarray:
