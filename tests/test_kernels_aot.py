@@ -116,9 +116,9 @@ def test_a_plan_with_aot_kernels_is_the_numba_plan(monkeypatch):
 
 def test_a_one_shot_plan_uses_them_without_importing_numba(tmp_path):
     out = tmp_path / "plan.json"
-    probe = ("import sys, os, json\nsys.argv = ['thetaplan', 'plan', '-q', '-o', %r]\nfrom thetaplan.cli import main\n"
-             "try:\n    main()\nexcept SystemExit:\n    pass\n"
-             "print(json.dumps([os.environ.get('THETAPLAN_KERNEL'), 'numba' in sys.modules]))") % str(out)
+    probe = ("import sys, os, json, atexit\nsys.argv = ['thetaplan', 'plan', '-q', '-o', %r]\n"
+             "atexit.register(lambda: print(json.dumps([os.environ.get('THETAPLAN_KERNEL'), 'numba' in sys.modules])))\n"
+             "from thetaplan.cli import main\nmain()") % str(out)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
     assert json.loads(done.stdout.strip().splitlines()[-1]) == ["aot", False]

@@ -23,7 +23,8 @@ HEAVY = ("numpy", "numba", "scipy", "pydantic", "rasterio", "matplotlib", "shape
 
 def loaded_after(code: str) -> set[str]:
     """The modules of :data:`HEAVY` a fresh interpreter holds after running ``code``."""
-    probe = f"import sys\n{code}\nimport json; print(json.dumps(sorted(set(sys.modules) & set({list(HEAVY)!r}))))"
+    probe = (f"import sys, atexit, json\n"  # a command ends without returning (thetaplan.runtime.exit_command)
+             f"atexit.register(lambda: print(json.dumps(sorted(set(sys.modules) & set({list(HEAVY)!r})))))\n{code}")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])}
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
     return set(json.loads(done.stdout.strip().splitlines()[-1]))
@@ -55,11 +56,13 @@ def test_the_script_answers_version_before_the_command_lines_libraries_load():
 def test_a_short_plan_loads_neither_numba_nor_scipys_packages(tmp_path):
     """``thetaplan plan`` on the bridge (estimated 0.19 s: NumPy finishes before numba would have loaded) imports no
     numba, and of scipy only the polish's LAPACK module (not scipy.linalg, .sparse or .ndimage: 0.1-0.2 s each in a
-    fresh process), and with ``--quiet`` no rich (it shows nothing); what it writes is a plan."""
+    fresh process), and with ``--quiet`` no rich (it shows nothing), nor numpy.ma; what it writes is a plan."""
     out = tmp_path / "plan.json"
-    probe = ("import sys, json\nsys.argv = ['thetaplan', 'plan', '-q', '-o', %r]\nfrom thetaplan.cli import main\n"
-             "try:\n    main()\nexcept SystemExit:\n    pass\n"
-             "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'scipy', 'rich'))))") % str(out)
+    probe = ("import sys, json, atexit\nsys.argv = ['thetaplan', 'plan', '-q', '-o', %r]\n"
+             "atexit.register(lambda: print(json.dumps(sorted(m for m in sys.modules\n"
+             "                                                if m.split('.')[0] in ('numba', 'scipy', 'rich')\n"
+             "                                                or m == 'numpy.ma'))))\n"
+             "from thetaplan.cli import main\nmain()") % str(out)
     env = {k: v for k, v in os.environ.items() if k != "THETAPLAN_KERNEL"}
     env["PYTHONPATH"] = os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")])
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
@@ -67,6 +70,7 @@ def test_a_short_plan_loads_neither_numba_nor_scipys_packages(tmp_path):
     assert not {m for m in loaded if m.split(".")[0] == "numba"}
     assert not loaded & {"scipy.linalg", "scipy.sparse", "scipy.ndimage"}
     assert not {m for m in loaded if m.split(".")[0] == "rich"}, "--quiet shows nothing: rich is not loaded"
+    assert "numpy.ma" not in loaded, "np.unique imports numpy.ma (~7 ms): thetaplan.arrays.sorted_unique does not"
     assert json.loads(out.read_text())["feasible"] is True
 
 

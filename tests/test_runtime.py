@@ -70,9 +70,24 @@ def test_the_library_alone_leaves_blas_as_it_is_and_a_run_limits_it():
     assert _python(code) == "False 1"
 
 
-def test_a_command_exits_without_walking_its_objects():
-    code = ("import gc, sys; sys.argv = ['thetaplan', 'validate']\nimport atexit\n"
-            "atexit.register(lambda: print(gc.get_freeze_count() > 10000, file=sys.stderr))\n"
-            "from thetaplan.cli import main\nmain()")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert done.returncode == 0 and done.stderr.strip() == "True", done.stderr
+_EXIT = """import gc, sys, threading, time, atexit
+sys.argv = ['thetaplan', 'validate', *{args!r}]
+atexit.register(lambda: print('handler', gc.get_freeze_count() > 10000, file=sys.stderr))
+class Noisy:
+    def __del__(self):
+        print('finalised', file=sys.stderr)
+kept = Noisy()  # the interpreter's teardown would finalise it
+threading.Thread(target=lambda: (time.sleep(1.0), print('joined', file=sys.stderr))).start()  # outlives the command
+from thetaplan.cli import main
+main()"""
+
+
+@pytest.mark.parametrize(("args", "status"), [((), 0), (("no-such-site.yaml",), 2)])
+def test_a_command_ends_as_the_exit_would_without_the_teardown(args, status):
+    """exit_command: its threads joined, atexit's handlers run (over frozen objects), its status kept, and no
+    teardown: an object still alive is not finalised."""
+    done = subprocess.run([sys.executable, "-c", _EXIT.format(args=args)], capture_output=True, text=True)
+    lines = done.stderr.splitlines()
+    assert done.returncode == status, done.stderr
+    assert lines[-2:] == ["joined", "handler True"], done.stderr  # the thread's line last but the handler's
+    assert "finalised" not in lines, "the interpreter's teardown ran"

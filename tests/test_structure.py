@@ -156,7 +156,8 @@ def test_nothing_below_the_cli_imports_it():
 
 # docs/architecture.md, "Layers": module-name prefixes by layer, bottom up (a prefix covers a package's modules).
 LAYERS = [
-    ("base", ["errors", "atomic", "interrupts", "runtime", "version", "encoding", "spherical", "separation", "names", "folders"]),
+    ("base", ["errors", "atomic", "interrupts", "runtime", "version", "arrays", "encoding", "spherical", "separation", "names",
+              "folders"]),
     ("site", ["site"]),
     ("model", ["formation", "kernels"]),
     ("cost", ["cost", "cost_spso"]),

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Callable, Optional
 
-from thetaplan.runtime import before_exit, tune_process
+from thetaplan.runtime import exit_command, tune_process
 
 tune_process()  # the collector's and the allocator's thresholds, before the libraries load (thetaplan.runtime)
 
@@ -1274,5 +1274,4 @@ def main() -> None:
         if not _reported_interrupts:
             err_console.print("error: interrupted: nothing written", highlight=False)
         _exit_now(EXIT_INTERRUPTED)
-    before_exit()  # the interpreter's exit would walk every object twice (thetaplan.runtime)
-    sys.exit(code if isinstance(code, int) else 0)
+    exit_command(code if isinstance(code, int) else 0)  # without the interpreter's teardown (thetaplan.runtime)

@@ -27,6 +27,7 @@ from typing import Callable, Sequence
 import numpy as np
 import shapely
 
+from thetaplan.arrays import sorted_unique
 from thetaplan.cost import CX, CY, CZ, R2, SAFE, TOP, Z_HIGH, Z_LOW, PathCost
 from thetaplan.cost_spso import SpsoCost
 from thetaplan.site.polygons import PBASE, PTOP
@@ -136,7 +137,7 @@ def circle_footprints(centres: np.ndarray, radii: np.ndarray) -> list[shapely.Po
     return list(shapely.polygons(coords))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class VisibilityGraph:
     """The reduced visibility graph of footprints: node 0 the start, node 1 the target, then bending vertices."""
 
@@ -358,7 +359,7 @@ def points_along(path: np.ndarray, count: int) -> np.ndarray:
     return np.stack([np.interp(t, along, path[:, 0]), np.interp(t, along, path[:, 1])], axis=1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LowerBound:
     """A lower bound on the length of every centroid path that stays in altitudes ``z_range`` with J2 at most
     ``violation_limit`` (which keeps every segment's V ≤ ``VIOLATION_ALLOWANCE``)."""
@@ -408,7 +409,7 @@ def bound_altitudes(cost: PathCost, start: np.ndarray, target: np.ndarray, box_z
 CRUISE_ALTITUDES = 3  # cruise altitudes :func:`seed_paths` tries per route: the band's floor, middle and ceiling
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Corridors:
     """What the graph stage gives a plan: the lower bound and candidate paths of distinct corridors."""
 
@@ -576,7 +577,7 @@ def dive_path(problem, path: np.ndarray, view: RouteView) -> tuple[np.ndarray, i
     v = problem.waypoints
     xy = points_along(path, DIVE_POINTS)
     low, high = problem.box_lower[2 * v], problem.box_upper[2 * v]
-    levels = np.unique(np.clip(np.r_[np.linspace(low, view.band[1], DIVE_LEVELS),
+    levels = sorted_unique(np.clip(np.r_[np.linspace(low, view.band[1], DIVE_LEVELS),
                                      np.linspace(view.band[1], high, DIVE_ABOVE + 1)[1:]], low, high))
     points = np.concatenate([[path[0]], np.column_stack([np.repeat(xy, len(levels), axis=0),
                                                          np.tile(levels, DIVE_POINTS)]), [path[-1]]])
@@ -686,7 +687,7 @@ PRISM_CIRCUMSCRIBE = 1.0 / np.cos(np.pi / 8)  # shapely's buffer, quad_segs=2 (4
 TERRAIN_MARGIN = 1.0  # metres: the seeds' nodes keep this much above the clearance over the ground under their legs
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RouteView:
     """How one cost sees the obstacles from above, for :func:`find_terrain_corridors`."""
 

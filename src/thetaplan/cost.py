@@ -36,7 +36,7 @@ _CHUNK_ELEMENTS = 250_000  # numpy kernel: particles × segments × obstacles at
 PRUNE_SLACK = 1e-6  # relative: a pruned pair lies this far beyond the reach, so rounding cannot make its V > 0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CostTerms:
     """The cost terms of n paths, each of shape ``(n,)``."""
 
@@ -64,9 +64,13 @@ def subdivide(nodes: np.ndarray, subdivisions: int) -> np.ndarray:
 
 
 def path_length(nodes: np.ndarray) -> np.ndarray:
-    """J1: the sum of leg lengths (eqs. (10)-(11)). ``(n, L, 3)`` → ``(n,)``."""
+    """J1: the sum of leg lengths (eqs. (10)-(11)). ``(n, L, d)`` → ``(n,)``."""
     legs = nodes[:, 1:] - nodes[:, :-1]  # np.diff's numbers
-    return np.sqrt(np.add.reduce(legs * legs, axis=2)).sum(axis=1)  # np.linalg.norm's operations, without its wrapper
+    legs *= legs
+    squares = legs[..., 0].copy()
+    for k in range(1, legs.shape[-1]):  # (x² + y²) + z², left to right as np.linalg.norm's reduce over so few adds,
+        squares += legs[..., k]  # without the reduce's strided loop (14 against 27 µs for 100 paths of 11 legs)
+    return np.sqrt(squares).sum(axis=1)
 
 
 def altitude_excess(points: np.ndarray, z_min: float, z_max: float) -> np.ndarray:
@@ -330,7 +334,7 @@ def swarm_candidates(nodes: np.ndarray, zones: list["Zone"]) -> tuple[np.ndarray
     return (*np.nonzero(near), any_near)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PruneBounds:
     """A zone's constants of :func:`_prune_paper` and :func:`_prune_exact` (and its axes), each ``(K,)``, or spread
     over an array of legs × obstacles (:meth:`spread`)."""

@@ -131,7 +131,7 @@ class Item:
     terrain: bool = False  # the altitude is above the terrain: the leg to it follows the ground (ArduPilot)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Leg:
     """A straight piece of flight at constant velocity, from ``start`` to ``end`` (local metres) in ``duration`` s."""
 
@@ -148,7 +148,7 @@ class Leg:
     item: int = 0  # the mission item (its seq) this leg flies: the mission moves past that item at the leg's end
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class UavMission:
     """What one UAV flies: its ``home`` on the ground and its legs, back to back from time 0."""
 

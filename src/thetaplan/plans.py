@@ -36,14 +36,14 @@ if TYPE_CHECKING:
 PLAN_FORMAT = "thetaplan-plan/1"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class UavPlan:
     name: str
     offset: np.ndarray  # ΔT_n, (3,)
     path: np.ndarray  # T_n, (L, 3)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Plan:
     """A planned formation flight: the centroid path, every UAV's path, its cost and its certificate."""
 
@@ -175,7 +175,8 @@ def make_plan(
                 elapsed_s, status)
 
 
-_PLAN_CONFIG = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False, strict=True)  # commands add keys
+# commands add keys; built when a plan is first read (a command that only writes one builds none: ~1.5 ms each)
+_PLAN_CONFIG = ConfigDict(extra="allow", frozen=True, allow_inf_nan=False, strict=True, defer_build=True)
 
 
 class _UavEntry(BaseModel):

@@ -17,16 +17,19 @@ the same few sizes hundreds of times. CPython's and glibc's defaults are tuned f
   ``MKL_NUM_THREADS``, unless set) from the start, so that an optimiser's run need not limit it with threadpoolctl
   (~5 ms to load it and look the libraries up, :func:`blas_pinned`);
 - the interpreter's exit runs full collections over those objects (~40 ms each on this machine, 0.09 s of the
-  bridge's ``thetaplan plan`` after its work was done): :func:`before_exit` freezes them instead, memory the
-  operating system takes back whole. Objects then left in unreachable cycles are not finalised: a command closes
-  its files and connections itself (context managers, :mod:`thetaplan.atomic`), and ``atexit`` handlers still run.
+  bridge's ``thetaplan plan`` after its work was done) and then frees every module's objects one by one:
+  :func:`exit_command` ends the process as the exit would (its threads joined, ``atexit``'s handlers run, the
+  standard streams flushed) without that teardown, memory the operating system takes back whole. Objects a command
+  leaves are not finalised: it closes its files and connections itself (context managers, :mod:`thetaplan.atomic`).
 """
 
 from __future__ import annotations
 
+import atexit
 import gc
 import os
 import sys
+from typing import NoReturn
 
 GC_THRESHOLDS = (200_000, 10, 10)  # CPython's default: (700, 10, 10)
 MALLOC_KEEP_BYTES = 64 << 20  # glibc M_TRIM_THRESHOLD and M_MMAP_THRESHOLD (default 128 KB, adjusted upwards)
@@ -63,7 +66,21 @@ def tune_process() -> None:
     mallopt(_M_MMAP_THRESHOLD, MALLOC_KEEP_BYTES)
 
 
-def before_exit() -> None:
-    """Freeze the collector's objects (``gc.freeze``) so that the interpreter's exit does not walk them: once, as a
-    command returns."""
-    gc.freeze()
+def exit_command(code: int) -> NoReturn:
+    """End a command with exit status ``code`` as the interpreter's exit would, without its teardown (its
+    collections and the freeing of every module's objects: ~20 ms of a plan): the threads the exit waits for are
+    joined, ``atexit``'s handlers run and the standard streams are flushed (a failed flush exits 120, as Python
+    does), then ``os._exit``."""
+    threading = sys.modules.get("threading")  # not loaded: no thread was started
+    if threading is not None:
+        for thread in threading.enumerate():
+            if not thread.daemon and thread is not threading.main_thread():
+                thread.join()
+    gc.freeze()  # a handler's allocations start no collection over the command's objects
+    atexit._run_exitfuncs()  # the call the interpreter's exit makes (CPython has no public one)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream
+            code = code or 120
+    os._exit(code)

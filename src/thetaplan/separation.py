@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from thetaplan.arrays import sorted_unique
+
 
 @dataclass(frozen=True)
 class Approach:
@@ -30,7 +32,7 @@ def positions_at(times: np.ndarray, points: np.ndarray, t: np.ndarray) -> np.nda
 
 def closest_approach(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
     """Smallest distance between trajectories ``a`` and ``b`` (each ``(times, points)``) and when: ``(m, s)``."""
-    t = np.union1d(a[0], b[0])
+    t = sorted_unique(np.concatenate([a[0], b[0]]))
     rel = positions_at(*a, t) - positions_at(*b, t)  # (T, 3): the difference at every breakpoint
     if len(t) == 1:
         return float(np.linalg.norm(rel[0])), float(t[0])

@@ -30,7 +30,7 @@ def flat_ground(xy: np.ndarray) -> np.ndarray:
     return np.zeros(np.shape(xy)[:-1])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SphericalFrame:
     """What the conversion needs: the ends, the map, the band above ground, the node count and the ground."""
 

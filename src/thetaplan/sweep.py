@@ -19,7 +19,7 @@ from thetaplan.site.terrain import TerrainGrid, ground_span
 MAX_SKIPPED = 8  # PX4: a turn whose acceptance radius spans more waypoints than this is refused
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sweep:
     """The region ``hull(points[:, :2]) grown by grow × [z_lo, z_hi]`` that leg ``label`` of a UAV may sweep."""
 
@@ -34,7 +34,7 @@ class Sweep:
         return shapely.convex_hull(shapely.multipoints(self.points[:, :2]))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Move:
     """A leg as the vehicle flies it between two items: a terrain-following leg's pieces joined."""
 

@@ -31,6 +31,7 @@ from functools import cached_property
 
 import numpy as np
 
+from thetaplan.arrays import sorted_unique
 from thetaplan.firmware.params import ArduCopterParams
 from thetaplan.firmware.scurve import Limits, Profile
 
@@ -151,7 +152,7 @@ class _Shape:
         return units[np.clip(np.searchsorted(self.cum, s, side="right") - 1, 0, len(units) - 1)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Timeline:
     """One vehicle's motion on its mission's clock (t = 0 at the take-off command): each leg's speed law from its
     start time along its shape, the laws of two legs blended at a waypoint added up (as SCurve adds them).
@@ -297,4 +298,4 @@ def _sample_times(pieces: list, breakpoints: list[float]) -> np.ndarray:
     windows = [(start + w0, start + w1) for start, law, _ in pieces for w0, w1 in law.curved()]
     ends = [(start, start + law.duration) for start, law, _ in pieces]
     dense = [np.arange(t0, t1, SAMPLE_DT) for t0, t1 in windows]
-    return np.unique(np.concatenate([np.asarray(breakpoints, dtype=float), np.ravel(windows + ends), *dense]))
+    return sorted_unique(np.concatenate([np.asarray(breakpoints, dtype=float), np.ravel(windows + ends), *dense]))

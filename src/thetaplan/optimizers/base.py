@@ -30,7 +30,7 @@ class Status(str, Enum):
     MAX_EVALUATIONS = "max_evaluations"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class OptimizeResult:
     """What every optimiser returns, with scipy's ``OptimizeResult`` names: best point, its fitness, the counts,
     whether and why it stopped, and the run's record."""

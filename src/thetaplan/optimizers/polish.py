@@ -113,7 +113,7 @@ def polish_steps(u: np.ndarray, rows: np.ndarray, mean: np.ndarray, sigma: float
     return y, white, bool(u.min() > 0.0 and u.max() < 1.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Constants:
     """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1 and eq. 53)."""
 

@@ -23,7 +23,7 @@ from thetaplan.optimizers.base import Optimizer
 from thetaplan.optimizers.polish import MIN_POPULATION as POLISH_MIN_POPULATION, LocalSearch, PolishParams
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SwarmState:
     """The changing state of a swarm, in its own search space."""
 

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
+from thetaplan.arrays import sorted_unique
 from thetaplan.simulate.run import Flight
 from thetaplan.simulate.trajectory import CLIMBING, FORMATION_PHASES
 from thetaplan.site.schema import Scenario
@@ -19,7 +20,7 @@ LANDED_WITHIN = 0.5  # m: a UAV has landed if it ends this close (in height) to 
 
 def logged(flight: Flight, array: np.ndarray) -> np.ndarray:
     """``array`` along the steps at the log rate, the last step always included."""
-    idx = np.unique(np.append(np.arange(0, len(flight.times), flight.log_every), len(flight.times) - 1))
+    idx = sorted_unique(np.append(np.arange(0, len(flight.times), flight.log_every), len(flight.times) - 1))
     return array[idx]
 
 

@@ -43,7 +43,7 @@ MAX_FEATURES = 100_000  # obstacles in one map file (docs/errors.md, "Large inpu
 FORMATS = {".geojson": "geojson", ".json": "geojson", ".kml": "kml", ".plan": "qgc"}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Feature:
     """One obstacle as the file gives it: polygon ``rings`` (shell first, then holes, each ``(M, 2)`` in the
     file's CRS, x = lon/easting) or a ``point`` with an optional ``radius``."""
@@ -57,7 +57,7 @@ class Feature:
     inclusion: bool = False  # a QGC inclusion fence: where the vehicle must stay, not an obstacle
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class MapObstacle:
     """A feature in local metres: a prism (``rings``) or a cylinder (``center``, ``radius``), ``base`` to ``top``."""
 

@@ -24,7 +24,7 @@ from thetaplan.site.schema import Scenario
 PX, PY, PR, PBASE, PTOP = range(5)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PrismTable:
     """The scenario's prisms for the kernels: ``table`` ``(K_p, 5)``, ``edges`` ``(E, 4)`` with prism j's edges at
     ``offsets[j]:offsets[j + 1]`` (``(K_p + 1,)`` int64), and the same edges ``padded`` ``(K_p, E_max, 4)``."""

@@ -24,6 +24,7 @@ from typing import Literal
 
 import numpy as np
 
+from thetaplan.arrays import sorted_unique
 from thetaplan.errors import InputError
 
 Sampling = Literal["bilinear", "nearest"]
@@ -92,7 +93,7 @@ class TerrainGrid:
         half = 0.5 * np.maximum(np.abs(u1 - u0), np.abs(v1 - v0)) + 2.0  # cells each side, with floor's rounding
         k = np.ceil(np.log2(half)).astype(np.intp)  # half ≥ 2: k ≥ 1; window half-width 2^k ≥ half
         top = np.full(np.shape(k), float(m.max()))
-        for level in np.unique(k[k <= GUARD_LEVELS]):
+        for level in sorted_unique(k[k <= GUARD_LEVELS]):
             at = k == level
             top[at] = self.window_max(int(level))[i[at], j[at]]
         return top
@@ -140,7 +141,7 @@ class TerrainGrid:
             if b != a:
                 lines = np.arange(np.ceil(min(a, b) + s), np.floor(max(a, b) + s) + 1) - s
                 cuts.append((lines - a) / (b - a))
-        t = np.unique(np.clip(np.concatenate(cuts), 0.0, 1.0))
+        t = sorted_unique(np.clip(np.concatenate(cuts), 0.0, 1.0))
         z = p0[2] + t * (p1[2] - p0[2])
         mid = 0.5 * (t[:-1] + t[1:]) if len(t) > 1 else t
         m = self.cell_max
