@@ -125,7 +125,7 @@ class Optimizer(ABC):
         return reasons
 
     def _record_best(self, x: np.ndarray, fitness: np.ndarray) -> None:
-        i = int(np.argmin(fitness))
+        i = int(fitness.argmin())  # the method: without np.argmin's dispatch (~1 µs a generation)
         if fitness[i] < self.best_f:
             self.best_f = float(fitness[i])
             self.best_x = x[i].copy()

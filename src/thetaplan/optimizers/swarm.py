@@ -191,7 +191,7 @@ class _Swarm(Optimizer):
         personal_best = np.where(better[:, None], s.position, s.personal_best)
         personal_best_f = np.where(better, fitness, s.personal_best_f)
         self._record_best(x, fitness)
-        self._global_best = personal_best[int(np.argmin(personal_best_f))].copy()
+        self._global_best = personal_best[int(personal_best_f.argmin())].copy()
         self.state = SwarmState(s.position, s.velocity, personal_best, personal_best_f, s.iteration + 1)
 
 
