@@ -77,17 +77,25 @@ class Noisy:
     def __del__(self):
         print('finalised', file=sys.stderr)
 kept = Noisy()  # the interpreter's teardown would finalise it
-threading.Thread(target=lambda: (time.sleep(1.0), print('joined', file=sys.stderr))).start()  # outlives the command
+def after_the_command(line):  # the main thread ends when the exit begins
+    while threading.main_thread().is_alive():
+        time.sleep(0.005)
+    time.sleep(0.2)
+    print(line, file=sys.stderr)
+threading.Thread(target=after_the_command, args=('joined',)).start()
+import concurrent.futures
+pool = concurrent.futures.ThreadPoolExecutor(1)  # left open: its worker waits for work until threading's exit hook
+pool.submit(print, 'pool', file=sys.stderr)      # ends it (joined without the hook, the exit would hang)
 from thetaplan.cli import main
 main()"""
 
 
 @pytest.mark.parametrize(("args", "status"), [((), 0), (("no-such-site.yaml",), 2)])
 def test_a_command_ends_as_the_exit_would_without_the_teardown(args, status):
-    """exit_command: its threads joined, atexit's handlers run (over frozen objects), its status kept, and no
-    teardown: an object still alive is not finalised."""
-    done = subprocess.run([sys.executable, "-c", _EXIT.format(args=args)], capture_output=True, text=True)
+    """exit_command: an open pool ended by threading's exit hook, a thread still running joined, atexit's handlers
+    run (over frozen objects), the status kept, and no teardown: an object still alive is not finalised."""
+    done = subprocess.run([sys.executable, "-c", _EXIT.format(args=args)], capture_output=True, text=True, timeout=120)
     lines = done.stderr.splitlines()
     assert done.returncode == status, done.stderr
-    assert lines[-2:] == ["joined", "handler True"], done.stderr  # the thread's line last but the handler's
+    assert "pool" in lines and lines[-2:] == ["joined", "handler True"], done.stderr
     assert "finalised" not in lines, "the interpreter's teardown ran"

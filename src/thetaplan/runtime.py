@@ -68,16 +68,15 @@ def tune_process() -> None:
 
 def exit_command(code: int) -> NoReturn:
     """End a command with exit status ``code`` as the interpreter's exit would, without its teardown (its
-    collections and the freeing of every module's objects: ~20 ms of a plan): the threads the exit waits for are
-    joined, ``atexit``'s handlers run and the standard streams are flushed (a failed flush exits 120, as Python
-    does), then ``os._exit``."""
+    collections and the freeing of every module's objects: ~12 ms of a plan): the exit's own first steps —
+    threading's exit hooks and the joining of non-daemon threads, then ``atexit``'s handlers (CPython's calls: it has
+    no public ones) — then the standard streams flushed (a failed flush exits 120, as Python does) and
+    ``os._exit``."""
     threading = sys.modules.get("threading")  # not loaded: no thread was started
     if threading is not None:
-        for thread in threading.enumerate():
-            if not thread.daemon and thread is not threading.main_thread():
-                thread.join()
+        threading._shutdown()
     gc.freeze()  # a handler's allocations start no collection over the command's objects
-    atexit._run_exitfuncs()  # the call the interpreter's exit makes (CPython has no public one)
+    atexit._run_exitfuncs()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
