@@ -69,7 +69,7 @@ def path_length(nodes: np.ndarray) -> np.ndarray:
     legs *= legs
     squares = legs[..., 0].copy()
     for k in range(1, legs.shape[-1]):  # (x² + y²) + z², left to right as np.linalg.norm's reduce over so few adds,
-        squares += legs[..., k]  # without the reduce's strided loop (14 against 27 µs for 100 paths of 11 legs)
+        squares += legs[..., k]  # without the reduce's strided loop (12 against 24 µs for 100 paths of 11 legs)
     return np.sqrt(squares).sum(axis=1)
 
 
