@@ -31,4 +31,5 @@ def test_sorted_unique_on_random_draws_with_repeats():
 def test_sorted_unique_does_not_import_numpy_ma():
     code = ("import sys, numpy as np\nfrom thetaplan.arrays import sorted_unique\n"
             "sorted_unique(np.array([2.0, 1.0, 2.0]))\nprint('numpy.ma' in sys.modules)")
-    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip() == "False"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "False"

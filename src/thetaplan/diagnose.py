@@ -59,7 +59,9 @@ def _safe_radius_hits(scenario: Scenario, p: np.ndarray, violation: str) -> np.n
     margin = safe_margin(scenario)
     if violation != "paper":  # r + r_Q + r_F horizontally, from base − margin to top + margin
         exact = obstacles_containing(scenario, p, margin)
-        return exact if violation == "exact" else sorted_unique(np.concatenate([exact, _safe_radius_hits(scenario, p, "paper")]))
+        if violation == "exact":
+            return exact
+        return sorted_unique(np.concatenate([exact, _safe_radius_hits(scenario, p, "paper")]))
     r_safe = paper_safe_distance(scenario, p[2])
     hits = scenario.cylinder_ids[np.linalg.norm(p - scenario.centers, axis=1) < r_safe]  # d_l,k (eq. (15))
     return np.sort(np.concatenate([hits, scenario.prism_ids[_paper_prism_hits(scenario, p, margin)]]))
