@@ -118,7 +118,6 @@ class _Constants:
     """The strategy's derived constants for n dimensions and λ offspring (tutorial, Table 1 and eq. 53)."""
 
     weights: np.ndarray  # w_i, (λ,): μ = λ/2 positive ones summing to 1, then the (active) negative ones
-    positive_weights: np.ndarray  # the first μ, (μ,)
     weights_sum: float  # Σ w_i
     update_weights: np.ndarray  # (λ + 1,): c_μ w_i, then c_1 for p_c (the one product of _update_covariance)
     mu: int  # μ
@@ -153,8 +152,7 @@ class _Constants:
         c_c = (4 + mu_eff / n) / (n + 4 + 2 * mu_eff / n)
         chi_n = np.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
         return cls(
-            weights=weights, positive_weights=weights[:mu].copy(), weights_sum=weights.sum(),
-            update_weights=np.append(c_mu * weights, c_1), mu=mu,
+            weights=weights, weights_sum=weights.sum(), update_weights=np.append(c_mu * weights, c_1), mu=mu,
             mu_eff=mu_eff, c_sigma=c_sigma,
             d_sigma=1 + 2 * max(0.0, np.sqrt((mu_eff - 1) / (n + 1)) - 1) + c_sigma,
             c_c=c_c, c_1=c_1, c_mu=c_mu, chi_n=chi_n,
@@ -229,9 +227,10 @@ class LocalSearch(Optimizer):
         y, white, inside = self._ranked_steps(fitness)  # best first
         if not inside:  # a point was clipped to the box: its step is not ±A·z
             white = np.linalg.solve(self._factor, y.T).T  # A⁻¹ y
-        y_w = k.positive_weights @ y[: k.mu]  # ⟨y⟩_w, (n,)
+        positive = k.weights[: k.mu]  # the μ positive weights
+        y_w = positive @ y[: k.mu]  # ⟨y⟩_w, (n,)
         self.mean, self.path_sigma = self._moved_mean(self.mean, self.sigma, y_w, self.path_sigma, 1 - k.c_sigma,
-                                                      k.sigma_gain, k.positive_weights @ white[: k.mu])
+                                                      k.sigma_gain, positive @ white[: k.mu])
         self.generation += 1
         h_sigma = self._adapt_step()
         self._update_covariance(y, y_w, white[k.mu :], h_sigma)
