@@ -335,6 +335,35 @@ def test_sweep_across_the_zone_edge_matches_the_reference(kernel, model, h_edge,
     assert np.array_equal(got.violation == 0, ref.violation == 0)
 
 
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_uavs_at_equal_height_offsets_share_one_band_sum_with_numpy_s_bits():
+    """The fused numba kernel sums J3 once for UAVs whose z offsets are equal (here three of four; one is higher):
+    its J3 is the separate band kernel's, which sums every UAV, bit for bit, and the numpy kernel's to 1e-12, with
+    legs in and out of the band and below the ground."""
+    offsets = ((1, 0, 0), (-1, 0, 0), (0, 1, 2), (0, -1, 0))
+    scenario = site([((50, 50, 0), 4, 20)], offsets=offsets, band=(12, 28))
+    scenario = scenario.model_copy(update={"altitude": scenario.altitude.model_copy(update={"applies_to": "each"})})
+    nodes = edge_swarm(scenario, np.random.default_rng(21), n=80, legs=6)
+    cost = PathCost(scenario, Weights(), "exact", 8, kernel="numba")
+    assert list(cost._fused_dz) == [0, 0, 2, 0], "J3 is fused into the kernel's pass over the legs"
+    np.testing.assert_array_equal(cost.terms(nodes).altitude, cost.band_sum(nodes))
+    j3 = both_kernels_agree(scenario, nodes, "exact").altitude
+    assert np.isinf(j3).any() and (j3 == 0).any() and (np.isfinite(j3) & (j3 > 0)).any()
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
+def test_segments_a_hair_from_the_exact_zone_s_edge_give_numpy_s_bits():
+    """The numba kernel skips ``hypot`` for segments whose squared distance is beyond the safe distance's by a
+    relative 1e-9: across the edge, to 1e-13 of it, its Σ V is the numpy kernel's bit for bit."""
+    safe = 5.5  # r + r_Q + r_F: 4 + 1.5
+    h = safe * (1 + np.concatenate([np.linspace(-1e-8, 1e-8, 101), np.linspace(-1e-12, 1e-12, 101)]))
+    nodes = np.stack([np.column_stack([np.full_like(h, 40.0), 50.0 + h, np.full_like(h, 10.0)]),
+                      np.column_stack([np.full_like(h, 60.0), 50.0 + h, np.full_like(h, 10.0)])], axis=1)
+    got, want = (PathCost(ONE, Weights(), "exact", 3, kernel=k).terms(nodes) for k in ("numba", "numpy"))
+    np.testing.assert_array_equal(got.violation, want.violation)
+    assert 0 < np.count_nonzero(want.violation) < len(h)
+
+
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_empty_swarm_and_integer_nodes(kernel):
     cost = PathCost(ONE, Weights(), "paper", 8, kernel=kernel)

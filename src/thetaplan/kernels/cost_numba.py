@@ -56,8 +56,9 @@ def _paper_leg(nodes, i, leg, frac, table, k, margin, v):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
-    """Scalar ``thetaplan.site.geometry.segment_axis_distance``."""
+def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high, far2):
+    """Scalar ``thetaplan.site.geometry.segment_axis_distance``; ``inf`` also where the squared distance is beyond
+    ``far2`` (then without the ~15 ns of ``hypot``)."""
     dz = z1 - z0
     if abs(dz) < FLAT_DZ:
         if not (z0 >= z_low and z0 <= z_high):
@@ -74,17 +75,23 @@ def _axis_distance(x0, y0, z0, x1, y1, z1, cx, cy, z_low, z_high):
     bb = bx * bx + by * by
     t = -(ax * bx + ay * by) / bb if bb > 0.0 else 0.0
     t = min(max(t, t0), t1)
-    return math.hypot(ax + t * bx, ay + t * by)
+    gx, gy = ax + t * bx, ay + t * by
+    if gx * gx + gy * gy > far2:
+        return math.inf
+    return math.hypot(gx, gy)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _exact_leg(pts, table, k):
-    """Σ over a leg's segments of V by the horizontal axis distance; ``pts`` ``(3, s + 1)`` its split points."""
+    """Σ over a leg's segments of V by the horizontal axis distance; ``pts`` ``(3, s + 1)`` its split points. A
+    segment whose squared distance exceeds safe²·(1 + 10⁻⁹) is skipped: its distance (``hypot`` within an ulp of
+    the exact one, the square within two) exceeds the safe distance, so V ≤ 0 and adds nothing."""
     total = 0.0
+    far2 = table[k, SAFE] * table[k, SAFE] * (1.0 + 1e-9)
     for j in range(pts.shape[1] - 1):
         rho = _axis_distance(
             pts[0, j], pts[1, j], pts[2, j], pts[0, j + 1], pts[1, j + 1], pts[2, j + 1],
-            table[k, CX], table[k, CY], table[k, Z_LOW], table[k, Z_HIGH],
+            table[k, CX], table[k, CY], table[k, Z_LOW], table[k, Z_HIGH], far2,
         )
         v = 1.0 - rho / table[k, SAFE]
         if v > 0.0:
@@ -131,7 +138,8 @@ def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, j1, j3,
 
     J3 over flat ground into ``j3[i]``, summed over the paths at heights z + ``dz[u]`` (``dz`` ``(N,)``, one per UAV
     whose band it is, or ``(1,)`` zero for the centroid; none: ``j3`` is left 0), each UAV's sum in ``band[u]``
-    in the order of ``band_sum``, so that the two give the same bits. A leg with both ends inside the band adds
+    in the order of ``band_sum``, so that the two give the same bits; UAVs at equal offsets (two of the bridge's
+    three, all of a level formation's) have the same sum, made once. A leg with both ends inside the band adds
     exactly 0 and is skipped (``thetaplan.cost.Band.closed_inside``: the closed band when its floor and top are
     within a factor 2, else strictly inside by more than rounding)."""
     L = nodes.shape[1]
@@ -139,9 +147,15 @@ def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, j1, j3,
     z_low = z_floor + slack * (1.0 + abs(z_floor))
     z_high = z_max - slack * (1.0 + abs(z_max))
     closed = 0.0 < z_floor and z_max <= 2.0 * z_floor  # two ends' difference is exact: split points lie between them
+    same = np.empty(dz.shape[0], dtype=np.int64)  # same[u]: the first UAV whose offset equals UAV u's
+    for u in range(dz.shape[0]):
+        same[u] = u
+        for w in range(u):
+            if dz[w] == dz[u]:
+                same[u] = w
+                break
     for i in range(i0, i1):
-        j1[i], j3[i] = 0.0, 0.0
-        band[:] = 0.0
+        length = 0.0  # the sums run in scalars, not in j1[i] and band[u]: the same additions in the same order
         for leg in range(L - 1):
             e = (i - i0) * (L - 1) + leg
             bx = nodes[i, leg + 1, 0] - nodes[i, leg, 0]
@@ -151,37 +165,52 @@ def _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, j1, j3,
             legs[0, e], legs[1, e], legs[2, e], legs[3, e] = nodes[i, leg, 0], nodes[i, leg, 1], bx, by
             legs[4, e] = 1.0 / bb if bb > 0.0 else 0.0
             legs[5, e], legs[6, e] = min(z0, z1), max(z0, z1)
-            j1[i] += math.sqrt(bb + (z1 - z0) * (z1 - z0))
-            for u in range(dz.shape[0]):
-                za, zb = z0 + dz[u], z1 + dz[u]
+            length += math.sqrt(bb + (z1 - z0) * (z1 - z0))
+        j1[i], j3[i] = length, 0.0
+        for u in range(dz.shape[0]):
+            if same[u] < u:  # a UAV at an earlier one's height offset: the same sum (the same additions)
+                band[u] = band[same[u]]
+                j3[i] += band[u]
+                continue
+            excess = 0.0
+            for leg in range(L - 1):
+                za, zb = nodes[i, leg, 2] + dz[u], nodes[i, leg + 1, 2] + dz[u]
                 lo, hi = min(za, zb), max(za, zb)
                 if (lo >= z_min and lo > clearance and hi <= z_max) if closed else (lo > z_low and hi < z_high):
                     continue
                 for j in range(frac.shape[0]):
-                    band[u] += _excess(za + frac[j] * (zb - za), z_min, z_max, clearance)
-        for u in range(dz.shape[0]):
-            band[u] += _excess(nodes[i, L - 1, 2] + dz[u], z_min, z_max, clearance)
-            j3[i] += band[u]
+                    excess += _excess(za + frac[j] * (zb - za), z_min, z_max, clearance)
+            excess += _excess(nodes[i, L - 1, 2] + dz[u], z_min, z_max, clearance)
+            band[u] = excess
+            j3[i] += excess
 
 
 @njit(cache=True, error_model="numpy")
-def _near(legs, count, table, k, exact, slack, keep):
-    """``keep[e]``, e < count: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``); vectorised."""
-    cx, cy, cz, top = table[k, CX], table[k, CY], table[k, CZ], table[k, TOP]
+def _axis_gaps(legs, count, cx, cy, h2):
+    """``h2[e]``, e < count: the squared horizontal distance from the axis (cx, cy) to leg e's nearest point (the
+    prune's distance, :func:`_near`'s for every zone: their tables share the axes); vectorised."""
+    for e in range(count):
+        ax, ay, bx, by = cx - legs[0, e], cy - legs[1, e], legs[2, e], legs[3, e]
+        t = min(max((ax * bx + ay * by) * legs[4, e], 0.0), 1.0)
+        hx, hy = ax - t * bx, ay - t * by
+        h2[e] = hx * hx + hy * hy
+
+
+@njit(cache=True, error_model="numpy")
+def _near(legs, count, h2, table, k, exact, slack, keep):
+    """``keep[e]``, e < count: leg e may have V > 0 against obstacle k (``thetaplan.cost._prune_*``), ``h2`` its
+    :func:`_axis_gaps`; vectorised."""
+    cz, top = table[k, CZ], table[k, TOP]
     reach2, r2, four_m2 = table[k, REACH2], table[k, R2], table[k, FOUR_M2]
     safe2 = (1.0 + slack) * table[k, SAFE] ** 2
     z_slack = slack * (1.0 + abs(table[k, Z_LOW]) + abs(table[k, Z_HIGH]))
     z_low, z_high = table[k, Z_LOW] - z_slack, table[k, Z_HIGH] + z_slack
     for e in range(count):
-        ax, ay, bx, by = cx - legs[0, e], cy - legs[1, e], legs[2, e], legs[3, e]
-        t = min(max((ax * bx + ay * by) * legs[4, e], 0.0), 1.0)
-        hx, hy = ax - t * bx, ay - t * by
-        h2 = hx * hx + hy * hy
         if exact:
-            pruned = (h2 > safe2) | (legs[6, e] < z_low) | (legs[5, e] > z_high)
+            pruned = (h2[e] > safe2) | (legs[6, e] < z_low) | (legs[5, e] > z_high)
         else:
             zc_a, zc_b = min(legs[5, e], top) - cz, min(legs[6, e], top) - cz
-            q = h2 - reach2
+            q = h2[e] - reach2
             reach = four_m2 * (r2 + max(zc_a * zc_a, zc_b * zc_b))
             pruned = (q > slack * reach2) & (q * q > (1.0 + slack) * reach)
         keep[e] = not pruned
@@ -203,7 +232,7 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
     j1, j3, zone_sum = np.empty(n), np.empty(n), np.zeros((zones, n))
     per_block = max(1, _BLOCK_LEGS // (L - 1))  # paths whose legs are tested against every obstacle at a time
     size = min(n, per_block) * (L - 1)
-    legs, pts = np.empty((7, size)), np.empty((3, subdivisions + 1))
+    legs, h2, pts = np.empty((7, size)), np.empty(size), np.empty((3, subdivisions + 1))
     words = (size + 7) // 8  # keep read 8 flags at a time: most legs are pruned for most obstacles
     keep, v, band = np.zeros(8 * words, dtype=np.bool_), np.empty(subdivisions), np.empty(dz.shape[0])
     packed = keep.view(np.uint64)  # a word is 0 when its 8 legs are all pruned (flags past count: never read)
@@ -211,10 +240,11 @@ def path_terms(nodes, subdivisions, tables, exact, margins, dz, z_min, z_max, cl
         i1 = min(n, i0 + per_block)
         count = (i1 - i0) * (L - 1)
         _legs(nodes, i0, i1, frac, dz, z_min, z_max, clearance, slack, legs, j1, j3, band)
-        for z in range(zones):
-            table, total = tables[z], zone_sum[z]
-            for k in range(obstacles):
-                _near(legs, count, table, k, exact[z], slack, keep)
+        for k in range(obstacles):  # each zone's sums still run over obstacles, then legs, in order
+            _axis_gaps(legs, count, tables[0, k, CX], tables[0, k, CY], h2)
+            for z in range(zones):
+                table, total = tables[z], zone_sum[z]
+                _near(legs, count, h2, table, k, exact[z], slack, keep)
                 for w in range((count + 7) // 8):
                     if packed[w] == 0:
                         continue
