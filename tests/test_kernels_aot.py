@@ -80,7 +80,7 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
     from test_updates_numba import swarm_inputs
     from thetaplan.encoding import decode_sine, particles_to_nodes
     from thetaplan.kernels import updates_numba
-    from thetaplan.optimizers.polish import covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps
+    from thetaplan.optimizers.polish import covariance_rows, mirrored_steps, move_mean, polish_batch, polish_steps
     from thetaplan.optimizers.swarm import swarm_step
 
     twins = {name for name, f in vars(updates_numba).items() if isinstance(f, CPUDispatcher) and name[0] != "_"}
@@ -92,16 +92,29 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
         swarm_step: swarm_inputs(rng),
         polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6), 9),
         polish_steps: (u, rng.permutation(9)[:5], rng.random(6), 0.03, z),
-        pair_ranks: (rng.choice([1.0, 2.0, np.inf], 9), 5),
-        moved_mean: (wide[0, ::3], 0.2, wide[1, ::3], wide[2, ::3], 0.7, 0.4, wide[3, ::3]),
-        covariance_rows: (wide[:5, ::3], rng.random(6), 0.8, 0.1, wide[5, ::3], rng.random(2), rng.random(6), 3),
+        mirrored_steps: (rng.choice([1.0, 2.0, np.inf], 9), u, rng.random(6), 0.03, z),
+        move_mean: (wide[0, ::3], 0.2, wide[1, ::3], wide[2, ::3], 0.7, 0.4, wide[3, ::3]),
+        covariance_rows: (wide[:5, ::3], rng.random(6), 0.8, 0.1, wide[5, ::3], rng.random(2), rng.random(6), 3,
+                          np.empty((6, 6)), np.empty((6, 6)).T),
         decode_sine: (wide[:, ::2], -np.ones(9), np.ones(9) * 3),
         particles_to_nodes: (wide[::2], np.array([1.0, 2, 3]), np.array([4.0, 5, 6])),
     }
-    for function, args in cases.items():
-        expected, got = function(*args), getattr(module, function.__name__)(*args)
-        for a, b in zip(expected if isinstance(expected, tuple) else [expected], got if isinstance(got, tuple) else [got]):
+    for function, args in cases.items():  # each on its own strided copies: the in-place ones change theirs
+        given, taken = [[_strided_copy(a) for a in args] for _ in range(2)]
+        expected, got = function(*given), getattr(module, function.__name__)(*taken)
+        expected = [*(expected if isinstance(expected, tuple) else [expected]), *given]
+        got = [*(got if isinstance(got, tuple) else [got]), *taken]
+        for a, b in zip(expected, got):
             assert np.array_equal(a, b), function.__name__
+
+
+def _strided_copy(a):
+    """A copy of array ``a`` whose last axis is strided (every other element of a larger array); not an array: ``a``."""
+    if not isinstance(a, np.ndarray):
+        return a
+    copy = np.empty((*a.shape, 2), dtype=a.dtype)[..., 0]
+    copy[...] = a
+    return copy
 
 
 def test_a_plan_with_aot_kernels_is_the_numba_plan(monkeypatch):

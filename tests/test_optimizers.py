@@ -3,6 +3,7 @@
 import dataclasses
 import importlib.util
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -164,10 +165,13 @@ def test_polish_samples_with_the_cholesky_factor_of_c():
                       PolishParams(step=0.1))
     opt.run(shifted_sphere, 20)
     np.testing.assert_array_equal(opt._factor, np.tril(opt._factor))
+    np.testing.assert_array_equal(opt._factor, np.linalg.cholesky(opt.cov))  # its gufunc, called directly
     np.testing.assert_allclose(opt._factor @ opt._factor.T, opt.cov, rtol=1e-12, atol=1e-15)
     _assert_whitened_by_the_draws(opt)
     opt.cov = np.diag([1.0, 2.0, 3.0, -1e-17])
-    opt._factorise()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the refused factorisation is caught, not warned about
+        opt._factorise()
     np.testing.assert_allclose(opt._factor @ opt._factor.T, np.diag([1.0, 2.0, 3.0, 1e-20]), atol=1e-15)
     _assert_whitened_by_the_draws(opt)
 

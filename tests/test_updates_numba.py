@@ -10,8 +10,8 @@ from thetaplan.kernels.policy import KERNEL_ENV, numba_available, twin
 from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
-from thetaplan.optimizers.polish import (covariance_rows, moved_mean, pair_ranks, polish_batch, polish_steps,
-                                         standard_normals)
+from thetaplan.optimizers.polish import (covariance_rows, mirrored_steps, move_mean, pair_ranks, polish_batch,
+                                         polish_steps, standard_normals)
 from thetaplan.optimizers.swarm import swarm_step
 from thetaplan.problem import PathProblem
 
@@ -91,37 +91,75 @@ def test_pair_ranks_twins_agree_bit_for_bit(lam):
         rng = np.random.default_rng(seed)
         fitness = rng.choice([0.0, -0.0, 1.0, 2.5, 2.5, np.inf, rng.random()], size=lam)
         ranks = pair_ranks(fitness, p)
-        np.testing.assert_array_equal(updates_numba.pair_ranks(fitness, p), ranks)
+        np.testing.assert_array_equal(updates_numba._pair_ranks(fitness, p), ranks)
         assert sorted(ranks % p) == list(range(p))
         best = np.minimum(fitness[:p], np.append(fitness[p:], np.inf)[:p])
         assert np.array_equal(fitness[ranks], np.sort(best)) and ranks.dtype == np.int64
 
 
+@pytest.mark.parametrize("lam, clipped", [(8, False), (7, False), (8, True)])
+def test_mirrored_steps_twins_agree_bit_for_bit(lam, clipped):
+    """The polish's pairwise selection and its steps in one call: the rows of pair_ranks, the steps of polish_steps,
+    tied fitness included."""
+    from thetaplan.kernels import updates_numba
+
+    rng = np.random.default_rng(lam)
+    p = (lam + 1) // 2
+    u, z = rng.uniform(0.1, 0.9, (lam, 6)), rng.normal(size=(p, 6))
+    if clipped:
+        u[0, 4] = 0.0
+    fitness, mean, sigma = rng.choice([1.0, 2.0, rng.random()], size=lam), rng.random(6), 0.03
+    expected = polish_steps(u, pair_ranks(fitness, p), mean, sigma, z)
+    for got in (mirrored_steps(fitness, u, mean, sigma, z), updates_numba.mirrored_steps(fitness, u, mean, sigma, z)):
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+        assert got[2] == expected[2] == (not clipped)
+
+
+def covariance_rows_into(function, y, path_c, *args):
+    """``function`` (a covariance_rows twin) on a copy of p_c and fresh buffers laid out as the polish's: the moved
+    p_c, the rows and the weighted rows (the transpose of a C-ordered array)."""
+    path, rows, weighted = path_c.copy(), np.empty((len(y) + 1, y.shape[1])), np.empty((len(y) + 1, y.shape[1])).T
+    function(y, path, *args, rows, weighted)
+    return path, weighted, rows
+
+
 def test_covariance_rows_twins_agree_bit_for_bit():
-    """p_c first, then the weighted rows in the same (Fortran) order as NumPy's ``rows.T * w``, so that the product
-    after them is the same BLAS call; a zero norm is floored."""
+    """p_c moved in place, then the rows and the weighted rows, as NumPy's ``rows.T * w`` computes them, in the
+    polish's buffers; a zero norm is floored."""
     from thetaplan.kernels import updates_numba
 
     rng = np.random.default_rng(3)
     y, path_c, y_w, weights = rng.normal(size=(6, 5)), rng.normal(size=5), rng.normal(size=5), rng.normal(size=7)
     norms2 = np.array([2.0, 0.0, 0.3])
-    args = (y, path_c, 0.9, 0.07, y_w, norms2, weights, 3)
-    for fused, expected in zip(updates_numba.covariance_rows(*args), covariance_rows(*args)):
-        np.testing.assert_array_equal(fused, expected)
-        assert fused.flags.f_contiguous == expected.flags.f_contiguous
-    moved_path, weighted, rows = covariance_rows(*args)
+    args = (0.9, 0.07, y_w, norms2, weights, 3)
+    expected = covariance_rows_into(covariance_rows, y, path_c, *args)
+    for fused, want in zip(covariance_rows_into(updates_numba.covariance_rows, y, path_c, *args), expected):
+        np.testing.assert_array_equal(fused, want)
+    moved_path, weighted, rows = expected
+    np.testing.assert_array_equal(rows[:-1], y)
     np.testing.assert_array_equal(rows[-1], moved_path)
     np.testing.assert_array_equal(moved_path, 0.9 * path_c + 0.07 * y_w)
+    w = weights.copy()
+    w[3:6] *= 5 / np.maximum(norms2, 1e-300)  # the negative weights' steps scaled by n/‖A⁻¹ y‖² (eq. 46)
+    np.testing.assert_array_equal(weighted, rows.T * w)
     assert weighted[0, 4] == y[4, 0] * (weights[4] * (5 / 1e-300))  # row 4: the second negative weight, floored
 
 
-def test_the_moved_mean_twins_agree_bit_for_bit():
+def test_the_move_mean_twins_agree_bit_for_bit():
+    """m and p_σ moved in place, each element as m + σ·y_w and decay·p_σ + gain·w."""
     from thetaplan.kernels import updates_numba
 
     x, y, path, white = np.random.default_rng(8).normal(size=(4, 30))
-    for fused, expected in zip(updates_numba.moved_mean(x, 0.3, y, path, 0.7, 1.3e-3, white),
-                               moved_mean(x, 0.3, y, path, 0.7, 1.3e-3, white)):
+    moved = {}
+    for name, function in (("numpy", move_mean), ("numba", updates_numba.move_mean)):
+        mean, path_sigma = x.copy(), path.copy()
+        function(mean, 0.3, y, path_sigma, 0.7, 1.3e-3, white)
+        moved[name] = mean, path_sigma
+    for fused, expected in zip(moved["numba"], moved["numpy"]):
         np.testing.assert_array_equal(fused, expected)
+    np.testing.assert_array_equal(moved["numpy"][0], x + 0.3 * y)
+    np.testing.assert_array_equal(moved["numpy"][1], 0.7 * path + 1.3e-3 * white)
 
 
 def test_standard_normals_twins_draw_the_same_numbers():

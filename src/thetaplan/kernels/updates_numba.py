@@ -49,7 +49,7 @@ def polish_batch(step, mean, span, lower, lam):
 
 
 @njit(cache=True, error_model="numpy")
-def pair_ranks(fitness, p):
+def _pair_ranks(fitness, p):
     """:func:`thetaplan.optimizers.polish.pair_ranks`."""
     better, key = np.empty(p, np.int64), np.empty(p)
     for i in range(p):
@@ -84,31 +84,26 @@ def _stable_order(key):
 
 
 @njit(cache=True, error_model="numpy")
-def moved_mean(mean, sigma, y_w, path_sigma, decay, gain, white_w):
-    """:func:`thetaplan.optimizers.polish.moved_mean`."""
-    n = mean.shape[0]
-    moved, path = np.empty(n), np.empty(n)
-    for j in range(n):
-        moved[j] = mean[j] + sigma * y_w[j]
-        path[j] = decay * path_sigma[j] + gain * white_w[j]
-    return moved, path
+def move_mean(mean, sigma, y_w, path_sigma, decay, gain, white_w):
+    """:func:`thetaplan.optimizers.polish.move_mean`."""
+    for j in range(mean.shape[0]):
+        mean[j] = mean[j] + sigma * y_w[j]
+        path_sigma[j] = decay * path_sigma[j] + gain * white_w[j]
 
 
 @njit(cache=True, error_model="numpy")
-def covariance_rows(y, path_c, decay, gain, y_w, norms2, update_weights, mu):
+def covariance_rows(y, path_c, decay, gain, y_w, norms2, update_weights, mu, rows, weighted):
     """:func:`thetaplan.optimizers.polish.covariance_rows`."""
     p, n = y.shape
-    path, rows, weighted = np.empty(n), np.empty((p + 1, n)), np.empty((p + 1, n))
     for j in range(n):
-        path[j] = decay * path_c[j] + gain * y_w[j]
+        path_c[j] = decay * path_c[j] + gain * y_w[j]
     for r in range(p + 1):
         w = update_weights[r]
         if mu <= r < p:
             w *= n / max(norms2[r - mu], 1e-300)
         for j in range(n):
-            rows[r, j] = y[r, j] if r < p else path[j]
-            weighted[r, j] = rows[r, j] * w
-    return path, weighted.T, rows
+            rows[r, j] = y[r, j] if r < p else path_c[j]
+            weighted[j, r] = rows[r, j] * w
 
 
 @njit(cache=True, error_model="numpy")
@@ -131,8 +126,14 @@ def polish_steps(u, rows, mean, sigma, z):
     inside = True
     for i in range(u.shape[0]):
         for j in range(n):
-            inside = inside and u[i, j] > 0.0 and u[i, j] < 1.0
+            inside &= (u[i, j] > 0.0) & (u[i, j] < 1.0)  # without branches: the compiler vectorises it
     return y, white, inside
+
+
+@njit(cache=True, error_model="numpy")
+def mirrored_steps(fitness, u, mean, sigma, z):
+    """:func:`thetaplan.optimizers.polish.mirrored_steps`."""
+    return polish_steps(u, _pair_ranks(fitness, z.shape[0]), mean, sigma, z)
 
 
 @njit(cache=True, error_model="numpy")

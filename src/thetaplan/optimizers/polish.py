@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.linalg import _umath_linalg  # np.linalg.cholesky's gufunc (see LocalSearch._factorise)
 
 from thetaplan.kernels.policy import twin
 from thetaplan.optimizers.base import Optimizer
@@ -62,7 +63,7 @@ def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np
 def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
     """The better row of each mirrored pair (i, p + i) of a batch's fitness ``(λ,)`` (no NaN: ``run`` sanitises
     it), best first ``(p,)``: pairwise selection; for odd λ the last draw has no mirror.
-    :func:`thetaplan.kernels.updates_numba.pair_ranks` does the same operations, fused."""
+    :func:`thetaplan.kernels.updates_numba._pair_ranks` does the same operations, fused."""
     plus, minus = fitness[:p], fitness[p:]  # f(m ± σAz_i); minus is one short when λ is odd
     if len(minus) < p:
         minus = np.append(minus, np.inf)
@@ -70,25 +71,37 @@ def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
     return better[np.argsort(np.minimum(plus, minus), kind="stable")]
 
 
-def moved_mean(mean: np.ndarray, sigma: float, y_w: np.ndarray, path_sigma: np.ndarray, decay: float, gain: float,
-               white_w: np.ndarray):
-    """The new mean m + σ·⟨y⟩_w (eq. 41) and p_σ ← decay·p_σ + gain·A⁻¹⟨y⟩_w (eq. 43), vectors ``(n,)``.
-    :func:`thetaplan.kernels.updates_numba.moved_mean` does the same operations, fused."""
-    return mean + sigma * y_w, decay * path_sigma + gain * white_w
+def move_mean(mean: np.ndarray, sigma: float, y_w: np.ndarray, path_sigma: np.ndarray, decay: float, gain: float,
+              white_w: np.ndarray) -> None:
+    """m ← m + σ·⟨y⟩_w (eq. 41) and p_σ ← decay·p_σ + gain·A⁻¹⟨y⟩_w (eq. 43), in place, vectors ``(n,)``.
+    :func:`thetaplan.kernels.updates_numba.move_mean` does the same operations, fused."""
+    mean += sigma * y_w
+    path_sigma *= decay
+    path_sigma += gain * white_w
 
 
 def covariance_rows(y: np.ndarray, path_c: np.ndarray, decay: float, gain: float, y_w: np.ndarray,
-                    norms2: np.ndarray, update_weights: np.ndarray, mu: int):
-    """p_c ← decay·p_c + gain·⟨y⟩_w (eq. 45), then the rows of C's update, ``rows`` = [y; p_c] ``(p + 1, n)``, and
-    ``rows.T·w`` ``(n, p + 1)``: w the update's weights ``(p + 1,)`` (c_μ w_i, then c_1), those of the negative ones
-    scaled by n/‖A⁻¹ y_i‖² (eq. 46; ``norms2`` ``(p − μ,)``); returns (p_c, rows.T·w, rows).
-    :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same operations, fused (its second array in
-    the same Fortran order)."""
-    path_c = decay * path_c + gain * y_w
-    rows = np.concatenate([y, path_c[None]])
+                    norms2: np.ndarray, update_weights: np.ndarray, mu: int, rows: np.ndarray,
+                    weighted: np.ndarray) -> None:
+    """p_c ← decay·p_c + gain·⟨y⟩_w (eq. 45) in place, then the rows of C's update into ``rows`` = [y; p_c]
+    ``(p + 1, n)``, and ``rows.T·w`` into ``weighted`` ``(n, p + 1)`` (the transpose of a C-ordered array: the
+    layout of NumPy's ``rows.T * w``, so that the product after them is one BLAS call): w the update's weights
+    ``(p + 1,)`` (c_μ w_i, then c_1), those of the negative ones scaled by n/‖A⁻¹ y_i‖² (eq. 46; ``norms2``
+    ``(p − μ,)``). :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same operations, fused."""
+    path_c *= decay
+    path_c += gain * y_w
+    rows[:-1] = y
+    rows[-1] = path_c
     w = update_weights.copy()
     w[mu:-1] *= y.shape[1] / np.maximum(norms2, 1e-300)
-    return path_c, rows.T * w, rows
+    np.multiply(rows.T, w, out=weighted)
+
+
+def mirrored_steps(fitness: np.ndarray, u: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
+    """:func:`polish_steps` of the better point of each mirrored pair (:func:`pair_ranks` of the batch's fitness
+    ``(λ,)``), best first: pairwise selection. :func:`thetaplan.kernels.updates_numba.mirrored_steps` does the same
+    operations, fused."""
+    return polish_steps(u, pair_ranks(fitness, len(z)), mean, sigma, z)
 
 
 def standard_normals(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
@@ -196,8 +209,10 @@ class LocalSearch(Optimizer):
         self._drawn = np.empty((0, self.directions, n))  # draws made ahead, one (p, n) block a generation
         self._drawn_from = 0  # the generation of self._drawn[0]
         self._batch, self._steps, self._normals = twin(polish_batch), twin(polish_steps), twin(standard_normals)
-        self._pair_ranks, self._moved_mean, self._covariance_rows = (
-            twin(pair_ranks), twin(moved_mean), twin(covariance_rows))
+        self._mirrored_steps, self._move_mean, self._covariance_rows = (
+            twin(mirrored_steps), twin(move_mean), twin(covariance_rows))
+        self._rows = np.empty((self.directions + 1, n))  # C's update's rows [y; p_c], (p + 1, n)
+        self._weighted = np.empty((self.directions + 1, n)).T  # and rows.T·w, (n, p + 1)
 
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
@@ -229,8 +244,8 @@ class LocalSearch(Optimizer):
             white = np.linalg.solve(self._factor, y.T).T  # A⁻¹ y
         positive = k.weights[: k.mu]  # the μ positive weights
         y_w = positive @ y[: k.mu]  # ⟨y⟩_w, (n,)
-        self.mean, self.path_sigma = self._moved_mean(self.mean, self.sigma, y_w, self.path_sigma, 1 - k.c_sigma,
-                                                      k.sigma_gain, positive @ white[: k.mu])
+        self._move_mean(self.mean, self.sigma, y_w, self.path_sigma, 1 - k.c_sigma, k.sigma_gain,
+                        positive @ white[: k.mu])
         self.generation += 1
         h_sigma = self._adapt_step()
         self._update_covariance(y, y_w, white[k.mu :], h_sigma)
@@ -238,12 +253,10 @@ class LocalSearch(Optimizer):
 
     def _ranked_steps(self, fitness: np.ndarray):
         """:func:`polish_steps` of the rows of the last batch that enter the update, best first: all λ, or,
-        mirrored, the better point of each pair (pairwise selection, :func:`pair_ranks`)."""
+        mirrored, the better point of each pair (:func:`mirrored_steps`)."""
         if self.params.mirrored:
-            ranked = self._pair_ranks(fitness, self.directions)
-        else:
-            ranked = np.argsort(fitness, kind="stable")
-        return self._steps(self._u, ranked, self.mean, self.sigma, self._z)
+            return self._mirrored_steps(fitness, self._u, self.mean, self.sigma, self._z)
+        return self._steps(self._u, np.argsort(fitness, kind="stable"), self.mean, self.sigma, self._z)
 
     def _adapt_step(self) -> float:
         """σ from ‖p_σ‖ (eq. 44); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
@@ -258,20 +271,23 @@ class LocalSearch(Optimizer):
         ``white_worse``: A⁻¹ y of the steps with negative weights, ``(p − μ, n)``."""
         k = self.k
         norms2 = np.einsum("ij,ij->i", white_worse, white_worse)  # ‖A⁻¹ y‖², the negative weights' steps (eq. 46)
-        self.path_c, weighted, rows = self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w,
-                                                            norms2, k.update_weights, k.mu)
+        self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w, norms2, k.update_weights, k.mu,
+                              self._rows, self._weighted)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
         self.cov *= decay
-        self.cov += weighted @ rows
+        self.cov += self._weighted @ self._rows
 
     def _factorise(self) -> None:
-        """A = cholesky(C), lower (numpy.linalg: LAPACK potrf); should rounding leave C indefinite, A = B·D from
+        """A = cholesky(C), lower (numpy.linalg's LAPACK potrf); should rounding leave C indefinite, A = B·D from
         C = B D² Bᵀ with D floored. Both read C's lower triangle only (potrf with uplo L, eigh's default), so C's
-        rounding asymmetry does not matter."""
+        rounding asymmetry does not matter. The factor is ``np.linalg.cholesky``'s own gufunc, called as it calls it
+        (the same loop, the same bits) without its checks and wrapping: 4 against 5.5 µs, once a generation; a
+        matrix potrf refuses fills the result with NaN and raises the invalid flag, made an error here as there."""
         try:
-            self._factor = np.linalg.cholesky(self.cov)
+            with np.errstate(over="ignore", divide="ignore", under="ignore", invalid="raise"):
+                self._factor = _umath_linalg.cholesky_lo(self.cov, signature="d->d")
             return
-        except np.linalg.LinAlgError:  # C is not positive definite
+        except FloatingPointError:  # C is not positive definite
             pass
         eigval, eigvec = np.linalg.eigh(self.cov)
         self._factor = eigvec * np.sqrt(np.maximum(eigval, 1e-20))
