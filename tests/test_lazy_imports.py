@@ -141,13 +141,30 @@ def test_the_names_the_command_line_shows_are_the_librarys():
 
 
 class _Dispatcher:
-    """Stands in for a numba dispatcher: compiled in memory (``overloads``) and what its on-disk cache index holds."""
+    """Stands in for a numba dispatcher: compiled in memory (``overloads``) and what its on-disk cache index holds
+    (``reads``: how often the index was read)."""
 
     def __init__(self, in_memory: dict, on_disk: dict | None):
-        self.overloads = in_memory
+        self.overloads, self.reads = in_memory, 0
         if on_disk is not None:
-            index = type("Index", (), {"_load_index": lambda self: on_disk})()
+            index = type("Index", (), {"_load_index": lambda _: self._read(on_disk)})()
             self._cache = type("Cache", (), {"_cache_file": index})()
+
+    def _read(self, on_disk: dict) -> dict:
+        self.reads += 1
+        return on_disk
+
+
+def test_a_cached_kernel_s_index_is_read_once_per_process():
+    """Found cached, a dispatcher is not looked up again (the read takes ~0.3 ms a plan); one not cached yet is,
+    until numba has compiled it."""
+    from thetaplan.kernels import policy
+
+    cached, uncached = _Dispatcher({}, {"sig": 1}), _Dispatcher({}, {})
+    assert [policy._cached(cached) for _ in range(3)] == [True] * 3 and cached.reads == 1
+    assert [policy._cached(uncached) for _ in range(2)] == [False] * 2 and uncached.reads == 2
+    uncached.overloads["sig"] = 1  # compiled now
+    assert policy._cached(uncached) and policy._cached(uncached) and uncached.reads == 2
 
 
 def test_numba_compilation_is_announced_once_and_only_when_nothing_is_cached(caplog, monkeypatch):

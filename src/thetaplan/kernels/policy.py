@@ -12,6 +12,7 @@ import functools
 import logging
 import os
 import threading
+import weakref
 from types import ModuleType
 from typing import Literal, cast
 
@@ -170,11 +171,21 @@ def twin(function):
 
 def _cached(dispatcher) -> bool:
     """Whether numba's on-disk cache holds machine code of ``dispatcher`` for its current source (numba's
-    cache index; True when that cannot be read, so that nothing is said)."""
+    cache index; True when that cannot be read, so that nothing is said). A dispatcher found so stays so in this
+    process and is not looked up again: reading the index from disk takes ~0.3 ms, and a twin that a run builds
+    but never calls (the polish's unmirrored steps) had it read at every plan."""
+    if dispatcher in _found_cached:
+        return True
     try:
-        return bool(dispatcher.overloads) or bool(dispatcher._cache._cache_file._load_index())
+        found = bool(dispatcher.overloads) or bool(dispatcher._cache._cache_file._load_index())
     except (AttributeError, OSError, EOFError, ValueError):
         return True
+    if found:
+        _found_cached.add(dispatcher)
+    return found
+
+
+_found_cached: weakref.WeakSet = weakref.WeakSet()  # the dispatchers _cached found cached
 
 
 _said: list[bool] = []
