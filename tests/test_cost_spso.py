@@ -123,6 +123,28 @@ def test_the_infinities_are_kept(site):
 
 
 @pytest.mark.skipif(not numba_available(), reason="no numba")
+@pytest.mark.parametrize("threads", [2, 3])
+def test_the_threaded_kernel_gives_the_serial_kernel_s_bits(site, planned, threads, monkeypatch):
+    """The swarm split into ``threads`` slices (uneven: 81 paths), inside and outside the threats, above and below
+    the ground: every term the serial kernel's bits."""
+    from thetaplan.kernels import policy
+
+    rng = np.random.default_rng(7)
+    nodes = rng.uniform([1, 1, 0], [1045, 879, 600], size=(81, 12, 3))
+    nodes[:10] = planned[1].centroid
+    cost = SpsoCost(site, kernel="numba")
+    monkeypatch.setenv(policy.THREADS_ENV, "1")
+    serial = cost.terms(nodes)
+    monkeypatch.setenv(policy.THREADS_ENV, str(threads))
+    monkeypatch.setattr(policy, "PATHS_PER_THREAD", 1)
+    assert policy.cost_threads(len(nodes)) == threads
+    threaded = cost.terms(nodes)
+    for name in ("length", "violation", "altitude", "smoothness", "total"):
+        np.testing.assert_array_equal(getattr(threaded, name), getattr(serial, name), err_msg=name)
+    assert np.isfinite(serial.total).any() and np.isinf(serial.total).any()
+
+
+@pytest.mark.skipif(not numba_available(), reason="no numba")
 def test_numba_equals_numpy_and_a_per_path_loop(site, planned):
     rng = np.random.default_rng(4)
     nodes = rng.uniform([1, 1, 0], [1045, 879, 600], size=(80, 12, 3))

@@ -90,12 +90,13 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
     wide = rng.uniform(-1, 1, (12, 18))
     cases = {
         swarm_step: swarm_inputs(rng),
-        polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6), 9),
+        polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6),
+                       np.empty((9, 6))),
         polish_steps: (u, rng.permutation(9)[:5], rng.random(6), 0.03, z),
         mirrored_steps: (rng.choice([1.0, 2.0, np.inf], 9), u, rng.random(6), 0.03, z),
         move_mean: (wide[0, ::3], 0.2, wide[1, ::3], wide[2, ::3], 0.7, 0.4, wide[3, ::3]),
         covariance_rows: (wide[:5, ::3], rng.random(6), 0.8, 0.1, wide[5, ::3], rng.random(2), rng.random(6), 3,
-                          np.empty((6, 6)), np.empty((6, 6)).T),
+                          np.empty((6, 6)), np.empty((6, 6)).T, rng.random((6, 6)), 0.9),
         decode_sine: (wide[:, ::2], -np.ones(9), np.ones(9) * 3),
         particles_to_nodes: (wide[::2], np.array([1.0, 2, 3]), np.array([4.0, 5, 6])),
     }

@@ -109,6 +109,12 @@ def test_a_one_shot_plan_with_numba_compiles_no_threaded_kernel(monkeypatch):
     monkeypatch.setattr(policy, "_cached", lambda dispatcher: dispatcher is cost_numba.path_terms_threads)
     policy.choose_for_one_run(10.0)
     assert policy.THREADS_ENV not in os.environ
+    policy.choose_for_one_run(10.0, spso_cost=True)  # the SPSO benchmark's cost has a threaded kernel of its own
+    assert os.environ[policy.THREADS_ENV] == "1"
+    monkeypatch.delenv(policy.THREADS_ENV)
+    monkeypatch.setattr(policy, "_cached", lambda dispatcher: dispatcher is cost_numba.spso_terms_threads)
+    policy.choose_for_one_run(10.0, spso_cost=True)
+    assert policy.THREADS_ENV not in os.environ
     monkeypatch.setenv(policy.KERNEL_ENV, "numpy")
     monkeypatch.setattr(policy, "_cached", lambda dispatcher: False)
     policy.choose_for_one_run(10.0)

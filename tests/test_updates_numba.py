@@ -51,8 +51,9 @@ def test_polish_batch_twins_agree_bit_for_bit(lam):
     rng = np.random.default_rng(lam)
     step = rng.normal(0, 0.4, ((lam + 1) // 2, 6))
     mean, span, lower = rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-20, 20, 6)
-    u, x = polish_batch(step, mean, span, lower, lam)
-    fused_u, fused_x = updates_numba.polish_batch(step, mean, span, lower, lam)
+    u, fused_u = np.empty((lam, 6)), np.full((lam, 6), np.nan)
+    x = polish_batch(step, mean, span, lower, u)
+    fused_x = updates_numba.polish_batch(step, mean, span, lower, fused_u)
     np.testing.assert_array_equal(fused_u, u)
     np.testing.assert_array_equal(fused_x, x)
     assert u.shape == (lam, 6)
@@ -118,15 +119,16 @@ def test_mirrored_steps_twins_agree_bit_for_bit(lam, clipped):
 
 def covariance_rows_into(function, y, path_c, *args):
     """``function`` (a covariance_rows twin) on a copy of p_c and fresh buffers laid out as the polish's: the moved
-    p_c, the rows and the weighted rows (the transpose of a C-ordered array)."""
+    p_c, the rows, the weighted rows (the transpose of a C-ordered array) and a C decayed by 0.3."""
     path, rows, weighted = path_c.copy(), np.empty((len(y) + 1, y.shape[1])), np.empty((len(y) + 1, y.shape[1])).T
-    function(y, path, *args, rows, weighted)
-    return path, weighted, rows
+    cov = np.arange(float(y.shape[1] ** 2)).reshape(y.shape[1], -1)
+    function(y, path, *args, rows, weighted, cov, 0.3)
+    return path, weighted, rows, cov
 
 
 def test_covariance_rows_twins_agree_bit_for_bit():
     """p_c moved in place, then the rows and the weighted rows, as NumPy's ``rows.T * w`` computes them, in the
-    polish's buffers; a zero norm is floored."""
+    polish's buffers, and C decayed in place; a zero norm is floored."""
     from thetaplan.kernels import updates_numba
 
     rng = np.random.default_rng(3)
@@ -136,7 +138,8 @@ def test_covariance_rows_twins_agree_bit_for_bit():
     expected = covariance_rows_into(covariance_rows, y, path_c, *args)
     for fused, want in zip(covariance_rows_into(updates_numba.covariance_rows, y, path_c, *args), expected):
         np.testing.assert_array_equal(fused, want)
-    moved_path, weighted, rows = expected
+    moved_path, weighted, rows, cov = expected
+    np.testing.assert_array_equal(cov, np.arange(25.0).reshape(5, 5) * 0.3)  # C's decay, in place
     np.testing.assert_array_equal(rows[:-1], y)
     np.testing.assert_array_equal(rows[-1], moved_path)
     np.testing.assert_array_equal(moved_path, 0.9 * path_c + 0.07 * y_w)

@@ -373,7 +373,8 @@ def plan(
     _check_estimate(estimate, max_memory)
     from thetaplan.kernels.policy import choose_for_one_run, heavy_graph_stage
 
-    choose_for_one_run(estimate.seconds, heavy_graph_stage(site))  # one plan: numba's start-up may not pay
+    # one plan: numba's start-up may not pay
+    choose_for_one_run(estimate.seconds, heavy_graph_stage(site), spso_cost=settings.cost == "spso")
     t0 = time.perf_counter()
     total = settings.restarts * settings.iterations
     with progress_bar(total, "planning", output) as bar:

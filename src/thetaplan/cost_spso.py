@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
-from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, note_compilation, resolve_kernel
+from thetaplan.interrupts import deferred
+from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, cost_threads, note_compilation, resolve_kernel
 from thetaplan.kernels.table import CX, CY, R2, obstacle_table
 from thetaplan.site.schema import Scenario
 
@@ -56,9 +57,11 @@ class SpsoCost:
         self.table = obstacle_table(scenario, 0.0)
         self.kernel = resolve_kernel(kernel)
         if self.kernel != "numpy":  # the kernel's constant arguments, built once
-            self._spso_terms = compiled_cost_kernels(self.kernel).spso_terms
+            k = compiled_cost_kernels(self.kernel)
+            self._spso_terms = k.spso_terms
+            self._threaded_terms = getattr(k, "spso_terms_threads", None)  # numba's (not in the ahead-of-time build)
             if self.kernel == "numba":
-                note_compilation(self._spso_terms)
+                note_compilation(self._spso_terms, self._threaded_terms)
             t, grid = self.table, scenario.terrain_grid or FLAT_GROUND
             self._threats = np.ascontiguousarray(np.column_stack([t[:, CX], t[:, CY], np.sqrt(t[:, R2])]))
             self._ground = (scenario.terrain_grid is not None, grid.sampling == "nearest",
@@ -103,12 +106,14 @@ class SpsoCost:
         return (np.where(turning > w.turning_max, turning, 0.0) + np.where(change > w.climb_max, change, 0.0)).sum(1)
 
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The compiled kernel's four terms, on :func:`~thetaplan.kernels.policy.cost_threads` threads (numba's)."""
         w = self.weights
-        return self._spso_terms(
-            np.ascontiguousarray(nodes, dtype=np.float64), self._threats, self.size, w.danger * self.size,
-            0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max, w.climb_max,
-            *self._ground,
-        )
+        args = (np.ascontiguousarray(nodes, dtype=np.float64), self._threats, self.size, w.danger * self.size,
+                0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max,
+                w.climb_max, *self._ground)
+        threads = cost_threads(len(nodes)) if self.kernel == "numba" else 1
+        with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
+            return self._spso_terms(*args) if threads == 1 else self._threaded_terms(*args, threads)
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All terms of paths ``(n, L, 3)``; ``smoothness`` is J4."""

@@ -47,11 +47,11 @@ EXPORTS = {
 NOT_AHEAD = frozenset({"standard_normals"})
 UPDATE_EXPORTS = {
     "swarm_step": f"UniTuple(f8[:, ::1], 2)({', '.join([_ANY2] * 6)}, f8, f8, f8, {_ANY1}, {_ANY1}, {_ANY1})",
-    "polish_batch": f"UniTuple(f8[:, ::1], 2)({_ANY2}, {_ANY1}, {_ANY1}, {_ANY1}, i8)",
+    "polish_batch": f"f8[:, ::1]({_ANY2}, {_ANY1}, {_ANY1}, {_ANY1}, {_ANY2})",
     "polish_steps": f"Tuple((f8[:, ::1], f8[:, ::1], b1))({_ANY2}, i8[:], {_ANY1}, f8, {_ANY2})",
     "move_mean": f"void({_ANY1}, f8, {_ANY1}, {_ANY1}, f8, f8, {_ANY1})",
     "mirrored_steps": f"Tuple((f8[:, ::1], f8[:, ::1], b1))({_ANY1}, {_ANY2}, {_ANY1}, f8, {_ANY2})",
-    "covariance_rows": f"void({_ANY2}, {_ANY1}, f8, f8, {_ANY1}, {_ANY1}, {_ANY1}, i8, {_ANY2}, {_ANY2})",
+    "covariance_rows": f"void({_ANY2}, {_ANY1}, f8, f8, {_ANY1}, {_ANY1}, {_ANY1}, i8, {_ANY2}, {_ANY2}, {_ANY2}, f8)",
     "decode_sine": f"f8[:, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
     "particles_to_nodes": f"f8[:, :, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
 }

@@ -584,3 +584,18 @@ def spso_terms(nodes, threats, size, danger, z_mid, above_ground, turning_max, c
                 nodes[i, k + 1, 2] - nodes[i, k, 2], nodes[i, k + 2, 2] - nodes[i, k + 1, 2], turning_max, climb_max,
             )
     return j1, j2, j3, j4
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def spso_terms_threads(nodes, threats, size, danger, z_mid, above_ground, turning_max, climb_max, terrain, nearest,
+                       heights, padded, to_index, chunks):
+    """:func:`spso_terms` of ``chunks`` consecutive slices of the paths, one per thread of numba's pool: each path's
+    arithmetic is :func:`spso_terms`'s, so the terms are the same bits (as :func:`path_terms_threads`)."""
+    n = nodes.shape[0]
+    j1, j2, j3, j4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    for c in prange(chunks):
+        i0, i1 = c * n // chunks, (c + 1) * n // chunks
+        a, b, d, e = spso_terms(nodes[i0:i1], threats, size, danger, z_mid, above_ground, turning_max, climb_max,
+                                terrain, nearest, heights, padded, to_index)
+        j1[i0:i1], j2[i0:i1], j3[i0:i1], j4[i0:i1] = a, b, d, e
+    return j1, j2, j3, j4

@@ -116,14 +116,15 @@ def _numba_threads() -> int:
     return min(threads, cores)
 
 
-def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> None:
+def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False, spso_cost: bool = False) -> None:
     """In a process that runs one plan estimated at ``estimated_s`` seconds (:mod:`thetaplan.estimate`, the
     optimiser's) and exits, unless ``$THETAPLAN_KERNEL`` already chooses: the ``aot`` kernels when they are built
     (no start-up to pay); else NumPy, without importing numba, when the plan is shorter than numba's start-up makes
     worth it (:data:`ONE_SHOT_NUMPY_BELOW_S`) and its graph stage is light (not ``heavy_graph_stage``:
-    :func:`heavy_graph_stage`). With numba, the threaded kernel only if it is compiled already (numba takes ~2.6 s
-    more to compile it, more than it saves on one plan); a bad ``$THETAPLAN_THREADS`` is an input error whichever
-    kernel runs. The numbers do not change (the kernels are twins), only when the process ends."""
+    :func:`heavy_graph_stage`). With numba, the threaded kernel of the plan's cost (the SPSO benchmark's when
+    ``spso_cost``) only if it is compiled already (numba takes ~2.6 s more to compile it, more than it saves on one
+    plan); a bad ``$THETAPLAN_THREADS`` is an input error whichever kernel runs. The numbers do not change (the
+    kernels are twins), only when the process ends."""
     if KERNEL_ENV not in os.environ:
         _choose_kernel_for_one_run(estimated_s, heavy_graph_stage)
     if THREADS_ENV in os.environ:
@@ -131,7 +132,7 @@ def choose_for_one_run(estimated_s: float, heavy_graph_stage: bool = False) -> N
     elif resolve_kernel() == "numba":
         from thetaplan.kernels import cost_numba
 
-        if not _cached(cost_numba.path_terms_threads):
+        if not _cached(cost_numba.spso_terms_threads if spso_cost else cost_numba.path_terms_threads):
             os.environ[THREADS_ENV] = "1"
 
 

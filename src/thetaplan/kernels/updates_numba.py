@@ -35,17 +35,18 @@ def swarm_step(position, velocity, personal_best, social, r1, r2, inertia, cogni
 
 
 @njit(cache=True, error_model="numpy")
-def polish_batch(step, mean, span, lower, lam):
+def polish_batch(step, mean, span, lower, u):
     """:func:`thetaplan.optimizers.polish.polish_batch`."""
     p, n = step.shape
-    u, x = np.empty((lam, n)), np.empty((lam, n))
+    lam = u.shape[0]
+    x = np.empty((lam, n))
     for i in range(lam):
         for j in range(n):
             s = step[i, j] if i < p else -step[i - p, j]
             v = min(max(s + mean[j], 0.0), 1.0)
             u[i, j] = v
             x[i, j] = v * span[j] + lower[j]
-    return u, x
+    return x
 
 
 @njit(cache=True, error_model="numpy")
@@ -92,7 +93,7 @@ def move_mean(mean, sigma, y_w, path_sigma, decay, gain, white_w):
 
 
 @njit(cache=True, error_model="numpy")
-def covariance_rows(y, path_c, decay, gain, y_w, norms2, update_weights, mu, rows, weighted):
+def covariance_rows(y, path_c, decay, gain, y_w, norms2, update_weights, mu, rows, weighted, cov, cov_decay):
     """:func:`thetaplan.optimizers.polish.covariance_rows`."""
     p, n = y.shape
     for j in range(n):
@@ -104,6 +105,9 @@ def covariance_rows(y, path_c, decay, gain, y_w, norms2, update_weights, mu, row
         for j in range(n):
             rows[r, j] = y[r, j] if r < p else path_c[j]
             weighted[j, r] = rows[r, j] * w
+    for i in range(n):
+        for j in range(n):
+            cov[i, j] = cov[i, j] * cov_decay
 
 
 @njit(cache=True, error_model="numpy")

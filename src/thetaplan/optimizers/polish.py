@@ -46,18 +46,17 @@ class PolishParams:
     mirrored: bool = True  # mirrored sampling, m ± σ·A·z, with pairwise selection: only the better of a pair counts
 
 
-def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np.ndarray, lam: int):
+def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np.ndarray, u: np.ndarray):
     """λ points from the steps σ·A·z ``(p, n)``: u = m + step for the p rows, then m − step for the first λ − p
-    (mirrored), clipped to [0, 1]; returns u and x = lower + u·span, both ``(λ, n)``.
+    (mirrored), clipped to [0, 1], into ``u`` ``(λ, n)``; returns x = lower + u·span ``(λ, n)``.
     :func:`thetaplan.kernels.updates_numba.polish_batch` does the same operations, fused."""
     p = len(step)
-    u = np.empty((lam, step.shape[1]))
     np.add(step, mean, out=u[:p])
-    np.subtract(mean, step[: lam - p], out=u[p:])  # m − s, which is (−s) + m exactly
-    u = np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)
+    np.subtract(mean, step[: len(u) - p], out=u[p:])  # m − s, which is (−s) + m exactly
+    np.minimum(np.maximum(u, 0.0, out=u), 1.0, out=u)
     x = u * span
     x += lower
-    return u, x
+    return x
 
 
 def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
@@ -82,12 +81,13 @@ def move_mean(mean: np.ndarray, sigma: float, y_w: np.ndarray, path_sigma: np.nd
 
 def covariance_rows(y: np.ndarray, path_c: np.ndarray, decay: float, gain: float, y_w: np.ndarray,
                     norms2: np.ndarray, update_weights: np.ndarray, mu: int, rows: np.ndarray,
-                    weighted: np.ndarray) -> None:
+                    weighted: np.ndarray, cov: np.ndarray, cov_decay: float) -> None:
     """p_c ← decay·p_c + gain·⟨y⟩_w (eq. 45) in place, then the rows of C's update into ``rows`` = [y; p_c]
     ``(p + 1, n)``, and ``rows.T·w`` into ``weighted`` ``(n, p + 1)`` (the transpose of a C-ordered array: the
     layout of NumPy's ``rows.T * w``, so that the product after them is one BLAS call): w the update's weights
     ``(p + 1,)`` (c_μ w_i, then c_1), those of the negative ones scaled by n/‖A⁻¹ y_i‖² (eq. 46; ``norms2``
-    ``(p − μ,)``). :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same operations, fused."""
+    ``(p − μ,)``); and C ← ``cov_decay``·C in place, the first term of eq. 47 (``cov`` ``(n, n)``).
+    :func:`thetaplan.kernels.updates_numba.covariance_rows` does the same operations, fused."""
     path_c *= decay
     path_c += gain * y_w
     rows[:-1] = y
@@ -95,6 +95,7 @@ def covariance_rows(y: np.ndarray, path_c: np.ndarray, decay: float, gain: float
     w = update_weights.copy()
     w[mu:-1] *= y.shape[1] / np.maximum(norms2, 1e-300)
     np.multiply(rows.T, w, out=weighted)
+    cov *= cov_decay
 
 
 def mirrored_steps(fitness: np.ndarray, u: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
@@ -204,7 +205,7 @@ class LocalSearch(Optimizer):
         self.path_c = np.zeros(n)  # p_c
         self.generation = 0
         self._factor = np.eye(n)  # A, (n, n), with C = A Aᵀ
-        self._u = np.empty((0, n))  # the last batch, box-normalised, (λ, n)
+        self._u = np.empty((lam, n))  # the last batch, box-normalised, (λ, n)
         self._z = np.empty((0, n))  # its draws z, (p, n)
         self._drawn = np.empty((0, self.directions, n))  # draws made ahead, one (p, n) block a generation
         self._drawn_from = 0  # the generation of self._drawn[0]
@@ -217,11 +218,9 @@ class LocalSearch(Optimizer):
     def ask(self) -> np.ndarray:
         """λ points ``(λ, dims)``: m + σ·A·z, clipped to the box; mirrored, m + σ·A·z_i for the first p = ⌈λ/2⌉
         and m − σ·A·z_i for the rest."""
-        lam, n = self.population.shape
         self._z = self._draws()
         step = self._z @ (self.sigma * self._factor).T  # σ·A·z, (p, n)
-        self._u, x = self._batch(step, self.mean, self.span, self.lower, lam)
-        return x
+        return self._batch(step, self.mean, self.span, self.lower, self._u)
 
     def _draws(self) -> np.ndarray:
         """This generation's z ``(p, n)``: the generator's next p·n normal draws, made ahead for as many generations
@@ -271,10 +270,9 @@ class LocalSearch(Optimizer):
         ``white_worse``: A⁻¹ y of the steps with negative weights, ``(p − μ, n)``."""
         k = self.k
         norms2 = np.einsum("ij,ij->i", white_worse, white_worse)  # ‖A⁻¹ y‖², the negative weights' steps (eq. 46)
-        self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w, norms2, k.update_weights, k.mu,
-                              self._rows, self._weighted)
         decay = 1 + k.c_1 * (1 - h_sigma) * k.c_c * (2 - k.c_c) - k.c_1 - k.c_mu * k.weights_sum
-        self.cov *= decay
+        self._covariance_rows(y, self.path_c, 1 - k.c_c, h_sigma * k.c_gain, y_w, norms2, k.update_weights, k.mu,
+                              self._rows, self._weighted, self.cov, decay)
         self.cov += self._weighted @ self._rows
 
     def _factorise(self) -> None:
