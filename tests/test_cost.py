@@ -1,5 +1,6 @@
 """Cost terms against values worked by hand from the paper's equations (docs/model.md)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -108,6 +109,19 @@ def test_j3_skips_only_legs_that_add_exact_zeros(bridge):
     assert uav_z.min() == 28.0 and uav_z.max() == 32.0
     assert np.all(np.maximum(uav_z - 32.0, 28.0 - uav_z) <= 0.0)  # no point outside, after rounding
     assert np.array_equal(band_excess(np.dstack([nodes[:50, :, :2], closed]), band, 8), np.zeros(50))
+
+
+def test_uavs_at_one_height_share_one_j3_over_flat_ground(bridge):
+    """The bridge's offsets have two distinct heights (Δz +2, −1, −1): J3 is computed once per height and summed
+    over the UAVs in their order, the bits of the sum of each UAV's J3 alone (one UAV's band each)."""
+    band = Band.of(bridge)
+    heights, uav = band.heights
+    assert heights.tolist() == [2.0, -1.0] and uav.tolist() == [0, 1, 1]
+    rng = np.random.default_rng(6)
+    nodes = np.concatenate([rng.uniform(0, 100, (300, 12, 2)), rng.uniform(25.0, 35.0, (300, 12, 1))], axis=2)
+    alone = [band_excess(nodes, dataclasses.replace(band, offsets=band.offsets[u : u + 1]), 8) for u in range(3)]
+    np.testing.assert_array_equal(band_excess(nodes, band, 8), (alone[0] + alone[1]) + alone[2])
+    assert np.count_nonzero(alone[1]) > 100
 
 
 def test_at_or_below_ground_is_infinite(tiny):

@@ -106,6 +106,17 @@ class Band:
             clearance, scenario.terrain_grid,
         )
 
+    @functools.cached_property
+    def heights(self) -> tuple[np.ndarray, np.ndarray]:
+        """The offsets' distinct heights ``(D,)``, in order of first appearance, and each UAV's index into them
+        ``(N,)``: over flat ground UAVs at one height have one J3 (two of the bridge's three, all of a level
+        formation's)."""
+        distinct: list[float] = []
+        for dz in self.offsets[:, 2].tolist():
+            if dz not in distinct:
+                distinct.append(dz)
+        return np.array(distinct), np.array([distinct.index(dz) for dz in self.offsets[:, 2].tolist()])
+
     def inner(self, slack: float) -> tuple[float, float]:
         """Heights strictly between which a point adds exactly 0 to J3 over flat ground, less a relative ``slack``
         for the rounding of a split leg's points (the numba kernel's ``_legs`` computes the same two numbers)."""
@@ -142,8 +153,10 @@ def band_excess(nodes: np.ndarray, band: Band, subdivisions: int) -> np.ndarray:
     """
     n, L, _ = nodes.shape
     if band.grid is None:  # flat ground: only heights matter, and turning the offsets leaves their z alone
-        z = nodes[:, None, :, 2] + band.offsets[:, None, 2]  # (n, N, L), the same z as uav_paths'
-        return _flat_band_excess(z.reshape(-1, L), band, subdivisions).reshape(n, len(band.offsets)).sum(axis=1)
+        heights, uav = band.heights
+        z = nodes[:, None, :, 2] + heights[:, None]  # (n, D, L), the same z as uav_paths'
+        per_height = _flat_band_excess(z.reshape(-1, L), band, subdivisions).reshape(n, len(heights))
+        return per_height[:, uav].sum(axis=1)  # (n, N) summed over the UAVs in their order
     paths = uav_paths(nodes, band.offsets, "heading" if band.rotate else "fixed")  # (n, N, L, 3)
     points = subdivide(paths.reshape(-1, L, 3), subdivisions)  # (n·N, M, 3)
     z = points[..., 2]
