@@ -80,7 +80,7 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
     from test_updates_numba import swarm_inputs
     from thetaplan.encoding import decode_sine, particles_to_nodes
     from thetaplan.kernels import updates_numba
-    from thetaplan.optimizers.polish import covariance_rows, mirrored_steps, move_mean, polish_batch, polish_steps
+    from thetaplan.optimizers.polish import covariance_rows, move_mean, pair_ranks, polish_batch, polish_steps
     from thetaplan.optimizers.swarm import swarm_step
 
     twins = {name for name, f in vars(updates_numba).items() if isinstance(f, CPUDispatcher) and name[0] != "_"}
@@ -93,7 +93,7 @@ def test_the_optimisers_twins_are_built_too_and_give_the_numpy_bits():
         polish_batch: (rng.normal(0, 0.4, (5, 6)), rng.random(6), rng.uniform(1, 50, 6), rng.uniform(-9, 9, 6),
                        np.empty((9, 6))),
         polish_steps: (u, rng.permutation(9)[:5], rng.random(6), 0.03, z),
-        mirrored_steps: (rng.choice([1.0, 2.0, np.inf], 9), u, rng.random(6), 0.03, z),
+        pair_ranks: (rng.choice([1.0, 2.0, np.inf], 9), 5),
         move_mean: (wide[0, ::3], 0.2, wide[1, ::3], wide[2, ::3], 0.7, 0.4, wide[3, ::3]),
         covariance_rows: (wide[:5, ::3], rng.random(6), 0.8, 0.1, wide[5, ::3], rng.random(2), rng.random(6), 3,
                           np.empty((6, 6)), np.empty((6, 6)).T, rng.random((6, 6)), 0.9),

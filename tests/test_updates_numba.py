@@ -10,8 +10,8 @@ from thetaplan.kernels.policy import KERNEL_ENV, numba_available, twin
 from thetaplan.cost import PathCost
 from thetaplan.encoding import decode, decode_sine
 from thetaplan.optimizers import get_algorithm
-from thetaplan.optimizers.polish import (covariance_rows, mirrored_steps, move_mean, pair_ranks, polish_batch,
-                                         polish_steps, standard_normals)
+from thetaplan.optimizers.polish import (covariance_rows, move_mean, pair_ranks, polish_batch, polish_steps,
+                                         standard_normals)
 from thetaplan.optimizers.swarm import swarm_step
 from thetaplan.problem import PathProblem
 
@@ -92,29 +92,10 @@ def test_pair_ranks_twins_agree_bit_for_bit(lam):
         rng = np.random.default_rng(seed)
         fitness = rng.choice([0.0, -0.0, 1.0, 2.5, 2.5, np.inf, rng.random()], size=lam)
         ranks = pair_ranks(fitness, p)
-        np.testing.assert_array_equal(updates_numba._pair_ranks(fitness, p), ranks)
+        np.testing.assert_array_equal(updates_numba.pair_ranks(fitness, p), ranks)
         assert sorted(ranks % p) == list(range(p))
         best = np.minimum(fitness[:p], np.append(fitness[p:], np.inf)[:p])
         assert np.array_equal(fitness[ranks], np.sort(best)) and ranks.dtype == np.int64
-
-
-@pytest.mark.parametrize("lam, clipped", [(8, False), (7, False), (8, True)])
-def test_mirrored_steps_twins_agree_bit_for_bit(lam, clipped):
-    """The polish's pairwise selection and its steps in one call: the rows of pair_ranks, the steps of polish_steps,
-    tied fitness included."""
-    from thetaplan.kernels import updates_numba
-
-    rng = np.random.default_rng(lam)
-    p = (lam + 1) // 2
-    u, z = rng.uniform(0.1, 0.9, (lam, 6)), rng.normal(size=(p, 6))
-    if clipped:
-        u[0, 4] = 0.0
-    fitness, mean, sigma = rng.choice([1.0, 2.0, rng.random()], size=lam), rng.random(6), 0.03
-    expected = polish_steps(u, pair_ranks(fitness, p), mean, sigma, z)
-    for got in (mirrored_steps(fitness, u, mean, sigma, z), updates_numba.mirrored_steps(fitness, u, mean, sigma, z)):
-        np.testing.assert_array_equal(got[0], expected[0])
-        np.testing.assert_array_equal(got[1], expected[1])
-        assert got[2] == expected[2] == (not clipped)
 
 
 def covariance_rows_into(function, y, path_c, *args):

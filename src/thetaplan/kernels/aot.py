@@ -50,7 +50,7 @@ UPDATE_EXPORTS = {
     "polish_batch": f"f8[:, ::1]({_ANY2}, {_ANY1}, {_ANY1}, {_ANY1}, {_ANY2})",
     "polish_steps": f"Tuple((f8[:, ::1], f8[:, ::1], b1))({_ANY2}, i8[:], {_ANY1}, f8, {_ANY2})",
     "move_mean": f"void({_ANY1}, f8, {_ANY1}, {_ANY1}, f8, f8, {_ANY1})",
-    "mirrored_steps": f"Tuple((f8[:, ::1], f8[:, ::1], b1))({_ANY1}, {_ANY2}, {_ANY1}, f8, {_ANY2})",
+    "pair_ranks": f"i8[::1]({_ANY1}, i8)",
     "covariance_rows": f"void({_ANY2}, {_ANY1}, f8, f8, {_ANY1}, {_ANY1}, {_ANY1}, i8, {_ANY2}, {_ANY2}, {_ANY2}, f8)",
     "decode_sine": f"f8[:, ::1]({_ANY2}, {_ANY1}, {_ANY1})",
     "particles_to_nodes": f"f8[:, :, ::1]({_ANY2}, {_ANY1}, {_ANY1})",

@@ -50,7 +50,7 @@ def polish_batch(step, mean, span, lower, u):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_ranks(fitness, p):
+def pair_ranks(fitness, p):
     """:func:`thetaplan.optimizers.polish.pair_ranks`."""
     better, key = np.empty(p, np.int64), np.empty(p)
     for i in range(p):
@@ -132,12 +132,6 @@ def polish_steps(u, rows, mean, sigma, z):
         for j in range(n):
             inside &= (u[i, j] > 0.0) & (u[i, j] < 1.0)  # without branches: the compiler vectorises it
     return y, white, inside
-
-
-@njit(cache=True, error_model="numpy")
-def mirrored_steps(fitness, u, mean, sigma, z):
-    """:func:`thetaplan.optimizers.polish.mirrored_steps`."""
-    return polish_steps(u, _pair_ranks(fitness, z.shape[0]), mean, sigma, z)
 
 
 @njit(cache=True, error_model="numpy")

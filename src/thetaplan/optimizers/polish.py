@@ -62,7 +62,7 @@ def polish_batch(step: np.ndarray, mean: np.ndarray, span: np.ndarray, lower: np
 def pair_ranks(fitness: np.ndarray, p: int) -> np.ndarray:
     """The better row of each mirrored pair (i, p + i) of a batch's fitness ``(λ,)`` (no NaN: ``run`` sanitises
     it), best first ``(p,)``: pairwise selection; for odd λ the last draw has no mirror.
-    :func:`thetaplan.kernels.updates_numba._pair_ranks` does the same operations, fused."""
+    :func:`thetaplan.kernels.updates_numba.pair_ranks` does the same operations, fused."""
     plus, minus = fitness[:p], fitness[p:]  # f(m ± σAz_i); minus is one short when λ is odd
     if len(minus) < p:
         minus = np.append(minus, np.inf)
@@ -96,13 +96,6 @@ def covariance_rows(y: np.ndarray, path_c: np.ndarray, decay: float, gain: float
     w[mu:-1] *= y.shape[1] / np.maximum(norms2, 1e-300)
     np.multiply(rows.T, w, out=weighted)
     cov *= cov_decay
-
-
-def mirrored_steps(fitness: np.ndarray, u: np.ndarray, mean: np.ndarray, sigma: float, z: np.ndarray):
-    """:func:`polish_steps` of the better point of each mirrored pair (:func:`pair_ranks` of the batch's fitness
-    ``(λ,)``), best first: pairwise selection. :func:`thetaplan.kernels.updates_numba.mirrored_steps` does the same
-    operations, fused."""
-    return polish_steps(u, pair_ranks(fitness, len(z)), mean, sigma, z)
 
 
 def standard_normals(rng: np.random.Generator, rows: int, n: int) -> np.ndarray:
@@ -210,8 +203,8 @@ class LocalSearch(Optimizer):
         self._drawn = np.empty((0, self.directions, n))  # draws made ahead, one (p, n) block a generation
         self._drawn_from = 0  # the generation of self._drawn[0]
         self._batch, self._steps, self._normals = twin(polish_batch), twin(polish_steps), twin(standard_normals)
-        self._mirrored_steps, self._move_mean, self._covariance_rows = (
-            twin(mirrored_steps), twin(move_mean), twin(covariance_rows))
+        self._pair_ranks, self._move_mean, self._covariance_rows = (
+            twin(pair_ranks), twin(move_mean), twin(covariance_rows))
         self._rows = np.empty((self.directions + 1, n))  # C's update's rows [y; p_c], (p + 1, n)
         self._weighted = np.empty((self.directions + 1, n)).T  # and rows.T·w, (n, p + 1)
 
@@ -252,10 +245,12 @@ class LocalSearch(Optimizer):
 
     def _ranked_steps(self, fitness: np.ndarray):
         """:func:`polish_steps` of the rows of the last batch that enter the update, best first: all λ, or,
-        mirrored, the better point of each pair (:func:`mirrored_steps`)."""
+        mirrored, the better point of each pair (pairwise selection, :func:`pair_ranks`)."""
         if self.params.mirrored:
-            return self._mirrored_steps(fitness, self._u, self.mean, self.sigma, self._z)
-        return self._steps(self._u, np.argsort(fitness, kind="stable"), self.mean, self.sigma, self._z)
+            ranked = self._pair_ranks(fitness, self.directions)
+        else:
+            ranked = np.argsort(fitness, kind="stable")
+        return self._steps(self._u, ranked, self.mean, self.sigma, self._z)
 
     def _adapt_step(self) -> float:
         """σ from ‖p_σ‖ (eq. 44); returns h_σ, 0 or 1 (p_c stalls while p_σ is long)."""
