@@ -22,7 +22,7 @@ import numpy as np
 
 from thetaplan.formation import uav_paths
 from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, cost_threads, note_compilation, resolve_kernel
+from thetaplan.kernels.policy import Kernel, call_kernel, compiled_cost_kernels, note_compilation, resolve_kernel
 from thetaplan.site.geometry import fill_where, segment_axis_distance, z_slab
 from thetaplan.kernels.table import (
     CX, CY, CZ, FOUR_M2, R2, REACH2, SAFE, TOP, Z_HIGH, Z_LOW, obstacle_table, safe_margin,
@@ -688,10 +688,8 @@ class PathCost:
             nodes = np.ascontiguousarray(nodes, dtype=np.float64)
             args = (nodes, self.subdivisions, self._zone_tables, self._zone_exact, self._zone_margins, self._fused_dz,
                     self.z_min, self.z_max, self.band.clearance, PRUNE_SLACK)
-            threads = cost_threads(n) if self.kernel == "numba" else 1
-            with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
-                # union: the paper zone's Σ V, then the exact zone's added; on several threads, the same bits
-                j1, v_sum, j3 = self._numba_terms(*args) if threads == 1 else self._threaded_terms(*args, threads)
+            # union: the paper zone's Σ V, then the exact zone's added; on several threads, the same bits
+            j1, v_sum, j3 = call_kernel(self.kernel, self._numba_terms, self._threaded_terms, *args)
             if not len(self._fused_dz):
                 j3 = None
         else:
@@ -724,7 +722,7 @@ class PathCost:
     def _prism_zone_sum(self, nodes: np.ndarray, zone: Zone) -> np.ndarray:
         if self.kernel != "numpy":
             p = self.prisms
-            with deferred():  # as for the cylinders' kernel
+            with deferred():  # Ctrl-C held, as call_kernel holds it for the cylinders' kernel
                 return self._numba_prisms(np.ascontiguousarray(nodes, dtype=np.float64), self.subdivisions, p.table,
                                           p.edges, p.offsets, zone.exact, zone.margin, PRUNE_SLACK)
         return prism_violation_sum(nodes, self.subdivisions, self.prisms, zone.margin, zone.exact)

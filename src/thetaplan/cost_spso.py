@@ -22,8 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from thetaplan.cost import FLAT_GROUND, CostTerms, leg_axis_distance2, path_length
-from thetaplan.interrupts import deferred
-from thetaplan.kernels.policy import Kernel, compiled_cost_kernels, cost_threads, note_compilation, resolve_kernel
+from thetaplan.kernels.policy import Kernel, call_kernel, compiled_cost_kernels, note_compilation, resolve_kernel
 from thetaplan.kernels.table import CX, CY, R2, obstacle_table
 from thetaplan.site.schema import Scenario
 
@@ -106,14 +105,12 @@ class SpsoCost:
         return (np.where(turning > w.turning_max, turning, 0.0) + np.where(change > w.climb_max, change, 0.0)).sum(1)
 
     def _numba_terms(self, nodes: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The compiled kernel's four terms, on :func:`~thetaplan.kernels.policy.cost_threads` threads (numba's)."""
+        """The compiled kernel's four terms (:func:`~thetaplan.kernels.policy.call_kernel`: on numba's threads)."""
         w = self.weights
         args = (np.ascontiguousarray(nodes, dtype=np.float64), self._threats, self.size, w.danger * self.size,
                 0.5 * (self.z_min + self.z_max), self.scenario.altitude.reference == "ground", w.turning_max,
                 w.climb_max, *self._ground)
-        threads = cost_threads(len(nodes)) if self.kernel == "numba" else 1
-        with deferred():  # a signal inside the compiled call would crash it (thetaplan.interrupts)
-            return self._spso_terms(*args) if threads == 1 else self._threaded_terms(*args, threads)
+        return call_kernel(self.kernel, self._spso_terms, self._threaded_terms, *args)
 
     def terms(self, nodes: np.ndarray) -> CostTerms:
         """All terms of paths ``(n, L, 3)``; ``smoothness`` is J4."""

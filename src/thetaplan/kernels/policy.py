@@ -17,6 +17,7 @@ from types import ModuleType
 from typing import Literal, cast
 
 from thetaplan.errors import InputError
+from thetaplan.interrupts import deferred
 from thetaplan.kernels import aot
 
 _log = logging.getLogger(__name__)
@@ -87,6 +88,15 @@ def cost_threads(paths: int) -> int:
     if _forked or threading.current_thread() is not threading.main_thread() or paths < 2 * PATHS_PER_THREAD:
         return 1
     return max(1, min(_thread_setting(), paths // PATHS_PER_THREAD))
+
+
+def call_kernel(kernel: Kernel, serial, threaded, *args):
+    """A compiled cost kernel over the paths ``args[0]``: ``threaded(*args, threads)`` when ``kernel`` is numba and
+    :func:`cost_threads` gives more than one thread, else ``serial(*args)``; with Ctrl-C held while it runs (a
+    signal inside compiled code would crash the process: :mod:`thetaplan.interrupts`)."""
+    threads = cost_threads(len(args[0])) if kernel == "numba" else 1
+    with deferred():
+        return serial(*args) if threads == 1 else threaded(*args, threads)
 
 
 def _thread_setting() -> int:
